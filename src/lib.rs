@@ -1,0 +1,8 @@
+//! graspcaps: replay, review and report robot grasping trials recorded as ROS 2 MCAP logs.
+//!
+//! The modules follow the data flow:
+//! - [`log`]: trial logs (MCAP, ROS 2 CDR) to grasp attempts;
+//! - [`info`]: what a log holds, for `graspcaps info`.
+
+pub mod info;
+pub mod log;

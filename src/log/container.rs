@@ -1,0 +1,505 @@
+//! The MCAP container layer: maps a log file, walks its records and hands each message to the
+//! caller, surviving what real recordings do to files.
+//!
+//! Two ways through a file, chosen per file and reported as [`ReadMode`]:
+//! - **indexed**: the summary section (footer, chunk indexes, message indexes) is intact, so chunks
+//!   are visited through their index. A chunk whose messages all belong to channels the caller only
+//!   wants *located* (depth images, typically) is not decompressed at all: its message index gives
+//!   every message's time and position.
+//! - **linear**: no summary, or a summary that does not parse (a recording that crashed, a file cut
+//!   short in a copy). Records are walked from the start; every complete chunk and message is
+//!   recovered, and what was lost (a truncated tail, a corrupt chunk) becomes a warning with its byte
+//!   offset.
+//!
+//! Record lengths are checked against [`Limits`] and against the bytes left in the file before
+//! anything is allocated, so a crafted length cannot make the reader allocate without bound.
+
+use std::{
+    collections::{BTreeMap, HashMap},
+    fs::File,
+    path::{Path, PathBuf},
+};
+
+use mcap::records::{self, Record, op};
+use memmap2::Mmap;
+
+use super::LogError;
+
+/// Bounds on what a file may make the reader do.
+#[derive(Debug, Clone, Copy)]
+pub struct Limits {
+    /// Largest file accepted, in bytes.
+    pub max_file_bytes: u64,
+    /// Largest single record (and largest decompressed chunk), in bytes.
+    pub max_record_bytes: u64,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits { max_file_bytes: 64 << 30, max_record_bytes: 512 << 20 }
+    }
+}
+
+/// How a file was read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ReadMode {
+    Indexed,
+    Linear,
+}
+
+impl std::fmt::Display for ReadMode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            ReadMode::Indexed => "indexed (through the summary)",
+            ReadMode::Linear => "linear scan",
+        })
+    }
+}
+
+/// A channel as the log declares it, with the number of messages actually found on it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ChannelInfo {
+    #[serde(skip)]
+    pub id: u16,
+    pub topic: String,
+    /// Schema name, e.g. `sensor_msgs/msg/Image`; empty when the channel has no schema.
+    pub schema: String,
+    #[serde(skip)]
+    pub schema_encoding: String,
+    pub message_encoding: String,
+    pub message_count: u64,
+}
+
+/// Where a message's bytes are, so it can be fetched again without rescanning.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Locator {
+    /// A message record outside any chunk, at this file offset.
+    Record { offset: u64 },
+    /// The `ordinal`-th message record of the chunk at `chunk_offset`.
+    InChunk { chunk_offset: u64, ordinal: u32 },
+    /// A message at `offset` in the decompressed chunk at `chunk_offset` (from a message index).
+    Indexed { chunk_offset: u64, offset: u64 },
+}
+
+/// A message's identity and timing, without its payload.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MessageMeta {
+    pub channel: u16,
+    pub log_time: u64,
+    pub publish_time: u64,
+    pub at: Locator,
+}
+
+/// What a scan found besides the messages.
+#[derive(Debug, Clone, Default)]
+pub struct ScanReport {
+    pub channels: BTreeMap<u16, ChannelInfo>,
+    pub warnings: Vec<String>,
+    pub chunks_read: u64,
+    pub chunks_skipped_by_index: u64,
+    /// Schemas seen so far (id -> name, encoding), for channels declared after their schema.
+    schemas: HashMap<u16, (String, String)>,
+}
+
+/// A memory-mapped MCAP file.
+pub struct McapFile {
+    path: PathBuf,
+    map: Mmap,
+    limits: Limits,
+    summary: Option<mcap::Summary>,
+    mode: ReadMode,
+    summary_warning: Option<String>,
+}
+
+/// Called for every message found: the channel, the message's metadata, and its payload when the
+/// caller asked for it (`None` when the message was only located).
+pub type Visitor<'v> = dyn FnMut(&ChannelInfo, &MessageMeta, Option<&[u8]>) + 'v;
+
+impl McapFile {
+    /// Maps `path`, checks its magic and size, and reads the summary when there is one.
+    pub fn open(path: &Path, limits: Limits) -> Result<Self, LogError> {
+        let err = |problem: String| LogError::new(path, problem);
+        let file = File::open(path).map_err(|e| err(format!("cannot open: {e}")))?;
+        let len = file.metadata().map_err(|e| err(format!("cannot stat: {e}")))?.len();
+        if len > limits.max_file_bytes {
+            return Err(err(format!(
+                "file is {len} bytes, over the limit of {} bytes",
+                limits.max_file_bytes
+            )));
+        }
+        if len < mcap::MAGIC.len() as u64 {
+            return Err(err(format!("not an MCAP file: only {len} bytes, no MCAP magic")));
+        }
+        // SAFETY: the map is read-only; a log being rewritten while it is reviewed is not supported
+        // (the docs say so), and every read below is bounds-checked against the map's length.
+        let map = unsafe { Mmap::map(&file) }.map_err(|e| err(format!("cannot map: {e}")))?;
+        if &map[..8] != mcap::MAGIC {
+            return Err(err("not an MCAP file: bad magic at byte 0".into()));
+        }
+        let (summary, summary_warning) = match mcap::Summary::read(&map) {
+            Ok(Some(s)) if !s.chunk_indexes.is_empty() => (Some(s), None),
+            Ok(Some(_)) => (None, Some("summary has no chunk indexes; read linearly".to_string())),
+            Ok(None) => (None, Some("no summary section; read linearly".to_string())),
+            Err(e) => (None, Some(format!("summary unreadable ({e}); read linearly"))),
+        };
+        let mode = if summary.is_some() { ReadMode::Indexed } else { ReadMode::Linear };
+        Ok(McapFile { path: path.to_path_buf(), map, limits, summary, mode, summary_warning })
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+    pub fn mode(&self) -> ReadMode {
+        self.mode
+    }
+    pub fn len(&self) -> u64 {
+        self.map.len() as u64
+    }
+    pub fn is_empty(&self) -> bool {
+        self.map.is_empty()
+    }
+
+    /// The Statistics record, when the file has one.
+    pub fn statistics(&self) -> Option<&records::Statistics> {
+        self.summary.as_ref().and_then(|s| s.stats.as_ref())
+    }
+
+    fn err(&self, problem: String) -> LogError {
+        LogError::new(&self.path, problem)
+    }
+
+    /// Forces a linear scan even when a summary exists (used by benchmarks and tests).
+    pub fn force_linear(&mut self) {
+        self.summary = None;
+        self.mode = ReadMode::Linear;
+        self.summary_warning = None;
+    }
+
+    /// Walks every message. `wants_data(channel)` says whether the visitor needs a channel's
+    /// payloads; channels it declines may be only located (their payload is `None`).
+    pub fn scan(
+        &self,
+        wants_data: &dyn Fn(&ChannelInfo) -> bool,
+        visit: &mut Visitor<'_>,
+    ) -> Result<ScanReport, LogError> {
+        let mut report = ScanReport::default();
+        if let Some(w) = &self.summary_warning {
+            report.warnings.push(w.clone());
+        }
+        match &self.summary {
+            Some(summary) => self.scan_indexed(summary, wants_data, visit, &mut report)?,
+            None => self.scan_linear(wants_data, visit, &mut report)?,
+        }
+        if let Some(stats) = self.statistics() {
+            for (id, expected) in &stats.channel_message_counts {
+                let found = report.channels.get(id).map_or(0, |c| c.message_count);
+                if found != *expected {
+                    let topic = report.channels.get(id).map_or("?", |c| c.topic.as_str());
+                    report.warnings.push(format!(
+                        "Statistics record says {expected} messages on channel {id} ({topic}), {found} were read"
+                    ));
+                }
+            }
+        } else if self.summary.is_some() {
+            report.warnings.push("no Statistics record in the summary".into());
+        }
+        Ok(report)
+    }
+
+    fn scan_indexed(
+        &self,
+        summary: &mcap::Summary,
+        wants_data: &dyn Fn(&ChannelInfo) -> bool,
+        visit: &mut Visitor<'_>,
+        report: &mut ScanReport,
+    ) -> Result<(), LogError> {
+        for (id, ch) in &summary.channels {
+            report.channels.insert(*id, channel_info_from(ch));
+        }
+        let mut chunks: Vec<&records::ChunkIndex> = summary.chunk_indexes.iter().collect();
+        chunks.sort_by_key(|c| c.chunk_start_offset);
+        for ci in chunks {
+            let located_only = !ci.message_index_offsets.is_empty()
+                && ci.message_index_offsets.keys().all(|id| {
+                    report.channels.get(id).is_some_and(|c| !wants_data(c))
+                });
+            if located_only {
+                match summary.read_message_indexes(&self.map, ci) {
+                    Ok(indexes) => {
+                        let mut metas = Vec::new();
+                        for (channel, entries) in indexes {
+                            for e in entries {
+                                metas.push(MessageMeta {
+                                    channel: channel.id,
+                                    log_time: e.log_time,
+                                    publish_time: e.log_time,
+                                    at: Locator::Indexed { chunk_offset: ci.chunk_start_offset, offset: e.offset },
+                                });
+                            }
+                        }
+                        metas.sort_by_key(|m| (m.log_time, m.channel));
+                        for m in &metas {
+                            if let Some(c) = report.channels.get_mut(&m.channel) {
+                                c.message_count += 1;
+                                visit(c, m, None);
+                            }
+                        }
+                        report.chunks_skipped_by_index += 1;
+                        continue;
+                    }
+                    Err(e) => report.warnings.push(format!(
+                        "message index of the chunk at byte {} unreadable ({e}); chunk decompressed instead",
+                        ci.chunk_start_offset
+                    )),
+                }
+            }
+            match self.read_record_at(ci.chunk_start_offset) {
+                Ok(Some((op::CHUNK, body))) => {
+                    self.visit_chunk(ci.chunk_start_offset, body, wants_data, visit, report)
+                }
+                Ok(_) => report.warnings.push(format!(
+                    "chunk index points at byte {} where there is no chunk record; skipped",
+                    ci.chunk_start_offset
+                )),
+                Err(problem) => report.warnings.push(problem),
+            }
+        }
+        Ok(())
+    }
+
+    /// Reads the record at `offset`: `Ok(None)` at a clean end of file, `Err` with a description
+    /// when the record is cut short or over the length limit.
+    fn read_record_at(&self, offset: u64) -> Result<Option<(u8, &[u8])>, String> {
+        let len = self.len();
+        if offset == len {
+            return Ok(None);
+        }
+        let left = len.saturating_sub(offset);
+        if left < 9 {
+            return Err(format!(
+                "file ends {left} bytes into a record header at byte {offset}: truncated, the last {left} bytes are lost"
+            ));
+        }
+        let o = offset as usize;
+        let opcode = self.map[o];
+        let rec_len = u64::from_le_bytes(self.map[o + 1..o + 9].try_into().expect("8 bytes"));
+        if rec_len > self.limits.max_record_bytes {
+            return Err(format!(
+                "record (opcode 0x{opcode:02x}) at byte {offset} claims {rec_len} bytes, over the limit of {} bytes: corrupt; the rest of the file ({left} bytes) is lost",
+                self.limits.max_record_bytes
+            ));
+        }
+        if rec_len > left - 9 {
+            return Err(format!(
+                "file truncated: record (opcode 0x{opcode:02x}) at byte {offset} needs {rec_len} bytes, only {} remain; the last {left} bytes are lost",
+                left - 9
+            ));
+        }
+        let body = &self.map[o + 9..o + 9 + rec_len as usize];
+        Ok(Some((opcode, body)))
+    }
+
+    fn scan_linear(
+        &self,
+        wants_data: &dyn Fn(&ChannelInfo) -> bool,
+        visit: &mut Visitor<'_>,
+        report: &mut ScanReport,
+    ) -> Result<(), LogError> {
+        let mut offset = mcap::MAGIC.len() as u64;
+        let mut saw_footer = false;
+        loop {
+            let (opcode, body) = match self.read_record_at(offset) {
+                Ok(Some(r)) => r,
+                Ok(None) => break,
+                Err(problem) => {
+                    report.warnings.push(problem);
+                    break;
+                }
+            };
+            let here = offset;
+            offset += 9 + body.len() as u64;
+            match opcode {
+                op::FOOTER => {
+                    saw_footer = true;
+                    break;
+                }
+                op::CHUNK => self.visit_chunk(here, body, wants_data, visit, report),
+                op::SCHEMA | op::CHANNEL | op::MESSAGE => match mcap::parse_record(opcode, body) {
+                    Ok(record) => {
+                        let loc = Locator::Record { offset: here };
+                        handle_record(record, loc, wants_data, visit, report)
+                    }
+                    Err(e) => report.warnings.push(format!(
+                        "record (opcode 0x{opcode:02x}) at byte {here} is corrupt ({e}); skipped"
+                    )),
+                },
+                _ => {}
+            }
+        }
+        if !saw_footer && !report.warnings.iter().any(|w| w.contains("truncated")) {
+            report.warnings.push(format!(
+                "no footer record: the file ends at byte {offset} without one (recording cut short?)"
+            ));
+        }
+        Ok(())
+    }
+
+    /// Decompresses one chunk and visits its messages. Messages are delivered only once the whole
+    /// chunk has decoded and its CRC matched, so a corrupt chunk contributes nothing but a warning.
+    fn visit_chunk(
+        &self,
+        chunk_offset: u64,
+        body: &[u8],
+        wants_data: &dyn Fn(&ChannelInfo) -> bool,
+        visit: &mut Visitor<'_>,
+        report: &mut ScanReport,
+    ) {
+        let records = match self.chunk_records(chunk_offset, body) {
+            Ok(r) => r,
+            Err(problem) => {
+                report.warnings.push(problem);
+                return;
+            }
+        };
+        report.chunks_read += 1;
+        for (ordinal, record) in records {
+            let loc = Locator::InChunk { chunk_offset, ordinal };
+            handle_record(record, loc, wants_data, visit, report);
+        }
+    }
+
+    /// All records of a chunk, each message with its ordinal, or a description of what is wrong.
+    fn chunk_records<'a>(&self, chunk_offset: u64, body: &'a [u8]) -> Result<Vec<(u32, Record<'a>)>, String> {
+        let bad = |e: String| format!("chunk at byte {chunk_offset} is corrupt ({e}); its messages are lost");
+        let Record::Chunk { header, data } = mcap::parse_record(op::CHUNK, body).map_err(|e| bad(e.to_string()))? else {
+            return Err(bad("not a chunk".into()));
+        };
+        if header.uncompressed_size > self.limits.max_record_bytes {
+            return Err(bad(format!(
+                "claims {} bytes uncompressed, over the limit of {}",
+                header.uncompressed_size, self.limits.max_record_bytes
+            )));
+        }
+        let compression = header.compression.clone();
+        let data: &'a [u8] = match data {
+            std::borrow::Cow::Borrowed(d) => d,
+            std::borrow::Cow::Owned(_) => return Err(bad("chunk data not borrowed".into())),
+        };
+        let reader = mcap::read::ChunkReader::new(header, data).map_err(|e| bad(format!("{e} ({compression:?})")))?;
+        let mut out = Vec::new();
+        let mut ordinal = 0u32;
+        for record in reader {
+            let record = record.map_err(|e| bad(e.to_string()))?;
+            let this = ordinal;
+            if matches!(record, Record::Message { .. }) {
+                ordinal += 1;
+            }
+            out.push((this, record));
+        }
+        Ok(out)
+    }
+
+    /// Fetches one message's payload again.
+    pub fn fetch(&self, meta: &MessageMeta) -> Result<Vec<u8>, LogError> {
+        match meta.at {
+            Locator::Record { offset } => match self.read_record_at(offset) {
+                Ok(Some((op::MESSAGE, body))) => match mcap::parse_record(op::MESSAGE, body) {
+                    Ok(Record::Message { data, .. }) => Ok(data.into_owned()),
+                    Ok(_) => Err(self.err(format!("no message at byte {offset}"))),
+                    Err(e) => Err(self.err(format!("message at byte {offset} is corrupt: {e}"))),
+                },
+                Ok(_) => Err(self.err(format!("no message record at byte {offset}"))),
+                Err(problem) => Err(self.err(problem)),
+            },
+            Locator::InChunk { chunk_offset, ordinal } => {
+                let body = match self.read_record_at(chunk_offset) {
+                    Ok(Some((op::CHUNK, body))) => body,
+                    Ok(_) => return Err(self.err(format!("no chunk at byte {chunk_offset}"))),
+                    Err(p) => return Err(self.err(p)),
+                };
+                let records = self.chunk_records(chunk_offset, body).map_err(|p| self.err(p))?;
+                records
+                    .into_iter()
+                    .find_map(|(n, r)| match r {
+                        Record::Message { data, .. } if n == ordinal => Some(data.into_owned()),
+                        _ => None,
+                    })
+                    .ok_or_else(|| self.err(format!("chunk at byte {chunk_offset} has no message #{ordinal}")))
+            }
+            Locator::Indexed { chunk_offset, offset } => {
+                let summary = self.summary.as_ref().ok_or_else(|| self.err("no summary to seek in".into()))?;
+                let ci = summary
+                    .chunk_indexes
+                    .iter()
+                    .find(|c| c.chunk_start_offset == chunk_offset)
+                    .ok_or_else(|| self.err(format!("no chunk index for byte {chunk_offset}")))?;
+                let entry = records::MessageIndexEntry { log_time: meta.log_time, offset };
+                summary
+                    .seek_message(&self.map, ci, &entry)
+                    .map(|m| m.data.into_owned())
+                    .map_err(|e| self.err(format!("message at offset {offset} of the chunk at byte {chunk_offset}: {e}")))
+            }
+        }
+    }
+}
+
+fn channel_info_from(ch: &mcap::Channel) -> ChannelInfo {
+    let (schema, schema_encoding) =
+        ch.schema.as_ref().map_or((String::new(), String::new()), |s| (s.name.clone(), s.encoding.clone()));
+    ChannelInfo {
+        id: ch.id,
+        topic: ch.topic.clone(),
+        schema,
+        schema_encoding,
+        message_encoding: ch.message_encoding.clone(),
+        message_count: 0,
+    }
+}
+
+fn handle_record(
+    record: Record<'_>,
+    at: Locator,
+    wants_data: &dyn Fn(&ChannelInfo) -> bool,
+    visit: &mut Visitor<'_>,
+    report: &mut ScanReport,
+) {
+    match record {
+        Record::Schema { header, .. } => {
+            report.schemas.insert(header.id, (header.name, header.encoding));
+        }
+        Record::Channel(ch) => {
+            let (schema, schema_encoding) = report.schemas.get(&ch.schema_id).cloned().unwrap_or_default();
+            report.channels.entry(ch.id).or_insert(ChannelInfo {
+                id: ch.id,
+                topic: ch.topic,
+                schema,
+                schema_encoding,
+                message_encoding: ch.message_encoding,
+                message_count: 0,
+            });
+        }
+        Record::Message { header, data } => {
+            let meta = MessageMeta {
+                channel: header.channel_id,
+                log_time: header.log_time,
+                publish_time: header.publish_time,
+                at,
+            };
+            match report.channels.get_mut(&header.channel_id) {
+                Some(c) => {
+                    c.message_count += 1;
+                    let payload = if wants_data(c) { Some(&data[..]) } else { None };
+                    visit(c, &meta, payload);
+                }
+                None => {
+                    let w = format!("messages on undeclared channel id {} skipped", header.channel_id);
+                    if !report.warnings.contains(&w) {
+                        report.warnings.push(w);
+                    }
+                }
+            }
+        }
+        _ => {}
+    }
+}

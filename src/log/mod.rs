@@ -1,0 +1,465 @@
+//! Trial logs: reading a recorded MCAP trial (ROS 2 CDR messages) into its grasp attempts.
+//!
+//! This module owns everything between the bytes of a log file and a list of [`Attempt`]s:
+//! the container ([`container`]), the message types ([`ros`]), the topic map ([`topics`]), the
+//! events ([`events`]), transforms ([`tf`]) and the attempt split ([`attempts`]). The contract it
+//! reads is written down in `docs/trial-log.md`. Depth images are located during the scan and
+//! decoded only when an attempt's frame is asked for, so opening a large log stays cheap.
+
+pub mod attempts;
+pub mod container;
+pub mod events;
+pub mod ros;
+pub mod synthetic;
+pub mod tf;
+pub mod topics;
+pub mod writer;
+
+use std::{
+    collections::BTreeMap,
+    path::{Path, PathBuf},
+};
+
+use nalgebra::Isometry3;
+use serde::Serialize;
+
+pub use attempts::SegmentedBy;
+pub use container::{ChannelInfo, Limits, MessageMeta, ReadMode};
+pub use events::{ExecutedGrasp, ObjectTruth, Outcome};
+pub use topics::TopicMap;
+
+/// A problem with a log file: which file, and what (with the byte offset or topic inside).
+#[derive(Debug, Clone, thiserror::Error)]
+#[error("{}: {problem}", path.display())]
+pub struct LogError {
+    pub path: PathBuf,
+    pub problem: String,
+}
+
+impl LogError {
+    pub fn new(path: &Path, problem: impl Into<String>) -> Self {
+        LogError { path: path.to_path_buf(), problem: problem.into() }
+    }
+}
+
+/// How to read a log.
+#[derive(Debug, Clone, Default)]
+pub struct ReadOptions {
+    pub topics: TopicMap,
+    pub limits: Limits,
+    /// Decode and validate every message of a known schema (not only those the attempts need).
+    pub validate_all: bool,
+    /// Ignore the summary and walk the file linearly.
+    pub force_linear: bool,
+}
+
+/// A depth frame in metres, row-major; NaN where the sensor gave no reading.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DepthImage {
+    pub width: u32,
+    pub height: u32,
+    pub frame_id: String,
+    pub stamp_ns: u64,
+    pub depth_m: Vec<f32>,
+}
+
+impl DepthImage {
+    /// Converts a validated ROS image (`16UC1` millimetres or `32FC1` metres) to metres.
+    pub fn from_ros(img: &ros::Image<'_>, stamp_ns: u64) -> Result<Self, String> {
+        img.validate().map_err(|e| e.to_string())?;
+        let (w, h, step) = (img.width as usize, img.height as usize, img.step as usize);
+        let mut depth = Vec::with_capacity(w * h);
+        let big = img.is_bigendian != 0;
+        match img.encoding.as_str() {
+            "16UC1" | "mono16" => {
+                for row in img.data.chunks_exact(step).take(h) {
+                    for px in row[..w * 2].chunks_exact(2) {
+                        let mm = if big { u16::from_be_bytes([px[0], px[1]]) } else { u16::from_le_bytes([px[0], px[1]]) };
+                        depth.push(if mm == 0 { f32::NAN } else { mm as f32 / 1000.0 });
+                    }
+                }
+            }
+            "32FC1" => {
+                for row in img.data.chunks_exact(step).take(h) {
+                    for px in row[..w * 4].chunks_exact(4) {
+                        let b = [px[0], px[1], px[2], px[3]];
+                        let m = if big { f32::from_be_bytes(b) } else { f32::from_le_bytes(b) };
+                        depth.push(if m.is_finite() && m > 0.0 { m } else { f32::NAN });
+                    }
+                }
+            }
+            other => return Err(format!("depth encoding {other:?} is not supported (expected 16UC1 or 32FC1)")),
+        }
+        Ok(DepthImage { width: img.width, height: img.height, frame_id: img.header.frame_id.clone(), stamp_ns, depth_m: depth })
+    }
+
+    /// Share of pixels with a reading.
+    pub fn valid_fraction(&self) -> f64 {
+        if self.depth_m.is_empty() {
+            return 0.0;
+        }
+        self.depth_m.iter().filter(|d| d.is_finite()).count() as f64 / self.depth_m.len() as f64
+    }
+}
+
+/// Pinhole intrinsics of the depth camera.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Intrinsics {
+    pub width: u32,
+    pub height: u32,
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+    pub distortion_model: String,
+    pub d: Vec<f64>,
+    pub frame_id: String,
+}
+
+/// A grasp attempt resolved from a log.
+#[derive(Debug, Clone, Serialize)]
+pub struct Attempt {
+    pub attempt: u32,
+    pub scenario: Option<String>,
+    pub classes: Vec<String>,
+    pub objects: Vec<ObjectTruth>,
+    pub outcome: Option<Outcome>,
+    pub object_id: Option<String>,
+    pub start_ns: u64,
+    pub end_ns: u64,
+    pub grasp_ns: Option<u64>,
+    pub depth_time_ns: Option<u64>,
+    #[serde(skip)]
+    pub depth: Option<MessageMeta>,
+    pub intrinsics: Option<Intrinsics>,
+    /// Camera optical frame in the base frame at the depth frame's time.
+    #[serde(skip)]
+    pub camera_pose: Option<Isometry3<f64>>,
+    /// Tool frame in the base frame at the grasp time.
+    #[serde(skip)]
+    pub tool_pose: Option<Isometry3<f64>>,
+    pub executed_grasp: Option<ExecutedGrasp>,
+    /// Gripper opening (metres) over the attempt.
+    #[serde(skip)]
+    pub gripper_trace: Vec<(u64, f64)>,
+    /// Joint names and positions at the grasp time, when joint states were recorded.
+    #[serde(skip)]
+    pub joints_at_grasp: Vec<(String, f64)>,
+    pub segmented_by: SegmentedBy,
+}
+
+/// Per-channel validation failures.
+#[derive(Debug, Clone, Default)]
+struct Failures {
+    count: u64,
+    first: Option<(u64, String)>,
+}
+
+/// An opened trial log: its channels, attempts and what went wrong reading it.
+pub struct TrialLog {
+    file: container::McapFile,
+    pub channels: Vec<ChannelInfo>,
+    pub attempts: Vec<Attempt>,
+    pub warnings: Vec<String>,
+    pub start_ns: Option<u64>,
+    pub end_ns: Option<u64>,
+    pub segmented_by: Option<SegmentedBy>,
+    pub topics: TopicMap,
+}
+
+impl TrialLog {
+    pub fn path(&self) -> &Path {
+        self.file.path()
+    }
+    pub fn mode(&self) -> ReadMode {
+        self.file.mode()
+    }
+
+    /// Opens and indexes a log: scans every message once and splits the attempts.
+    pub fn open(path: &Path, options: &ReadOptions) -> Result<Self, LogError> {
+        let mut file = container::McapFile::open(path, options.limits)?;
+        if options.force_linear {
+            file.force_linear();
+        }
+        let t = &options.topics.topics;
+        let joint = options.topics.gripper.joint.clone();
+        let mut depth_frames: Vec<MessageMeta> = Vec::new();
+        let mut camera_infos: Vec<(u64, ros::CameraInfo)> = Vec::new();
+        let mut gripper: Vec<(u64, f64)> = Vec::new();
+        let mut joint_states: Vec<(u64, Vec<(String, f64)>)> = Vec::new();
+        let mut tf = tf::TfBuffer::default();
+        let mut events: Vec<(u64, events::Event)> = Vec::new();
+        let mut failures: BTreeMap<String, Failures> = BTreeMap::new();
+        let mut unknown_events: BTreeMap<String, u64> = BTreeMap::new();
+        let (mut start, mut end) = (u64::MAX, 0u64);
+
+        let is_cdr = |c: &ChannelInfo| c.message_encoding == "cdr";
+        let wants_data = |c: &ChannelInfo| options.validate_all || c.topic != t.depth;
+        let mut visit = |c: &ChannelInfo, m: &MessageMeta, data: Option<&[u8]>| {
+            start = start.min(m.log_time);
+            end = end.max(m.log_time);
+            let mut fail = |problem: String| {
+                let f = failures.entry(c.topic.clone()).or_default();
+                f.count += 1;
+                f.first.get_or_insert((m.log_time, problem));
+            };
+            let topic = c.topic.as_str();
+            if topic == t.depth && c.schema == ros::schema::IMAGE && is_cdr(c) {
+                if let Some(d) = data {
+                    let r = ros::decode::<ros::Image>(d).map_err(|e| e.to_string()).and_then(|img| {
+                        DepthImage::from_ros(&img, m.log_time).map(|_| ())
+                    });
+                    if let Err(e) = r {
+                        fail(e);
+                        return;
+                    }
+                }
+                depth_frames.push(*m);
+                return;
+            }
+            let Some(data) = data else { return };
+            if topic == t.events && (c.message_encoding == "json" || (c.schema == ros::schema::STRING && is_cdr(c))) {
+                let text = if c.message_encoding == "json" {
+                    std::str::from_utf8(data).map(str::to_string).map_err(|e| e.to_string())
+                } else {
+                    ros::decode::<ros::StringMsg>(data).map(|s| s.data).map_err(|e| e.to_string())
+                };
+                match text.and_then(|s| events::parse(&s)) {
+                    Ok(events::Parsed::Event(e)) => events.push((m.log_time, e)),
+                    Ok(events::Parsed::Unknown(name)) => *unknown_events.entry(name).or_default() += 1,
+                    Err(e) => fail(e),
+                }
+                return;
+            }
+            if !is_cdr(c) {
+                return;
+            }
+            match c.schema.as_str() {
+                ros::schema::CAMERA_INFO if topic == t.camera_info => {
+                    match ros::decode::<ros::CameraInfo>(data).and_then(|ci| ci.validate().map(|_| ci)) {
+                        Ok(ci) => {
+                            if camera_infos.last().is_none_or(|(_, last)| *last != ci) {
+                                camera_infos.push((m.log_time, ci));
+                            }
+                        }
+                        Err(e) => fail(e.to_string()),
+                    }
+                }
+                ros::schema::JOINT_STATE if topic == t.joint_states => {
+                    match ros::decode::<ros::JointState>(data).and_then(|js| js.validate().map(|_| js)) {
+                        Ok(js) => {
+                            if let Some(w) = js.position_of(&joint) {
+                                gripper.push((m.log_time, w));
+                            }
+                            let pairs = js.name.iter().cloned().zip(js.position.iter().copied()).collect();
+                            joint_states.push((m.log_time, pairs));
+                        }
+                        Err(e) => fail(e.to_string()),
+                    }
+                }
+                ros::schema::TF_MESSAGE if topic == t.tf || topic == t.tf_static => {
+                    match ros::decode::<ros::TfMessage>(data).and_then(|tfm| tfm.validate().map(|_| tfm)) {
+                        Ok(tfm) => {
+                            for tr in &tfm.transforms {
+                                tf.insert(m.log_time, tr, topic == t.tf_static);
+                            }
+                        }
+                        Err(e) => fail(e.to_string()),
+                    }
+                }
+                schema => {
+                    if let Some(Err(e)) = ros::validate_known(schema, data) {
+                        fail(e.to_string());
+                    }
+                }
+            }
+        };
+        let report = file.scan(&wants_data, &mut visit)?;
+        tf.finish();
+
+        let mut warnings = report.warnings;
+        let channels: Vec<ChannelInfo> = report.channels.into_values().collect();
+        for (topic, f) in &failures {
+            let total = channels.iter().find(|c| &c.topic == topic).map_or(0, |c| c.message_count);
+            let (time, first) = f.first.clone().unwrap_or_default();
+            warnings.push(format!(
+                "topic {topic}: {} of {total} messages rejected; first at log time {time} ns: {first}",
+                f.count
+            ));
+        }
+        for (name, n) in &unknown_events {
+            warnings.push(format!("{n} events of unknown type {name:?} on {} ignored", t.events));
+        }
+        check_contract_channels(&channels, &options.topics, &mut warnings);
+
+        depth_frames.sort_by_key(|m| m.log_time);
+        events.sort_by_key(|e| e.0);
+        gripper.sort_by_key(|g| g.0);
+        joint_states.sort_by_key(|j| j.0);
+        let (start_ns, end_ns) = if start <= end { (Some(start), Some(end)) } else { (None, None) };
+        let delta = options.topics.gripper.close_delta_m;
+        let (windows, segmented_by) = if !events.is_empty() {
+            let (w, warn) = attempts::from_events(&events, &gripper, delta, end);
+            warnings.extend(warn);
+            (w, Some(SegmentedBy::Events))
+        } else if !gripper.is_empty() {
+            (attempts::from_gripper(&gripper, delta, start, end), Some(SegmentedBy::Gripper))
+        } else {
+            (Vec::new(), None)
+        };
+        if segmented_by.is_none() && channels.iter().any(|c| c.topic == t.depth) {
+            warnings.push(format!(
+                "no events on {} and no {:?} joint on {}: the log cannot be split into attempts",
+                t.events, joint, t.joint_states
+            ));
+        }
+        let frames = &options.topics.frames;
+        let attempts = windows
+            .into_iter()
+            .map(|w| resolve(w, &depth_frames, &camera_infos, &gripper, &joint_states, &tf, frames, &mut warnings))
+            .collect();
+        Ok(TrialLog {
+            file,
+            channels,
+            attempts,
+            warnings,
+            start_ns,
+            end_ns,
+            segmented_by,
+            topics: options.topics.clone(),
+        })
+    }
+
+    /// Decodes an attempt's depth frame.
+    pub fn depth_image(&self, attempt: &Attempt) -> Result<DepthImage, LogError> {
+        let meta = attempt
+            .depth
+            .ok_or_else(|| LogError::new(self.path(), format!("attempt {} has no depth frame", attempt.attempt)))?;
+        let bytes = self.file.fetch(&meta)?;
+        let topic = &self.topics.topics.depth;
+        let img = ros::decode::<ros::Image>(&bytes)
+            .map_err(|e| LogError::new(self.path(), format!("{topic} at log time {} ns: {e}", meta.log_time)))?;
+        DepthImage::from_ros(&img, meta.log_time)
+            .map_err(|e| LogError::new(self.path(), format!("{topic} at log time {} ns: {e}", meta.log_time)))
+    }
+}
+
+fn check_contract_channels(channels: &[ChannelInfo], map: &TopicMap, warnings: &mut Vec<String>) {
+    let t = &map.topics;
+    let expected = [
+        (&t.depth, ros::schema::IMAGE),
+        (&t.camera_info, ros::schema::CAMERA_INFO),
+        (&t.joint_states, ros::schema::JOINT_STATE),
+        (&t.tf, ros::schema::TF_MESSAGE),
+        (&t.tf_static, ros::schema::TF_MESSAGE),
+    ];
+    for (topic, schema) in expected {
+        for c in channels.iter().filter(|c| &c.topic == topic) {
+            if c.schema != schema || c.message_encoding != "cdr" {
+                warnings.push(format!(
+                    "topic {topic} has schema {:?} with {} encoding; expected {schema} in cdr: ignored",
+                    c.schema, c.message_encoding
+                ));
+            }
+        }
+    }
+    for c in channels.iter().filter(|c| c.topic == t.events) {
+        if !(c.message_encoding == "json" || (c.schema == ros::schema::STRING && c.message_encoding == "cdr")) {
+            warnings.push(format!(
+                "topic {} has schema {:?} with {} encoding; expected std_msgs/msg/String in cdr or json: ignored",
+                t.events, c.schema, c.message_encoding
+            ));
+        }
+    }
+    let unsupported: Vec<&str> = channels
+        .iter()
+        .filter(|c| !matches!(c.message_encoding.as_str(), "cdr" | "json"))
+        .map(|c| c.message_encoding.as_str())
+        .collect::<std::collections::BTreeSet<_>>()
+        .into_iter()
+        .collect();
+    if !unsupported.is_empty() {
+        warnings.push(format!(
+            "messages in {} encoding are counted but not decoded (graspcaps decodes ROS 2 cdr and json)",
+            unsupported.join(", ")
+        ));
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn resolve(
+    w: attempts::Window,
+    depth_frames: &[MessageMeta],
+    camera_infos: &[(u64, ros::CameraInfo)],
+    gripper: &[(u64, f64)],
+    joint_states: &[(u64, Vec<(String, f64)>)],
+    tf: &tf::TfBuffer,
+    frames: &topics::Frames,
+    warnings: &mut Vec<String>,
+) -> Attempt {
+    let n = w.attempt;
+    let before = w.grasp_ns.unwrap_or(w.end_ns);
+    let i = depth_frames.partition_point(|m| m.log_time <= before);
+    let depth = (i > 0).then(|| depth_frames[i - 1]).filter(|m| m.log_time >= w.start_ns);
+    if depth.is_none() {
+        warnings.push(format!("attempt {n}: no depth frame between its start and its grasp"));
+    }
+    let depth_time_ns = depth.map(|d| d.log_time);
+    let at = depth_time_ns.unwrap_or(before);
+    let ci = {
+        let j = camera_infos.partition_point(|(t, _)| *t <= at);
+        if j > 0 { camera_infos.get(j - 1) } else { camera_infos.first() }.map(|(_, ci)| ci)
+    };
+    let intrinsics = ci.map(|ci| Intrinsics {
+        width: ci.width,
+        height: ci.height,
+        fx: ci.fx(),
+        fy: ci.fy(),
+        cx: ci.cx(),
+        cy: ci.cy(),
+        distortion_model: ci.distortion_model.clone(),
+        d: ci.d.clone(),
+        frame_id: ci.header.frame_id.clone(),
+    });
+    if intrinsics.is_none() && depth.is_some() {
+        warnings.push(format!("attempt {n}: no camera info"));
+    }
+    let camera_pose = intrinsics.as_ref().and_then(|k| match tf.lookup(&frames.base, &k.frame_id, at) {
+        Ok(p) => Some(p),
+        Err(e) => {
+            warnings.push(format!("attempt {n}: camera pose unknown: {e}"));
+            None
+        }
+    });
+    let tool_pose = w.grasp_ns.and_then(|g| tf.lookup(&frames.base, &frames.tool, g).ok());
+    let gripper_trace = gripper.iter().copied().filter(|(t, _)| *t >= w.start_ns && *t <= w.end_ns).collect();
+    let joints_at_grasp = w
+        .grasp_ns
+        .and_then(|g| {
+            let j = joint_states.partition_point(|(t, _)| *t <= g);
+            (j > 0).then(|| joint_states[j - 1].1.clone())
+        })
+        .unwrap_or_default();
+    let mut classes: Vec<String> = w.objects.iter().map(|o| o.class.clone()).collect();
+    classes.dedup();
+    Attempt {
+        attempt: n,
+        scenario: w.scenario,
+        classes,
+        objects: w.objects,
+        outcome: w.outcome,
+        object_id: w.object_id,
+        start_ns: w.start_ns,
+        end_ns: w.end_ns,
+        grasp_ns: w.grasp_ns,
+        depth_time_ns,
+        depth,
+        intrinsics,
+        camera_pose,
+        tool_pose,
+        executed_grasp: w.grasp,
+        gripper_trace,
+        joints_at_grasp,
+        segmented_by: w.segmented_by,
+    }
+}
