@@ -322,6 +322,13 @@ impl McapFile {
             match opcode {
                 op::FOOTER => {
                     saw_footer = true;
+                    let tail = &self.map[offset as usize..];
+                    if tail != mcap::MAGIC {
+                        report.warnings.push(format!(
+                            "file truncated after the footer at byte {here}: {} of the 8 closing magic bytes present",
+                            tail.len().min(8)
+                        ));
+                    }
                     break;
                 }
                 op::CHUNK => self.visit_chunk(here, body, wants_data, visit, report),

@@ -1,0 +1,71 @@
+//! `graspcaps info` as a user runs it: text, `--json`, and errors with exit codes.
+
+use std::{io::Write, process::Command};
+
+use graspcaps::log::synthetic::{self, Spec};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_graspcaps"))
+}
+
+fn fixture(name: &str) -> String {
+    format!("{}/tests/data/mcap/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
+#[test]
+fn json_has_the_documented_shape() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("trial.mcap");
+    std::fs::write(&log, synthetic::to_vec(&Spec::default())).unwrap();
+    let out = bin().args(["info", "--json"]).arg(&log).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let channels = v["channels"].as_array().unwrap();
+    let depth = channels.iter().find(|c| c["topic"] == "/camera/depth/image_raw").unwrap();
+    assert_eq!(depth["schema"], "sensor_msgs/msg/Image");
+    assert_eq!(depth["message_encoding"], "cdr");
+    assert_eq!(depth["message_count"], 9);
+    let attempts = v["attempts"].as_array().unwrap();
+    assert_eq!(attempts.len(), 3);
+    assert_eq!(attempts[0]["attempt"], 1);
+    assert_eq!(attempts[0]["scenario"], "isolated");
+    assert_eq!(attempts[1]["classes"][0], "mug");
+    assert_eq!(attempts[2]["outcome"], "failure");
+    assert_eq!(attempts[0]["segmented_by"], "events");
+    assert!(attempts[0]["depth_time_ns"].as_u64().unwrap() > synthetic::T0);
+    assert_eq!(v["warnings"].as_array().unwrap().len(), 0);
+
+    // A directory expands to its logs.
+    let text = bin().arg("info").arg(dir.path()).output().unwrap();
+    let text = String::from_utf8(text.stdout).unwrap();
+    assert!(text.contains("attempts (3, split by events)"), "{text}");
+}
+
+#[test]
+fn real_file_text_lists_channels_and_warnings() {
+    let out = bin().args(["info", &fixture("rosbags-rs_test_bag_mcap.mcap")]).output().unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("channels (94)"), "{text}");
+    assert!(text.contains("image data has 30 bytes"), "{text}");
+}
+
+#[test]
+fn bad_input_fails_with_the_file_named() {
+    let mut f = tempfile::Builder::new().suffix(".mcap").tempfile().unwrap();
+    f.write_all(b"definitely not mcap").unwrap();
+    let out = bin().arg("info").arg(f.path()).output().unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(err.contains(&f.path().display().to_string()) && err.contains("bad magic"), "{err}");
+
+    let out = bin().args(["info", "/nonexistent/x.mcap"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/x.mcap: cannot open"));
+
+    let mut map = tempfile::Builder::new().suffix(".toml").tempfile().unwrap();
+    map.write_all(b"[topics]\nnot_a_topic = 1\n").unwrap();
+    let out = bin().args(["info", "--topics"]).arg(map.path()).arg(fixture("rosbag2_talker.mcap")).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("invalid topic map"));
+}
