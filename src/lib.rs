@@ -6,3 +6,4 @@
 
 pub mod info;
 pub mod log;
+pub mod sim;

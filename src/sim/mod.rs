@@ -1,0 +1,8 @@
+//! Simulated trials, so everything runs without a robot: objects of eight shape classes,
+//! isolated and piled scenes, depth rendered by ray casting, a three-box gripper checked with
+//! parry, simulated-annealing grasp synthesis, and a recorder that writes trial logs to the
+//! contract. `docs/simulation.md` documents the choices.
+
+pub mod camera;
+pub mod objects;
+pub mod scene;

@@ -1,0 +1,412 @@
+//! The simulated household objects: eight shape classes, procedural meshes with varied
+//! dimensions (the built-in catalog of 90 objects), and user meshes (OBJ or STL) listed in a small
+//! catalog file.
+//!
+//! Meshes are in the object's own frame: z up, resting on z = 0 when upright, centred on the z
+//! axis. Triangles wind counter-clockwise seen from outside (outward normals), which parry needs
+//! to tell inside from outside.
+
+use std::{
+    path::{Path, PathBuf},
+    sync::Arc,
+};
+
+use parry3d::{
+    math::{Pose, Rotation, Vector},
+    shape::{Ball, Cuboid, Cylinder, TriMesh, TriMeshFlags},
+};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Deserialize;
+
+/// The shape classes, in the order the model's class capsules use.
+pub const CLASSES: [&str; 8] =
+    ["box", "vertical_cylinder", "horizontal_cylinder", "sphere", "cutlery", "flat", "mug", "bowl"];
+
+/// Index of a class name in [`CLASSES`].
+pub fn class_index(name: &str) -> Option<usize> {
+    CLASSES.iter().position(|c| *c == name)
+}
+
+/// A triangle mesh as vertex and index buffers.
+#[derive(Debug, Clone, Default)]
+pub struct Mesh {
+    pub vertices: Vec<Vector>,
+    pub indices: Vec<[u32; 3]>,
+}
+
+impl Mesh {
+    fn from_parts((vertices, indices): (Vec<Vector>, Vec<[u32; 3]>)) -> Self {
+        Mesh { vertices, indices }
+    }
+
+    /// Moves every vertex by a pose.
+    pub fn transformed(mut self, pose: &Pose) -> Self {
+        for v in &mut self.vertices {
+            *v = pose.transform_point(*v);
+        }
+        self
+    }
+
+    /// Appends another mesh.
+    pub fn merge(mut self, other: Mesh) -> Self {
+        let base = self.vertices.len() as u32;
+        self.vertices.extend(other.vertices);
+        self.indices.extend(other.indices.into_iter().map(|t| [t[0] + base, t[1] + base, t[2] + base]));
+        self
+    }
+
+    /// Axis-aligned bounds (min, max).
+    pub fn bounds(&self) -> (Vector, Vector) {
+        let mut lo = Vector::splat(f32::MAX);
+        let mut hi = Vector::splat(f32::MIN);
+        for v in &self.vertices {
+            lo = lo.min(*v);
+            hi = hi.max(*v);
+        }
+        (lo, hi)
+    }
+
+    /// Signed volume (positive when triangles face outward).
+    pub fn signed_volume(&self) -> f32 {
+        self.indices
+            .iter()
+            .map(|t| {
+                let (a, b, c) = (self.vertices[t[0] as usize], self.vertices[t[1] as usize], self.vertices[t[2] as usize]);
+                a.dot(b.cross(c)) / 6.0
+            })
+            .sum()
+    }
+
+    /// The parry mesh (with pseudo-normals, so points can be tested for being inside).
+    pub fn to_trimesh(&self) -> Result<TriMesh, String> {
+        let flags = TriMeshFlags::ORIENTED | TriMeshFlags::MERGE_DUPLICATE_VERTICES | TriMeshFlags::DELETE_DEGENERATE_TRIANGLES;
+        TriMesh::with_flags(self.vertices.clone(), self.indices.clone(), flags).map_err(|e| format!("{e:?}"))
+    }
+}
+
+/// A box of full size `x, y, z`, resting on z = 0.
+pub fn cuboid(x: f32, y: f32, z: f32) -> Mesh {
+    Mesh::from_parts(Cuboid::new(Vector::new(x / 2.0, y / 2.0, z / 2.0)).to_trimesh())
+        .transformed(&Pose::from_translation(Vector::new(0.0, 0.0, z / 2.0)))
+}
+
+/// An upright cylinder of radius `r` and height `h`, resting on z = 0.
+pub fn cylinder(r: f32, h: f32) -> Mesh {
+    // parry's cylinder axis is y; stand it on z.
+    let up = Pose::from_parts(Vector::new(0.0, 0.0, h / 2.0), Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2));
+    Mesh::from_parts(Cylinder::new(h / 2.0, r).to_trimesh(32)).transformed(&up)
+}
+
+/// A sphere of radius `r`, resting on z = 0.
+pub fn sphere(r: f32) -> Mesh {
+    Mesh::from_parts(Ball::new(r).to_trimesh(24, 16)).transformed(&Pose::from_translation(Vector::new(0.0, 0.0, r)))
+}
+
+/// A surface of revolution about z of a closed profile `(r, z)` that starts and ends on the axis
+/// and runs counter-clockwise in the (r, z) half-plane (out along the bottom, up, back along the top).
+pub fn lathe(profile: &[(f32, f32)], segments: u32) -> Mesh {
+    let mut m = Mesh::default();
+    let mut ring_start = Vec::new();
+    for &(r, z) in profile {
+        ring_start.push(m.vertices.len() as u32);
+        if r <= 0.0 {
+            m.vertices.push(Vector::new(0.0, 0.0, z));
+        } else {
+            for j in 0..segments {
+                let a = j as f32 / segments as f32 * std::f32::consts::TAU;
+                m.vertices.push(Vector::new(r * a.cos(), r * a.sin(), z));
+            }
+        }
+    }
+    let at = |i: usize, j: u32| -> u32 {
+        if profile[i].0 <= 0.0 { ring_start[i] } else { ring_start[i] + j % segments }
+    };
+    for i in 0..profile.len() - 1 {
+        let (ra, rb) = (profile[i].0, profile[i + 1].0);
+        for j in 0..segments {
+            let (a, b, c, d) = (at(i, j), at(i, j + 1), at(i + 1, j + 1), at(i + 1, j));
+            if ra > 0.0 {
+                m.indices.push([a, b, c]);
+            }
+            if rb > 0.0 {
+                m.indices.push([a, c, d]);
+            }
+        }
+    }
+    m
+}
+
+/// One built-in or user object.
+#[derive(Debug, Clone)]
+pub struct ObjectModel {
+    pub id: String,
+    pub class: String,
+    pub mesh: Mesh,
+    /// Where it came from: `builtin` or the mesh file.
+    pub source: String,
+}
+
+/// An object ready for ray casting and collision checks.
+pub struct SolidObject {
+    pub model: Arc<ObjectModel>,
+    pub shape: TriMesh,
+}
+
+impl SolidObject {
+    pub fn new(model: Arc<ObjectModel>) -> Result<Self, String> {
+        let shape = model.mesh.to_trimesh().map_err(|e| format!("object {}: bad mesh: {e}", model.id))?;
+        Ok(SolidObject { model, shape })
+    }
+}
+
+fn procedural(class: &str, rng: &mut impl Rng) -> Mesh {
+    let plate = rng.random_bool(0.5);
+    let mut u = |lo: f32, hi: f32| rng.random_range(lo..hi);
+    match class {
+        "box" => cuboid(u(0.05, 0.09), u(0.05, 0.12), u(0.05, 0.15)),
+        "vertical_cylinder" => cylinder(u(0.025, 0.04), u(0.12, 0.22)),
+        "horizontal_cylinder" => {
+            let (r, l) = (u(0.025, 0.04), u(0.12, 0.2));
+            let lying = Pose::from_parts(Vector::new(0.0, 0.0, r), Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2))
+                * Pose::from_translation(Vector::new(0.0, 0.0, -l / 2.0));
+            cylinder(r, l).transformed(&lying)
+        }
+        "sphere" => sphere(u(0.03, 0.05)),
+        "cutlery" => {
+            let (len, w, t) = (u(0.1, 0.13), u(0.012, 0.018), u(0.004, 0.007));
+            let handle = cuboid(len, w, t).transformed(&Pose::from_translation(Vector::new(-len / 2.0, 0.0, 0.0)));
+            let (hl, hw) = (u(0.05, 0.07), u(0.02, 0.04));
+            let head = cuboid(hl, hw, t * 1.2).transformed(&Pose::from_translation(Vector::new(hl / 2.0, 0.0, 0.0)));
+            handle.merge(head)
+        }
+        "flat" => {
+            if plate {
+                // A plate: a shallow dish.
+                let (r, h, t) = (u(0.08, 0.12), u(0.015, 0.025), 0.005);
+                lathe(&[(0.0, 0.0), (r * 0.6, 0.0), (r, h), (r - t, h), (r * 0.6 - t, t), (0.0, t)], 32)
+            } else {
+                cuboid(u(0.14, 0.22), u(0.1, 0.16), u(0.02, 0.04))
+            }
+        }
+        "mug" => {
+            let (r, h, t) = (u(0.035, 0.045), u(0.08, 0.11), 0.005);
+            let body = lathe(&[(0.0, 0.0), (r, 0.0), (r, h), (r - t, h), (r - t, t), (0.0, t)], 32);
+            let (reach, hh, ht) = (u(0.02, 0.03), h * 0.6, 0.01);
+            let bar = |len: f32, x: f32, z: f32, vertical: bool| {
+                let m = if vertical { cuboid(ht, ht, len) } else { cuboid(len, ht, ht) };
+                m.transformed(&Pose::from_translation(Vector::new(x, 0.0, z)))
+            };
+            let x0 = r - t / 2.0;
+            body.merge(bar(reach, x0 + reach / 2.0, h * 0.75, false))
+                .merge(bar(reach, x0 + reach / 2.0, h * 0.75 - hh, false))
+                .merge(bar(hh + ht, x0 + reach, h * 0.75 - hh - ht / 2.0, true))
+        }
+        "bowl" => {
+            let (r, h, t) = (u(0.06, 0.09), u(0.04, 0.07), 0.005);
+            let mut profile = vec![(0.0, 0.0)];
+            let n = 8;
+            for k in 0..=n {
+                let a = k as f32 / n as f32 * std::f32::consts::FRAC_PI_2;
+                profile.push((r * 0.45 + r * 0.55 * a.sin(), h * (1.0 - a.cos())));
+            }
+            for k in (0..=n).rev() {
+                let a = k as f32 / n as f32 * std::f32::consts::FRAC_PI_2;
+                profile.push(((r * 0.45 + r * 0.55 * a.sin() - t).max(0.001), h * (1.0 - a.cos()) + t));
+            }
+            profile.push((0.0, t));
+            lathe(&profile, 32)
+        }
+        other => unreachable!("unknown class {other}"),
+    }
+}
+
+/// How many built-in objects each class has (90 in all, as in the paper).
+pub const PER_CLASS: [usize; 8] = [12, 12, 11, 11, 11, 11, 11, 11];
+
+/// The built-in catalog: procedural objects of every class with varied dimensions. The same
+/// every time (its own fixed seed), so object ids name the same shapes everywhere.
+pub fn builtin_catalog() -> Vec<Arc<ObjectModel>> {
+    let mut rng = ChaCha8Rng::seed_from_u64(0x6772_6173_7063_6170);
+    let mut out = Vec::new();
+    for (class, n) in CLASSES.iter().zip(PER_CLASS) {
+        for k in 0..n {
+            out.push(Arc::new(ObjectModel {
+                id: format!("{class}_{:02}", k + 1),
+                class: class.to_string(),
+                mesh: procedural(class, &mut rng),
+                source: "builtin".into(),
+            }));
+        }
+    }
+    out
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CatalogFile {
+    #[serde(rename = "object")]
+    objects: Vec<CatalogEntry>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CatalogEntry {
+    id: String,
+    class: String,
+    mesh: PathBuf,
+    /// Multiplies the mesh's coordinates (e.g. 0.001 for millimetre meshes).
+    #[serde(default = "one")]
+    scale: f32,
+}
+
+fn one() -> f32 {
+    1.0
+}
+
+/// Loads user objects from a TOML catalog:
+///
+/// ```toml
+/// [[object]]
+/// id = "my_mug"
+/// class = "mug"          # one of the eight classes
+/// mesh = "meshes/mug.stl" # OBJ or STL, relative to the catalog file
+/// scale = 0.001          # optional
+/// ```
+///
+/// Meshes are re-centred on the z axis and set on z = 0.
+pub fn load_catalog(path: &Path) -> Result<Vec<Arc<ObjectModel>>, String> {
+    let at = |e: String| format!("{}: {e}", path.display());
+    let text = std::fs::read_to_string(path).map_err(|e| at(format!("cannot read: {e}")))?;
+    let file: CatalogFile = toml::from_str(&text).map_err(|e| at(format!("invalid catalog: {e}")))?;
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let mut out = Vec::new();
+    for e in file.objects {
+        if class_index(&e.class).is_none() {
+            return Err(at(format!("object {}: unknown class {:?} (one of {})", e.id, e.class, CLASSES.join(", "))));
+        }
+        let mesh_path = dir.join(&e.mesh);
+        let mut mesh = load_mesh(&mesh_path)?;
+        for v in &mut mesh.vertices {
+            *v *= e.scale;
+        }
+        let (lo, hi) = mesh.bounds();
+        let shift = Vector::new(-(lo.x + hi.x) / 2.0, -(lo.y + hi.y) / 2.0, -lo.z);
+        let mesh = mesh.transformed(&Pose::from_translation(shift));
+        out.push(Arc::new(ObjectModel { id: e.id, class: e.class, mesh, source: mesh_path.display().to_string() }));
+    }
+    Ok(out)
+}
+
+/// Reads an OBJ or STL mesh.
+pub fn load_mesh(path: &Path) -> Result<Mesh, String> {
+    let at = |e: String| format!("{}: {e}", path.display());
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    let mesh = match ext.as_str() {
+        "obj" => {
+            let (models, _) = tobj::load_obj(path, &tobj::LoadOptions { triangulate: true, single_index: true, ..Default::default() })
+                .map_err(|e| at(format!("cannot read OBJ: {e}")))?;
+            let mut mesh = Mesh::default();
+            for m in models {
+                let part = Mesh {
+                    vertices: m.mesh.positions.chunks_exact(3).map(|p| Vector::new(p[0], p[1], p[2])).collect(),
+                    indices: m.mesh.indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect(),
+                };
+                mesh = mesh.merge(part);
+            }
+            mesh
+        }
+        "stl" => {
+            let mut f = std::fs::File::open(path).map_err(|e| at(format!("cannot open: {e}")))?;
+            let stl = stl_io::read_stl(&mut f).map_err(|e| at(format!("cannot read STL: {e}")))?;
+            Mesh {
+                vertices: stl.vertices.iter().map(|v| Vector::new(v[0], v[1], v[2])).collect(),
+                indices: stl.faces.iter().map(|f| [f.vertices[0] as u32, f.vertices[1] as u32, f.vertices[2] as u32]).collect(),
+            }
+        }
+        other => return Err(at(format!("unsupported mesh format {other:?} (OBJ or STL)"))),
+    };
+    if mesh.indices.is_empty() {
+        return Err(at("mesh has no triangles".into()));
+    }
+    if mesh.vertices.iter().any(|v| !v.is_finite()) {
+        return Err(at("mesh has non-finite vertices".into()));
+    }
+    let n = mesh.vertices.len() as u32;
+    if mesh.indices.iter().flatten().any(|i| *i >= n) {
+        return Err(at("mesh indexes a vertex that does not exist".into()));
+    }
+    Ok(mesh)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn catalog_has_ninety_objects_of_eight_classes_facing_outwards() {
+        let cat = builtin_catalog();
+        assert_eq!(cat.len(), 90);
+        for class in CLASSES {
+            assert!(cat.iter().filter(|o| o.class == class).count() >= 11, "{class}");
+        }
+        for o in &cat {
+            let v = o.mesh.signed_volume();
+            assert!(v > 0.0, "{} has volume {v}", o.id);
+            let (lo, hi) = o.mesh.bounds();
+            assert!(lo.z.abs() < 1e-4, "{} rests on z=0 ({})", o.id, lo.z);
+            assert!(hi.z < 0.3 && (hi - lo).max_element() < 0.3, "{} is hand-sized", o.id);
+            SolidObject::new(o.clone()).unwrap();
+        }
+        // Same ids, same shapes, every time.
+        assert_eq!(builtin_catalog()[17].mesh.vertices, cat[17].mesh.vertices);
+    }
+
+    #[test]
+    fn lathe_cylinder_volume_matches_geometry() {
+        let m = lathe(&[(0.0, 0.0), (0.05, 0.0), (0.05, 0.1), (0.0, 0.1)], 64);
+        let exact = std::f32::consts::PI * 0.05 * 0.05 * 0.1;
+        assert!((m.signed_volume() - exact).abs() / exact < 0.01, "{}", m.signed_volume());
+        let c = cylinder(0.05, 0.1);
+        assert!((c.signed_volume() - exact).abs() / exact < 0.02, "{}", c.signed_volume());
+    }
+
+    #[test]
+    fn user_catalog_loads_stl_and_obj_and_rejects_bad_entries() {
+        let dir = tempfile::tempdir().unwrap();
+        let m = cuboid(50.0, 40.0, 30.0); // millimetres
+        let tris: Vec<stl_io::Triangle> = m
+            .indices
+            .iter()
+            .map(|t| {
+                let v = |i: u32| {
+                    let p = m.vertices[i as usize];
+                    stl_io::Vertex::new([p.x, p.y, p.z])
+                };
+                stl_io::Triangle { normal: stl_io::Normal::new([0.0, 0.0, 0.0]), vertices: [v(t[0]), v(t[1]), v(t[2])] }
+            })
+            .collect();
+        let mut f = std::fs::File::create(dir.path().join("b.stl")).unwrap();
+        stl_io::write_stl(&mut f, tris.iter()).unwrap();
+        let mut obj = String::new();
+        for v in &m.vertices {
+            obj.push_str(&format!("v {} {} {}\n", v.x, v.y, v.z + 100.0));
+        }
+        for t in &m.indices {
+            obj.push_str(&format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1));
+        }
+        std::fs::write(dir.path().join("b.obj"), obj).unwrap();
+        let cat = dir.path().join("catalog.toml");
+        std::fs::write(&cat, "[[object]]\nid = \"tea\"\nclass = \"box\"\nmesh = \"b.stl\"\nscale = 0.001\n[[object]]\nid = \"tea2\"\nclass = \"box\"\nmesh = \"b.obj\"\nscale = 0.001\n").unwrap();
+        let objs = load_catalog(&cat).unwrap();
+        assert_eq!(objs.len(), 2);
+        for o in &objs {
+            let (lo, hi) = o.mesh.bounds();
+            assert!(lo.z.abs() < 1e-6 && (hi.x - lo.x - 0.05).abs() < 1e-5, "{}: {lo:?} {hi:?}", o.id);
+        }
+        std::fs::write(&cat, "[[object]]\nid = \"x\"\nclass = \"teapot\"\nmesh = \"b.stl\"\n").unwrap();
+        assert!(load_catalog(&cat).unwrap_err().contains("unknown class \"teapot\""));
+        std::fs::write(dir.path().join("bad.stl"), b"solid x\nfacet normal").unwrap();
+        assert!(load_mesh(&dir.path().join("bad.stl")).unwrap_err().contains("bad.stl"));
+    }
+}
