@@ -6,4 +6,5 @@
 
 pub mod info;
 pub mod log;
+pub mod perception;
 pub mod sim;

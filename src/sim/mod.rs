@@ -4,5 +4,6 @@
 //! contract. `docs/simulation.md` documents the choices.
 
 pub mod camera;
+pub mod gripper;
 pub mod objects;
 pub mod scene;

@@ -1,0 +1,140 @@
+//! The simulated two-finger gripper: three boxes (two fingers and the palm) sized like a Franka
+//! Hand (0.08 m maximum opening, fingers 0.05 m long), and its collision test against a scene.
+//!
+//! Gripper frame: the origin is the grasp centre, midway between the finger pads and halfway
+//! along them; +z is the approach direction (palm to fingertips); +y is the closing direction
+//! (the fingers sit at y = +-width/2); x = y cross z.
+
+use parry3d::{
+    math::{Pose, Rotation, Vector},
+    query::{self, PointQuery},
+    shape::Cuboid,
+};
+
+use super::scene::Scene;
+
+/// Gripper dimensions (metres).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gripper {
+    pub max_opening: f32,
+    pub min_opening: f32,
+    /// Finger length along the approach axis.
+    pub finger_depth: f32,
+    /// Finger extent along x.
+    pub finger_width: f32,
+    /// Finger thickness along the closing axis.
+    pub finger_thickness: f32,
+    /// Palm half extents (x, y, z).
+    pub palm_half: Vector,
+}
+
+impl Default for Gripper {
+    fn default() -> Self {
+        Gripper {
+            max_opening: 0.08,
+            min_opening: 0.0,
+            finger_depth: 0.05,
+            finger_width: 0.02,
+            finger_thickness: 0.012,
+            palm_half: Vector::new(0.03, 0.1, 0.02),
+        }
+    }
+}
+
+/// A grasp: the gripper frame in the world, the opening, and a quality in [0, 1].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Grasp {
+    pub position: Vector,
+    pub rotation: Rotation,
+    pub width: f32,
+    pub quality: f32,
+}
+
+impl Grasp {
+    pub fn pose(&self) -> Pose {
+        Pose::from_parts(self.position, self.rotation)
+    }
+    /// The approach direction (gripper +z) in the world.
+    pub fn approach(&self) -> Vector {
+        self.rotation * Vector::Z
+    }
+    /// The closing direction (gripper +y) in the world.
+    pub fn closing(&self) -> Vector {
+        self.rotation * Vector::Y
+    }
+    /// Quaternion as `[x, y, z, w]`.
+    pub fn xyzw(&self) -> [f32; 4] {
+        [self.rotation.x, self.rotation.y, self.rotation.z, self.rotation.w]
+    }
+}
+
+impl Gripper {
+    /// The three boxes in the gripper frame at opening `width`: left finger, right finger, palm.
+    pub fn boxes(&self, width: f32) -> [(Pose, Cuboid); 3] {
+        let (fd, fw, ft) = (self.finger_depth, self.finger_width, self.finger_thickness);
+        let finger = Cuboid::new(Vector::new(fw / 2.0, ft / 2.0, fd / 2.0));
+        let y = width / 2.0 + ft / 2.0;
+        [
+            (Pose::from_translation(Vector::new(0.0, -y, 0.0)), finger),
+            (Pose::from_translation(Vector::new(0.0, y, 0.0)), finger),
+            (Pose::from_translation(Vector::new(0.0, 0.0, -fd / 2.0 - self.palm_half.z)), Cuboid::new(self.palm_half)),
+        ]
+    }
+
+    /// Whether the gripper at `pose` with opening `width` touches the table (z < 0) or any object
+    /// in the scene other than those in `ignore`.
+    pub fn collides(&self, scene: &Scene, pose: &Pose, width: f32, ignore: &[usize]) -> bool {
+        for (local, cuboid) in self.boxes(width) {
+            let world = *pose * local;
+            let h = cuboid.half_extents;
+            for i in 0..8 {
+                let c = Vector::new(
+                    if i & 1 == 0 { -h.x } else { h.x },
+                    if i & 2 == 0 { -h.y } else { h.y },
+                    if i & 4 == 0 { -h.z } else { h.z },
+                );
+                if world.transform_point(c).z < 0.0 {
+                    return true;
+                }
+            }
+            for (k, o) in scene.objects.iter().enumerate() {
+                if ignore.contains(&k) {
+                    continue;
+                }
+                let hit = query::intersection_test(&world, &cuboid, &o.pose, &o.solid.shape).map_or(true, |r| r.intersecting);
+                if hit || o.solid.shape.contains_point(&o.pose, world.translation) {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::{objects, scene::Placed};
+    use std::sync::Arc;
+
+    fn scene() -> Scene {
+        let model = Arc::new(objects::ObjectModel { id: "b".into(), class: "box".into(), mesh: objects::cuboid(0.05, 0.05, 0.1), source: "t".into() });
+        Scene { objects: vec![Placed { solid: objects::SolidObject::new(model).unwrap(), pose: Pose::from_translation(Vector::new(0.5, 0.0, 0.0)) }] }
+    }
+
+    #[test]
+    fn top_down_grasp_collides_only_when_too_narrow_or_too_low() {
+        let g = Gripper::default();
+        let s = scene();
+        // Approach straight down: gripper +z = world -z.
+        let down = Rotation::from_rotation_x(std::f32::consts::PI);
+        let at = |z: f32| Pose::from_parts(Vector::new(0.5, 0.0, z), down);
+        assert!(!g.collides(&s, &at(0.08), 0.07, &[]), "open around a 5 cm box");
+        assert!(g.collides(&s, &at(0.08), 0.03, &[]), "fingers inside the box");
+        assert!(g.collides(&s, &at(0.01), 0.07, &[]), "fingertips below the table");
+        assert!(!g.collides(&s, &at(0.08), 0.03, &[0]), "ignored object");
+        // A finger wholly inside the object is caught by the containment test.
+        let inside = Pose::from_parts(Vector::new(0.5, 0.0, 0.05), down);
+        assert!(g.collides(&s, &inside, 0.0, &[]));
+    }
+}
