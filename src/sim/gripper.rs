@@ -44,6 +44,9 @@ impl Default for Gripper {
 /// A grasp: the gripper frame in the world, the opening, and a quality in [0, 1].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Grasp {
+    /// The object point the grasp belongs to.
+    pub point: Vector,
+    /// The gripper origin (the point moved along the approach by the insertion depth).
     pub position: Vector,
     pub rotation: Rotation,
     pub width: f32,

@@ -164,15 +164,15 @@ fn procedural(class: &str, rng: &mut impl Rng) -> Mesh {
     let plate = rng.random_bool(0.5);
     let mut u = |lo: f32, hi: f32| rng.random_range(lo..hi);
     match class {
-        "box" => cuboid(u(0.05, 0.09), u(0.05, 0.12), u(0.05, 0.15)),
-        "vertical_cylinder" => cylinder(u(0.025, 0.04), u(0.12, 0.22)),
+        "box" => cuboid(u(0.04, 0.075), u(0.05, 0.12), u(0.05, 0.15)),
+        "vertical_cylinder" => cylinder(u(0.02, 0.035), u(0.12, 0.22)),
         "horizontal_cylinder" => {
-            let (r, l) = (u(0.025, 0.04), u(0.12, 0.2));
+            let (r, l) = (u(0.02, 0.035), u(0.12, 0.2));
             let lying = Pose::from_parts(Vector::new(0.0, 0.0, r), Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2))
                 * Pose::from_translation(Vector::new(0.0, 0.0, -l / 2.0));
             cylinder(r, l).transformed(&lying)
         }
-        "sphere" => sphere(u(0.03, 0.05)),
+        "sphere" => sphere(u(0.025, 0.038)),
         "cutlery" => {
             let (len, w, t) = (u(0.1, 0.13), u(0.012, 0.018), u(0.004, 0.007));
             let handle = cuboid(len, w, t).transformed(&Pose::from_translation(Vector::new(-len / 2.0, 0.0, 0.0)));
