@@ -4,6 +4,7 @@
 //! - [`log`]: trial logs (MCAP, ROS 2 CDR) to grasp attempts;
 //! - [`info`]: what a log holds, for `graspcaps info`.
 
+pub mod dataset;
 pub mod info;
 pub mod log;
 pub mod perception;

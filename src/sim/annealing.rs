@@ -242,7 +242,6 @@ mod tests {
             let (s, pts, normals) = setup(class);
             let centre = pts.iter().copied().sum::<Vector>() / pts.len() as f32;
             let cloud = ObjectCloud { points: &pts, normals: &normals, centre };
-            let mut rng = ChaCha8Rng::seed_from_u64(9);
             // The same seed per position gives both runs the same starting state.
             let run = |iterations: u32| -> Vec<Option<f32>> {
                 let params = Params { iterations, ..Params::default() };
