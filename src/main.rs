@@ -35,6 +35,41 @@ enum Command {
         #[arg(long)]
         linear: bool,
     },
+    /// Run a simulated trial and record it as a trial log.
+    Simulate {
+        #[arg(long, value_enum)]
+        scenario: graspcaps::sim::scene::Scenario,
+        #[arg(long, default_value_t = 8)]
+        attempts: u32,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Output trial log (MCAP).
+        #[arg(long)]
+        out: PathBuf,
+        /// Extra objects (TOML catalog of OBJ/STL meshes) added to the built-in ones.
+        #[arg(long)]
+        catalog: Option<PathBuf>,
+    },
+    /// Generate the simulated-annealing grasp dataset the model is trained on.
+    Dataset {
+        /// Output file (safetensors).
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Samples per class (the paper's size is 572, 4,576 in all).
+        #[arg(long, default_value_t = 572)]
+        per_class: usize,
+        /// Annealed grasps per object view.
+        #[arg(long, default_value_t = 120)]
+        grasps: usize,
+        /// Annealing iterations per grasp.
+        #[arg(long, default_value_t = 40)]
+        iterations: u32,
+        /// Extra objects (TOML catalog of OBJ/STL meshes) added to the built-in ones.
+        #[arg(long)]
+        catalog: Option<PathBuf>,
+    },
 }
 
 /// Expands directories into the `*.mcap` files they hold (sorted).
@@ -59,9 +94,96 @@ fn expand(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
     Ok(out)
 }
 
+fn objects(catalog: Option<&std::path::Path>) -> Result<Vec<std::sync::Arc<graspcaps::sim::objects::ObjectModel>>, String> {
+    let mut objects = graspcaps::sim::objects::builtin_catalog();
+    if let Some(c) = catalog {
+        objects.extend(graspcaps::sim::objects::load_catalog(c)?);
+    }
+    Ok(objects)
+}
+
+fn dataset(out: PathBuf, seed: u64, per_class: usize, grasps: usize, iterations: u32, catalog: Option<PathBuf>) -> Result<(), String> {
+    use graspcaps::{dataset, sim::annealing::Params};
+    let objects = objects(catalog.as_deref())?;
+    let spec = dataset::Spec {
+        samples_per_class: per_class,
+        grasps_per_view: grasps,
+        seed,
+        annealing: Params { iterations, ..Params::default() },
+        ..Default::default()
+    };
+    let total = per_class * graspcaps::sim::objects::CLASSES.len();
+    let bar = indicatif::ProgressBar::new(total as u64).with_style(
+        indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} views, {eta} left").expect("template"),
+    );
+    let start = std::time::Instant::now();
+    let samples = dataset::generate(&objects, &spec, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    dataset::write(&out, &samples, &objects, &spec)?;
+    let test = samples.iter().filter(|s| s.test).count();
+    let grasps_found: usize = samples.iter().map(|s| s.grasps_found).sum();
+    eprintln!(
+        "wrote {}: {} samples ({} train, {test} test), {grasps_found} of {} annealed grasps free of collision, in {:.1} s on {} threads",
+        out.display(),
+        samples.len(),
+        samples.len() - test,
+        samples.len() * grasps,
+        start.elapsed().as_secs_f64(),
+        rayon::current_num_threads()
+    );
+    Ok(())
+}
+
+fn simulate(scenario: graspcaps::sim::scene::Scenario, attempts: u32, seed: u64, out: PathBuf, catalog: Option<PathBuf>) -> Result<(), String> {
+    use graspcaps::sim::trial::{self, AnnealingPlanner, Planner};
+    let spec = trial::TrialSpec { scenario, attempts, seed, objects: objects(catalog.as_deref())? };
+    let mut planner = AnnealingPlanner::default();
+    let file = std::fs::File::create(&out).map_err(|e| format!("{}: cannot create: {e}", out.display()))?;
+    let start = std::time::Instant::now();
+    let (_, results) = trial::run(std::io::BufWriter::new(file), &spec, &mut planner)?;
+    for r in &results {
+        println!(
+            "attempt {:>3}  {:<20} {:<10} {:<8} {}{}",
+            r.attempt,
+            r.class,
+            r.object_id,
+            r.outcome.to_string(),
+            r.reason,
+            r.quality.map_or(String::new(), |q| format!(" (planned quality {q:.2})"))
+        );
+    }
+    let ok = results.iter().filter(|r| r.outcome == graspcaps::log::Outcome::Success).count();
+    println!(
+        "{}: {} {} attempts with the {} planner, {ok} succeeded ({:.0}%), in {:.1} s",
+        out.display(),
+        results.len(),
+        scenario.name(),
+        planner.name(),
+        100.0 * ok as f64 / results.len().max(1) as f64,
+        start.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
+        Command::Simulate { scenario, attempts, seed, out, catalog } => match simulate(scenario, attempts, seed, out, catalog) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        },
+        Command::Dataset { out, seed, per_class, grasps, iterations, catalog } => {
+            match dataset(out, seed, per_class, grasps, iterations, catalog) {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
         Command::Info { logs, topics, json, fast, linear } => {
             let topics = match topics.map(|p| TopicMap::load(&p)).transpose() {
                 Ok(t) => t.unwrap_or_default(),

@@ -12,8 +12,8 @@
 //! The fitness has the paper's five factors, weighted by [`Weights`] (the one place they live).
 //!
 //! Insertion depth: a state (rotation, opening) at grasp point p is executed with the gripper
-//! origin at p + d x approach, d the deepest of five depths from +finger_depth/2 to
-//! -finger_depth/2 that is free of collision ([`place`]). This keeps the paper's state (only
+//! origin at p + d x approach, d the deepest depth, in 5 mm steps from +finger_depth/2 to
+//! -finger_depth/2, that is free of collision ([`place`]). This keeps the paper's state (only
 //! orientation and opening are annealed) while letting thin objects on the table be taken at the
 //! fingertips and tall ones deep between the fingers; the Rust runner applies the same rule to the
 //! network's grasps.
@@ -48,6 +48,8 @@ pub const WEIGHTS: Weights = Weights { between: 1.0, finger_contact: 0.5, normal
 /// Length scales of the factors (metres).
 pub const CONTACT_SCALE: f32 = 0.01;
 pub const CENTRE_SCALE: f32 = 0.05;
+/// Step of the insertion-depth search (metres).
+pub const DEPTH_STEP: f32 = 0.005;
 /// Points within this distance of a finger pad count as touching it (for the normal factor).
 pub const NEAR_FINGER: f32 = 0.01;
 
@@ -151,7 +153,8 @@ fn perturb(rot: Rotation, sigma: f32, rng: &mut impl Rng) -> Rotation {
 /// collision-free insertion depth, or `None` when every depth collides.
 pub fn place(g: &Gripper, scene: &Scene, ignore: &[usize], point: Vector, rotation: Rotation, width: f32) -> Option<Pose> {
     let approach = rotation * Vector::Z;
-    (0..5).map(|k| g.finger_depth / 2.0 - k as f32 * g.finger_depth / 4.0).find_map(|d| {
+    let steps = (g.finger_depth / DEPTH_STEP).round() as u32;
+    (0..=steps).map(|k| g.finger_depth / 2.0 - k as f32 * DEPTH_STEP).find_map(|d| {
         let pose = Pose::from_parts(point + approach * d, rotation);
         (!g.collides(scene, &pose, width, ignore)).then_some(pose)
     })

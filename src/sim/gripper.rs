@@ -84,6 +84,19 @@ impl Gripper {
         ]
     }
 
+    /// One finger (side -1 or +1) with its pad `offset` metres from the gripper's centre plane.
+    pub fn finger(&self, side: f32, offset: f32) -> (Pose, Cuboid) {
+        let (fd, fw, ft) = (self.finger_depth, self.finger_width, self.finger_thickness);
+        (Pose::from_translation(Vector::new(0.0, side * (offset + ft / 2.0), 0.0)), Cuboid::new(Vector::new(fw / 2.0, ft / 2.0, fd / 2.0)))
+    }
+
+    /// Whether a box at `world` touches object `k` of the scene.
+    pub fn box_touches(scene: &Scene, k: usize, world: &Pose, cuboid: &Cuboid) -> bool {
+        let o = &scene.objects[k];
+        query::intersection_test(world, cuboid, &o.pose, &o.solid.shape).map_or(true, |r| r.intersecting)
+            || o.solid.shape.contains_point(&o.pose, world.translation)
+    }
+
     /// Whether the gripper at `pose` with opening `width` touches the table (z < 0) or any object
     /// in the scene other than those in `ignore`.
     pub fn collides(&self, scene: &Scene, pose: &Pose, width: f32, ignore: &[usize]) -> bool {
@@ -100,14 +113,8 @@ impl Gripper {
                     return true;
                 }
             }
-            for (k, o) in scene.objects.iter().enumerate() {
-                if ignore.contains(&k) {
-                    continue;
-                }
-                let hit = query::intersection_test(&world, &cuboid, &o.pose, &o.solid.shape).map_or(true, |r| r.intersecting);
-                if hit || o.solid.shape.contains_point(&o.pose, world.translation) {
-                    return true;
-                }
+            if (0..scene.objects.len()).any(|k| !ignore.contains(&k) && Self::box_touches(scene, k, &world, &cuboid)) {
+                return true;
             }
         }
         false

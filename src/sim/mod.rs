@@ -8,3 +8,4 @@ pub mod camera;
 pub mod gripper;
 pub mod objects;
 pub mod scene;
+pub mod trial;

@@ -1,0 +1,364 @@
+//! Running simulated trials and recording them to the trial-log contract.
+//!
+//! Per attempt: render the scene, pick the target (isolated: the object; pile: the object the
+//! camera sees most of, usually the top of the pile), plan a grasp on its observed cloud (the
+//! annealing planner, or the network when a model is given), execute it, decide the outcome by a
+//! physical test, and record depth, camera info, joint states with the gripper width, TF and the
+//! events. In a pile, picked objects are removed; an emptied pile is dropped again, and so is a
+//! pile the robot failed on three times in a row (the operator resets it).
+//!
+//! The physical test (`docs/simulation.md`): (1) the approach from 10 cm back along the approach
+//! axis to the grasp pose is free of collision with the table and every object; (2) each finger
+//! closes from the planned opening until it touches the target (the object is pushed to the
+//! centre); a finger that reaches the centre plane touched nothing; (3) both pads touch, and for
+//! each pad a contact normal lies inside a friction cone of mu = 0.5 about the closing axis
+//! (antipodal): then the object is held through the lift and the attempt succeeds.
+
+use std::{
+    io::{Seek, Write},
+    sync::Arc,
+};
+
+use parry3d::{
+    math::{Pose, Rotation, Vector},
+    query::{Ray, RayCast},
+};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::{
+    annealing::{self, ObjectCloud, Params, WEIGHTS},
+    camera::{self, Camera},
+    gripper::{Grasp, Gripper},
+    objects::ObjectModel,
+    scene::{self, Scenario, Scene},
+};
+use crate::log::{
+    events::{Event, ExecutedGrasp, ObjectTruth, Outcome},
+    ros,
+    topics::TopicMap,
+    writer::{TrialWriter, WriterOptions},
+};
+
+/// Friction coefficient of the finger pads for the antipodal test.
+pub const FRICTION: f32 = 0.5;
+/// Objects per pile.
+pub const PILE_SIZE: usize = 5;
+/// Candidate grasps annealed per attempt by the planner.
+pub const PLANNER_CANDIDATES: usize = 24;
+
+/// Chooses a grasp for a target's observed cloud. The annealing planner implements it; the
+/// model-driven planner does too.
+pub trait Planner {
+    fn name(&self) -> String;
+    /// `points`/`normals`: the target's observed cloud (world frame); `target`: its index.
+    fn plan(&mut self, scene: &Scene, target: usize, points: &[Vector], normals: &[Vector], rng: &mut ChaCha8Rng) -> Option<Grasp>;
+}
+
+/// The simulated-annealing planner (works before any model exists).
+pub struct AnnealingPlanner {
+    pub gripper: Gripper,
+    pub params: Params,
+}
+
+impl Default for AnnealingPlanner {
+    fn default() -> Self {
+        AnnealingPlanner { gripper: Gripper::default(), params: Params { iterations: 80, ..Params::default() } }
+    }
+}
+
+impl Planner for AnnealingPlanner {
+    fn name(&self) -> String {
+        "annealing".into()
+    }
+    fn plan(&mut self, scene: &Scene, _target: usize, points: &[Vector], normals: &[Vector], rng: &mut ChaCha8Rng) -> Option<Grasp> {
+        if points.is_empty() {
+            return None;
+        }
+        let centre = points.iter().copied().sum::<Vector>() / points.len() as f32;
+        let cloud = ObjectCloud { points, normals, centre };
+        (0..PLANNER_CANDIDATES)
+            .filter_map(|_| {
+                let p = points[rng.random_range(0..points.len())];
+                annealing::anneal(&self.gripper, scene, &[], &cloud, p, &self.params, &WEIGHTS, rng)
+            })
+            .filter(|g| approach_clear(&self.gripper, scene, g))
+            .max_by(|a, b| a.quality.total_cmp(&b.quality))
+    }
+}
+
+/// What happened when a grasp was executed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Execution {
+    pub outcome: Outcome,
+    /// Opening when the fingers stopped (metres).
+    pub contact_width: f32,
+    pub reason: &'static str,
+}
+
+/// Whether the straight approach from 10 cm back along the approach axis to the grasp pose is
+/// free of collision with the table and every object.
+pub fn approach_clear(g: &Gripper, scene: &Scene, grasp: &Grasp) -> bool {
+    let pose = grasp.pose();
+    let approach = grasp.approach();
+    (0..=10).all(|k| {
+        let back = Pose::from_parts(pose.translation - approach * (0.1 * k as f32 / 10.0), pose.rotation);
+        !g.collides(scene, &back, grasp.width, &[])
+    })
+}
+
+/// Executes a grasp on `target` in `scene` (see the module doc for the test).
+pub fn execute(g: &Gripper, scene: &Scene, target: usize, grasp: &Grasp) -> Execution {
+    let pose = grasp.pose();
+    let fail = |contact_width: f32, reason| Execution { outcome: Outcome::Failure, contact_width, reason };
+    if !approach_clear(g, scene, grasp) {
+        return fail(grasp.width, "approach collides");
+    }
+    // Each finger closes until it touches the target (the object is pushed to the centre, or the
+    // gripper complies), in 1 mm steps.
+    let mut offsets = [0.0f32; 2];
+    for (i, side) in [-1.0f32, 1.0].into_iter().enumerate() {
+        let mut a = grasp.width / 2.0;
+        let touches = |a: f32| {
+            let (local, cuboid) = g.finger(side, a);
+            Gripper::box_touches(scene, target, &(pose * local), &cuboid)
+        };
+        while a > 0.0 && !touches(a) {
+            a -= 0.001;
+        }
+        if a <= 0.0 {
+            offsets[i] = 0.0;
+        } else {
+            offsets[i] = (a + 0.001).min(grasp.width / 2.0);
+        }
+    }
+    let contact = offsets[0] + offsets[1];
+    if offsets.iter().all(|a| *a <= 0.0) {
+        return fail(0.0, "closed on nothing");
+    }
+    if offsets.iter().any(|a| *a <= 0.0) {
+        return fail(contact, "one finger does not touch the object");
+    }
+    // Antipodal check: rays from a 3 x 3 grid over each finger pad, along the closing axis, must
+    // meet the object within 3 mm of the pad, and one such contact per pad must lie inside the
+    // friction cone.
+    let o = &scene.objects[target];
+    let closing = grasp.closing();
+    let x_axis = grasp.rotation * Vector::X;
+    let approach = grasp.approach();
+    let cos_cone = 1.0 / (1.0 + FRICTION * FRICTION).sqrt();
+    for (i, side) in [-1.0f32, 1.0].into_iter().enumerate() {
+        let mut inside_cone = false;
+        for (u, v) in (0..9).map(|k| (k % 3, k / 3)) {
+            let pad = pose.translation
+                + closing * (side * (offsets[i] + 0.002))
+                + x_axis * ((u as f32 - 1.0) * 0.4 * g.finger_width)
+                + approach * ((v as f32 - 1.0) * 0.4 * g.finger_depth);
+            let ray = Ray::new(pad, closing * -side);
+            if let Some(hit) = o.solid.shape.cast_ray_and_get_normal(&o.pose, &ray, 0.005, true) {
+                inside_cone |= hit.normal.dot(closing).abs() >= cos_cone;
+            }
+        }
+        if !inside_cone {
+            return fail(contact, "contact outside the friction cone");
+        }
+    }
+    Execution { outcome: Outcome::Success, contact_width: contact, reason: "held" }
+}
+
+/// Trial settings.
+pub struct TrialSpec {
+    pub scenario: Scenario,
+    pub attempts: u32,
+    pub seed: u64,
+    pub objects: Vec<Arc<ObjectModel>>,
+}
+
+/// One recorded attempt, for the summary the command prints.
+#[derive(Debug, Clone)]
+pub struct AttemptResult {
+    pub attempt: u32,
+    pub class: String,
+    pub object_id: String,
+    pub outcome: Outcome,
+    pub reason: &'static str,
+    pub quality: Option<f32>,
+}
+
+const MS: u64 = 1_000_000;
+/// Log start time (2026-01-01T00:00:00Z), so simulated logs have plausible stamps.
+pub const T0: u64 = 1_767_225_600_000_000_000;
+/// Length of one attempt in the log.
+pub const ATTEMPT_NS: u64 = 3_000 * MS;
+const JOINT: f64 = 0.0;
+
+fn tf(parent: &str, child: &str, t: u64, pose: &Pose) -> ros::TransformStamped {
+    let (p, q) = (pose.translation, pose.rotation);
+    ros::TransformStamped {
+        header: ros::Header { stamp: ros::Time::from_ns(t), frame_id: parent.into() },
+        child_frame_id: child.into(),
+        transform: ros::Transform {
+            translation: ros::Vector3 { x: p.x as f64, y: p.y as f64, z: p.z as f64 },
+            rotation: ros::Quaternion { x: q.x as f64, y: q.y as f64, z: q.z as f64, w: q.w as f64 },
+        },
+    }
+}
+
+fn camera_info(cam: &Camera, frame: &str) -> ros::CameraInfo {
+    let k = cam.k;
+    let (fx, fy, cx, cy) = (k.fx as f64, k.fy as f64, k.cx as f64, k.cy as f64);
+    ros::CameraInfo {
+        header: ros::Header { stamp: ros::Time::default(), frame_id: frame.into() },
+        height: k.height,
+        width: k.width,
+        distortion_model: "plumb_bob".into(),
+        d: vec![0.0; 5],
+        k: [fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0],
+        r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+        p: [fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0],
+        ..Default::default()
+    }
+}
+
+fn new_scene(spec: &TrialSpec, rng: &mut ChaCha8Rng) -> Result<Scene, String> {
+    let pick = |rng: &mut ChaCha8Rng| Arc::clone(&spec.objects[rng.random_range(0..spec.objects.len())]);
+    match spec.scenario {
+        Scenario::Isolated => scene::isolated(pick(rng), rng),
+        Scenario::Pile => scene::pile((0..PILE_SIZE).map(|_| pick(rng)).collect(), rng),
+    }
+}
+
+/// Runs a trial and records it. Returns what happened per attempt.
+pub fn run<W: Write + Seek>(w: W, spec: &TrialSpec, planner: &mut dyn Planner) -> Result<(W, Vec<AttemptResult>), String> {
+    let topics = TopicMap::default();
+    let mcap_err = |e: mcap::McapError| format!("writing the log: {e}");
+    let mut out = TrialWriter::new(w, &topics, WriterOptions::default(), false).map_err(mcap_err)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
+    let cam = Camera::rig();
+    let gripper = Gripper::default();
+    let (base, tool) = (topics.frames.base.clone(), topics.frames.tool.clone());
+    let optical = "camera_depth_optical_frame";
+    out.tf(T0, &ros::TfMessage { transforms: vec![tf(&base, optical, T0, &cam.pose)] }, true).map_err(mcap_err)?;
+    let info = camera_info(&cam, optical);
+    let home = Pose::from_parts(Vector::new(0.3, 0.0, 0.45), Rotation::from_rotation_x(std::f32::consts::PI));
+    let mut scene = new_scene(spec, &mut rng)?;
+    let mut results = Vec::new();
+    let mut failures_in_a_row = 0;
+    for n in 1..=spec.attempts {
+        if scene.objects.is_empty() {
+            scene = new_scene(spec, &mut rng)?;
+        }
+        let t0 = T0 + (n as u64 - 1) * ATTEMPT_NS;
+        let objects: Vec<ObjectTruth> = scene
+            .objects
+            .iter()
+            .map(|o| ObjectTruth { id: o.model().id.clone(), class: o.model().class.clone(), extra: Default::default() })
+            .collect();
+        let start = Event::AttemptStart { attempt: n, scenario: Some(spec.scenario.name().into()), objects, extra: Default::default() };
+        out.event(t0, &start).map_err(mcap_err)?;
+        out.camera_info(t0 + MS, &info).map_err(mcap_err)?;
+        let frame = camera::render(&scene, &cam, Some(rng.random()));
+        let mm = frame.to_mm();
+        let data: Vec<u8> = mm.iter().flat_map(|v| v.to_le_bytes()).collect();
+        let t_depth = t0 + 200 * MS;
+        let img = ros::Image {
+            header: ros::Header { stamp: ros::Time::from_ns(t_depth), frame_id: optical.into() },
+            height: frame.height,
+            width: frame.width,
+            encoding: "16UC1".into(),
+            is_bigendian: 0,
+            step: frame.width * 2,
+            data: &data,
+        };
+        out.depth(t_depth, &img).map_err(mcap_err)?;
+        // The target: the object with the most visible points.
+        let target = (0..scene.objects.len())
+            .max_by_key(|k| frame.hits.iter().zip(&frame.depth_m).filter(|(h, d)| h.is_some_and(|h| h.object == *k as i32) && d.is_finite()).count())
+            .unwrap_or(0);
+        let (points, normals) = camera::object_points(&frame, &cam, target);
+        let planned = planner.plan(&scene, target, &points, &normals, &mut rng);
+        let execution = planned.map(|g| execute(&gripper, &scene, target, &g));
+        let (outcome, reason) = execution.map_or((Outcome::Failure, "no grasp found"), |e| (e.outcome, e.reason));
+        // Timeline: 0.6 s to the pre-grasp, 1.0 s at the grasp, close until 1.3 s, lift until 2.0 s, release.
+        let t_grasp = t0 + 1_000 * MS;
+        let grasp_pose = planned.map(|g| g.pose());
+        let open = planned.map_or(gripper.max_opening, |g| g.width) as f64;
+        let closed = execution.map_or(0.0, |e| if e.outcome == Outcome::Success { e.contact_width as f64 } else { 0.0 });
+        for k in 0..=150u64 {
+            let t = t0 + 300 * MS + k * 16 * MS;
+            let s = (t - t0) as f64 / 1e9;
+            let width = if s < 1.0 {
+                gripper.max_opening as f64 + (open - gripper.max_opening as f64) * (s / 1.0)
+            } else if s < 1.3 {
+                open + (closed - open) * ((s - 1.0) / 0.3)
+            } else if s < 2.3 {
+                closed
+            } else {
+                gripper.max_opening as f64
+            };
+            let js = ros::JointState {
+                header: ros::Header { stamp: ros::Time::from_ns(t), frame_id: String::new() },
+                name: vec![topics.gripper.joint.clone()],
+                position: vec![width + JOINT],
+                velocity: vec![],
+                effort: vec![],
+            };
+            out.joint_state(t, &js).map_err(mcap_err)?;
+            let tool_pose = match grasp_pose {
+                Some(gp) => {
+                    let pre = Pose::from_parts(gp.translation - gp.rotation * Vector::Z * 0.1, gp.rotation);
+                    let lift = Pose::from_parts(gp.translation + Vector::Z * 0.15, gp.rotation);
+                    if s < 0.6 {
+                        home.lerp(&pre, (s / 0.6) as f32)
+                    } else if s < 1.0 {
+                        pre.lerp(&gp, ((s - 0.6) / 0.4) as f32)
+                    } else if s < 1.3 {
+                        gp
+                    } else if s < 2.0 {
+                        gp.lerp(&lift, ((s - 1.3) / 0.7) as f32)
+                    } else {
+                        lift.lerp(&home, ((s - 2.0) / 0.8).min(1.0) as f32)
+                    }
+                }
+                None => home,
+            };
+            out.tf(t, &ros::TfMessage { transforms: vec![tf(&base, &tool, t, &tool_pose)] }, false).map_err(mcap_err)?;
+        }
+        if let Some(g) = planned {
+            let q = g.xyzw();
+            let grasp = ExecutedGrasp {
+                frame: base.clone(),
+                position: [g.position.x as f64, g.position.y as f64, g.position.z as f64],
+                orientation_xyzw: [q[0] as f64, q[1] as f64, q[2] as f64, q[3] as f64],
+                width: g.width as f64,
+            };
+            out.event(t_grasp, &Event::Grasp { attempt: n, grasp }).map_err(mcap_err)?;
+        }
+        let target_model = Arc::clone(scene.objects[target].model());
+        let end = Event::AttemptEnd { attempt: n, outcome: Some(outcome), object_id: Some(target_model.id.clone()), extra: Default::default() };
+        out.event(t0 + ATTEMPT_NS - MS, &end).map_err(mcap_err)?;
+        results.push(AttemptResult {
+            attempt: n,
+            class: target_model.class.clone(),
+            object_id: target_model.id.clone(),
+            outcome,
+            reason,
+            quality: planned.map(|g| g.quality),
+        });
+        failures_in_a_row = if outcome == Outcome::Success { 0 } else { failures_in_a_row + 1 };
+        match spec.scenario {
+            Scenario::Pile if outcome == Outcome::Success => {
+                scene.objects.remove(target);
+            }
+            // The operator resets a pile the robot is stuck on.
+            Scenario::Pile if failures_in_a_row >= 3 => {
+                scene = new_scene(spec, &mut rng)?;
+                failures_in_a_row = 0;
+            }
+            Scenario::Pile => {}
+            Scenario::Isolated => scene = new_scene(spec, &mut rng)?,
+        }
+    }
+    let w = out.finish().map_err(mcap_err)?;
+    Ok((w, results))
+}
