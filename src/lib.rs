@@ -5,7 +5,10 @@
 //! - [`info`]: what a log holds, for `graspcaps info`.
 
 pub mod dataset;
+pub mod grasp;
 pub mod info;
 pub mod log;
+pub mod model;
 pub mod perception;
+pub mod replay;
 pub mod sim;

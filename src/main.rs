@@ -35,6 +35,24 @@ enum Command {
         #[arg(long)]
         linear: bool,
     },
+    /// Replay each attempt's depth frame through perception and the network: predicted class with
+    /// votes, the chosen grasp and the time taken. Results are cached next to the log.
+    Replay {
+        log: PathBuf,
+        /// The ONNX model (default: the bundled models/graspcaps.onnx).
+        #[arg(long)]
+        model: Option<PathBuf>,
+        #[arg(long)]
+        json: bool,
+        /// Permutations of 1024 points per attempt (majority vote).
+        #[arg(long, default_value_t = 8)]
+        permutations: usize,
+        /// Recompute even when a matching cache exists.
+        #[arg(long)]
+        no_cache: bool,
+        #[arg(long)]
+        topics: Option<PathBuf>,
+    },
     /// Run a simulated trial and record it as a trial log.
     Simulate {
         #[arg(long, value_enum)]
@@ -165,9 +183,83 @@ fn simulate(scenario: graspcaps::sim::scene::Scenario, attempts: u32, seed: u64,
     Ok(())
 }
 
+/// The bundled model: `models/graspcaps.onnx` under the working directory, else in the source tree.
+fn default_model() -> PathBuf {
+    let here = PathBuf::from("models/graspcaps.onnx");
+    if here.exists() { here } else { PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/graspcaps.onnx") }
+}
+
+fn load_topics(topics: Option<PathBuf>) -> Result<TopicMap, String> {
+    Ok(topics.map(|p| TopicMap::load(&p)).transpose().map_err(|e| e.to_string())?.unwrap_or_default())
+}
+
+fn replay(log: PathBuf, model: Option<PathBuf>, json: bool, permutations: usize, no_cache: bool, topics: Option<PathBuf>) -> Result<(), String> {
+    use graspcaps::{grasp::Settings, model::Model, replay};
+    let options = ReadOptions { topics: load_topics(topics)?, ..Default::default() };
+    let log = TrialLog::open(&log, &options).map_err(|e| e.to_string())?;
+    let model = Model::load(&model.unwrap_or_else(default_model)).map_err(|e| e.to_string())?;
+    let settings = Settings { permutations, ..Settings::default() };
+    let show = !json && std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let r = replay::replay(&log, &model, &settings, 1, !no_cache, &mut |done, total| {
+        if show {
+            eprint!("\rreplaying {done}/{total} attempts");
+        }
+    });
+    if show {
+        eprintln!();
+    }
+    if json {
+        let attempts: Vec<serde_json::Value> = r
+            .attempts
+            .iter()
+            .map(|a| {
+                serde_json::json!({
+                    "attempt": a.attempt,
+                    "predicted_class": a.predicted_class,
+                    "votes": a.votes.iter().map(|(c, n)| (c.clone(), serde_json::json!(n))).collect::<serde_json::Map<_, _>>(),
+                    "grasp": a.grasp,
+                    "problem": a.problem,
+                    "ms": a.ms,
+                })
+            })
+            .collect();
+        println!("{}", serde_json::json!({"model": r.model, "model_sha256": r.model_sha256, "attempts": attempts}));
+        return Ok(());
+    }
+    println!("{} with {} ({} {}, held-out accuracy {})", log.path().display(), r.model, model.meta.arch, model.meta.preset,
+        model.meta.test_accuracy.map_or("unknown".into(), |a| format!("{:.1}%", a * 100.0)));
+    for (a, rec) in r.attempts.iter().zip(&log.attempts) {
+        let truth = if rec.classes.is_empty() { "-".to_string() } else { rec.classes.join(",") };
+        let votes: Vec<String> = a.votes.iter().filter(|(_, n)| *n > 0).map(|(c, n)| format!("{c} {n}")).collect();
+        print!("  attempt {:>3}  true {truth:<20} predicted {:<20} votes [{}]", a.attempt, a.predicted_class.as_deref().unwrap_or("-"), votes.join(", "));
+        match &a.grasp {
+            Some(g) => print!(
+                "  grasp ({:.3}, {:.3}, {:.3}) m q ({:.3}, {:.3}, {:.3}, {:.3}) width {:.3} m quality {:.2}{}",
+                g.position[0], g.position[1], g.position[2],
+                g.orientation_xyzw[0], g.orientation_xyzw[1], g.orientation_xyzw[2], g.orientation_xyzw[3],
+                g.width, g.quality,
+                if g.fallback_rank > 0 { format!(" (fallback {})", g.fallback_rank) } else { String::new() }
+            ),
+            None => print!("  no grasp"),
+        }
+        if let Some(p) = &a.problem {
+            print!("  ({p})");
+        }
+        println!("  {:.0} ms", a.ms);
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
+        Command::Replay { log, model, json, permutations, no_cache, topics } => match replay(log, model, json, permutations, no_cache, topics) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        },
         Command::Simulate { scenario, attempts, seed, out, catalog } => match simulate(scenario, attempts, seed, out, catalog) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {

@@ -160,6 +160,11 @@ impl McapFile {
         self.map.is_empty()
     }
 
+    /// The fingerprint of the file's bytes.
+    pub fn fingerprint(&self) -> String {
+        super::fingerprint(&self.map)
+    }
+
     /// The Statistics record, when the file has one.
     pub fn statistics(&self) -> Option<&records::Statistics> {
         self.summary.as_ref().and_then(|s| s.stats.as_ref())

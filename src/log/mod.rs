@@ -165,6 +165,20 @@ pub struct TrialLog {
     pub end_ns: Option<u64>,
     pub segmented_by: Option<SegmentedBy>,
     pub topics: TopicMap,
+    /// Identifies the log's content (see [`fingerprint`]): keys caches and label journals.
+    pub fingerprint: String,
+}
+
+/// A fingerprint of a log's bytes: SHA-256 over its length and its first and last MiB. Cheap on
+/// large logs, and it changes whenever a recording is rewritten or appended to.
+pub fn fingerprint(bytes: &[u8]) -> String {
+    use sha2::Digest;
+    let mut h = sha2::Sha256::new();
+    h.update((bytes.len() as u64).to_le_bytes());
+    let mib = 1 << 20;
+    h.update(&bytes[..bytes.len().min(mib)]);
+    h.update(&bytes[bytes.len().saturating_sub(mib)..]);
+    format!("{:x}", h.finalize())[..32].to_string()
 }
 
 impl TrialLog {
@@ -319,6 +333,7 @@ impl TrialLog {
             .map(|w| resolve(w, &depth_frames, &camera_infos, &gripper, &joint_states, &tf, frames, &mut warnings))
             .collect();
         Ok(TrialLog {
+            fingerprint: file.fingerprint(),
             file,
             channels,
             attempts,

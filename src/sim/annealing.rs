@@ -152,11 +152,16 @@ fn perturb(rot: Rotation, sigma: f32, rng: &mut impl Rng) -> Rotation {
 /// The executable pose of a grasp at `point` with `rotation` and `width`: the deepest
 /// collision-free insertion depth, or `None` when every depth collides.
 pub fn place(g: &Gripper, scene: &Scene, ignore: &[usize], point: Vector, rotation: Rotation, width: f32) -> Option<Pose> {
+    place_with(g, point, rotation, |pose| g.collides(scene, pose, width, ignore))
+}
+
+/// [`place`] with any collision test (the grasp selector tests against a point cloud).
+pub fn place_with(g: &Gripper, point: Vector, rotation: Rotation, collides: impl Fn(&Pose) -> bool) -> Option<Pose> {
     let approach = rotation * Vector::Z;
     let steps = (g.finger_depth / DEPTH_STEP).round() as u32;
     (0..=steps).map(|k| g.finger_depth / 2.0 - k as f32 * DEPTH_STEP).find_map(|d| {
         let pose = Pose::from_parts(point + approach * d, rotation);
-        (!g.collides(scene, &pose, width, ignore)).then_some(pose)
+        (!collides(&pose)).then_some(pose)
     })
 }
 

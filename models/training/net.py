@@ -1,0 +1,172 @@
+"""GraspCaps (paper section 3) and its ablated baseline, in PyTorch.
+
+Shapes: input points [B, 1024, 3] (normalised, canonical Morton order). Outputs, all per point i of
+the input: reconstruction [B, 1024, 3], quaternion [B, 1024, 4] (x, y, z, w; unit), quality
+[B, 1024] in [0, 1], width [B, 1024] in metres; plus class scores [B, 8] (capsule norms for
+GraspCaps, softmax probabilities for the baseline).
+"""
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+CLASSES = ["box", "vertical_cylinder", "horizontal_cylinder", "sphere", "cutlery", "flat", "mug", "bowl"]
+POINTS = 1024
+MAX_OPENING = 0.08
+
+# Presets: "paper" is the paper's network; "cpu" is the documented reduction that trains on two
+# CPU cores in this project's time budget (models/README.md).
+PRESETS = {
+    "paper": dict(k=20, feature_stride=1, edge=(64, 64, 128, 256), emb=1024, caps_fc=256, primary=(16, 4), digit=30, head=(512, 1024)),
+    # feature_stride 4: the k-NN graphs are built on every 4th point of the canonical order (256
+    # points); the heads still answer for all 1024.
+    "cpu": dict(k=16, feature_stride=4, edge=(32, 32, 64, 128), emb=256, caps_fc=128, primary=(16, 4), digit=16, head=(256, 512)),
+}
+
+
+def knn(x, k):
+    """Indices of the k nearest neighbours of every point; x: [B, C, N] -> [B, N, k]."""
+    inner = -2 * torch.matmul(x.transpose(2, 1), x)
+    sq = torch.sum(x ** 2, dim=1, keepdim=True)
+    neg_dist = -sq - inner - sq.transpose(2, 1)
+    return neg_dist.topk(k=k, dim=-1)[1]
+
+
+def edge_features(x, k):
+    """DGCNN edge features (x_j - x_i, x_i): [B, C, N] -> [B, 2C, N, k]."""
+    b, c, n = x.shape
+    idx = knn(x, k)
+    base = torch.arange(0, b, device=x.device).view(-1, 1, 1) * n
+    idx = (idx + base).view(-1)
+    xt = x.transpose(2, 1).contiguous()
+    neigh = xt.view(b * n, -1)[idx, :].view(b, n, k, c)
+    centre = xt.view(b, n, 1, c).expand(-1, -1, k, -1)
+    return torch.cat((neigh - centre, centre), dim=3).permute(0, 3, 1, 2).contiguous()
+
+
+class EdgeConv(nn.Module):
+    def __init__(self, cin, cout, k):
+        super().__init__()
+        self.k = k
+        self.conv = nn.Sequential(nn.Conv2d(2 * cin, cout, 1, bias=False), nn.BatchNorm2d(cout), nn.LeakyReLU(0.2))
+
+    def forward(self, x):
+        return self.conv(edge_features(x, self.k)).max(dim=-1)[0]
+
+
+class Dgcnn(nn.Module):
+    """Feature extraction: four EdgeConv layers, concatenated, shared MLP, max-pooled."""
+
+    def __init__(self, k, edge, emb, stride=1):
+        super().__init__()
+        self.stride = stride
+        chans = [3] + list(edge)
+        self.layers = nn.ModuleList(EdgeConv(chans[i], chans[i + 1], k) for i in range(4))
+        self.mlp = nn.Sequential(nn.Conv1d(sum(edge), emb, 1, bias=False), nn.BatchNorm1d(emb), nn.LeakyReLU(0.2))
+
+    def forward(self, pts):
+        x = pts[:, :: self.stride, :].transpose(2, 1)
+        feats = []
+        for layer in self.layers:
+            x = layer(x)
+            feats.append(x)
+        return self.mlp(torch.cat(feats, dim=1)).max(dim=-1)[0]
+
+
+def squash(s, dim=-1):
+    n2 = (s ** 2).sum(dim=dim, keepdim=True)
+    return n2 / (1 + n2) * s / torch.sqrt(n2 + 1e-8)
+
+
+class Capsules(nn.Module):
+    """FC (sigmoid) -> primary capsules -> class capsules by routing by agreement (3 iterations)."""
+
+    def __init__(self, emb, fc, primary, digit, classes=len(CLASSES), iterations=3):
+        super().__init__()
+        self.np, self.dp = primary
+        self.fc = nn.Linear(emb, fc)
+        self.primary = nn.Linear(fc, self.np * self.dp)
+        self.W = nn.Parameter(0.05 * torch.randn(1, self.np, classes, digit, self.dp))
+        self.classes, self.iterations = classes, iterations
+
+    def forward(self, feat):
+        u = squash(self.primary(torch.sigmoid(self.fc(feat))).view(-1, self.np, self.dp))
+        u_hat = torch.matmul(self.W, u[:, :, None, :, None]).squeeze(-1)  # [B, np, classes, digit]
+        b = torch.zeros(u_hat.shape[:3], device=feat.device)
+        for i in range(self.iterations):
+            c = F.softmax(b, dim=2)
+            v = squash((c.unsqueeze(-1) * u_hat).sum(dim=1))  # [B, classes, digit]
+            if i < self.iterations - 1:
+                b = b + (u_hat * v.unsqueeze(1)).sum(dim=-1)
+        return v
+
+
+def head(cin, hidden, out):
+    return nn.Sequential(nn.Linear(cin, hidden[0]), nn.LeakyReLU(0.2), nn.Linear(hidden[0], hidden[1]), nn.LeakyReLU(0.2), nn.Linear(hidden[1], out))
+
+
+class Heads(nn.Module):
+    """Reconstruction, quaternion, quality and width heads; output i belongs to input point i."""
+
+    def __init__(self, cin, hidden):
+        super().__init__()
+        self.recon = head(cin, hidden, POINTS * 3)
+        self.quat = head(cin, hidden, POINTS * 4)
+        self.quality = head(cin, hidden, POINTS)
+        self.width = head(cin, hidden, POINTS)
+
+    def forward(self, z):
+        recon = self.recon(z).view(-1, POINTS, 3)
+        quat = F.normalize(self.quat(z).view(-1, POINTS, 4), dim=-1)
+        quality = torch.sigmoid(self.quality(z))
+        width = MAX_OPENING * torch.sigmoid(self.width(z))
+        return recon, quat, quality, width
+
+
+class GraspCaps(nn.Module):
+    def __init__(self, preset="cpu"):
+        super().__init__()
+        p = PRESETS[preset]
+        self.preset = preset
+        self.features = Dgcnn(p["k"], p["edge"], p["emb"], p["feature_stride"])
+        self.capsules = Capsules(p["emb"], p["caps_fc"], p["primary"], p["digit"])
+        self.heads = Heads(len(CLASSES) * p["digit"], p["head"])
+
+    def forward(self, pts, target=None):
+        v = self.capsules(self.features(pts))
+        scores = v.norm(dim=-1)
+        # The winning capsule (by norm, or the true class while training) is kept, the rest masked.
+        winner = scores.argmax(dim=1) if target is None else target
+        mask = F.one_hot(winner, len(CLASSES)).to(v.dtype).unsqueeze(-1)
+        recon, quat, quality, width = self.heads((v * mask).flatten(1))
+        return scores, recon, quat, quality, width
+
+    def trunk(self):
+        return [self.features, self.capsules]
+
+
+class Baseline(nn.Module):
+    """The paper's ablation: the same network without the capsule layer. A DGCNN classifier
+    (MLP 512 -> 256 -> 8) whose 256-wide hidden layer feeds the same four heads."""
+
+    def __init__(self, preset="cpu"):
+        super().__init__()
+        p = PRESETS[preset]
+        self.preset = preset
+        self.features = Dgcnn(p["k"], p["edge"], p["emb"], p["feature_stride"])
+        self.hidden = nn.Sequential(nn.Linear(p["emb"], 512), nn.LeakyReLU(0.2), nn.Linear(512, 256), nn.LeakyReLU(0.2))
+        self.classify = nn.Linear(256, len(CLASSES))
+        self.heads = Heads(256, p["head"])
+
+    def forward(self, pts, target=None):
+        h = self.hidden(self.features(pts))
+        scores = F.softmax(self.classify(h), dim=1)
+        recon, quat, quality, width = self.heads(h)
+        return scores, recon, quat, quality, width
+
+    def trunk(self):
+        return [self.features, self.hidden, self.classify]
+
+
+def build(arch, preset):
+    return {"graspcaps": GraspCaps, "baseline": Baseline}[arch](preset)

@@ -1,0 +1,271 @@
+//! From network outputs to one executable grasp (paper section 5): several permutations of the
+//! object cloud, a majority vote on the class (more permutations drawn on a tie), the fitness
+//! (quality) smoothed over each point's neighbourhood with a Gaussian, the best point's grasp put
+//! back in metres in the base and camera frames, and checked with the gripper model against the
+//! scene cloud, falling back to the next best point when it collides.
+
+use nalgebra::{Isometry3, Point3};
+use parry3d::math::{Pose, Rotation, Vector};
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::{
+    model::{Model, ModelError, Prediction},
+    perception::{cloud::Plane, prepare},
+    sim::gripper::Gripper,
+};
+
+/// Selection settings.
+#[derive(Debug, Clone, Copy)]
+pub struct Settings {
+    /// Permutations of 1024 points fed to the network.
+    pub permutations: usize,
+    /// Extra permutations drawn, one at a time, while the vote is tied.
+    pub max_tie_breaks: usize,
+    /// Gaussian smoothing radius (sigma, metres).
+    pub smoothing_sigma: f32,
+    /// Candidate points tried, best smoothed quality first.
+    pub max_candidates: usize,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings { permutations: 8, max_tie_breaks: 8, smoothing_sigma: 0.01, max_candidates: 64 }
+    }
+}
+
+/// The chosen grasp.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct ChosenGrasp {
+    /// Gripper origin in the base frame (metres).
+    pub position: [f64; 3],
+    pub orientation_xyzw: [f64; 4],
+    /// Gripper origin in the camera optical frame.
+    pub position_camera: [f64; 3],
+    pub width: f64,
+    /// Smoothed quality at the grasp point.
+    pub quality: f64,
+    pub frame: String,
+    /// 0 when the best point was collision-free; k when the k best collided.
+    pub fallback_rank: usize,
+}
+
+/// What inference gave for one object.
+#[derive(Debug, Clone, Serialize)]
+pub struct Inference {
+    pub predicted_class: String,
+    /// Votes per class name.
+    pub votes: Vec<(String, u32)>,
+    /// The object points the network saw (base frame) and their smoothed fitness.
+    #[serde(skip)]
+    pub points: Vec<[f32; 3]>,
+    #[serde(skip)]
+    pub fitness: Vec<f32>,
+    pub grasp: Option<ChosenGrasp>,
+    /// Why there is no grasp, when there is none.
+    pub no_grasp: Option<String>,
+}
+
+/// Gaussian smoothing of per-point values over neighbours within 3 sigma.
+pub fn smooth(points: &[[f32; 3]], values: &[f32], sigma: f32) -> Vec<f32> {
+    let r2 = (3.0 * sigma).powi(2);
+    let inv = 1.0 / (2.0 * sigma * sigma);
+    points
+        .iter()
+        .map(|p| {
+            let (mut num, mut den) = (0.0f32, 0.0f32);
+            for (q, v) in points.iter().zip(values) {
+                let d2 = (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2);
+                if d2 <= r2 {
+                    let w = (-d2 * inv).exp();
+                    num += w * v;
+                    den += w;
+                }
+            }
+            if den > 0.0 { num / den } else { 0.0 }
+        })
+        .collect()
+}
+
+/// Majority vote; `None` on a tie for the top.
+pub fn vote(predictions: &[Prediction], classes: usize) -> (Vec<u32>, Option<usize>) {
+    let mut votes = vec![0u32; classes];
+    for p in predictions {
+        votes[p.class().min(classes - 1)] += 1;
+    }
+    let top = *votes.iter().max().unwrap_or(&0);
+    let winners: Vec<usize> = (0..classes).filter(|c| votes[*c] == top).collect();
+    (votes.clone(), (winners.len() == 1).then(|| winners[0]))
+}
+
+/// Whether the gripper at `pose` with opening `width` has any obstacle point inside one of its
+/// boxes, or reaches below the table plane.
+pub fn collides_with_cloud(g: &Gripper, pose: &Pose, width: f32, obstacles: &[[f32; 3]], table: Option<&Plane>) -> bool {
+    for (local, cuboid) in g.boxes(width) {
+        let world = *pose * local;
+        let h = cuboid.half_extents;
+        if let Some(plane) = table {
+            for i in 0..8 {
+                let c = Vector::new(if i & 1 == 0 { -h.x } else { h.x }, if i & 2 == 0 { -h.y } else { h.y }, if i & 4 == 0 { -h.z } else { h.z });
+                let p = world.transform_point(c);
+                if plane.height(&[p.x, p.y, p.z]) < 0.0 {
+                    return true;
+                }
+            }
+        }
+        for o in obstacles {
+            let l = world.inverse_transform_point(Vector::new(o[0], o[1], o[2]));
+            if l.x.abs() <= h.x && l.y.abs() <= h.y && l.z.abs() <= h.z {
+                return true;
+            }
+        }
+    }
+    false
+}
+
+/// Runs the model on an object cloud and chooses a grasp. `scene` holds the obstacle points
+/// (everything the camera saw above the table, the object included).
+#[allow(clippy::too_many_arguments)]
+pub fn infer(
+    model: &Model,
+    object: &[[f32; 3]],
+    scene: &[[f32; 3]],
+    table: Option<&Plane>,
+    camera_pose: &Isometry3<f64>,
+    frame: &str,
+    settings: &Settings,
+    rng: &mut impl Rng,
+) -> Result<Inference, String> {
+    let classes = model.meta.classes.len();
+    let mut prepared = Vec::new();
+    for _ in 0..settings.permutations.max(1) {
+        prepared.push(prepare::prepare(object, rng)?);
+    }
+    let run = |p: &[prepare::Prepared]| -> Result<Vec<Prediction>, ModelError> {
+        model.run(&p.iter().map(|x| x.points.clone()).collect::<Vec<_>>())
+    };
+    let mut predictions = run(&prepared).map_err(|e| e.to_string())?;
+    let (mut votes, mut winner) = vote(&predictions, classes);
+    let mut extra = 0;
+    while winner.is_none() && extra < settings.max_tie_breaks {
+        let p = prepare::prepare(object, rng)?;
+        predictions.extend(run(std::slice::from_ref(&p)).map_err(|e| e.to_string())?);
+        prepared.push(p);
+        (votes, winner) = vote(&predictions, classes);
+        extra += 1;
+    }
+    // Still tied: the highest summed score among the tied classes.
+    let winner = winner.unwrap_or_else(|| {
+        let top = *votes.iter().max().unwrap_or(&0);
+        (0..classes)
+            .filter(|c| votes[*c] == top)
+            .max_by(|a, b| {
+                let s = |c: usize| predictions.iter().map(|p| p.scores[c]).sum::<f32>();
+                s(*a).total_cmp(&s(*b))
+            })
+            .unwrap_or(0)
+    });
+    // Per source point: the mean quality over the winning permutations, and the grasp of the one
+    // that rated it highest.
+    let mut sum = vec![0.0f32; object.len()];
+    let mut count = vec![0u32; object.len()];
+    let mut best: Vec<Option<(f32, [f32; 4], f32)>> = vec![None; object.len()];
+    for (prep, pred) in prepared.iter().zip(&predictions).filter(|(_, p)| p.class() == winner) {
+        for (i, &src) in prep.source.iter().enumerate() {
+            let q = pred.quality[i];
+            sum[src] += q;
+            count[src] += 1;
+            if best[src].is_none_or(|b| q > b.0) {
+                best[src] = Some((q, pred.quaternion[i], pred.width[i]));
+            }
+        }
+    }
+    let seen: Vec<usize> = (0..object.len()).filter(|i| count[*i] > 0).collect();
+    let points: Vec<[f32; 3]> = seen.iter().map(|i| object[*i]).collect();
+    let raw: Vec<f32> = seen.iter().map(|i| sum[*i] / count[*i] as f32).collect();
+    let fitness = smooth(&points, &raw, settings.smoothing_sigma);
+    let mut order: Vec<usize> = (0..points.len()).collect();
+    order.sort_by(|a, b| fitness[*b].total_cmp(&fitness[*a]));
+    let gripper = Gripper::default();
+    let obstacles = voxel_subsample(scene, 0.004);
+    let mut grasp = None;
+    for (rank, &k) in order.iter().take(settings.max_candidates).enumerate() {
+        let (_, q, width) = best[seen[k]].expect("seen points have a grasp");
+        let rotation = Rotation::from_xyzw(q[0], q[1], q[2], q[3]).normalize();
+        let p = points[k];
+        let point = Vector::new(p[0], p[1], p[2]);
+        let width = width.clamp(gripper.min_opening, gripper.max_opening);
+        if let Some(pose) = crate::sim::annealing::place_with(&gripper, point, rotation, |pose| collides_with_cloud(&gripper, pose, width, &obstacles, table)) {
+            let t = pose.translation;
+            let cam = camera_pose.inverse() * Point3::new(t.x as f64, t.y as f64, t.z as f64);
+            grasp = Some(ChosenGrasp {
+                position: [t.x as f64, t.y as f64, t.z as f64],
+                orientation_xyzw: [rotation.x as f64, rotation.y as f64, rotation.z as f64, rotation.w as f64],
+                position_camera: [cam.x, cam.y, cam.z],
+                width: width as f64,
+                quality: fitness[k] as f64,
+                frame: frame.to_string(),
+                fallback_rank: rank,
+            });
+            break;
+        }
+    }
+    let no_grasp = grasp.is_none().then(|| format!("the {} best points all collide with the scene", order.len().min(settings.max_candidates)));
+    Ok(Inference {
+        predicted_class: model.meta.classes.get(winner).cloned().unwrap_or_default(),
+        votes: model.meta.classes.iter().cloned().zip(votes).collect(),
+        points,
+        fitness,
+        grasp,
+        no_grasp,
+    })
+}
+
+/// One point per occupied voxel (the first seen).
+pub fn voxel_subsample(points: &[[f32; 3]], voxel: f32) -> Vec<[f32; 3]> {
+    let mut seen = std::collections::HashSet::new();
+    points
+        .iter()
+        .filter(|p| seen.insert(((p[0] / voxel).floor() as i32, (p[1] / voxel).floor() as i32, (p[2] / voxel).floor() as i32)))
+        .copied()
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn smoothing_spreads_a_peak_and_keeps_a_constant() {
+        let pts: Vec<[f32; 3]> = (0..50).map(|i| [i as f32 * 0.002, 0.0, 0.0]).collect();
+        let flat = smooth(&pts, &[0.5; 50], 0.01);
+        assert!(flat.iter().all(|v| (v - 0.5).abs() < 1e-6));
+        let mut spike = vec![0.0; 50];
+        spike[25] = 1.0;
+        let s = smooth(&pts, &spike, 0.01);
+        assert!(s[25] < 1.0 && s[25] > s[20] && s[20] > 0.0 && s[0] == 0.0);
+    }
+
+    #[test]
+    fn votes_and_ties() {
+        let p = |c: usize| Prediction {
+            scores: (0..3).map(|i| if i == c { 0.9 } else { 0.1 }).collect(),
+            quaternion: vec![],
+            quality: vec![],
+            width: vec![],
+            reconstruction: vec![],
+        };
+        assert_eq!(vote(&[p(1), p(1), p(2)], 3), (vec![0, 2, 1], Some(1)));
+        assert_eq!(vote(&[p(0), p(2)], 3).1, None);
+    }
+
+    #[test]
+    fn cloud_collision_sees_points_in_the_fingers_and_the_table() {
+        let g = Gripper::default();
+        let down = Pose::from_parts(Vector::new(0.0, 0.0, 0.1), Rotation::from_rotation_x(std::f32::consts::PI));
+        assert!(!collides_with_cloud(&g, &down, 0.06, &[[0.0, 0.0, 0.1]], None), "a point between the fingers");
+        assert!(collides_with_cloud(&g, &down, 0.06, &[[0.0, 0.036, 0.1]], None), "a point in a finger");
+        let table = Plane { normal: [0.0, 0.0, 1.0], d: 0.09 };
+        assert!(collides_with_cloud(&g, &down, 0.06, &[], Some(&table)));
+    }
+}

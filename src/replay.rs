@@ -1,0 +1,155 @@
+//! Replaying a log's attempts through perception and the network: per attempt the depth frame
+//! becomes a cloud, the table is removed, the target object is segmented (the cluster nearest
+//! the executed grasp, else the largest), and [`grasp::infer`] predicts the class and chooses the
+//! grasp. Results are cached next to the log, keyed by the log's fingerprint, the model's hash
+//! and the settings, so a second replay (and the review UI) is instant.
+
+use std::{
+    path::{Path, PathBuf},
+    time::Instant,
+};
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::{
+    grasp::{self, ChosenGrasp, Settings},
+    log::{Attempt, TrialLog},
+    model::Model,
+    perception::cloud,
+};
+
+/// One attempt's replay.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct AttemptReplay {
+    pub attempt: u32,
+    pub predicted_class: Option<String>,
+    pub votes: Vec<(String, u32)>,
+    pub grasp: Option<ChosenGrasp>,
+    /// Why there is no prediction or no grasp.
+    pub problem: Option<String>,
+    pub ms: f64,
+    /// The object cloud (base frame) with its smoothed fitness, for display.
+    pub points: Vec<[f32; 3]>,
+    pub fitness: Vec<f32>,
+}
+
+/// A whole log's replay with one model.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct Replay {
+    pub model: String,
+    pub model_sha256: String,
+    pub log_fingerprint: String,
+    pub settings_key: String,
+    pub attempts: Vec<AttemptReplay>,
+}
+
+/// Where a log's replay cache lives.
+pub fn cache_path(log: &Path) -> PathBuf {
+    let mut name = log.file_name().map(|n| n.to_os_string()).unwrap_or_default();
+    name.push(".graspcaps-cache.json");
+    log.with_file_name(name)
+}
+
+fn settings_key(s: &Settings, seed: u64) -> String {
+    format!("perm{}-tie{}-sigma{}-cand{}-seed{seed}-v1", s.permutations, s.max_tie_breaks, s.smoothing_sigma, s.max_candidates)
+}
+
+/// Replays one attempt.
+pub fn attempt(log: &TrialLog, a: &Attempt, model: &Model, settings: &Settings, seed: u64) -> AttemptReplay {
+    let start = Instant::now();
+    let mut out = AttemptReplay {
+        attempt: a.attempt,
+        predicted_class: None,
+        votes: Vec::new(),
+        grasp: None,
+        problem: None,
+        ms: 0.0,
+        points: Vec::new(),
+        fitness: Vec::new(),
+    };
+    let result = (|| -> Result<grasp::Inference, String> {
+        let depth = log.depth_image(a).map_err(|e| e.to_string())?;
+        let k = a.intrinsics.as_ref().ok_or("no camera info")?;
+        let pose = a.camera_pose.ok_or("no camera pose (TF from the base to the camera frame)")?;
+        let c = cloud::depth_to_cloud(&depth, k, &pose, 2)?;
+        let plane = cloud::fit_table(&c.points, 300, seed).ok_or("no table plane found")?;
+        let above = cloud::above_table(&c.points, &plane, 0.004);
+        let clusters = cloud::segment(&c.points, &above, 0.01, 40);
+        if clusters.is_empty() {
+            return Err("no object above the table".into());
+        }
+        let target = match &a.executed_grasp {
+            Some(g) => {
+                let d = |cl: &Vec<usize>| {
+                    cl.iter()
+                        .map(|i| {
+                            let p = c.points[*i];
+                            (p[0] as f64 - g.position[0]).powi(2) + (p[1] as f64 - g.position[1]).powi(2) + (p[2] as f64 - g.position[2]).powi(2)
+                        })
+                        .fold(f64::MAX, f64::min)
+                };
+                clusters.iter().min_by(|x, y| d(x).total_cmp(&d(y))).expect("non-empty")
+            }
+            None => &clusters[0],
+        };
+        let object: Vec<[f32; 3]> = target.iter().map(|i| c.points[*i]).collect();
+        let scene: Vec<[f32; 3]> = above.iter().map(|i| c.points[*i]).collect();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ a.attempt as u64);
+        let frame = log.topics.frames.base.clone();
+        grasp::infer(model, &object, &scene, Some(&plane), &pose, &frame, settings, &mut rng)
+    })();
+    match result {
+        Ok(inf) => {
+            out.predicted_class = Some(inf.predicted_class);
+            out.votes = inf.votes;
+            out.grasp = inf.grasp;
+            out.problem = inf.no_grasp;
+            out.points = inf.points;
+            out.fitness = inf.fitness;
+        }
+        Err(e) => out.problem = Some(e),
+    }
+    out.ms = start.elapsed().as_secs_f64() * 1e3;
+    out
+}
+
+/// Loads a cached replay when it matches the log, model and settings.
+pub fn cached(log: &TrialLog, model: &Model, settings: &Settings, seed: u64) -> Option<Replay> {
+    let text = std::fs::read_to_string(cache_path(log.path())).ok()?;
+    let r: Replay = serde_json::from_str(&text).ok()?;
+    (r.model_sha256 == model.sha256 && r.log_fingerprint == log.fingerprint && r.settings_key == settings_key(settings, seed)).then_some(r)
+}
+
+/// Replays every attempt (or takes the cache), calling `progress(done, total)` as it goes, and
+/// writes the cache. A cache that cannot be written is not an error (the log may be read-only).
+pub fn replay(log: &TrialLog, model: &Model, settings: &Settings, seed: u64, use_cache: bool, progress: &mut dyn FnMut(usize, usize)) -> Replay {
+    if use_cache {
+        if let Some(r) = cached(log, model, settings, seed) {
+            progress(r.attempts.len(), r.attempts.len());
+            return r;
+        }
+    }
+    let total = log.attempts.len();
+    let mut attempts = Vec::with_capacity(total);
+    for (i, a) in log.attempts.iter().enumerate() {
+        attempts.push(attempt(log, a, model, settings, seed));
+        progress(i + 1, total);
+    }
+    let r = Replay {
+        model: model.path().display().to_string(),
+        model_sha256: model.sha256.clone(),
+        log_fingerprint: log.fingerprint.clone(),
+        settings_key: settings_key(settings, seed),
+        attempts,
+    };
+    if let Ok(text) = serde_json::to_string(&r) {
+        let path = cache_path(log.path());
+        let tmp = path.with_extension("json.tmp");
+        if std::fs::write(&tmp, text).is_ok() {
+            let _ = std::fs::rename(&tmp, &path);
+        }
+    }
+    r
+}
