@@ -48,7 +48,10 @@ fn peak_heap_during(f: impl FnOnce()) -> usize {
 }
 
 fn bench(c: &mut Criterion) {
-    let mb: u64 = std::env::var("GRASPCAPS_BENCH_LOG_MB").ok().and_then(|v| v.parse().ok()).unwrap_or(1024);
+    let mb: u64 = std::env::var("GRASPCAPS_BENCH_LOG_MB")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1024);
     let frame = 640 * 480 * 2;
     let frames_per_attempt = 10u32;
     let attempts = ((mb << 20) / (frame * frames_per_attempt as u64)).max(1) as u32;
@@ -58,18 +61,34 @@ fn bench(c: &mut Criterion) {
         height: 480,
         frames_per_attempt,
         joint_samples: 100,
-        writer: WriterOptions { compression: None, chunk_size: 4 << 20, summary: true },
+        writer: WriterOptions {
+            compression: None,
+            chunk_size: 4 << 20,
+            summary: true,
+        },
         ..Default::default()
     };
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("big.mcap");
     let t = Instant::now();
-    synthetic::write(std::io::BufWriter::new(std::fs::File::create(&path).unwrap()), &spec).unwrap();
+    synthetic::write(
+        std::io::BufWriter::new(std::fs::File::create(&path).unwrap()),
+        &spec,
+    )
+    .unwrap();
     let size = std::fs::metadata(&path).unwrap().len();
-    eprintln!("wrote {} ({:.0} MB, {attempts} attempts) in {:.1} s", path.display(), size as f64 / 1e6, t.elapsed().as_secs_f64());
+    eprintln!(
+        "wrote {} ({:.0} MB, {attempts} attempts) in {:.1} s",
+        path.display(),
+        size as f64 / 1e6,
+        t.elapsed().as_secs_f64()
+    );
 
     let indexed = ReadOptions::default();
-    let linear = ReadOptions { force_linear: true, ..Default::default() };
+    let linear = ReadOptions {
+        force_linear: true,
+        ..Default::default()
+    };
     let open = |o: &ReadOptions| {
         let log = TrialLog::open(&path, o).unwrap();
         assert_eq!(log.attempts.len(), attempts as usize);
@@ -100,7 +119,10 @@ fn bench(c: &mut Criterion) {
         t.elapsed().as_secs_f64() / 3.0
     };
     let (ti, tl) = (time(&indexed), time(&linear));
-    eprintln!("open + list: indexed {ti:.3} s, linear {tl:.3} s; linear/indexed = {:.2}", tl / ti);
+    eprintln!(
+        "open + list: indexed {ti:.3} s, linear {tl:.3} s; linear/indexed = {:.2}",
+        tl / ti
+    );
 }
 
 criterion_group!(benches, bench);

@@ -28,7 +28,9 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("render");
     g.throughput(Throughput::Elements(640 * 480));
     g.sample_size(10);
-    g.bench_function("pile_640x480_rays", |b| b.iter(|| black_box(camera::render(&pile, &cam, Some(3)))));
+    g.bench_function("pile_640x480_rays", |b| {
+        b.iter(|| black_box(camera::render(&pile, &cam, Some(3))))
+    });
     g.finish();
 
     let mug = cat.iter().find(|o| o.class == "mug").unwrap();
@@ -36,16 +38,32 @@ fn bench(c: &mut Criterion) {
     let frame = camera::render_rect(&iso, &cam, camera::object_rect(&iso, &cam, 0, 4), Some(1));
     let (pts, normals) = camera::object_points(&frame, &cam, 0);
     let centre = pts.iter().copied().sum::<Vector>() / pts.len() as f32;
-    let cloud = ObjectCloud { points: &pts, normals: &normals, centre };
+    let cloud = ObjectCloud {
+        points: &pts,
+        normals: &normals,
+        centre,
+    };
     let gripper = Gripper::default();
-    let params = Params { iterations: 40, ..Params::default() };
+    let params = Params {
+        iterations: 40,
+        ..Params::default()
+    };
     let mut g = c.benchmark_group("annealing");
     g.throughput(Throughput::Elements(1));
     g.bench_function("grasp_40_iterations", |b| {
         let mut k = 0usize;
         b.iter(|| {
             k += 1;
-            black_box(annealing::anneal(&gripper, &iso, &[], &cloud, pts[k * 31 % pts.len()], &params, &WEIGHTS, &mut rng))
+            black_box(annealing::anneal(
+                &gripper,
+                &iso,
+                &[],
+                &cloud,
+                pts[k * 31 % pts.len()],
+                &params,
+                &WEIGHTS,
+                &mut rng,
+            ))
         })
     });
     g.finish();
@@ -67,7 +85,10 @@ fn bench(c: &mut Criterion) {
     // Extrapolation from a timed batch on both cores, as the command runs it.
     let batch = 64;
     let t = Instant::now();
-    let small = dataset::Spec { samples_per_class: batch / 8, ..dataset::Spec::default() };
+    let small = dataset::Spec {
+        samples_per_class: batch / 8,
+        ..dataset::Spec::default()
+    };
     black_box(dataset::generate(&cat, &small, &|| {}).unwrap());
     let per = t.elapsed().as_secs_f64() / batch as f64;
     eprintln!(
@@ -79,7 +100,10 @@ fn bench(c: &mut Criterion) {
     if std::env::var("GRASPCAPS_BENCH_FULL_DATASET").is_ok() {
         let t = Instant::now();
         black_box(dataset::generate(&cat, &spec, &|| {}).unwrap());
-        eprintln!("dataset: the default size took {:.1} min", t.elapsed().as_secs_f64() / 60.0);
+        eprintln!(
+            "dataset: the default size took {:.1} min",
+            t.elapsed().as_secs_f64() / 60.0
+        );
     }
 }
 

@@ -44,7 +44,10 @@ impl Default for Spec {
             grasps_per_view: 120,
             seed: 1,
             train_share: 0.7,
-            annealing: Params { iterations: 40, ..Params::default() },
+            annealing: Params {
+                iterations: 40,
+                ..Params::default()
+            },
         }
     }
 }
@@ -71,7 +74,9 @@ pub struct Sample {
 pub fn object_split(objects: &[Arc<ObjectModel>], train_share: f64, seed: u64) -> Vec<bool> {
     let mut test = vec![false; objects.len()];
     for class in CLASSES {
-        let mut idx: Vec<usize> = (0..objects.len()).filter(|i| objects[*i].class == class).collect();
+        let mut idx: Vec<usize> = (0..objects.len())
+            .filter(|i| objects[*i].class == class)
+            .collect();
         idx.sort_by(|a, b| objects[*a].id.cmp(&objects[*b].id));
         idx.shuffle(&mut ChaCha8Rng::seed_from_u64(seed ^ 0x5111));
         let n_train = ((idx.len() as f64) * train_share).round() as usize;
@@ -89,7 +94,11 @@ pub fn point_targets(points_m: &[Vector], grasps: &[Grasp]) -> (Vec<[f32; 4]>, V
     let mut quality = Vec::with_capacity(points_m.len());
     let mut width = Vec::with_capacity(points_m.len());
     for p in points_m {
-        match grasps.iter().map(|g| ((g.point - *p).length_squared(), g)).min_by(|a, b| a.0.total_cmp(&b.0)) {
+        match grasps
+            .iter()
+            .map(|g| ((g.point - *p).length_squared(), g))
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+        {
             Some((d2, g)) => {
                 let mut q = g.xyzw();
                 if q[3] < 0.0 {
@@ -110,8 +119,16 @@ pub fn point_targets(points_m: &[Vector], grasps: &[Grasp]) -> (Vec<[f32; 4]>, V
 }
 
 /// Generates sample `index` (of class `label`) from `object`.
-pub fn sample(objects: &[Arc<ObjectModel>], object: usize, label: usize, test: bool, spec: &Spec, index: usize) -> Result<Sample, String> {
-    let mut rng = ChaCha8Rng::seed_from_u64(spec.seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ index as u64);
+pub fn sample(
+    objects: &[Arc<ObjectModel>],
+    object: usize,
+    label: usize,
+    test: bool,
+    spec: &Spec,
+    index: usize,
+) -> Result<Sample, String> {
+    let mut rng =
+        ChaCha8Rng::seed_from_u64(spec.seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ index as u64);
     let cam = Camera::rig();
     let gripper = Gripper::default();
     for _attempt in 0..10 {
@@ -127,11 +144,24 @@ pub fn sample(objects: &[Arc<ObjectModel>], object: usize, label: usize, test: b
         let sampled: Vec<Vector> = prep.source.iter().map(|i| pts[*i]).collect();
         let sampled_normals: Vec<Vector> = prep.source.iter().map(|i| normals[*i]).collect();
         let centre = sampled.iter().copied().sum::<Vector>() / sampled.len() as f32;
-        let cloud = ObjectCloud { points: &sampled, normals: &sampled_normals, centre };
+        let cloud = ObjectCloud {
+            points: &sampled,
+            normals: &sampled_normals,
+            centre,
+        };
         let grasps: Vec<Grasp> = (0..spec.grasps_per_view)
             .filter_map(|_| {
                 let p = sampled[rng.random_range(0..sampled.len())];
-                annealing::anneal(&gripper, &s, &[], &cloud, p, &spec.annealing, &WEIGHTS, &mut rng)
+                annealing::anneal(
+                    &gripper,
+                    &s,
+                    &[],
+                    &cloud,
+                    p,
+                    &spec.annealing,
+                    &WEIGHTS,
+                    &mut rng,
+                )
             })
             .collect();
         let (quaternion, quality, width) = point_targets(&sampled, &grasps);
@@ -148,19 +178,33 @@ pub fn sample(objects: &[Arc<ObjectModel>], object: usize, label: usize, test: b
             grasps_found: grasps.len(),
         });
     }
-    Err(format!("object {}: no view with enough points in 10 tries", objects[object].id))
+    Err(format!(
+        "object {}: no view with enough points in 10 tries",
+        objects[object].id
+    ))
 }
 
 /// The (object, label, test) of every sample: classes balanced, each class's samples split
 /// 70/30 and drawn round-robin from that class's train or test objects.
-pub fn plan(objects: &[Arc<ObjectModel>], spec: &Spec) -> Result<Vec<(usize, usize, bool)>, String> {
+pub fn plan(
+    objects: &[Arc<ObjectModel>],
+    spec: &Spec,
+) -> Result<Vec<(usize, usize, bool)>, String> {
     let split = object_split(objects, spec.train_share, spec.seed);
     let mut out = Vec::new();
     for (label, class) in CLASSES.iter().enumerate() {
-        let of = |test: bool| -> Vec<usize> { (0..objects.len()).filter(|i| objects[*i].class == *class && split[*i] == test).collect() };
+        let of = |test: bool| -> Vec<usize> {
+            (0..objects.len())
+                .filter(|i| objects[*i].class == *class && split[*i] == test)
+                .collect()
+        };
         let (train, test) = (of(false), of(true));
         if train.is_empty() || test.is_empty() {
-            return Err(format!("class {class} needs objects in both splits (has {} train, {} test)", train.len(), test.len()));
+            return Err(format!(
+                "class {class} needs objects in both splits (has {} train, {} test)",
+                train.len(),
+                test.len()
+            ));
         }
         let n_train = ((spec.samples_per_class as f64) * spec.train_share).round() as usize;
         for k in 0..spec.samples_per_class {
@@ -173,7 +217,11 @@ pub fn plan(objects: &[Arc<ObjectModel>], spec: &Spec) -> Result<Vec<(usize, usi
 }
 
 /// Generates every sample, in parallel, calling `progress` after each.
-pub fn generate(objects: &[Arc<ObjectModel>], spec: &Spec, progress: &(dyn Fn() + Sync)) -> Result<Vec<Sample>, String> {
+pub fn generate(
+    objects: &[Arc<ObjectModel>],
+    spec: &Spec,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Vec<Sample>, String> {
     for o in objects {
         if class_index(&o.class).is_none() {
             return Err(format!("object {} has unknown class {}", o.id, o.class));
@@ -199,7 +247,12 @@ fn f32_bytes<'a>(v: impl Iterator<Item = &'a f32>) -> Vec<u8> {
 }
 
 /// Writes samples as safetensors with the layout of `docs/dataset.md`.
-pub fn write(path: &Path, samples: &[Sample], objects: &[Arc<ObjectModel>], spec: &Spec) -> Result<(), String> {
+pub fn write(
+    path: &Path,
+    samples: &[Sample],
+    objects: &[Arc<ObjectModel>],
+    spec: &Spec,
+) -> Result<(), String> {
     let n = samples.len();
     let points = f32_bytes(samples.iter().flat_map(|s| s.points.iter().flatten()));
     let quats = f32_bytes(samples.iter().flat_map(|s| s.quaternion.iter().flatten()));
@@ -207,8 +260,14 @@ pub fn write(path: &Path, samples: &[Sample], objects: &[Arc<ObjectModel>], spec
     let width = f32_bytes(samples.iter().flat_map(|s| s.width.iter()));
     let centre = f32_bytes(samples.iter().flat_map(|s| s.centre.iter()));
     let scale = f32_bytes(samples.iter().map(|s| &s.scale));
-    let label: Vec<u8> = samples.iter().flat_map(|s| (s.label as i64).to_le_bytes()).collect();
-    let object: Vec<u8> = samples.iter().flat_map(|s| (s.object as i64).to_le_bytes()).collect();
+    let label: Vec<u8> = samples
+        .iter()
+        .flat_map(|s| (s.label as i64).to_le_bytes())
+        .collect();
+    let object: Vec<u8> = samples
+        .iter()
+        .flat_map(|s| (s.object as i64).to_le_bytes())
+        .collect();
     let split: Vec<u8> = samples.iter().map(|s| s.test as u8).collect();
     let tensors = vec![
         ("points", view(Dtype::F32, vec![n, POINTS, 3], &points)?),
@@ -223,16 +282,35 @@ pub fn write(path: &Path, samples: &[Sample], objects: &[Arc<ObjectModel>], spec
     ];
     let mut meta = HashMap::new();
     meta.insert("format".to_string(), "graspcaps-dataset-1".to_string());
-    meta.insert("classes".to_string(), serde_json::to_string(&CLASSES).expect("json"));
-    meta.insert("objects".to_string(), serde_json::to_string(&objects.iter().map(|o| &o.id).collect::<Vec<_>>()).expect("json"));
+    meta.insert(
+        "classes".to_string(),
+        serde_json::to_string(&CLASSES).expect("json"),
+    );
+    meta.insert(
+        "objects".to_string(),
+        serde_json::to_string(&objects.iter().map(|o| &o.id).collect::<Vec<_>>()).expect("json"),
+    );
     meta.insert("seed".to_string(), spec.seed.to_string());
-    meta.insert("grasps_per_view".to_string(), spec.grasps_per_view.to_string());
-    meta.insert("annealing_iterations".to_string(), spec.annealing.iterations.to_string());
+    meta.insert(
+        "grasps_per_view".to_string(),
+        spec.grasps_per_view.to_string(),
+    );
+    meta.insert(
+        "annealing_iterations".to_string(),
+        spec.annealing.iterations.to_string(),
+    );
     meta.insert("point_order".to_string(), "morton-10bit-xyz".to_string());
-    meta.insert("normalisation".to_string(), "centre (mean x, mean y, mid z) in base frame, divide by max |coord|".to_string());
-    meta.insert("quaternion_order".to_string(), "x,y,z,w (w >= 0), gripper frame in base frame".to_string());
+    meta.insert(
+        "normalisation".to_string(),
+        "centre (mean x, mean y, mid z) in base frame, divide by max |coord|".to_string(),
+    );
+    meta.insert(
+        "quaternion_order".to_string(),
+        "x,y,z,w (w >= 0), gripper frame in base frame".to_string(),
+    );
     meta.insert("width_unit".to_string(), "m".to_string());
-    safetensors::serialize_to_file(tensors, Some(meta), path).map_err(|e| format!("{}: cannot write: {e}", path.display()))
+    safetensors::serialize_to_file(tensors, Some(meta), path)
+        .map_err(|e| format!("{}: cannot write: {e}", path.display()))
 }
 
 #[cfg(test)]
@@ -248,9 +326,16 @@ mod tests {
         for class in CLASSES {
             let ids: Vec<usize> = (0..cat.len()).filter(|i| cat[*i].class == class).collect();
             let test = ids.iter().filter(|i| a[**i]).count();
-            assert!(test >= 3 && test <= 4, "{class}: {test} of {} in test", ids.len());
+            assert!(
+                test >= 3 && test <= 4,
+                "{class}: {test} of {} in test",
+                ids.len()
+            );
         }
-        let spec = Spec { samples_per_class: 10, ..Spec::default() };
+        let spec = Spec {
+            samples_per_class: 10,
+            ..Spec::default()
+        };
         let plan = plan(&cat, &spec).unwrap();
         assert_eq!(plan.len(), 80);
         for (object, label, test) in &plan {
@@ -263,14 +348,36 @@ mod tests {
     #[test]
     fn samples_have_targets_on_every_point_and_repeat_for_a_seed() {
         let cat = builtin_catalog();
-        let spec = Spec { samples_per_class: 1, grasps_per_view: 12, annealing: Params { iterations: 20, ..Params::default() }, ..Spec::default() };
+        let spec = Spec {
+            samples_per_class: 1,
+            grasps_per_view: 12,
+            annealing: Params {
+                iterations: 20,
+                ..Params::default()
+            },
+            ..Spec::default()
+        };
         let mug = cat.iter().position(|o| o.class == "mug").unwrap();
         let s = sample(&cat, mug, 6, false, &spec, 3).unwrap();
-        assert_eq!((s.points.len(), s.quaternion.len(), s.quality.len(), s.width.len()), (POINTS, POINTS, POINTS, POINTS));
+        assert_eq!(
+            (
+                s.points.len(),
+                s.quaternion.len(),
+                s.quality.len(),
+                s.width.len()
+            ),
+            (POINTS, POINTS, POINTS, POINTS)
+        );
         assert!(s.grasps_found > 0);
         assert!(s.quality.iter().all(|q| (0.0..=1.0).contains(q)));
         assert!(s.quality.iter().any(|q| *q > 0.1));
-        assert!(s.quaternion.iter().all(|q| ((q.iter().map(|v| v * v).sum::<f32>()) - 1.0).abs() < 1e-4 && q[3] >= 0.0));
+        assert!(
+            s.quaternion
+                .iter()
+                .all(
+                    |q| ((q.iter().map(|v| v * v).sum::<f32>()) - 1.0).abs() < 1e-4 && q[3] >= 0.0
+                )
+        );
         let again = sample(&cat, mug, 6, false, &spec, 3).unwrap();
         assert_eq!(s.points, again.points);
         assert_eq!(s.quality, again.quality);
@@ -279,7 +386,16 @@ mod tests {
     #[test]
     fn written_file_reads_back() {
         let cat = builtin_catalog();
-        let spec = Spec { samples_per_class: 2, grasps_per_view: 4, annealing: Params { iterations: 5, ..Params::default() }, train_share: 0.5, ..Spec::default() };
+        let spec = Spec {
+            samples_per_class: 2,
+            grasps_per_view: 4,
+            annealing: Params {
+                iterations: 5,
+                ..Params::default()
+            },
+            train_share: 0.5,
+            ..Spec::default()
+        };
         let samples = generate(&cat, &spec, &|| {}).unwrap();
         assert_eq!(samples.len(), 16);
         let dir = tempfile::tempdir().unwrap();
@@ -289,9 +405,19 @@ mod tests {
         let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
         assert_eq!(st.tensor("points").unwrap().shape(), &[16, POINTS, 3]);
         assert_eq!(st.tensor("label").unwrap().shape(), &[16]);
-        let labels: Vec<i64> = st.tensor("label").unwrap().data().chunks(8).map(|b| i64::from_le_bytes(b.try_into().unwrap())).collect();
+        let labels: Vec<i64> = st
+            .tensor("label")
+            .unwrap()
+            .data()
+            .chunks(8)
+            .map(|b| i64::from_le_bytes(b.try_into().unwrap()))
+            .collect();
         for c in 0..8 {
-            assert_eq!(labels.iter().filter(|l| **l == c).count(), 2, "balanced classes");
+            assert_eq!(
+                labels.iter().filter(|l| **l == c).count(),
+                2,
+                "balanced classes"
+            );
         }
     }
 }

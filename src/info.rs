@@ -35,7 +35,10 @@ impl Info {
             read_mode: log.mode(),
             start_ns: log.start_ns,
             end_ns: log.end_ns,
-            duration_s: log.start_ns.zip(log.end_ns).map(|(a, b)| (b - a) as f64 / 1e9),
+            duration_s: log
+                .start_ns
+                .zip(log.end_ns)
+                .map(|(a, b)| (b - a) as f64 / 1e9),
             segmented_by: log.segmented_by,
             channels: log.channels.clone(),
             attempts: log
@@ -72,19 +75,47 @@ impl Info {
                 let _ = writeln!(s, "  time span: no messages");
             }
         }
-        let w = self.channels.iter().map(|c| c.topic.len()).max().unwrap_or(5).max(5);
-        let sw = self.channels.iter().map(|c| c.schema.len()).max().unwrap_or(6).max(6);
+        let w = self
+            .channels
+            .iter()
+            .map(|c| c.topic.len())
+            .max()
+            .unwrap_or(5)
+            .max(5);
+        let sw = self
+            .channels
+            .iter()
+            .map(|c| c.schema.len())
+            .max()
+            .unwrap_or(6)
+            .max(6);
         let _ = writeln!(s, "  channels ({}):", self.channels.len());
-        let _ = writeln!(s, "    {:<w$}  {:<sw$}  {:<9}  {:>8}", "topic", "schema", "encoding", "messages");
+        let _ = writeln!(
+            s,
+            "    {:<w$}  {:<sw$}  {:<9}  {:>8}",
+            "topic", "schema", "encoding", "messages"
+        );
         for c in &self.channels {
-            let _ = writeln!(s, "    {:<w$}  {:<sw$}  {:<9}  {:>8}", c.topic, c.schema, c.message_encoding, c.message_count);
+            let _ = writeln!(
+                s,
+                "    {:<w$}  {:<sw$}  {:<9}  {:>8}",
+                c.topic, c.schema, c.message_encoding, c.message_count
+            );
         }
         match self.segmented_by {
             Some(by) => {
                 let _ = writeln!(s, "  attempts ({}, split by {by}):", self.attempts.len());
-                let _ = writeln!(s, "    {:>3}  {:<9}  {:<28}  {:<8}  {}", "#", "scenario", "classes", "outcome", "depth frame (ns)");
+                let _ = writeln!(
+                    s,
+                    "    {:>3}  {:<9}  {:<28}  {:<8}  {}",
+                    "#", "scenario", "classes", "outcome", "depth frame (ns)"
+                );
                 for a in &self.attempts {
-                    let classes = if a.classes.is_empty() { "-".to_string() } else { a.classes.join(",") };
+                    let classes = if a.classes.is_empty() {
+                        "-".to_string()
+                    } else {
+                        a.classes.join(",")
+                    };
                     let _ = writeln!(
                         s,
                         "    {:>3}  {:<9}  {:<28}  {:<8}  {}",
@@ -92,7 +123,8 @@ impl Info {
                         a.scenario.as_deref().unwrap_or("-"),
                         classes,
                         a.outcome.map_or("-".to_string(), |o| o.to_string()),
-                        a.depth_time_ns.map_or("none".to_string(), |t| t.to_string())
+                        a.depth_time_ns
+                            .map_or("none".to_string(), |t| t.to_string())
                     );
                 }
             }

@@ -11,4 +11,5 @@ pub mod log;
 pub mod model;
 pub mod perception;
 pub mod replay;
+pub mod review;
 pub mod sim;

@@ -9,7 +9,11 @@ use graspcaps::{
 };
 
 #[derive(Parser)]
-#[command(name = "graspcaps", version, about = "Replay, review and report robot grasping trials recorded as ROS 2 MCAP logs")]
+#[command(
+    name = "graspcaps",
+    version,
+    about = "Replay, review and report robot grasping trials recorded as ROS 2 MCAP logs"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -34,6 +38,19 @@ enum Command {
         /// Ignore the summary section and scan the file linearly.
         #[arg(long)]
         linear: bool,
+    },
+    /// Review attempts in a terminal UI: step through them, label outcomes and true classes,
+    /// watch per-class statistics. Without arguments: the sample logs in trials/.
+    Review {
+        logs: Vec<PathBuf>,
+        /// The ONNX model for predictions (default: the bundled models/graspcaps.onnx).
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// Review without running the network.
+        #[arg(long)]
+        no_model: bool,
+        #[arg(long)]
+        topics: Option<PathBuf>,
     },
     /// Replay each attempt's depth frame through perception and the network: predicted class with
     /// votes, the chosen grasp and the time taken. Results are cached next to the log.
@@ -67,6 +84,9 @@ enum Command {
         /// Extra objects (TOML catalog of OBJ/STL meshes) added to the built-in ones.
         #[arg(long)]
         catalog: Option<PathBuf>,
+        /// Plan grasps with this ONNX model instead of the annealing planner.
+        #[arg(long)]
+        model: Option<PathBuf>,
     },
     /// Generate the simulated-annealing grasp dataset the model is trained on.
     Dataset {
@@ -112,7 +132,9 @@ fn expand(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
     Ok(out)
 }
 
-fn objects(catalog: Option<&std::path::Path>) -> Result<Vec<std::sync::Arc<graspcaps::sim::objects::ObjectModel>>, String> {
+fn objects(
+    catalog: Option<&std::path::Path>,
+) -> Result<Vec<std::sync::Arc<graspcaps::sim::objects::ObjectModel>>, String> {
     let mut objects = graspcaps::sim::objects::builtin_catalog();
     if let Some(c) = catalog {
         objects.extend(graspcaps::sim::objects::load_catalog(c)?);
@@ -120,19 +142,32 @@ fn objects(catalog: Option<&std::path::Path>) -> Result<Vec<std::sync::Arc<grasp
     Ok(objects)
 }
 
-fn dataset(out: PathBuf, seed: u64, per_class: usize, grasps: usize, iterations: u32, catalog: Option<PathBuf>) -> Result<(), String> {
+fn dataset(
+    out: PathBuf,
+    seed: u64,
+    per_class: usize,
+    grasps: usize,
+    iterations: u32,
+    catalog: Option<PathBuf>,
+) -> Result<(), String> {
     use graspcaps::{dataset, sim::annealing::Params};
     let objects = objects(catalog.as_deref())?;
     let spec = dataset::Spec {
         samples_per_class: per_class,
         grasps_per_view: grasps,
         seed,
-        annealing: Params { iterations, ..Params::default() },
+        annealing: Params {
+            iterations,
+            ..Params::default()
+        },
         ..Default::default()
     };
     let total = per_class * graspcaps::sim::objects::CLASSES.len();
     let bar = indicatif::ProgressBar::new(total as u64).with_style(
-        indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} views, {eta} left").expect("template"),
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} views, {eta} left",
+        )
+        .expect("template"),
     );
     let start = std::time::Instant::now();
     let samples = dataset::generate(&objects, &spec, &|| bar.inc(1))?;
@@ -152,13 +187,32 @@ fn dataset(out: PathBuf, seed: u64, per_class: usize, grasps: usize, iterations:
     Ok(())
 }
 
-fn simulate(scenario: graspcaps::sim::scene::Scenario, attempts: u32, seed: u64, out: PathBuf, catalog: Option<PathBuf>) -> Result<(), String> {
-    use graspcaps::sim::trial::{self, AnnealingPlanner, Planner};
-    let spec = trial::TrialSpec { scenario, attempts, seed, objects: objects(catalog.as_deref())? };
-    let mut planner = AnnealingPlanner::default();
-    let file = std::fs::File::create(&out).map_err(|e| format!("{}: cannot create: {e}", out.display()))?;
+fn simulate(
+    scenario: graspcaps::sim::scene::Scenario,
+    attempts: u32,
+    seed: u64,
+    out: PathBuf,
+    catalog: Option<PathBuf>,
+    model: Option<PathBuf>,
+) -> Result<(), String> {
+    use graspcaps::sim::trial::{self, AnnealingPlanner, ModelPlanner, Planner};
+    let spec = trial::TrialSpec {
+        scenario,
+        attempts,
+        seed,
+        objects: objects(catalog.as_deref())?,
+    };
+    let mut planner: Box<dyn Planner> = match model {
+        Some(m) => Box::new(ModelPlanner {
+            model: graspcaps::model::Model::load(&m).map_err(|e| e.to_string())?,
+            settings: Default::default(),
+        }),
+        None => Box::new(AnnealingPlanner::default()),
+    };
+    let file = std::fs::File::create(&out)
+        .map_err(|e| format!("{}: cannot create: {e}", out.display()))?;
     let start = std::time::Instant::now();
-    let (_, results) = trial::run(std::io::BufWriter::new(file), &spec, &mut planner)?;
+    let (_, results) = trial::run(std::io::BufWriter::new(file), &spec, planner.as_mut())?;
     for r in &results {
         println!(
             "attempt {:>3}  {:<20} {:<10} {:<8} {}{}",
@@ -167,10 +221,14 @@ fn simulate(scenario: graspcaps::sim::scene::Scenario, attempts: u32, seed: u64,
             r.object_id,
             r.outcome.to_string(),
             r.reason,
-            r.quality.map_or(String::new(), |q| format!(" (planned quality {q:.2})"))
+            r.quality
+                .map_or(String::new(), |q| format!(" (planned quality {q:.2})"))
         );
     }
-    let ok = results.iter().filter(|r| r.outcome == graspcaps::log::Outcome::Success).count();
+    let ok = results
+        .iter()
+        .filter(|r| r.outcome == graspcaps::log::Outcome::Success)
+        .count();
     println!(
         "{}: {} {} attempts with the {} planner, {ok} succeeded ({:.0}%), in {:.1} s",
         out.display(),
@@ -186,19 +244,40 @@ fn simulate(scenario: graspcaps::sim::scene::Scenario, attempts: u32, seed: u64,
 /// The bundled model: `models/graspcaps.onnx` under the working directory, else in the source tree.
 fn default_model() -> PathBuf {
     let here = PathBuf::from("models/graspcaps.onnx");
-    if here.exists() { here } else { PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/graspcaps.onnx") }
+    if here.exists() {
+        here
+    } else {
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/graspcaps.onnx")
+    }
 }
 
 fn load_topics(topics: Option<PathBuf>) -> Result<TopicMap, String> {
-    Ok(topics.map(|p| TopicMap::load(&p)).transpose().map_err(|e| e.to_string())?.unwrap_or_default())
+    Ok(topics
+        .map(|p| TopicMap::load(&p))
+        .transpose()
+        .map_err(|e| e.to_string())?
+        .unwrap_or_default())
 }
 
-fn replay(log: PathBuf, model: Option<PathBuf>, json: bool, permutations: usize, no_cache: bool, topics: Option<PathBuf>) -> Result<(), String> {
+fn replay(
+    log: PathBuf,
+    model: Option<PathBuf>,
+    json: bool,
+    permutations: usize,
+    no_cache: bool,
+    topics: Option<PathBuf>,
+) -> Result<(), String> {
     use graspcaps::{grasp::Settings, model::Model, replay};
-    let options = ReadOptions { topics: load_topics(topics)?, ..Default::default() };
+    let options = ReadOptions {
+        topics: load_topics(topics)?,
+        ..Default::default()
+    };
     let log = TrialLog::open(&log, &options).map_err(|e| e.to_string())?;
     let model = Model::load(&model.unwrap_or_else(default_model)).map_err(|e| e.to_string())?;
-    let settings = Settings { permutations, ..Settings::default() };
+    let settings = Settings {
+        permutations,
+        ..Settings::default()
+    };
     let show = !json && std::io::IsTerminal::is_terminal(&std::io::stderr());
     let r = replay::replay(&log, &model, &settings, 1, !no_cache, &mut |done, total| {
         if show {
@@ -223,22 +302,58 @@ fn replay(log: PathBuf, model: Option<PathBuf>, json: bool, permutations: usize,
                 })
             })
             .collect();
-        println!("{}", serde_json::json!({"model": r.model, "model_sha256": r.model_sha256, "attempts": attempts}));
+        println!(
+            "{}",
+            serde_json::json!({"model": r.model, "model_sha256": r.model_sha256, "attempts": attempts})
+        );
         return Ok(());
     }
-    println!("{} with {} ({} {}, held-out accuracy {})", log.path().display(), r.model, model.meta.arch, model.meta.preset,
-        model.meta.test_accuracy.map_or("unknown".into(), |a| format!("{:.1}%", a * 100.0)));
+    println!(
+        "{} with {} ({} {}, held-out accuracy {})",
+        log.path().display(),
+        r.model,
+        model.meta.arch,
+        model.meta.preset,
+        model
+            .meta
+            .test_accuracy
+            .map_or("unknown".into(), |a| format!("{:.1}%", a * 100.0))
+    );
     for (a, rec) in r.attempts.iter().zip(&log.attempts) {
-        let truth = if rec.classes.is_empty() { "-".to_string() } else { rec.classes.join(",") };
-        let votes: Vec<String> = a.votes.iter().filter(|(_, n)| *n > 0).map(|(c, n)| format!("{c} {n}")).collect();
-        print!("  attempt {:>3}  true {truth:<20} predicted {:<20} votes [{}]", a.attempt, a.predicted_class.as_deref().unwrap_or("-"), votes.join(", "));
+        let truth = if rec.classes.is_empty() {
+            "-".to_string()
+        } else {
+            rec.classes.join(",")
+        };
+        let votes: Vec<String> = a
+            .votes
+            .iter()
+            .filter(|(_, n)| *n > 0)
+            .map(|(c, n)| format!("{c} {n}"))
+            .collect();
+        print!(
+            "  attempt {:>3}  true {truth:<20} predicted {:<20} votes [{}]",
+            a.attempt,
+            a.predicted_class.as_deref().unwrap_or("-"),
+            votes.join(", ")
+        );
         match &a.grasp {
             Some(g) => print!(
                 "  grasp ({:.3}, {:.3}, {:.3}) m q ({:.3}, {:.3}, {:.3}, {:.3}) width {:.3} m quality {:.2}{}",
-                g.position[0], g.position[1], g.position[2],
-                g.orientation_xyzw[0], g.orientation_xyzw[1], g.orientation_xyzw[2], g.orientation_xyzw[3],
-                g.width, g.quality,
-                if g.fallback_rank > 0 { format!(" (fallback {})", g.fallback_rank) } else { String::new() }
+                g.position[0],
+                g.position[1],
+                g.position[2],
+                g.orientation_xyzw[0],
+                g.orientation_xyzw[1],
+                g.orientation_xyzw[2],
+                g.orientation_xyzw[3],
+                g.width,
+                g.quality,
+                if g.fallback_rank > 0 {
+                    format!(" (fallback {})", g.fallback_rank)
+                } else {
+                    String::new()
+                }
             ),
             None => print!("  no grasp"),
         }
@@ -250,33 +365,105 @@ fn replay(log: PathBuf, model: Option<PathBuf>, json: bool, permutations: usize,
     Ok(())
 }
 
+fn review(
+    logs: Vec<PathBuf>,
+    model: Option<PathBuf>,
+    no_model: bool,
+    topics: Option<PathBuf>,
+) -> Result<(), String> {
+    let logs = if logs.is_empty() {
+        let here = PathBuf::from("trials");
+        vec![if here.is_dir() {
+            here
+        } else {
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("trials")
+        }]
+    } else {
+        logs
+    };
+    let options = ReadOptions {
+        topics: load_topics(topics)?,
+        ..Default::default()
+    };
+    let opened = expand(&logs)?
+        .iter()
+        .map(|p| TrialLog::open(p, &options).map_err(|e| e.to_string()))
+        .collect::<Result<Vec<_>, _>>()?;
+    if !std::io::IsTerminal::is_terminal(&std::io::stdout()) {
+        return Err("review needs a terminal (stdout is not a TTY)".into());
+    }
+    let model = if no_model {
+        None
+    } else {
+        Some(model.unwrap_or_else(default_model))
+    };
+    graspcaps::review::run(opened, model, options)
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Replay { log, model, json, permutations, no_cache, topics } => match replay(log, model, json, permutations, no_cache, topics) {
+        Command::Review {
+            logs,
+            model,
+            no_model,
+            topics,
+        } => match review(logs, model, no_model, topics) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("error: {e}");
                 ExitCode::FAILURE
             }
         },
-        Command::Simulate { scenario, attempts, seed, out, catalog } => match simulate(scenario, attempts, seed, out, catalog) {
+        Command::Replay {
+            log,
+            model,
+            json,
+            permutations,
+            no_cache,
+            topics,
+        } => match replay(log, model, json, permutations, no_cache, topics) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("error: {e}");
                 ExitCode::FAILURE
             }
         },
-        Command::Dataset { out, seed, per_class, grasps, iterations, catalog } => {
-            match dataset(out, seed, per_class, grasps, iterations, catalog) {
-                Ok(()) => ExitCode::SUCCESS,
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    ExitCode::FAILURE
-                }
+        Command::Simulate {
+            scenario,
+            attempts,
+            seed,
+            out,
+            catalog,
+            model,
+        } => match simulate(scenario, attempts, seed, out, catalog, model) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
             }
-        }
-        Command::Info { logs, topics, json, fast, linear } => {
+        },
+        Command::Dataset {
+            out,
+            seed,
+            per_class,
+            grasps,
+            iterations,
+            catalog,
+        } => match dataset(out, seed, per_class, grasps, iterations, catalog) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        },
+        Command::Info {
+            logs,
+            topics,
+            json,
+            fast,
+            linear,
+        } => {
             let topics = match topics.map(|p| TopicMap::load(&p)).transpose() {
                 Ok(t) => t.unwrap_or_default(),
                 Err(e) => {
@@ -291,7 +478,12 @@ fn main() -> ExitCode {
                     return ExitCode::from(2);
                 }
             };
-            let options = ReadOptions { topics, validate_all: !fast, force_linear: linear, ..Default::default() };
+            let options = ReadOptions {
+                topics,
+                validate_all: !fast,
+                force_linear: linear,
+                ..Default::default()
+            };
             let mut failed = false;
             for f in files {
                 match TrialLog::open(&f, &options) {
@@ -309,7 +501,11 @@ fn main() -> ExitCode {
                     }
                 }
             }
-            if failed { ExitCode::FAILURE } else { ExitCode::SUCCESS }
+            if failed {
+                ExitCode::FAILURE
+            } else {
+                ExitCode::SUCCESS
+            }
         }
     }
 }

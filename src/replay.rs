@@ -47,17 +47,29 @@ pub struct Replay {
 
 /// Where a log's replay cache lives.
 pub fn cache_path(log: &Path) -> PathBuf {
-    let mut name = log.file_name().map(|n| n.to_os_string()).unwrap_or_default();
+    let mut name = log
+        .file_name()
+        .map(|n| n.to_os_string())
+        .unwrap_or_default();
     name.push(".graspcaps-cache.json");
     log.with_file_name(name)
 }
 
 fn settings_key(s: &Settings, seed: u64) -> String {
-    format!("perm{}-tie{}-sigma{}-cand{}-seed{seed}-v1", s.permutations, s.max_tie_breaks, s.smoothing_sigma, s.max_candidates)
+    format!(
+        "perm{}-tie{}-sigma{}-cand{}-seed{seed}-v1",
+        s.permutations, s.max_tie_breaks, s.smoothing_sigma, s.max_candidates
+    )
 }
 
 /// Replays one attempt.
-pub fn attempt(log: &TrialLog, a: &Attempt, model: &Model, settings: &Settings, seed: u64) -> AttemptReplay {
+pub fn attempt(
+    log: &TrialLog,
+    a: &Attempt,
+    model: &Model,
+    settings: &Settings,
+    seed: u64,
+) -> AttemptReplay {
     let start = Instant::now();
     let mut out = AttemptReplay {
         attempt: a.attempt,
@@ -72,7 +84,9 @@ pub fn attempt(log: &TrialLog, a: &Attempt, model: &Model, settings: &Settings, 
     let result = (|| -> Result<grasp::Inference, String> {
         let depth = log.depth_image(a).map_err(|e| e.to_string())?;
         let k = a.intrinsics.as_ref().ok_or("no camera info")?;
-        let pose = a.camera_pose.ok_or("no camera pose (TF from the base to the camera frame)")?;
+        let pose = a
+            .camera_pose
+            .ok_or("no camera pose (TF from the base to the camera frame)")?;
         let c = cloud::depth_to_cloud(&depth, k, &pose, 2)?;
         let plane = cloud::fit_table(&c.points, 300, seed).ok_or("no table plane found")?;
         let above = cloud::above_table(&c.points, &plane, 0.004);
@@ -86,11 +100,16 @@ pub fn attempt(log: &TrialLog, a: &Attempt, model: &Model, settings: &Settings, 
                     cl.iter()
                         .map(|i| {
                             let p = c.points[*i];
-                            (p[0] as f64 - g.position[0]).powi(2) + (p[1] as f64 - g.position[1]).powi(2) + (p[2] as f64 - g.position[2]).powi(2)
+                            (p[0] as f64 - g.position[0]).powi(2)
+                                + (p[1] as f64 - g.position[1]).powi(2)
+                                + (p[2] as f64 - g.position[2]).powi(2)
                         })
                         .fold(f64::MAX, f64::min)
                 };
-                clusters.iter().min_by(|x, y| d(x).total_cmp(&d(y))).expect("non-empty")
+                clusters
+                    .iter()
+                    .min_by(|x, y| d(x).total_cmp(&d(y)))
+                    .expect("non-empty")
             }
             None => &clusters[0],
         };
@@ -98,7 +117,16 @@ pub fn attempt(log: &TrialLog, a: &Attempt, model: &Model, settings: &Settings, 
         let scene: Vec<[f32; 3]> = above.iter().map(|i| c.points[*i]).collect();
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ a.attempt as u64);
         let frame = log.topics.frames.base.clone();
-        grasp::infer(model, &object, &scene, Some(&plane), &pose, &frame, settings, &mut rng)
+        grasp::infer(
+            model,
+            &object,
+            &scene,
+            Some(&plane),
+            &pose,
+            &frame,
+            settings,
+            &mut rng,
+        )
     })();
     match result {
         Ok(inf) => {
@@ -119,24 +147,21 @@ pub fn attempt(log: &TrialLog, a: &Attempt, model: &Model, settings: &Settings, 
 pub fn cached(log: &TrialLog, model: &Model, settings: &Settings, seed: u64) -> Option<Replay> {
     let text = std::fs::read_to_string(cache_path(log.path())).ok()?;
     let r: Replay = serde_json::from_str(&text).ok()?;
-    (r.model_sha256 == model.sha256 && r.log_fingerprint == log.fingerprint && r.settings_key == settings_key(settings, seed)).then_some(r)
+    (r.model_sha256 == model.sha256
+        && r.log_fingerprint == log.fingerprint
+        && r.settings_key == settings_key(settings, seed))
+    .then_some(r)
 }
 
-/// Replays every attempt (or takes the cache), calling `progress(done, total)` as it goes, and
-/// writes the cache. A cache that cannot be written is not an error (the log may be read-only).
-pub fn replay(log: &TrialLog, model: &Model, settings: &Settings, seed: u64, use_cache: bool, progress: &mut dyn FnMut(usize, usize)) -> Replay {
-    if use_cache {
-        if let Some(r) = cached(log, model, settings, seed) {
-            progress(r.attempts.len(), r.attempts.len());
-            return r;
-        }
-    }
-    let total = log.attempts.len();
-    let mut attempts = Vec::with_capacity(total);
-    for (i, a) in log.attempts.iter().enumerate() {
-        attempts.push(attempt(log, a, model, settings, seed));
-        progress(i + 1, total);
-    }
+/// Writes a log's replay cache. A cache that cannot be written is not an error (the log's folder
+/// may be read-only); the replay is returned either way.
+pub fn store(
+    log: &TrialLog,
+    model: &Model,
+    settings: &Settings,
+    seed: u64,
+    attempts: Vec<AttemptReplay>,
+) -> Replay {
     let r = Replay {
         model: model.path().display().to_string(),
         model_sha256: model.sha256.clone(),
@@ -152,4 +177,29 @@ pub fn replay(log: &TrialLog, model: &Model, settings: &Settings, seed: u64, use
         }
     }
     r
+}
+
+/// Replays every attempt (or takes the cache), calling `progress(done, total)` as it goes, and
+/// writes the cache.
+pub fn replay(
+    log: &TrialLog,
+    model: &Model,
+    settings: &Settings,
+    seed: u64,
+    use_cache: bool,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Replay {
+    if use_cache {
+        if let Some(r) = cached(log, model, settings, seed) {
+            progress(r.attempts.len(), r.attempts.len());
+            return r;
+        }
+    }
+    let total = log.attempts.len();
+    let mut attempts = Vec::with_capacity(total);
+    for (i, a) in log.attempts.iter().enumerate() {
+        attempts.push(attempt(log, a, model, settings, seed));
+        progress(i + 1, total);
+    }
+    store(log, model, settings, seed, attempts)
 }

@@ -18,10 +18,17 @@ fn json_has_the_documented_shape() {
     let log = dir.path().join("trial.mcap");
     std::fs::write(&log, synthetic::to_vec(&Spec::default())).unwrap();
     let out = bin().args(["info", "--json"]).arg(&log).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let channels = v["channels"].as_array().unwrap();
-    let depth = channels.iter().find(|c| c["topic"] == "/camera/depth/image_raw").unwrap();
+    let depth = channels
+        .iter()
+        .find(|c| c["topic"] == "/camera/depth/image_raw")
+        .unwrap();
     assert_eq!(depth["schema"], "sensor_msgs/msg/Image");
     assert_eq!(depth["message_encoding"], "cdr");
     assert_eq!(depth["message_count"], 9);
@@ -43,7 +50,10 @@ fn json_has_the_documented_shape() {
 
 #[test]
 fn real_file_text_lists_channels_and_warnings() {
-    let out = bin().args(["info", &fixture("rosbags-rs_test_bag_mcap.mcap")]).output().unwrap();
+    let out = bin()
+        .args(["info", &fixture("rosbags-rs_test_bag_mcap.mcap")])
+        .output()
+        .unwrap();
     assert!(out.status.success());
     let text = String::from_utf8(out.stdout).unwrap();
     assert!(text.contains("channels (94)"), "{text}");
@@ -57,15 +67,26 @@ fn bad_input_fails_with_the_file_named() {
     let out = bin().arg("info").arg(f.path()).output().unwrap();
     assert_eq!(out.status.code(), Some(1));
     let err = String::from_utf8(out.stderr).unwrap();
-    assert!(err.contains(&f.path().display().to_string()) && err.contains("bad magic"), "{err}");
+    assert!(
+        err.contains(&f.path().display().to_string()) && err.contains("bad magic"),
+        "{err}"
+    );
 
-    let out = bin().args(["info", "/nonexistent/x.mcap"]).output().unwrap();
+    let out = bin()
+        .args(["info", "/nonexistent/x.mcap"])
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/x.mcap: cannot open"));
 
     let mut map = tempfile::Builder::new().suffix(".toml").tempfile().unwrap();
     map.write_all(b"[topics]\nnot_a_topic = 1\n").unwrap();
-    let out = bin().args(["info", "--topics"]).arg(map.path()).arg(fixture("rosbag2_talker.mcap")).output().unwrap();
+    let out = bin()
+        .args(["info", "--topics"])
+        .arg(map.path())
+        .arg(fixture("rosbag2_talker.mcap"))
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("invalid topic map"));
 }

@@ -12,15 +12,28 @@ use graspcaps::log::{
 };
 
 fn fixture(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/mcap").join(name)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/mcap")
+        .join(name)
 }
 
 fn count(log: &TrialLog, topic: &str) -> u64 {
-    log.channels.iter().find(|c| c.topic == topic).map(|c| c.message_count).unwrap_or_else(|| panic!("no {topic}"))
+    log.channels
+        .iter()
+        .find(|c| c.topic == topic)
+        .map(|c| c.message_count)
+        .unwrap_or_else(|| panic!("no {topic}"))
 }
 
 fn open(path: &std::path::Path) -> TrialLog {
-    TrialLog::open(path, &ReadOptions { validate_all: true, ..Default::default() }).unwrap()
+    TrialLog::open(
+        path,
+        &ReadOptions {
+            validate_all: true,
+            ..Default::default()
+        },
+    )
+    .unwrap()
 }
 
 /// Every payload of one topic, in file order.
@@ -56,7 +69,10 @@ fn rosbag2_recording_counts_and_decodes() {
 
     let img = &payloads(&path, "/image")[0];
     let img: ros::Image = ros::decode(img).unwrap();
-    assert_eq!((img.width, img.height, img.encoding.as_str(), img.step), (640, 480, "rgb8", 1920));
+    assert_eq!(
+        (img.width, img.height, img.encoding.as_str(), img.step),
+        (640, 480, "rgb8", 1920)
+    );
     img.validate().unwrap();
 
     let ci: ros::CameraInfo = ros::decode(&payloads(&path, "/camera_info")[0]).unwrap();
@@ -66,7 +82,11 @@ fn rosbag2_recording_counts_and_decodes() {
 
     let js: ros::JointState = ros::decode(&payloads(&path, "/joint_state")[0]).unwrap();
     js.validate().unwrap();
-    assert!(js.name.iter().any(|n| n == "gripper_joint"), "{:?}", js.name);
+    assert!(
+        js.name.iter().any(|n| n == "gripper_joint"),
+        "{:?}",
+        js.name
+    );
     assert!(js.position_of("gripper_joint").is_some());
 
     let clouds = payloads(&path, "/point_cloud2");
@@ -79,9 +99,22 @@ fn rosbags_file_without_statistics_rejects_the_short_image() {
     let path = fixture("rosbags-rs_test_bag_mcap.mcap");
     let log = open(&path);
     assert_eq!(log.channels.len(), 94);
-    assert!(log.warnings.iter().any(|w| w == "no Statistics record in the summary"), "{:?}", log.warnings);
-    let short = log.warnings.iter().find(|w| w.contains("/test/sensor_msgs/image")).expect("short image warned");
-    assert!(short.contains("image data has 30 bytes but step 1920 x height 480 = 921600 bytes"), "{short}");
+    assert!(
+        log.warnings
+            .iter()
+            .any(|w| w == "no Statistics record in the summary"),
+        "{:?}",
+        log.warnings
+    );
+    let short = log
+        .warnings
+        .iter()
+        .find(|w| w.contains("/test/sensor_msgs/image"))
+        .expect("short image warned");
+    assert!(
+        short.contains("image data has 30 bytes but step 1920 x height 480 = 921600 bytes"),
+        "{short}"
+    );
 
     let tf: ros::TfMessage = ros::decode(&payloads(&path, "/test/tf2_msgs/tf_message")[0]).unwrap();
     assert!(!tf.transforms.is_empty());
@@ -93,8 +126,10 @@ fn zstd_talker_strings_decode() {
     let path = fixture("rosbag2_talker.mcap");
     let log = open(&path);
     assert_eq!(count(&log, "/topic"), 10);
-    let texts: Vec<String> =
-        payloads(&path, "/topic").iter().map(|p| ros::decode::<ros::StringMsg>(p).unwrap().data).collect();
+    let texts: Vec<String> = payloads(&path, "/topic")
+        .iter()
+        .map(|p| ros::decode::<ros::StringMsg>(p).unwrap().data)
+        .collect();
     assert_eq!(texts.len(), 10);
     assert_eq!(texts[0], "Hello, world! 0");
     assert_eq!(texts[9], "Hello, world! 9");
@@ -104,7 +139,11 @@ fn zstd_talker_strings_decode() {
 fn ros1_and_protobuf_files_are_listed_not_decoded() {
     let log = open(&fixture("mcap-crate_demo_tf_compressed.mcap"));
     assert_eq!(count(&log, "/tf"), 774);
-    assert!(log.warnings.iter().any(|w| w.contains("ros1 encoding are counted but not decoded")));
+    assert!(
+        log.warnings
+            .iter()
+            .any(|w| w.contains("ros1 encoding are counted but not decoded"))
+    );
     let log = open(&fixture("rerun_simple-protobuf.mcap"));
     assert_eq!(count(&log, "mouse"), 292);
     assert!(log.warnings.iter().any(|w| w.contains("protobuf")));
@@ -112,12 +151,29 @@ fn ros1_and_protobuf_files_are_listed_not_decoded() {
 
 #[test]
 fn linear_scan_agrees_with_indexed_reads_on_real_files() {
-    for name in ["rerun_rosbag2_2025_09_10-13_03_56_0.mcap", "mcap-crate_demo_tf_compressed.mcap", "rosbag2_talker.mcap"] {
+    for name in [
+        "rerun_rosbag2_2025_09_10-13_03_56_0.mcap",
+        "mcap-crate_demo_tf_compressed.mcap",
+        "rosbag2_talker.mcap",
+    ] {
         let path = fixture(name);
         let indexed = open(&path);
-        let linear = TrialLog::open(&path, &ReadOptions { force_linear: true, validate_all: true, ..Default::default() }).unwrap();
+        let linear = TrialLog::open(
+            &path,
+            &ReadOptions {
+                force_linear: true,
+                validate_all: true,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         assert_eq!(linear.mode(), ReadMode::Linear);
-        let counts = |l: &TrialLog| l.channels.iter().map(|c| (c.topic.clone(), c.message_count)).collect::<Vec<_>>();
+        let counts = |l: &TrialLog| {
+            l.channels
+                .iter()
+                .map(|c| (c.topic.clone(), c.message_count))
+                .collect::<Vec<_>>()
+        };
         assert_eq!(counts(&indexed), counts(&linear), "{name}");
     }
 }
@@ -128,10 +184,19 @@ fn check_contract_log(log: &TrialLog, spec: &Spec) {
     for (i, a) in log.attempts.iter().enumerate() {
         assert_eq!(a.attempt, i as u32 + 1);
         assert_eq!(a.classes, vec![synthetic::CLASSES[i % 3].to_string()]);
-        assert_eq!(a.outcome, Some(if i % 3 == 2 { Outcome::Failure } else { Outcome::Success }));
+        assert_eq!(
+            a.outcome,
+            Some(if i % 3 == 2 {
+                Outcome::Failure
+            } else {
+                Outcome::Success
+            })
+        );
         // The latest depth frame before the grasp event.
         let start = synthetic::T0 + i as u64 * synthetic::ATTEMPT_NS;
-        assert!(a.depth_time_ns.unwrap() >= start && a.depth_time_ns.unwrap() < a.grasp_ns.unwrap());
+        assert!(
+            a.depth_time_ns.unwrap() >= start && a.depth_time_ns.unwrap() < a.grasp_ns.unwrap()
+        );
         let k = a.intrinsics.as_ref().unwrap();
         assert_eq!((k.width, k.height), (spec.width, spec.height));
         let cam = a.camera_pose.unwrap();
@@ -160,15 +225,33 @@ fn contract_logs_in_every_compression_and_layout() {
         (Some(Compression::Zstd), false, ReadMode::Linear),
     ];
     for (compression, summary, mode) in layouts {
-        let spec = Spec { writer: WriterOptions { compression, chunk_size: 16 << 10, summary }, ..Default::default() };
+        let spec = Spec {
+            writer: WriterOptions {
+                compression,
+                chunk_size: 16 << 10,
+                summary,
+            },
+            ..Default::default()
+        };
         let file = write_temp(&synthetic::to_vec(&spec));
         for validate_all in [false, true] {
-            let log = TrialLog::open(file.path(), &ReadOptions { validate_all, ..Default::default() }).unwrap();
+            let log = TrialLog::open(
+                file.path(),
+                &ReadOptions {
+                    validate_all,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
             assert_eq!(log.mode(), mode, "{compression:?} summary={summary}");
             if summary {
                 check_contract_log(&log, &spec);
             } else {
-                assert!(log.warnings.iter().all(|w| w.contains("no summary")), "{:?}", log.warnings);
+                assert!(
+                    log.warnings.iter().all(|w| w.contains("no summary")),
+                    "{:?}",
+                    log.warnings
+                );
             }
         }
     }
@@ -176,17 +259,30 @@ fn contract_logs_in_every_compression_and_layout() {
 
 #[test]
 fn float_depth_big_endian_and_json_events() {
-    let spec = Spec { float_depth: true, big_endian: true, events_json: true, ..Default::default() };
+    let spec = Spec {
+        float_depth: true,
+        big_endian: true,
+        events_json: true,
+        ..Default::default()
+    };
     let file = write_temp(&synthetic::to_vec(&spec));
     let log = open(file.path());
     check_contract_log(&log, &spec);
-    let events = log.channels.iter().find(|c| c.topic == "/graspcaps/events").unwrap();
+    let events = log
+        .channels
+        .iter()
+        .find(|c| c.topic == "/graspcaps/events")
+        .unwrap();
     assert_eq!(events.message_encoding, "json");
 }
 
 #[test]
 fn without_events_attempts_come_from_the_gripper() {
-    let spec = Spec { with_events: false, attempts: 4, ..Default::default() };
+    let spec = Spec {
+        with_events: false,
+        attempts: 4,
+        ..Default::default()
+    };
     let file = write_temp(&synthetic::to_vec(&spec));
     let log = open(file.path());
     assert_eq!(log.segmented_by, Some(SegmentedBy::Gripper));
@@ -202,37 +298,65 @@ fn without_events_attempts_come_from_the_gripper() {
 fn topic_map_renames_topics_joint_and_frames() {
     let toml = "[topics]\ndepth = \"/xtion/depth/image\"\nevents = \"/trial/events\"\n[gripper]\njoint = \"finger_joint\"\n[frames]\nbase = \"world\"\n";
     let topics = graspcaps::log::TopicMap::from_toml(toml).unwrap();
-    let spec = Spec { topics: topics.clone(), ..Default::default() };
+    let spec = Spec {
+        topics: topics.clone(),
+        ..Default::default()
+    };
     let file = write_temp(&synthetic::to_vec(&spec));
-    let log = TrialLog::open(file.path(), &ReadOptions { topics, ..Default::default() }).unwrap();
+    let log = TrialLog::open(
+        file.path(),
+        &ReadOptions {
+            topics,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     check_contract_log(&log, &spec);
     // With the default map the same log has no events and no gripper joint.
     let plain = open(file.path());
     assert_eq!(plain.segmented_by, None);
-    assert!(plain.warnings.iter().any(|w| w.contains("cannot be split")) || plain.attempts.is_empty());
+    assert!(
+        plain.warnings.iter().any(|w| w.contains("cannot be split")) || plain.attempts.is_empty()
+    );
 }
 
 #[test]
 fn truncated_files_recover_complete_chunks_and_never_panic() {
     let spec = Spec {
         attempts: 4,
-        writer: WriterOptions { compression: Some(mcap::Compression::Zstd), chunk_size: 8 << 10, summary: true },
+        writer: WriterOptions {
+            compression: Some(mcap::Compression::Zstd),
+            chunk_size: 8 << 10,
+            summary: true,
+        },
         ..Default::default()
     };
     let bytes = synthetic::to_vec(&spec);
     let full = write_temp(&bytes);
-    let total: u64 = open(full.path()).channels.iter().map(|c| c.message_count).sum();
+    let total: u64 = open(full.path())
+        .channels
+        .iter()
+        .map(|c| c.message_count)
+        .sum();
     let mut previous = 0u64;
     let step = (bytes.len() / 97).max(1);
-    for cut in (8..bytes.len()).step_by(step).chain([bytes.len() - 1, bytes.len() - 8]) {
+    for cut in (8..bytes.len())
+        .step_by(step)
+        .chain([bytes.len() - 1, bytes.len() - 8])
+    {
         let f = write_temp(&bytes[..cut]);
         let log = TrialLog::open(f.path(), &ReadOptions::default()).unwrap();
         assert_eq!(log.mode(), ReadMode::Linear, "cut at {cut}");
         let found: u64 = log.channels.iter().map(|c| c.message_count).sum();
-        assert!(found <= total && found >= previous, "cut at {cut}: {found} after {previous}");
+        assert!(
+            found <= total && found >= previous,
+            "cut at {cut}: {found} after {previous}"
+        );
         previous = found;
         assert!(
-            log.warnings.iter().any(|w| w.contains("truncated") || w.contains("no footer")),
+            log.warnings
+                .iter()
+                .any(|w| w.contains("truncated") || w.contains("no footer")),
             "cut at {cut}: {:?}",
             log.warnings
         );
@@ -241,20 +365,34 @@ fn truncated_files_recover_complete_chunks_and_never_panic() {
     assert_eq!(previous, total);
     // Too short to be an MCAP file at all: an error naming the file.
     let tiny = write_temp(&bytes[..5]);
-    let err = TrialLog::open(tiny.path(), &ReadOptions::default()).err().unwrap().to_string();
-    assert!(err.contains(&tiny.path().display().to_string()) && err.contains("not an MCAP file"), "{err}");
+    let err = TrialLog::open(tiny.path(), &ReadOptions::default())
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        err.contains(&tiny.path().display().to_string()) && err.contains("not an MCAP file"),
+        "{err}"
+    );
 }
 
 #[test]
 fn a_flipped_byte_in_a_chunk_loses_only_that_chunk() {
     let spec = Spec {
         attempts: 4,
-        writer: WriterOptions { compression: Some(mcap::Compression::Zstd), chunk_size: 8 << 10, summary: false },
+        writer: WriterOptions {
+            compression: Some(mcap::Compression::Zstd),
+            chunk_size: 8 << 10,
+            summary: false,
+        },
         ..Default::default()
     };
     let bytes = synthetic::to_vec(&spec);
     let good = write_temp(&bytes);
-    let total: u64 = open(good.path()).channels.iter().map(|c| c.message_count).sum();
+    let total: u64 = open(good.path())
+        .channels
+        .iter()
+        .map(|c| c.message_count)
+        .sum();
     // Find the second chunk record (opcode 0x06) by walking the records.
     let mut offset = 8usize;
     let mut chunks = Vec::new();
@@ -276,39 +414,100 @@ fn a_flipped_byte_in_a_chunk_loses_only_that_chunk() {
     let log = TrialLog::open(f.path(), &ReadOptions::default()).unwrap();
     let found: u64 = log.channels.iter().map(|c| c.message_count).sum();
     assert!(found < total && found > 0, "{found} of {total}");
-    let w = log.warnings.iter().find(|w| w.contains("corrupt")).expect("corruption reported");
+    let w = log
+        .warnings
+        .iter()
+        .find(|w| w.contains("corrupt"))
+        .expect("corruption reported");
     assert!(w.contains(&format!("chunk at byte {at}")), "{w}");
 }
 
 #[test]
 fn crafted_lengths_are_refused_before_allocating() {
-    let spec = Spec { writer: WriterOptions { summary: false, ..Default::default() }, ..Default::default() };
+    let spec = Spec {
+        writer: WriterOptions {
+            summary: false,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
     let mut bytes = synthetic::to_vec(&spec);
     // The first record after the magic is the Header; claim an absurd length for it.
     bytes[9..17].copy_from_slice(&(u64::MAX / 2).to_le_bytes());
     let f = write_temp(&bytes);
     let log = TrialLog::open(f.path(), &ReadOptions::default()).unwrap();
-    assert!(log.warnings.iter().any(|w| w.contains("over the limit")), "{:?}", log.warnings);
+    assert!(
+        log.warnings.iter().any(|w| w.contains("over the limit")),
+        "{:?}",
+        log.warnings
+    );
     // A file over the size limit is refused outright.
-    let limits = Limits { max_file_bytes: 100, ..Limits::default() };
-    let err = TrialLog::open(f.path(), &ReadOptions { limits, ..Default::default() }).err().unwrap();
+    let limits = Limits {
+        max_file_bytes: 100,
+        ..Limits::default()
+    };
+    let err = TrialLog::open(
+        f.path(),
+        &ReadOptions {
+            limits,
+            ..Default::default()
+        },
+    )
+    .err()
+    .unwrap();
     assert!(err.to_string().contains("over the limit"), "{err}");
 }
 
 #[test]
 fn nan_and_garbage_in_messages_are_reported_per_topic() {
     use graspcaps::log::{topics::TopicMap, writer::TrialWriter};
-    let mut w = TrialWriter::new(std::io::Cursor::new(Vec::new()), &TopicMap::default(), WriterOptions::default(), false).unwrap();
-    let mut ci = ros::CameraInfo { k: [f64::NAN, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0, 0.0, 1.0], ..Default::default() };
+    let mut w = TrialWriter::new(
+        std::io::Cursor::new(Vec::new()),
+        &TopicMap::default(),
+        WriterOptions::default(),
+        false,
+    )
+    .unwrap();
+    let mut ci = ros::CameraInfo {
+        k: [f64::NAN, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0, 0.0, 1.0],
+        ..Default::default()
+    };
     ci.header.frame_id = "cam".into();
     w.camera_info(1, &ci).unwrap();
-    w.write_raw("/camera/depth/image_raw", ros::schema::IMAGE, "", 2, &[0, 1, 0, 0, 9]).unwrap();
-    w.write_raw("/graspcaps/events", ros::schema::STRING, "", 3, &ros::encode(&ros::StringMsg { data: "{oops".into() })).unwrap();
+    w.write_raw(
+        "/camera/depth/image_raw",
+        ros::schema::IMAGE,
+        "",
+        2,
+        &[0, 1, 0, 0, 9],
+    )
+    .unwrap();
+    w.write_raw(
+        "/graspcaps/events",
+        ros::schema::STRING,
+        "",
+        3,
+        &ros::encode(&ros::StringMsg {
+            data: "{oops".into(),
+        }),
+    )
+    .unwrap();
     let bytes = w.finish().unwrap().into_inner();
     let f = write_temp(&bytes);
     let log = open(f.path());
     let joined = log.warnings.join("\n");
-    assert!(joined.contains("topic /camera/depth/camera_info: 1 of 1 messages rejected") && joined.contains("NaN"), "{joined}");
-    assert!(joined.contains("topic /camera/depth/image_raw: 1 of 1 messages rejected"), "{joined}");
-    assert!(joined.contains("topic /graspcaps/events: 1 of 1 messages rejected") && joined.contains("not JSON"), "{joined}");
+    assert!(
+        joined.contains("topic /camera/depth/camera_info: 1 of 1 messages rejected")
+            && joined.contains("NaN"),
+        "{joined}"
+    );
+    assert!(
+        joined.contains("topic /camera/depth/image_raw: 1 of 1 messages rejected"),
+        "{joined}"
+    );
+    assert!(
+        joined.contains("topic /graspcaps/events: 1 of 1 messages rejected")
+            && joined.contains("not JSON"),
+        "{joined}"
+    );
 }

@@ -13,8 +13,18 @@ use graspcaps::{
 };
 
 fn simulate(scenario: Scenario, attempts: u32, seed: u64) -> (Vec<u8>, Vec<trial::AttemptResult>) {
-    let spec = TrialSpec { scenario, attempts, seed, objects: builtin_catalog() };
-    let (w, results) = trial::run(Cursor::new(Vec::new()), &spec, &mut AnnealingPlanner::default()).unwrap();
+    let spec = TrialSpec {
+        scenario,
+        attempts,
+        seed,
+        objects: builtin_catalog(),
+    };
+    let (w, results) = trial::run(
+        Cursor::new(Vec::new()),
+        &spec,
+        &mut AnnealingPlanner::default(),
+    )
+    .unwrap();
     (w.into_inner(), results)
 }
 
@@ -22,7 +32,14 @@ fn simulate(scenario: Scenario, attempts: u32, seed: u64) -> (Vec<u8>, Vec<trial
 fn read(bytes: &[u8]) -> (TrialLog, tempfile::NamedTempFile) {
     let mut f = tempfile::Builder::new().suffix(".mcap").tempfile().unwrap();
     std::io::Write::write_all(&mut f, bytes).unwrap();
-    let log = TrialLog::open(f.path(), &ReadOptions { validate_all: true, ..Default::default() }).unwrap();
+    let log = TrialLog::open(
+        f.path(),
+        &ReadOptions {
+            validate_all: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     (log, f)
 }
 
@@ -79,7 +96,10 @@ fn piles_hold_five_objects_and_lose_the_picked_ones() {
         assert_eq!(after.objects.len(), expected, "{:?}", before.outcome);
         if before.outcome == Some(Outcome::Success) && before.objects.len() > 1 {
             let picked = before.object_id.as_ref().unwrap();
-            assert!(after.objects.iter().all(|o| &o.id != picked), "picked object removed");
+            assert!(
+                after.objects.iter().all(|o| &o.id != picked),
+                "picked object removed"
+            );
         }
     }
     assert_eq!(results.len(), 4);

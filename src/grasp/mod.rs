@@ -30,7 +30,12 @@ pub struct Settings {
 
 impl Default for Settings {
     fn default() -> Self {
-        Settings { permutations: 8, max_tie_breaks: 8, smoothing_sigma: 0.01, max_candidates: 64 }
+        Settings {
+            permutations: 8,
+            max_tie_breaks: 8,
+            smoothing_sigma: 0.01,
+            max_candidates: 64,
+        }
     }
 }
 
@@ -100,13 +105,23 @@ pub fn vote(predictions: &[Prediction], classes: usize) -> (Vec<u32>, Option<usi
 
 /// Whether the gripper at `pose` with opening `width` has any obstacle point inside one of its
 /// boxes, or reaches below the table plane.
-pub fn collides_with_cloud(g: &Gripper, pose: &Pose, width: f32, obstacles: &[[f32; 3]], table: Option<&Plane>) -> bool {
+pub fn collides_with_cloud(
+    g: &Gripper,
+    pose: &Pose,
+    width: f32,
+    obstacles: &[[f32; 3]],
+    table: Option<&Plane>,
+) -> bool {
     for (local, cuboid) in g.boxes(width) {
         let world = *pose * local;
         let h = cuboid.half_extents;
         if let Some(plane) = table {
             for i in 0..8 {
-                let c = Vector::new(if i & 1 == 0 { -h.x } else { h.x }, if i & 2 == 0 { -h.y } else { h.y }, if i & 4 == 0 { -h.z } else { h.z });
+                let c = Vector::new(
+                    if i & 1 == 0 { -h.x } else { h.x },
+                    if i & 2 == 0 { -h.y } else { h.y },
+                    if i & 4 == 0 { -h.z } else { h.z },
+                );
                 let p = world.transform_point(c);
                 if plane.height(&[p.x, p.y, p.z]) < 0.0 {
                     return true;
@@ -170,7 +185,11 @@ pub fn infer(
     let mut sum = vec![0.0f32; object.len()];
     let mut count = vec![0u32; object.len()];
     let mut best: Vec<Option<(f32, [f32; 4], f32)>> = vec![None; object.len()];
-    for (prep, pred) in prepared.iter().zip(&predictions).filter(|(_, p)| p.class() == winner) {
+    for (prep, pred) in prepared
+        .iter()
+        .zip(&predictions)
+        .filter(|(_, p)| p.class() == winner)
+    {
         for (i, &src) in prep.source.iter().enumerate() {
             let q = pred.quality[i];
             sum[src] += q;
@@ -195,12 +214,19 @@ pub fn infer(
         let p = points[k];
         let point = Vector::new(p[0], p[1], p[2]);
         let width = width.clamp(gripper.min_opening, gripper.max_opening);
-        if let Some(pose) = crate::sim::annealing::place_with(&gripper, point, rotation, |pose| collides_with_cloud(&gripper, pose, width, &obstacles, table)) {
+        if let Some(pose) = crate::sim::annealing::place_with(&gripper, point, rotation, |pose| {
+            collides_with_cloud(&gripper, pose, width, &obstacles, table)
+        }) {
             let t = pose.translation;
             let cam = camera_pose.inverse() * Point3::new(t.x as f64, t.y as f64, t.z as f64);
             grasp = Some(ChosenGrasp {
                 position: [t.x as f64, t.y as f64, t.z as f64],
-                orientation_xyzw: [rotation.x as f64, rotation.y as f64, rotation.z as f64, rotation.w as f64],
+                orientation_xyzw: [
+                    rotation.x as f64,
+                    rotation.y as f64,
+                    rotation.z as f64,
+                    rotation.w as f64,
+                ],
                 position_camera: [cam.x, cam.y, cam.z],
                 width: width as f64,
                 quality: fitness[k] as f64,
@@ -210,7 +236,12 @@ pub fn infer(
             break;
         }
     }
-    let no_grasp = grasp.is_none().then(|| format!("the {} best points all collide with the scene", order.len().min(settings.max_candidates)));
+    let no_grasp = grasp.is_none().then(|| {
+        format!(
+            "the {} best points all collide with the scene",
+            order.len().min(settings.max_candidates)
+        )
+    });
     Ok(Inference {
         predicted_class: model.meta.classes.get(winner).cloned().unwrap_or_default(),
         votes: model.meta.classes.iter().cloned().zip(votes).collect(),
@@ -226,7 +257,13 @@ pub fn voxel_subsample(points: &[[f32; 3]], voxel: f32) -> Vec<[f32; 3]> {
     let mut seen = std::collections::HashSet::new();
     points
         .iter()
-        .filter(|p| seen.insert(((p[0] / voxel).floor() as i32, (p[1] / voxel).floor() as i32, (p[2] / voxel).floor() as i32)))
+        .filter(|p| {
+            seen.insert((
+                (p[0] / voxel).floor() as i32,
+                (p[1] / voxel).floor() as i32,
+                (p[2] / voxel).floor() as i32,
+            ))
+        })
         .copied()
         .collect()
 }
@@ -262,10 +299,22 @@ mod tests {
     #[test]
     fn cloud_collision_sees_points_in_the_fingers_and_the_table() {
         let g = Gripper::default();
-        let down = Pose::from_parts(Vector::new(0.0, 0.0, 0.1), Rotation::from_rotation_x(std::f32::consts::PI));
-        assert!(!collides_with_cloud(&g, &down, 0.06, &[[0.0, 0.0, 0.1]], None), "a point between the fingers");
-        assert!(collides_with_cloud(&g, &down, 0.06, &[[0.0, 0.036, 0.1]], None), "a point in a finger");
-        let table = Plane { normal: [0.0, 0.0, 1.0], d: 0.09 };
+        let down = Pose::from_parts(
+            Vector::new(0.0, 0.0, 0.1),
+            Rotation::from_rotation_x(std::f32::consts::PI),
+        );
+        assert!(
+            !collides_with_cloud(&g, &down, 0.06, &[[0.0, 0.0, 0.1]], None),
+            "a point between the fingers"
+        );
+        assert!(
+            collides_with_cloud(&g, &down, 0.06, &[[0.0, 0.036, 0.1]], None),
+            "a point in a finger"
+        );
+        let table = Plane {
+            normal: [0.0, 0.0, 1.0],
+            d: 0.09,
+        };
         assert!(collides_with_cloud(&g, &down, 0.06, &[], Some(&table)));
     }
 }

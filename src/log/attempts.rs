@@ -55,7 +55,9 @@ pub struct Closing {
 /// minimum since the close.
 pub fn closings(trace: &[(u64, f64)], delta: f64) -> Vec<Closing> {
     let mut out = Vec::new();
-    let Some(&(t0, w0)) = trace.first() else { return out };
+    let Some(&(t0, w0)) = trace.first() else {
+        return out;
+    };
     let (mut peak, mut peak_t) = (w0, t0);
     let mut closed: Option<(u64, f64)> = None; // (begin, running min)
     for &(t, w) in trace {
@@ -72,7 +74,10 @@ pub fn closings(trace: &[(u64, f64)], delta: f64) -> Vec<Closing> {
                 if w < *min {
                     *min = w;
                 } else if w > *min + delta {
-                    out.push(Closing { begin_ns: *begin, reopen_ns: Some(t) });
+                    out.push(Closing {
+                        begin_ns: *begin,
+                        reopen_ns: Some(t),
+                    });
                     closed = None;
                     peak = w;
                     peak_t = t;
@@ -81,7 +86,10 @@ pub fn closings(trace: &[(u64, f64)], delta: f64) -> Vec<Closing> {
         }
     }
     if let Some((begin, _)) = closed {
-        out.push(Closing { begin_ns: begin, reopen_ns: None });
+        out.push(Closing {
+            begin_ns: begin,
+            reopen_ns: None,
+        });
     }
     out
 }
@@ -126,13 +134,26 @@ pub fn from_events(
     let mut open: Option<usize> = None;
     for (t, e) in events {
         match e {
-            Event::AttemptStart { attempt, scenario, objects, .. } => {
+            Event::AttemptStart {
+                attempt,
+                scenario,
+                objects,
+                ..
+            } => {
                 if let Some(i) = open.take() {
-                    warnings.push(format!("attempt {} has no attempt_end; it ends where attempt {attempt} starts", windows[i].attempt));
+                    warnings.push(format!(
+                        "attempt {} has no attempt_end; it ends where attempt {attempt} starts",
+                        windows[i].attempt
+                    ));
                     windows[i].end_ns = *t;
                 }
-                if let Some(s) = scenario.as_deref().filter(|s| !matches!(*s, "isolated" | "pile")) {
-                    warnings.push(format!("attempt {attempt}: unknown scenario {s:?} (expected isolated or pile)"));
+                if let Some(s) = scenario
+                    .as_deref()
+                    .filter(|s| !matches!(*s, "isolated" | "pile"))
+                {
+                    warnings.push(format!(
+                        "attempt {attempt}: unknown scenario {s:?} (expected isolated or pile)"
+                    ));
                 }
                 if windows.iter().any(|w| w.attempt == *attempt) {
                     warnings.push(format!("attempt number {attempt} is used twice"));
@@ -151,32 +172,49 @@ pub fn from_events(
                 });
                 open = Some(windows.len() - 1);
             }
-            Event::Grasp { attempt, grasp } => match open.filter(|i| windows[*i].attempt == *attempt) {
-                Some(i) => {
-                    windows[i].grasp_ns = Some(*t);
-                    windows[i].grasp = Some(grasp.clone());
+            Event::Grasp { attempt, grasp } => {
+                match open.filter(|i| windows[*i].attempt == *attempt) {
+                    Some(i) => {
+                        windows[i].grasp_ns = Some(*t);
+                        windows[i].grasp = Some(grasp.clone());
+                    }
+                    None => warnings.push(format!(
+                        "grasp event for attempt {attempt} outside that attempt; ignored"
+                    )),
                 }
-                None => warnings.push(format!("grasp event for attempt {attempt} outside that attempt; ignored")),
-            },
-            Event::AttemptEnd { attempt, outcome, object_id, .. } => match open.filter(|i| windows[*i].attempt == *attempt) {
+            }
+            Event::AttemptEnd {
+                attempt,
+                outcome,
+                object_id,
+                ..
+            } => match open.filter(|i| windows[*i].attempt == *attempt) {
                 Some(i) => {
                     windows[i].end_ns = *t;
                     windows[i].outcome = *outcome;
                     windows[i].object_id = object_id.clone();
                     open = None;
                 }
-                None => warnings.push(format!("attempt_end for attempt {attempt} without its attempt_start; ignored")),
+                None => warnings.push(format!(
+                    "attempt_end for attempt {attempt} without its attempt_start; ignored"
+                )),
             },
         }
     }
     if let Some(i) = open {
-        warnings.push(format!("attempt {} has no attempt_end; it runs to the end of the log", windows[i].attempt));
+        warnings.push(format!(
+            "attempt {} has no attempt_end; it runs to the end of the log",
+            windows[i].attempt
+        ));
     }
     // Without a grasp event, the grasp time is when the gripper began closing inside the window.
     for w in &mut windows {
         if w.grasp_ns.is_none() {
-            let inside: Vec<(u64, f64)> =
-                trace.iter().copied().filter(|(t, _)| *t >= w.start_ns && *t <= w.end_ns).collect();
+            let inside: Vec<(u64, f64)> = trace
+                .iter()
+                .copied()
+                .filter(|(t, _)| *t >= w.start_ns && *t <= w.end_ns)
+                .collect();
             w.grasp_ns = closings(&inside, delta).first().map(|c| c.begin_ns);
         }
     }
@@ -190,40 +228,76 @@ mod tests {
 
     /// Open at 0.08, close onto an object (0.03), lift, re-open; twice; then close onto nothing.
     fn trace() -> Vec<(u64, f64)> {
-        let widths = [0.08, 0.08, 0.0801, 0.06, 0.03, 0.03, 0.031, 0.08, 0.08, 0.079, 0.04, 0.03, 0.06, 0.08, 0.08, 0.0];
-        widths.iter().enumerate().map(|(i, w)| (i as u64 * 10, *w)).collect()
+        let widths = [
+            0.08, 0.08, 0.0801, 0.06, 0.03, 0.03, 0.031, 0.08, 0.08, 0.079, 0.04, 0.03, 0.06, 0.08,
+            0.08, 0.0,
+        ];
+        widths
+            .iter()
+            .enumerate()
+            .map(|(i, w)| (i as u64 * 10, *w))
+            .collect()
     }
 
     #[test]
     fn gripper_cycles_become_attempts() {
         let w = from_gripper(&trace(), 0.005, 0, 200);
         assert_eq!(w.len(), 3);
-        assert_eq!((w[0].start_ns, w[0].grasp_ns, w[0].end_ns), (0, Some(20), 70));
-        assert_eq!((w[1].start_ns, w[1].grasp_ns, w[1].end_ns), (70, Some(80), 120));
+        assert_eq!(
+            (w[0].start_ns, w[0].grasp_ns, w[0].end_ns),
+            (0, Some(20), 70)
+        );
+        assert_eq!(
+            (w[1].start_ns, w[1].grasp_ns, w[1].end_ns),
+            (70, Some(80), 120)
+        );
         assert_eq!((w[2].grasp_ns, w[2].end_ns), (Some(140), 200));
         assert!(w.iter().all(|w| w.segmented_by == SegmentedBy::Gripper));
     }
 
     #[test]
     fn jitter_below_the_hysteresis_is_not_a_grasp() {
-        let t: Vec<(u64, f64)> = (0..100).map(|i| (i, 0.08 + 0.002 * ((i % 3) as f64 - 1.0))).collect();
+        let t: Vec<(u64, f64)> = (0..100)
+            .map(|i| (i, 0.08 + 0.002 * ((i % 3) as f64 - 1.0)))
+            .collect();
         assert!(closings(&t, 0.005).is_empty());
         assert!(closings(&[], 0.005).is_empty());
     }
 
     fn start(n: u32) -> Event {
-        Event::AttemptStart { attempt: n, scenario: Some("isolated".into()), objects: vec![], extra: Map::new() }
+        Event::AttemptStart {
+            attempt: n,
+            scenario: Some("isolated".into()),
+            objects: vec![],
+            extra: Map::new(),
+        }
     }
     fn end(n: u32) -> Event {
-        Event::AttemptEnd { attempt: n, outcome: Some(Outcome::Success), object_id: None, extra: Map::new() }
+        Event::AttemptEnd {
+            attempt: n,
+            outcome: Some(Outcome::Success),
+            object_id: None,
+            extra: Map::new(),
+        }
     }
 
     #[test]
     fn events_define_windows_and_fall_back_to_the_gripper_for_grasp_time() {
-        let g = ExecutedGrasp { frame: "base_link".into(), position: [0.0; 3], orientation_xyzw: [0.0, 0.0, 0.0, 1.0], width: 0.05 };
+        let g = ExecutedGrasp {
+            frame: "base_link".into(),
+            position: [0.0; 3],
+            orientation_xyzw: [0.0, 0.0, 0.0, 1.0],
+            width: 0.05,
+        };
         let ev = vec![
             (0, start(1)),
-            (25, Event::Grasp { attempt: 1, grasp: g.clone() }),
+            (
+                25,
+                Event::Grasp {
+                    attempt: 1,
+                    grasp: g.clone(),
+                },
+            ),
             (65, end(1)),
             (70, start(2)),
             (125, end(2)),
@@ -231,7 +305,10 @@ mod tests {
         ];
         let (w, warn) = from_events(&ev, &trace(), 0.005, 200);
         assert_eq!(w.len(), 2);
-        assert_eq!((w[0].grasp_ns, w[0].end_ns, w[0].outcome), (Some(25), 65, Some(Outcome::Success)));
+        assert_eq!(
+            (w[0].grasp_ns, w[0].end_ns, w[0].outcome),
+            (Some(25), 65, Some(Outcome::Success))
+        );
         assert_eq!(w[0].grasp.as_ref(), Some(&g));
         assert_eq!(w[1].grasp_ns, Some(80));
         assert_eq!(warn.len(), 1, "{warn:?}");

@@ -36,7 +36,10 @@ pub struct Limits {
 
 impl Default for Limits {
     fn default() -> Self {
-        Limits { max_file_bytes: 64 << 30, max_record_bytes: 512 << 20 }
+        Limits {
+            max_file_bytes: 64 << 30,
+            max_record_bytes: 512 << 20,
+        }
     }
 }
 
@@ -121,7 +124,10 @@ impl McapFile {
     pub fn open(path: &Path, limits: Limits) -> Result<Self, LogError> {
         let err = |problem: String| LogError::new(path, problem);
         let file = File::open(path).map_err(|e| err(format!("cannot open: {e}")))?;
-        let len = file.metadata().map_err(|e| err(format!("cannot stat: {e}")))?.len();
+        let len = file
+            .metadata()
+            .map_err(|e| err(format!("cannot stat: {e}")))?
+            .len();
         if len > limits.max_file_bytes {
             return Err(err(format!(
                 "file is {len} bytes, over the limit of {} bytes",
@@ -129,7 +135,9 @@ impl McapFile {
             )));
         }
         if len < mcap::MAGIC.len() as u64 {
-            return Err(err(format!("not an MCAP file: only {len} bytes, no MCAP magic")));
+            return Err(err(format!(
+                "not an MCAP file: only {len} bytes, no MCAP magic"
+            )));
         }
         // SAFETY: the map is read-only; a log being rewritten while it is reviewed is not supported
         // (the docs say so), and every read below is bounds-checked against the map's length.
@@ -139,12 +147,29 @@ impl McapFile {
         }
         let (summary, summary_warning) = match mcap::Summary::read(&map) {
             Ok(Some(s)) if !s.chunk_indexes.is_empty() => (Some(s), None),
-            Ok(Some(_)) => (None, Some("summary has no chunk indexes; read linearly".to_string())),
+            Ok(Some(_)) => (
+                None,
+                Some("summary has no chunk indexes; read linearly".to_string()),
+            ),
             Ok(None) => (None, Some("no summary section; read linearly".to_string())),
-            Err(e) => (None, Some(format!("summary unreadable ({e}); read linearly"))),
+            Err(e) => (
+                None,
+                Some(format!("summary unreadable ({e}); read linearly")),
+            ),
         };
-        let mode = if summary.is_some() { ReadMode::Indexed } else { ReadMode::Linear };
-        Ok(McapFile { path: path.to_path_buf(), map, limits, summary, mode, summary_warning })
+        let mode = if summary.is_some() {
+            ReadMode::Indexed
+        } else {
+            ReadMode::Linear
+        };
+        Ok(McapFile {
+            path: path.to_path_buf(),
+            map,
+            limits,
+            summary,
+            mode,
+            summary_warning,
+        })
     }
 
     pub fn path(&self) -> &Path {
@@ -207,7 +232,9 @@ impl McapFile {
                 }
             }
         } else if self.summary.is_some() {
-            report.warnings.push("no Statistics record in the summary".into());
+            report
+                .warnings
+                .push("no Statistics record in the summary".into());
         }
         Ok(report)
     }
@@ -226,9 +253,10 @@ impl McapFile {
         chunks.sort_by_key(|c| c.chunk_start_offset);
         for ci in chunks {
             let located_only = !ci.message_index_offsets.is_empty()
-                && ci.message_index_offsets.keys().all(|id| {
-                    report.channels.get(id).is_some_and(|c| !wants_data(c))
-                });
+                && ci
+                    .message_index_offsets
+                    .keys()
+                    .all(|id| report.channels.get(id).is_some_and(|c| !wants_data(c)));
             if located_only {
                 match summary.read_message_indexes(&self.map, ci) {
                     Ok(indexes) => {
@@ -376,15 +404,26 @@ impl McapFile {
         };
         report.chunks_read += 1;
         for (ordinal, record) in records {
-            let loc = Locator::InChunk { chunk_offset, ordinal };
+            let loc = Locator::InChunk {
+                chunk_offset,
+                ordinal,
+            };
             handle_record(record, loc, wants_data, visit, report);
         }
     }
 
     /// All records of a chunk, each message with its ordinal, or a description of what is wrong.
-    fn chunk_records<'a>(&self, chunk_offset: u64, body: &'a [u8]) -> Result<Vec<(u32, Record<'a>)>, String> {
-        let bad = |e: String| format!("chunk at byte {chunk_offset} is corrupt ({e}); its messages are lost");
-        let Record::Chunk { header, data } = mcap::parse_record(op::CHUNK, body).map_err(|e| bad(e.to_string()))? else {
+    fn chunk_records<'a>(
+        &self,
+        chunk_offset: u64,
+        body: &'a [u8],
+    ) -> Result<Vec<(u32, Record<'a>)>, String> {
+        let bad = |e: String| {
+            format!("chunk at byte {chunk_offset} is corrupt ({e}); its messages are lost")
+        };
+        let Record::Chunk { header, data } =
+            mcap::parse_record(op::CHUNK, body).map_err(|e| bad(e.to_string()))?
+        else {
             return Err(bad("not a chunk".into()));
         };
         if header.uncompressed_size > self.limits.max_record_bytes {
@@ -398,7 +437,8 @@ impl McapFile {
             std::borrow::Cow::Borrowed(d) => d,
             std::borrow::Cow::Owned(_) => return Err(bad("chunk data not borrowed".into())),
         };
-        let reader = mcap::read::ChunkReader::new(header, data).map_err(|e| bad(format!("{e} ({compression:?})")))?;
+        let reader = mcap::read::ChunkReader::new(header, data)
+            .map_err(|e| bad(format!("{e} ({compression:?})")))?;
         let mut out = Vec::new();
         let mut ordinal = 0u32;
         for record in reader {
@@ -424,41 +464,67 @@ impl McapFile {
                 Ok(_) => Err(self.err(format!("no message record at byte {offset}"))),
                 Err(problem) => Err(self.err(problem)),
             },
-            Locator::InChunk { chunk_offset, ordinal } => {
+            Locator::InChunk {
+                chunk_offset,
+                ordinal,
+            } => {
                 let body = match self.read_record_at(chunk_offset) {
                     Ok(Some((op::CHUNK, body))) => body,
                     Ok(_) => return Err(self.err(format!("no chunk at byte {chunk_offset}"))),
                     Err(p) => return Err(self.err(p)),
                 };
-                let records = self.chunk_records(chunk_offset, body).map_err(|p| self.err(p))?;
+                let records = self
+                    .chunk_records(chunk_offset, body)
+                    .map_err(|p| self.err(p))?;
                 records
                     .into_iter()
                     .find_map(|(n, r)| match r {
                         Record::Message { data, .. } if n == ordinal => Some(data.into_owned()),
                         _ => None,
                     })
-                    .ok_or_else(|| self.err(format!("chunk at byte {chunk_offset} has no message #{ordinal}")))
+                    .ok_or_else(|| {
+                        self.err(format!(
+                            "chunk at byte {chunk_offset} has no message #{ordinal}"
+                        ))
+                    })
             }
-            Locator::Indexed { chunk_offset, offset } => {
-                let summary = self.summary.as_ref().ok_or_else(|| self.err("no summary to seek in".into()))?;
+            Locator::Indexed {
+                chunk_offset,
+                offset,
+            } => {
+                let summary = self
+                    .summary
+                    .as_ref()
+                    .ok_or_else(|| self.err("no summary to seek in".into()))?;
                 let ci = summary
                     .chunk_indexes
                     .iter()
                     .find(|c| c.chunk_start_offset == chunk_offset)
                     .ok_or_else(|| self.err(format!("no chunk index for byte {chunk_offset}")))?;
-                let entry = records::MessageIndexEntry { log_time: meta.log_time, offset };
+                let entry = records::MessageIndexEntry {
+                    log_time: meta.log_time,
+                    offset,
+                };
                 summary
                     .seek_message(&self.map, ci, &entry)
                     .map(|m| m.data.into_owned())
-                    .map_err(|e| self.err(format!("message at offset {offset} of the chunk at byte {chunk_offset}: {e}")))
+                    .map_err(|e| {
+                        self.err(format!(
+                            "message at offset {offset} of the chunk at byte {chunk_offset}: {e}"
+                        ))
+                    })
             }
         }
     }
 }
 
 fn channel_info_from(ch: &mcap::Channel) -> ChannelInfo {
-    let (schema, schema_encoding) =
-        ch.schema.as_ref().map_or((String::new(), String::new()), |s| (s.name.clone(), s.encoding.clone()));
+    let (schema, schema_encoding) = ch
+        .schema
+        .as_ref()
+        .map_or((String::new(), String::new()), |s| {
+            (s.name.clone(), s.encoding.clone())
+        });
     ChannelInfo {
         id: ch.id,
         topic: ch.topic.clone(),
@@ -478,10 +544,16 @@ fn handle_record(
 ) {
     match record {
         Record::Schema { header, .. } => {
-            report.schemas.insert(header.id, (header.name, header.encoding));
+            report
+                .schemas
+                .insert(header.id, (header.name, header.encoding));
         }
         Record::Channel(ch) => {
-            let (schema, schema_encoding) = report.schemas.get(&ch.schema_id).cloned().unwrap_or_default();
+            let (schema, schema_encoding) = report
+                .schemas
+                .get(&ch.schema_id)
+                .cloned()
+                .unwrap_or_default();
             report.channels.entry(ch.id).or_insert(ChannelInfo {
                 id: ch.id,
                 topic: ch.topic,
@@ -505,7 +577,10 @@ fn handle_record(
                     visit(c, &meta, payload);
                 }
                 None => {
-                    let w = format!("messages on undeclared channel id {} skipped", header.channel_id);
+                    let w = format!(
+                        "messages on undeclared channel id {} skipped",
+                        header.channel_id
+                    );
                     if !report.warnings.contains(&w) {
                         report.warnings.push(w);
                     }

@@ -89,7 +89,11 @@ pub fn parse(text: &str) -> Result<Parsed, String> {
     }
     let event: Event = serde_json::from_value(value).map_err(|e| format!("{name} event: {e}"))?;
     if let Event::Grasp { grasp, .. } = &event {
-        let finite = grasp.position.iter().chain(&grasp.orientation_xyzw).all(|v| v.is_finite());
+        let finite = grasp
+            .position
+            .iter()
+            .chain(&grasp.orientation_xyzw)
+            .all(|v| v.is_finite());
         if !finite || !grasp.width.is_finite() {
             return Err("grasp event has a non-finite pose or width".into());
         }
@@ -100,9 +104,9 @@ pub fn parse(text: &str) -> Result<Parsed, String> {
 impl Event {
     pub fn attempt(&self) -> u32 {
         match self {
-            Event::AttemptStart { attempt, .. } | Event::Grasp { attempt, .. } | Event::AttemptEnd { attempt, .. } => {
-                *attempt
-            }
+            Event::AttemptStart { attempt, .. }
+            | Event::Grasp { attempt, .. }
+            | Event::AttemptEnd { attempt, .. } => *attempt,
         }
     }
     /// The event as the one-line JSON the contract specifies.
@@ -118,20 +122,37 @@ mod tests {
     #[test]
     fn contract_events_parse_and_keep_unknown_fields() {
         let e = parse(r#"{"event":"attempt_start","attempt":3,"scenario":"pile","objects":[{"id":"mug_02","class":"mug","mass":0.3}],"operator":"kim"}"#).unwrap();
-        let Parsed::Event(Event::AttemptStart { attempt, scenario, objects, extra }) = e else { panic!() };
+        let Parsed::Event(Event::AttemptStart {
+            attempt,
+            scenario,
+            objects,
+            extra,
+        }) = e
+        else {
+            panic!()
+        };
         assert_eq!((attempt, scenario.as_deref()), (3, Some("pile")));
         assert_eq!(objects[0].class, "mug");
         assert_eq!(objects[0].extra["mass"], 0.3);
         assert_eq!(extra["operator"], "kim");
         let g = parse(r#"{"event":"grasp","attempt":3,"frame":"base_link","position":[0.5,0,0.1],"orientation_xyzw":[0,0,0,1],"width":0.04}"#).unwrap();
         assert!(matches!(g, Parsed::Event(Event::Grasp { attempt: 3, .. })));
-        let end = parse(r#"{"event":"attempt_end","attempt":3,"outcome":null,"object_id":null}"#).unwrap();
-        assert!(matches!(end, Parsed::Event(Event::AttemptEnd { outcome: None, .. })));
+        let end = parse(r#"{"event":"attempt_end","attempt":3,"outcome":null,"object_id":null}"#)
+            .unwrap();
+        assert!(matches!(
+            end,
+            Parsed::Event(Event::AttemptEnd { outcome: None, .. })
+        ));
     }
 
     #[test]
     fn round_trip_through_json() {
-        let e = Event::AttemptEnd { attempt: 1, outcome: Some(Outcome::Success), object_id: Some("a".into()), extra: Map::new() };
+        let e = Event::AttemptEnd {
+            attempt: 1,
+            outcome: Some(Outcome::Success),
+            object_id: Some("a".into()),
+            extra: Map::new(),
+        };
         assert_eq!(parse(&e.to_json()).unwrap(), Parsed::Event(e));
     }
 
@@ -139,8 +160,15 @@ mod tests {
     fn bad_events_say_why() {
         assert!(parse("{").unwrap_err().contains("not JSON"));
         assert!(parse(r#"{"attempt":1}"#).unwrap_err().contains("\"event\""));
-        assert!(parse(r#"{"event":"grasp","attempt":1}"#).unwrap_err().contains("grasp event"));
-        assert_eq!(parse(r#"{"event":"pause"}"#).unwrap(), Parsed::Unknown("pause".into()));
+        assert!(
+            parse(r#"{"event":"grasp","attempt":1}"#)
+                .unwrap_err()
+                .contains("grasp event")
+        );
+        assert_eq!(
+            parse(r#"{"event":"pause"}"#).unwrap(),
+            Parsed::Unknown("pause".into())
+        );
         assert!(parse(r#"{"event":"attempt_end","attempt":1,"outcome":"maybe"}"#).is_err());
     }
 }

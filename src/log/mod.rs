@@ -38,7 +38,10 @@ pub struct LogError {
 
 impl LogError {
     pub fn new(path: &Path, problem: impl Into<String>) -> Self {
-        LogError { path: path.to_path_buf(), problem: problem.into() }
+        LogError {
+            path: path.to_path_buf(),
+            problem: problem.into(),
+        }
     }
 }
 
@@ -74,8 +77,16 @@ impl DepthImage {
             "16UC1" | "mono16" => {
                 for row in img.data.chunks_exact(step).take(h) {
                     for px in row[..w * 2].chunks_exact(2) {
-                        let mm = if big { u16::from_be_bytes([px[0], px[1]]) } else { u16::from_le_bytes([px[0], px[1]]) };
-                        depth.push(if mm == 0 { f32::NAN } else { mm as f32 / 1000.0 });
+                        let mm = if big {
+                            u16::from_be_bytes([px[0], px[1]])
+                        } else {
+                            u16::from_le_bytes([px[0], px[1]])
+                        };
+                        depth.push(if mm == 0 {
+                            f32::NAN
+                        } else {
+                            mm as f32 / 1000.0
+                        });
                     }
                 }
             }
@@ -83,14 +94,32 @@ impl DepthImage {
                 for row in img.data.chunks_exact(step).take(h) {
                     for px in row[..w * 4].chunks_exact(4) {
                         let b = [px[0], px[1], px[2], px[3]];
-                        let m = if big { f32::from_be_bytes(b) } else { f32::from_le_bytes(b) };
-                        depth.push(if m.is_finite() && m > 0.0 { m } else { f32::NAN });
+                        let m = if big {
+                            f32::from_be_bytes(b)
+                        } else {
+                            f32::from_le_bytes(b)
+                        };
+                        depth.push(if m.is_finite() && m > 0.0 {
+                            m
+                        } else {
+                            f32::NAN
+                        });
                     }
                 }
             }
-            other => return Err(format!("depth encoding {other:?} is not supported (expected 16UC1 or 32FC1)")),
+            other => {
+                return Err(format!(
+                    "depth encoding {other:?} is not supported (expected 16UC1 or 32FC1)"
+                ));
+            }
         }
-        Ok(DepthImage { width: img.width, height: img.height, frame_id: img.header.frame_id.clone(), stamp_ns, depth_m: depth })
+        Ok(DepthImage {
+            width: img.width,
+            height: img.height,
+            frame_id: img.header.frame_id.clone(),
+            stamp_ns,
+            depth_m: depth,
+        })
     }
 
     /// Share of pixels with a reading.
@@ -220,9 +249,9 @@ impl TrialLog {
             let topic = c.topic.as_str();
             if topic == t.depth && c.schema == ros::schema::IMAGE && is_cdr(c) {
                 if let Some(d) = data {
-                    let r = ros::decode::<ros::Image>(d).map_err(|e| e.to_string()).and_then(|img| {
-                        DepthImage::from_ros(&img, m.log_time).map(|_| ())
-                    });
+                    let r = ros::decode::<ros::Image>(d)
+                        .map_err(|e| e.to_string())
+                        .and_then(|img| DepthImage::from_ros(&img, m.log_time).map(|_| ()));
                     if let Err(e) = r {
                         fail(e);
                         return;
@@ -232,15 +261,23 @@ impl TrialLog {
                 return;
             }
             let Some(data) = data else { return };
-            if topic == t.events && (c.message_encoding == "json" || (c.schema == ros::schema::STRING && is_cdr(c))) {
+            if topic == t.events
+                && (c.message_encoding == "json" || (c.schema == ros::schema::STRING && is_cdr(c)))
+            {
                 let text = if c.message_encoding == "json" {
-                    std::str::from_utf8(data).map(str::to_string).map_err(|e| e.to_string())
+                    std::str::from_utf8(data)
+                        .map(str::to_string)
+                        .map_err(|e| e.to_string())
                 } else {
-                    ros::decode::<ros::StringMsg>(data).map(|s| s.data).map_err(|e| e.to_string())
+                    ros::decode::<ros::StringMsg>(data)
+                        .map(|s| s.data)
+                        .map_err(|e| e.to_string())
                 };
                 match text.and_then(|s| events::parse(&s)) {
                     Ok(events::Parsed::Event(e)) => events.push((m.log_time, e)),
-                    Ok(events::Parsed::Unknown(name)) => *unknown_events.entry(name).or_default() += 1,
+                    Ok(events::Parsed::Unknown(name)) => {
+                        *unknown_events.entry(name).or_default() += 1
+                    }
                     Err(e) => fail(e),
                 }
                 return;
@@ -250,7 +287,9 @@ impl TrialLog {
             }
             match c.schema.as_str() {
                 ros::schema::CAMERA_INFO if topic == t.camera_info => {
-                    match ros::decode::<ros::CameraInfo>(data).and_then(|ci| ci.validate().map(|_| ci)) {
+                    match ros::decode::<ros::CameraInfo>(data)
+                        .and_then(|ci| ci.validate().map(|_| ci))
+                    {
                         Ok(ci) => {
                             if camera_infos.last().is_none_or(|(_, last)| *last != ci) {
                                 camera_infos.push((m.log_time, ci));
@@ -260,19 +299,28 @@ impl TrialLog {
                     }
                 }
                 ros::schema::JOINT_STATE if topic == t.joint_states => {
-                    match ros::decode::<ros::JointState>(data).and_then(|js| js.validate().map(|_| js)) {
+                    match ros::decode::<ros::JointState>(data)
+                        .and_then(|js| js.validate().map(|_| js))
+                    {
                         Ok(js) => {
                             if let Some(w) = js.position_of(&joint) {
                                 gripper.push((m.log_time, w));
                             }
-                            let pairs = js.name.iter().cloned().zip(js.position.iter().copied()).collect();
+                            let pairs = js
+                                .name
+                                .iter()
+                                .cloned()
+                                .zip(js.position.iter().copied())
+                                .collect();
                             joint_states.push((m.log_time, pairs));
                         }
                         Err(e) => fail(e.to_string()),
                     }
                 }
                 ros::schema::TF_MESSAGE if topic == t.tf || topic == t.tf_static => {
-                    match ros::decode::<ros::TfMessage>(data).and_then(|tfm| tfm.validate().map(|_| tfm)) {
+                    match ros::decode::<ros::TfMessage>(data)
+                        .and_then(|tfm| tfm.validate().map(|_| tfm))
+                    {
                         Ok(tfm) => {
                             for tr in &tfm.transforms {
                                 tf.insert(m.log_time, tr, topic == t.tf_static);
@@ -294,7 +342,10 @@ impl TrialLog {
         let mut warnings = report.warnings;
         let channels: Vec<ChannelInfo> = report.channels.into_values().collect();
         for (topic, f) in &failures {
-            let total = channels.iter().find(|c| &c.topic == topic).map_or(0, |c| c.message_count);
+            let total = channels
+                .iter()
+                .find(|c| &c.topic == topic)
+                .map_or(0, |c| c.message_count);
             let (time, first) = f.first.clone().unwrap_or_default();
             warnings.push(format!(
                 "topic {topic}: {} of {total} messages rejected; first at log time {time} ns: {first}",
@@ -302,7 +353,10 @@ impl TrialLog {
             ));
         }
         for (name, n) in &unknown_events {
-            warnings.push(format!("{n} events of unknown type {name:?} on {} ignored", t.events));
+            warnings.push(format!(
+                "{n} events of unknown type {name:?} on {} ignored",
+                t.events
+            ));
         }
         check_contract_channels(&channels, &options.topics, &mut warnings);
 
@@ -310,14 +364,21 @@ impl TrialLog {
         events.sort_by_key(|e| e.0);
         gripper.sort_by_key(|g| g.0);
         joint_states.sort_by_key(|j| j.0);
-        let (start_ns, end_ns) = if start <= end { (Some(start), Some(end)) } else { (None, None) };
+        let (start_ns, end_ns) = if start <= end {
+            (Some(start), Some(end))
+        } else {
+            (None, None)
+        };
         let delta = options.topics.gripper.close_delta_m;
         let (windows, segmented_by) = if !events.is_empty() {
             let (w, warn) = attempts::from_events(&events, &gripper, delta, end);
             warnings.extend(warn);
             (w, Some(SegmentedBy::Events))
         } else if !gripper.is_empty() {
-            (attempts::from_gripper(&gripper, delta, start, end), Some(SegmentedBy::Gripper))
+            (
+                attempts::from_gripper(&gripper, delta, start, end),
+                Some(SegmentedBy::Gripper),
+            )
         } else {
             (Vec::new(), None)
         };
@@ -330,7 +391,18 @@ impl TrialLog {
         let frames = &options.topics.frames;
         let attempts = windows
             .into_iter()
-            .map(|w| resolve(w, &depth_frames, &camera_infos, &gripper, &joint_states, &tf, frames, &mut warnings))
+            .map(|w| {
+                resolve(
+                    w,
+                    &depth_frames,
+                    &camera_infos,
+                    &gripper,
+                    &joint_states,
+                    &tf,
+                    frames,
+                    &mut warnings,
+                )
+            })
             .collect();
         Ok(TrialLog {
             fingerprint: file.fingerprint(),
@@ -347,15 +419,26 @@ impl TrialLog {
 
     /// Decodes an attempt's depth frame.
     pub fn depth_image(&self, attempt: &Attempt) -> Result<DepthImage, LogError> {
-        let meta = attempt
-            .depth
-            .ok_or_else(|| LogError::new(self.path(), format!("attempt {} has no depth frame", attempt.attempt)))?;
+        let meta = attempt.depth.ok_or_else(|| {
+            LogError::new(
+                self.path(),
+                format!("attempt {} has no depth frame", attempt.attempt),
+            )
+        })?;
         let bytes = self.file.fetch(&meta)?;
         let topic = &self.topics.topics.depth;
-        let img = ros::decode::<ros::Image>(&bytes)
-            .map_err(|e| LogError::new(self.path(), format!("{topic} at log time {} ns: {e}", meta.log_time)))?;
-        DepthImage::from_ros(&img, meta.log_time)
-            .map_err(|e| LogError::new(self.path(), format!("{topic} at log time {} ns: {e}", meta.log_time)))
+        let img = ros::decode::<ros::Image>(&bytes).map_err(|e| {
+            LogError::new(
+                self.path(),
+                format!("{topic} at log time {} ns: {e}", meta.log_time),
+            )
+        })?;
+        DepthImage::from_ros(&img, meta.log_time).map_err(|e| {
+            LogError::new(
+                self.path(),
+                format!("{topic} at log time {} ns: {e}", meta.log_time),
+            )
+        })
     }
 }
 
@@ -379,7 +462,9 @@ fn check_contract_channels(channels: &[ChannelInfo], map: &TopicMap, warnings: &
         }
     }
     for c in channels.iter().filter(|c| c.topic == t.events) {
-        if !(c.message_encoding == "json" || (c.schema == ros::schema::STRING && c.message_encoding == "cdr")) {
+        if !(c.message_encoding == "json"
+            || (c.schema == ros::schema::STRING && c.message_encoding == "cdr"))
+        {
             warnings.push(format!(
                 "topic {} has schema {:?} with {} encoding; expected std_msgs/msg/String in cdr or json: ignored",
                 t.events, c.schema, c.message_encoding
@@ -415,15 +500,24 @@ fn resolve(
     let n = w.attempt;
     let before = w.grasp_ns.unwrap_or(w.end_ns);
     let i = depth_frames.partition_point(|m| m.log_time <= before);
-    let depth = (i > 0).then(|| depth_frames[i - 1]).filter(|m| m.log_time >= w.start_ns);
+    let depth = (i > 0)
+        .then(|| depth_frames[i - 1])
+        .filter(|m| m.log_time >= w.start_ns);
     if depth.is_none() {
-        warnings.push(format!("attempt {n}: no depth frame between its start and its grasp"));
+        warnings.push(format!(
+            "attempt {n}: no depth frame between its start and its grasp"
+        ));
     }
     let depth_time_ns = depth.map(|d| d.log_time);
     let at = depth_time_ns.unwrap_or(before);
     let ci = {
         let j = camera_infos.partition_point(|(t, _)| *t <= at);
-        if j > 0 { camera_infos.get(j - 1) } else { camera_infos.first() }.map(|(_, ci)| ci)
+        if j > 0 {
+            camera_infos.get(j - 1)
+        } else {
+            camera_infos.first()
+        }
+        .map(|(_, ci)| ci)
     };
     let intrinsics = ci.map(|ci| Intrinsics {
         width: ci.width,
@@ -439,15 +533,24 @@ fn resolve(
     if intrinsics.is_none() && depth.is_some() {
         warnings.push(format!("attempt {n}: no camera info"));
     }
-    let camera_pose = intrinsics.as_ref().and_then(|k| match tf.lookup(&frames.base, &k.frame_id, at) {
-        Ok(p) => Some(p),
-        Err(e) => {
-            warnings.push(format!("attempt {n}: camera pose unknown: {e}"));
-            None
-        }
-    });
-    let tool_pose = w.grasp_ns.and_then(|g| tf.lookup(&frames.base, &frames.tool, g).ok());
-    let gripper_trace = gripper.iter().copied().filter(|(t, _)| *t >= w.start_ns && *t <= w.end_ns).collect();
+    let camera_pose =
+        intrinsics
+            .as_ref()
+            .and_then(|k| match tf.lookup(&frames.base, &k.frame_id, at) {
+                Ok(p) => Some(p),
+                Err(e) => {
+                    warnings.push(format!("attempt {n}: camera pose unknown: {e}"));
+                    None
+                }
+            });
+    let tool_pose = w
+        .grasp_ns
+        .and_then(|g| tf.lookup(&frames.base, &frames.tool, g).ok());
+    let gripper_trace = gripper
+        .iter()
+        .copied()
+        .filter(|(t, _)| *t >= w.start_ns && *t <= w.end_ns)
+        .collect();
     let joints_at_grasp = w
         .grasp_ns
         .and_then(|g| {

@@ -23,7 +23,9 @@ pub mod schema {
 pub enum DecodeError {
     #[error("CDR payload of {0} bytes is shorter than its 4-byte encapsulation header")]
     NoHeader(usize),
-    #[error("unsupported CDR encapsulation 0x{0:02x}{1:02x} (only plain CDR, big or little endian)")]
+    #[error(
+        "unsupported CDR encapsulation 0x{0:02x}{1:02x} (only plain CDR, big or little endian)"
+    )]
     Encapsulation(u8, u8),
     #[error("CDR decode failed: {0}")]
     Cdr(String),
@@ -77,7 +79,10 @@ pub struct Time {
 
 impl Time {
     pub fn from_ns(ns: u64) -> Self {
-        Time { sec: (ns / 1_000_000_000) as i32, nanosec: (ns % 1_000_000_000) as u32 }
+        Time {
+            sec: (ns / 1_000_000_000) as i32,
+            nanosec: (ns % 1_000_000_000) as u32,
+        }
     }
     pub fn as_ns(&self) -> i64 {
         self.sec as i64 * 1_000_000_000 + self.nanosec as i64
@@ -106,9 +111,10 @@ pub struct Image<'a> {
 /// Image encodings of `sensor_msgs/image_encodings.hpp` with their bytes per pixel.
 pub fn bytes_per_pixel(encoding: &str) -> Option<u32> {
     let n = match encoding {
-        "mono8" | "8UC1" | "8SC1" | "bayer_rggb8" | "bayer_bggr8" | "bayer_gbrg8" | "bayer_grbg8" => 1,
-        "mono16" | "16UC1" | "16SC1" | "8UC2" | "8SC2" | "yuv422" | "uyvy" | "yuyv" | "yuv422_yuy2"
-        | "bayer_rggb16" | "bayer_bggr16" | "bayer_gbrg16" | "bayer_grbg16" => 2,
+        "mono8" | "8UC1" | "8SC1" | "bayer_rggb8" | "bayer_bggr8" | "bayer_gbrg8"
+        | "bayer_grbg8" => 1,
+        "mono16" | "16UC1" | "16SC1" | "8UC2" | "8SC2" | "yuv422" | "uyvy" | "yuyv"
+        | "yuv422_yuy2" | "bayer_rggb16" | "bayer_bggr16" | "bayer_gbrg16" | "bayer_grbg16" => 2,
         "rgb8" | "bgr8" | "8UC3" | "8SC3" => 3,
         "rgba8" | "bgra8" | "32FC1" | "32SC1" | "8UC4" | "8SC4" | "16UC2" | "16SC2" => 4,
         "rgb16" | "bgr16" | "16UC3" | "16SC3" => 6,
@@ -179,7 +185,9 @@ impl CameraInfo {
     /// Checks that the intrinsics are finite and usable (positive focal lengths).
     pub fn validate(&self) -> Result<(), DecodeError> {
         if self.k.iter().chain(&self.d).any(|v| !v.is_finite()) {
-            return Err(DecodeError::Invalid("camera intrinsics K or D contain NaN or infinity".into()));
+            return Err(DecodeError::Invalid(
+                "camera intrinsics K or D contain NaN or infinity".into(),
+            ));
         }
         if self.k[0] <= 0.0 || self.k[4] <= 0.0 {
             return Err(DecodeError::Invalid(format!(
@@ -248,7 +256,12 @@ pub struct Quaternion {
 
 impl Default for Quaternion {
     fn default() -> Self {
-        Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 1.0 }
+        Quaternion {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+            w: 1.0,
+        }
     }
 }
 
@@ -290,7 +303,11 @@ impl TfMessage {
                     t.header.frame_id, t.child_frame_id
                 )));
             }
-            let n = (tr.rotation.x.powi(2) + tr.rotation.y.powi(2) + tr.rotation.z.powi(2) + tr.rotation.w.powi(2)).sqrt();
+            let n = (tr.rotation.x.powi(2)
+                + tr.rotation.y.powi(2)
+                + tr.rotation.z.powi(2)
+                + tr.rotation.w.powi(2))
+            .sqrt();
             if (n - 1.0).abs() > 1e-3 {
                 return Err(DecodeError::Invalid(format!(
                     "transform {} -> {} has a rotation of norm {n:.4}, not a unit quaternion",
@@ -334,7 +351,9 @@ pub struct PointCloud2<'a> {
 impl PointCloud2<'_> {
     pub fn validate(&self) -> Result<(), DecodeError> {
         let need = self.row_step as u64 * self.height as u64;
-        if (self.row_step as u64) < self.point_step as u64 * self.width as u64 || self.data.len() as u64 != need {
+        if (self.row_step as u64) < self.point_step as u64 * self.width as u64
+            || self.data.len() as u64 != need
+        {
             return Err(DecodeError::Invalid(format!(
                 "point cloud data has {} bytes but row_step {} x height {} = {need} (point_step {}, width {})",
                 self.data.len(),
@@ -366,7 +385,8 @@ pub fn validate_known(schema_name: &str, bytes: &[u8]) -> Option<Result<(), Deco
 /// `ros2msg` schema texts for the messages the recorder writes, with their dependencies, in the
 /// layout `ros2 bag record` uses, so independent readers (e.g. `mcap-ros2-support`) can decode them.
 pub mod definitions {
-    const SEP: &str = "================================================================================\n";
+    const SEP: &str =
+        "================================================================================\n";
     const TIME: &str = "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n";
     const HEADER: &str = "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n";
 
@@ -425,7 +445,10 @@ mod tests {
 
     fn image(data: &[u8]) -> Image<'_> {
         Image {
-            header: Header { stamp: Time { sec: 3, nanosec: 7 }, frame_id: "cam".into() },
+            header: Header {
+                stamp: Time { sec: 3, nanosec: 7 },
+                frame_id: "cam".into(),
+            },
             height: 2,
             width: 3,
             encoding: "16UC1".into(),
@@ -455,11 +478,16 @@ mod tests {
     fn alignment_counts_from_after_the_encapsulation_header() {
         // Vector3 after a header with frame_id "a": stamp (8) + len (4) + "a\0" (2) = 14 -> pad to 16.
         let t = TransformStamped {
-            header: Header { stamp: Time::default(), frame_id: "a".into() },
+            header: Header {
+                stamp: Time::default(),
+                frame_id: "a".into(),
+            },
             child_frame_id: String::new(),
             transform: Transform::default(),
         };
-        let bytes = encode(&TfMessage { transforms: vec![t.clone()] });
+        let bytes = encode(&TfMessage {
+            transforms: vec![t.clone()],
+        });
         let back: TfMessage = decode(&bytes).unwrap();
         assert_eq!(back.transforms[0], t);
     }
@@ -476,16 +504,30 @@ mod tests {
         let data = [0u8; 12];
         let mut img = image(&data);
         img.encoding = "weird".into();
-        assert!(img.validate().unwrap_err().to_string().contains("unknown image encoding"));
+        assert!(
+            img.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("unknown image encoding")
+        );
         assert_eq!(decode::<StringMsg>(&[0, 1]), Err(DecodeError::NoHeader(2)));
-        assert!(matches!(decode::<StringMsg>(&[0, 9, 0, 0, 1, 0, 0, 0]), Err(DecodeError::Encapsulation(0, 9))));
+        assert!(matches!(
+            decode::<StringMsg>(&[0, 9, 0, 0, 1, 0, 0, 0]),
+            Err(DecodeError::Encapsulation(0, 9))
+        ));
         // A sequence length that runs past the buffer is an error, not an allocation.
-        assert!(matches!(decode::<StringMsg>(&[0, 1, 0, 0, 0xff, 0xff, 0xff, 0x7f]), Err(DecodeError::Cdr(_))));
+        assert!(matches!(
+            decode::<StringMsg>(&[0, 1, 0, 0, 0xff, 0xff, 0xff, 0x7f]),
+            Err(DecodeError::Cdr(_))
+        ));
     }
 
     #[test]
     fn camera_info_rejects_nan_intrinsics() {
-        let mut ci = CameraInfo { k: [500.0, 0.0, 320.0, 0.0, 500.0, 240.0, 0.0, 0.0, 1.0], ..Default::default() };
+        let mut ci = CameraInfo {
+            k: [500.0, 0.0, 320.0, 0.0, 500.0, 240.0, 0.0, 0.0, 1.0],
+            ..Default::default()
+        };
         ci.validate().unwrap();
         ci.k[2] = f64::NAN;
         assert!(ci.validate().is_err());

@@ -70,14 +70,30 @@ fn camera_info(spec: &Spec) -> ros::CameraInfo {
     let (w, h) = (spec.width as f64, spec.height as f64);
     let f = w * 570.3 / 640.0;
     ros::CameraInfo {
-        header: ros::Header { stamp: ros::Time::default(), frame_id: "camera_depth_optical_frame".into() },
+        header: ros::Header {
+            stamp: ros::Time::default(),
+            frame_id: "camera_depth_optical_frame".into(),
+        },
         height: spec.height,
         width: spec.width,
         distortion_model: "plumb_bob".into(),
         d: vec![0.0; 5],
         k: [f, 0.0, w / 2.0, 0.0, f, h / 2.0, 0.0, 0.0, 1.0],
         r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-        p: [f, 0.0, w / 2.0, 0.0, 0.0, f, h / 2.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        p: [
+            f,
+            0.0,
+            w / 2.0,
+            0.0,
+            0.0,
+            f,
+            h / 2.0,
+            0.0,
+            0.0,
+            0.0,
+            1.0,
+            0.0,
+        ],
         ..Default::default()
     }
 }
@@ -89,25 +105,53 @@ fn image_bytes(spec: &Spec) -> (String, u32, Vec<u8>) {
         for u in 0..w {
             let d = depth_at(u, v, w, h);
             if spec.float_depth {
-                let b = if spec.big_endian { d.to_be_bytes() } else { d.to_le_bytes() };
+                let b = if spec.big_endian {
+                    d.to_be_bytes()
+                } else {
+                    d.to_le_bytes()
+                };
                 data.extend_from_slice(&b);
             } else {
-                let mm = if d.is_finite() { (d * 1000.0).round() as u16 } else { 0 };
-                let b = if spec.big_endian { mm.to_be_bytes() } else { mm.to_le_bytes() };
+                let mm = if d.is_finite() {
+                    (d * 1000.0).round() as u16
+                } else {
+                    0
+                };
+                let b = if spec.big_endian {
+                    mm.to_be_bytes()
+                } else {
+                    mm.to_le_bytes()
+                };
                 data.extend_from_slice(&b);
             }
         }
     }
-    if spec.float_depth { ("32FC1".into(), w * 4, data) } else { ("16UC1".into(), w * 2, data) }
+    if spec.float_depth {
+        ("32FC1".into(), w * 4, data)
+    } else {
+        ("16UC1".into(), w * 2, data)
+    }
 }
 
 fn tf(parent: &str, child: &str, t_ns: u64, xyz: [f64; 3], q: [f64; 4]) -> ros::TransformStamped {
     ros::TransformStamped {
-        header: ros::Header { stamp: ros::Time::from_ns(t_ns), frame_id: parent.into() },
+        header: ros::Header {
+            stamp: ros::Time::from_ns(t_ns),
+            frame_id: parent.into(),
+        },
         child_frame_id: child.into(),
         transform: ros::Transform {
-            translation: ros::Vector3 { x: xyz[0], y: xyz[1], z: xyz[2] },
-            rotation: ros::Quaternion { x: q[0], y: q[1], z: q[2], w: q[3] },
+            translation: ros::Vector3 {
+                x: xyz[0],
+                y: xyz[1],
+                z: xyz[2],
+            },
+            rotation: ros::Quaternion {
+                x: q[0],
+                y: q[1],
+                z: q[2],
+                w: q[3],
+            },
         },
     }
 }
@@ -134,9 +178,21 @@ pub fn write<W: Write + Seek>(w: W, spec: &Spec) -> Result<W, mcap::McapError> {
     let ci = camera_info(spec);
     let statics = ros::TfMessage {
         transforms: vec![
-            tf(&base, "camera_link", T0, [0.0, 0.0, 0.8], [0.0, 0.0, 0.0, 1.0]),
+            tf(
+                &base,
+                "camera_link",
+                T0,
+                [0.0, 0.0, 0.8],
+                [0.0, 0.0, 0.0, 1.0],
+            ),
             // Optical frame looks down (-z of the base): 180 degrees about x.
-            tf("camera_link", "camera_depth_optical_frame", T0, [0.0; 3], [1.0, 0.0, 0.0, 0.0]),
+            tf(
+                "camera_link",
+                "camera_depth_optical_frame",
+                T0,
+                [0.0; 3],
+                [1.0, 0.0, 0.0, 0.0],
+            ),
         ],
     };
     out.tf(T0, &statics, true)?;
@@ -148,16 +204,33 @@ pub fn write<W: Write + Seek>(w: W, spec: &Spec) -> Result<W, mcap::McapError> {
         let class = CLASSES[a as usize % CLASSES.len()];
         let id = format!("{class}_{n:02}");
         if spec.with_events {
-            let objects = vec![ObjectTruth { id: id.clone(), class: class.into(), extra: Default::default() }];
+            let objects = vec![ObjectTruth {
+                id: id.clone(),
+                class: class.into(),
+                extra: Default::default(),
+            }];
             let scenario = Some(if a % 2 == 0 { "isolated" } else { "pile" }.to_string());
-            out.event(start, &Event::AttemptStart { attempt: n, scenario, objects, extra: Default::default() })?;
+            out.event(
+                start,
+                &Event::AttemptStart {
+                    attempt: n,
+                    scenario,
+                    objects,
+                    extra: Default::default(),
+                },
+            )?;
         }
         out.camera_info(start + 1, &ci)?;
         // Depth frames in the first 30 % of the attempt (before the gripper closes).
         for k in 0..spec.frames_per_attempt {
-            let t = start + 2 + (k as u64 * ATTEMPT_NS * 3 / 10) / spec.frames_per_attempt.max(1) as u64;
+            let t = start
+                + 2
+                + (k as u64 * ATTEMPT_NS * 3 / 10) / spec.frames_per_attempt.max(1) as u64;
             let img = ros::Image {
-                header: ros::Header { stamp: ros::Time::from_ns(t), frame_id: ci.header.frame_id.clone() },
+                header: ros::Header {
+                    stamp: ros::Time::from_ns(t),
+                    frame_id: ci.header.frame_id.clone(),
+                },
                 height: spec.height,
                 width: spec.width,
                 encoding: encoding.clone(),
@@ -172,7 +245,10 @@ pub fn write<W: Write + Seek>(w: W, spec: &Spec) -> Result<W, mcap::McapError> {
             let f = s as f64 / spec.joint_samples as f64;
             let t = start + 3 + (f * ATTEMPT_NS as f64) as u64;
             let js = ros::JointState {
-                header: ros::Header { stamp: ros::Time::from_ns(t), frame_id: String::new() },
+                header: ros::Header {
+                    stamp: ros::Time::from_ns(t),
+                    frame_id: String::new(),
+                },
                 name: vec!["shoulder".into(), joint.clone()],
                 position: vec![f, gripper_width(f)],
                 velocity: vec![],
@@ -180,7 +256,13 @@ pub fn write<W: Write + Seek>(w: W, spec: &Spec) -> Result<W, mcap::McapError> {
             };
             out.joint_state(t, &js)?;
             let z = 0.3 - 0.2 * (1.0 - (f - 0.4).abs() * 2.0).max(0.0);
-            out.tf(t, &ros::TfMessage { transforms: vec![tf(&base, &tool, t, [0.5, 0.0, z], [1.0, 0.0, 0.0, 0.0])] }, false)?;
+            out.tf(
+                t,
+                &ros::TfMessage {
+                    transforms: vec![tf(&base, &tool, t, [0.5, 0.0, z], [1.0, 0.0, 0.0, 0.0])],
+                },
+                false,
+            )?;
         }
         if spec.with_events {
             let grasp = ExecutedGrasp {
@@ -190,8 +272,17 @@ pub fn write<W: Write + Seek>(w: W, spec: &Spec) -> Result<W, mcap::McapError> {
                 width: 0.04,
             };
             out.event(grasp_t, &Event::Grasp { attempt: n, grasp })?;
-            let outcome = Some(if a % 3 == 2 { Outcome::Failure } else { Outcome::Success });
-            let end = Event::AttemptEnd { attempt: n, outcome, object_id: Some(id), extra: Default::default() };
+            let outcome = Some(if a % 3 == 2 {
+                Outcome::Failure
+            } else {
+                Outcome::Success
+            });
+            let end = Event::AttemptEnd {
+                attempt: n,
+                outcome,
+                object_id: Some(id),
+                extra: Default::default(),
+            };
             out.event(start + ATTEMPT_NS - 1, &end)?;
         }
     }
@@ -200,5 +291,7 @@ pub fn write<W: Write + Seek>(w: W, spec: &Spec) -> Result<W, mcap::McapError> {
 
 /// Writes a synthetic log into memory.
 pub fn to_vec(spec: &Spec) -> Vec<u8> {
-    write(std::io::Cursor::new(Vec::new()), spec).expect("in-memory MCAP").into_inner()
+    write(std::io::Cursor::new(Vec::new()), spec)
+        .expect("in-memory MCAP")
+        .into_inner()
 }

@@ -25,8 +25,16 @@ pub struct TfBuffer {
 /// Converts a ROS transform to an isometry (parent <- child).
 pub fn isometry(t: &TransformStamped) -> Isometry3<f64> {
     let tr = &t.transform;
-    let q = UnitQuaternion::from_quaternion(Quaternion::new(tr.rotation.w, tr.rotation.x, tr.rotation.y, tr.rotation.z));
-    Isometry3::from_parts(Translation3::new(tr.translation.x, tr.translation.y, tr.translation.z), q)
+    let q = UnitQuaternion::from_quaternion(Quaternion::new(
+        tr.rotation.w,
+        tr.rotation.x,
+        tr.rotation.y,
+        tr.rotation.z,
+    ));
+    Isometry3::from_parts(
+        Translation3::new(tr.translation.x, tr.translation.y, tr.translation.z),
+        q,
+    )
 }
 
 fn strip(frame: &str) -> &str {
@@ -99,7 +107,9 @@ impl TfBuffer {
         let (root_a, base_pose) = self.to_root(base, t);
         let (root_b, frame_pose) = self.to_root(frame, t);
         if root_a != root_b {
-            return Err(format!("no TF path from {base} to {frame} (their trees end at {root_a} and {root_b})"));
+            return Err(format!(
+                "no TF path from {base} to {frame} (their trees end at {root_a} and {root_b})"
+            ));
         }
         Ok(base_pose.inverse() * frame_pose)
     }
@@ -112,9 +122,20 @@ mod tests {
 
     fn tf(parent: &str, child: &str, x: f64, qz: f64, qw: f64) -> TransformStamped {
         TransformStamped {
-            header: Header { frame_id: parent.into(), ..Default::default() },
+            header: Header {
+                frame_id: parent.into(),
+                ..Default::default()
+            },
             child_frame_id: child.into(),
-            transform: Transform { translation: Vector3 { x, y: 0.0, z: 0.0 }, rotation: Q { x: 0.0, y: 0.0, z: qz, w: qw } },
+            transform: Transform {
+                translation: Vector3 { x, y: 0.0, z: 0.0 },
+                rotation: Q {
+                    x: 0.0,
+                    y: 0.0,
+                    z: qz,
+                    w: qw,
+                },
+            },
         }
     }
 
@@ -132,8 +153,19 @@ mod tests {
         assert!((tool.translation.x - 1.0).abs() < 1e-12);
         assert!((b.lookup("base_link", "tool0", 900).unwrap().translation.x - 2.0).abs() < 1e-12);
         // Camera seen from the tool: 1 - 1 = 0 at t=150.
-        assert!(b.lookup("tool0", "camera_optical", 150).unwrap().translation.x.abs() < 1e-12);
-        assert!(b.lookup("base_link", "nowhere", 0).unwrap_err().contains("no TF path"));
+        assert!(
+            b.lookup("tool0", "camera_optical", 150)
+                .unwrap()
+                .translation
+                .x
+                .abs()
+                < 1e-12
+        );
+        assert!(
+            b.lookup("base_link", "nowhere", 0)
+                .unwrap_err()
+                .contains("no TF path")
+        );
     }
 
     #[test]

@@ -61,19 +61,29 @@ impl Default for Topics {
 
 impl Default for Gripper {
     fn default() -> Self {
-        Gripper { joint: "gripper_finger_joint".into(), close_delta_m: 0.005 }
+        Gripper {
+            joint: "gripper_finger_joint".into(),
+            close_delta_m: 0.005,
+        }
     }
 }
 
 impl Default for Frames {
     fn default() -> Self {
-        Frames { base: "base_link".into(), tool: "tool0".into() }
+        Frames {
+            base: "base_link".into(),
+            tool: "tool0".into(),
+        }
     }
 }
 
 impl Default for TopicMap {
     fn default() -> Self {
-        TopicMap { topics: Topics::default(), gripper: Gripper::default(), frames: Frames::default() }
+        TopicMap {
+            topics: Topics::default(),
+            gripper: Gripper::default(),
+            frames: Frames::default(),
+        }
     }
 }
 
@@ -82,14 +92,18 @@ impl TopicMap {
     pub fn from_toml(text: &str) -> Result<Self, String> {
         let map: TopicMap = toml::from_str(text).map_err(|e| e.to_string())?;
         if !(map.gripper.close_delta_m.is_finite() && map.gripper.close_delta_m > 0.0) {
-            return Err(format!("gripper.close_delta_m must be a positive number, not {}", map.gripper.close_delta_m));
+            return Err(format!(
+                "gripper.close_delta_m must be a positive number, not {}",
+                map.gripper.close_delta_m
+            ));
         }
         Ok(map)
     }
 
     /// Loads a topic map file.
     pub fn load(path: &Path) -> Result<Self, LogError> {
-        let text = std::fs::read_to_string(path).map_err(|e| LogError::new(path, format!("cannot read topic map: {e}")))?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| LogError::new(path, format!("cannot read topic map: {e}")))?;
         Self::from_toml(&text).map_err(|e| LogError::new(path, format!("invalid topic map: {e}")))
     }
 }
@@ -100,7 +114,10 @@ mod tests {
 
     #[test]
     fn partial_toml_overrides_only_what_it_names() {
-        let m = TopicMap::from_toml("[topics]\ndepth = \"/xtion/depth\"\n[gripper]\njoint = \"finger\"\n").unwrap();
+        let m = TopicMap::from_toml(
+            "[topics]\ndepth = \"/xtion/depth\"\n[gripper]\njoint = \"finger\"\n",
+        )
+        .unwrap();
         assert_eq!(m.topics.depth, "/xtion/depth");
         assert_eq!(m.topics.tf, "/tf");
         assert_eq!(m.gripper.joint, "finger");
@@ -109,7 +126,11 @@ mod tests {
 
     #[test]
     fn typos_and_bad_values_are_errors() {
-        assert!(TopicMap::from_toml("[topics]\ndepht = \"/x\"\n").unwrap_err().contains("depht"));
+        assert!(
+            TopicMap::from_toml("[topics]\ndepht = \"/x\"\n")
+                .unwrap_err()
+                .contains("depht")
+        );
         assert!(TopicMap::from_toml("[gripper]\nclose_delta_m = -1.0\n").is_err());
     }
 }

@@ -22,7 +22,11 @@ pub struct WriterOptions {
 
 impl Default for WriterOptions {
     fn default() -> Self {
-        WriterOptions { compression: Some(Compression::Zstd), chunk_size: 4 << 20, summary: true }
+        WriterOptions {
+            compression: Some(Compression::Zstd),
+            chunk_size: 4 << 20,
+            summary: true,
+        }
     }
 }
 
@@ -55,50 +59,109 @@ impl<W: Write + Seek> TrialWriter<W> {
                 .emit_chunk_indexes(false);
         }
         let inner = o.create(w)?;
-        Ok(TrialWriter { inner, channels: HashMap::new(), sequence: 0, topics: topics.clone(), events_json })
+        Ok(TrialWriter {
+            inner,
+            channels: HashMap::new(),
+            sequence: 0,
+            topics: topics.clone(),
+            events_json,
+        })
     }
 
-    fn channel(&mut self, topic: &str, schema: &str, encoding: &str, text: &str, message_encoding: &str) -> Result<u16> {
+    fn channel(
+        &mut self,
+        topic: &str,
+        schema: &str,
+        encoding: &str,
+        text: &str,
+        message_encoding: &str,
+    ) -> Result<u16> {
         if let Some(id) = self.channels.get(topic) {
             return Ok(*id);
         }
-        let schema_id = if schema.is_empty() { 0 } else { self.inner.add_schema(schema, encoding, text.as_bytes())? };
-        let id = self.inner.add_channel(schema_id, topic, message_encoding, &BTreeMap::new())?;
+        let schema_id = if schema.is_empty() {
+            0
+        } else {
+            self.inner.add_schema(schema, encoding, text.as_bytes())?
+        };
+        let id = self
+            .inner
+            .add_channel(schema_id, topic, message_encoding, &BTreeMap::new())?;
         self.channels.insert(topic.to_string(), id);
         Ok(id)
     }
 
     /// Writes raw bytes on a topic (creating a CDR channel of `schema` on first use).
-    pub fn write_raw(&mut self, topic: &str, schema: &str, definition: &str, t_ns: u64, data: &[u8]) -> Result<()> {
+    pub fn write_raw(
+        &mut self,
+        topic: &str,
+        schema: &str,
+        definition: &str,
+        t_ns: u64,
+        data: &[u8],
+    ) -> Result<()> {
         let id = self.channel(topic, schema, "ros2msg", definition, "cdr")?;
         self.write_on(id, t_ns, data)
     }
 
     fn write_on(&mut self, channel_id: u16, t_ns: u64, data: &[u8]) -> Result<()> {
         self.sequence += 1;
-        let header = MessageHeader { channel_id, sequence: self.sequence, log_time: t_ns, publish_time: t_ns };
+        let header = MessageHeader {
+            channel_id,
+            sequence: self.sequence,
+            log_time: t_ns,
+            publish_time: t_ns,
+        };
         self.inner.write_to_known_channel(&header, data)
     }
 
     pub fn depth(&mut self, t_ns: u64, img: &ros::Image<'_>) -> Result<()> {
         let topic = self.topics.topics.depth.clone();
-        self.write_raw(&topic, ros::schema::IMAGE, &ros::definitions::image(), t_ns, &ros::encode(img))
+        self.write_raw(
+            &topic,
+            ros::schema::IMAGE,
+            &ros::definitions::image(),
+            t_ns,
+            &ros::encode(img),
+        )
     }
 
     pub fn camera_info(&mut self, t_ns: u64, ci: &ros::CameraInfo) -> Result<()> {
         let topic = self.topics.topics.camera_info.clone();
-        self.write_raw(&topic, ros::schema::CAMERA_INFO, &ros::definitions::camera_info(), t_ns, &ros::encode(ci))
+        self.write_raw(
+            &topic,
+            ros::schema::CAMERA_INFO,
+            &ros::definitions::camera_info(),
+            t_ns,
+            &ros::encode(ci),
+        )
     }
 
     pub fn joint_state(&mut self, t_ns: u64, js: &ros::JointState) -> Result<()> {
         let topic = self.topics.topics.joint_states.clone();
-        self.write_raw(&topic, ros::schema::JOINT_STATE, &ros::definitions::joint_state(), t_ns, &ros::encode(js))
+        self.write_raw(
+            &topic,
+            ros::schema::JOINT_STATE,
+            &ros::definitions::joint_state(),
+            t_ns,
+            &ros::encode(js),
+        )
     }
 
     pub fn tf(&mut self, t_ns: u64, msg: &ros::TfMessage, is_static: bool) -> Result<()> {
         let topics = &self.topics.topics;
-        let topic = if is_static { topics.tf_static.clone() } else { topics.tf.clone() };
-        self.write_raw(&topic, ros::schema::TF_MESSAGE, &ros::definitions::tf_message(), t_ns, &ros::encode(msg))
+        let topic = if is_static {
+            topics.tf_static.clone()
+        } else {
+            topics.tf.clone()
+        };
+        self.write_raw(
+            &topic,
+            ros::schema::TF_MESSAGE,
+            &ros::definitions::tf_message(),
+            t_ns,
+            &ros::encode(msg),
+        )
     }
 
     pub fn event(&mut self, t_ns: u64, event: &Event) -> Result<()> {
@@ -109,13 +172,22 @@ impl<W: Write + Seek> TrialWriter<W> {
             self.write_on(id, t_ns, json.as_bytes())
         } else {
             let data = ros::encode(&ros::StringMsg { data: json });
-            self.write_raw(&topic, ros::schema::STRING, &ros::definitions::string(), t_ns, &data)
+            self.write_raw(
+                &topic,
+                ros::schema::STRING,
+                &ros::definitions::string(),
+                t_ns,
+                &data,
+            )
         }
     }
 
     /// Writes a metadata record (e.g. operator labels exported into a copy of a log).
     pub fn metadata(&mut self, name: &str, entries: BTreeMap<String, String>) -> Result<()> {
-        self.inner.write_metadata(&mcap::records::Metadata { name: name.to_string(), metadata: entries })
+        self.inner.write_metadata(&mcap::records::Metadata {
+            name: name.to_string(),
+            metadata: entries,
+        })
     }
 
     /// Finishes the file (summary and footer).

@@ -47,7 +47,11 @@ pub struct Prediction {
 
 impl Prediction {
     pub fn class(&self) -> usize {
-        self.scores.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map_or(0, |(i, _)| i)
+        self.scores
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.total_cmp(b.1))
+            .map_or(0, |(i, _)| i)
     }
 }
 
@@ -63,21 +67,34 @@ pub struct Model {
     pub sha256: String,
 }
 
-const OUTPUTS: [(&str, usize); 5] = [("scores", 0), ("quaternion", 4), ("quality", 1), ("width", 1), ("reconstruction", 3)];
+const OUTPUTS: [(&str, usize); 5] = [
+    ("scores", 0),
+    ("quaternion", 4),
+    ("quality", 1),
+    ("width", 1),
+    ("reconstruction", 3),
+];
 
 impl Model {
     /// Loads and checks a model file: it must parse, carry the graspcaps contract, and accept
     /// `points [batch, 1024, 3]`.
     pub fn load(path: &Path) -> Result<Self, ModelError> {
-        let err = |p: String| ModelError { path: path.to_path_buf(), problem: p };
+        let err = |p: String| ModelError {
+            path: path.to_path_buf(),
+            problem: p,
+        };
         let bytes = std::fs::read(path).map_err(|e| err(format!("cannot read: {e}")))?;
         let sha256 = {
             use sha2::Digest;
             format!("{:x}", sha2::Sha256::digest(&bytes))
         };
         let onnx = tract_onnx::onnx();
-        let proto = onnx.proto_model_for_read(&mut bytes.as_slice()).map_err(|e| err(format!("not an ONNX model: {e}")))?;
-        let parsed = onnx.model_for_proto_model(&proto).map_err(|e| err(format!("ONNX graph does not load: {e}")))?;
+        let proto = onnx
+            .proto_model_for_read(&mut bytes.as_slice())
+            .map_err(|e| err(format!("not an ONNX model: {e}")))?;
+        let parsed = onnx
+            .model_for_proto_model(&proto)
+            .map_err(|e| err(format!("ONNX graph does not load: {e}")))?;
         let mut properties = HashMap::new();
         for entry in &proto.metadata_props {
             if let Some(k) = entry.key.strip_prefix("graspcaps.") {
@@ -85,12 +102,16 @@ impl Model {
             }
         }
         if properties.get("format").map(String::as_str) != Some("graspcaps-model-1") {
-            return Err(err("not a graspcaps model: metadata graspcaps.format is not graspcaps-model-1".into()));
+            return Err(err(
+                "not a graspcaps model: metadata graspcaps.format is not graspcaps-model-1".into(),
+            ));
         }
         let classes: Vec<String> = properties
             .get("classes")
             .and_then(|c| serde_json::from_str(c).ok())
-            .ok_or_else(|| err("metadata graspcaps.classes is missing or not a JSON list".into()))?;
+            .ok_or_else(
+                || err("metadata graspcaps.classes is missing or not a JSON list".into()),
+            )?;
         let num = |k: &str| properties.get(k).and_then(|v| v.parse().ok());
         let meta = ModelMeta {
             arch: properties.get("arch").cloned().unwrap_or_default(),
@@ -100,7 +121,13 @@ impl Model {
             classes,
             properties,
         };
-        let model = Model { path: path.to_path_buf(), parsed, plans: Mutex::new(HashMap::new()), meta, sha256 };
+        let model = Model {
+            path: path.to_path_buf(),
+            parsed,
+            plans: Mutex::new(HashMap::new()),
+            meta,
+            sha256,
+        };
         model.plan(1)?;
         Ok(model)
     }
@@ -113,16 +140,30 @@ impl Model {
         if let Some(p) = self.plans.lock().expect("plan cache").get(&batch) {
             return Ok(Arc::clone(p));
         }
-        let err = |p: String| ModelError { path: self.path.clone(), problem: p };
+        let err = |p: String| ModelError {
+            path: self.path.clone(),
+            problem: p,
+        };
         let typed = self
             .parsed
             .clone()
             .with_input_fact(0, f32::fact([batch, POINTS, 3]).into())
             .and_then(|m| m.into_optimized())
-            .map_err(|e| err(format!("model does not accept points [{batch}, {POINTS}, 3]: {e:#}")))?;
-        let outputs = typed.output_outlets().map_err(|e| err(e.to_string()))?.to_vec();
+            .map_err(|e| {
+                err(format!(
+                    "model does not accept points [{batch}, {POINTS}, 3]: {e:#}"
+                ))
+            })?;
+        let outputs = typed
+            .output_outlets()
+            .map_err(|e| err(e.to_string()))?
+            .to_vec();
         if outputs.len() != OUTPUTS.len() {
-            return Err(err(format!("model has {} outputs, expected {}", outputs.len(), OUTPUTS.len())));
+            return Err(err(format!(
+                "model has {} outputs, expected {}",
+                outputs.len(),
+                OUTPUTS.len()
+            )));
         }
         for (outlet, (name, last)) in outputs.iter().zip(OUTPUTS) {
             let fact = typed.outlet_fact(*outlet).map_err(|e| err(e.to_string()))?;
@@ -133,39 +174,66 @@ impl Model {
                 _ => vec![Some(batch), Some(POINTS), Some(last)],
             };
             if shape != expected {
-                return Err(err(format!("output {name} has shape {shape:?}, expected {expected:?}")));
+                return Err(err(format!(
+                    "output {name} has shape {shape:?}, expected {expected:?}"
+                )));
             }
         }
         let plan = typed.into_runnable().map_err(|e| err(e.to_string()))?;
-        self.plans.lock().expect("plan cache").insert(batch, Arc::clone(&plan));
+        self.plans
+            .lock()
+            .expect("plan cache")
+            .insert(batch, Arc::clone(&plan));
         Ok(plan)
     }
 
     /// Runs the network on prepared clouds (each [`POINTS`] normalised points in canonical order).
     pub fn run(&self, clouds: &[Vec<[f32; 3]>]) -> Result<Vec<Prediction>, ModelError> {
-        let err = |p: String| ModelError { path: self.path.clone(), problem: p };
+        let err = |p: String| ModelError {
+            path: self.path.clone(),
+            problem: p,
+        };
         let batch = clouds.len();
         if batch == 0 {
             return Ok(Vec::new());
         }
         if let Some(c) = clouds.iter().find(|c| c.len() != POINTS) {
-            return Err(err(format!("a cloud has {} points, the model takes {POINTS}", c.len())));
+            return Err(err(format!(
+                "a cloud has {} points, the model takes {POINTS}",
+                c.len()
+            )));
         }
         let flat: Vec<f32> = clouds.iter().flatten().flatten().copied().collect();
-        let input = Tensor::from_shape(&[batch, POINTS, 3], &flat).map_err(|e| err(e.to_string()))?;
-        let out = self.plan(batch)?.run(tvec!(input.into())).map_err(|e| err(format!("inference failed: {e}")))?;
+        let input =
+            Tensor::from_shape(&[batch, POINTS, 3], &flat).map_err(|e| err(e.to_string()))?;
+        let out = self
+            .plan(batch)?
+            .run(tvec!(input.into()))
+            .map_err(|e| err(format!("inference failed: {e}")))?;
         let view = |i: usize| -> Result<Vec<f32>, ModelError> {
-            Ok(out[i].to_plain_array_view::<f32>().map_err(|e| err(e.to_string()))?.iter().copied().collect())
+            Ok(out[i]
+                .to_plain_array_view::<f32>()
+                .map_err(|e| err(e.to_string()))?
+                .iter()
+                .copied()
+                .collect())
         };
-        let (scores, quat, quality, width, recon) = (view(0)?, view(1)?, view(2)?, view(3)?, view(4)?);
+        let (scores, quat, quality, width, recon) =
+            (view(0)?, view(1)?, view(2)?, view(3)?, view(4)?);
         let nc = self.meta.classes.len();
         Ok((0..batch)
             .map(|b| Prediction {
                 scores: scores[b * nc..(b + 1) * nc].to_vec(),
-                quaternion: quat[b * POINTS * 4..(b + 1) * POINTS * 4].chunks_exact(4).map(|q| [q[0], q[1], q[2], q[3]]).collect(),
+                quaternion: quat[b * POINTS * 4..(b + 1) * POINTS * 4]
+                    .chunks_exact(4)
+                    .map(|q| [q[0], q[1], q[2], q[3]])
+                    .collect(),
                 quality: quality[b * POINTS..(b + 1) * POINTS].to_vec(),
                 width: width[b * POINTS..(b + 1) * POINTS].to_vec(),
-                reconstruction: recon[b * POINTS * 3..(b + 1) * POINTS * 3].chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect(),
+                reconstruction: recon[b * POINTS * 3..(b + 1) * POINTS * 3]
+                    .chunks_exact(3)
+                    .map(|p| [p[0], p[1], p[2]])
+                    .collect(),
             })
             .collect())
     }

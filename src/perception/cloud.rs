@@ -18,9 +18,17 @@ pub struct Cloud {
 
 /// Back-projects every `stride`-th pixel with a reading (pinhole, no undistortion) and moves it
 /// into the base frame with `camera_pose` (base <- optical).
-pub fn depth_to_cloud(depth: &DepthImage, k: &Intrinsics, camera_pose: &Isometry3<f64>, stride: u32) -> Result<Cloud, String> {
+pub fn depth_to_cloud(
+    depth: &DepthImage,
+    k: &Intrinsics,
+    camera_pose: &Isometry3<f64>,
+    stride: u32,
+) -> Result<Cloud, String> {
     if depth.width != k.width || depth.height != k.height {
-        return Err(format!("depth frame is {}x{} but the camera info says {}x{}", depth.width, depth.height, k.width, k.height));
+        return Err(format!(
+            "depth frame is {}x{} but the camera info says {}x{}",
+            depth.width, depth.height, k.width, k.height
+        ));
     }
     let mut cloud = Cloud::default();
     let stride = stride.max(1);
@@ -31,7 +39,11 @@ pub fn depth_to_cloud(depth: &DepthImage, k: &Intrinsics, camera_pose: &Isometry
                 continue;
             }
             let z = z as f64;
-            let c = Point3::new((u as f64 - k.cx) / k.fx * z, (v as f64 - k.cy) / k.fy * z, z);
+            let c = Point3::new(
+                (u as f64 - k.cx) / k.fx * z,
+                (v as f64 - k.cy) / k.fy * z,
+                z,
+            );
             let p = camera_pose * c;
             cloud.points.push([p.x as f32, p.y as f32, p.z as f32]);
             cloud.pixels.push((u, v));
@@ -57,7 +69,7 @@ impl Plane {
 }
 
 /// Fits the table: the RANSAC plane (1 cm inlier band, `iterations` tries) with the most inliers
-/// among planes within 30 degrees of horizontal.
+/// among planes within 30 degrees of horizontal, refined by least squares over its inliers.
 pub fn fit_table(points: &[[f32; 3]], iterations: usize, seed: u64) -> Option<Plane> {
     if points.len() < 3 {
         return None;
@@ -82,24 +94,71 @@ pub fn fit_table(points: &[[f32; 3]], iterations: usize, seed: u64) -> Option<Pl
         if n.z < 30f32.to_radians().cos() {
             continue;
         }
-        let plane = Plane { normal: [n.x, n.y, n.z], d: n.dot(&a) };
-        let inliers = points.iter().step_by(4).filter(|p| plane.height(p).abs() < 0.01).count();
+        let plane = Plane {
+            normal: [n.x, n.y, n.z],
+            d: n.dot(&a),
+        };
+        let inliers = points
+            .iter()
+            .step_by(4)
+            .filter(|p| plane.height(p).abs() < 0.01)
+            .count();
         if best.is_none_or(|(k, _)| inliers > k) {
             best = Some((inliers, plane));
         }
     }
-    best.map(|b| b.1)
+    // Least-squares refinement over the points within 4 mm (objects standing on the table stay out):
+    // the plane through their centroid normal to the
+    // direction of least spread.
+    let (_, plane) = best?;
+    let inliers: Vec<Vector3<f32>> = points
+        .iter()
+        .filter(|p| plane.height(p).abs() < 0.004)
+        .map(v)
+        .collect();
+    if inliers.len() < 3 {
+        return Some(plane);
+    }
+    let c = inliers.iter().sum::<Vector3<f32>>() / inliers.len() as f32;
+    let cov = inliers
+        .iter()
+        .fold(nalgebra::Matrix3::<f32>::zeros(), |m, p| {
+            m + (p - c) * (p - c).transpose()
+        });
+    let eig = nalgebra::SymmetricEigen::new(cov);
+    let k = eig.eigenvalues.imin();
+    let mut n: Vector3<f32> = eig.eigenvectors.column(k).into_owned();
+    if n.z < 0.0 {
+        n = -n;
+    }
+    Some(Plane {
+        normal: [n.x, n.y, n.z],
+        d: n.dot(&c),
+    })
 }
 
 /// Indices of the points more than `above` metres over the plane.
 pub fn above_table(points: &[[f32; 3]], plane: &Plane, above: f32) -> Vec<usize> {
-    (0..points.len()).filter(|i| plane.height(&points[*i]) > above).collect()
+    (0..points.len())
+        .filter(|i| plane.height(&points[*i]) > above)
+        .collect()
 }
 
 /// Euclidean clusters of the given points: voxels of `voxel` metres, connected through their 26
 /// neighbours. Clusters smaller than `min_points` are dropped; the rest come largest first.
-pub fn segment(points: &[[f32; 3]], indices: &[usize], voxel: f32, min_points: usize) -> Vec<Vec<usize>> {
-    let key = |p: &[f32; 3]| ((p[0] / voxel).floor() as i32, (p[1] / voxel).floor() as i32, (p[2] / voxel).floor() as i32);
+pub fn segment(
+    points: &[[f32; 3]],
+    indices: &[usize],
+    voxel: f32,
+    min_points: usize,
+) -> Vec<Vec<usize>> {
+    let key = |p: &[f32; 3]| {
+        (
+            (p[0] / voxel).floor() as i32,
+            (p[1] / voxel).floor() as i32,
+            (p[2] / voxel).floor() as i32,
+        )
+    };
     let mut cells: HashMap<(i32, i32, i32), Vec<usize>> = HashMap::new();
     for &i in indices {
         cells.entry(key(&points[i])).or_default().push(i);
@@ -152,7 +211,11 @@ mod tests {
             for i in 0..8 {
                 for j in 0..8 {
                     for k in 1..8 {
-                        pts.push([cx + s * (i as f32 / 7.0 - 0.5), cy + s * (j as f32 / 7.0 - 0.5), s * k as f32 / 7.0]);
+                        pts.push([
+                            cx + s * (i as f32 / 7.0 - 0.5),
+                            cy + s * (j as f32 / 7.0 - 0.5),
+                            s * k as f32 / 7.0,
+                        ]);
                     }
                 }
             }
@@ -165,7 +228,7 @@ mod tests {
         let pts = scene();
         let plane = fit_table(&pts, 200, 1).unwrap();
         assert!(plane.normal[2] > 0.999 && plane.d.abs() < 1e-3, "{plane:?}");
-        let above = above_table(&pts, &plane, 0.005);
+        let above = above_table(&pts, &plane, 0.003);
         assert_eq!(above.len(), 2 * 8 * 8 * 7);
         let clusters = segment(&pts, &above, 0.01, 20);
         assert_eq!(clusters.len(), 2);
@@ -176,10 +239,30 @@ mod tests {
 
     #[test]
     fn nan_depth_is_skipped_and_all_nan_is_an_error() {
-        let k = Intrinsics { width: 2, height: 2, fx: 1.0, fy: 1.0, cx: 0.5, cy: 0.5, distortion_model: String::new(), d: vec![], frame_id: String::new() };
-        let mut d = DepthImage { width: 2, height: 2, frame_id: String::new(), stamp_ns: 0, depth_m: vec![f32::NAN; 4] };
+        let k = Intrinsics {
+            width: 2,
+            height: 2,
+            fx: 1.0,
+            fy: 1.0,
+            cx: 0.5,
+            cy: 0.5,
+            distortion_model: String::new(),
+            d: vec![],
+            frame_id: String::new(),
+        };
+        let mut d = DepthImage {
+            width: 2,
+            height: 2,
+            frame_id: String::new(),
+            stamp_ns: 0,
+            depth_m: vec![f32::NAN; 4],
+        };
         let pose = Isometry3::identity();
-        assert!(depth_to_cloud(&d, &k, &pose, 1).unwrap_err().contains("no valid readings"));
+        assert!(
+            depth_to_cloud(&d, &k, &pose, 1)
+                .unwrap_err()
+                .contains("no valid readings")
+        );
         d.depth_m[3] = 1.0;
         let c = depth_to_cloud(&d, &k, &pose, 1).unwrap();
         assert_eq!(c.points, vec![[0.5, 0.5, 1.0]]);

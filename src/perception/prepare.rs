@@ -31,7 +31,11 @@ pub struct Prepared {
 impl Prepared {
     /// A normalised point back in metres (base frame).
     pub fn to_metres(&self, p: [f32; 3]) -> [f32; 3] {
-        [p[0] * self.scale + self.centre[0], p[1] * self.scale + self.centre[1], p[2] * self.scale + self.centre[2]]
+        [
+            p[0] * self.scale + self.centre[0],
+            p[1] * self.scale + self.centre[1],
+            p[2] * self.scale + self.centre[2],
+        ]
     }
 }
 
@@ -43,11 +47,19 @@ pub fn centre_and_scale(points: &[[f32; 3]]) -> Option<([f32; 3], f32)> {
     let n = points.len() as f64;
     let mx = points.iter().map(|p| p[0] as f64).sum::<f64>() / n;
     let my = points.iter().map(|p| p[1] as f64).sum::<f64>() / n;
-    let (zmin, zmax) = points.iter().fold((f32::MAX, f32::MIN), |(a, b), p| (a.min(p[2]), b.max(p[2])));
+    let (zmin, zmax) = points
+        .iter()
+        .fold((f32::MAX, f32::MIN), |(a, b), p| (a.min(p[2]), b.max(p[2])));
     let c = [mx as f32, my as f32, (zmin + zmax) / 2.0];
     let scale = points
         .iter()
-        .flat_map(|p| [(p[0] - c[0]).abs(), (p[1] - c[1]).abs(), (p[2] - c[2]).abs()])
+        .flat_map(|p| {
+            [
+                (p[0] - c[0]).abs(),
+                (p[1] - c[1]).abs(),
+                (p[2] - c[2]).abs(),
+            ]
+        })
         .fold(0.0f32, f32::max)
         .max(1e-6);
     Some((c, scale))
@@ -72,7 +84,11 @@ pub fn morton(p: [f32; 3]) -> u64 {
 /// Sorts points (with their source indices) into the canonical order.
 pub fn canonical_order(points: &mut [([f32; 3], usize)]) {
     points.sort_by(|a, b| {
-        morton(a.0).cmp(&morton(b.0)).then(a.0[0].total_cmp(&b.0[0])).then(a.0[1].total_cmp(&b.0[1])).then(a.0[2].total_cmp(&b.0[2]))
+        morton(a.0)
+            .cmp(&morton(b.0))
+            .then(a.0[0].total_cmp(&b.0[0]))
+            .then(a.0[1].total_cmp(&b.0[1]))
+            .then(a.0[2].total_cmp(&b.0[2]))
     });
 }
 
@@ -80,24 +96,53 @@ pub fn canonical_order(points: &mut [([f32; 3], usize)]) {
 /// or one with non-finite points.
 pub fn prepare(points: &[[f32; 3]], rng: &mut impl Rng) -> Result<Prepared, String> {
     let (centre, scale) = centre_and_scale(points).ok_or_else(|| {
-        if points.is_empty() { "the object cloud is empty".to_string() } else { "the object cloud has NaN or infinite points".to_string() }
+        if points.is_empty() {
+            "the object cloud is empty".to_string()
+        } else {
+            "the object cloud has NaN or infinite points".to_string()
+        }
     })?;
-    let norm = |p: &[f32; 3]| [(p[0] - centre[0]) / scale, (p[1] - centre[1]) / scale, (p[2] - centre[2]) / scale];
+    let norm = |p: &[f32; 3]| {
+        [
+            (p[0] - centre[0]) / scale,
+            (p[1] - centre[1]) / scale,
+            (p[2] - centre[2]) / scale,
+        ]
+    };
     let mut chosen: Vec<([f32; 3], usize)> = if points.len() >= POINTS {
-        sample(rng, points.len(), POINTS).into_iter().map(|i| (norm(&points[i]), i)).collect()
+        sample(rng, points.len(), POINTS)
+            .into_iter()
+            .map(|i| (norm(&points[i]), i))
+            .collect()
     } else {
         let jitter = Normal::new(0.0f32, 0.002).expect("positive sigma");
-        let mut v: Vec<([f32; 3], usize)> = points.iter().enumerate().map(|(i, p)| (norm(p), i)).collect();
+        let mut v: Vec<([f32; 3], usize)> = points
+            .iter()
+            .enumerate()
+            .map(|(i, p)| (norm(p), i))
+            .collect();
         while v.len() < POINTS {
             let i = rng.random_range(0..points.len());
             let p = norm(&points[i]);
             let j = [jitter.sample(rng), jitter.sample(rng), jitter.sample(rng)];
-            v.push(([(p[0] + j[0]).clamp(-1.0, 1.0), (p[1] + j[1]).clamp(-1.0, 1.0), (p[2] + j[2]).clamp(-1.0, 1.0)], i));
+            v.push((
+                [
+                    (p[0] + j[0]).clamp(-1.0, 1.0),
+                    (p[1] + j[1]).clamp(-1.0, 1.0),
+                    (p[2] + j[2]).clamp(-1.0, 1.0),
+                ],
+                i,
+            ));
         }
         v
     };
     canonical_order(&mut chosen);
-    Ok(Prepared { points: chosen.iter().map(|c| c.0).collect(), source: chosen.iter().map(|c| c.1).collect(), centre, scale })
+    Ok(Prepared {
+        points: chosen.iter().map(|c| c.0).collect(),
+        source: chosen.iter().map(|c| c.1).collect(),
+        centre,
+        scale,
+    })
 }
 
 #[cfg(test)]
@@ -107,10 +152,16 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     fn cloud(n: usize) -> Vec<[f32; 3]> {
-        (0..n).map(|i| {
-            let t = i as f32 / n as f32;
-            [0.5 + 0.04 * (t * 40.0).sin(), -0.1 + 0.03 * (t * 31.0).cos(), 0.02 + 0.1 * t]
-        }).collect()
+        (0..n)
+            .map(|i| {
+                let t = i as f32 / n as f32;
+                [
+                    0.5 + 0.04 * (t * 40.0).sin(),
+                    -0.1 + 0.03 * (t * 31.0).cos(),
+                    0.02 + 0.1 * t,
+                ]
+            })
+            .collect()
     }
 
     #[test]
@@ -120,14 +171,22 @@ mod tests {
             let p = prepare(&cloud(n), &mut rng).unwrap();
             assert_eq!(p.points.len(), POINTS);
             assert!(p.points.iter().flatten().all(|v| (-1.0..=1.0).contains(v)));
-            let max = p.points.iter().flatten().fold(0.0f32, |m, v| m.max(v.abs()));
+            let max = p
+                .points
+                .iter()
+                .flatten()
+                .fold(0.0f32, |m, v| m.max(v.abs()));
             if n > 1 {
                 assert!(max > 0.99, "scaled to touch the cube: {max}");
             }
             // Back to metres lands on the source point (up to jitter for repeats).
             let back = p.to_metres(p.points[0]);
             let src = cloud(n)[p.source[0]];
-            assert!(back.iter().zip(src).all(|(a, b)| (a - b).abs() < 0.01 * p.scale + 1e-5));
+            assert!(
+                back.iter()
+                    .zip(src)
+                    .all(|(a, b)| (a - b).abs() < 0.01 * p.scale + 1e-5)
+            );
         }
     }
 
@@ -150,6 +209,10 @@ mod tests {
     fn empty_and_nan_clouds_are_errors() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         assert!(prepare(&[], &mut rng).unwrap_err().contains("empty"));
-        assert!(prepare(&[[f32::NAN, 0.0, 0.0]], &mut rng).unwrap_err().contains("NaN"));
+        assert!(
+            prepare(&[[f32::NAN, 0.0, 0.0]], &mut rng)
+                .unwrap_err()
+                .contains("NaN")
+        );
     }
 }

@@ -43,7 +43,13 @@ pub struct Weights {
 }
 
 /// The weights used everywhere (dataset and planner).
-pub const WEIGHTS: Weights = Weights { between: 1.0, finger_contact: 0.5, normals: 1.0, gap_penalty: 0.3, centre: 0.5 };
+pub const WEIGHTS: Weights = Weights {
+    between: 1.0,
+    finger_contact: 0.5,
+    normals: 1.0,
+    gap_penalty: 0.3,
+    centre: 0.5,
+};
 
 /// Length scales of the factors (metres).
 pub const CONTACT_SCALE: f32 = 0.01;
@@ -67,7 +73,13 @@ pub struct Params {
 
 impl Default for Params {
     fn default() -> Self {
-        Params { iterations: 100, start_temperature: 0.3, rotation_step: 0.4, width_step: 0.01, max_upward: 0.2 }
+        Params {
+            iterations: 100,
+            start_temperature: 0.3,
+            rotation_step: 0.4,
+            width_step: 0.01,
+            max_upward: 0.2,
+        }
     }
 }
 
@@ -90,7 +102,8 @@ pub struct Factors {
 
 impl Factors {
     pub fn fitness(&self, w: &Weights) -> f32 {
-        w.between * self.between + w.finger_contact * self.finger_contact + w.normals * self.normals - w.gap_penalty * self.gap
+        w.between * self.between + w.finger_contact * self.finger_contact + w.normals * self.normals
+            - w.gap_penalty * self.gap
             + w.centre * self.centre
     }
 }
@@ -101,7 +114,13 @@ pub fn max_fitness(w: &Weights) -> f32 {
 }
 
 /// Scores a grasp on a cloud.
-pub fn factors(g: &Gripper, cloud: &ObjectCloud, position: Vector, rotation: Rotation, width: f32) -> Factors {
+pub fn factors(
+    g: &Gripper,
+    cloud: &ObjectCloud,
+    position: Vector,
+    rotation: Rotation,
+    width: f32,
+) -> Factors {
     let inv = rotation.inverse();
     let (hx, hz, hw) = (g.finger_width / 2.0, g.finger_depth / 2.0, width / 2.0);
     let (mut n_between, mut left_gap, mut right_gap) = (0usize, f32::MAX, f32::MAX);
@@ -120,11 +139,21 @@ pub fn factors(g: &Gripper, cloud: &ObjectCloud, position: Vector, rotation: Rot
         }
     }
     let total = cloud.points.len().max(1) as f32;
-    let contact = |gap: f32| if gap == f32::MAX { 0.0 } else { (-gap / CONTACT_SCALE).exp() };
+    let contact = |gap: f32| {
+        if gap == f32::MAX {
+            0.0
+        } else {
+            (-gap / CONTACT_SCALE).exp()
+        }
+    };
     Factors {
         between: n_between as f32 / total,
         finger_contact: (contact(left_gap) + contact(right_gap)) / 2.0,
-        normals: if normal_n > 0 { normal_sum / normal_n as f32 } else { 0.0 },
+        normals: if normal_n > 0 {
+            normal_sum / normal_n as f32
+        } else {
+            0.0
+        },
         gap: width / g.max_opening,
         centre: (-(position - cloud.centre).length() / CENTRE_SCALE).exp(),
     }
@@ -151,18 +180,34 @@ fn perturb(rot: Rotation, sigma: f32, rng: &mut impl Rng) -> Rotation {
 
 /// The executable pose of a grasp at `point` with `rotation` and `width`: the deepest
 /// collision-free insertion depth, or `None` when every depth collides.
-pub fn place(g: &Gripper, scene: &Scene, ignore: &[usize], point: Vector, rotation: Rotation, width: f32) -> Option<Pose> {
-    place_with(g, point, rotation, |pose| g.collides(scene, pose, width, ignore))
+pub fn place(
+    g: &Gripper,
+    scene: &Scene,
+    ignore: &[usize],
+    point: Vector,
+    rotation: Rotation,
+    width: f32,
+) -> Option<Pose> {
+    place_with(g, point, rotation, |pose| {
+        g.collides(scene, pose, width, ignore)
+    })
 }
 
 /// [`place`] with any collision test (the grasp selector tests against a point cloud).
-pub fn place_with(g: &Gripper, point: Vector, rotation: Rotation, collides: impl Fn(&Pose) -> bool) -> Option<Pose> {
+pub fn place_with(
+    g: &Gripper,
+    point: Vector,
+    rotation: Rotation,
+    collides: impl Fn(&Pose) -> bool,
+) -> Option<Pose> {
     let approach = rotation * Vector::Z;
     let steps = (g.finger_depth / DEPTH_STEP).round() as u32;
-    (0..=steps).map(|k| g.finger_depth / 2.0 - k as f32 * DEPTH_STEP).find_map(|d| {
-        let pose = Pose::from_parts(point + approach * d, rotation);
-        (!collides(&pose)).then_some(pose)
-    })
+    (0..=steps)
+        .map(|k| g.finger_depth / 2.0 - k as f32 * DEPTH_STEP)
+        .find_map(|d| {
+            let pose = Pose::from_parts(point + approach * d, rotation);
+            (!collides(&pose)).then_some(pose)
+        })
 }
 
 /// Anneals one grasp at grasp point `position`. `scene` and `ignore` give what the gripper must not
@@ -208,9 +253,11 @@ pub fn anneal(
         if !colliding && cand_colliding {
             continue;
         }
-        let accept = cand_fit >= fit || (temp > 0.0 && rng.random::<f32>() < ((cand_fit - fit) / temp).exp());
+        let accept = cand_fit >= fit
+            || (temp > 0.0 && rng.random::<f32>() < ((cand_fit - fit) / temp).exp());
         if accept || colliding {
-            (rot, width, colliding, fit, origin) = (cand, cand_w, cand_colliding, cand_fit, cand_origin);
+            (rot, width, colliding, fit, origin) =
+                (cand, cand_w, cand_colliding, cand_fit, cand_origin);
             if let Some(o) = origin.filter(|_| best.is_none_or(|b| fit > b.0)) {
                 best = Some((fit, rot, width, o));
             }
@@ -234,7 +281,10 @@ mod tests {
     use std::sync::Arc;
 
     fn setup(class: &str) -> (Scene, Vec<Vector>, Vec<Vector>) {
-        let model = objects::builtin_catalog().into_iter().find(|o| o.class == class).unwrap();
+        let model = objects::builtin_catalog()
+            .into_iter()
+            .find(|o| o.class == class)
+            .unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         let s = scene::isolated(Arc::clone(&model), &mut rng).unwrap();
         let cam = camera::Camera::rig();
@@ -249,16 +299,26 @@ mod tests {
         for class in ["box", "mug", "sphere", "cutlery"] {
             let (s, pts, normals) = setup(class);
             let centre = pts.iter().copied().sum::<Vector>() / pts.len() as f32;
-            let cloud = ObjectCloud { points: &pts, normals: &normals, centre };
+            let cloud = ObjectCloud {
+                points: &pts,
+                normals: &normals,
+                centre,
+            };
             // The same seed per position gives both runs the same starting state.
             let run = |iterations: u32| -> Vec<Option<f32>> {
-                let params = Params { iterations, ..Params::default() };
+                let params = Params {
+                    iterations,
+                    ..Params::default()
+                };
                 (0..16)
                     .map(|k| {
                         let mut rng = ChaCha8Rng::seed_from_u64(k as u64);
                         let p = pts[k * 37 % pts.len()];
                         anneal(&g, &s, &[], &cloud, p, &params, &WEIGHTS, &mut rng).map(|grasp| {
-                            assert!(!g.collides(&s, &grasp.pose(), grasp.width, &[]), "{class}: colliding grasp returned");
+                            assert!(
+                                !g.collides(&s, &grasp.pose(), grasp.width, &[]),
+                                "{class}: colliding grasp returned"
+                            );
                             assert!((0.0..=1.0).contains(&grasp.quality));
                             assert!(grasp.approach().z <= params.max_upward + 1e-4);
                             grasp.quality
@@ -267,11 +327,24 @@ mod tests {
                     .collect()
             };
             let (annealed, starts) = (run(100), run(0));
-            let pairs: Vec<(f32, f32)> = annealed.iter().zip(&starts).filter_map(|(a, b)| Some(((*a)?, (*b)?))).collect();
-            assert!(pairs.iter().all(|(a, b)| a >= b), "{class}: annealing lost fitness");
+            let pairs: Vec<(f32, f32)> = annealed
+                .iter()
+                .zip(&starts)
+                .filter_map(|(a, b)| Some(((*a)?, (*b)?)))
+                .collect();
+            assert!(
+                pairs.iter().all(|(a, b)| a >= b),
+                "{class}: annealing lost fitness"
+            );
             let found = annealed.iter().flatten().count();
-            eprintln!("{class}: {found} of 16 annealed, {} starts free of collision", starts.iter().flatten().count());
-            assert!(found >= 5 && found > starts.iter().flatten().count(), "{class}: only {found} grasps found");
+            eprintln!(
+                "{class}: {found} of 16 annealed, {} starts free of collision",
+                starts.iter().flatten().count()
+            );
+            assert!(
+                found >= 5 && found > starts.iter().flatten().count(),
+                "{class}: only {found} grasps found"
+            );
             if !pairs.is_empty() {
                 let gain = pairs.iter().map(|(a, b)| a - b).sum::<f32>() / pairs.len() as f32;
                 assert!(gain > 0.02, "{class}: mean gain {gain}");
@@ -285,12 +358,24 @@ mod tests {
     #[test]
     fn factors_reward_points_between_the_fingers() {
         let g = Gripper::default();
-        let pts: Vec<Vector> = (0..100).map(|i| Vector::new(0.0, (i as f32 / 99.0 - 0.5) * 0.04, 0.0)).collect();
+        let pts: Vec<Vector> = (0..100)
+            .map(|i| Vector::new(0.0, (i as f32 / 99.0 - 0.5) * 0.04, 0.0))
+            .collect();
         let normals = vec![Vector::Y; 100];
-        let cloud = ObjectCloud { points: &pts, normals: &normals, centre: Vector::ZERO };
+        let cloud = ObjectCloud {
+            points: &pts,
+            normals: &normals,
+            centre: Vector::ZERO,
+        };
         let tight = factors(&g, &cloud, Vector::ZERO, Rotation::IDENTITY, 0.042);
         let wide = factors(&g, &cloud, Vector::ZERO, Rotation::IDENTITY, 0.08);
-        let turned = factors(&g, &cloud, Vector::ZERO, Rotation::from_rotation_z(std::f32::consts::FRAC_PI_2), 0.042);
+        let turned = factors(
+            &g,
+            &cloud,
+            Vector::ZERO,
+            Rotation::from_rotation_z(std::f32::consts::FRAC_PI_2),
+            0.042,
+        );
         assert_eq!(tight.between, 1.0);
         assert!(tight.finger_contact > wide.finger_contact);
         assert!((tight.normals - 1.0).abs() < 1e-6);

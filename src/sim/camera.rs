@@ -34,7 +34,14 @@ pub struct Intrinsics {
 impl Intrinsics {
     /// ASUS Xtion PRO Live depth at VGA (the values OpenNI reports).
     pub fn xtion() -> Self {
-        Intrinsics { width: 640, height: 480, fx: 570.3422, fy: 570.3422, cx: 319.5, cy: 239.5 }
+        Intrinsics {
+            width: 640,
+            height: 480,
+            fx: 570.3422,
+            fy: 570.3422,
+            cx: 319.5,
+            cy: 239.5,
+        }
     }
 }
 
@@ -52,29 +59,49 @@ impl Camera {
         let x = z.cross(Vector::Z).normalize();
         let y = z.cross(x);
         let rot = parry3d::math::Rotation::from_mat3(&parry3d::math::Matrix::from_cols(x, y, z));
-        Camera { k, pose: Pose::from_parts(eye, rot) }
+        Camera {
+            k,
+            pose: Pose::from_parts(eye, rot),
+        }
     }
 
     /// The rig's camera: 0.75 m above the table near the robot, looking at the workspace.
     pub fn rig() -> Self {
-        Self::looking_at(Intrinsics::xtion(), Vector::new(0.1, 0.0, 0.75), Vector::new(0.5, 0.0, 0.0))
+        Self::looking_at(
+            Intrinsics::xtion(),
+            Vector::new(0.1, 0.0, 0.75),
+            Vector::new(0.5, 0.0, 0.0),
+        )
     }
 
     /// World ray through pixel centre (u, v), and the optical z of its unit direction.
     pub fn ray(&self, u: f32, v: f32) -> (Ray, f32) {
-        let d = Vector::new((u - self.k.cx) / self.k.fx, (v - self.k.cy) / self.k.fy, 1.0).normalize();
+        let d = Vector::new(
+            (u - self.k.cx) / self.k.fx,
+            (v - self.k.cy) / self.k.fy,
+            1.0,
+        )
+        .normalize();
         (Ray::new(self.pose.translation, self.pose.rotation * d), d.z)
     }
 
     /// Projects a world point to pixel coordinates and optical depth.
     pub fn project(&self, p: Vector) -> (f32, f32, f32) {
         let c = self.pose.inverse_transform_point(p);
-        (self.k.fx * c.x / c.z + self.k.cx, self.k.fy * c.y / c.z + self.k.cy, c.z)
+        (
+            self.k.fx * c.x / c.z + self.k.cx,
+            self.k.fy * c.y / c.z + self.k.cy,
+            c.z,
+        )
     }
 
     /// Back-projects pixel (u, v) at optical depth z to a world point.
     pub fn unproject(&self, u: f32, v: f32, z: f32) -> Vector {
-        let c = Vector::new((u - self.k.cx) / self.k.fx * z, (v - self.k.cy) / self.k.fy * z, z);
+        let c = Vector::new(
+            (u - self.k.cx) / self.k.fx * z,
+            (v - self.k.cy) / self.k.fy * z,
+            z,
+        );
         self.pose.transform_point(c)
     }
 }
@@ -106,7 +133,16 @@ pub struct Frame {
 impl Frame {
     /// Depth in millimetres, 0 = no reading (the 16UC1 convention).
     pub fn to_mm(&self) -> Vec<u16> {
-        self.depth_m.iter().map(|d| if d.is_finite() { (d * 1000.0).round().clamp(1.0, 65535.0) as u16 } else { 0 }).collect()
+        self.depth_m
+            .iter()
+            .map(|d| {
+                if d.is_finite() {
+                    (d * 1000.0).round().clamp(1.0, 65535.0) as u16
+                } else {
+                    0
+                }
+            })
+            .collect()
     }
 }
 
@@ -116,16 +152,23 @@ fn table_hit(ray: &Ray) -> Option<(f32, Vector)> {
     }
     let t = -ray.origin.z / ray.dir.z;
     let p = ray.point_at(t);
-    let inside = (p.x - TABLE_CENTRE.0).abs() <= TABLE_HALF.0 && (p.y - TABLE_CENTRE.1).abs() <= TABLE_HALF.1;
+    let inside = (p.x - TABLE_CENTRE.0).abs() <= TABLE_HALF.0
+        && (p.y - TABLE_CENTRE.1).abs() <= TABLE_HALF.1;
     inside.then_some((t, Vector::Z))
 }
 
 /// Casts one ray into the scene.
 pub fn cast(scene: &Scene, ray: &Ray, max: f32) -> Option<(f32, i32, Vector)> {
-    let mut best = table_hit(ray).filter(|(t, _)| *t <= max).map(|(t, n)| (t, -1, n));
+    let mut best = table_hit(ray)
+        .filter(|(t, _)| *t <= max)
+        .map(|(t, n)| (t, -1, n));
     for (i, o) in scene.objects.iter().enumerate() {
         let limit = best.map_or(max, |b| b.0);
-        if let Some(hit) = o.solid.shape.cast_ray_and_get_normal(&o.pose, ray, limit, true) {
+        if let Some(hit) = o
+            .solid
+            .shape
+            .cast_ray_and_get_normal(&o.pose, ray, limit, true)
+        {
             if best.is_none_or(|b| hit.time_of_impact < b.0) {
                 best = Some((hit.time_of_impact, i as i32, hit.normal));
             }
@@ -141,13 +184,23 @@ pub fn noise_sigma(z: f32) -> f32 {
 
 /// Renders the rectangle `[u0, u0 + w) x [v0, v0 + h)` of the image. `noise_seed` turns the
 /// noise model on (deterministic for a seed); `None` gives exact depth.
-pub fn render_rect(scene: &Scene, cam: &Camera, (u0, v0, w, h): (u32, u32, u32, u32), noise_seed: Option<u64>) -> Frame {
+pub fn render_rect(
+    scene: &Scene,
+    cam: &Camera,
+    (u0, v0, w, h): (u32, u32, u32, u32),
+    noise_seed: Option<u64>,
+) -> Frame {
     let hits: Vec<Option<Hit>> = (0..h)
         .into_par_iter()
         .flat_map_iter(|row| {
             (0..w).map(move |col| {
                 let (ray, dz) = cam.ray((u0 + col) as f32, (v0 + row) as f32);
-                cast(scene, &ray, 4.0).map(|(t, object, normal)| Hit { z: t * dz, object, normal, cos: -normal.dot(ray.dir) })
+                cast(scene, &ray, 4.0).map(|(t, object, normal)| Hit {
+                    z: t * dz,
+                    object,
+                    normal,
+                    cos: -normal.dot(ray.dir),
+                })
             })
         })
         .collect();
@@ -157,7 +210,9 @@ pub fn render_rect(scene: &Scene, cam: &Camera, (u0, v0, w, h): (u32, u32, u32, 
         Some(seed) => (0..h)
             .into_par_iter()
             .flat_map_iter(|row| {
-                let mut rng = ChaCha8Rng::seed_from_u64(seed ^ (row as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15));
+                let mut rng = ChaCha8Rng::seed_from_u64(
+                    seed ^ (row as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15),
+                );
                 let exact = &exact;
                 let hits = &hits;
                 (0..w)
@@ -168,25 +223,36 @@ pub fn render_rect(scene: &Scene, cam: &Camera, (u0, v0, w, h): (u32, u32, u32, 
                         if !(0.35..=3.5).contains(&z) || hit.cos.abs() < 0.2 {
                             return f32::NAN;
                         }
-                        let edge = [(0i64, -1i64), (0, 1), (-1, 0), (1, 0)].iter().any(|(dr, dc)| {
-                            let (r, c) = (row as i64 + dr, col as i64 + dc);
-                            if r < 0 || c < 0 || r >= h as i64 || c >= w as i64 {
-                                return false;
-                            }
-                            let n = exact[(r as u32 * w + c as u32) as usize];
-                            !n.is_finite() || (n - z).abs() > 0.02
-                        });
+                        let edge =
+                            [(0i64, -1i64), (0, 1), (-1, 0), (1, 0)]
+                                .iter()
+                                .any(|(dr, dc)| {
+                                    let (r, c) = (row as i64 + dr, col as i64 + dc);
+                                    if r < 0 || c < 0 || r >= h as i64 || c >= w as i64 {
+                                        return false;
+                                    }
+                                    let n = exact[(r as u32 * w + c as u32) as usize];
+                                    !n.is_finite() || (n - z).abs() > 0.02
+                                });
                         if edge && rng.random_bool(0.6) {
                             return f32::NAN;
                         }
-                        let noisy = z + Normal::new(0.0, noise_sigma(z)).expect("positive sigma").sample(&mut rng);
+                        let noisy = z + Normal::new(0.0, noise_sigma(z))
+                            .expect("positive sigma")
+                            .sample(&mut rng);
                         (noisy * 1000.0).round() / 1000.0
                     })
                     .collect::<Vec<f32>>()
             })
             .collect(),
     };
-    Frame { width: w, height: h, origin: (u0, v0), depth_m, hits }
+    Frame {
+        width: w,
+        height: h,
+        origin: (u0, v0),
+        depth_m,
+        hits,
+    }
 }
 
 /// Renders the full image.
@@ -195,7 +261,12 @@ pub fn render(scene: &Scene, cam: &Camera, noise_seed: Option<u64>) -> Frame {
 }
 
 /// The image rectangle (clamped) covering an object's bounds, with a margin in pixels.
-pub fn object_rect(scene: &Scene, cam: &Camera, object: usize, margin: u32) -> (u32, u32, u32, u32) {
+pub fn object_rect(
+    scene: &Scene,
+    cam: &Camera,
+    object: usize,
+    margin: u32,
+) -> (u32, u32, u32, u32) {
     let o = &scene.objects[object];
     let (lo, hi) = o.solid.model.mesh.bounds();
     let (mut umin, mut vmin, mut umax, mut vmax) = (f32::MAX, f32::MAX, f32::MIN, f32::MIN);
@@ -214,7 +285,10 @@ pub fn object_rect(scene: &Scene, cam: &Camera, object: usize, margin: u32) -> (
     let clamp_u = |x: f32| (x.max(0.0) as u32).min(cam.k.width);
     let clamp_v = |x: f32| (x.max(0.0) as u32).min(cam.k.height);
     let (u0, v0) = (clamp_u(umin - margin as f32), clamp_v(vmin - margin as f32));
-    let (u1, v1) = (clamp_u(umax + margin as f32 + 1.0), clamp_v(vmax + margin as f32 + 1.0));
+    let (u1, v1) = (
+        clamp_u(umax + margin as f32 + 1.0),
+        clamp_v(vmax + margin as f32 + 1.0),
+    );
     (u0, v0, u1.saturating_sub(u0), v1.saturating_sub(v0))
 }
 
@@ -225,9 +299,15 @@ pub fn object_points(frame: &Frame, cam: &Camera, object: usize) -> (Vec<Vector>
     for row in 0..frame.height {
         for col in 0..frame.width {
             let i = (row * frame.width + col) as usize;
-            let (Some(hit), z) = (frame.hits[i], frame.depth_m[i]) else { continue };
+            let (Some(hit), z) = (frame.hits[i], frame.depth_m[i]) else {
+                continue;
+            };
             if hit.object == object as i32 && z.is_finite() {
-                pts.push(cam.unproject((frame.origin.0 + col) as f32, (frame.origin.1 + row) as f32, z));
+                pts.push(cam.unproject(
+                    (frame.origin.0 + col) as f32,
+                    (frame.origin.1 + row) as f32,
+                    z,
+                ));
                 normals.push(hit.normal);
             }
         }
@@ -249,26 +329,43 @@ mod tests {
             source: "test".into(),
         });
         Scene {
-            objects: vec![scene::Placed { solid: objects::SolidObject::new(model).unwrap(), pose: Pose::from_translation(Vector::new(x, y, 0.0)) }],
+            objects: vec![scene::Placed {
+                solid: objects::SolidObject::new(model).unwrap(),
+                pose: Pose::from_translation(Vector::new(x, y, 0.0)),
+            }],
         }
     }
 
     #[test]
     fn depth_of_a_known_box_matches_geometry_within_noise() {
         let s = box_scene(0.5, 0.0);
-        let cam = Camera::looking_at(Intrinsics::xtion(), Vector::new(0.5, 0.0, 0.8), Vector::new(0.5001, 0.0, 0.0));
+        let cam = Camera::looking_at(
+            Intrinsics::xtion(),
+            Vector::new(0.5, 0.0, 0.8),
+            Vector::new(0.5001, 0.0, 0.0),
+        );
         let exact = render(&s, &cam, None);
         let noisy = render(&s, &cam, Some(7));
         let centre = (240 * 640 + 320) as usize;
         // Camera 0.8 m above the table, box top at 0.1 m: 0.7 m to the top face.
-        assert!((exact.depth_m[centre] - 0.7).abs() < 1e-3, "{}", exact.depth_m[centre]);
+        assert!(
+            (exact.depth_m[centre] - 0.7).abs() < 1e-3,
+            "{}",
+            exact.depth_m[centre]
+        );
         assert_eq!(exact.hits[centre].unwrap().object, 0);
         // The table beside the box: 0.8 m (corner of the image is further, off-axis rays are longer but z is the same).
         let side = (240 * 640 + 100) as usize;
-        assert!((exact.depth_m[side] - 0.8).abs() < 1e-3, "{}", exact.depth_m[side]);
+        assert!(
+            (exact.depth_m[side] - 0.8).abs() < 1e-3,
+            "{}",
+            exact.depth_m[side]
+        );
         // Noise: the top face's pixels scatter with about sigma(0.7 m).
         let top: Vec<f32> = (0..noisy.depth_m.len())
-            .filter(|i| exact.hits[*i].is_some_and(|h| h.object == 0) && noisy.depth_m[*i].is_finite())
+            .filter(|i| {
+                exact.hits[*i].is_some_and(|h| h.object == 0) && noisy.depth_m[*i].is_finite()
+            })
             .map(|i| noisy.depth_m[i] - exact.depth_m[i])
             .collect();
         assert!(top.len() > 3000, "{} box pixels", top.len());
@@ -280,7 +377,13 @@ mod tests {
         // Edges of the box lose some readings; the same seed renders the same frame.
         assert!(noisy.depth_m.iter().filter(|d| d.is_nan()).count() > 50);
         let again = render(&s, &cam, Some(7));
-        assert!(noisy.depth_m.iter().zip(&again.depth_m).all(|(a, b)| a == b || (a.is_nan() && b.is_nan())));
+        assert!(
+            noisy
+                .depth_m
+                .iter()
+                .zip(&again.depth_m)
+                .all(|(a, b)| a == b || (a.is_nan() && b.is_nan()))
+        );
     }
 
     #[test]
@@ -293,7 +396,13 @@ mod tests {
         assert!(pts.len() > 300, "{}", pts.len());
         assert_eq!(pts.len(), normals.len());
         for p in &pts {
-            assert!((p.x - 0.5).abs() <= 0.0401 && (p.y - 0.05).abs() <= 0.0401 && p.z > -1e-3 && p.z <= 0.1001, "{p:?}");
+            assert!(
+                (p.x - 0.5).abs() <= 0.0401
+                    && (p.y - 0.05).abs() <= 0.0401
+                    && p.z > -1e-3
+                    && p.z <= 0.1001,
+                "{p:?}"
+            );
         }
     }
 }

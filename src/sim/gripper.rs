@@ -67,7 +67,12 @@ impl Grasp {
     }
     /// Quaternion as `[x, y, z, w]`.
     pub fn xyzw(&self) -> [f32; 4] {
-        [self.rotation.x, self.rotation.y, self.rotation.z, self.rotation.w]
+        [
+            self.rotation.x,
+            self.rotation.y,
+            self.rotation.z,
+            self.rotation.w,
+        ]
     }
 }
 
@@ -80,20 +85,27 @@ impl Gripper {
         [
             (Pose::from_translation(Vector::new(0.0, -y, 0.0)), finger),
             (Pose::from_translation(Vector::new(0.0, y, 0.0)), finger),
-            (Pose::from_translation(Vector::new(0.0, 0.0, -fd / 2.0 - self.palm_half.z)), Cuboid::new(self.palm_half)),
+            (
+                Pose::from_translation(Vector::new(0.0, 0.0, -fd / 2.0 - self.palm_half.z)),
+                Cuboid::new(self.palm_half),
+            ),
         ]
     }
 
     /// One finger (side -1 or +1) with its pad `offset` metres from the gripper's centre plane.
     pub fn finger(&self, side: f32, offset: f32) -> (Pose, Cuboid) {
         let (fd, fw, ft) = (self.finger_depth, self.finger_width, self.finger_thickness);
-        (Pose::from_translation(Vector::new(0.0, side * (offset + ft / 2.0), 0.0)), Cuboid::new(Vector::new(fw / 2.0, ft / 2.0, fd / 2.0)))
+        (
+            Pose::from_translation(Vector::new(0.0, side * (offset + ft / 2.0), 0.0)),
+            Cuboid::new(Vector::new(fw / 2.0, ft / 2.0, fd / 2.0)),
+        )
     }
 
     /// Whether a box at `world` touches object `k` of the scene.
     pub fn box_touches(scene: &Scene, k: usize, world: &Pose, cuboid: &Cuboid) -> bool {
         let o = &scene.objects[k];
-        query::intersection_test(world, cuboid, &o.pose, &o.solid.shape).map_or(true, |r| r.intersecting)
+        query::intersection_test(world, cuboid, &o.pose, &o.solid.shape)
+            .map_or(true, |r| r.intersecting)
             || o.solid.shape.contains_point(&o.pose, world.translation)
     }
 
@@ -113,7 +125,9 @@ impl Gripper {
                     return true;
                 }
             }
-            if (0..scene.objects.len()).any(|k| !ignore.contains(&k) && Self::box_touches(scene, k, &world, &cuboid)) {
+            if (0..scene.objects.len())
+                .any(|k| !ignore.contains(&k) && Self::box_touches(scene, k, &world, &cuboid))
+            {
                 return true;
             }
         }
@@ -128,8 +142,18 @@ mod tests {
     use std::sync::Arc;
 
     fn scene() -> Scene {
-        let model = Arc::new(objects::ObjectModel { id: "b".into(), class: "box".into(), mesh: objects::cuboid(0.05, 0.05, 0.1), source: "t".into() });
-        Scene { objects: vec![Placed { solid: objects::SolidObject::new(model).unwrap(), pose: Pose::from_translation(Vector::new(0.5, 0.0, 0.0)) }] }
+        let model = Arc::new(objects::ObjectModel {
+            id: "b".into(),
+            class: "box".into(),
+            mesh: objects::cuboid(0.05, 0.05, 0.1),
+            source: "t".into(),
+        });
+        Scene {
+            objects: vec![Placed {
+                solid: objects::SolidObject::new(model).unwrap(),
+                pose: Pose::from_translation(Vector::new(0.5, 0.0, 0.0)),
+            }],
+        }
     }
 
     #[test]
@@ -139,9 +163,18 @@ mod tests {
         // Approach straight down: gripper +z = world -z.
         let down = Rotation::from_rotation_x(std::f32::consts::PI);
         let at = |z: f32| Pose::from_parts(Vector::new(0.5, 0.0, z), down);
-        assert!(!g.collides(&s, &at(0.08), 0.07, &[]), "open around a 5 cm box");
-        assert!(g.collides(&s, &at(0.08), 0.03, &[]), "fingers inside the box");
-        assert!(g.collides(&s, &at(0.01), 0.07, &[]), "fingertips below the table");
+        assert!(
+            !g.collides(&s, &at(0.08), 0.07, &[]),
+            "open around a 5 cm box"
+        );
+        assert!(
+            g.collides(&s, &at(0.08), 0.03, &[]),
+            "fingers inside the box"
+        );
+        assert!(
+            g.collides(&s, &at(0.01), 0.07, &[]),
+            "fingertips below the table"
+        );
         assert!(!g.collides(&s, &at(0.08), 0.03, &[0]), "ignored object");
         // A finger wholly inside the object is caught by the containment test.
         let inside = Pose::from_parts(Vector::new(0.5, 0.0, 0.05), down);

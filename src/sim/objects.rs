@@ -20,8 +20,16 @@ use rand_chacha::ChaCha8Rng;
 use serde::Deserialize;
 
 /// The shape classes, in the order the model's class capsules use.
-pub const CLASSES: [&str; 8] =
-    ["box", "vertical_cylinder", "horizontal_cylinder", "sphere", "cutlery", "flat", "mug", "bowl"];
+pub const CLASSES: [&str; 8] = [
+    "box",
+    "vertical_cylinder",
+    "horizontal_cylinder",
+    "sphere",
+    "cutlery",
+    "flat",
+    "mug",
+    "bowl",
+];
 
 /// Index of a class name in [`CLASSES`].
 pub fn class_index(name: &str) -> Option<usize> {
@@ -52,7 +60,12 @@ impl Mesh {
     pub fn merge(mut self, other: Mesh) -> Self {
         let base = self.vertices.len() as u32;
         self.vertices.extend(other.vertices);
-        self.indices.extend(other.indices.into_iter().map(|t| [t[0] + base, t[1] + base, t[2] + base]));
+        self.indices.extend(
+            other
+                .indices
+                .into_iter()
+                .map(|t| [t[0] + base, t[1] + base, t[2] + base]),
+        );
         self
     }
 
@@ -72,7 +85,11 @@ impl Mesh {
         self.indices
             .iter()
             .map(|t| {
-                let (a, b, c) = (self.vertices[t[0] as usize], self.vertices[t[1] as usize], self.vertices[t[2] as usize]);
+                let (a, b, c) = (
+                    self.vertices[t[0] as usize],
+                    self.vertices[t[1] as usize],
+                    self.vertices[t[2] as usize],
+                );
                 a.dot(b.cross(c)) / 6.0
             })
             .sum()
@@ -80,8 +97,11 @@ impl Mesh {
 
     /// The parry mesh (with pseudo-normals, so points can be tested for being inside).
     pub fn to_trimesh(&self) -> Result<TriMesh, String> {
-        let flags = TriMeshFlags::ORIENTED | TriMeshFlags::MERGE_DUPLICATE_VERTICES | TriMeshFlags::DELETE_DEGENERATE_TRIANGLES;
-        TriMesh::with_flags(self.vertices.clone(), self.indices.clone(), flags).map_err(|e| format!("{e:?}"))
+        let flags = TriMeshFlags::ORIENTED
+            | TriMeshFlags::MERGE_DUPLICATE_VERTICES
+            | TriMeshFlags::DELETE_DEGENERATE_TRIANGLES;
+        TriMesh::with_flags(self.vertices.clone(), self.indices.clone(), flags)
+            .map_err(|e| format!("{e:?}"))
     }
 }
 
@@ -94,13 +114,17 @@ pub fn cuboid(x: f32, y: f32, z: f32) -> Mesh {
 /// An upright cylinder of radius `r` and height `h`, resting on z = 0.
 pub fn cylinder(r: f32, h: f32) -> Mesh {
     // parry's cylinder axis is y; stand it on z.
-    let up = Pose::from_parts(Vector::new(0.0, 0.0, h / 2.0), Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2));
+    let up = Pose::from_parts(
+        Vector::new(0.0, 0.0, h / 2.0),
+        Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2),
+    );
     Mesh::from_parts(Cylinder::new(h / 2.0, r).to_trimesh(32)).transformed(&up)
 }
 
 /// A sphere of radius `r`, resting on z = 0.
 pub fn sphere(r: f32) -> Mesh {
-    Mesh::from_parts(Ball::new(r).to_trimesh(24, 16)).transformed(&Pose::from_translation(Vector::new(0.0, 0.0, r)))
+    Mesh::from_parts(Ball::new(r).to_trimesh(24, 16))
+        .transformed(&Pose::from_translation(Vector::new(0.0, 0.0, r)))
 }
 
 /// A surface of revolution about z of a closed profile `(r, z)` that starts and ends on the axis
@@ -120,7 +144,11 @@ pub fn lathe(profile: &[(f32, f32)], segments: u32) -> Mesh {
         }
     }
     let at = |i: usize, j: u32| -> u32 {
-        if profile[i].0 <= 0.0 { ring_start[i] } else { ring_start[i] + j % segments }
+        if profile[i].0 <= 0.0 {
+            ring_start[i]
+        } else {
+            ring_start[i] + j % segments
+        }
     };
     for i in 0..profile.len() - 1 {
         let (ra, rb) = (profile[i].0, profile[i + 1].0);
@@ -155,7 +183,10 @@ pub struct SolidObject {
 
 impl SolidObject {
     pub fn new(model: Arc<ObjectModel>) -> Result<Self, String> {
-        let shape = model.mesh.to_trimesh().map_err(|e| format!("object {}: bad mesh: {e}", model.id))?;
+        let shape = model
+            .mesh
+            .to_trimesh()
+            .map_err(|e| format!("object {}: bad mesh: {e}", model.id))?;
         Ok(SolidObject { model, shape })
     }
 }
@@ -168,33 +199,67 @@ fn procedural(class: &str, rng: &mut impl Rng) -> Mesh {
         "vertical_cylinder" => cylinder(u(0.02, 0.035), u(0.12, 0.22)),
         "horizontal_cylinder" => {
             let (r, l) = (u(0.02, 0.035), u(0.12, 0.2));
-            let lying = Pose::from_parts(Vector::new(0.0, 0.0, r), Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2))
-                * Pose::from_translation(Vector::new(0.0, 0.0, -l / 2.0));
+            let lying = Pose::from_parts(
+                Vector::new(0.0, 0.0, r),
+                Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2),
+            ) * Pose::from_translation(Vector::new(0.0, 0.0, -l / 2.0));
             cylinder(r, l).transformed(&lying)
         }
         "sphere" => sphere(u(0.025, 0.038)),
         "cutlery" => {
             let (len, w, t) = (u(0.1, 0.13), u(0.012, 0.018), u(0.004, 0.007));
-            let handle = cuboid(len, w, t).transformed(&Pose::from_translation(Vector::new(-len / 2.0, 0.0, 0.0)));
+            let handle = cuboid(len, w, t).transformed(&Pose::from_translation(Vector::new(
+                -len / 2.0,
+                0.0,
+                0.0,
+            )));
             let (hl, hw) = (u(0.05, 0.07), u(0.02, 0.04));
-            let head = cuboid(hl, hw, t * 1.2).transformed(&Pose::from_translation(Vector::new(hl / 2.0, 0.0, 0.0)));
+            let head = cuboid(hl, hw, t * 1.2).transformed(&Pose::from_translation(Vector::new(
+                hl / 2.0,
+                0.0,
+                0.0,
+            )));
             handle.merge(head)
         }
         "flat" => {
             if plate {
                 // A plate: a shallow dish.
                 let (r, h, t) = (u(0.08, 0.12), u(0.015, 0.025), 0.005);
-                lathe(&[(0.0, 0.0), (r * 0.6, 0.0), (r, h), (r - t, h), (r * 0.6 - t, t), (0.0, t)], 32)
+                lathe(
+                    &[
+                        (0.0, 0.0),
+                        (r * 0.6, 0.0),
+                        (r, h),
+                        (r - t, h),
+                        (r * 0.6 - t, t),
+                        (0.0, t),
+                    ],
+                    32,
+                )
             } else {
                 cuboid(u(0.14, 0.22), u(0.1, 0.16), u(0.02, 0.04))
             }
         }
         "mug" => {
             let (r, h, t) = (u(0.035, 0.045), u(0.08, 0.11), 0.005);
-            let body = lathe(&[(0.0, 0.0), (r, 0.0), (r, h), (r - t, h), (r - t, t), (0.0, t)], 32);
+            let body = lathe(
+                &[
+                    (0.0, 0.0),
+                    (r, 0.0),
+                    (r, h),
+                    (r - t, h),
+                    (r - t, t),
+                    (0.0, t),
+                ],
+                32,
+            );
             let (reach, hh, ht) = (u(0.02, 0.03), h * 0.6, 0.01);
             let bar = |len: f32, x: f32, z: f32, vertical: bool| {
-                let m = if vertical { cuboid(ht, ht, len) } else { cuboid(len, ht, ht) };
+                let m = if vertical {
+                    cuboid(ht, ht, len)
+                } else {
+                    cuboid(len, ht, ht)
+                };
                 m.transformed(&Pose::from_translation(Vector::new(x, 0.0, z)))
             };
             let x0 = r - t / 2.0;
@@ -212,7 +277,10 @@ fn procedural(class: &str, rng: &mut impl Rng) -> Mesh {
             }
             for k in (0..=n).rev() {
                 let a = k as f32 / n as f32 * std::f32::consts::FRAC_PI_2;
-                profile.push(((r * 0.45 + r * 0.55 * a.sin() - t).max(0.001), h * (1.0 - a.cos()) + t));
+                profile.push((
+                    (r * 0.45 + r * 0.55 * a.sin() - t).max(0.001),
+                    h * (1.0 - a.cos()) + t,
+                ));
             }
             profile.push((0.0, t));
             lathe(&profile, 32)
@@ -278,12 +346,18 @@ fn one() -> f32 {
 pub fn load_catalog(path: &Path) -> Result<Vec<Arc<ObjectModel>>, String> {
     let at = |e: String| format!("{}: {e}", path.display());
     let text = std::fs::read_to_string(path).map_err(|e| at(format!("cannot read: {e}")))?;
-    let file: CatalogFile = toml::from_str(&text).map_err(|e| at(format!("invalid catalog: {e}")))?;
+    let file: CatalogFile =
+        toml::from_str(&text).map_err(|e| at(format!("invalid catalog: {e}")))?;
     let dir = path.parent().unwrap_or(Path::new("."));
     let mut out = Vec::new();
     for e in file.objects {
         if class_index(&e.class).is_none() {
-            return Err(at(format!("object {}: unknown class {:?} (one of {})", e.id, e.class, CLASSES.join(", "))));
+            return Err(at(format!(
+                "object {}: unknown class {:?} (one of {})",
+                e.id,
+                e.class,
+                CLASSES.join(", ")
+            )));
         }
         let mesh_path = dir.join(&e.mesh);
         let mut mesh = load_mesh(&mesh_path)?;
@@ -293,7 +367,12 @@ pub fn load_catalog(path: &Path) -> Result<Vec<Arc<ObjectModel>>, String> {
         let (lo, hi) = mesh.bounds();
         let shift = Vector::new(-(lo.x + hi.x) / 2.0, -(lo.y + hi.y) / 2.0, -lo.z);
         let mesh = mesh.transformed(&Pose::from_translation(shift));
-        out.push(Arc::new(ObjectModel { id: e.id, class: e.class, mesh, source: mesh_path.display().to_string() }));
+        out.push(Arc::new(ObjectModel {
+            id: e.id,
+            class: e.class,
+            mesh,
+            source: mesh_path.display().to_string(),
+        }));
     }
     Ok(out)
 }
@@ -301,16 +380,37 @@ pub fn load_catalog(path: &Path) -> Result<Vec<Arc<ObjectModel>>, String> {
 /// Reads an OBJ or STL mesh.
 pub fn load_mesh(path: &Path) -> Result<Mesh, String> {
     let at = |e: String| format!("{}: {e}", path.display());
-    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
     let mesh = match ext.as_str() {
         "obj" => {
-            let (models, _) = tobj::load_obj(path, &tobj::LoadOptions { triangulate: true, single_index: true, ..Default::default() })
-                .map_err(|e| at(format!("cannot read OBJ: {e}")))?;
+            let (models, _) = tobj::load_obj(
+                path,
+                &tobj::LoadOptions {
+                    triangulate: true,
+                    single_index: true,
+                    ..Default::default()
+                },
+            )
+            .map_err(|e| at(format!("cannot read OBJ: {e}")))?;
             let mut mesh = Mesh::default();
             for m in models {
                 let part = Mesh {
-                    vertices: m.mesh.positions.chunks_exact(3).map(|p| Vector::new(p[0], p[1], p[2])).collect(),
-                    indices: m.mesh.indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect(),
+                    vertices: m
+                        .mesh
+                        .positions
+                        .chunks_exact(3)
+                        .map(|p| Vector::new(p[0], p[1], p[2]))
+                        .collect(),
+                    indices: m
+                        .mesh
+                        .indices
+                        .chunks_exact(3)
+                        .map(|t| [t[0], t[1], t[2]])
+                        .collect(),
                 };
                 mesh = mesh.merge(part);
             }
@@ -320,11 +420,29 @@ pub fn load_mesh(path: &Path) -> Result<Mesh, String> {
             let mut f = std::fs::File::open(path).map_err(|e| at(format!("cannot open: {e}")))?;
             let stl = stl_io::read_stl(&mut f).map_err(|e| at(format!("cannot read STL: {e}")))?;
             Mesh {
-                vertices: stl.vertices.iter().map(|v| Vector::new(v[0], v[1], v[2])).collect(),
-                indices: stl.faces.iter().map(|f| [f.vertices[0] as u32, f.vertices[1] as u32, f.vertices[2] as u32]).collect(),
+                vertices: stl
+                    .vertices
+                    .iter()
+                    .map(|v| Vector::new(v[0], v[1], v[2]))
+                    .collect(),
+                indices: stl
+                    .faces
+                    .iter()
+                    .map(|f| {
+                        [
+                            f.vertices[0] as u32,
+                            f.vertices[1] as u32,
+                            f.vertices[2] as u32,
+                        ]
+                    })
+                    .collect(),
             }
         }
-        other => return Err(at(format!("unsupported mesh format {other:?} (OBJ or STL)"))),
+        other => {
+            return Err(at(format!(
+                "unsupported mesh format {other:?} (OBJ or STL)"
+            )));
+        }
     };
     if mesh.indices.is_empty() {
         return Err(at("mesh has no triangles".into()));
@@ -348,14 +466,21 @@ mod tests {
         let cat = builtin_catalog();
         assert_eq!(cat.len(), 90);
         for class in CLASSES {
-            assert!(cat.iter().filter(|o| o.class == class).count() >= 11, "{class}");
+            assert!(
+                cat.iter().filter(|o| o.class == class).count() >= 11,
+                "{class}"
+            );
         }
         for o in &cat {
             let v = o.mesh.signed_volume();
             assert!(v > 0.0, "{} has volume {v}", o.id);
             let (lo, hi) = o.mesh.bounds();
             assert!(lo.z.abs() < 1e-4, "{} rests on z=0 ({})", o.id, lo.z);
-            assert!(hi.z < 0.3 && (hi - lo).max_element() < 0.3, "{} is hand-sized", o.id);
+            assert!(
+                hi.z < 0.3 && (hi - lo).max_element() < 0.3,
+                "{} is hand-sized",
+                o.id
+            );
             SolidObject::new(o.clone()).unwrap();
         }
         // Same ids, same shapes, every time.
@@ -366,9 +491,17 @@ mod tests {
     fn lathe_cylinder_volume_matches_geometry() {
         let m = lathe(&[(0.0, 0.0), (0.05, 0.0), (0.05, 0.1), (0.0, 0.1)], 64);
         let exact = std::f32::consts::PI * 0.05 * 0.05 * 0.1;
-        assert!((m.signed_volume() - exact).abs() / exact < 0.01, "{}", m.signed_volume());
+        assert!(
+            (m.signed_volume() - exact).abs() / exact < 0.01,
+            "{}",
+            m.signed_volume()
+        );
         let c = cylinder(0.05, 0.1);
-        assert!((c.signed_volume() - exact).abs() / exact < 0.02, "{}", c.signed_volume());
+        assert!(
+            (c.signed_volume() - exact).abs() / exact < 0.02,
+            "{}",
+            c.signed_volume()
+        );
     }
 
     #[test]
@@ -383,7 +516,10 @@ mod tests {
                     let p = m.vertices[i as usize];
                     stl_io::Vertex::new([p.x, p.y, p.z])
                 };
-                stl_io::Triangle { normal: stl_io::Normal::new([0.0, 0.0, 0.0]), vertices: [v(t[0]), v(t[1]), v(t[2])] }
+                stl_io::Triangle {
+                    normal: stl_io::Normal::new([0.0, 0.0, 0.0]),
+                    vertices: [v(t[0]), v(t[1]), v(t[2])],
+                }
             })
             .collect();
         let mut f = std::fs::File::create(dir.path().join("b.stl")).unwrap();
@@ -402,11 +538,27 @@ mod tests {
         assert_eq!(objs.len(), 2);
         for o in &objs {
             let (lo, hi) = o.mesh.bounds();
-            assert!(lo.z.abs() < 1e-6 && (hi.x - lo.x - 0.05).abs() < 1e-5, "{}: {lo:?} {hi:?}", o.id);
+            assert!(
+                lo.z.abs() < 1e-6 && (hi.x - lo.x - 0.05).abs() < 1e-5,
+                "{}: {lo:?} {hi:?}",
+                o.id
+            );
         }
-        std::fs::write(&cat, "[[object]]\nid = \"x\"\nclass = \"teapot\"\nmesh = \"b.stl\"\n").unwrap();
-        assert!(load_catalog(&cat).unwrap_err().contains("unknown class \"teapot\""));
+        std::fs::write(
+            &cat,
+            "[[object]]\nid = \"x\"\nclass = \"teapot\"\nmesh = \"b.stl\"\n",
+        )
+        .unwrap();
+        assert!(
+            load_catalog(&cat)
+                .unwrap_err()
+                .contains("unknown class \"teapot\"")
+        );
         std::fs::write(dir.path().join("bad.stl"), b"solid x\nfacet normal").unwrap();
-        assert!(load_mesh(&dir.path().join("bad.stl")).unwrap_err().contains("bad.stl"));
+        assert!(
+            load_mesh(&dir.path().join("bad.stl"))
+                .unwrap_err()
+                .contains("bad.stl")
+        );
     }
 }

@@ -20,7 +20,9 @@ pub const TABLE_HALF: (f32, f32) = (0.6, 0.5);
 /// Centre of the table top.
 pub const TABLE_CENTRE: (f32, f32) = (0.5, 0.0);
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum Scenario {
     Isolated,
@@ -64,14 +66,22 @@ fn yaw(rng: &mut impl Rng) -> Rotation {
 }
 
 fn workspace_point(rng: &mut impl Rng) -> (f32, f32) {
-    (rng.random_range(WORKSPACE_X.0..WORKSPACE_X.1), rng.random_range(WORKSPACE_Y.0..WORKSPACE_Y.1))
+    (
+        rng.random_range(WORKSPACE_X.0..WORKSPACE_X.1),
+        rng.random_range(WORKSPACE_Y.0..WORKSPACE_Y.1),
+    )
 }
 
 /// One object, upright as modelled, at a random position and yaw in the workspace.
 pub fn isolated(model: Arc<ObjectModel>, rng: &mut impl Rng) -> Result<Scene, String> {
     let (x, y) = workspace_point(rng);
     let pose = Pose::from_parts(Vector::new(x, y, 0.0), yaw(rng));
-    Ok(Scene { objects: vec![Placed { solid: SolidObject::new(model)?, pose }] })
+    Ok(Scene {
+        objects: vec![Placed {
+            solid: SolidObject::new(model)?,
+            pose,
+        }],
+    })
 }
 
 /// Drops the objects from staggered heights with random rotations onto the table, inside a
@@ -85,19 +95,45 @@ pub fn pile(models: Vec<Arc<ObjectModel>>, rng: &mut impl Rng) -> Result<Scene, 
         .build();
     world.insert_collider(ground, None);
     // Walls keep the pile inside the workspace while it settles (not rendered).
-    let (cx, cy) = ((WORKSPACE_X.0 + WORKSPACE_X.1) / 2.0, (WORKSPACE_Y.0 + WORKSPACE_Y.1) / 2.0);
-    let (hx, hy) = ((WORKSPACE_X.1 - WORKSPACE_X.0) / 2.0 + 0.02, (WORKSPACE_Y.1 - WORKSPACE_Y.0) / 2.0 + 0.02);
-    for (x, y, ex, ey) in [(cx - hx, cy, 0.01, hy), (cx + hx, cy, 0.01, hy), (cx, cy - hy, hx, 0.01), (cx, cy + hy, hx, 0.01)] {
-        world.insert_collider(ColliderBuilder::cuboid(ex, ey, 0.3).translation(Vector::new(x, y, 0.3)).build(), None);
+    let (cx, cy) = (
+        (WORKSPACE_X.0 + WORKSPACE_X.1) / 2.0,
+        (WORKSPACE_Y.0 + WORKSPACE_Y.1) / 2.0,
+    );
+    let (hx, hy) = (
+        (WORKSPACE_X.1 - WORKSPACE_X.0) / 2.0 + 0.02,
+        (WORKSPACE_Y.1 - WORKSPACE_Y.0) / 2.0 + 0.02,
+    );
+    for (x, y, ex, ey) in [
+        (cx - hx, cy, 0.01, hy),
+        (cx + hx, cy, 0.01, hy),
+        (cx, cy - hy, hx, 0.01),
+        (cx, cy + hy, hx, 0.01),
+    ] {
+        world.insert_collider(
+            ColliderBuilder::cuboid(ex, ey, 0.3)
+                .translation(Vector::new(x, y, 0.3))
+                .build(),
+            None,
+        );
     }
     let mut handles: Vec<(RigidBodyHandle, SolidObject)> = Vec::new();
     for (k, model) in models.into_iter().enumerate() {
         let solid = SolidObject::new(model)?;
         let (x, y) = workspace_point(rng);
-        let axis = Vector::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
-        let rot = Rotation::from_axis_angle(axis.normalize_or(Vector::Z), rng.random_range(0.0..std::f32::consts::PI));
+        let axis = Vector::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        );
+        let rot = Rotation::from_axis_angle(
+            axis.normalize_or(Vector::Z),
+            rng.random_range(0.0..std::f32::consts::PI),
+        );
         let body = RigidBodyBuilder::dynamic()
-            .pose(Pose::from_parts(Vector::new(x * 0.5 + cx * 0.5, y * 0.5, 0.12 + 0.1 * k as f32), rot))
+            .pose(Pose::from_parts(
+                Vector::new(x * 0.5 + cx * 0.5, y * 0.5, 0.12 + 0.1 * k as f32),
+                rot,
+            ))
             .linear_damping(0.5)
             .angular_damping(0.5)
             .build();
@@ -115,7 +151,10 @@ pub fn pile(models: Vec<Arc<ObjectModel>>, rng: &mut impl Rng) -> Result<Scene, 
     }
     let objects = handles
         .into_iter()
-        .map(|(h, solid)| Placed { pose: *world.bodies[h].position(), solid })
+        .map(|(h, solid)| Placed {
+            pose: *world.bodies[h].position(),
+            solid,
+        })
         .collect();
     Ok(Scene { objects })
 }

@@ -2,7 +2,7 @@
 //!
 //! Per attempt: render the scene, pick the target (isolated: the object; pile: the object the
 //! camera sees most of, usually the top of the pile), plan a grasp on its observed cloud (the
-//! annealing planner, or the network when a model is given), execute it, decide the outcome by a
+//! annealing planner, or the network when a model is given: [`ModelPlanner`]), execute it, decide the outcome by a
 //! physical test, and record depth, camera info, joint states with the gripper width, TF and the
 //! events. In a pile, picked objects are removed; an emptied pile is dropped again, and so is a
 //! pile the robot failed on three times in a row (the operator resets it).
@@ -52,7 +52,14 @@ pub const PLANNER_CANDIDATES: usize = 24;
 pub trait Planner {
     fn name(&self) -> String;
     /// `points`/`normals`: the target's observed cloud (world frame); `target`: its index.
-    fn plan(&mut self, scene: &Scene, target: usize, points: &[Vector], normals: &[Vector], rng: &mut ChaCha8Rng) -> Option<Grasp>;
+    fn plan(
+        &mut self,
+        scene: &Scene,
+        target: usize,
+        points: &[Vector],
+        normals: &[Vector],
+        rng: &mut ChaCha8Rng,
+    ) -> Option<Grasp>;
 }
 
 /// The simulated-annealing planner (works before any model exists).
@@ -63,7 +70,13 @@ pub struct AnnealingPlanner {
 
 impl Default for AnnealingPlanner {
     fn default() -> Self {
-        AnnealingPlanner { gripper: Gripper::default(), params: Params { iterations: 80, ..Params::default() } }
+        AnnealingPlanner {
+            gripper: Gripper::default(),
+            params: Params {
+                iterations: 80,
+                ..Params::default()
+            },
+        }
     }
 }
 
@@ -71,19 +84,93 @@ impl Planner for AnnealingPlanner {
     fn name(&self) -> String {
         "annealing".into()
     }
-    fn plan(&mut self, scene: &Scene, _target: usize, points: &[Vector], normals: &[Vector], rng: &mut ChaCha8Rng) -> Option<Grasp> {
+    fn plan(
+        &mut self,
+        scene: &Scene,
+        _target: usize,
+        points: &[Vector],
+        normals: &[Vector],
+        rng: &mut ChaCha8Rng,
+    ) -> Option<Grasp> {
         if points.is_empty() {
             return None;
         }
         let centre = points.iter().copied().sum::<Vector>() / points.len() as f32;
-        let cloud = ObjectCloud { points, normals, centre };
+        let cloud = ObjectCloud {
+            points,
+            normals,
+            centre,
+        };
         (0..PLANNER_CANDIDATES)
             .filter_map(|_| {
                 let p = points[rng.random_range(0..points.len())];
-                annealing::anneal(&self.gripper, scene, &[], &cloud, p, &self.params, &WEIGHTS, rng)
+                annealing::anneal(
+                    &self.gripper,
+                    scene,
+                    &[],
+                    &cloud,
+                    p,
+                    &self.params,
+                    &WEIGHTS,
+                    rng,
+                )
             })
             .filter(|g| approach_clear(&self.gripper, scene, g))
             .max_by(|a, b| a.quality.total_cmp(&b.quality))
+    }
+}
+
+/// The network as planner: perception's target cloud through [`crate::grasp::infer`] (vote,
+/// smoothing, collision check against the target's cloud and the table).
+pub struct ModelPlanner {
+    pub model: crate::model::Model,
+    pub settings: crate::grasp::Settings,
+}
+
+impl Planner for ModelPlanner {
+    fn name(&self) -> String {
+        format!(
+            "{} model ({})",
+            self.model.meta.arch,
+            self.model.path().display()
+        )
+    }
+    fn plan(
+        &mut self,
+        _scene: &Scene,
+        _target: usize,
+        points: &[Vector],
+        _normals: &[Vector],
+        rng: &mut ChaCha8Rng,
+    ) -> Option<Grasp> {
+        let object: Vec<[f32; 3]> = points.iter().map(|p| [p.x, p.y, p.z]).collect();
+        let table = crate::perception::cloud::Plane {
+            normal: [0.0, 0.0, 1.0],
+            d: 0.0,
+        };
+        let camera = nalgebra::Isometry3::identity();
+        let inf = crate::grasp::infer(
+            &self.model,
+            &object,
+            &object,
+            Some(&table),
+            &camera,
+            "base_link",
+            &self.settings,
+            rng,
+        )
+        .ok()?;
+        let g = inf.grasp?;
+        let q = g.orientation_xyzw;
+        let v = |a: [f64; 3]| Vector::new(a[0] as f32, a[1] as f32, a[2] as f32);
+        Some(Grasp {
+            point: v(g.position),
+            position: v(g.position),
+            rotation: Rotation::from_xyzw(q[0] as f32, q[1] as f32, q[2] as f32, q[3] as f32)
+                .normalize(),
+            width: g.width as f32,
+            quality: g.quality as f32,
+        })
     }
 }
 
@@ -102,7 +189,10 @@ pub fn approach_clear(g: &Gripper, scene: &Scene, grasp: &Grasp) -> bool {
     let pose = grasp.pose();
     let approach = grasp.approach();
     (0..=10).all(|k| {
-        let back = Pose::from_parts(pose.translation - approach * (0.1 * k as f32 / 10.0), pose.rotation);
+        let back = Pose::from_parts(
+            pose.translation - approach * (0.1 * k as f32 / 10.0),
+            pose.rotation,
+        );
         !g.collides(scene, &back, grasp.width, &[])
     })
 }
@@ -110,7 +200,11 @@ pub fn approach_clear(g: &Gripper, scene: &Scene, grasp: &Grasp) -> bool {
 /// Executes a grasp on `target` in `scene` (see the module doc for the test).
 pub fn execute(g: &Gripper, scene: &Scene, target: usize, grasp: &Grasp) -> Execution {
     let pose = grasp.pose();
-    let fail = |contact_width: f32, reason| Execution { outcome: Outcome::Failure, contact_width, reason };
+    let fail = |contact_width: f32, reason| Execution {
+        outcome: Outcome::Failure,
+        contact_width,
+        reason,
+    };
     if !approach_clear(g, scene, grasp) {
         return fail(grasp.width, "approach collides");
     }
@@ -155,7 +249,11 @@ pub fn execute(g: &Gripper, scene: &Scene, target: usize, grasp: &Grasp) -> Exec
                 + x_axis * ((u as f32 - 1.0) * 0.4 * g.finger_width)
                 + approach * ((v as f32 - 1.0) * 0.4 * g.finger_depth);
             let ray = Ray::new(pad, closing * -side);
-            if let Some(hit) = o.solid.shape.cast_ray_and_get_normal(&o.pose, &ray, 0.005, true) {
+            if let Some(hit) = o
+                .solid
+                .shape
+                .cast_ray_and_get_normal(&o.pose, &ray, 0.005, true)
+            {
                 inside_cone |= hit.normal.dot(closing).abs() >= cos_cone;
             }
         }
@@ -163,7 +261,11 @@ pub fn execute(g: &Gripper, scene: &Scene, target: usize, grasp: &Grasp) -> Exec
             return fail(contact, "contact outside the friction cone");
         }
     }
-    Execution { outcome: Outcome::Success, contact_width: contact, reason: "held" }
+    Execution {
+        outcome: Outcome::Success,
+        contact_width: contact,
+        reason: "held",
+    }
 }
 
 /// Trial settings.
@@ -195,11 +297,23 @@ const JOINT: f64 = 0.0;
 fn tf(parent: &str, child: &str, t: u64, pose: &Pose) -> ros::TransformStamped {
     let (p, q) = (pose.translation, pose.rotation);
     ros::TransformStamped {
-        header: ros::Header { stamp: ros::Time::from_ns(t), frame_id: parent.into() },
+        header: ros::Header {
+            stamp: ros::Time::from_ns(t),
+            frame_id: parent.into(),
+        },
         child_frame_id: child.into(),
         transform: ros::Transform {
-            translation: ros::Vector3 { x: p.x as f64, y: p.y as f64, z: p.z as f64 },
-            rotation: ros::Quaternion { x: q.x as f64, y: q.y as f64, z: q.z as f64, w: q.w as f64 },
+            translation: ros::Vector3 {
+                x: p.x as f64,
+                y: p.y as f64,
+                z: p.z as f64,
+            },
+            rotation: ros::Quaternion {
+                x: q.x as f64,
+                y: q.y as f64,
+                z: q.z as f64,
+                w: q.w as f64,
+            },
         },
     }
 }
@@ -208,7 +322,10 @@ fn camera_info(cam: &Camera, frame: &str) -> ros::CameraInfo {
     let k = cam.k;
     let (fx, fy, cx, cy) = (k.fx as f64, k.fy as f64, k.cx as f64, k.cy as f64);
     ros::CameraInfo {
-        header: ros::Header { stamp: ros::Time::default(), frame_id: frame.into() },
+        header: ros::Header {
+            stamp: ros::Time::default(),
+            frame_id: frame.into(),
+        },
         height: k.height,
         width: k.width,
         distortion_model: "plumb_bob".into(),
@@ -221,7 +338,8 @@ fn camera_info(cam: &Camera, frame: &str) -> ros::CameraInfo {
 }
 
 fn new_scene(spec: &TrialSpec, rng: &mut ChaCha8Rng) -> Result<Scene, String> {
-    let pick = |rng: &mut ChaCha8Rng| Arc::clone(&spec.objects[rng.random_range(0..spec.objects.len())]);
+    let pick =
+        |rng: &mut ChaCha8Rng| Arc::clone(&spec.objects[rng.random_range(0..spec.objects.len())]);
     match spec.scenario {
         Scenario::Isolated => scene::isolated(pick(rng), rng),
         Scenario::Pile => scene::pile((0..PILE_SIZE).map(|_| pick(rng)).collect(), rng),
@@ -229,18 +347,33 @@ fn new_scene(spec: &TrialSpec, rng: &mut ChaCha8Rng) -> Result<Scene, String> {
 }
 
 /// Runs a trial and records it. Returns what happened per attempt.
-pub fn run<W: Write + Seek>(w: W, spec: &TrialSpec, planner: &mut dyn Planner) -> Result<(W, Vec<AttemptResult>), String> {
+pub fn run<W: Write + Seek>(
+    w: W,
+    spec: &TrialSpec,
+    planner: &mut dyn Planner,
+) -> Result<(W, Vec<AttemptResult>), String> {
     let topics = TopicMap::default();
     let mcap_err = |e: mcap::McapError| format!("writing the log: {e}");
-    let mut out = TrialWriter::new(w, &topics, WriterOptions::default(), false).map_err(mcap_err)?;
+    let mut out =
+        TrialWriter::new(w, &topics, WriterOptions::default(), false).map_err(mcap_err)?;
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
     let cam = Camera::rig();
     let gripper = Gripper::default();
     let (base, tool) = (topics.frames.base.clone(), topics.frames.tool.clone());
     let optical = "camera_depth_optical_frame";
-    out.tf(T0, &ros::TfMessage { transforms: vec![tf(&base, optical, T0, &cam.pose)] }, true).map_err(mcap_err)?;
+    out.tf(
+        T0,
+        &ros::TfMessage {
+            transforms: vec![tf(&base, optical, T0, &cam.pose)],
+        },
+        true,
+    )
+    .map_err(mcap_err)?;
     let info = camera_info(&cam, optical);
-    let home = Pose::from_parts(Vector::new(0.3, 0.0, 0.45), Rotation::from_rotation_x(std::f32::consts::PI));
+    let home = Pose::from_parts(
+        Vector::new(0.3, 0.0, 0.45),
+        Rotation::from_rotation_x(std::f32::consts::PI),
+    );
     let mut scene = new_scene(spec, &mut rng)?;
     let mut results = Vec::new();
     let mut failures_in_a_row = 0;
@@ -252,9 +385,18 @@ pub fn run<W: Write + Seek>(w: W, spec: &TrialSpec, planner: &mut dyn Planner) -
         let objects: Vec<ObjectTruth> = scene
             .objects
             .iter()
-            .map(|o| ObjectTruth { id: o.model().id.clone(), class: o.model().class.clone(), extra: Default::default() })
+            .map(|o| ObjectTruth {
+                id: o.model().id.clone(),
+                class: o.model().class.clone(),
+                extra: Default::default(),
+            })
             .collect();
-        let start = Event::AttemptStart { attempt: n, scenario: Some(spec.scenario.name().into()), objects, extra: Default::default() };
+        let start = Event::AttemptStart {
+            attempt: n,
+            scenario: Some(spec.scenario.name().into()),
+            objects,
+            extra: Default::default(),
+        };
         out.event(t0, &start).map_err(mcap_err)?;
         out.camera_info(t0 + MS, &info).map_err(mcap_err)?;
         let frame = camera::render(&scene, &cam, Some(rng.random()));
@@ -262,7 +404,10 @@ pub fn run<W: Write + Seek>(w: W, spec: &TrialSpec, planner: &mut dyn Planner) -
         let data: Vec<u8> = mm.iter().flat_map(|v| v.to_le_bytes()).collect();
         let t_depth = t0 + 200 * MS;
         let img = ros::Image {
-            header: ros::Header { stamp: ros::Time::from_ns(t_depth), frame_id: optical.into() },
+            header: ros::Header {
+                stamp: ros::Time::from_ns(t_depth),
+                frame_id: optical.into(),
+            },
             height: frame.height,
             width: frame.width,
             encoding: "16UC1".into(),
@@ -273,17 +418,32 @@ pub fn run<W: Write + Seek>(w: W, spec: &TrialSpec, planner: &mut dyn Planner) -
         out.depth(t_depth, &img).map_err(mcap_err)?;
         // The target: the object with the most visible points.
         let target = (0..scene.objects.len())
-            .max_by_key(|k| frame.hits.iter().zip(&frame.depth_m).filter(|(h, d)| h.is_some_and(|h| h.object == *k as i32) && d.is_finite()).count())
+            .max_by_key(|k| {
+                frame
+                    .hits
+                    .iter()
+                    .zip(&frame.depth_m)
+                    .filter(|(h, d)| h.is_some_and(|h| h.object == *k as i32) && d.is_finite())
+                    .count()
+            })
             .unwrap_or(0);
         let (points, normals) = camera::object_points(&frame, &cam, target);
         let planned = planner.plan(&scene, target, &points, &normals, &mut rng);
         let execution = planned.map(|g| execute(&gripper, &scene, target, &g));
-        let (outcome, reason) = execution.map_or((Outcome::Failure, "no grasp found"), |e| (e.outcome, e.reason));
+        let (outcome, reason) = execution.map_or((Outcome::Failure, "no grasp found"), |e| {
+            (e.outcome, e.reason)
+        });
         // Timeline: 0.6 s to the pre-grasp, 1.0 s at the grasp, close until 1.3 s, lift until 2.0 s, release.
         let t_grasp = t0 + 1_000 * MS;
         let grasp_pose = planned.map(|g| g.pose());
         let open = planned.map_or(gripper.max_opening, |g| g.width) as f64;
-        let closed = execution.map_or(0.0, |e| if e.outcome == Outcome::Success { e.contact_width as f64 } else { 0.0 });
+        let closed = execution.map_or(0.0, |e| {
+            if e.outcome == Outcome::Success {
+                e.contact_width as f64
+            } else {
+                0.0
+            }
+        });
         for k in 0..=150u64 {
             let t = t0 + 300 * MS + k * 16 * MS;
             let s = (t - t0) as f64 / 1e9;
@@ -297,7 +457,10 @@ pub fn run<W: Write + Seek>(w: W, spec: &TrialSpec, planner: &mut dyn Planner) -
                 gripper.max_opening as f64
             };
             let js = ros::JointState {
-                header: ros::Header { stamp: ros::Time::from_ns(t), frame_id: String::new() },
+                header: ros::Header {
+                    stamp: ros::Time::from_ns(t),
+                    frame_id: String::new(),
+                },
                 name: vec![topics.gripper.joint.clone()],
                 position: vec![width + JOINT],
                 velocity: vec![],
@@ -306,7 +469,10 @@ pub fn run<W: Write + Seek>(w: W, spec: &TrialSpec, planner: &mut dyn Planner) -
             out.joint_state(t, &js).map_err(mcap_err)?;
             let tool_pose = match grasp_pose {
                 Some(gp) => {
-                    let pre = Pose::from_parts(gp.translation - gp.rotation * Vector::Z * 0.1, gp.rotation);
+                    let pre = Pose::from_parts(
+                        gp.translation - gp.rotation * Vector::Z * 0.1,
+                        gp.rotation,
+                    );
                     let lift = Pose::from_parts(gp.translation + Vector::Z * 0.15, gp.rotation);
                     if s < 0.6 {
                         home.lerp(&pre, (s / 0.6) as f32)
@@ -322,20 +488,37 @@ pub fn run<W: Write + Seek>(w: W, spec: &TrialSpec, planner: &mut dyn Planner) -
                 }
                 None => home,
             };
-            out.tf(t, &ros::TfMessage { transforms: vec![tf(&base, &tool, t, &tool_pose)] }, false).map_err(mcap_err)?;
+            out.tf(
+                t,
+                &ros::TfMessage {
+                    transforms: vec![tf(&base, &tool, t, &tool_pose)],
+                },
+                false,
+            )
+            .map_err(mcap_err)?;
         }
         if let Some(g) = planned {
             let q = g.xyzw();
             let grasp = ExecutedGrasp {
                 frame: base.clone(),
-                position: [g.position.x as f64, g.position.y as f64, g.position.z as f64],
+                position: [
+                    g.position.x as f64,
+                    g.position.y as f64,
+                    g.position.z as f64,
+                ],
                 orientation_xyzw: [q[0] as f64, q[1] as f64, q[2] as f64, q[3] as f64],
                 width: g.width as f64,
             };
-            out.event(t_grasp, &Event::Grasp { attempt: n, grasp }).map_err(mcap_err)?;
+            out.event(t_grasp, &Event::Grasp { attempt: n, grasp })
+                .map_err(mcap_err)?;
         }
         let target_model = Arc::clone(scene.objects[target].model());
-        let end = Event::AttemptEnd { attempt: n, outcome: Some(outcome), object_id: Some(target_model.id.clone()), extra: Default::default() };
+        let end = Event::AttemptEnd {
+            attempt: n,
+            outcome: Some(outcome),
+            object_id: Some(target_model.id.clone()),
+            extra: Default::default(),
+        };
         out.event(t0 + ATTEMPT_NS - MS, &end).map_err(mcap_err)?;
         results.push(AttemptResult {
             attempt: n,
@@ -345,7 +528,11 @@ pub fn run<W: Write + Seek>(w: W, spec: &TrialSpec, planner: &mut dyn Planner) -
             reason,
             quality: planned.map(|g| g.quality),
         });
-        failures_in_a_row = if outcome == Outcome::Success { 0 } else { failures_in_a_row + 1 };
+        failures_in_a_row = if outcome == Outcome::Success {
+            0
+        } else {
+            failures_in_a_row + 1
+        };
         match spec.scenario {
             Scenario::Pile if outcome == Outcome::Success => {
                 scene.objects.remove(target);

@@ -1,0 +1,577 @@
+//! The review UI's state and everything that changes it, with no terminal in sight: rows of
+//! attempts, selection and filters, labels with undo and redo (each change journaled before it
+//! counts), predictions arriving from the background worker, and the statistics derived from all
+//! of it. Rendering (`ui`) only reads this; keys (`keys`) only produce [`Action`]s.
+
+use std::collections::BTreeMap;
+
+use crate::{
+    log::{Attempt, DepthImage, Outcome, TrialLog, attempts::closings},
+    replay::AttemptReplay,
+    review::{
+        journal::{self, Label, Opened, Verdict},
+        stats::{self, Row, Source, Summary},
+    },
+    sim::objects::CLASSES,
+};
+
+/// Which screen is shown.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Screen {
+    List,
+    Attempt,
+    Stats,
+}
+
+/// Which attempts the list shows.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct Filter {
+    pub class: Option<String>,
+    pub scenario: Option<String>,
+    pub outcome: OutcomeFilter,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum OutcomeFilter {
+    #[default]
+    All,
+    Unlabelled,
+    Success,
+    Failure,
+}
+
+impl OutcomeFilter {
+    fn next(self) -> Self {
+        match self {
+            OutcomeFilter::All => OutcomeFilter::Unlabelled,
+            OutcomeFilter::Unlabelled => OutcomeFilter::Success,
+            OutcomeFilter::Success => OutcomeFilter::Failure,
+            OutcomeFilter::Failure => OutcomeFilter::All,
+        }
+    }
+    pub fn name(self) -> &'static str {
+        match self {
+            OutcomeFilter::All => "all",
+            OutcomeFilter::Unlabelled => "unlabelled",
+            OutcomeFilter::Success => "success",
+            OutcomeFilter::Failure => "failure",
+        }
+    }
+}
+
+/// Text or choice being entered.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Input {
+    None,
+    Note(String),
+    Class(usize),
+}
+
+/// Everything the user can ask for.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Action {
+    Quit,
+    Next,
+    Previous,
+    NextUnlabelled,
+    Select(usize),
+    Open,
+    Back,
+    Show(Screen),
+    CycleScreen,
+    Mark(Verdict),
+    ClearVerdict,
+    StartClass,
+    StartNote,
+    InputChar(char),
+    InputBackspace,
+    InputUp,
+    InputDown,
+    InputConfirm,
+    InputCancel,
+    Undo,
+    Redo,
+    CycleOutcomeFilter,
+    CycleClassFilter,
+    CycleScenarioFilter,
+    ToggleHelp,
+    AcceptSuggestion,
+    Export,
+    Resize,
+}
+
+/// One log under review.
+pub struct LogState {
+    pub log: TrialLog,
+    pub labels: BTreeMap<u32, Label>,
+    pub writer: Option<journal::Writer>,
+    /// Set when another review holds the lock.
+    pub read_only: Option<String>,
+}
+
+/// One row: an attempt of a log.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RowRef {
+    pub log: usize,
+    pub attempt: usize,
+}
+
+/// Progress of the background inference.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Progress {
+    pub done: usize,
+    pub total: usize,
+    pub model: Option<String>,
+    pub error: Option<String>,
+}
+
+pub struct App {
+    pub logs: Vec<LogState>,
+    pub rows: Vec<RowRef>,
+    pub predictions: BTreeMap<(usize, usize), AttemptReplay>,
+    pub visible: Vec<usize>,
+    pub selected: usize,
+    pub screen: Screen,
+    pub filter: Filter,
+    pub input: Input,
+    pub help: bool,
+    pub quit: bool,
+    pub progress: Progress,
+    pub messages: Vec<String>,
+    undo: Vec<(RowRef, Label)>,
+    redo: Vec<(RowRef, Label)>,
+    /// Decoded depth frame of the selected attempt.
+    pub depth: Option<(RowRef, Result<DepthImage, String>)>,
+}
+
+/// The suggestion from the gripper trace: an opening still more than `held_width` after the
+/// fingers closed means something is between them. Only a suggestion, never a label.
+pub fn suggest(a: &Attempt, delta: f64) -> Option<Verdict> {
+    let c = *closings(&a.gripper_trace, delta).first()?;
+    let end = c.reopen_ns.unwrap_or(u64::MAX);
+    // After the fingers settle (the last half of the closed period), before re-opening.
+    let closed: Vec<f64> = a
+        .gripper_trace
+        .iter()
+        .filter(|(t, _)| *t > c.begin_ns && *t < end)
+        .map(|(_, w)| *w)
+        .collect();
+    if closed.len() < 2 {
+        return None;
+    }
+    let tail = &closed[closed.len() / 2..];
+    let min = tail.iter().cloned().fold(f64::MAX, f64::min);
+    Some(if min > HELD_WIDTH {
+        Verdict::Success
+    } else {
+        Verdict::Failure
+    })
+}
+
+/// Opening (metres) above which a closed gripper is taken to hold something.
+pub const HELD_WIDTH: f64 = 0.003;
+
+impl App {
+    /// Builds the state; takes each log's journal lock (or opens it read-only) and loads labels.
+    pub fn new(logs: Vec<TrialLog>) -> Self {
+        let mut messages = Vec::new();
+        let mut states = Vec::new();
+        for log in logs {
+            for w in &log.warnings {
+                messages.push(format!("{}: {w}", log.path().display()));
+            }
+            let (labels, writer, read_only) = match journal::load(log.path(), &log.fingerprint) {
+                Ok(loaded) => {
+                    messages.extend(loaded.warnings);
+                    match journal::Writer::open(log.path(), &log.fingerprint, &mut messages) {
+                        Ok(Opened::Writable(w)) => (loaded.labels, Some(w), None),
+                        Ok(Opened::ReadOnly(h)) => (
+                            loaded.labels,
+                            None,
+                            Some(format!("read-only: labels are being written by {h}")),
+                        ),
+                        Err(e) => (loaded.labels, None, Some(format!("read-only: {e}"))),
+                    }
+                }
+                Err(e) => (BTreeMap::new(), None, Some(format!("read-only: {e}"))),
+            };
+            if let Some(r) = &read_only {
+                messages.push(format!("{}: {r}", log.path().display()));
+            }
+            states.push(LogState {
+                log,
+                labels,
+                writer,
+                read_only,
+            });
+        }
+        let rows = states
+            .iter()
+            .enumerate()
+            .flat_map(|(l, s)| {
+                (0..s.log.attempts.len()).map(move |a| RowRef { log: l, attempt: a })
+            })
+            .collect();
+        let mut app = App {
+            logs: states,
+            rows,
+            predictions: BTreeMap::new(),
+            visible: Vec::new(),
+            selected: 0,
+            screen: Screen::List,
+            filter: Filter::default(),
+            input: Input::None,
+            help: false,
+            quit: false,
+            progress: Progress::default(),
+            messages,
+            undo: Vec::new(),
+            redo: Vec::new(),
+            depth: None,
+        };
+        app.refilter();
+        app
+    }
+
+    pub fn attempt(&self, r: RowRef) -> &Attempt {
+        &self.logs[r.log].log.attempts[r.attempt]
+    }
+    pub fn label(&self, r: RowRef) -> Label {
+        self.logs[r.log]
+            .labels
+            .get(&self.attempt(r).attempt)
+            .cloned()
+            .unwrap_or_default()
+    }
+    pub fn prediction(&self, r: RowRef) -> Option<&AttemptReplay> {
+        self.predictions.get(&(r.log, r.attempt))
+    }
+    /// The selected row, if any is visible.
+    pub fn current(&self) -> Option<RowRef> {
+        self.visible.get(self.selected).map(|i| self.rows[*i])
+    }
+
+    /// The true class: the operator's, else the grasped object's recorded class, else the only
+    /// recorded class.
+    pub fn true_class(&self, r: RowRef) -> Option<String> {
+        if let Some(c) = self.label(r).true_class {
+            return Some(c);
+        }
+        let a = self.attempt(r);
+        if let Some(id) = &a.object_id {
+            if let Some(o) = a.objects.iter().find(|o| &o.id == id) {
+                return Some(o.class.clone());
+            }
+        }
+        (a.classes.len() == 1).then(|| a.classes[0].clone())
+    }
+
+    /// The outcome counted: the operator's verdict, else the recorded outcome.
+    pub fn outcome(&self, r: RowRef) -> Option<(Outcome, Source)> {
+        match self.label(r).verdict {
+            Some(v) => v.outcome().map(|o| (o, Source::Operator)),
+            None => self.attempt(r).outcome.map(|o| (o, Source::Recorded)),
+        }
+    }
+
+    pub fn suggestion(&self, r: RowRef) -> Option<Verdict> {
+        suggest(
+            self.attempt(r),
+            self.logs[r.log].log.topics.gripper.close_delta_m,
+        )
+    }
+
+    fn matches(&self, r: RowRef) -> bool {
+        let f = &self.filter;
+        let a = self.attempt(r);
+        if f.class
+            .as_ref()
+            .is_some_and(|c| self.true_class(r).as_ref() != Some(c))
+        {
+            return false;
+        }
+        if f.scenario
+            .as_ref()
+            .is_some_and(|s| a.scenario.as_ref() != Some(s))
+        {
+            return false;
+        }
+        let verdict = self.label(r).verdict;
+        match f.outcome {
+            OutcomeFilter::All => true,
+            OutcomeFilter::Unlabelled => verdict.is_none(),
+            OutcomeFilter::Success => self.outcome(r).is_some_and(|o| o.0 == Outcome::Success),
+            OutcomeFilter::Failure => self.outcome(r).is_some_and(|o| o.0 == Outcome::Failure),
+        }
+    }
+
+    fn refilter(&mut self) {
+        let keep = self.current();
+        self.visible = (0..self.rows.len())
+            .filter(|i| self.matches(self.rows[*i]))
+            .collect();
+        self.selected = keep
+            .and_then(|k| self.visible.iter().position(|i| self.rows[*i] == k))
+            .unwrap_or(0);
+        if self.selected >= self.visible.len() {
+            self.selected = self.visible.len().saturating_sub(1);
+        }
+    }
+
+    /// Sets a row's label: journaled first, then applied. Read-only logs refuse.
+    fn set_label(&mut self, r: RowRef, label: Label, record_undo: bool) -> bool {
+        let n = self.attempt(r).attempt;
+        let before = self.label(r);
+        if before == label {
+            return false;
+        }
+        let state = &mut self.logs[r.log];
+        let Some(writer) = state.writer.as_mut() else {
+            self.messages.push(
+                state
+                    .read_only
+                    .clone()
+                    .unwrap_or_else(|| "read-only".into()),
+            );
+            return false;
+        };
+        if let Err(e) = writer.append(n, &label) {
+            self.messages.push(e);
+            return false;
+        }
+        if label.is_empty() {
+            state.labels.remove(&n);
+        } else {
+            state.labels.insert(n, label);
+        }
+        if record_undo {
+            self.undo.push((r, before));
+            self.redo.clear();
+        }
+        true
+    }
+
+    fn edit(&mut self, f: impl FnOnce(&mut Label)) {
+        if let Some(r) = self.current() {
+            let mut l = self.label(r);
+            f(&mut l);
+            self.set_label(r, l, true);
+            self.refilter();
+        }
+    }
+
+    /// All statistics over every row.
+    pub fn summary(&self) -> Summary {
+        let rows: Vec<Row> = self
+            .rows
+            .iter()
+            .map(|r| Row {
+                true_class: self.true_class(*r),
+                predicted_class: self.prediction(*r).and_then(|p| p.predicted_class.clone()),
+                scenario: self.attempt(*r).scenario.clone(),
+                outcome: self.outcome(*r),
+            })
+            .collect();
+        let classes: Vec<String> = CLASSES.iter().map(|c| c.to_string()).collect();
+        stats::summarise(&rows, &classes)
+    }
+
+    fn move_to(&mut self, i: usize) {
+        if !self.visible.is_empty() {
+            self.selected = i.min(self.visible.len() - 1);
+        }
+    }
+
+    fn all_classes(&self) -> Vec<String> {
+        let mut v: Vec<String> = CLASSES.iter().map(|c| c.to_string()).collect();
+        for r in &self.rows {
+            if let Some(c) = self.true_class(*r) {
+                if !v.contains(&c) {
+                    v.push(c);
+                }
+            }
+        }
+        v
+    }
+
+    /// Applies an action.
+    pub fn apply(&mut self, action: Action) {
+        use Action::*;
+        match action {
+            Quit => self.quit = true,
+            Next => self.move_to(self.selected + 1),
+            Previous => self.move_to(self.selected.saturating_sub(1)),
+            NextUnlabelled => {
+                let n = self.visible.len();
+                if let Some(k) = (1..=n)
+                    .map(|d| (self.selected + d) % n.max(1))
+                    .find(|k| self.label(self.rows[self.visible[*k]]).verdict.is_none())
+                {
+                    self.selected = k;
+                }
+            }
+            Select(i) => self.move_to(i),
+            Open => self.screen = Screen::Attempt,
+            Back => {
+                if self.help {
+                    self.help = false;
+                } else {
+                    self.screen = Screen::List;
+                }
+            }
+            Show(s) => self.screen = s,
+            CycleScreen => {
+                self.screen = match self.screen {
+                    Screen::List => Screen::Attempt,
+                    Screen::Attempt => Screen::Stats,
+                    Screen::Stats => Screen::List,
+                }
+            }
+            Mark(v) => self.edit(|l| l.verdict = Some(v)),
+            ClearVerdict => self.edit(|l| l.verdict = None),
+            AcceptSuggestion => {
+                if let Some(v) = self.current().and_then(|r| self.suggestion(r)) {
+                    self.edit(|l| l.verdict = Some(v));
+                }
+            }
+            StartClass => {
+                if let Some(r) = self.current() {
+                    let classes = self.all_classes();
+                    let at = self
+                        .true_class(r)
+                        .and_then(|c| classes.iter().position(|x| *x == c))
+                        .unwrap_or(0);
+                    self.input = Input::Class(at);
+                }
+            }
+            StartNote => {
+                if let Some(r) = self.current() {
+                    self.input = Input::Note(self.label(r).note.unwrap_or_default());
+                }
+            }
+            InputChar(c) => match &mut self.input {
+                Input::Note(s) => s.push(c),
+                Input::Class(_) => {
+                    if let Some(d) = c
+                        .to_digit(10)
+                        .filter(|d| (1..=self.all_classes().len() as u32).contains(d))
+                    {
+                        self.input = Input::Class(d as usize - 1);
+                        self.apply(InputConfirm);
+                    }
+                }
+                Input::None => {}
+            },
+            InputBackspace => {
+                if let Input::Note(s) = &mut self.input {
+                    s.pop();
+                }
+            }
+            InputUp | InputDown => {
+                let n = self.all_classes().len();
+                if let Input::Class(i) = &mut self.input {
+                    *i = if action == InputUp {
+                        (*i + n - 1) % n
+                    } else {
+                        (*i + 1) % n
+                    };
+                }
+            }
+            InputConfirm => match std::mem::replace(&mut self.input, Input::None) {
+                Input::Note(s) => {
+                    let note = s.trim().to_string();
+                    self.edit(|l| l.note = (!note.is_empty()).then_some(note));
+                }
+                Input::Class(i) => {
+                    let class = self.all_classes()[i].clone();
+                    self.edit(|l| l.true_class = Some(class));
+                }
+                Input::None => {}
+            },
+            InputCancel => self.input = Input::None,
+            Undo => {
+                if let Some((r, label)) = self.undo.pop() {
+                    let now = self.label(r);
+                    if self.set_label(r, label, false) {
+                        self.redo.push((r, now));
+                    }
+                    self.refilter();
+                }
+            }
+            Redo => {
+                if let Some((r, label)) = self.redo.pop() {
+                    let now = self.label(r);
+                    if self.set_label(r, label, false) {
+                        self.undo.push((r, now));
+                    }
+                    self.refilter();
+                }
+            }
+            CycleOutcomeFilter => {
+                self.filter.outcome = self.filter.outcome.next();
+                self.refilter();
+            }
+            CycleClassFilter => {
+                let classes = self.all_classes();
+                self.filter.class = match &self.filter.class {
+                    None => classes.first().cloned(),
+                    Some(c) => classes
+                        .iter()
+                        .position(|x| x == c)
+                        .and_then(|i| classes.get(i + 1))
+                        .cloned(),
+                };
+                self.refilter();
+            }
+            CycleScenarioFilter => {
+                self.filter.scenario = match self.filter.scenario.as_deref() {
+                    None => Some("isolated".into()),
+                    Some("isolated") => Some("pile".into()),
+                    _ => None,
+                };
+                self.refilter();
+            }
+            ToggleHelp => self.help = !self.help,
+            Export => self.export(),
+            Resize => {}
+        }
+    }
+
+    /// Writes the labels of the selected row's log into a copy of its MCAP (a metadata record).
+    fn export(&mut self) {
+        let Some(r) = self.current() else { return };
+        let state = &self.logs[r.log];
+        let out = crate::review::export::default_path(state.log.path());
+        match crate::review::export::write(
+            state.log.path(),
+            &state.labels,
+            &state.log.fingerprint,
+            &out,
+        ) {
+            Ok(n) => self
+                .messages
+                .push(format!("exported {n} labels into {}", out.display())),
+            Err(e) => self.messages.push(format!("export failed: {e}")),
+        }
+    }
+
+    /// A prediction from the worker.
+    pub fn predicted(&mut self, log: usize, attempt: usize, p: AttemptReplay) {
+        self.predictions.insert((log, attempt), p);
+        self.progress.done = self.predictions.len();
+    }
+
+    /// Decodes the selected attempt's depth frame once per selection.
+    pub fn load_depth(&mut self) {
+        let Some(r) = self.current() else { return };
+        if self.depth.as_ref().is_some_and(|(at, _)| *at == r) {
+            return;
+        }
+        let state = &self.logs[r.log];
+        let d = state
+            .log
+            .depth_image(&state.log.attempts[r.attempt])
+            .map_err(|e| e.to_string());
+        self.depth = Some((r, d));
+    }
+}

@@ -1,0 +1,62 @@
+//! `graspcaps review`: the terminal UI in which an operator steps through attempts, sees the
+//! depth frame, the cloud, the predicted grasp and the robot state, labels outcomes and true
+//! classes, and watches the statistics. State ([`app`]) is kept apart from drawing ([`ui`]) and
+//! from input ([`keys`]); labels live in the journal ([`journal`]); inference runs on a
+//! background worker ([`worker`]) so the UI never waits for it.
+
+pub mod app;
+pub mod export;
+pub mod journal;
+pub mod keys;
+pub mod stats;
+pub mod ui;
+pub mod worker;
+
+use std::{path::PathBuf, time::Duration};
+
+use ratatui::crossterm::{
+    event::{self, DisableMouseCapture, EnableMouseCapture},
+    execute,
+};
+
+use crate::log::{ReadOptions, TrialLog};
+
+/// Runs the UI until the operator quits. `model: None` runs without inference.
+pub fn run(
+    logs: Vec<TrialLog>,
+    model: Option<PathBuf>,
+    options: ReadOptions,
+) -> Result<(), String> {
+    let paths: Vec<PathBuf> = logs.iter().map(|l| l.path().to_path_buf()).collect();
+    let mut app = app::App::new(logs);
+    let worker = model.map(|m| worker::spawn(paths, m, options));
+    if let Some(w) = &worker {
+        app.progress.total = w.total;
+    }
+    let mut terminal = ratatui::init();
+    let _ = execute!(std::io::stdout(), EnableMouseCapture);
+    let result = (|| -> Result<(), String> {
+        let mut geometry = ui::ListGeometry::default();
+        while !app.quit {
+            if let Some(w) = &worker {
+                w.drain(&mut app);
+            }
+            if app.screen == app::Screen::Attempt {
+                app.load_depth();
+            }
+            terminal
+                .draw(|f| geometry = ui::draw(f, &app))
+                .map_err(|e| e.to_string())?;
+            if event::poll(Duration::from_millis(100)).map_err(|e| e.to_string())? {
+                let ev = event::read().map_err(|e| e.to_string())?;
+                if let Some(a) = keys::action(&app, &ev, geometry.top, geometry.offset) {
+                    app.apply(a);
+                }
+            }
+        }
+        Ok(())
+    })();
+    let _ = execute!(std::io::stdout(), DisableMouseCapture);
+    ratatui::restore();
+    result
+}

@@ -1,0 +1,119 @@
+//! Background inference for the review UI: one thread that loads the model once and replays the
+//! logs' attempts in order (taking a log's cache when it matches, writing it when done), sending
+//! each result over a channel that the UI drains between frames.
+
+use std::{
+    path::PathBuf,
+    sync::mpsc::{self, Receiver},
+    thread,
+};
+
+use super::app::App;
+use crate::{
+    grasp::Settings,
+    log::{ReadOptions, TrialLog},
+    model::Model,
+    replay::{self, AttemptReplay},
+};
+
+pub enum Message {
+    Model(String),
+    Done {
+        log: usize,
+        attempt: usize,
+        replay: Box<AttemptReplay>,
+    },
+    Failed(String),
+}
+
+pub struct Worker {
+    rx: Receiver<Message>,
+    pub total: usize,
+}
+
+/// Starts the worker. `total` counts the attempts it will report.
+pub fn spawn(logs: Vec<PathBuf>, model: PathBuf, options: ReadOptions) -> Worker {
+    let (tx, rx) = mpsc::channel();
+    let total = logs
+        .iter()
+        .filter_map(|p| TrialLog::open(p, &options).ok())
+        .map(|l| l.attempts.len())
+        .sum();
+    thread::spawn(move || {
+        let model = match Model::load(&model) {
+            Ok(m) => m,
+            Err(e) => {
+                let _ = tx.send(Message::Failed(e.to_string()));
+                return;
+            }
+        };
+        let _ = tx.send(Message::Model(format!(
+            "{} ({} {})",
+            model.path().display(),
+            model.meta.arch,
+            model.meta.preset
+        )));
+        let settings = Settings::default();
+        for (li, path) in logs.iter().enumerate() {
+            let log = match TrialLog::open(path, &options) {
+                Ok(l) => l,
+                Err(e) => {
+                    let _ = tx.send(Message::Failed(e.to_string()));
+                    continue;
+                }
+            };
+            if let Some(r) = replay::cached(&log, &model, &settings, 1) {
+                for (ai, a) in r.attempts.into_iter().enumerate() {
+                    if tx
+                        .send(Message::Done {
+                            log: li,
+                            attempt: ai,
+                            replay: Box::new(a),
+                        })
+                        .is_err()
+                    {
+                        return;
+                    }
+                }
+                continue;
+            }
+            let mut done = Vec::new();
+            for (ai, a) in log.attempts.iter().enumerate() {
+                let r = replay::attempt(&log, a, &model, &settings, 1);
+                done.push(r.clone());
+                if tx
+                    .send(Message::Done {
+                        log: li,
+                        attempt: ai,
+                        replay: Box::new(r),
+                    })
+                    .is_err()
+                {
+                    return;
+                }
+            }
+            replay::store(&log, &model, &settings, 1, done);
+        }
+    });
+    Worker { rx, total }
+}
+
+impl Worker {
+    /// Applies every result that has arrived.
+    pub fn drain(&self, app: &mut App) {
+        while let Ok(m) = self.rx.try_recv() {
+            match m {
+                Message::Model(name) => app.progress.model = Some(name),
+                Message::Done {
+                    log,
+                    attempt,
+                    replay,
+                } => app.predicted(log, attempt, *replay),
+                Message::Failed(e) => {
+                    app.progress.error = Some("failed (see message)".into());
+                    app.messages.push(e);
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,130 @@
+//! The shipped models from Rust: tract matches the outputs export.py recorded with onnxruntime,
+//! the metadata carries the contract, and broken model files fail with clear errors.
+
+use std::path::PathBuf;
+
+use graspcaps::model::Model;
+use safetensors::SafeTensors;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn floats(st: &SafeTensors, name: &str) -> (Vec<usize>, Vec<f32>) {
+    let t = st.tensor(name).unwrap();
+    (
+        t.shape().to_vec(),
+        t.data()
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes(b.try_into().unwrap()))
+            .collect(),
+    )
+}
+
+fn parity(model: &str, fixture: &str) {
+    let m = Model::load(&root().join("models").join(model)).unwrap();
+    assert_eq!(m.meta.classes.len(), 8);
+    assert_eq!(m.meta.classes[0], "box");
+    assert_eq!(m.meta.properties["quaternion_order"], "x,y,z,w");
+    assert_eq!(m.meta.properties["width_unit"], "m");
+    let bytes = std::fs::read(root().join("tests/data/model").join(fixture)).unwrap();
+    let st = SafeTensors::deserialize(&bytes).unwrap();
+    let (shape, pts) = floats(&st, "points");
+    let clouds: Vec<Vec<[f32; 3]>> = pts
+        .chunks_exact(shape[1] * 3)
+        .map(|c| c.chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect())
+        .collect();
+    // The whole batch at once, and one cloud at a time (two plans), must both match.
+    let batch = m.run(&clouds).unwrap();
+    let single: Vec<_> = clouds
+        .iter()
+        .map(|c| m.run(std::slice::from_ref(c)).unwrap().remove(0))
+        .collect();
+    for preds in [&batch, &single] {
+        let got = |f: &dyn Fn(&graspcaps::model::Prediction) -> Vec<f32>| {
+            preds.iter().flat_map(f).collect::<Vec<f32>>()
+        };
+        let outputs: [(&str, Vec<f32>); 5] = [
+            ("scores", got(&|p| p.scores.clone())),
+            (
+                "quaternion",
+                got(&|p| p.quaternion.iter().flatten().copied().collect()),
+            ),
+            ("quality", got(&|p| p.quality.clone())),
+            ("width", got(&|p| p.width.clone())),
+            (
+                "reconstruction",
+                got(&|p| p.reconstruction.iter().flatten().copied().collect()),
+            ),
+        ];
+        for (name, values) in outputs {
+            let (_, expected) = floats(&st, name);
+            assert_eq!(values.len(), expected.len(), "{name}");
+            let worst = values
+                .iter()
+                .zip(&expected)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0f32, f32::max);
+            assert!(
+                worst <= 1e-4,
+                "{model} {name}: tract differs from onnxruntime by {worst}"
+            );
+        }
+    }
+}
+
+#[test]
+fn graspcaps_matches_onnxruntime() {
+    parity("graspcaps.onnx", "graspcaps-parity.safetensors");
+}
+
+#[test]
+fn baseline_matches_onnxruntime() {
+    parity("baseline.onnx", "baseline-parity.safetensors");
+}
+
+#[test]
+fn broken_model_files_fail_clearly() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = Model::load(&dir.path().join("none.onnx"))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        missing.contains("none.onnx") && missing.contains("cannot read"),
+        "{missing}"
+    );
+
+    let junk = dir.path().join("junk.onnx");
+    std::fs::write(&junk, b"\x08\x07this is not protobuf at all \xff\xff\xff").unwrap();
+    let e = Model::load(&junk).err().unwrap().to_string();
+    assert!(e.contains("junk.onnx"), "{e}");
+
+    // Truncated: the first half of a real model.
+    let real = std::fs::read(root().join("models/graspcaps.onnx")).unwrap();
+    let cut = dir.path().join("cut.onnx");
+    std::fs::write(&cut, &real[..real.len() / 2]).unwrap();
+    let e = Model::load(&cut).err().unwrap().to_string();
+    assert!(
+        e.contains("cut.onnx") && (e.contains("not an ONNX model") || e.contains("does not load")),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_model_without_the_contract_or_with_the_wrong_input_is_refused() {
+    // A tiny valid ONNX graph (Identity on a [1, 5] input) without graspcaps metadata.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("identity.onnx");
+    std::fs::write(&path, include_bytes!("data/model/identity.onnx")).unwrap();
+    let e = Model::load(&path).err().unwrap().to_string();
+    assert!(e.contains("not a graspcaps model"), "{e}");
+    // The same graph with the metadata but the wrong input shape.
+    let path = dir.path().join("identity-tagged.onnx");
+    std::fs::write(&path, include_bytes!("data/model/identity-tagged.onnx")).unwrap();
+    let e = Model::load(&path).err().unwrap().to_string();
+    assert!(
+        e.contains("does not accept points [1, 1024, 3]") || e.contains("outputs"),
+        "{e}"
+    );
+}

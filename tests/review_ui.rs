@@ -1,0 +1,194 @@
+//! Snapshots of every review screen with ratatui's TestBackend on the sample trials, and the
+//! labelling flow through the App (journal written, statistics updated, undo and redo).
+
+use std::path::PathBuf;
+
+use graspcaps::{
+    log::{ReadOptions, TrialLog},
+    replay::AttemptReplay,
+    review::{
+        app::{Action, App, Screen},
+        journal::{self, Verdict},
+        ui,
+    },
+};
+use ratatui::{Terminal, backend::TestBackend};
+
+/// Copies of the sample trials in a temporary folder (labels are written next to the logs).
+fn app() -> (App, tempfile::TempDir) {
+    let dir = tempfile::tempdir().unwrap();
+    let mut logs = Vec::new();
+    for name in ["isolated.mcap", "pile.mcap"] {
+        let to = dir.path().join(name);
+        std::fs::copy(
+            PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+                .join("trials")
+                .join(name),
+            &to,
+        )
+        .unwrap();
+        logs.push(TrialLog::open(&to, &ReadOptions::default()).unwrap());
+    }
+    let mut app = App::new(logs);
+    app.messages.clear();
+    (app, dir)
+}
+
+/// A fixed prediction, so snapshots do not depend on the shipped model's weights.
+fn fake_predictions(app: &mut App) {
+    let classes = graspcaps::sim::objects::CLASSES;
+    for (i, r) in app.rows.clone().into_iter().enumerate() {
+        let class = classes[i % classes.len()].to_string();
+        let points: Vec<[f32; 3]> = (0..200)
+            .map(|k| {
+                [
+                    0.5 + 0.0002 * k as f32,
+                    0.01 * ((k % 10) as f32 - 5.0) / 5.0,
+                    0.01 * (k / 20) as f32,
+                ]
+            })
+            .collect();
+        let fitness: Vec<f32> = (0..200).map(|k| k as f32 / 200.0).collect();
+        app.predicted(
+            r.log,
+            r.attempt,
+            AttemptReplay {
+                attempt: app.attempt(r).attempt,
+                predicted_class: Some(class.clone()),
+                votes: classes
+                    .iter()
+                    .map(|c| (c.to_string(), if *c == class { 7 } else { 0 }))
+                    .chain([])
+                    .collect(),
+                grasp: Some(graspcaps::grasp::ChosenGrasp {
+                    position: [0.51, 0.0, 0.05],
+                    orientation_xyzw: [1.0, 0.0, 0.0, 0.0],
+                    position_camera: [0.0, 0.1, 0.7],
+                    width: 0.05,
+                    quality: 0.8,
+                    frame: "base_link".into(),
+                    fallback_rank: 0,
+                }),
+                problem: None,
+                ms: 100.0,
+                points,
+                fitness,
+            },
+        );
+    }
+    app.progress.total = app.rows.len();
+}
+
+fn render(app: &mut App, w: u16, h: u16) -> String {
+    if app.screen == Screen::Attempt {
+        app.load_depth();
+    }
+    let mut t = Terminal::new(TestBackend::new(w, h)).unwrap();
+    t.draw(|f| {
+        ui::draw(f, app);
+    })
+    .unwrap();
+    format!("{}", t.backend())
+}
+
+#[test]
+fn screens() {
+    let (mut app, dir) = app();
+    fake_predictions(&mut app);
+    insta::assert_snapshot!("list", render(&mut app, 120, 30));
+    app.apply(Action::Next);
+    app.apply(Action::Open);
+    insta::assert_snapshot!("attempt", render(&mut app, 120, 36));
+    app.apply(Action::Mark(Verdict::Success));
+    app.apply(Action::Show(Screen::Stats));
+    insta::assert_snapshot!("stats", render(&mut app, 120, 30));
+    app.apply(Action::ToggleHelp);
+    insta::assert_snapshot!("help", render(&mut app, 100, 30));
+    app.apply(Action::ToggleHelp);
+    // The smallest supported terminal still draws every screen.
+    for s in [Screen::List, Screen::Attempt, Screen::Stats] {
+        app.apply(Action::Show(s));
+        let text = render(&mut app, 80, 24);
+        assert!(text.contains("graspcaps review"));
+    }
+    app.apply(Action::Show(Screen::List));
+    insta::assert_snapshot!("list_80x24", render(&mut app, 80, 24));
+    drop(dir);
+}
+
+#[test]
+fn labelling_is_journaled_counted_and_undoable() {
+    let (mut app, dir) = app();
+    let before = app.summary();
+    let first = app.current().unwrap();
+    let recorded = app.attempt(first).outcome;
+    // Label the first attempt the opposite of what was recorded: the statistics follow the label.
+    let v = if recorded == Some(graspcaps::log::Outcome::Success) {
+        Verdict::Failure
+    } else {
+        Verdict::Success
+    };
+    app.apply(Action::Mark(v));
+    let after = app.summary();
+    assert_eq!(after.outcomes_by_source.get("operator"), Some(&1));
+    assert_ne!(before.overall.successes, after.overall.successes);
+    // Class correction and a note.
+    app.apply(Action::StartClass);
+    app.apply(Action::InputChar('7'));
+    app.apply(Action::StartNote);
+    for c in "slipped".chars() {
+        app.apply(Action::InputChar(c));
+    }
+    app.apply(Action::InputConfirm);
+    let label = app.label(first);
+    assert_eq!(label.true_class.as_deref(), Some("mug"));
+    assert_eq!(label.note.as_deref(), Some("slipped"));
+    // Journal on disk has all three changes, in order.
+    let log = &app.logs[first.log].log;
+    let loaded = journal::load(log.path(), &log.fingerprint).unwrap();
+    assert_eq!(loaded.entries, 3);
+    assert_eq!(loaded.labels[&1], label);
+    // Undo twice: back to the bare verdict; redo once: the class again.
+    app.apply(Action::Undo);
+    app.apply(Action::Undo);
+    assert_eq!(app.label(first).true_class, None);
+    assert_eq!(app.label(first).verdict, Some(v));
+    app.apply(Action::Redo);
+    assert_eq!(app.label(first).true_class.as_deref(), Some("mug"));
+    // Filters: unlabelled hides the labelled row; next-unlabelled skips it.
+    app.apply(Action::CycleOutcomeFilter);
+    assert_eq!(app.visible.len(), app.rows.len() - 1);
+    app.apply(Action::CycleOutcomeFilter);
+    app.apply(Action::CycleOutcomeFilter);
+    app.apply(Action::CycleOutcomeFilter);
+    assert_eq!(app.visible.len(), app.rows.len());
+    // A second review of the same logs opens read-only and refuses to label.
+    let logs: Vec<TrialLog> = app
+        .logs
+        .iter()
+        .map(|s| TrialLog::open(s.log.path(), &ReadOptions::default()).unwrap())
+        .collect();
+    let mut second = App::new(logs);
+    assert!(
+        second.logs[0]
+            .read_only
+            .as_deref()
+            .unwrap()
+            .contains("read-only")
+    );
+    second.apply(Action::Mark(Verdict::Skip));
+    assert_eq!(
+        second
+            .label(second.current().unwrap())
+            .true_class
+            .as_deref(),
+        Some("mug")
+    );
+    assert_ne!(
+        second.label(second.current().unwrap()).verdict,
+        Some(Verdict::Skip)
+    );
+    drop(app);
+    drop(second);
+    drop(dir);
+}
