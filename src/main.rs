@@ -320,10 +320,15 @@ fn replay(
             .map_or("unknown".into(), |a| format!("{:.1}%", a * 100.0))
     );
     for (a, rec) in r.attempts.iter().zip(&log.attempts) {
-        let truth = if rec.classes.is_empty() {
-            "-".to_string()
-        } else {
-            rec.classes.join(",")
+        // The grasped object's class when the log names it, else every recorded class.
+        let grasped = rec
+            .object_id
+            .as_ref()
+            .and_then(|id| rec.objects.iter().find(|o| &o.id == id));
+        let truth = match grasped {
+            Some(o) => o.class.clone(),
+            None if rec.classes.is_empty() => "-".to_string(),
+            None => rec.classes.join(","),
         };
         let votes: Vec<String> = a
             .votes
@@ -400,6 +405,17 @@ fn review(
     graspcaps::review::run(opened, model, options)
 }
 
+/// Exit status of a command: failure with its message on stderr.
+fn finish(result: Result<(), String>) -> ExitCode {
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
@@ -408,13 +424,7 @@ fn main() -> ExitCode {
             model,
             no_model,
             topics,
-        } => match review(logs, model, no_model, topics) {
-            Ok(()) => ExitCode::SUCCESS,
-            Err(e) => {
-                eprintln!("error: {e}");
-                ExitCode::FAILURE
-            }
-        },
+        } => finish(review(logs, model, no_model, topics)),
         Command::Replay {
             log,
             model,
@@ -422,13 +432,7 @@ fn main() -> ExitCode {
             permutations,
             no_cache,
             topics,
-        } => match replay(log, model, json, permutations, no_cache, topics) {
-            Ok(()) => ExitCode::SUCCESS,
-            Err(e) => {
-                eprintln!("error: {e}");
-                ExitCode::FAILURE
-            }
-        },
+        } => finish(replay(log, model, json, permutations, no_cache, topics)),
         Command::Simulate {
             scenario,
             attempts,
@@ -436,13 +440,7 @@ fn main() -> ExitCode {
             out,
             catalog,
             model,
-        } => match simulate(scenario, attempts, seed, out, catalog, model) {
-            Ok(()) => ExitCode::SUCCESS,
-            Err(e) => {
-                eprintln!("error: {e}");
-                ExitCode::FAILURE
-            }
-        },
+        } => finish(simulate(scenario, attempts, seed, out, catalog, model)),
         Command::Dataset {
             out,
             seed,
@@ -450,13 +448,7 @@ fn main() -> ExitCode {
             grasps,
             iterations,
             catalog,
-        } => match dataset(out, seed, per_class, grasps, iterations, catalog) {
-            Ok(()) => ExitCode::SUCCESS,
-            Err(e) => {
-                eprintln!("error: {e}");
-                ExitCode::FAILURE
-            }
-        },
+        } => finish(dataset(out, seed, per_class, grasps, iterations, catalog)),
         Command::Info {
             logs,
             topics,

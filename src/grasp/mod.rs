@@ -116,16 +116,12 @@ pub fn collides_with_cloud(
         let world = *pose * local;
         let h = cuboid.half_extents;
         if let Some(plane) = table {
-            for i in 0..8 {
-                let c = Vector::new(
-                    if i & 1 == 0 { -h.x } else { h.x },
-                    if i & 2 == 0 { -h.y } else { h.y },
-                    if i & 4 == 0 { -h.z } else { h.z },
-                );
-                let p = world.transform_point(c);
-                if plane.height(&[p.x, p.y, p.z]) < 0.0 {
-                    return true;
-                }
+            let below = |i: usize| {
+                let p = world.transform_point(crate::sim::gripper::corner(h, i));
+                plane.height(&[p.x, p.y, p.z]) < 0.0
+            };
+            if (0..8).any(below) {
+                return true;
             }
         }
         for o in obstacles {

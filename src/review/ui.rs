@@ -305,12 +305,7 @@ pub fn gripper_edges(position: [f64; 3], xyzw: [f64; 4], width: f64) -> Vec<([f3
     for (local, cuboid) in g.boxes(width as f32) {
         let h = cuboid.half_extents;
         let corner = |i: usize| {
-            let c = Vector::new(
-                if i & 1 == 0 { -h.x } else { h.x },
-                if i & 2 == 0 { -h.y } else { h.y },
-                if i & 4 == 0 { -h.z } else { h.z },
-            );
-            let p = (pose * local).transform_point(c);
+            let p = (pose * local).transform_point(crate::sim::gripper::corner(h, i));
             [p.x, p.y, p.z]
         };
         for i in 0..8usize {

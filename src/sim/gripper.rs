@@ -76,6 +76,16 @@ impl Grasp {
     }
 }
 
+/// Corner `i` (0..8; bit 0 picks +x, bit 1 +y, bit 2 +z) of a box with half extents `h`,
+/// centred on its frame's origin.
+pub fn corner(h: Vector, i: usize) -> Vector {
+    Vector::new(
+        if i & 1 == 0 { -h.x } else { h.x },
+        if i & 2 == 0 { -h.y } else { h.y },
+        if i & 4 == 0 { -h.z } else { h.z },
+    )
+}
+
 impl Gripper {
     /// The three boxes in the gripper frame at opening `width`: left finger, right finger, palm.
     pub fn boxes(&self, width: f32) -> [(Pose, Cuboid); 3] {
@@ -114,16 +124,8 @@ impl Gripper {
     pub fn collides(&self, scene: &Scene, pose: &Pose, width: f32, ignore: &[usize]) -> bool {
         for (local, cuboid) in self.boxes(width) {
             let world = *pose * local;
-            let h = cuboid.half_extents;
-            for i in 0..8 {
-                let c = Vector::new(
-                    if i & 1 == 0 { -h.x } else { h.x },
-                    if i & 2 == 0 { -h.y } else { h.y },
-                    if i & 4 == 0 { -h.z } else { h.z },
-                );
-                if world.transform_point(c).z < 0.0 {
-                    return true;
-                }
+            if (0..8).any(|i| world.transform_point(corner(cuboid.half_extents, i)).z < 0.0) {
+                return true;
             }
             if (0..scene.objects.len())
                 .any(|k| !ignore.contains(&k) && Self::box_touches(scene, k, &world, &cuboid))
