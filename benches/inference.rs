@@ -1,0 +1,86 @@
+//! GraspCaps inference with tract at batch 1 and batch 8 (the permutations of one attempt), on
+//! the parity fixture's clouds. With `GRASPCAPS_PYTHON` pointing at a Python that has
+//! onnxruntime (models/training/requirements.txt), the same model and inputs are timed with
+//! onnxruntime in the same run and tract/onnxruntime is printed as a ratio.
+
+use std::{hint::black_box, path::PathBuf, process::Command, time::Instant};
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use graspcaps::model::Model;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn clouds(n: usize) -> Vec<Vec<[f32; 3]>> {
+    let bytes =
+        std::fs::read(root().join("tests/data/model/graspcaps-parity.safetensors")).unwrap();
+    let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+    let t = st.tensor("points").unwrap();
+    let pts: Vec<f32> = t
+        .data()
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes(b.try_into().unwrap()))
+        .collect();
+    let all: Vec<Vec<[f32; 3]>> = pts
+        .chunks_exact(1024 * 3)
+        .map(|c| c.chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect())
+        .collect();
+    (0..n).map(|i| all[i % all.len()].clone()).collect()
+}
+
+fn bench(c: &mut Criterion) {
+    let model = Model::load(&root().join("models/graspcaps.onnx")).unwrap();
+    let mut g = c.benchmark_group("graspcaps_inference");
+    g.sample_size(10);
+    for batch in [1usize, 8] {
+        let input = clouds(batch);
+        model.run(&input).unwrap();
+        g.bench_function(format!("tract_batch_{batch}"), |b| {
+            b.iter(|| black_box(model.run(&input).unwrap()))
+        });
+    }
+    g.finish();
+
+    let Ok(python) = std::env::var("GRASPCAPS_PYTHON") else {
+        eprintln!(
+            "set GRASPCAPS_PYTHON to a Python with onnxruntime to print tract/onnxruntime ratios"
+        );
+        return;
+    };
+    for batch in [1usize, 8] {
+        let input = clouds(batch);
+        let t = Instant::now();
+        let n = 10;
+        for _ in 0..n {
+            black_box(model.run(&input).unwrap());
+        }
+        let tract_ms = t.elapsed().as_secs_f64() * 1e3 / n as f64;
+        let out = Command::new(&python)
+            .arg(root().join("models/training/time_onnxruntime.py"))
+            .arg(root().join("models/graspcaps.onnx"))
+            .arg(root().join("tests/data/model/graspcaps-parity.safetensors"))
+            .arg(batch.to_string())
+            .output()
+            .expect("run the onnxruntime timing script");
+        let line = String::from_utf8_lossy(&out.stdout).trim().to_string();
+        let ort_ms: Option<f64> = line
+            .split(": ")
+            .nth(1)
+            .and_then(|r| r.split(' ').next())
+            .and_then(|v| v.parse().ok());
+        match ort_ms {
+            Some(o) => eprintln!(
+                "batch {batch}: tract {tract_ms:.2} ms, {line}; tract/onnxruntime = {:.2}",
+                tract_ms / o
+            ),
+            None => eprintln!(
+                "batch {batch}: tract {tract_ms:.2} ms; onnxruntime script said: {line} {}",
+                String::from_utf8_lossy(&out.stderr)
+            ),
+        }
+    }
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
