@@ -382,7 +382,8 @@ impl App {
         }
     }
 
-    fn all_classes(&self) -> Vec<String> {
+    /// The eight classes, then any other true class the logs or labels name (the class picker's list).
+    pub fn all_classes(&self) -> Vec<String> {
         let mut v: Vec<String> = CLASSES.iter().map(|c| c.to_string()).collect();
         for r in &self.rows {
             if let Some(c) = self.true_class(*r) {

@@ -30,8 +30,8 @@ pub fn run(
     let paths: Vec<PathBuf> = logs.iter().map(|l| l.path().to_path_buf()).collect();
     let mut app = app::App::new(logs);
     let worker = model.map(|m| worker::spawn(paths, m, options));
-    if let Some(w) = &worker {
-        app.progress.total = w.total;
+    if worker.is_some() {
+        app.progress.total = app.rows.len();
     }
     let mut terminal = ratatui::init();
     let _ = execute!(std::io::stdout(), EnableMouseCapture);

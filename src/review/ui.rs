@@ -682,17 +682,7 @@ fn draw_help(f: &mut Frame) {
 }
 
 fn draw_class_picker(f: &mut Frame, app: &App, selected: usize) {
-    let mut classes: Vec<String> = crate::sim::objects::CLASSES
-        .iter()
-        .map(|c| c.to_string())
-        .collect();
-    for r in &app.rows {
-        if let Some(c) = app.true_class(*r) {
-            if !classes.contains(&c) {
-                classes.push(c);
-            }
-        }
-    }
+    let classes = app.all_classes();
     let area = centred(f.area(), 36, classes.len() as u16 + 2);
     let lines: Vec<Line> = classes
         .iter()

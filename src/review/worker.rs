@@ -28,17 +28,11 @@ pub enum Message {
 
 pub struct Worker {
     rx: Receiver<Message>,
-    pub total: usize,
 }
 
-/// Starts the worker. `total` counts the attempts it will report.
+/// Starts the worker; it reports every attempt of `logs`, in order.
 pub fn spawn(logs: Vec<PathBuf>, model: PathBuf, options: ReadOptions) -> Worker {
     let (tx, rx) = mpsc::channel();
-    let total = logs
-        .iter()
-        .filter_map(|p| TrialLog::open(p, &options).ok())
-        .map(|l| l.attempts.len())
-        .sum();
     thread::spawn(move || {
         let model = match Model::load(&model) {
             Ok(m) => m,
@@ -95,7 +89,7 @@ pub fn spawn(logs: Vec<PathBuf>, model: PathBuf, options: ReadOptions) -> Worker
             replay::store(&log, &model, &settings, 1, done);
         }
     });
-    Worker { rx, total }
+    Worker { rx }
 }
 
 impl Worker {
