@@ -1,12 +1,13 @@
 //! GraspCaps inference with tract at batch 1 and batch 8 (the permutations of one attempt), on
-//! the parity fixture's clouds. With `GRASPCAPS_PYTHON` pointing at a Python that has
+//! the parity fixture's clouds: as shipped (selection `TopK`, matrix products on every core) and
+//! stock (tract's own `TopK`, one thread), the baseline; stock/ours is printed as a ratio. With `GRASPCAPS_PYTHON` pointing at a Python that has
 //! onnxruntime (models/training/requirements.txt), the same model and inputs are timed with
 //! onnxruntime in the same run and tract/onnxruntime is printed as a ratio.
 
 use std::{hint::black_box, path::PathBuf, process::Command, time::Instant};
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use graspcaps::model::Model;
+use graspcaps::model::{Model, Options};
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -30,17 +31,46 @@ fn clouds(n: usize) -> Vec<Vec<[f32; 3]>> {
 }
 
 fn bench(c: &mut Criterion) {
-    let model = Model::load(&root().join("models/graspcaps.onnx")).unwrap();
+    let path = root().join("models/graspcaps.onnx");
+    let model = Model::load(&path).unwrap();
+    let stock = Model::load_with(
+        &path,
+        Options {
+            stock_topk: true,
+            threads: 1,
+        },
+    )
+    .unwrap();
     let mut g = c.benchmark_group("graspcaps_inference");
     g.sample_size(10);
     for batch in [1usize, 8] {
         let input = clouds(batch);
         model.run(&input).unwrap();
+        stock.run(&input).unwrap();
         g.bench_function(format!("tract_batch_{batch}"), |b| {
             b.iter(|| black_box(model.run(&input).unwrap()))
         });
+        g.bench_function(format!("tract_stock_topk_batch_{batch}"), |b| {
+            b.iter(|| black_box(stock.run(&input).unwrap()))
+        });
     }
     g.finish();
+    let mean_ms = |m: &Model, input: &[Vec<[f32; 3]>]| {
+        let t = Instant::now();
+        let n = 10;
+        for _ in 0..n {
+            black_box(m.run(input).unwrap());
+        }
+        t.elapsed().as_secs_f64() * 1e3 / n as f64
+    };
+    for batch in [1usize, 8] {
+        let input = clouds(batch);
+        let (ours, theirs) = (mean_ms(&model, &input), mean_ms(&stock, &input));
+        eprintln!(
+            "batch {batch}: tract as shipped {ours:.2} ms, stock tract (its TopK, one thread) {theirs:.2} ms; stock/ours = {:.2}",
+            theirs / ours
+        );
+    }
 
     let Ok(python) = std::env::var("GRASPCAPS_PYTHON") else {
         eprintln!(
@@ -50,12 +80,7 @@ fn bench(c: &mut Criterion) {
     };
     for batch in [1usize, 8] {
         let input = clouds(batch);
-        let t = Instant::now();
-        let n = 10;
-        for _ in 0..n {
-            black_box(model.run(&input).unwrap());
-        }
-        let tract_ms = t.elapsed().as_secs_f64() * 1e3 / n as f64;
+        let tract_ms = mean_ms(&model, &input);
         let out = Command::new(&python)
             .arg(root().join("models/training/time_onnxruntime.py"))
             .arg(root().join("models/graspcaps.onnx"))

@@ -11,5 +11,8 @@ pub mod log;
 pub mod model;
 pub mod perception;
 pub mod replay;
+pub mod report;
+#[cfg(feature = "rerun")]
+pub mod rerun_export;
 pub mod review;
 pub mod sim;

@@ -69,6 +69,46 @@ enum Command {
         no_cache: bool,
         #[arg(long)]
         topics: Option<PathBuf>,
+        /// Also write the replay as a Rerun recording (.rrd) to open in the Rerun viewer
+        /// (needs the `rerun` cargo feature).
+        #[arg(long, value_name = "FILE.rrd")]
+        rerun: Option<PathBuf>,
+        /// Also stream the replay to a running Rerun viewer, e.g.
+        /// rerun+http://127.0.0.1:9876/proxy (needs the `rerun` cargo feature).
+        #[arg(long, value_name = "ADDR", conflicts_with = "rerun")]
+        rerun_connect: Option<String>,
+    },
+    /// Write success reports: per-class grasp success and classification accuracy with 95%
+    /// Wilson intervals per scenario and overall, confusion matrices, piles cleared, and the
+    /// per-attempt table, as Markdown, HTML, CSV and JSON. Outcomes come from operator labels,
+    /// else from the log.
+    Report {
+        /// MCAP trial logs (directories are searched for *.mcap).
+        #[arg(required = true)]
+        logs: Vec<PathBuf>,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+        /// Formats to write (comma-separated).
+        #[arg(
+            long,
+            value_enum,
+            value_delimiter = ',',
+            default_value = "md,html,csv,json"
+        )]
+        format: Vec<graspcaps::report::render::Format>,
+        /// Models to replay and compare side by side (repeat the option; default: the bundled
+        /// models/graspcaps.onnx).
+        #[arg(long)]
+        model: Vec<PathBuf>,
+        /// Report outcomes only, without replaying any model.
+        #[arg(long, conflicts_with = "model")]
+        no_model: bool,
+        /// Permutations of 1024 points per attempt (majority vote).
+        #[arg(long, default_value_t = 8)]
+        permutations: usize,
+        #[arg(long)]
+        topics: Option<PathBuf>,
     },
     /// Run a simulated trial and record it as a trial log.
     Simulate {
@@ -259,6 +299,26 @@ fn load_topics(topics: Option<PathBuf>) -> Result<TopicMap, String> {
         .unwrap_or_default())
 }
 
+/// Where `replay` sends a Rerun recording, if anywhere.
+#[cfg(feature = "rerun")]
+type RerunSink = graspcaps::rerun_export::Sink;
+#[cfg(not(feature = "rerun"))]
+type RerunSink = ();
+
+fn rerun_sink(file: Option<PathBuf>, connect: Option<String>) -> Result<Option<RerunSink>, String> {
+    #[cfg(feature = "rerun")]
+    {
+        use graspcaps::rerun_export::Sink;
+        Ok(file.map(Sink::File).or(connect.map(Sink::Connect)))
+    }
+    #[cfg(not(feature = "rerun"))]
+    match (file, connect) {
+        (None, None) => Ok(None),
+        _ => Err("this graspcaps was built without Rerun support; rebuild with `cargo build --release --features rerun`".into()),
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
 fn replay(
     log: PathBuf,
     model: Option<PathBuf>,
@@ -266,6 +326,7 @@ fn replay(
     permutations: usize,
     no_cache: bool,
     topics: Option<PathBuf>,
+    rerun: Option<RerunSink>,
 ) -> Result<(), String> {
     use graspcaps::{grasp::Settings, model::Model, replay};
     let options = ReadOptions {
@@ -287,6 +348,28 @@ fn replay(
     if show {
         eprintln!();
     }
+    #[cfg(feature = "rerun")]
+    if let Some(sink) = &rerun {
+        use graspcaps::rerun_export;
+        let rec = rerun_export::open(sink)?;
+        let done = rerun_export::export(&rec, &log, &r)?;
+        rerun_export::finish(&rec, std::time::Duration::from_secs(10))?;
+        for p in &done.problems {
+            eprintln!("rerun: {p}");
+        }
+        eprintln!(
+            "rerun: {} attempts, {} entities, {} log calls -> {}",
+            done.attempts,
+            done.entities.len(),
+            done.calls,
+            match sink {
+                rerun_export::Sink::File(p) => p.display().to_string(),
+                rerun_export::Sink::Connect(a) => a.clone(),
+            }
+        );
+    }
+    #[cfg(not(feature = "rerun"))]
+    let _ = rerun;
     if json {
         let attempts: Vec<serde_json::Value> = r
             .attempts
@@ -370,6 +453,64 @@ fn replay(
     Ok(())
 }
 
+#[allow(clippy::too_many_arguments)]
+fn report(
+    logs: Vec<PathBuf>,
+    out: PathBuf,
+    formats: Vec<graspcaps::report::render::Format>,
+    models: Vec<PathBuf>,
+    no_model: bool,
+    permutations: usize,
+    topics: Option<PathBuf>,
+) -> Result<(), String> {
+    use graspcaps::{grasp::Settings, report};
+    let options = ReadOptions {
+        topics: load_topics(topics)?,
+        ..Default::default()
+    };
+    let models = match (no_model, models.is_empty()) {
+        (true, _) => vec![],
+        (false, true) => vec![default_model()],
+        (false, false) => models,
+    };
+    let settings = Settings {
+        permutations,
+        ..Settings::default()
+    };
+    let show = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let g = report::gather::gather(
+        &expand(&logs)?,
+        &models,
+        &options,
+        &settings,
+        &mut |m, d, n| {
+            if show {
+                eprint!("\rreplaying with {m}: {d}/{n} attempts");
+            }
+        },
+    )?;
+    if show && !models.is_empty() {
+        eprintln!();
+    }
+    let r = g.report(report::Tolerance::default());
+    for path in report::gather::write(&r, &out, &formats)? {
+        println!("wrote {}", path.display());
+    }
+    println!(
+        "{} attempts; grasp success {}",
+        r.attempts.len(),
+        report::render::rate(&r.success.overall.rate)
+    );
+    for m in &r.per_model {
+        println!(
+            "  {}: classification {}",
+            m.model,
+            report::render::rate(&m.accuracy)
+        );
+    }
+    Ok(())
+}
+
 fn review(
     logs: Vec<PathBuf>,
     model: Option<PathBuf>,
@@ -432,7 +573,29 @@ fn main() -> ExitCode {
             permutations,
             no_cache,
             topics,
-        } => finish(replay(log, model, json, permutations, no_cache, topics)),
+            rerun,
+            rerun_connect,
+        } => finish(
+            rerun_sink(rerun, rerun_connect)
+                .and_then(|sink| replay(log, model, json, permutations, no_cache, topics, sink)),
+        ),
+        Command::Report {
+            logs,
+            out,
+            format,
+            model,
+            no_model,
+            permutations,
+            topics,
+        } => finish(report(
+            logs,
+            out,
+            format,
+            model,
+            no_model,
+            permutations,
+            topics,
+        )),
         Command::Simulate {
             scenario,
             attempts,

@@ -2,7 +2,8 @@
 //! becomes a cloud, the table is removed, the target object is segmented (the cluster nearest
 //! the executed grasp, else the largest), and [`grasp::infer`] predicts the class and chooses the
 //! grasp. Results are cached next to the log, keyed by the log's fingerprint, the model's hash
-//! and the settings, so a second replay (and the review UI) is instant.
+//! and the settings, so a second replay (and the review UI) is instant; the cache holds the
+//! replays of the last few models, so comparing two models does not recompute either.
 
 use std::{
     path::{Path, PathBuf},
@@ -143,18 +144,35 @@ pub fn attempt(
     out
 }
 
-/// Loads a cached replay when it matches the log, model and settings.
-pub fn cached(log: &TrialLog, model: &Model, settings: &Settings, seed: u64) -> Option<Replay> {
-    let text = std::fs::read_to_string(cache_path(log.path())).ok()?;
-    let r: Replay = serde_json::from_str(&text).ok()?;
-    (r.model_sha256 == model.sha256
-        && r.log_fingerprint == log.fingerprint
-        && r.settings_key == settings_key(settings, seed))
-    .then_some(r)
+/// How many replays (models and settings) a log's cache keeps.
+pub const CACHE_ENTRIES: usize = 4;
+
+/// The cache file: the latest replays of one log, newest last.
+#[derive(Debug, Default, Serialize, Deserialize)]
+struct CacheFile {
+    replays: Vec<Replay>,
 }
 
-/// Writes a log's replay cache. A cache that cannot be written is not an error (the log's folder
-/// may be read-only); the replay is returned either way.
+fn read_cache(log: &Path) -> CacheFile {
+    std::fs::read_to_string(cache_path(log))
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or_default()
+}
+
+/// Loads a cached replay when it matches the log, model and settings.
+pub fn cached(log: &TrialLog, model: &Model, settings: &Settings, seed: u64) -> Option<Replay> {
+    let key = settings_key(settings, seed);
+    read_cache(log.path()).replays.into_iter().find(|r| {
+        r.model_sha256 == model.sha256
+            && r.log_fingerprint == log.fingerprint
+            && r.settings_key == key
+    })
+}
+
+/// Writes a log's replay cache (replacing an older replay with the same model and settings, and
+/// dropping replays of another recording). A cache that cannot be written is not an error (the
+/// log's folder may be read-only); the replay is returned either way.
 pub fn store(
     log: &TrialLog,
     model: &Model,
@@ -169,14 +187,22 @@ pub fn store(
         settings_key: settings_key(settings, seed),
         attempts,
     };
-    if let Ok(text) = serde_json::to_string(&r) {
+    let mut file = read_cache(log.path());
+    file.replays.retain(|o| {
+        o.log_fingerprint == r.log_fingerprint
+            && !(o.model_sha256 == r.model_sha256 && o.settings_key == r.settings_key)
+    });
+    file.replays.push(r);
+    let excess = file.replays.len().saturating_sub(CACHE_ENTRIES);
+    file.replays.drain(..excess);
+    if let Ok(text) = serde_json::to_string(&file) {
         let path = cache_path(log.path());
         let tmp = path.with_extension("json.tmp");
         if std::fs::write(&tmp, text).is_ok() {
             let _ = std::fs::rename(&tmp, &path);
         }
     }
-    r
+    file.replays.pop().expect("just pushed")
 }
 
 /// Replays every attempt (or takes the cache), calling `progress(done, total)` as it goes, and

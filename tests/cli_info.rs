@@ -90,3 +90,15 @@ fn bad_input_fails_with_the_file_named() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("invalid topic map"));
 }
+
+#[cfg(not(feature = "rerun"))]
+#[test]
+fn replay_to_rerun_without_the_feature_says_how_to_get_it() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_graspcaps"))
+        .args(["replay", "trials/isolated.mcap", "--rerun", "x.rrd"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--features rerun"));
+}

@@ -1,6 +1,10 @@
 //! The GraspCaps network from Rust: loads an exported ONNX file with `tract-onnx`, reads the
 //! model contract from its metadata, and runs batches of prepared clouds. The ONNX file is parsed
-//! once; an optimised plan is built per batch size on first use and reused.
+//! once; an optimised plan is built per batch size on first use and reused. tract's `TopK` is
+//! replaced by a selection-based one ([`topk`]) unless [`Options::stock_topk`] asks otherwise,
+//! and matrix products run on a thread pool of [`Options::threads`] (tract's own default is one).
+
+pub mod topk;
 
 use std::{
     collections::HashMap,
@@ -8,6 +12,7 @@ use std::{
     sync::{Arc, Mutex},
 };
 
+use tract_linalg::multithread::{Executor, multithread_tract_scope};
 use tract_onnx::{prelude::*, tract_hir::internal::DimLike};
 
 use crate::perception::prepare::POINTS;
@@ -57,11 +62,22 @@ impl Prediction {
 
 type Plan = Arc<TypedRunnableModel>;
 
+/// How plans are built and run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Options {
+    /// Keep tract's own `TopK` (for comparing against [`topk::SelectTopk`]).
+    pub stock_topk: bool,
+    /// Threads for tract's matrix products; 0 = one per core, 1 = tract's single thread.
+    pub threads: usize,
+}
+
 /// A loaded model.
 pub struct Model {
     path: PathBuf,
     parsed: InferenceModel,
     plans: Mutex<HashMap<usize, Plan>>,
+    options: Options,
+    executor: Executor,
     pub meta: ModelMeta,
     /// SHA-256 of the file, naming this model in caches.
     pub sha256: String,
@@ -79,6 +95,11 @@ impl Model {
     /// Loads and checks a model file: it must parse, carry the graspcaps contract, and accept
     /// `points [batch, 1024, 3]`.
     pub fn load(path: &Path) -> Result<Self, ModelError> {
+        Self::load_with(path, Options::default())
+    }
+
+    /// [`Model::load`] with plan options.
+    pub fn load_with(path: &Path, options: Options) -> Result<Self, ModelError> {
         let err = |p: String| ModelError {
             path: path.to_path_buf(),
             problem: p,
@@ -125,6 +146,14 @@ impl Model {
             path: path.to_path_buf(),
             parsed,
             plans: Mutex::new(HashMap::new()),
+            options,
+            executor: match options.threads {
+                1 => Executor::SingleThread,
+                0 => Executor::multithread(
+                    std::thread::available_parallelism().map_or(1, |n| n.get()),
+                ),
+                n => Executor::multithread(n),
+            },
             meta,
             sha256,
         };
@@ -148,7 +177,13 @@ impl Model {
             .parsed
             .clone()
             .with_input_fact(0, f32::fact([batch, POINTS, 3]).into())
-            .and_then(|m| m.into_optimized())
+            .and_then(|m| m.into_typed())
+            .and_then(|mut m| {
+                if !self.options.stock_topk {
+                    topk::speed_up(&mut m)?;
+                }
+                m.into_optimized()
+            })
             .map_err(|e| {
                 err(format!(
                     "model does not accept points [{batch}, {POINTS}, 3]: {e:#}"
@@ -206,9 +241,8 @@ impl Model {
         let flat: Vec<f32> = clouds.iter().flatten().flatten().copied().collect();
         let input =
             Tensor::from_shape(&[batch, POINTS, 3], &flat).map_err(|e| err(e.to_string()))?;
-        let out = self
-            .plan(batch)?
-            .run(tvec!(input.into()))
+        let plan = self.plan(batch)?;
+        let out = multithread_tract_scope(self.executor.clone(), || plan.run(tvec!(input.into())))
             .map_err(|e| err(format!("inference failed: {e}")))?;
         let view = |i: usize| -> Result<Vec<f32>, ModelError> {
             Ok(out[i]

@@ -251,27 +251,14 @@ impl App {
         self.visible.get(self.selected).map(|i| self.rows[*i])
     }
 
-    /// The true class: the operator's, else the grasped object's recorded class, else the only
-    /// recorded class.
+    /// The true class: the operator's, else the log's ([`stats::true_class`]).
     pub fn true_class(&self, r: RowRef) -> Option<String> {
-        if let Some(c) = self.label(r).true_class {
-            return Some(c);
-        }
-        let a = self.attempt(r);
-        if let Some(id) = &a.object_id {
-            if let Some(o) = a.objects.iter().find(|o| &o.id == id) {
-                return Some(o.class.clone());
-            }
-        }
-        (a.classes.len() == 1).then(|| a.classes[0].clone())
+        stats::true_class(&self.label(r), self.attempt(r))
     }
 
     /// The outcome counted: the operator's verdict, else the recorded outcome.
     pub fn outcome(&self, r: RowRef) -> Option<(Outcome, Source)> {
-        match self.label(r).verdict {
-            Some(v) => v.outcome().map(|o| (o, Source::Operator)),
-            None => self.attempt(r).outcome.map(|o| (o, Source::Recorded)),
-        }
+        stats::outcome(&self.label(r), self.attempt(r))
     }
 
     pub fn suggestion(&self, r: RowRef) -> Option<Verdict> {

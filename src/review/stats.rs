@@ -6,7 +6,9 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use crate::log::Outcome;
+use crate::log::{Attempt, Outcome};
+
+use super::journal::Label;
 
 /// Where an attempt's outcome comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, PartialOrd, Ord)]
@@ -16,6 +18,29 @@ pub enum Source {
     Operator,
     /// The outcome recorded in the log.
     Recorded,
+}
+
+/// An attempt's true class: the operator's, else the grasped object's recorded class, else the
+/// only recorded class.
+pub fn true_class(label: &Label, a: &Attempt) -> Option<String> {
+    if let Some(c) = &label.true_class {
+        return Some(c.clone());
+    }
+    if let Some(id) = &a.object_id {
+        if let Some(o) = a.objects.iter().find(|o| &o.id == id) {
+            return Some(o.class.clone());
+        }
+    }
+    (a.classes.len() == 1).then(|| a.classes[0].clone())
+}
+
+/// The outcome counted for an attempt: the operator's verdict (a skip counts as none), else the
+/// recorded outcome.
+pub fn outcome(label: &Label, a: &Attempt) -> Option<(Outcome, Source)> {
+    match label.verdict {
+        Some(v) => v.outcome().map(|o| (o, Source::Operator)),
+        None => a.outcome.map(|o| (o, Source::Recorded)),
+    }
 }
 
 /// One attempt as statistics see it.

@@ -4,7 +4,6 @@
 //! statistics, the help overlay and the input pop-ups. Reads state, changes none (but the list's
 //! scroll position, returned for mouse hits).
 
-use parry3d::math::{Pose, Rotation, Vector};
 use ratatui::{
     Frame,
     buffer::Buffer,
@@ -290,28 +289,12 @@ impl Widget for DepthView<'_> {
 
 /// The 12 edges of each gripper box at a grasp, in the world.
 pub fn gripper_edges(position: [f64; 3], xyzw: [f64; 4], width: f64) -> Vec<([f32; 3], [f32; 3])> {
-    let g = Gripper::default();
-    let pose = Pose::from_parts(
-        Vector::new(position[0] as f32, position[1] as f32, position[2] as f32),
-        Rotation::from_xyzw(
-            xyzw[0] as f32,
-            xyzw[1] as f32,
-            xyzw[2] as f32,
-            xyzw[3] as f32,
-        )
-        .normalize(),
-    );
     let mut edges = Vec::new();
-    for (local, cuboid) in g.boxes(width as f32) {
-        let h = cuboid.half_extents;
-        let corner = |i: usize| {
-            let p = (pose * local).transform_point(crate::sim::gripper::corner(h, i));
-            [p.x, p.y, p.z]
-        };
+    for b in Gripper::default().world_boxes(position, xyzw, width) {
         for i in 0..8usize {
             for bit in [1usize, 2, 4] {
                 if i & bit == 0 {
-                    edges.push((corner(i), corner(i | bit)));
+                    edges.push((b.corner(i), b.corner(i | bit)));
                 }
             }
         }

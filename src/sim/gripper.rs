@@ -86,7 +86,49 @@ pub fn corner(h: Vector, i: usize) -> Vector {
     )
 }
 
+/// A gripper box placed in the world: centre, half extents and orientation (`[x, y, z, w]`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WorldBox {
+    pub pose: Pose,
+    pub half_extents: Vector,
+}
+
+impl WorldBox {
+    pub fn centre(&self) -> [f32; 3] {
+        let t = self.pose.translation;
+        [t.x, t.y, t.z]
+    }
+    pub fn xyzw(&self) -> [f32; 4] {
+        let r = self.pose.rotation;
+        [r.x, r.y, r.z, r.w]
+    }
+    /// Corner `i` (see [`corner`]) in the world.
+    pub fn corner(&self, i: usize) -> [f32; 3] {
+        let p = self.pose.transform_point(corner(self.half_extents, i));
+        [p.x, p.y, p.z]
+    }
+}
+
 impl Gripper {
+    /// The three boxes (left finger, right finger, palm) of a grasp at `position` (metres) and
+    /// orientation `xyzw` with opening `width`, in the grasp's frame.
+    pub fn world_boxes(&self, position: [f64; 3], xyzw: [f64; 4], width: f64) -> [WorldBox; 3] {
+        let pose = Pose::from_parts(
+            Vector::new(position[0] as f32, position[1] as f32, position[2] as f32),
+            Rotation::from_xyzw(
+                xyzw[0] as f32,
+                xyzw[1] as f32,
+                xyzw[2] as f32,
+                xyzw[3] as f32,
+            )
+            .normalize(),
+        );
+        self.boxes(width as f32).map(|(local, cuboid)| WorldBox {
+            pose: pose * local,
+            half_extents: cuboid.half_extents,
+        })
+    }
+
     /// The three boxes in the gripper frame at opening `width`: left finger, right finger, palm.
     pub fn boxes(&self, width: f32) -> [(Pose, Cuboid); 3] {
         let (fd, fw, ft) = (self.finger_depth, self.finger_width, self.finger_thickness);

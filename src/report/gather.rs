@@ -1,0 +1,131 @@
+//! The report's I/O: opening the logs, reading their label journals (read-only: a report never
+//! takes the operator's lock or writes labels), replaying every log with every model (through the
+//! replay cache), and writing the output files atomically.
+
+use std::{
+    collections::BTreeMap,
+    path::{Path, PathBuf},
+};
+
+use super::{LogInput, ModelEntry, ModelInput, Report, Tolerance, render::Format};
+use crate::{
+    grasp::Settings,
+    log::{ReadOptions, TrialLog},
+    model::Model,
+    replay::{self, Replay},
+    review::journal::{self, Label},
+};
+
+/// Everything a report is built from.
+pub struct Gathered {
+    pub logs: Vec<TrialLog>,
+    pub labels: Vec<BTreeMap<u32, Label>>,
+    pub journal_warnings: Vec<Vec<String>>,
+    pub models: Vec<(ModelEntry, Vec<Replay>)>,
+    /// Class order for the confusion matrices: the first model's, else the simulator's.
+    pub classes: Vec<String>,
+}
+
+/// Opens `logs`, loads their labels and replays them with each of `models`. `progress` hears
+/// (model name, attempts done, attempts in all).
+pub fn gather(
+    logs: &[PathBuf],
+    models: &[PathBuf],
+    options: &ReadOptions,
+    settings: &Settings,
+    progress: &mut dyn FnMut(&str, usize, usize),
+) -> Result<Gathered, String> {
+    let opened = logs
+        .iter()
+        .map(|p| TrialLog::open(p, options).map_err(|e| e.to_string()))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut labels = Vec::new();
+    let mut journal_warnings = Vec::new();
+    for log in &opened {
+        let loaded = journal::load(log.path(), &log.fingerprint)?;
+        labels.push(loaded.labels);
+        journal_warnings.push(loaded.warnings);
+    }
+    let paths: Vec<&Path> = models.iter().map(|p| p.as_path()).collect();
+    let names = super::model_names(&paths);
+    let total: usize = opened.iter().map(|l| l.attempts.len()).sum();
+    let mut replays = Vec::new();
+    let mut classes = crate::sim::objects::CLASSES.map(String::from).to_vec();
+    for (i, (path, name)) in models.iter().zip(&names).enumerate() {
+        let model = Model::load(path).map_err(|e| e.to_string())?;
+        if i == 0 && !model.meta.classes.is_empty() {
+            classes = model.meta.classes.clone();
+        }
+        let mut done = 0;
+        let mut per_log = Vec::new();
+        for log in &opened {
+            let r = replay::replay(log, &model, settings, 1, true, &mut |d, _| {
+                progress(name, done + d, total)
+            });
+            done += log.attempts.len();
+            per_log.push(r);
+        }
+        replays.push((
+            ModelEntry {
+                name: name.clone(),
+                path: path.display().to_string(),
+                sha256: model.sha256.clone(),
+            },
+            per_log,
+        ));
+    }
+    Ok(Gathered {
+        logs: opened,
+        labels,
+        journal_warnings,
+        models: replays,
+        classes,
+    })
+}
+
+impl Gathered {
+    pub fn report(&self, tol: Tolerance) -> Report {
+        let logs: Vec<LogInput> = self
+            .logs
+            .iter()
+            .zip(&self.labels)
+            .zip(&self.journal_warnings)
+            .map(|((log, labels), w)| LogInput {
+                log,
+                labels,
+                journal_warnings: w,
+            })
+            .collect();
+        let models: Vec<ModelInput> = self
+            .models
+            .iter()
+            .map(|(entry, replays)| ModelInput {
+                entry: entry.clone(),
+                replays: replays.iter().collect(),
+            })
+            .collect();
+        super::build(&logs, &models, &self.classes, tol)
+    }
+}
+
+/// Writes the report in each format into `dir` (created when missing); each file is written to a
+/// temporary name and renamed, so a crash never leaves half a report. Returns the files written.
+pub fn write(r: &Report, dir: &Path, formats: &[Format]) -> Result<Vec<PathBuf>, String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
+    let mut written = Vec::new();
+    for f in formats {
+        let text = match f {
+            Format::Md => super::render::markdown(r),
+            Format::Html => super::render::html(r)?,
+            Format::Csv => super::render::csv(r)?,
+            Format::Json => super::render::json(r),
+        };
+        let path = dir.join(f.file_name());
+        let tmp = dir.join(format!(".{}.tmp", f.file_name()));
+        std::fs::write(&tmp, text).map_err(|e| format!("{}: cannot write: {e}", tmp.display()))?;
+        std::fs::rename(&tmp, &path)
+            .map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
+        written.push(path);
+    }
+    Ok(written)
+}

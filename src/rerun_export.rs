@@ -1,0 +1,281 @@
+//! Replays in the Rerun viewer (cargo feature `rerun`): `graspcaps replay LOG --rerun FILE.rrd`
+//! or `--rerun-connect ADDR`. Per attempt, on the `attempt` sequence timeline and the `log_time`
+//! timeline (the log's own times): the camera (pose and pinhole) with its depth image, the scene
+//! cloud, the object cloud coloured by smoothed fitness, the chosen grasp and the executed grasp
+//! as the gripper's three boxes, the tool pose at the grasp, and the gripper-width and joint
+//! series. Entities live in the base frame (`world`); [`ENTITIES`] lists them.
+
+use std::{collections::BTreeSet, path::PathBuf, time::Duration};
+
+use rerun::{RecordingStream, RecordingStreamBuilder};
+
+use crate::{
+    log::TrialLog,
+    perception::cloud,
+    replay::Replay,
+    sim::gripper::{Gripper, WorldBox},
+};
+
+/// Where the recording goes.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Sink {
+    /// An `.rrd` file.
+    File(PathBuf),
+    /// A running viewer's gRPC proxy, e.g. `rerun+http://127.0.0.1:9876/proxy`.
+    Connect(String),
+}
+
+/// The entities an export writes (per attempt; `plots/joints/NAME` once per joint).
+pub const ENTITIES: [&str; 10] = [
+    "world/camera",
+    "world/camera/depth",
+    "world/scene",
+    "world/object",
+    "world/grasp/chosen",
+    "world/grasp/executed",
+    "world/tool",
+    "plots/gripper_width",
+    "plots/joints",
+    "attempts",
+];
+
+/// What an export wrote.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Exported {
+    pub attempts: usize,
+    /// Entity paths written.
+    pub entities: BTreeSet<String>,
+    /// Log calls made.
+    pub calls: usize,
+    /// Attempts without a depth frame, camera or replay, with why (they are still on the
+    /// timeline with whatever they have).
+    pub problems: Vec<String>,
+}
+
+fn err(e: impl std::fmt::Display) -> String {
+    format!("rerun: {e}")
+}
+
+/// Opens a recording stream to `sink`.
+pub fn open(sink: &Sink) -> Result<RecordingStream, String> {
+    let b = RecordingStreamBuilder::new("graspcaps");
+    match sink {
+        Sink::File(p) => b.save(p).map_err(|e| format!("{}: cannot write the recording: {e}", p.display())),
+        Sink::Connect(url) => b
+            .connect_grpc_opts(url.clone())
+            .map_err(|e| format!("{url}: cannot connect to a Rerun viewer ({e}); expected an address like rerun+http://127.0.0.1:9876/proxy")),
+    }
+}
+
+/// Flushes the stream, waiting at most `timeout` (a viewer that went away must not hang us).
+pub fn finish(rec: &RecordingStream, timeout: Duration) -> Result<(), String> {
+    rec.flush_with_timeout(timeout).map_err(err)
+}
+
+/// A colour from red (0) through yellow to green (1) for a fitness in [0, 1].
+pub fn fitness_colour(f: f32) -> [u8; 3] {
+    let f = if f.is_finite() {
+        f.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    if f < 0.5 {
+        [230, (230.0 * f * 2.0) as u8, 40]
+    } else {
+        [(230.0 * (1.0 - f) * 2.0) as u8, 200, 40]
+    }
+}
+
+fn quat(xyzw: [f64; 4]) -> rerun::Quaternion {
+    rerun::Quaternion::from_xyzw(xyzw.map(|v| v as f32))
+}
+
+fn boxes(b: [WorldBox; 3], colour: [u8; 3], label: &str) -> rerun::Boxes3D {
+    rerun::Boxes3D::from_centers_and_half_sizes(
+        b.map(|x| x.centre()),
+        b.map(|x| {
+            let h = x.half_extents;
+            [h.x, h.y, h.z]
+        }),
+    )
+    .with_quaternions(b.map(|x| rerun::Quaternion::from_xyzw(x.xyzw())))
+    .with_colors([rerun::Color::from_rgb(colour[0], colour[1], colour[2]); 3])
+    .with_labels([label, "", ""])
+}
+
+struct Writer<'a> {
+    rec: &'a RecordingStream,
+    out: Exported,
+}
+
+impl Writer<'_> {
+    fn log(&mut self, path: &str, what: &impl rerun::AsComponents) -> Result<(), String> {
+        self.rec.log(path, what).map_err(err)?;
+        self.out.entities.insert(path.to_string());
+        self.out.calls += 1;
+        Ok(())
+    }
+}
+
+/// Writes every attempt of `log`, with `replay`'s predictions, to `rec`.
+pub fn export(rec: &RecordingStream, log: &TrialLog, replay: &Replay) -> Result<Exported, String> {
+    let mut w = Writer {
+        rec,
+        out: Exported::default(),
+    };
+    let gripper = Gripper::default();
+    for a in &log.attempts {
+        let t = a.depth_time_ns.unwrap_or(a.start_ns);
+        rec.set_time_sequence("attempt", a.attempt as i64);
+        rec.set_timestamp_nanos_since_epoch("log_time", t as i64);
+        let p = replay.attempts.iter().find(|p| p.attempt == a.attempt);
+        let mut text = format!(
+            "attempt {} ({})",
+            a.attempt,
+            a.scenario.as_deref().unwrap_or("unknown scenario")
+        );
+        if let Some(p) = p {
+            text += &format!(
+                ": predicted {} {:?}",
+                p.predicted_class.as_deref().unwrap_or("nothing"),
+                p.votes.iter().filter(|(_, n)| *n > 0).collect::<Vec<_>>()
+            );
+            if let Some(problem) = &p.problem {
+                text += &format!(" ({problem})");
+            }
+        }
+        if let Some(o) = a.outcome {
+            text += &format!("; recorded outcome {o}");
+        }
+        w.log("attempts", &rerun::TextLog::new(text))?;
+        match (a.camera_pose, &a.intrinsics) {
+            (Some(pose), Some(k)) => {
+                let tr = pose.translation.vector;
+                let q = pose.rotation.coords;
+                w.log(
+                    "world/camera",
+                    &rerun::Transform3D::from_translation_rotation(
+                        [tr.x as f32, tr.y as f32, tr.z as f32],
+                        quat([q.x, q.y, q.z, q.w]),
+                    ),
+                )?;
+                w.log(
+                    "world/camera",
+                    &rerun::Pinhole::from_focal_length_and_resolution(
+                        [k.fx as f32, k.fy as f32],
+                        [k.width as f32, k.height as f32],
+                    )
+                    .with_principal_point([k.cx as f32, k.cy as f32]),
+                )?;
+                match log.depth_image(a) {
+                    Ok(d) => {
+                        let metres: Vec<u8> = d
+                            .depth_m
+                            .iter()
+                            .flat_map(|v| if v.is_finite() { *v } else { 0.0 }.to_le_bytes())
+                            .collect();
+                        w.log(
+                            "world/camera/depth",
+                            &rerun::DepthImage::from_data_type_and_bytes(
+                                metres,
+                                [d.width, d.height],
+                                rerun::ChannelDatatype::F32,
+                            )
+                            .with_meter(1.0),
+                        )?;
+                        match cloud::depth_to_cloud(&d, k, &pose, 2) {
+                            Ok(c) => w.log(
+                                "world/scene",
+                                &rerun::Points3D::new(c.points)
+                                    .with_colors([rerun::Color::from_rgb(150, 150, 150)])
+                                    .with_radii([0.0015]),
+                            )?,
+                            Err(e) => w.out.problems.push(format!("attempt {}: {e}", a.attempt)),
+                        }
+                    }
+                    Err(e) => w.out.problems.push(format!("attempt {}: {e}", a.attempt)),
+                }
+            }
+            _ => w.out.problems.push(format!(
+                "attempt {}: no camera pose or camera info",
+                a.attempt
+            )),
+        }
+        match p {
+            Some(p) => {
+                if !p.points.is_empty() {
+                    w.log(
+                        "world/object",
+                        &rerun::Points3D::new(p.points.iter().copied())
+                            .with_colors(p.fitness.iter().map(|f| {
+                                let c = fitness_colour(*f);
+                                rerun::Color::from_rgb(c[0], c[1], c[2])
+                            }))
+                            .with_radii([0.002]),
+                    )?;
+                }
+                match &p.grasp {
+                    Some(g) => w.log(
+                        "world/grasp/chosen",
+                        &boxes(
+                            gripper.world_boxes(g.position, g.orientation_xyzw, g.width),
+                            [40, 200, 80],
+                            &format!("chosen q={:.2}", g.quality),
+                        ),
+                    )?,
+                    None => w.log("world/grasp/chosen", &rerun::Clear::flat())?,
+                }
+            }
+            None => w
+                .out
+                .problems
+                .push(format!("attempt {}: not replayed", a.attempt)),
+        }
+        match &a.executed_grasp {
+            Some(e) => w.log(
+                "world/grasp/executed",
+                &boxes(
+                    gripper.world_boxes(e.position, e.orientation_xyzw, e.width),
+                    [60, 120, 230],
+                    "executed",
+                ),
+            )?,
+            None => w.log("world/grasp/executed", &rerun::Clear::flat())?,
+        }
+        if let Some(tool) = a.tool_pose {
+            rec.set_timestamp_nanos_since_epoch("log_time", a.grasp_ns.unwrap_or(t) as i64);
+            let tr = tool.translation.vector;
+            let q = tool.rotation.coords;
+            w.log(
+                "world/tool",
+                &rerun::Transform3D::from_translation_rotation(
+                    [tr.x as f32, tr.y as f32, tr.z as f32],
+                    quat([q.x, q.y, q.z, q.w]),
+                ),
+            )?;
+            for (name, v) in &a.joints_at_grasp {
+                w.log(&format!("plots/joints/{name}"), &rerun::Scalars::single(*v))?;
+                w.out.entities.insert("plots/joints".into());
+            }
+        }
+        for (ns, width) in &a.gripper_trace {
+            rec.set_timestamp_nanos_since_epoch("log_time", *ns as i64);
+            w.log("plots/gripper_width", &rerun::Scalars::single(*width))?;
+        }
+        w.out.attempts += 1;
+    }
+    Ok(w.out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fitness_colours_run_from_red_to_green() {
+        assert_eq!(fitness_colour(0.0), [230, 0, 40]);
+        assert_eq!(fitness_colour(1.0), [0, 200, 40]);
+        assert_eq!(fitness_colour(f32::NAN), fitness_colour(0.0));
+        assert!(fitness_colour(0.5)[1] >= 200);
+    }
+}
