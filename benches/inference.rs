@@ -1,6 +1,6 @@
 //! GraspCaps inference with tract at batch 1 and batch 8 (the permutations of one attempt), on
-//! the parity fixture's clouds: as shipped (selection `TopK`, matrix products on every core) and
-//! stock (tract's own `TopK`, one thread), the baseline; stock/ours is printed as a ratio. With `GRASPCAPS_PYTHON` pointing at a Python that has
+//! the parity fixture's clouds: as shipped (`model::fast` ops, matrix products on every core) and
+//! stock (tract's own ops, one thread), the baseline; stock/ours is printed as a ratio. With `GRASPCAPS_PYTHON` pointing at a Python that has
 //! onnxruntime (models/training/requirements.txt), the same model and inputs are timed with
 //! onnxruntime in the same run and tract/onnxruntime is printed as a ratio.
 
@@ -36,7 +36,7 @@ fn bench(c: &mut Criterion) {
     let stock = Model::load_with(
         &path,
         Options {
-            stock_topk: true,
+            stock_ops: true,
             threads: 1,
         },
     )
@@ -50,7 +50,7 @@ fn bench(c: &mut Criterion) {
         g.bench_function(format!("tract_batch_{batch}"), |b| {
             b.iter(|| black_box(model.run(&input).unwrap()))
         });
-        g.bench_function(format!("tract_stock_topk_batch_{batch}"), |b| {
+        g.bench_function(format!("tract_stock_batch_{batch}"), |b| {
             b.iter(|| black_box(stock.run(&input).unwrap()))
         });
     }
@@ -67,7 +67,7 @@ fn bench(c: &mut Criterion) {
         let input = clouds(batch);
         let (ours, theirs) = (mean_ms(&model, &input), mean_ms(&stock, &input));
         eprintln!(
-            "batch {batch}: tract as shipped {ours:.2} ms, stock tract (its TopK, one thread) {theirs:.2} ms; stock/ours = {:.2}",
+            "batch {batch}: tract as shipped {ours:.2} ms, stock tract (its TopK and Reduce, one thread) {theirs:.2} ms; stock/ours = {:.2}",
             theirs / ours
         );
     }

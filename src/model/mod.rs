@@ -1,10 +1,11 @@
 //! The GraspCaps network from Rust: loads an exported ONNX file with `tract-onnx`, reads the
 //! model contract from its metadata, and runs batches of prepared clouds. The ONNX file is parsed
 //! once; an optimised plan is built per batch size on first use and reused. tract's `TopK` is
-//! replaced by a selection-based one ([`topk`]) unless [`Options::stock_topk`] asks otherwise,
+//! and its single-axis max and sum are replaced by faster ops ([`fast`]) unless
+//! [`Options::stock_ops`] asks otherwise,
 //! and matrix products run on a thread pool of [`Options::threads`] (tract's own default is one).
 
-pub mod topk;
+pub mod fast;
 
 use std::{
     collections::HashMap,
@@ -65,8 +66,8 @@ type Plan = Arc<TypedRunnableModel>;
 /// How plans are built and run.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Options {
-    /// Keep tract's own `TopK` (for comparing against [`topk::SelectTopk`]).
-    pub stock_topk: bool,
+    /// Keep tract's own `TopK` and `Reduce` (the baseline for [`fast`]).
+    pub stock_ops: bool,
     /// Threads for tract's matrix products; 0 = one per core, 1 = tract's single thread.
     pub threads: usize,
 }
@@ -179,8 +180,8 @@ impl Model {
             .with_input_fact(0, f32::fact([batch, POINTS, 3]).into())
             .and_then(|m| m.into_typed())
             .and_then(|mut m| {
-                if !self.options.stock_topk {
-                    topk::speed_up(&mut m)?;
+                if !self.options.stock_ops {
+                    fast::speed_up(&mut m)?;
                 }
                 m.into_optimized()
             })
