@@ -7,6 +7,7 @@
 
 use std::{collections::BTreeSet, path::PathBuf, time::Duration};
 
+use nalgebra::Isometry3;
 use rerun::{RecordingStream, RecordingStreamBuilder};
 
 use crate::{
@@ -86,8 +87,14 @@ pub fn fitness_colour(f: f32) -> [u8; 3] {
     }
 }
 
-fn quat(xyzw: [f64; 4]) -> rerun::Quaternion {
-    rerun::Quaternion::from_xyzw(xyzw.map(|v| v as f32))
+/// A rigid transform (camera or tool pose in the base frame) as Rerun's.
+fn transform(pose: &Isometry3<f64>) -> rerun::Transform3D {
+    let t = pose.translation.vector;
+    let q = pose.rotation.coords;
+    rerun::Transform3D::from_translation_rotation(
+        [t.x as f32, t.y as f32, t.z as f32],
+        rerun::Quaternion::from_xyzw([q.x as f32, q.y as f32, q.z as f32, q.w as f32]),
+    )
 }
 
 fn boxes(b: [WorldBox; 3], colour: [u8; 3], label: &str) -> rerun::Boxes3D {
@@ -150,15 +157,7 @@ pub fn export(rec: &RecordingStream, log: &TrialLog, replay: &Replay) -> Result<
         w.log("attempts", &rerun::TextLog::new(text))?;
         match (a.camera_pose, &a.intrinsics) {
             (Some(pose), Some(k)) => {
-                let tr = pose.translation.vector;
-                let q = pose.rotation.coords;
-                w.log(
-                    "world/camera",
-                    &rerun::Transform3D::from_translation_rotation(
-                        [tr.x as f32, tr.y as f32, tr.z as f32],
-                        quat([q.x, q.y, q.z, q.w]),
-                    ),
-                )?;
+                w.log("world/camera", &transform(&pose))?;
                 w.log(
                     "world/camera",
                     &rerun::Pinhole::from_focal_length_and_resolution(
@@ -244,15 +243,7 @@ pub fn export(rec: &RecordingStream, log: &TrialLog, replay: &Replay) -> Result<
         }
         if let Some(tool) = a.tool_pose {
             rec.set_timestamp_nanos_since_epoch("log_time", a.grasp_ns.unwrap_or(t) as i64);
-            let tr = tool.translation.vector;
-            let q = tool.rotation.coords;
-            w.log(
-                "world/tool",
-                &rerun::Transform3D::from_translation_rotation(
-                    [tr.x as f32, tr.y as f32, tr.z as f32],
-                    quat([q.x, q.y, q.z, q.w]),
-                ),
-            )?;
+            w.log("world/tool", &transform(&tool))?;
             for (name, v) in &a.joints_at_grasp {
                 w.log(&format!("plots/joints/{name}"), &rerun::Scalars::single(*v))?;
                 w.out.entities.insert("plots/joints".into());

@@ -238,8 +238,8 @@ fn key(v: &Option<String>) -> &str {
     v.as_deref().unwrap_or("unknown")
 }
 
-fn success(rows: &[Row], classes: &[String]) -> Success {
-    let s = stats::summarise(rows, classes);
+/// The success figures of `s`, the summary of `rows`, with each rate's outcome sources.
+fn success(rows: &[Row], s: &stats::Summary) -> Success {
     let all: Vec<&Row> = rows.iter().collect();
     let by = |f: &dyn Fn(&Row) -> bool| -> Vec<&Row> { rows.iter().filter(|r| f(r)).collect() };
     Success {
@@ -492,7 +492,7 @@ pub fn build(
         logs: log_entries,
         models: models.iter().map(|m| m.entry.clone()).collect(),
         outcome_sources: summary.outcomes_by_source.clone(),
-        success: success(&rows, classes),
+        success: success(&rows, &summary),
         piles: Piles {
             runs,
             cleared: Rate::of(cleared, piled),
