@@ -3,35 +3,32 @@
 //! stock (tract's own ops, one thread), the baseline; stock/ours is printed as a ratio. With `GRASPCAPS_PYTHON` pointing at a Python that has
 //! onnxruntime (models/training/requirements.txt), the same model and inputs are timed with
 //! onnxruntime in the same run and tract/onnxruntime is printed as a ratio.
+//! `GRASPCAPS_BENCH_MODEL=FILE.onnx` times another export (for example a paper-size one) instead
+//! of `models/graspcaps.onnx`.
 
 use std::{hint::black_box, path::PathBuf, process::Command, time::Instant};
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use graspcaps::model::{Model, Options};
+use graspcaps::model::{Model, Options, read_clouds};
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
 fn clouds(n: usize) -> Vec<Vec<[f32; 3]>> {
-    let bytes =
-        std::fs::read(root().join("tests/data/model/graspcaps-parity.safetensors")).unwrap();
-    let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
-    let t = st.tensor("points").unwrap();
-    let pts: Vec<f32> = t
-        .data()
-        .chunks_exact(4)
-        .map(|b| f32::from_le_bytes(b.try_into().unwrap()))
-        .collect();
-    let all: Vec<Vec<[f32; 3]>> = pts
-        .chunks_exact(1024 * 3)
-        .map(|c| c.chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect())
-        .collect();
+    let all = read_clouds(&root().join("tests/data/model/graspcaps-parity.safetensors")).unwrap();
     (0..n).map(|i| all[i % all.len()].clone()).collect()
 }
 
+fn model_path() -> PathBuf {
+    std::env::var_os("GRASPCAPS_BENCH_MODEL")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root().join("models/graspcaps.onnx"))
+}
+
 fn bench(c: &mut Criterion) {
-    let path = root().join("models/graspcaps.onnx");
+    let path = model_path();
+    eprintln!("model: {}", path.display());
     let model = Model::load(&path).unwrap();
     let stock = Model::load_with(
         &path,
@@ -83,7 +80,7 @@ fn bench(c: &mut Criterion) {
         let tract_ms = mean_ms(&model, &input);
         let out = Command::new(&python)
             .arg(root().join("models/training/time_onnxruntime.py"))
-            .arg(root().join("models/graspcaps.onnx"))
+            .arg(&path)
             .arg(root().join("tests/data/model/graspcaps-parity.safetensors"))
             .arg(batch.to_string())
             .output()

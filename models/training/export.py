@@ -6,6 +6,7 @@ metadata_props, check it against onnxruntime, and write the parity fixture the R
 """
 
 import argparse
+import copy
 import hashlib
 import json
 
@@ -13,6 +14,7 @@ import numpy as np
 import onnx
 import onnxruntime as ort
 import torch
+import torch.nn.functional as F
 from safetensors.numpy import load_file, save_file
 
 import net
@@ -20,16 +22,103 @@ import net
 OUTPUTS = ["scores", "quaternion", "quality", "width", "reconstruction"]
 
 
+class FactoredEdgeConv(torch.nn.Module):
+    """The inference form of a trained EdgeConv, equal to it in exact arithmetic but about k
+    times cheaper. The edge convolution W [x_j - x_i, x_i] = A x_j + (B - A) x_i with W = [A | B];
+    batch norm (running statistics) is a per-channel s z + t, so its scale folds into A and B;
+    LeakyReLU is increasing, so the max over the k neighbours moves inside it:
+
+        out_i = LeakyReLU(max_{j in knn(i)} (s A) x_j + (s (B - A)) x_i + t)
+
+    The convolution then runs once per point instead of once per edge, and only the gather and the
+    max touch the N x k edges. Points stay in the [B, N, C] layout, so no transposes are needed."""
+
+    def __init__(self, layer, points):
+        super().__init__()
+        self.points = points
+        conv, bn = layer.conv[0], layer.conv[1]
+        w = conv.weight.detach()[:, :, 0, 0]
+        cin = w.shape[1] // 2
+        a, b = w[:, :cin], w[:, cin:]
+        s = bn.weight.detach() / torch.sqrt(bn.running_var + bn.eps)
+        self.register_buffer("neighbour", (s[:, None] * a).T.contiguous())
+        self.register_buffer("centre", (s[:, None] * (b - a)).T.contiguous())
+        self.register_buffer("shift", bn.bias.detach() - bn.running_mean * s)
+        self.k = layer.k
+        self.slope = layer.conv[2].negative_slope
+
+    def forward(self, x):
+        b, n, _ = x.shape
+        assert n == self.points
+        # k-NN: net.knn ranks row i by -|x_i|^2 + 2 x_i.x_j - |x_j|^2; the first term is the same
+        # along the row, and the rest is one product [x_i, 1] . [2 x_j, -|x_j|^2].
+        sq = torch.sum(x**2, dim=2, keepdim=True)
+        left = torch.cat((x, torch.ones_like(sq)), dim=2)
+        right = torch.cat((2 * x, -sq), dim=2)
+        idx = torch.matmul(left, right.transpose(2, 1)).topk(k=self.k, dim=-1)[1]
+        # Row offsets of each view in the flattened [B * N, C] features, as int64 data (an
+        # arange over the symbolic batch would reach tract as symbolic-dimension arithmetic).
+        base = (torch.cumsum(torch.ones_like(idx[:, :1, :1]), dim=0) - 1) * self.points
+        p = torch.matmul(x, self.neighbour)
+        g = p.reshape(b * n, -1)[(idx + base).view(-1), :].view(b, n, self.k, -1)
+        q = torch.matmul(x, self.centre) + self.shift
+        return F.leaky_relu(g.max(dim=2)[0] + q, self.slope)
+
+
+class FactoredDgcnn(torch.nn.Module):
+    """net.Dgcnn with FactoredEdgeConv layers and the shared MLP's batch norm folded in."""
+
+    def __init__(self, dgcnn):
+        super().__init__()
+        self.stride = dgcnn.stride
+        points = len(range(0, net.POINTS, dgcnn.stride))
+        self.layers = torch.nn.ModuleList(FactoredEdgeConv(layer, points) for layer in dgcnn.layers)
+        conv, bn, act = dgcnn.mlp
+        s = bn.weight.detach() / torch.sqrt(bn.running_var + bn.eps)
+        self.register_buffer("weight", (s[:, None] * conv.weight.detach()[:, :, 0]).T.contiguous())
+        self.register_buffer("shift", bn.bias.detach() - bn.running_mean * s)
+        self.slope = act.negative_slope
+
+    def forward(self, pts):
+        x = pts[:, :: self.stride, :]
+        feats = []
+        for layer in self.layers:
+            x = layer(x)
+            feats.append(x)
+        h = torch.matmul(torch.cat(feats, dim=2), self.weight) + self.shift
+        # LeakyReLU is increasing: the max over points may come first.
+        return F.leaky_relu(h.max(dim=1)[0], self.slope)
+
+
 class Exported(torch.nn.Module):
-    """Inference wrapper: the winning capsule masks the rest inside the graph."""
+    """Inference wrapper: the feature extractor in its factored form (FactoredDgcnn); the winning
+    capsule masks the rest inside the graph."""
 
     def __init__(self, model):
         super().__init__()
+        model.features = FactoredDgcnn(model.features)
         self.model = model
 
     def forward(self, points):
         scores, recon, quat, quality, width = self.model(points)
         return scores, quat, quality, width, recon
+
+
+def factored_difference(model, points):
+    """Largest difference between the network as trained and its factored form (Exported), both
+    in float64 with the folded weights computed in float64: rounding only, where the rewrite is
+    exact. (In float32 a near-tie in a k-NN graph may pick another neighbour in either form.)"""
+    reference = copy.deepcopy(model).double().eval()
+    factored = Exported(copy.deepcopy(model).double()).eval()
+    worst = 0.0
+    for start in range(0, len(points), 64):
+        batch = torch.from_numpy(points[start : start + 64].astype(np.float64))
+        with torch.no_grad():
+            scores, recon, quat, quality, width = reference(batch)
+            got = factored(batch)
+        want = (scores, quat, quality, width, recon)
+        worst = max(worst, max(float((a - b).abs().max()) for a, b in zip(want, got)))
+    return worst
 
 
 def sha256(path):
@@ -53,10 +142,13 @@ def main():
     model = net.build(state["arch"], state["preset"])
     model.load_state_dict(ck["model"])
     model.eval()
-    wrapped = Exported(model).eval()
-
     data = load_file(args.data)
     test = np.where(data["split"] == 1)[0]
+    factored_diff = factored_difference(model, data["points"][test])
+    print(f"factored vs trained network (float64, {len(test)} held-out views): max abs difference {factored_diff:.2e}")
+    assert factored_diff < 1e-9, factored_diff
+    wrapped = Exported(model).eval()
+
     example = torch.from_numpy(data["points"][test[:2]].copy())
     torch.onnx.export(
         wrapped,
@@ -89,6 +181,8 @@ def main():
         "graspcaps.test_grasp_accuracy": f"{final['grasp_accuracy']:.4f}",
         "graspcaps.test_confusion": json.dumps(final["confusion"]),
         "graspcaps.test_samples": str(final["samples"]),
+        "graspcaps.graph": "inference form: EdgeConv factored as LeakyReLU(max_j (sA) x_j + s(B - A) x_i + t), batch norms folded (export.py FactoredEdgeConv)",
+        "graspcaps.factored_f64_max_abs_diff": f"{factored_diff:.3e}",
     }
     del m.metadata_props[:]
     for k, v in meta.items():
@@ -97,11 +191,12 @@ def main():
     onnx.checker.check_model(m)
     onnx.save(m, args.out)
 
+    sess = ort.InferenceSession(args.out, providers=["CPUExecutionProvider"])
+
     # Parity: torch against onnxruntime here; tract against these same numbers in the Rust tests.
     inputs = torch.from_numpy(data["points"][test[:3]].copy())
     with torch.no_grad():
         expected = [t.numpy() for t in wrapped(inputs)]
-    sess = ort.InferenceSession(args.out, providers=["CPUExecutionProvider"])
     got = sess.run(OUTPUTS, {"points": inputs.numpy()})
     worst = max(float(np.abs(a - b).max()) for a, b in zip(expected, got))
     print(f"onnxruntime vs torch: max abs difference {worst:.2e}")

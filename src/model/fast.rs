@@ -14,12 +14,16 @@
 
 use std::cmp::Ordering;
 
+use rayon::prelude::*;
+
 use tract_onnx::prelude::*;
+use tract_onnx::tract_core::model::TypedModelPatch;
 use tract_onnx::tract_core::{
     internal::{EvalContext, EvalOp, Op, StaticName, TypedOp},
     op_as_typed_op, op_out_of_plan,
     ops::{
-        array::Topk,
+        array::{Gather, Topk},
+        change_axes::{AxisOp, IntoShape},
         nn::{Reduce, Reducer},
     },
 };
@@ -29,32 +33,50 @@ use tract_onnx::tract_core::{
 pub struct SelectTopk {
     pub k: usize,
     pub largest: bool,
+    /// Rows are split into at most this many runs, run on rayon's pool.
+    pub threads: usize,
 }
 
-/// Writes the indices of the `k` largest (or smallest) of `row` into `idx` (reused scratch) and
-/// returns them in order: best first, ties by lower index.
-pub fn select(row: &[f32], k: usize, largest: bool, idx: &mut Vec<u32>) {
-    idx.clear();
-    idx.extend(0..row.len() as u32);
-    let cmp = |a: &u32, b: &u32| -> Ordering {
-        let (x, y) = (row[*a as usize], row[*b as usize]);
-        let by_value = if largest {
-            y.total_cmp(&x)
-        } else {
-            x.total_cmp(&y)
-        };
-        by_value.then(a.cmp(b))
-    };
-    let k = k.min(row.len());
+/// Leaves in `best` (reused scratch) the `k` largest (or smallest) of `row` as (key, index),
+/// best first, ties by lower index; the key is the value, negated when `largest` is false.
+/// Comparisons are `f32::total_cmp`, so NaNs have a place in the order (as in a sort by it).
+///
+/// `hint` is where in the row the best values probably are (for a k-NN row, the point itself:
+/// the canonical point order keeps neighbours close in index). The k-th best of the 2k values
+/// around it is a threshold that at least k values reach, so one pass that keeps only the values
+/// reaching it loses none of the best k; those few are then selected and sorted. Any hint gives
+/// the same answer; a good one keeps the kept set small.
+pub fn select(row: &[f32], k: usize, largest: bool, hint: usize, best: &mut Vec<(f32, u32)>) {
+    best.clear();
+    let n = row.len();
+    let k = k.min(n);
     if k == 0 {
-        idx.clear();
         return;
     }
-    if k < idx.len() {
-        idx.select_nth_unstable_by(k - 1, cmp);
-        idx.truncate(k);
+    let key = |v: f32| if largest { v } else { -v };
+    let order = |a: &(f32, u32), b: &(f32, u32)| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1));
+    let window = (2 * k).min(n);
+    let start = hint.saturating_sub(k).min(n - window);
+    best.extend((start..start + window).map(|j| (key(row[j]), j as u32)));
+    best.select_nth_unstable_by(k - 1, order);
+    let threshold = best[k - 1].0;
+    best.clear();
+    for (j, &v) in row.iter().enumerate() {
+        let kv = key(v);
+        if kv.total_cmp(&threshold) != Ordering::Less {
+            best.push((kv, j as u32));
+        }
     }
-    idx.sort_unstable_by(cmp);
+    if best.len() > k {
+        best.select_nth_unstable_by(k - 1, order);
+        best.truncate(k);
+    }
+    best.sort_unstable_by(order);
+}
+
+/// Rows per parallel run so that `rows` rows make at most `threads` runs.
+fn rows_per_run(rows: usize, threads: usize) -> usize {
+    rows.div_ceil(threads.max(1)).max(1)
 }
 
 impl Op for SelectTopk {
@@ -76,15 +98,30 @@ impl EvalOp for SelectTopk {
         let plain = x.try_as_plain_ram()?;
         let data: &[f32] = plain.as_slice()?;
         let k = self.k.min(n);
-        let rows = if n == 0 { 0 } else { data.len() / n };
-        let mut values = Vec::with_capacity(rows * k);
-        let mut indices = Vec::with_capacity(rows * k);
-        let mut idx = Vec::with_capacity(n);
-        for r in 0..rows {
-            let row = &data[r * n..(r + 1) * n];
-            select(row, k, self.largest, &mut idx);
-            values.extend(idx.iter().map(|i| row[*i as usize]));
-            indices.extend(idx.iter().map(|i| *i as i64));
+        let rows = data.len().checked_div(n).unwrap_or(0);
+        let mut values = vec![0f32; rows * k];
+        let mut indices = vec![0i64; rows * k];
+        if k > 0 {
+            // Runs of whole rows, one per thread, each writing its own part of the outputs.
+            let per = rows_per_run(rows, self.threads) * k;
+            values
+                .par_chunks_mut(per)
+                .zip(indices.par_chunks_mut(per))
+                .enumerate()
+                .for_each(|(run, (vals, idxs))| {
+                    let mut best = Vec::with_capacity(4 * k);
+                    let first = run * per / k;
+                    for r in 0..vals.len() / k {
+                        let row = &data[(first + r) * n..(first + r + 1) * n];
+                        // Square distance matrices: row r's best are near column r.
+                        let hint = (first + r) % n;
+                        select(row, k, self.largest, hint, &mut best);
+                        for (j, (_, i)) in best.iter().enumerate() {
+                            vals[r * k + j] = row[*i as usize];
+                            idxs[r * k + j] = *i as i64;
+                        }
+                    }
+                });
         }
         let mut out_shape = shape.clone();
         *out_shape.last_mut().expect("rank checked") = k;
@@ -200,9 +237,166 @@ impl TypedOp for AxisReduce {
     tract_onnx::tract_core::as_op!();
 }
 
+/// The max over each run of `k` consecutive gathered rows: `Gather(data [R, C], idx [M])`
+/// reshaped to `[.., k, C]` and max-reduced over the `k` axis, in one pass that never writes
+/// the `M x C` gathered rows (the DGCNN's max over each point's k neighbours).
+#[derive(Debug, Clone, Hash, PartialEq, Eq)]
+pub struct GatherMax {
+    pub k: usize,
+    /// The shape of the reduction it replaces (with the `k` axis kept at length 1).
+    pub shape: TVec<usize>,
+    pub threads: usize,
+}
+
+/// Writes into `out` (`idx.len() / k` rows of `c`) the element-wise max of each run of `k` rows
+/// of `data` (rows of `c`) that `idx` names; negative indices count from the end, as in ONNX.
+pub fn gather_max(
+    data: &[f32],
+    c: usize,
+    idx: &[i64],
+    k: usize,
+    out: &mut [f32],
+) -> TractResult<()> {
+    let rows = data.len().checked_div(c).unwrap_or(0);
+    let row = |i: i64| -> TractResult<&[f32]> {
+        let r = if i < 0 { i + rows as i64 } else { i };
+        anyhow::ensure!(
+            (0..rows as i64).contains(&r),
+            "gather index {i} out of range for {rows} rows"
+        );
+        Ok(&data[r as usize * c..(r as usize + 1) * c])
+    };
+    for (group, acc) in idx.chunks_exact(k).zip(out.chunks_exact_mut(c)) {
+        acc.copy_from_slice(row(group[0])?);
+        for &i in &group[1..] {
+            acc.iter_mut()
+                .zip(row(i)?)
+                .for_each(|(a, b)| *a = a.max(*b));
+        }
+    }
+    Ok(())
+}
+
+impl Op for GatherMax {
+    fn name(&self) -> StaticName {
+        "GatherMax".into()
+    }
+    op_as_typed_op!();
+}
+
+impl EvalOp for GatherMax {
+    op_out_of_plan!();
+
+    fn eval(&self, _ctx: &EvalContext, inputs: TVec<TValue>) -> TractResult<TVec<TValue>> {
+        let (data, idx) = (&inputs[0], &inputs[1]);
+        let c = data.shape()[1];
+        let data = data.try_as_plain_ram()?;
+        let data: &[f32] = data.as_slice()?;
+        let idx = idx.try_as_plain_ram()?;
+        let idx: &[i64] = idx.as_slice()?;
+        let groups = idx.len() / self.k;
+        anyhow::ensure!(
+            groups * self.k == idx.len() && groups * c == self.shape.iter().product::<usize>(),
+            "GatherMax: {} indices do not make runs of {} for output {:?}",
+            idx.len(),
+            self.k,
+            self.shape
+        );
+        let mut out = vec![0f32; groups * c];
+        if c > 0 && groups > 0 {
+            let per = rows_per_run(groups, self.threads);
+            out.par_chunks_mut(per * c)
+                .zip(idx.par_chunks(per * self.k))
+                .try_for_each(|(o, i)| gather_max(data, c, i, self.k, o))?;
+        }
+        Ok(tvec!(Tensor::from_shape(&self.shape, &out)?.into_tvalue()))
+    }
+}
+
+impl TypedOp for GatherMax {
+    fn output_facts(&self, _inputs: &[&TypedFact]) -> TractResult<TVec<TypedFact>> {
+        Ok(tvec!(f32::fact(&*self.shape)))
+    }
+    tract_onnx::tract_core::as_op!();
+}
+
+/// Where a max reduction reads, through shape-only ops, the rows of a `Gather` on axis 0 of an
+/// `f32 [R, C]` tensor by `i64` indices, replaces the three by one [`GatherMax`]; returns how
+/// many it fused.
+fn fuse_gather_max(model: &mut TypedModel, threads: usize) -> TractResult<usize> {
+    let mut fused = 0;
+    for id in 0..model.nodes().len() {
+        let node = &model.nodes()[id];
+        let Some(reduce) = node.op_as::<AxisReduce>() else {
+            continue;
+        };
+        if reduce.reduction != Reduction::Max {
+            continue;
+        }
+        let input = model.outlet_fact(node.inputs[0])?;
+        let Some(shape) = input.shape.as_concrete().map(|s| s.to_vec()) else {
+            continue;
+        };
+        let axis = reduce.axis;
+        // Walk up through reshapes that nothing else reads.
+        let mut up = node.inputs[0];
+        loop {
+            let n = model.node(up.node);
+            let shape_only = n.op_as::<AxisOp>().is_some() || n.op_as::<IntoShape>().is_some();
+            if !shape_only || model.outlet_successors(up).len() != 1 {
+                break;
+            }
+            up = n.inputs[0];
+        }
+        let gather_node = model.node(up.node);
+        let Some(gather) = gather_node.op_as::<Gather>() else {
+            continue;
+        };
+        if gather.axis != 0
+            || gather.output_type.is_some()
+            || model.outlet_successors(up).len() != 1
+        {
+            continue;
+        }
+        let (data, idx) = (gather_node.inputs[0], gather_node.inputs[1]);
+        let (df, ixf) = (model.outlet_fact(data)?, model.outlet_fact(idx)?);
+        let (Some(ds), Some(is)) = (df.shape.as_concrete(), ixf.shape.as_concrete()) else {
+            continue;
+        };
+        let k = shape[axis];
+        let inner: usize = shape[axis + 1..].iter().product();
+        let outer: usize = shape[..axis].iter().product();
+        if df.datum_type != f32::datum_type()
+            || ixf.datum_type != i64::datum_type()
+            || ds.len() != 2
+            || is.len() != 1
+            || ds[1] != inner
+            || is[0] != outer * k
+            || k == 0
+        {
+            continue;
+        }
+        let mut out_shape: TVec<usize> = shape.iter().copied().collect();
+        out_shape[axis] = 1;
+        let name = format!("{}.gather_max", node.name);
+        let mut patch = TypedModelPatch::default();
+        let inputs = [patch.tap_model(model, data)?, patch.tap_model(model, idx)?];
+        let op = GatherMax {
+            k,
+            shape: out_shape,
+            threads,
+        };
+        let wire = patch.wire_node(name, op, &inputs)?;
+        patch.shunt_outside(model, OutletId::new(id, 0), wire[0])?;
+        patch.apply(model)?;
+        fused += 1;
+    }
+    Ok(fused)
+}
+
 /// Replaces tract's `TopK` by [`SelectTopk`] and its single-axis `f32` max and sum by
 /// [`AxisReduce`] where they apply; returns how many ops were replaced.
-pub fn speed_up(model: &mut TypedModel) -> TractResult<usize> {
+pub fn speed_up(model: &mut TypedModel, threads: usize) -> TractResult<usize> {
     let mut swapped = 0;
     for id in 0..model.nodes().len() {
         let node = &model.nodes()[id];
@@ -239,10 +433,11 @@ pub fn speed_up(model: &mut TypedModel) -> TractResult<usize> {
         model.node_mut(id).op = Box::new(SelectTopk {
             k: k as usize,
             largest,
+            threads,
         });
         swapped += 1;
     }
-    Ok(swapped)
+    Ok(swapped + fuse_gather_max(model, threads)?)
 }
 
 #[cfg(test)]
@@ -301,6 +496,26 @@ mod tests {
     }
 
     #[test]
+    fn gather_max_equals_gathering_then_reducing() {
+        // 5 rows of 3; runs of k = 2 indices, one negative (from the end).
+        let data: Vec<f32> = (0..15).map(|i| ((i * 7) % 11) as f32 - 5.0).collect();
+        let idx = [4i64, 0, 2, 2, -1, 1];
+        let mut out = vec![0f32; 9];
+        gather_max(&data, 3, &idx, 2, &mut out).unwrap();
+        let row = |i: i64| {
+            let r = if i < 0 { i + 5 } else { i } as usize;
+            &data[r * 3..r * 3 + 3]
+        };
+        let mut expected = Vec::new();
+        for pair in idx.chunks(2) {
+            expected.extend((0..3).map(|c| row(pair[0])[c].max(row(pair[1])[c])));
+        }
+        assert_eq!(out, expected);
+        let err = gather_max(&data, 3, &[0, 5], 2, &mut out[..3]).unwrap_err();
+        assert!(err.to_string().contains("out of range"), "{err}");
+    }
+
+    #[test]
     fn selection_equals_a_full_sort_with_ties_by_index() {
         let mut state = 12345u64;
         let mut next = || {
@@ -310,17 +525,27 @@ mod tests {
             // Few distinct values, so ties are common.
             ((state >> 33) % 50) as f32 - 25.0
         };
-        let mut idx = Vec::new();
+        let mut best = Vec::new();
         for n in [1usize, 5, 20, 21, 256, 1024] {
-            let row: Vec<f32> = (0..n).map(|_| next()).collect();
+            let mut row: Vec<f32> = (0..n).map(|_| next()).collect();
+            if n > 20 {
+                // NaNs and signed zeros take their places in the total order.
+                row[3] = f32::NAN;
+                row[7] = -f32::NAN;
+                row[9] = -0.0;
+                row[10] = 0.0;
+            }
             for k in [0usize, 1, 3, 20, n, n + 5] {
                 for largest in [true, false] {
-                    select(&row, k, largest, &mut idx);
-                    assert_eq!(
-                        idx,
-                        by_sorting(&row, k.min(n), largest),
-                        "n {n} k {k} largest {largest}"
-                    );
+                    for hint in [0, n / 2, n - 1, n + 3] {
+                        select(&row, k, largest, hint, &mut best);
+                        let idx: Vec<u32> = best.iter().map(|(_, i)| *i).collect();
+                        assert_eq!(
+                            idx,
+                            by_sorting(&row, k.min(n), largest),
+                            "n {n} k {k} largest {largest} hint {hint}"
+                        );
+                    }
                 }
             }
         }

@@ -92,6 +92,14 @@ const OUTPUTS: [(&str, usize); 5] = [
     ("reconstruction", 3),
 ];
 
+/// Threads a plan may use: `Options::threads`, where 0 means one per core.
+fn threads(options: Options) -> usize {
+    match options.threads {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        n => n,
+    }
+}
+
 impl Model {
     /// Loads and checks a model file: it must parse, carry the graspcaps contract, and accept
     /// `points [batch, 1024, 3]`.
@@ -148,11 +156,8 @@ impl Model {
             parsed,
             plans: Mutex::new(HashMap::new()),
             options,
-            executor: match options.threads {
+            executor: match threads(options) {
                 1 => Executor::SingleThread,
-                0 => Executor::multithread(
-                    std::thread::available_parallelism().map_or(1, |n| n.get()),
-                ),
                 n => Executor::multithread(n),
             },
             meta,
@@ -181,7 +186,7 @@ impl Model {
             .and_then(|m| m.into_typed())
             .and_then(|mut m| {
                 if !self.options.stock_ops {
-                    fast::speed_up(&mut m)?;
+                    fast::speed_up(&mut m, threads(self.options))?;
                 }
                 m.into_optimized()
             })
@@ -272,4 +277,35 @@ impl Model {
             })
             .collect())
     }
+}
+
+/// Reads the `points` tensor (`[n, 1024, 3]` f32) of a safetensors file such as the parity
+/// fixtures `export.py` writes, as `n` clouds: the inputs of the inference benchmark and
+/// `examples/infer_loop.rs`.
+pub fn read_clouds(path: &Path) -> anyhow::Result<Vec<Vec<[f32; 3]>>> {
+    use anyhow::Context;
+    let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let st = safetensors::SafeTensors::deserialize(&bytes)
+        .with_context(|| format!("{}: not a safetensors file", path.display()))?;
+    let t = st
+        .tensor("points")
+        .with_context(|| format!("{}: no `points` tensor", path.display()))?;
+    anyhow::ensure!(
+        t.dtype() == safetensors::Dtype::F32
+            && t.shape().len() == 3
+            && t.shape()[1..] == [POINTS, 3],
+        "{}: `points` is {:?} {:?}, expected F32 [n, {POINTS}, 3]",
+        path.display(),
+        t.dtype(),
+        t.shape()
+    );
+    let floats: Vec<f32> = t
+        .data()
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect();
+    Ok(floats
+        .chunks_exact(POINTS * 3)
+        .map(|c| c.chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect())
+        .collect())
 }
