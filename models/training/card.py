@@ -1,8 +1,13 @@
 """Writes models/README.md (the model card) from the training metrics, so every figure in it
 comes from the held-out evaluation train.py recorded.
 
-    python card.py logs/graspcaps-metrics.json logs/baseline-metrics.json > ../README.md
+    python card.py logs/graspcaps-metrics.json logs/baseline-metrics.json \
+        --cost logs/cost-paper.json logs/cost-cpu.json --models ../graspcaps.onnx ../baseline.onnx > ../README.md
+
+The cost files come from cost.py; the models' metadata gives the check of their inference form.
 """
+
+import argparse
 
 import json
 import sys
@@ -18,8 +23,22 @@ def table(conf):
     return "\n".join([head, sep] + rows)
 
 
-def main(paths):
-    runs = [json.load(open(p)) for p in paths]
+def model_meta(path):
+    import onnx
+
+    m = onnx.load(path, load_external_data=False)
+    return {p.key: p.value for p in m.metadata_props}
+
+
+def main(argv):
+    ap = argparse.ArgumentParser()
+    ap.add_argument("metrics", nargs="+")
+    ap.add_argument("--cost", nargs="*", default=[])
+    ap.add_argument("--models", nargs="*", default=[])
+    args = ap.parse_args(argv)
+    runs = [json.load(open(p)) for p in args.metrics]
+    costs = [json.load(open(p)) for p in args.cost]
+    metas = [(p.split("/")[-1], model_meta(p)) for p in args.models]
     out = []
     w = out.append
     w("# The shipped models\n")
@@ -46,14 +65,41 @@ def main(paths):
     w(f"heads {p['head'][0]} -> {p['head'][1]}; {e1} classification epochs then {e2} grasping epochs with the feature and")
     w(f"capsule modules frozen; Adam, lr {lr}, batch 16, Gaussian point noise clipped to +-0.005.\n")
     w("Deviations from the paper, and why:\n")
-    w("- widths, k, the strided k-NN and the epochs: the paper-size network was measured (in the issue that")
-    w("  set this work, not re-measured here) at about 20 s per batch-16 step on these two cores, 97 minutes")
-    w("  an epoch; the `cpu` preset ran at 0.35 s per classification step and 0.2 s per grasping step here.")
+    w("- widths, k, the strided k-NN and the epochs: what each preset costs, measured by `cost.py` on this")
+    w("  machine (FLOPs counted by `torch.utils.flop_counter`, matrix products only; steps timed with the")
+    w("  classification loss):\n")
+    w("  | preset | parameters | forward GFLOP/sample | training step GFLOP/sample | batch-16 step | epoch of the training split |")
+    w("  |---|---|---|---|---|---|")
+    for c in costs:
+        epoch_min = c["step_seconds"] * (r0["train_samples"] // c["batch"]) / 60
+        w(f"  | {c['preset']} | {c['parameters'] / 1e6:.1f} M | {c['forward_gflop']:.2f} | {c['train_step_gflop']:.2f} | "
+          f"{c['step_seconds']:.2f} s ({c['threads']} threads) | {epoch_min:.0f} min |")
+    paper = next((c for c in costs if c["preset"] == "paper"), None)
+    if paper:
+        e1p, e2p, _ = train.SCHEDULE["paper"]
+        hours = paper["step_seconds"] * (r0["train_samples"] // paper["batch"]) * (e1p + e2p) / 3600
+        w(f"\n  The paper's {e1p} + {e2p} epochs would take about {hours:.0f} hours here (grasping steps, with the")
+        w("  trunk frozen, cost less than this estimate assumes), so the paper preset waits for a GPU.")
     w("- learning rate 1e-3 instead of 1e-5: with a dozen epochs the paper's rate would barely move the")
     w("  weights (a choice, not compared here).")
     w("- quality through a sigmoid and width as 0.08 m x sigmoid (the paper's heads are linear): keeps")
     w("  both in their physical range. The width loss is the squared error in millimetres (x alpha = 0.001).")
     w("- the baseline's classifier is trained with cross-entropy on its softmax (the margin loss is for capsules).\n")
+    if metas:
+        w("## Inference form\n")
+        w("`export.py` writes the DGCNN in an equivalent, cheaper form: the edge convolution")
+        w("W [x_j - x_i, x_i] = A x_j + (B - A) x_i runs once per point instead of once per edge, batch norms are")
+        w("folded into the products, and the max over the k neighbours is taken before the LeakyReLU (which is")
+        w("increasing), leaving a gather and a max per edge; the k-NN ranking is one product [x_i, 1] . [2 x_j, -|x_j|^2].")
+        w("Before writing, it checks the rewrite against the network as trained, both in float64:\n")
+        for name, meta in metas:
+            w(f"- `{name}`: largest difference over the held-out views {float(meta['graspcaps.factored_f64_max_abs_diff']):.1e}")
+        inference = [c for c in costs if "inference_gflop" in c]
+        if inference:
+            w("")
+            w("Forward pass FLOPs per sample, training form against inference form: " + "; ".join(
+                f"{c['preset']} {c['forward_gflop']:.2f} against {c['inference_gflop']:.2f} GFLOP" for c in inference) + ".")
+        w("")
     w("## Held-out results\n")
     w("Grasp accuracy (defined here): at the point the network rates best, the dataset's target quality is")
     w("at least 0.3, the predicted rotation is within 30 degrees of the target (up to the 180-degree turn")
@@ -84,7 +130,9 @@ def main(paths):
     w("../../.venv/bin/python train.py --data ../../data.safetensors --arch baseline --out ckpt")
     w("../../.venv/bin/python export.py --checkpoint ckpt/graspcaps.pt --data ../../data.safetensors --out ../graspcaps.onnx --fixture ../../tests/data/model/graspcaps-parity.safetensors")
     w("../../.venv/bin/python export.py --checkpoint ckpt/baseline.pt --data ../../data.safetensors --out ../baseline.onnx --fixture ../../tests/data/model/baseline-parity.safetensors")
-    w("../../.venv/bin/python card.py ckpt/graspcaps-metrics.json ckpt/baseline-metrics.json > ../README.md")
+    w("../../.venv/bin/python cost.py --preset paper --json ckpt/cost-paper.json")
+    w("../../.venv/bin/python cost.py --preset cpu --json ckpt/cost-cpu.json")
+    w("../../.venv/bin/python card.py ckpt/graspcaps-metrics.json ckpt/baseline-metrics.json --cost ckpt/cost-paper.json ckpt/cost-cpu.json --models ../graspcaps.onnx ../baseline.onnx > ../README.md")
     w("```")
     w("\nTraining resumes from the last checkpoint when interrupted.")
     print("\n".join(out))

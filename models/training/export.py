@@ -135,6 +135,7 @@ def main():
     ap.add_argument("--data", required=True, help="the dataset it was trained on (hashed into the metadata; fixture inputs)")
     ap.add_argument("--out", required=True)
     ap.add_argument("--fixture", required=True)
+    ap.add_argument("--check-views", type=int, help="held-out views for the float64 check of the factored form (default: all)")
     args = ap.parse_args()
 
     ck = torch.load(args.checkpoint, map_location="cpu", weights_only=False)
@@ -144,8 +145,9 @@ def main():
     model.eval()
     data = load_file(args.data)
     test = np.where(data["split"] == 1)[0]
-    factored_diff = factored_difference(model, data["points"][test])
-    print(f"factored vs trained network (float64, {len(test)} held-out views): max abs difference {factored_diff:.2e}")
+    checked = test[: args.check_views]
+    factored_diff = factored_difference(model, data["points"][checked])
+    print(f"factored vs trained network (float64, {len(checked)} held-out views): max abs difference {factored_diff:.2e}")
     assert factored_diff < 1e-9, factored_diff
     wrapped = Exported(model).eval()
 
