@@ -1,14 +1,16 @@
-//! Faster versions of the two tract ops that dominate a GraspCaps forward pass (measured with
-//! callgrind on the shipped model: tract's `Reduce` about 31% of the instructions, its `TopK`
-//! 13%, matrix products under 8%).
+//! Our versions of the tract ops that dominated a GraspCaps forward pass in profiles of the
+//! shipped model (callgrind, then perf): tract's generic `Reduce`, its `TopK`, and the gather of
+//! every point's k neighbours followed by a max over them.
 //!
-//! - [`SelectTopk`]: the DGCNN's k-NN takes, for every point, the k = 20 largest of its row of
-//!   negative squared distances; tract's own `TopK` sorts every whole row through indexed array
-//!   access. This one partitions each contiguous `f32` row with `select_nth_unstable_by` and
-//!   sorts only the k it keeps. Ties keep ONNX's order (the lower index first).
-//! - [`AxisReduce`]: max or sum of `f32` over one axis (the max over the k neighbours, the sums
-//!   of squares and of routing terms), as running element-wise updates over contiguous slices;
-//!   tract's generic reducer visits every output element through an ndarray view.
+//! - [`SelectTopk`]: the DGCNN's k-NN takes, for every point, the k largest of its row of
+//!   k-NN scores; tract's own `TopK` sorts every whole row through indexed array access. This one
+//!   thresholds each contiguous `f32` row (see [`select`]) and sorts only the few it keeps, with
+//!   rows split over the cores. Ties keep ONNX's order (the lower index first).
+//! - [`GatherMax`]: `Gather` of rows, reshaped to `[.., k, C]`, then max over the k axis, as one
+//!   pass that never writes the gathered rows.
+//! - [`AxisReduce`]: max or sum of `f32` over one axis (the sums of squares and of routing
+//!   terms), as running element-wise updates over contiguous slices; tract's generic reducer
+//!   visits every output element through an ndarray view.
 //!
 //! [`speed_up`] swaps them into a typed model where they apply; anything else keeps tract's op.
 
@@ -395,7 +397,8 @@ fn fuse_gather_max(model: &mut TypedModel, threads: usize) -> TractResult<usize>
 }
 
 /// Replaces tract's `TopK` by [`SelectTopk`] and its single-axis `f32` max and sum by
-/// [`AxisReduce`] where they apply; returns how many ops were replaced.
+/// [`AxisReduce`], then fuses gathers feeding a max into [`GatherMax`], where they apply;
+/// returns how many ops were replaced or fused. `threads` bounds the row runs of our ops.
 pub fn speed_up(model: &mut TypedModel, threads: usize) -> TractResult<usize> {
     let mut swapped = 0;
     for id in 0..model.nodes().len() {

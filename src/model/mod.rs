@@ -309,3 +309,32 @@ pub fn read_clouds(path: &Path) -> anyhow::Result<Vec<Vec<[f32; 3]>>> {
         .map(|c| c.chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect())
         .collect())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The shipped models' k-NN top-ks and gathers-then-max all take our ops (one each per
+    /// EdgeConv), so the parity tests run through them.
+    #[test]
+    fn shipped_models_take_the_fast_ops() {
+        for name in ["graspcaps.onnx", "baseline.onnx"] {
+            let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("models")
+                .join(name);
+            let model = Model::load(&path).unwrap();
+            let mut typed = model
+                .parsed
+                .clone()
+                .with_input_fact(0, f32::fact([2, POINTS, 3]).into())
+                .and_then(|m| m.into_typed())
+                .unwrap();
+            fast::speed_up(&mut typed, 2).unwrap();
+            let typed = typed.into_optimized().unwrap();
+            let count = |op: &str| typed.nodes().iter().filter(|n| n.op.name() == op).count();
+            assert_eq!(count("SelectTopk"), 4, "{name}");
+            assert_eq!(count("GatherMax"), 4, "{name}");
+            assert_eq!(count("TopK") + count("Gather"), 0, "{name}");
+        }
+    }
+}
