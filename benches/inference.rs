@@ -11,6 +11,10 @@ use std::{hint::black_box, path::PathBuf, process::Command, time::Instant};
 use criterion::{Criterion, criterion_group, criterion_main};
 use graspcaps::model::{Model, Options, read_clouds};
 
+/// The allocator the `graspcaps` binary uses (src/main.rs), so the figures are the tool's.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }

@@ -6,6 +6,10 @@ use std::path::Path;
 
 use graspcaps::model::{Model, read_clouds};
 
+/// The allocator the `graspcaps` binary uses (src/main.rs).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().collect();
     let path = args
