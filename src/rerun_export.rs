@@ -73,20 +73,6 @@ pub fn finish(rec: &RecordingStream, timeout: Duration) -> Result<(), String> {
     rec.flush_with_timeout(timeout).map_err(err)
 }
 
-/// A colour from red (0) through yellow to green (1) for a fitness in [0, 1].
-pub fn fitness_colour(f: f32) -> [u8; 3] {
-    let f = if f.is_finite() {
-        f.clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    if f < 0.5 {
-        [230, (230.0 * f * 2.0) as u8, 40]
-    } else {
-        [(230.0 * (1.0 - f) * 2.0) as u8, 200, 40]
-    }
-}
-
 /// A rigid transform (camera or tool pose in the base frame) as Rerun's.
 fn transform(pose: &Isometry3<f64>) -> rerun::Transform3D {
     let t = pose.translation.vector;
@@ -207,7 +193,7 @@ pub fn export(rec: &RecordingStream, log: &TrialLog, replay: &Replay) -> Result<
                         "world/object",
                         &rerun::Points3D::new(p.points.iter().copied())
                             .with_colors(p.fitness.iter().map(|f| {
-                                let c = fitness_colour(*f);
+                                let c = crate::grasp::fitness_colour(*f);
                                 rerun::Color::from_rgb(c[0], c[1], c[2])
                             }))
                             .with_radii([0.002]),
@@ -261,12 +247,4 @@ pub fn export(rec: &RecordingStream, log: &TrialLog, replay: &Replay) -> Result<
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn fitness_colours_run_from_red_to_green() {
-        assert_eq!(fitness_colour(0.0), [230, 0, 40]);
-        assert_eq!(fitness_colour(1.0), [0, 200, 40]);
-        assert_eq!(fitness_colour(f32::NAN), fitness_colour(0.0));
-        assert!(fitness_colour(0.5)[1] >= 200);
-    }
 }

@@ -264,9 +264,32 @@ pub fn voxel_subsample(points: &[[f32; 3]], voxel: f32) -> Vec<[f32; 3]> {
         .collect()
 }
 
+/// A colour from red (0) through yellow to green (1) for a fitness in [0, 1]: the one scale the
+/// review TUI and the Rerun export both colour clouds with (NaN as 0).
+pub fn fitness_colour(f: f32) -> [u8; 3] {
+    let f = if f.is_finite() {
+        f.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    if f < 0.5 {
+        [230, (230.0 * f * 2.0) as u8, 40]
+    } else {
+        [(230.0 * (1.0 - f) * 2.0) as u8, 200, 40]
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fitness_colours_run_from_red_to_green() {
+        assert_eq!(fitness_colour(0.0), [230, 0, 40]);
+        assert_eq!(fitness_colour(1.0), [0, 200, 40]);
+        assert_eq!(fitness_colour(f32::NAN), fitness_colour(0.0));
+        assert!(fitness_colour(0.5)[1] >= 200);
+    }
 
     #[test]
     fn smoothing_spreads_a_peak_and_keeps_a_constant() {

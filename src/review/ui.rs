@@ -348,9 +348,10 @@ fn projection(
         .y_bounds([lo_b - pad, hi_b + pad])
         .paint(move |ctx| {
             for (k, pts) in buckets.iter().enumerate() {
+                let [r, g, b] = crate::grasp::fitness_colour((k as f32 + 0.5) / 5.0);
                 ctx.draw(&Points {
                     coords: pts,
-                    color: heat((k as f32 + 0.5) / 5.0),
+                    color: Color::Rgb(r, g, b),
                 });
             }
             for (x1, y1, x2, y2) in &lines {
