@@ -1,6 +1,6 @@
 //! GraspCaps inference with tract at batch 1 and batch 8 (the permutations of one attempt), on
 //! the parity fixture's clouds: as shipped (`model::fast` ops, matrix products on every core) and
-//! stock (tract's own ops, one thread), the baseline; stock/ours is printed as a ratio. With `GRASPCAPS_PYTHON` pointing at a Python that has
+//! stock (tract's own ops, one thread, the whole batch in one pass), the baseline; stock/ours is printed as a ratio. With `GRASPCAPS_PYTHON` pointing at a Python that has
 //! onnxruntime (models/training/requirements.txt), the same model and inputs are timed with
 //! onnxruntime in the same run and tract/onnxruntime is printed as a ratio.
 //! `GRASPCAPS_BENCH_MODEL=FILE.onnx` times another export (for example a paper-size one) instead
@@ -39,6 +39,7 @@ fn bench(c: &mut Criterion) {
         Options {
             stock_ops: true,
             threads: 1,
+            max_batch: usize::MAX,
         },
     )
     .unwrap();

@@ -29,7 +29,8 @@ fn main() -> anyhow::Result<()> {
         std::hint::black_box(model.run(&clouds)?);
     }
     println!(
-        "{path}: batch {batch}, {:.2} ms per run (mean of {runs})",
+        "{path}: batch {batch} (passes of at most {}), {:.2} ms per run (mean of {runs})",
+        model.max_batch,
         t.elapsed().as_secs_f64() * 1e3 / runs as f64
     );
     Ok(())

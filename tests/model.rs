@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use graspcaps::model::Model;
+use graspcaps::model::{Model, Options};
 use safetensors::SafeTensors;
 
 fn root() -> PathBuf {
@@ -34,13 +34,23 @@ fn parity(model: &str, fixture: &str) {
         .chunks_exact(shape[1] * 3)
         .map(|c| c.chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect())
         .collect();
-    // The whole batch at once, and one cloud at a time (two plans), must both match.
+    // The whole batch at once, one cloud at a time, and passes of at most two (the automatic
+    // split of large batches) must all match.
     let batch = m.run(&clouds).unwrap();
     let single: Vec<_> = clouds
         .iter()
         .map(|c| m.run(std::slice::from_ref(c)).unwrap().remove(0))
         .collect();
-    for preds in [&batch, &single] {
+    let options = Options {
+        max_batch: 2,
+        ..Options::default()
+    };
+    let split = Model::load_with(&root().join("models").join(model), options)
+        .unwrap()
+        .run(&clouds)
+        .unwrap();
+    assert_eq!(split.len(), clouds.len());
+    for preds in [&batch, &single, &split] {
         let got = |f: &dyn Fn(&graspcaps::model::Prediction) -> Vec<f32>| {
             preds.iter().flat_map(f).collect::<Vec<f32>>()
         };

@@ -70,6 +70,28 @@ pub struct Options {
     pub stock_ops: bool,
     /// Threads for tract's matrix products; 0 = one per core, 1 = tract's single thread.
     pub threads: usize,
+    /// Most clouds per forward pass (larger batches run as several equal passes); 0 = as many
+    /// as keep the largest intermediate tensor of a pass within [`PASS_BUDGET`] bytes.
+    pub max_batch: usize,
+}
+
+/// Bytes the largest intermediate tensor of one forward pass may take when `max_batch` is
+/// automatic. Measured on a paper-size export (test-profile build, 2 cores): its k-NN score
+/// matrices take 4 MiB per cloud, and 8 permutations ran in about 500 ms as one pass of 8 against
+/// about 380 ms as two passes of 4 (passes of 2 cost the same as of 4); the shipped `cpu`-preset
+/// model (256 KiB per cloud) stays in one pass.
+pub const PASS_BUDGET: usize = 16 << 20;
+
+/// Splits `batch` clouds into the fewest passes of at most `max` (at least 1), as equal as
+/// possible: the sizes of the passes, in order.
+pub fn passes(batch: usize, max: usize) -> Vec<usize> {
+    if batch == 0 {
+        return Vec::new();
+    }
+    let n = batch.div_ceil(max.max(1));
+    (0..n)
+        .map(|i| batch / n + usize::from(i < batch % n))
+        .collect()
 }
 
 /// A loaded model.
@@ -82,6 +104,8 @@ pub struct Model {
     pub meta: ModelMeta,
     /// SHA-256 of the file, naming this model in caches.
     pub sha256: String,
+    /// Most clouds per forward pass ([`Options::max_batch`], resolved).
+    pub max_batch: usize,
 }
 
 const OUTPUTS: [(&str, usize); 5] = [
@@ -151,7 +175,7 @@ impl Model {
             classes,
             properties,
         };
-        let model = Model {
+        let mut model = Model {
             path: path.to_path_buf(),
             parsed,
             plans: Mutex::new(HashMap::new()),
@@ -162,8 +186,25 @@ impl Model {
             },
             meta,
             sha256,
+            max_batch: options.max_batch,
         };
-        model.plan(1)?;
+        let one = model.plan(1)?;
+        if model.max_batch == 0 {
+            // The largest tensor a node computes (constants, the weights, excluded).
+            let largest = one
+                .model()
+                .nodes()
+                .iter()
+                .flat_map(|n| &n.outputs)
+                .filter(|o| o.fact.konst.is_none())
+                .filter_map(|o| {
+                    let shape = o.fact.shape.as_concrete()?;
+                    Some(shape.iter().product::<usize>() * o.fact.datum_type.size_of())
+                })
+                .max()
+                .unwrap_or(1);
+            model.max_batch = (PASS_BUDGET / largest.max(1)).max(1);
+        }
         Ok(model)
     }
 
@@ -228,8 +269,21 @@ impl Model {
         Ok(plan)
     }
 
-    /// Runs the network on prepared clouds (each [`POINTS`] normalised points in canonical order).
+    /// Runs the network on prepared clouds (each [`POINTS`] normalised points in canonical order),
+    /// in passes of at most [`Model::max_batch`].
     pub fn run(&self, clouds: &[Vec<[f32; 3]>]) -> Result<Vec<Prediction>, ModelError> {
+        let mut out = Vec::with_capacity(clouds.len());
+        let mut rest = clouds;
+        for n in passes(clouds.len(), self.max_batch) {
+            let (now, later) = rest.split_at(n);
+            out.extend(self.run_pass(now)?);
+            rest = later;
+        }
+        Ok(out)
+    }
+
+    /// One forward pass over all of `clouds`.
+    fn run_pass(&self, clouds: &[Vec<[f32; 3]>]) -> Result<Vec<Prediction>, ModelError> {
         let err = |p: String| ModelError {
             path: self.path.clone(),
             problem: p,
@@ -313,6 +367,23 @@ pub fn read_clouds(path: &Path) -> anyhow::Result<Vec<Vec<[f32; 3]>>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn passes_are_few_and_even() {
+        assert_eq!(passes(0, 4), Vec::<usize>::new());
+        assert_eq!(passes(8, 4), [4, 4]);
+        assert_eq!(passes(8, 64), [8]);
+        assert_eq!(passes(9, 4), [3, 3, 3]);
+        assert_eq!(passes(5, 0), [1, 1, 1, 1, 1]);
+        for batch in 1..20 {
+            for max in 1..10 {
+                let p = passes(batch, max);
+                assert_eq!(p.iter().sum::<usize>(), batch);
+                assert!(p.iter().all(|n| (1..=max).contains(n)));
+                assert_eq!(p.len(), batch.div_ceil(max));
+            }
+        }
+    }
 
     /// The shipped models' k-NN top-ks and gathers-then-max all take our ops (one each per
     /// EdgeConv), so the parity tests run through them.
