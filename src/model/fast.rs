@@ -340,11 +340,15 @@ fn fuse_gather_max(model: &mut TypedModel, threads: usize) -> TractResult<usize>
             continue;
         };
         let axis = reduce.axis;
-        // Walk up through reshapes that nothing else reads.
+        // Walk up through reshapes that nothing else reads. Only ops that keep the row-major
+        // order of the elements qualify: an `AxisOp::Move` is a transpose.
         let mut up = node.inputs[0];
         loop {
             let n = model.node(up.node);
-            let shape_only = n.op_as::<AxisOp>().is_some() || n.op_as::<IntoShape>().is_some();
+            let shape_only = n
+                .op_as::<AxisOp>()
+                .is_some_and(|op| !matches!(op, AxisOp::Move(..)))
+                || n.op_as::<IntoShape>().is_some();
             if !shape_only || model.outlet_successors(up).len() != 1 {
                 break;
             }
@@ -516,6 +520,60 @@ mod tests {
         assert_eq!(out, expected);
         let err = gather_max(&data, 3, &[0, 5], 2, &mut out[..3]).unwrap_err();
         assert!(err.to_string().contains("out of range"), "{err}");
+    }
+
+    /// data [6, 2] gathered by six indices, reshaped to [3, 2, 2], optionally transposed (its
+    /// last two axes swapped, same shape), then max-reduced over axis 1. The shapes fit a fusion
+    /// either way; only the transpose tells them apart.
+    fn gather_then_max(transpose: bool) -> TypedModel {
+        let mut m = TypedModel::default();
+        let data = m.add_source("data", f32::fact([6, 2])).unwrap();
+        let idx = m.add_const("idx", tensor1(&[5i64, 0, 3, 3, 1, 2])).unwrap();
+        let mut x = m.wire_node("gather", Gather::new(0), &[data, idx]).unwrap();
+        let split = AxisOp::Reshape(0, tvec![6.to_dim()], tvec![3.to_dim(), 2.to_dim()]);
+        x = m.wire_node("split", split, &x).unwrap();
+        if transpose {
+            x = m.wire_node("move", AxisOp::Move(1, 2), &x).unwrap();
+        }
+        let reduce = Reduce {
+            axes: tvec![1],
+            reducer: Reducer::Max,
+        };
+        x = m.wire_node("max", reduce, &x).unwrap();
+        m.select_output_outlets(&x).unwrap();
+        m
+    }
+
+    #[test]
+    fn gathers_fuse_through_reshapes_but_not_transposes() {
+        let input: Tensor = tensor2(&[
+            [1f32, 8.],
+            [4., -2.],
+            [0., 9.],
+            [6., 3.],
+            [-5., 1.],
+            [3., 7.],
+        ]);
+        for transpose in [false, true] {
+            let stock = gather_then_max(transpose).into_runnable().unwrap();
+            let mut ours = gather_then_max(transpose);
+            speed_up(&mut ours, 2).unwrap();
+            let fused = ours
+                .nodes()
+                .iter()
+                .filter(|n| n.op.name() == "GatherMax")
+                .count();
+            assert_eq!(fused, usize::from(!transpose), "transpose {transpose}");
+            let ours = ours.into_runnable().unwrap();
+            let want = stock.run(tvec![input.clone().into()]).unwrap();
+            let got = ours.run(tvec![input.clone().into()]).unwrap();
+            assert_eq!(got[0].shape(), want[0].shape(), "transpose {transpose}");
+            assert_eq!(
+                got[0].to_plain_array_view::<f32>().unwrap(),
+                want[0].to_plain_array_view::<f32>().unwrap(),
+                "transpose {transpose}"
+            );
+        }
     }
 
     #[test]
