@@ -3,16 +3,16 @@
 use std::{path::PathBuf, process::ExitCode};
 
 use clap::{Parser, Subcommand};
+use graspcaps::{
+    info::Info,
+    log::{ReadOptions, TopicMap, TrialLog},
+};
 
 /// mimalloc keeps and reuses the large tensors every forward pass allocates, where the system
 /// allocator maps and unmaps them each time (page faults were about a tenth of a paper-size
 /// batch-8 pass; `examples/infer_loop.rs` ran it about 17% faster with mimalloc).
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
-use graspcaps::{
-    info::Info,
-    log::{ReadOptions, TopicMap, TrialLog},
-};
 
 #[derive(Parser)]
 #[command(

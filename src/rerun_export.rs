@@ -243,8 +243,3 @@ pub fn export(rec: &RecordingStream, log: &TrialLog, replay: &Replay) -> Result<
     }
     Ok(w.out)
 }
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-}

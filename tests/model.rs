@@ -3,22 +3,20 @@
 
 use std::path::PathBuf;
 
-use graspcaps::model::{Model, Options};
+use graspcaps::model::{Model, Options, read_clouds};
 use safetensors::SafeTensors;
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-fn floats(st: &SafeTensors, name: &str) -> (Vec<usize>, Vec<f32>) {
-    let t = st.tensor(name).unwrap();
-    (
-        t.shape().to_vec(),
-        t.data()
-            .chunks_exact(4)
-            .map(|b| f32::from_le_bytes(b.try_into().unwrap()))
-            .collect(),
-    )
+fn floats(st: &SafeTensors, name: &str) -> Vec<f32> {
+    st.tensor(name)
+        .unwrap()
+        .data()
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes(b.try_into().unwrap()))
+        .collect()
 }
 
 fn parity(model: &str, fixture: &str) {
@@ -27,13 +25,10 @@ fn parity(model: &str, fixture: &str) {
     assert_eq!(m.meta.classes[0], "box");
     assert_eq!(m.meta.properties["quaternion_order"], "x,y,z,w");
     assert_eq!(m.meta.properties["width_unit"], "m");
-    let bytes = std::fs::read(root().join("tests/data/model").join(fixture)).unwrap();
+    let fixture = root().join("tests/data/model").join(fixture);
+    let clouds = read_clouds(&fixture).unwrap();
+    let bytes = std::fs::read(&fixture).unwrap();
     let st = SafeTensors::deserialize(&bytes).unwrap();
-    let (shape, pts) = floats(&st, "points");
-    let clouds: Vec<Vec<[f32; 3]>> = pts
-        .chunks_exact(shape[1] * 3)
-        .map(|c| c.chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect())
-        .collect();
     // The whole batch at once, one cloud at a time, and passes of at most two (the automatic
     // split of large batches) must all match.
     let batch = m.run(&clouds).unwrap();
@@ -68,7 +63,7 @@ fn parity(model: &str, fixture: &str) {
             ),
         ];
         for (name, values) in outputs {
-            let (_, expected) = floats(&st, name);
+            let expected = floats(&st, name);
             assert_eq!(values.len(), expected.len(), "{name}");
             let worst = values
                 .iter()

@@ -394,14 +394,8 @@ mod tests {
                 .join("models")
                 .join(name);
             let model = Model::load(&path).unwrap();
-            let mut typed = model
-                .parsed
-                .clone()
-                .with_input_fact(0, f32::fact([2, POINTS, 3]).into())
-                .and_then(|m| m.into_typed())
-                .unwrap();
-            fast::speed_up(&mut typed, 2).unwrap();
-            let typed = typed.into_optimized().unwrap();
+            let plan = model.plan(2).unwrap();
+            let typed = plan.model();
             let count = |op: &str| typed.nodes().iter().filter(|n| n.op.name() == op).count();
             assert_eq!(count("SelectTopk"), 4, "{name}");
             assert_eq!(count("GatherMax"), 4, "{name}");
