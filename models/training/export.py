@@ -22,6 +22,12 @@ import net
 OUTPUTS = ["scores", "quaternion", "quality", "width", "reconstruction"]
 
 
+def fold_batch_norm(bn):
+    """A batch norm with its running statistics as a per-channel scale and shift: s z + t."""
+    s = bn.weight.detach() / torch.sqrt(bn.running_var + bn.eps)
+    return s, bn.bias.detach() - bn.running_mean * s
+
+
 class FactoredEdgeConv(torch.nn.Module):
     """The inference form of a trained EdgeConv, equal to it in exact arithmetic but about k
     times cheaper. The edge convolution W [x_j - x_i, x_i] = A x_j + (B - A) x_i with W = [A | B];
@@ -40,10 +46,10 @@ class FactoredEdgeConv(torch.nn.Module):
         w = conv.weight.detach()[:, :, 0, 0]
         cin = w.shape[1] // 2
         a, b = w[:, :cin], w[:, cin:]
-        s = bn.weight.detach() / torch.sqrt(bn.running_var + bn.eps)
+        s, t = fold_batch_norm(bn)
         self.register_buffer("neighbour", (s[:, None] * a).T.contiguous())
         self.register_buffer("centre", (s[:, None] * (b - a)).T.contiguous())
-        self.register_buffer("shift", bn.bias.detach() - bn.running_mean * s)
+        self.register_buffer("shift", t)
         self.k = layer.k
         self.slope = layer.conv[2].negative_slope
 
@@ -74,9 +80,9 @@ class FactoredDgcnn(torch.nn.Module):
         points = len(range(0, net.POINTS, dgcnn.stride))
         self.layers = torch.nn.ModuleList(FactoredEdgeConv(layer, points) for layer in dgcnn.layers)
         conv, bn, act = dgcnn.mlp
-        s = bn.weight.detach() / torch.sqrt(bn.running_var + bn.eps)
+        s, t = fold_batch_norm(bn)
         self.register_buffer("weight", (s[:, None] * conv.weight.detach()[:, :, 0]).T.contiguous())
-        self.register_buffer("shift", bn.bias.detach() - bn.running_mean * s)
+        self.register_buffer("shift", t)
         self.slope = act.negative_slope
 
     def forward(self, pts):
