@@ -24,8 +24,9 @@ use tract_onnx::tract_core::{
     internal::{EvalContext, EvalOp, Op, StaticName, TypedOp},
     op_as_typed_op, op_out_of_plan,
     ops::{
-        array::{Gather, Topk},
+        array::{Gather, Topk, TypedConcat},
         change_axes::{AxisOp, IntoShape},
+        einsum::EinSum,
         nn::{Reduce, Reducer},
     },
 };
@@ -63,10 +64,23 @@ pub fn select(row: &[f32], k: usize, largest: bool, hint: usize, best: &mut Vec<
     best.select_nth_unstable_by(k - 1, order);
     let threshold = best[k - 1].0;
     best.clear();
-    for (j, &v) in row.iter().enumerate() {
-        let kv = key(v);
-        if kv.total_cmp(&threshold) != Ordering::Less {
-            best.push((kv, j as u32));
+    // Few values reach the threshold, so most blocks of 16 can be passed over on their largest
+    // key; `order_key` keeps `total_cmp`'s order, and an integer max vectorises.
+    let reach = order_key(threshold);
+    const BLOCK: usize = 16;
+    for (b, block) in row.chunks(BLOCK).enumerate() {
+        let top = block
+            .iter()
+            .map(|&v| order_key(key(v)))
+            .fold(i32::MIN, i32::max);
+        if top < reach {
+            continue;
+        }
+        for (j, &v) in block.iter().enumerate() {
+            let kv = key(v);
+            if kv.total_cmp(&threshold) != Ordering::Less {
+                best.push((kv, (b * BLOCK + j) as u32));
+            }
         }
     }
     if best.len() > k {
@@ -74,6 +88,13 @@ pub fn select(row: &[f32], k: usize, largest: bool, hint: usize, best: &mut Vec<
         best.truncate(k);
     }
     best.sort_unstable_by(order);
+}
+
+/// An integer that orders as `f32::total_cmp` orders the floats (the transform `total_cmp`
+/// itself uses).
+fn order_key(v: f32) -> i32 {
+    let bits = v.to_bits() as i32;
+    bits ^ (((bits >> 31) as u32) >> 1) as i32
 }
 
 /// Rows per parallel run so that `rows` rows make at most `threads` runs.
@@ -400,6 +421,77 @@ fn fuse_gather_max(model: &mut TypedModel, threads: usize) -> TractResult<usize>
     Ok(fused)
 }
 
+/// `Concat` along one axis, kept whole. tract's declutter splits a product whose summed axis
+/// is a concatenation into one product per piece plus adds ("concat-einsum"). For the DGCNN
+/// that turns the k-NN product `[x, 1] . [2x, -|x|^2]` into a full product and a rank-one one,
+/// and the shared MLP over the four concatenated EdgeConv outputs into four products, each
+/// writing and re-reading the whole `N x N` or `N x 1024` output. Copying the pieces once and
+/// running one product is cheaper, and it is what [`speed_up`] puts before such products.
+#[derive(Debug, Clone, Hash, PartialEq, Eq)]
+pub struct WholeConcat {
+    pub axis: usize,
+}
+
+impl Op for WholeConcat {
+    fn name(&self) -> StaticName {
+        "WholeConcat".into()
+    }
+    op_as_typed_op!();
+}
+
+impl EvalOp for WholeConcat {
+    op_out_of_plan!();
+
+    fn eval(&self, _ctx: &EvalContext, inputs: TVec<TValue>) -> TractResult<TVec<TValue>> {
+        Ok(tvec!(
+            Tensor::stack_tensors(self.axis, &inputs)?.into_tvalue()
+        ))
+    }
+}
+
+impl TypedOp for WholeConcat {
+    fn output_facts(&self, inputs: &[&TypedFact]) -> TractResult<TVec<TypedFact>> {
+        TypedConcat { axis: self.axis }.output_facts(inputs)
+    }
+    tract_onnx::tract_core::as_op!();
+}
+
+/// Whether everything that reads `outlet` is a product, directly or through axis ops (a
+/// transpose before a product is folded into it).
+fn only_products_read(model: &TypedModel, outlet: OutletId) -> bool {
+    let successors = model.outlet_successors(outlet);
+    !successors.is_empty()
+        && successors.iter().all(|s| {
+            let node = model.node(s.node);
+            node.op_is::<EinSum>()
+                || (node.op_is::<AxisOp>() && only_products_read(model, OutletId::new(s.node, 0)))
+        })
+}
+
+/// Replaces the `f32` concatenations that only products read by [`WholeConcat`]; returns how
+/// many.
+fn keep_concats_whole(model: &mut TypedModel) -> TractResult<usize> {
+    let mut kept = 0;
+    for id in 0..model.nodes().len() {
+        let node = &model.nodes()[id];
+        let Some(concat) = node.op_as::<TypedConcat>() else {
+            continue;
+        };
+        let out = OutletId::new(id, 0);
+        let fact = model.outlet_fact(out)?;
+        if fact.datum_type != f32::datum_type()
+            || fact.konst.is_some()
+            || !only_products_read(model, out)
+        {
+            continue;
+        }
+        let axis = concat.axis;
+        model.node_mut(id).op = Box::new(WholeConcat { axis });
+        kept += 1;
+    }
+    Ok(kept)
+}
+
 /// Replaces tract's `TopK` by [`SelectTopk`] and its single-axis `f32` max and sum by
 /// [`AxisReduce`], then fuses gathers feeding a max into [`GatherMax`], where they apply;
 /// returns how many ops were replaced or fused. `threads` bounds the row runs of our ops.
@@ -444,7 +536,7 @@ pub fn speed_up(model: &mut TypedModel, threads: usize) -> TractResult<usize> {
         });
         swapped += 1;
     }
-    Ok(swapped + fuse_gather_max(model, threads)?)
+    Ok(swapped + fuse_gather_max(model, threads)? + keep_concats_whole(model)?)
 }
 
 #[cfg(test)]
@@ -610,5 +702,79 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn order_keys_order_as_total_cmp() {
+        let values = [
+            f32::NEG_INFINITY,
+            -f32::NAN,
+            -3.5,
+            -f32::MIN_POSITIVE,
+            -0.0,
+            0.0,
+            1e-40,
+            2.0,
+            f32::MAX,
+            f32::INFINITY,
+            f32::NAN,
+        ];
+        for a in values {
+            for b in values {
+                assert_eq!(order_key(a).cmp(&order_key(b)), a.total_cmp(&b), "{a} {b}");
+            }
+        }
+    }
+
+    /// `[x, 1] . [2x, -|x|^2]^T`-like: a product of two concatenations along the summed axis,
+    /// one of them transposed first, as the DGCNN's k-NN product is exported.
+    fn product_of_concats() -> TypedModel {
+        let mut m = TypedModel::default();
+        let x = m.add_source("x", f32::fact([4, 3])).unwrap();
+        let ones = m.add_const("ones", tensor2(&[[1f32]; 4])).unwrap();
+        let sq = m.add_source("sq", f32::fact([4, 1])).unwrap();
+        let a = m
+            .wire_node("a", TypedConcat { axis: 1 }, &[x, ones])
+            .unwrap();
+        let b = m.wire_node("b", TypedConcat { axis: 1 }, &[x, sq]).unwrap();
+        let bt = m.wire_node("bt", AxisOp::Move(1, 0), &b).unwrap();
+        let p = m
+            .wire_node(
+                "p",
+                EinSum::new("ik,kj->ij".parse().unwrap(), f32::datum_type()),
+                &[a[0], bt[0]],
+            )
+            .unwrap();
+        m.select_output_outlets(&p).unwrap();
+        m
+    }
+
+    #[test]
+    fn concatenations_before_products_stay_whole_and_give_the_same_product() {
+        let x = tensor2(&[[1f32, 2., 3.], [0., -1., 4.], [2., 2., -2.], [5., 0., 1.]]);
+        let sq = tensor2(&[[0.5f32], [-1.0], [2.0], [0.25]]);
+        let stock = product_of_concats().into_optimized().unwrap();
+        let mut ours = product_of_concats();
+        speed_up(&mut ours, 2).unwrap();
+        let ours = ours.into_optimized().unwrap();
+        let count =
+            |m: &TypedModel, name: &str| m.nodes().iter().filter(|n| n.op.name() == name).count();
+        assert_eq!(count(&ours, "WholeConcat"), 2);
+        assert_eq!(
+            count(&ours, "OptMatMul"),
+            1,
+            "one product, not one per piece"
+        );
+        assert!(
+            count(&stock, "OptMatMul") > 1,
+            "tract splits it (else drop WholeConcat)"
+        );
+        let inputs = || tvec![x.clone().into(), sq.clone().into()];
+        let want = stock.into_runnable().unwrap().run(inputs()).unwrap();
+        let got = ours.into_runnable().unwrap().run(inputs()).unwrap();
+        assert_eq!(
+            got[0].to_plain_array_view::<f32>().unwrap(),
+            want[0].to_plain_array_view::<f32>().unwrap()
+        );
     }
 }

@@ -94,6 +94,16 @@ pub fn passes(batch: usize, max: usize) -> Vec<usize> {
         .collect()
 }
 
+/// Time one node of a plan took per pass ([`Model::profile`]).
+#[derive(Debug, Clone)]
+pub struct NodeTime {
+    pub name: String,
+    pub op: String,
+    /// The node's first output fact (type and shape).
+    pub output: String,
+    pub seconds: f64,
+}
+
 /// A loaded model.
 pub struct Model {
     path: PathBuf,
@@ -282,6 +292,71 @@ impl Model {
         Ok(out)
     }
 
+    /// The input tensor `points [clouds, POINTS, 3]`; every cloud must have [`POINTS`] points.
+    fn input(&self, clouds: &[Vec<[f32; 3]>]) -> Result<Tensor, ModelError> {
+        let err = |p: String| ModelError {
+            path: self.path.clone(),
+            problem: p,
+        };
+        if let Some(c) = clouds.iter().find(|c| c.len() != POINTS) {
+            return Err(err(format!(
+                "a cloud has {} points, the model takes {POINTS}",
+                c.len()
+            )));
+        }
+        let flat: Vec<f32> = clouds.iter().flatten().flatten().copied().collect();
+        Tensor::from_shape(&[clouds.len(), POINTS, 3], &flat).map_err(|e| err(e.to_string()))
+    }
+
+    /// Times every node of the plan for one pass over `clouds`, summed over `runs` passes (after
+    /// one untimed pass), slowest first: where a forward pass spends its time, for performance
+    /// work (`examples/profile_ops.rs`).
+    pub fn profile(
+        &self,
+        clouds: &[Vec<[f32; 3]>],
+        runs: usize,
+    ) -> Result<Vec<NodeTime>, ModelError> {
+        let err = |p: String| ModelError {
+            path: self.path.clone(),
+            problem: p,
+        };
+        let input = self.input(clouds)?;
+        let plan = self.plan(clouds.len())?;
+        let mut times = vec![std::time::Duration::ZERO; plan.model().nodes().len()];
+        for run in 0..=runs {
+            let mut state = tract_onnx::tract_core::internal::SimpleState::new(&plan)
+                .map_err(|e| err(e.to_string()))?;
+            multithread_tract_scope(self.executor.clone(), || {
+                state.run_plan_with_eval(tvec!(input.clone().into()), |ctx, st, node, inputs| {
+                    let t = std::time::Instant::now();
+                    let out = tract_onnx::tract_core::plan::eval(ctx, st, node, inputs);
+                    if run > 0 {
+                        times[node.id] += t.elapsed();
+                    }
+                    out
+                })
+            })
+            .map_err(|e| err(format!("inference failed: {e}")))?;
+        }
+        let mut nodes: Vec<NodeTime> = plan
+            .model()
+            .nodes()
+            .iter()
+            .map(|n| NodeTime {
+                name: n.name.clone(),
+                op: n.op.name().to_string(),
+                output: n
+                    .outputs
+                    .first()
+                    .map(|o| format!("{:?}", o.fact))
+                    .unwrap_or_default(),
+                seconds: times[n.id].as_secs_f64() / runs.max(1) as f64,
+            })
+            .collect();
+        nodes.sort_by(|a, b| b.seconds.total_cmp(&a.seconds));
+        Ok(nodes)
+    }
+
     /// One forward pass over all of `clouds`.
     fn run_pass(&self, clouds: &[Vec<[f32; 3]>]) -> Result<Vec<Prediction>, ModelError> {
         let err = |p: String| ModelError {
@@ -292,15 +367,7 @@ impl Model {
         if batch == 0 {
             return Ok(Vec::new());
         }
-        if let Some(c) = clouds.iter().find(|c| c.len() != POINTS) {
-            return Err(err(format!(
-                "a cloud has {} points, the model takes {POINTS}",
-                c.len()
-            )));
-        }
-        let flat: Vec<f32> = clouds.iter().flatten().flatten().copied().collect();
-        let input =
-            Tensor::from_shape(&[batch, POINTS, 3], &flat).map_err(|e| err(e.to_string()))?;
+        let input = self.input(clouds)?;
         let plan = self.plan(batch)?;
         let out = multithread_tract_scope(self.executor.clone(), || plan.run(tvec!(input.into())))
             .map_err(|e| err(format!("inference failed: {e}")))?;
