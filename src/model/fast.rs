@@ -4,20 +4,23 @@
 //!
 //! - [`SelectTopk`]: the DGCNN's k-NN takes, for every point, the k largest of its row of
 //!   k-NN scores; tract's own `TopK` sorts every whole row through indexed array access. This one
-//!   thresholds each contiguous `f32` row (see [`select`]) and sorts only the few it keeps, with
-//!   rows split over the cores. Ties keep ONNX's order (the lower index first).
+//!   thresholds each contiguous `f32` row (see [`select`]) and sorts only the few it keeps.
+//!   Ties keep ONNX's order (the lower index first).
 //! - [`GatherMax`]: `Gather` of rows, reshaped to `[.., k, C]`, then max over the k axis, as one
 //!   pass that never writes the gathered rows.
+//! - [`WholeConcat`]: a concatenation that a matrix product reads, kept whole so that tract does
+//!   not split the product into one per piece.
 //! - [`AxisReduce`]: max or sum of `f32` over one axis (the sums of squares and of routing
 //!   terms), as running element-wise updates over contiguous slices; tract's generic reducer
 //!   visits every output element through an ndarray view.
 //!
 //! [`speed_up`] swaps them into a typed model where they apply; anything else keeps tract's op.
+//! `SelectTopk` and `GatherMax` split their rows over the executor the plan runs under (tract's
+//! thread pool, through `tract_linalg::multithread::par_chunks_mut`), as tract's own ops do.
 
 use std::cmp::Ordering;
 
-use rayon::prelude::*;
-
+use tract_linalg::multithread::par_chunks_mut;
 use tract_onnx::prelude::*;
 use tract_onnx::tract_core::model::TypedModelPatch;
 use tract_onnx::tract_core::{
@@ -25,6 +28,7 @@ use tract_onnx::tract_core::{
     op_as_typed_op, op_out_of_plan,
     ops::{
         array::{Gather, Topk, TypedConcat},
+        binary::TypedBinOp,
         change_axes::{AxisOp, IntoShape},
         einsum::EinSum,
         nn::{Reduce, Reducer},
@@ -36,8 +40,9 @@ use tract_onnx::tract_core::{
 pub struct SelectTopk {
     pub k: usize,
     pub largest: bool,
-    /// Rows are split into at most this many runs, run on rayon's pool.
-    pub threads: usize,
+    /// Whether each row's k come best first (ONNX's `sorted`). When only an order-blind max
+    /// reads the indices (see [`speed_up`]), they come in no particular order.
+    pub sorted: bool,
 }
 
 /// Leaves in `best` (reused scratch) the `k` largest (or smallest) of `row` as (key, index),
@@ -47,9 +52,17 @@ pub struct SelectTopk {
 /// `hint` is where in the row the best values probably are (for a k-NN row, the point itself:
 /// the canonical point order keeps neighbours close in index). The k-th best of the 2k values
 /// around it is a threshold that at least k values reach, so one pass that keeps only the values
-/// reaching it loses none of the best k; those few are then selected and sorted. Any hint gives
-/// the same answer; a good one keeps the kept set small.
-pub fn select(row: &[f32], k: usize, largest: bool, hint: usize, best: &mut Vec<(f32, u32)>) {
+/// reaching it loses none of the best k; those few are then selected and, when `sorted`, sorted.
+/// Any hint gives the same answer; a good one keeps the kept set small. Unsorted, the set is the
+/// same and only its order is unspecified.
+pub fn select(
+    row: &[f32],
+    k: usize,
+    largest: bool,
+    sorted: bool,
+    hint: usize,
+    best: &mut Vec<(f32, u32)>,
+) {
     best.clear();
     let n = row.len();
     let k = k.min(n);
@@ -87,7 +100,9 @@ pub fn select(row: &[f32], k: usize, largest: bool, hint: usize, best: &mut Vec<
         best.select_nth_unstable_by(k - 1, order);
         best.truncate(k);
     }
-    best.sort_unstable_by(order);
+    if sorted {
+        best.sort_unstable_by(order);
+    }
 }
 
 /// An integer that orders as `f32::total_cmp` orders the floats (the transform `total_cmp`
@@ -95,11 +110,6 @@ pub fn select(row: &[f32], k: usize, largest: bool, hint: usize, best: &mut Vec<
 fn order_key(v: f32) -> i32 {
     let bits = v.to_bits() as i32;
     bits ^ (((bits >> 31) as u32) >> 1) as i32
-}
-
-/// Rows per parallel run so that `rows` rows make at most `threads` runs.
-fn rows_per_run(rows: usize, threads: usize) -> usize {
-    rows.div_ceil(threads.max(1)).max(1)
 }
 
 impl Op for SelectTopk {
@@ -122,30 +132,29 @@ impl EvalOp for SelectTopk {
         let data: &[f32] = plain.as_slice()?;
         let k = self.k.min(n);
         let rows = data.len().checked_div(n).unwrap_or(0);
-        let mut values = vec![0f32; rows * k];
         let mut indices = vec![0i64; rows * k];
         if k > 0 {
-            // Runs of whole rows, one per thread, each writing its own part of the outputs.
-            let per = rows_per_run(rows, self.threads) * k;
-            values
-                .par_chunks_mut(per)
-                .zip(indices.par_chunks_mut(per))
-                .enumerate()
-                .for_each(|(run, (vals, idxs))| {
-                    let mut best = Vec::with_capacity(4 * k);
-                    let first = run * per / k;
-                    for r in 0..vals.len() / k {
-                        let row = &data[(first + r) * n..(first + r + 1) * n];
-                        // Square distance matrices: row r's best are near column r.
-                        let hint = (first + r) % n;
-                        select(row, k, self.largest, hint, &mut best);
-                        for (j, (_, i)) in best.iter().enumerate() {
-                            vals[r * k + j] = row[*i as usize];
-                            idxs[r * k + j] = *i as i64;
-                        }
+            // Runs of whole rows on the plan's executor (tract's pool), each writing its own rows
+            // of indices; short work runs inline.
+            par_chunks_mut(&mut indices, k, data.len(), |first, idxs| {
+                let mut best = Vec::with_capacity(4 * k);
+                for (r, out) in idxs.chunks_exact_mut(k).enumerate() {
+                    let row = first + r;
+                    // Square distance matrices: row r's best are near column r.
+                    let row_data = &data[row * n..(row + 1) * n];
+                    select(row_data, k, self.largest, self.sorted, row % n, &mut best);
+                    for (o, (_, i)) in out.iter_mut().zip(&best) {
+                        *o = *i as i64;
                     }
-                });
+                }
+                Ok(())
+            })?;
         }
+        let values: Vec<f32> = indices
+            .chunks_exact(k.max(1))
+            .enumerate()
+            .flat_map(|(row, idxs)| idxs.iter().map(move |&i| data[row * n + i as usize]))
+            .collect();
         let mut out_shape = shape.clone();
         *out_shape.last_mut().expect("rank checked") = k;
         Ok(tvec!(
@@ -268,7 +277,6 @@ pub struct GatherMax {
     pub k: usize,
     /// The shape of the reduction it replaces (with the `k` axis kept at length 1).
     pub shape: TVec<usize>,
-    pub threads: usize,
 }
 
 /// Writes into `out` (`idx.len() / k` rows of `c`) the element-wise max of each run of `k` rows
@@ -327,10 +335,11 @@ impl EvalOp for GatherMax {
         );
         let mut out = vec![0f32; groups * c];
         if c > 0 && groups > 0 {
-            let per = rows_per_run(groups, self.threads);
-            out.par_chunks_mut(per * c)
-                .zip(idx.par_chunks(per * self.k))
-                .try_for_each(|(o, i)| gather_max(data, c, i, self.k, o))?;
+            let k = self.k;
+            par_chunks_mut(&mut out, c, idx.len() * c, |first, o| {
+                let rows = o.len() / c;
+                gather_max(data, c, &idx[first * k..(first + rows) * k], k, o)
+            })?;
         }
         Ok(tvec!(Tensor::from_shape(&self.shape, &out)?.into_tvalue()))
     }
@@ -346,7 +355,7 @@ impl TypedOp for GatherMax {
 /// Where a max reduction reads, through shape-only ops, the rows of a `Gather` on axis 0 of an
 /// `f32 [R, C]` tensor by `i64` indices, replaces the three by one [`GatherMax`]; returns how
 /// many it fused.
-fn fuse_gather_max(model: &mut TypedModel, threads: usize) -> TractResult<usize> {
+fn fuse_gather_max(model: &mut TypedModel) -> TractResult<usize> {
     let mut fused = 0;
     for id in 0..model.nodes().len() {
         let node = &model.nodes()[id];
@@ -411,7 +420,6 @@ fn fuse_gather_max(model: &mut TypedModel, threads: usize) -> TractResult<usize>
         let op = GatherMax {
             k,
             shape: out_shape,
-            threads,
         };
         let wire = patch.wire_node(name, op, &inputs)?;
         patch.shunt_outside(model, OutletId::new(id, 0), wire[0])?;
@@ -492,10 +500,81 @@ fn keep_concats_whole(model: &mut TypedModel) -> TractResult<usize> {
     Ok(kept)
 }
 
+/// Whether the values at `outlet` reach only the indices input of a [`GatherMax`] whose runs
+/// are `k` long, through ops that keep the row-major order of the elements and do not vary
+/// along the last axis: reshapes, and adding a tensor whose last axis has length 1 (the DGCNN's
+/// per-cloud row offsets). Then a permutation within each run of `k` is a permutation within
+/// one max, which does not change it.
+fn only_a_max_reads(model: &TypedModel, outlet: OutletId, k: usize) -> TractResult<bool> {
+    let successors = model.outlet_successors(outlet);
+    let [inlet] = successors else {
+        return Ok(false);
+    };
+    if model.outputs.contains(&outlet) {
+        return Ok(false);
+    }
+    let node = model.node(inlet.node);
+    if let Some(g) = node.op_as::<GatherMax>() {
+        return Ok(inlet.slot == 1 && g.k == k);
+    }
+    let keeps_order = node
+        .op_as::<AxisOp>()
+        .is_some_and(|op| !matches!(op, AxisOp::Move(..)))
+        || node.op_as::<IntoShape>().is_some();
+    let flat_along_k = node
+        .op_as::<TypedBinOp>()
+        .is_some_and(|b| b.0.name() == "Add")
+        && node.inputs.len() == 2
+        && {
+            let other = model.outlet_fact(node.inputs[1 - inlet.slot])?;
+            other.rank() == 0 || other.shape.last() == Some(&1.to_dim())
+        };
+    if !(keeps_order || flat_along_k) || node.outputs.len() != 1 {
+        return Ok(false);
+    }
+    only_a_max_reads(model, OutletId::new(node.id, 0), k)
+}
+
+/// Lets a [`SelectTopk`] skip sorting when its values go unread and only an order-blind max
+/// reads its indices ([`only_a_max_reads`]).
+pub fn unsort_topk_before_max(model: &mut TypedModel) -> TractResult<usize> {
+    let mut unsorted = 0;
+    for id in 0..model.nodes().len() {
+        let Some(topk) = model.nodes()[id].op_as::<SelectTopk>() else {
+            continue;
+        };
+        let k = topk.k;
+        let values = OutletId::new(id, 0);
+        if model.outlet_successors(values).is_empty()
+            && !model.outputs.contains(&values)
+            && !model.outputs.contains(&OutletId::new(id, 1))
+            && only_a_max_reads(model, OutletId::new(id, 1), k)?
+        {
+            if let Some(op) = model.node_mut(id).op_as_mut::<SelectTopk>() {
+                op.sorted = false;
+                unsorted += 1;
+            }
+        }
+    }
+    Ok(unsorted)
+}
+
+/// tract's `into_optimized` with our ops: [`speed_up`], tract's declutter, then (once the shape
+/// arithmetic that also read the k-NN indices is folded away) [`unsort_topk_before_max`], then
+/// tract's codegen. Plans of [`crate::model::Model`] are built by this.
+pub fn into_optimized(mut model: TypedModel) -> TractResult<TypedModel> {
+    speed_up(&mut model)?;
+    model.declutter()?;
+    unsort_topk_before_max(&mut model)?;
+    model.optimize()?;
+    Ok(model)
+}
+
 /// Replaces tract's `TopK` by [`SelectTopk`] and its single-axis `f32` max and sum by
 /// [`AxisReduce`], then fuses gathers feeding a max into [`GatherMax`], where they apply;
-/// returns how many ops were replaced or fused. `threads` bounds the row runs of our ops.
-pub fn speed_up(model: &mut TypedModel, threads: usize) -> TractResult<usize> {
+/// returns how many ops were replaced or fused. Our ops split their rows over the executor
+/// the plan runs under, as tract's own do.
+pub fn speed_up(model: &mut TypedModel) -> TractResult<usize> {
     let mut swapped = 0;
     for id in 0..model.nodes().len() {
         let node = &model.nodes()[id];
@@ -532,11 +611,11 @@ pub fn speed_up(model: &mut TypedModel, threads: usize) -> TractResult<usize> {
         model.node_mut(id).op = Box::new(SelectTopk {
             k: k as usize,
             largest,
-            threads,
+            sorted: true,
         });
         swapped += 1;
     }
-    Ok(swapped + fuse_gather_max(model, threads)? + keep_concats_whole(model)?)
+    Ok(swapped + fuse_gather_max(model)? + keep_concats_whole(model)?)
 }
 
 #[cfg(test)]
@@ -649,7 +728,7 @@ mod tests {
         for transpose in [false, true] {
             let stock = gather_then_max(transpose).into_runnable().unwrap();
             let mut ours = gather_then_max(transpose);
-            speed_up(&mut ours, 2).unwrap();
+            speed_up(&mut ours).unwrap();
             let fused = ours
                 .nodes()
                 .iter()
@@ -691,12 +770,19 @@ mod tests {
             for k in [0usize, 1, 3, 20, n, n + 5] {
                 for largest in [true, false] {
                     for hint in [0, n / 2, n - 1, n + 3] {
-                        select(&row, k, largest, hint, &mut best);
+                        let want = by_sorting(&row, k.min(n), largest);
+                        select(&row, k, largest, true, hint, &mut best);
                         let idx: Vec<u32> = best.iter().map(|(_, i)| *i).collect();
+                        assert_eq!(idx, want, "n {n} k {k} largest {largest} hint {hint}");
+                        // Unsorted: the same set, in some order.
+                        select(&row, k, largest, false, hint, &mut best);
+                        let mut idx: Vec<u32> = best.iter().map(|(_, i)| *i).collect();
+                        let mut want = want;
+                        idx.sort_unstable();
+                        want.sort_unstable();
                         assert_eq!(
-                            idx,
-                            by_sorting(&row, k.min(n), largest),
-                            "n {n} k {k} largest {largest} hint {hint}"
+                            idx, want,
+                            "unsorted: n {n} k {k} largest {largest} hint {hint}"
                         );
                     }
                 }
@@ -755,7 +841,7 @@ mod tests {
         let sq = tensor2(&[[0.5f32], [-1.0], [2.0], [0.25]]);
         let stock = product_of_concats().into_optimized().unwrap();
         let mut ours = product_of_concats();
-        speed_up(&mut ours, 2).unwrap();
+        speed_up(&mut ours).unwrap();
         let ours = ours.into_optimized().unwrap();
         let count =
             |m: &TypedModel, name: &str| m.nodes().iter().filter(|n| n.op.name() == name).count();
@@ -776,5 +862,81 @@ mod tests {
             got[0].to_plain_array_view::<f32>().unwrap(),
             want[0].to_plain_array_view::<f32>().unwrap()
         );
+    }
+
+    /// x [3, 6] -> TopK(k = 2) -> indices plus a row offset -> flattened -> gather of the rows
+    /// of `data` [18, 2] -> [3, 2, 2] -> max over the k axis; with `values_read`, the values
+    /// are an output too.
+    fn knn_then_max(values_read: bool) -> TypedModel {
+        let mut m = TypedModel::default();
+        let x = m.add_source("x", f32::fact([3, 6])).unwrap();
+        let data = m.add_source("data", f32::fact([18, 2])).unwrap();
+        let k = m.add_const("k", tensor0(2i64)).unwrap();
+        let topk = Topk {
+            axis: 1,
+            largest: true,
+            fallback_k: 2.to_dim(),
+        };
+        let t = m.wire_node("topk", topk, &[x, k]).unwrap();
+        let offsets = m
+            .add_const("offsets", tensor2(&[[0i64], [6], [12]]))
+            .unwrap();
+        let idx = m
+            .wire_node(
+                "offset",
+                tract_onnx::tract_core::ops::math::add(),
+                &[t[1], offsets],
+            )
+            .unwrap();
+        let flat = AxisOp::Reshape(0, tvec![3.to_dim(), 2.to_dim()], tvec![6.to_dim()]);
+        let idx = m.wire_node("flat", flat, &idx).unwrap();
+        let g = m
+            .wire_node("gather", Gather::new(0), &[data, idx[0]])
+            .unwrap();
+        let split = AxisOp::Reshape(0, tvec![6.to_dim()], tvec![3.to_dim(), 2.to_dim()]);
+        let g = m.wire_node("split", split, &g).unwrap();
+        let reduce = Reduce {
+            axes: tvec![1],
+            reducer: Reducer::Max,
+        };
+        let out = m.wire_node("max", reduce, &g).unwrap();
+        let outputs = if values_read {
+            vec![out[0], t[0]]
+        } else {
+            vec![out[0]]
+        };
+        m.select_output_outlets(&outputs).unwrap();
+        m
+    }
+
+    #[test]
+    fn topk_is_left_unsorted_only_where_just_a_max_reads_it() {
+        let x = tensor2(&[
+            [0.5f32, 3., -1., 2., 9., 4.],
+            [1., 1., 1., 0., 2., 2.],
+            [-3., -2., -1., -4., -5., -6.],
+        ]);
+        let data: Vec<f32> = (0..36).map(|i| ((i * 5) % 13) as f32).collect();
+        let data = Tensor::from_shape(&[18, 2], &data).unwrap();
+        for values_read in [false, true] {
+            let stock = knn_then_max(values_read).into_optimized().unwrap();
+            let ours = into_optimized(knn_then_max(values_read)).unwrap();
+            let topks: Vec<&SelectTopk> = ours
+                .nodes()
+                .iter()
+                .filter_map(|n| n.op_as::<SelectTopk>())
+                .collect();
+            assert_eq!(topks.len(), 1);
+            assert_eq!(topks[0].sorted, values_read, "values read: {values_read}");
+            let inputs = || tvec![x.clone().into(), data.clone().into()];
+            let want = stock.into_runnable().unwrap().run(inputs()).unwrap();
+            let got = ours.into_runnable().unwrap().run(inputs()).unwrap();
+            for (g, w) in got.iter().zip(&want) {
+                assert_eq!(
+                    g.to_plain_array_view::<f32>().unwrap(),
+                    w.to_plain_array_view::<f32>().unwrap()
+                );
+            }
+        }
     }
 }

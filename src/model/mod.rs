@@ -235,11 +235,12 @@ impl Model {
             .clone()
             .with_input_fact(0, f32::fact([batch, POINTS, 3]).into())
             .and_then(|m| m.into_typed())
-            .and_then(|mut m| {
-                if !self.options.stock_ops {
-                    fast::speed_up(&mut m, threads(self.options))?;
+            .and_then(|m| {
+                if self.options.stock_ops {
+                    m.into_optimized()
+                } else {
+                    fast::into_optimized(m)
                 }
-                m.into_optimized()
             })
             .map_err(|e| {
                 err(format!(
@@ -467,6 +468,19 @@ mod tests {
             assert_eq!(count("SelectTopk"), 4, "{name}");
             assert_eq!(count("GatherMax"), 4, "{name}");
             assert_eq!(count("TopK") + count("Gather"), 0, "{name}");
+            assert_eq!(
+                count("WholeConcat"),
+                9,
+                "{name}: 4 x 2 k-NN operands and the MLP input"
+            );
+            // Only the max over the neighbours reads the k-NN indices, so none are sorted.
+            let sorted = typed
+                .nodes()
+                .iter()
+                .filter_map(|n| n.op_as::<fast::SelectTopk>())
+                .filter(|t| t.sorted)
+                .count();
+            assert_eq!(sorted, 0, "{name}");
         }
     }
 }
