@@ -327,7 +327,7 @@ mod tests {
             let ids: Vec<usize> = (0..cat.len()).filter(|i| cat[*i].class == class).collect();
             let test = ids.iter().filter(|i| a[**i]).count();
             assert!(
-                test >= 3 && test <= 4,
+                (3..=4).contains(&test),
                 "{class}: {test} of {} in test",
                 ids.len()
             );

@@ -107,8 +107,8 @@ impl Info {
                 let _ = writeln!(s, "  attempts ({}, split by {by}):", self.attempts.len());
                 let _ = writeln!(
                     s,
-                    "    {:>3}  {:<9}  {:<28}  {:<8}  {}",
-                    "#", "scenario", "classes", "outcome", "depth frame (ns)"
+                    "    {:>3}  {:<9}  {:<28}  {:<8}  depth frame (ns)",
+                    "#", "scenario", "classes", "outcome"
                 );
                 for a in &self.attempts {
                     let classes = if a.classes.is_empty() {

@@ -215,11 +215,9 @@ pub fn replay(
     use_cache: bool,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Replay {
-    if use_cache {
-        if let Some(r) = cached(log, model, settings, seed) {
-            progress(r.attempts.len(), r.attempts.len());
-            return r;
-        }
+    if use_cache && let Some(r) = cached(log, model, settings, seed) {
+        progress(r.attempts.len(), r.attempts.len());
+        return r;
     }
     let total = log.attempts.len();
     let mut attempts = Vec::with_capacity(total);

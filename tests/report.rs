@@ -208,7 +208,7 @@ fn every_figure_equals_the_statistics_module() {
         }
         assert_eq!(m.accuracy_per_scenario_class.len(), 2);
         // Agreement: exactly the attempts faked at the executed grasp.
-        let agree = |n: u32| if mi == 0 { n <= 5 } else { n % 3 == 0 };
+        let agree = |n: u32| if mi == 0 { n <= 5 } else { n.is_multiple_of(3) };
         let with_grasp: Vec<usize> = (0..attempts.len())
             .filter(|i| attempts[*i].executed_grasp.is_some())
             .collect();

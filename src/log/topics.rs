@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use super::LogError;
 
 /// The topic map. Every field has the contract's default; a TOML file overrides any subset.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TopicMap {
     pub topics: Topics,
@@ -73,16 +73,6 @@ impl Default for Frames {
         Frames {
             base: "base_link".into(),
             tool: "tool0".into(),
-        }
-    }
-}
-
-impl Default for TopicMap {
-    fn default() -> Self {
-        TopicMap {
-            topics: Topics::default(),
-            gripper: Gripper::default(),
-            frames: Frames::default(),
         }
     }
 }

@@ -549,11 +549,10 @@ pub fn unsort_topk_before_max(model: &mut TypedModel) -> TractResult<usize> {
             && !model.outputs.contains(&values)
             && !model.outputs.contains(&OutletId::new(id, 1))
             && only_a_max_reads(model, OutletId::new(id, 1), k)?
+            && let Some(op) = model.node_mut(id).op_as_mut::<SelectTopk>()
         {
-            if let Some(op) = model.node_mut(id).op_as_mut::<SelectTopk>() {
-                op.sorted = false;
-                unsorted += 1;
-            }
+            op.sorted = false;
+            unsorted += 1;
         }
     }
     Ok(unsorted)

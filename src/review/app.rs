@@ -373,10 +373,10 @@ impl App {
     pub fn all_classes(&self) -> Vec<String> {
         let mut v: Vec<String> = CLASSES.iter().map(|c| c.to_string()).collect();
         for r in &self.rows {
-            if let Some(c) = self.true_class(*r) {
-                if !v.contains(&c) {
-                    v.push(c);
-                }
+            if let Some(c) = self.true_class(*r)
+                && !v.contains(&c)
+            {
+                v.push(c);
             }
         }
         v

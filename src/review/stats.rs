@@ -26,10 +26,10 @@ pub fn true_class(label: &Label, a: &Attempt) -> Option<String> {
     if let Some(c) = &label.true_class {
         return Some(c.clone());
     }
-    if let Some(id) = &a.object_id {
-        if let Some(o) = a.objects.iter().find(|o| &o.id == id) {
-            return Some(o.class.clone());
-        }
+    if let Some(id) = &a.object_id
+        && let Some(o) = a.objects.iter().find(|o| &o.id == id)
+    {
+        return Some(o.class.clone());
     }
     (a.classes.len() == 1).then(|| a.classes[0].clone())
 }

@@ -168,10 +168,9 @@ pub fn cast(scene: &Scene, ray: &Ray, max: f32) -> Option<(f32, i32, Vector)> {
             .solid
             .shape
             .cast_ray_and_get_normal(&o.pose, ray, limit, true)
+            && best.is_none_or(|b| hit.time_of_impact < b.0)
         {
-            if best.is_none_or(|b| hit.time_of_impact < b.0) {
-                best = Some((hit.time_of_impact, i as i32, hit.normal));
-            }
+            best = Some((hit.time_of_impact, i as i32, hit.normal));
         }
     }
     best
