@@ -2,7 +2,8 @@
 comes from the held-out evaluation train.py recorded.
 
     python card.py logs/graspcaps-metrics.json logs/baseline-metrics.json \
-        --cost logs/cost-paper.json logs/cost-cpu.json --models ../graspcaps.onnx ../baseline.onnx > ../README.md
+        --cost logs/cost-paper.json logs/cost-cpu.json --models ../graspcaps.onnx ../baseline.onnx \
+        --breakdown logs/graspcaps-breakdown.json logs/baseline-breakdown.json > ../README.md
 
 The cost files come from cost.py; the models' metadata gives the check of their inference form.
 """
@@ -35,10 +36,12 @@ def main(argv):
     ap.add_argument("metrics", nargs="+")
     ap.add_argument("--cost", nargs="*", default=[])
     ap.add_argument("--models", nargs="*", default=[])
+    ap.add_argument("--breakdown", nargs="*", default=[], help="breakdown.py's JSON per model")
     args = ap.parse_args(argv)
     runs = [json.load(open(p)) for p in args.metrics]
     costs = [json.load(open(p)) for p in args.cost]
     metas = [(p.split("/")[-1], model_meta(p)) for p in args.models]
+    breakdowns = [json.load(open(p)) for p in args.breakdown]
     out = []
     w = out.append
     w("# The shipped models\n")
@@ -111,6 +114,19 @@ def main(argv):
         secs = sum(h["seconds"] for h in r["history"])
         w(f"| {r['arch']} | {100 * f['accuracy']:.1f}% | {100 * f['grasp_accuracy']:.1f}% | {secs / 60:.0f} min |")
     w("")
+    if breakdowns:
+        pct = lambda v: f"{100 * v:.1f}%"
+        w("Reading the grasp accuracy (`breakdown.py`, all held-out views): each of its three tests on its own")
+        w("at the point the network rates best; the same rotation and width tests at the point the dataset")
+        w("rates best (an oracle for the choice of point); and how often a uniformly random rotation passes")
+        w("the 30-degree test.\n")
+        w("| model | target quality >= 0.3 | rotation within 30 deg | width within 1 cm | median rotation error | median width error | at the oracle point: rotation / width | random rotation |")
+        w("|---|---|---|---|---|---|---|---|")
+        for b in breakdowns:
+            w(f"| {b['arch']} | {pct(b['chosen_quality_ok'])} | {pct(b['chosen_rotation_ok'])} | {pct(b['chosen_width_ok'])} | "
+              f"{b['chosen_median_angle_deg']:.0f} deg | {b['chosen_median_width_error_mm']:.1f} mm | "
+              f"{pct(b['oracle_rotation_ok'])} / {pct(b['oracle_width_ok'])} | {pct(b['chance_rotation_ok'])} |")
+        w("")
     for r in runs:
         w(f"### {r['arch']}: confusion matrix (held-out views)\n")
         w(table(r["final"]["confusion"]))
@@ -132,7 +148,9 @@ def main(argv):
     w("../../.venv/bin/python export.py --checkpoint ckpt/baseline.pt --data ../../data.safetensors --out ../baseline.onnx --fixture ../../tests/data/model/baseline-parity.safetensors")
     w("../../.venv/bin/python cost.py --preset paper --json ckpt/cost-paper.json")
     w("../../.venv/bin/python cost.py --preset cpu --json ckpt/cost-cpu.json")
-    w("../../.venv/bin/python card.py ckpt/graspcaps-metrics.json ckpt/baseline-metrics.json --cost ckpt/cost-paper.json ckpt/cost-cpu.json --models ../graspcaps.onnx ../baseline.onnx > ../README.md")
+    w("../../.venv/bin/python breakdown.py --checkpoint ckpt/graspcaps.pt --data ../../data.safetensors --json ckpt/graspcaps-breakdown.json")
+    w("../../.venv/bin/python breakdown.py --checkpoint ckpt/baseline.pt --data ../../data.safetensors --json ckpt/baseline-breakdown.json")
+    w("../../.venv/bin/python card.py ckpt/graspcaps-metrics.json ckpt/baseline-metrics.json --cost ckpt/cost-paper.json ckpt/cost-cpu.json --models ../graspcaps.onnx ../baseline.onnx --breakdown ckpt/graspcaps-breakdown.json ckpt/baseline-breakdown.json > ../README.md")
     w("```")
     w("\nTraining resumes from the last checkpoint when interrupted.")
     print("\n".join(out))
