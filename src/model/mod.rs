@@ -68,7 +68,9 @@ type Plan = Arc<TypedRunnableModel>;
 pub struct Options {
     /// Keep tract's own `TopK` and `Reduce` (the baseline for [`fast`]).
     pub stock_ops: bool,
-    /// Threads for tract's matrix products; 0 = one per core, 1 = tract's single thread.
+    /// Threads a pass runs on (tract's matrix products and our ops); 0 = automatic: one per
+    /// core, except one for a pass whose largest intermediate tensor stays under
+    /// [`SMALL_PASS`] bytes; 1 = tract's single thread.
     pub threads: usize,
     /// Most clouds per forward pass (larger batches run as several equal passes); 0 = as many
     /// as keep the largest intermediate tensor of a pass within [`PASS_BUDGET`] bytes.
@@ -81,6 +83,13 @@ pub struct Options {
 /// about 380 ms as two passes of 4 (passes of 2 cost the same as of 4); the shipped `cpu`-preset
 /// model (256 KiB per cloud) stays in one pass.
 pub const PASS_BUDGET: usize = 16 << 20;
+
+/// With automatic threads, a pass whose largest intermediate tensor stays under this many bytes
+/// runs on one thread: waking the pool costs more than it saves. Measured with
+/// `examples/infer_loop.rs` (release build, 2 cores): the shipped `cpu`-preset model at batch 1
+/// (256 KiB) took 3.4 ms on one thread against 4.3-4.7 ms on two; at batch 8 (2 MiB) 21.7 ms
+/// against 19.3 ms.
+pub const SMALL_PASS: usize = 1 << 20;
 
 /// Splits `batch` clouds into the fewest passes of at most `max` (at least 1), as equal as
 /// possible: the sizes of the passes, in order.
@@ -110,7 +119,10 @@ pub struct Model {
     parsed: InferenceModel,
     plans: Mutex<HashMap<usize, Plan>>,
     options: Options,
-    executor: Executor,
+    /// The plan's thread pool, when a pass may use more than one thread.
+    pool: Option<Executor>,
+    /// Bytes of the largest intermediate tensor of a one-cloud pass.
+    largest_per_cloud: usize,
     pub meta: ModelMeta,
     /// SHA-256 of the file, naming this model in caches.
     pub sha256: String,
@@ -190,36 +202,50 @@ impl Model {
             parsed,
             plans: Mutex::new(HashMap::new()),
             options,
-            executor: match threads(options) {
-                1 => Executor::SingleThread,
-                n => Executor::multithread(n),
+            pool: match threads(options) {
+                1 => None,
+                n => Some(Executor::multithread(n)),
             },
+            largest_per_cloud: 1,
             meta,
             sha256,
             max_batch: options.max_batch,
         };
         let one = model.plan(1)?;
+        // The largest tensor a node computes (constants, the weights, excluded).
+        model.largest_per_cloud = one
+            .model()
+            .nodes()
+            .iter()
+            .flat_map(|n| &n.outputs)
+            .filter(|o| o.fact.konst.is_none())
+            .filter_map(|o| {
+                let shape = o.fact.shape.as_concrete()?;
+                Some(shape.iter().product::<usize>() * o.fact.datum_type.size_of())
+            })
+            .max()
+            .unwrap_or(1)
+            .max(1);
         if model.max_batch == 0 {
-            // The largest tensor a node computes (constants, the weights, excluded).
-            let largest = one
-                .model()
-                .nodes()
-                .iter()
-                .flat_map(|n| &n.outputs)
-                .filter(|o| o.fact.konst.is_none())
-                .filter_map(|o| {
-                    let shape = o.fact.shape.as_concrete()?;
-                    Some(shape.iter().product::<usize>() * o.fact.datum_type.size_of())
-                })
-                .max()
-                .unwrap_or(1);
-            model.max_batch = (PASS_BUDGET / largest.max(1)).max(1);
+            model.max_batch = (PASS_BUDGET / model.largest_per_cloud).max(1);
         }
         Ok(model)
     }
 
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// The executor a pass over `batch` clouds runs under ([`Options::threads`]).
+    fn executor(&self, batch: usize) -> Executor {
+        match &self.pool {
+            Some(pool)
+                if self.options.threads != 0 || batch * self.largest_per_cloud >= SMALL_PASS =>
+            {
+                pool.clone()
+            }
+            _ => Executor::SingleThread,
+        }
     }
 
     fn plan(&self, batch: usize) -> Result<Plan, ModelError> {
@@ -327,7 +353,7 @@ impl Model {
         for run in 0..=runs {
             let mut state = tract_onnx::tract_core::internal::SimpleState::new(&plan)
                 .map_err(|e| err(e.to_string()))?;
-            multithread_tract_scope(self.executor.clone(), || {
+            multithread_tract_scope(self.executor(clouds.len()), || {
                 state.run_plan_with_eval(tvec!(input.clone().into()), |ctx, st, node, inputs| {
                     let t = std::time::Instant::now();
                     let out = tract_onnx::tract_core::plan::eval(ctx, st, node, inputs);
@@ -370,7 +396,7 @@ impl Model {
         }
         let input = self.input(clouds)?;
         let plan = self.plan(batch)?;
-        let out = multithread_tract_scope(self.executor.clone(), || plan.run(tvec!(input.into())))
+        let out = multithread_tract_scope(self.executor(batch), || plan.run(tvec!(input.into())))
             .map_err(|e| err(format!("inference failed: {e}")))?;
         let view = |i: usize| -> Result<Vec<f32>, ModelError> {
             Ok(out[i]
@@ -482,5 +508,27 @@ mod tests {
                 .count();
             assert_eq!(sorted, 0, "{name}");
         }
+    }
+
+    #[test]
+    fn small_passes_run_on_one_thread_unless_threads_are_set() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/graspcaps.onnx");
+        let single = |m: &Model, batch| matches!(m.executor(batch), Executor::SingleThread);
+        let auto = Model::load(&path).unwrap();
+        // The shipped model's largest tensor per cloud: the 256 x 256 k-NN scores.
+        assert_eq!(auto.largest_per_cloud, 256 * 256 * 4);
+        assert!(single(&auto, 1));
+        assert_eq!(single(&auto, 8), threads(auto.options) == 1);
+        let two = Options {
+            threads: 2,
+            ..Options::default()
+        };
+        let two = Model::load_with(&path, two).unwrap();
+        assert!(!single(&two, 1));
+        let one = Options {
+            threads: 1,
+            ..Options::default()
+        };
+        assert!(single(&Model::load_with(&path, one).unwrap(), 8));
     }
 }
