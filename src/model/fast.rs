@@ -18,8 +18,6 @@
 //! `SelectTopk` and `GatherMax` split their rows over the executor the plan runs under (tract's
 //! thread pool, through `tract_linalg::multithread::par_chunks_mut`), as tract's own ops do.
 
-use std::cmp::Ordering;
-
 use tract_linalg::multithread::par_chunks_mut;
 use tract_onnx::prelude::*;
 use tract_onnx::tract_core::model::TypedModelPatch;
@@ -45,9 +43,10 @@ pub struct SelectTopk {
     pub sorted: bool,
 }
 
-/// Leaves in `best` (reused scratch) the `k` largest (or smallest) of `row` as (key, index),
-/// best first, ties by lower index; the key is the value, negated when `largest` is false.
-/// Comparisons are `f32::total_cmp`, so NaNs have a place in the order (as in a sort by it).
+/// Leaves in `best` (reused scratch) the `k` largest (or smallest) of `row`, best first, ties
+/// by lower index. Each entry packs a rank in its high 32 bits and the index in its low 32
+/// (`entry as u32`), so that plain integer order is the wanted order. Values compare as
+/// `f32::total_cmp` does, so NaNs have a place in the order (as in a sort by it).
 ///
 /// `hint` is where in the row the best values probably are (for a k-NN row, the point itself:
 /// the canonical point order keeps neighbours close in index). The k-th best of the 2k values
@@ -61,7 +60,7 @@ pub fn select(
     largest: bool,
     sorted: bool,
     hint: usize,
-    best: &mut Vec<(f32, u32)>,
+    best: &mut Vec<u64>,
 ) {
     best.clear();
     let n = row.len();
@@ -69,39 +68,36 @@ pub fn select(
     if k == 0 {
         return;
     }
-    let key = |v: f32| if largest { v } else { -v };
-    let order = |a: &(f32, u32), b: &(f32, u32)| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1));
+    // The rank: 0 for the best value; `order_key` made unsigned, reversed for the largest.
+    let flip = if largest { u32::MAX } else { 0 };
+    let rank = |v: f32| ((order_key(v) as u32) ^ 0x8000_0000) ^ flip;
+    let pack = |j: usize| (u64::from(rank(row[j])) << 32) | j as u64;
     let window = (2 * k).min(n);
     let start = hint.saturating_sub(k).min(n - window);
-    best.extend((start..start + window).map(|j| (key(row[j]), j as u32)));
-    best.select_nth_unstable_by(k - 1, order);
-    let threshold = best[k - 1].0;
+    best.extend((start..start + window).map(pack));
+    best.select_nth_unstable(k - 1);
+    let threshold = (best[k - 1] >> 32) as u32;
     best.clear();
-    // Few values reach the threshold, so most blocks of 16 can be passed over on their largest
-    // key; `order_key` keeps `total_cmp`'s order, and an integer max vectorises.
-    let reach = order_key(threshold);
+    // Few values reach the threshold, so most blocks of 16 can be passed over on their best
+    // rank (an integer min, which vectorises).
     const BLOCK: usize = 16;
     for (b, block) in row.chunks(BLOCK).enumerate() {
-        let top = block
-            .iter()
-            .map(|&v| order_key(key(v)))
-            .fold(i32::MIN, i32::max);
-        if top < reach {
+        let top = block.iter().map(|&v| rank(v)).fold(u32::MAX, u32::min);
+        if top > threshold {
             continue;
         }
-        for (j, &v) in block.iter().enumerate() {
-            let kv = key(v);
-            if kv.total_cmp(&threshold) != Ordering::Less {
-                best.push((kv, (b * BLOCK + j) as u32));
+        for j in b * BLOCK..b * BLOCK + block.len() {
+            if rank(row[j]) <= threshold {
+                best.push(pack(j));
             }
         }
     }
     if best.len() > k {
-        best.select_nth_unstable_by(k - 1, order);
+        best.select_nth_unstable(k - 1);
         best.truncate(k);
     }
     if sorted {
-        best.sort_unstable_by(order);
+        best.sort_unstable();
     }
 }
 
@@ -143,8 +139,8 @@ impl EvalOp for SelectTopk {
                     // Square distance matrices: row r's best are near column r.
                     let row_data = &data[row * n..(row + 1) * n];
                     select(row_data, k, self.largest, self.sorted, row % n, &mut best);
-                    for (o, (_, i)) in out.iter_mut().zip(&best) {
-                        *o = *i as i64;
+                    for (o, entry) in out.iter_mut().zip(&best) {
+                        *o = i64::from(*entry as u32);
                     }
                 }
                 Ok(())
@@ -771,11 +767,11 @@ mod tests {
                     for hint in [0, n / 2, n - 1, n + 3] {
                         let want = by_sorting(&row, k.min(n), largest);
                         select(&row, k, largest, true, hint, &mut best);
-                        let idx: Vec<u32> = best.iter().map(|(_, i)| *i).collect();
+                        let idx: Vec<u32> = best.iter().map(|e| *e as u32).collect();
                         assert_eq!(idx, want, "n {n} k {k} largest {largest} hint {hint}");
                         // Unsorted: the same set, in some order.
                         select(&row, k, largest, false, hint, &mut best);
-                        let mut idx: Vec<u32> = best.iter().map(|(_, i)| *i).collect();
+                        let mut idx: Vec<u32> = best.iter().map(|e| *e as u32).collect();
                         let mut want = want;
                         idx.sort_unstable();
                         want.sort_unstable();
