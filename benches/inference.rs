@@ -1,5 +1,5 @@
 //! GraspCaps inference with tract at batch 1 and batch 8 (the permutations of one attempt), on
-//! the parity fixture's clouds: as shipped (`model::fast` ops, matrix products on every core) and
+//! the parity fixture's clouds: as shipped (`model::fast` ops, automatic threads: one per core, one for small passes) and
 //! stock (tract's own ops, one thread, the whole batch in one pass), the baseline; stock/ours is printed as a ratio. With `GRASPCAPS_PYTHON` pointing at a Python that has
 //! onnxruntime (models/training/requirements.txt), the same model and inputs are timed with
 //! onnxruntime in the same run and tract/onnxruntime is printed as a ratio.
