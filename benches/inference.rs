@@ -31,6 +31,9 @@ fn model_path() -> PathBuf {
 }
 
 fn bench(c: &mut Criterion) {
+    // SAFETY: before this bench starts any thread of its own (criterion runs benches in turn on
+    // the main thread).
+    unsafe { graspcaps::model::keep_freed_memory() };
     let path = model_path();
     eprintln!("model: {}", path.display());
     let model = Model::load(&path).unwrap();

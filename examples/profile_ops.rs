@@ -10,6 +10,8 @@ use graspcaps::model::{Model, read_clouds};
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn main() -> anyhow::Result<()> {
+    // SAFETY: first thing in main, before any other thread.
+    unsafe { graspcaps::model::keep_freed_memory() };
     let args: Vec<String> = std::env::args().collect();
     let path = args
         .get(1)

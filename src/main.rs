@@ -564,6 +564,8 @@ fn finish(result: Result<(), String>) -> ExitCode {
 }
 
 fn main() -> ExitCode {
+    // SAFETY: first thing in main, before any other thread.
+    unsafe { graspcaps::model::keep_freed_memory() };
     let cli = Cli::parse();
     match cli.command {
         Command::Review {

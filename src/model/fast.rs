@@ -86,9 +86,10 @@ pub fn select(
         if top > threshold {
             continue;
         }
-        for j in b * BLOCK..b * BLOCK + block.len() {
-            if rank(row[j]) <= threshold {
-                best.push(pack(j));
+        for (j, &v) in (b * BLOCK..).zip(block) {
+            let r = rank(v);
+            if r <= threshold {
+                best.push((u64::from(r) << 32) | j as u64);
             }
         }
     }

@@ -91,6 +91,29 @@ pub const PASS_BUDGET: usize = 16 << 20;
 /// against 19.3 ms.
 pub const SMALL_PASS: usize = 1 << 20;
 
+/// mimalloc's `mi_option_purge_delay` (its position in mimalloc.h's `mi_option_e`; the Rust
+/// bindings name only some of the options).
+const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
+
+/// For a process whose global allocator is mimalloc: keep freed memory for reuse instead of
+/// handing it back to the OS after mimalloc's default 10 ms, so the large tensors of the next
+/// forward pass land on pages already mapped (no fresh page faults, which the kernel zeroes). Peak
+/// memory is unchanged; it is just not returned while the process runs. Measured with
+/// `examples/infer_loop.rs` (release, 2 cores, builds with and without it, interleaved): a
+/// paper-size batch of 8 took about 590 page faults instead of 2,400-7,800 and 159-165 ms
+/// instead of 163-179 ms; the shipped model at batch 1, 3.06-3.19 ms against 3.15-3.25 ms.
+/// Harmless under another allocator (it sets an option of a
+/// library that is then unused).
+///
+/// # Safety
+/// mimalloc's option setters are not thread safe: call this first thing in `main`, before any
+/// other thread runs.
+pub unsafe fn keep_freed_memory() {
+    // SAFETY: the caller guarantees no other thread reads mimalloc's options meanwhile; -1 is
+    // a valid purge delay ("never purge", mimalloc.h).
+    unsafe { libmimalloc_sys::mi_option_set(MI_OPTION_PURGE_DELAY, -1) };
+}
+
 /// Splits `batch` clouds into the fewest passes of at most `max` (at least 1), as equal as
 /// possible: the sizes of the passes, in order.
 pub fn passes(batch: usize, max: usize) -> Vec<usize> {
