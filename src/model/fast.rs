@@ -499,8 +499,8 @@ fn keep_concats_whole(model: &mut TypedModel) -> TractResult<usize> {
 
 /// Whether the values at `outlet` reach only the indices input of a [`GatherMax`] whose runs
 /// are `k` long, through ops that keep the row-major order of the elements and do not vary
-/// along the last axis: reshapes, and adding a tensor whose last axis has length 1 (the DGCNN's
-/// per-cloud row offsets). Then a permutation within each run of `k` is a permutation within
+/// along the runs: reshapes, and adding, while the last axis is still the run of k, a tensor
+/// whose last axis has length 1 (the DGCNN's per-cloud row offsets). Then a permutation within each run of `k` is a permutation within
 /// one max, which does not change it.
 fn only_a_max_reads(model: &TypedModel, outlet: OutletId, k: usize) -> TractResult<bool> {
     let successors = model.outlet_successors(outlet);
@@ -523,8 +523,12 @@ fn only_a_max_reads(model: &TypedModel, outlet: OutletId, k: usize) -> TractResu
         .is_some_and(|b| b.0.name() == "Add")
         && node.inputs.len() == 2
         && {
+            // The runs of k must be the rows of the last axis here (no reshape before has cut
+            // them), and the other operand constant along it.
+            let ours = model.outlet_fact(outlet)?;
             let other = model.outlet_fact(node.inputs[1 - inlet.slot])?;
-            other.rank() == 0 || other.shape.last() == Some(&1.to_dim())
+            ours.shape.last() == Some(&k.to_dim())
+                && (other.rank() == 0 || other.shape.last() == Some(&1.to_dim()))
         };
     if !(keeps_order || flat_along_k) || node.outputs.len() != 1 {
         return Ok(false);
