@@ -118,6 +118,40 @@ pub fn point_targets(points_m: &[Vector], grasps: &[Grasp]) -> (Vec<[f32; 4]>, V
     (quats, quality, width)
 }
 
+/// One rendered view of an object alone on the table: the scene, and the object's points and
+/// normals as the rig camera sees them (base frame).
+pub struct View {
+    pub scene: scene::Scene,
+    pub points: Vec<Vector>,
+    pub normals: Vec<Vector>,
+}
+
+/// The random stream of sample `index`.
+pub fn sample_rng(spec: &Spec, index: usize) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(spec.seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ index as u64)
+}
+
+/// Drops `object` on the table and renders it with the rig camera; `None` when the camera sees
+/// fewer than 30 of its points (the sample then tries again from where the stream is).
+pub fn render_view(
+    object: &Arc<ObjectModel>,
+    rng: &mut ChaCha8Rng,
+) -> Result<Option<View>, String> {
+    let cam = Camera::rig();
+    let s = scene::isolated(Arc::clone(object), rng)?;
+    let rect = camera::object_rect(&s, &cam, 0, 4);
+    let frame = camera::render_rect(&s, &cam, rect, Some(rng.random()));
+    let (points, normals) = camera::object_points(&frame, &cam, 0);
+    Ok((points.len() >= 30).then_some(View {
+        scene: s,
+        points,
+        normals,
+    }))
+}
+
+/// How many views a sample may render before it gives up on an object.
+pub const VIEW_TRIES: usize = 10;
+
 /// Generates sample `index` (of class `label`) from `object`.
 pub fn sample(
     objects: &[Arc<ObjectModel>],
@@ -127,18 +161,17 @@ pub fn sample(
     spec: &Spec,
     index: usize,
 ) -> Result<Sample, String> {
-    let mut rng =
-        ChaCha8Rng::seed_from_u64(spec.seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ index as u64);
-    let cam = Camera::rig();
+    let mut rng = sample_rng(spec, index);
     let gripper = Gripper::default();
-    for _attempt in 0..10 {
-        let s = scene::isolated(Arc::clone(&objects[object]), &mut rng)?;
-        let rect = camera::object_rect(&s, &cam, 0, 4);
-        let frame = camera::render_rect(&s, &cam, rect, Some(rng.random()));
-        let (pts, normals) = camera::object_points(&frame, &cam, 0);
-        if pts.len() < 30 {
+    for _attempt in 0..VIEW_TRIES {
+        let Some(View {
+            scene: s,
+            points: pts,
+            normals,
+        }) = render_view(&objects[object], &mut rng)?
+        else {
             continue;
-        }
+        };
         let raw: Vec<[f32; 3]> = pts.iter().map(|p| [p.x, p.y, p.z]).collect();
         let prep = prepare::prepare(&raw, &mut rng)?;
         let sampled: Vec<Vector> = prep.source.iter().map(|i| pts[*i]).collect();
@@ -179,7 +212,7 @@ pub fn sample(
         });
     }
     Err(format!(
-        "object {}: no view with enough points in 10 tries",
+        "object {}: no view with enough points in {VIEW_TRIES} tries",
         objects[object].id
     ))
 }

@@ -5,6 +5,7 @@
 //! - [`info`]: what a log holds, for `graspcaps info`.
 
 pub mod dataset;
+pub mod evaluate;
 pub mod grasp;
 pub mod info;
 pub mod log;

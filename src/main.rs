@@ -135,6 +135,26 @@ enum Command {
         model: Option<PathBuf>,
     },
     /// Generate the simulated-annealing grasp dataset the model is trained on.
+    /// Simulated grasp success of a model on held-out views of the dataset: the replay's grasp
+    /// pipeline on each view, its grasp scored on the true scene with the dataset's grasp
+    /// quality, against two references without the model (docs/model.md).
+    Evaluate {
+        /// The ONNX model (default: the bundled models/graspcaps.onnx).
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// The dataset's seed (the shipped models were trained on seed 1).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Held-out views, evenly spaced over the test split.
+        #[arg(long, default_value_t = 64)]
+        views: usize,
+        /// Permutations of 1024 points per view (majority vote).
+        #[arg(long, default_value_t = 8)]
+        permutations: usize,
+        /// Print the evaluation, every view included, as JSON.
+        #[arg(long)]
+        json: bool,
+    },
     Dataset {
         /// Output file (safetensors).
         #[arg(long)]
@@ -186,6 +206,36 @@ fn objects(
         objects.extend(graspcaps::sim::objects::load_catalog(c)?);
     }
     Ok(objects)
+}
+
+fn evaluate(
+    model: Option<PathBuf>,
+    seed: u64,
+    views: usize,
+    permutations: usize,
+    json: bool,
+) -> Result<(), String> {
+    let path = model.unwrap_or_else(default_model);
+    let model = graspcaps::model::Model::load(&path).map_err(|e| e.to_string())?;
+    let objects = objects(None)?;
+    let spec = graspcaps::dataset::Spec {
+        seed,
+        ..Default::default()
+    };
+    let settings = graspcaps::grasp::Settings {
+        permutations,
+        ..Default::default()
+    };
+    let e = graspcaps::evaluate::evaluate(&model, &objects, &spec, views, &settings)?;
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&e).map_err(|e| e.to_string())?
+        );
+    } else {
+        print!("{}", e.text());
+    }
+    Ok(())
 }
 
 fn dataset(
@@ -612,6 +662,13 @@ fn main() -> ExitCode {
             catalog,
             model,
         } => finish(simulate(scenario, attempts, seed, out, catalog, model)),
+        Command::Evaluate {
+            model,
+            seed,
+            views,
+            permutations,
+            json,
+        } => finish(evaluate(model, seed, views, permutations, json)),
         Command::Dataset {
             out,
             seed,

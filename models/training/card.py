@@ -3,7 +3,8 @@ comes from the held-out evaluation train.py recorded.
 
     python card.py logs/graspcaps-metrics.json logs/baseline-metrics.json \
         --cost logs/cost-paper.json logs/cost-cpu.json --models ../graspcaps.onnx ../baseline.onnx \
-        --breakdown logs/graspcaps-breakdown.json logs/baseline-breakdown.json > ../README.md
+        --breakdown logs/graspcaps-breakdown.json logs/baseline-breakdown.json \
+        --evaluate logs/graspcaps-evaluate.json logs/baseline-evaluate.json > ../README.md
 
 The cost files come from cost.py; the models' metadata gives the check of their inference form.
 """
@@ -37,11 +38,13 @@ def main(argv):
     ap.add_argument("--cost", nargs="*", default=[])
     ap.add_argument("--models", nargs="*", default=[])
     ap.add_argument("--breakdown", nargs="*", default=[], help="breakdown.py's JSON per model")
+    ap.add_argument("--evaluate", nargs="*", default=[], help="`graspcaps evaluate --json` per model")
     args = ap.parse_args(argv)
     runs = [json.load(open(p)) for p in args.metrics]
     costs = [json.load(open(p)) for p in args.cost]
     metas = [(p.split("/")[-1], model_meta(p)) for p in args.models]
     breakdowns = [json.load(open(p)) for p in args.breakdown]
+    evaluations = [json.load(open(p)) for p in args.evaluate]
     out = []
     w = out.append
     w("# The shipped models\n")
@@ -127,6 +130,20 @@ def main(argv):
               f"{b['chosen_median_angle_deg']:.0f} deg | {b['chosen_median_width_error_mm']:.1f} mm | "
               f"{pct(b['oracle_rotation_ok'])} / {pct(b['oracle_width_ok'])} | {pct(b['chance_rotation_ok'])} |")
         w("")
+    if evaluations:
+        w("### Simulated grasp success\n")
+        w("`graspcaps evaluate` (docs/model.md) runs the replay's whole pipeline (8 permutations, vote,")
+        w("smoothing, collision fallback) on held-out views rendered again from the dataset's seed, and scores")
+        w("the chosen grasp on the true scene with the dataset's grasp quality (the annealer's fitness over its")
+        w("maximum; 0 when the gripper collides). Success: quality at least 0.3. The references use the same")
+        w("views: the annealer's starting guess, and an annealed grasp, each at a random object point.\n")
+        w("| model | views | class accuracy | model: success / mean quality | annealer's start: success / mean | annealed: success / mean |")
+        w("|---|---|---|---|---|---|")
+        for e in evaluations:
+            arch = e["model"].split("/")[-1]
+            r = lambda k: f"{100 * e[k]['success']:.1f}% / {e[k]['mean_quality']:.3f}"
+            w(f"| {arch} | {len(e['views'])} | {100 * e['class_accuracy']:.1f}% | {r('model_rate')} | {r('guess_rate')} | {r('annealed_rate')} |")
+        w("")
     for r in runs:
         w(f"### {r['arch']}: confusion matrix (held-out views)\n")
         w(table(r["final"]["confusion"]))
@@ -150,7 +167,9 @@ def main(argv):
     w("../../.venv/bin/python cost.py --preset cpu --json ckpt/cost-cpu.json")
     w("../../.venv/bin/python breakdown.py --checkpoint ckpt/graspcaps.pt --data ../../data.safetensors --json ckpt/graspcaps-breakdown.json")
     w("../../.venv/bin/python breakdown.py --checkpoint ckpt/baseline.pt --data ../../data.safetensors --json ckpt/baseline-breakdown.json")
-    w("../../.venv/bin/python card.py ckpt/graspcaps-metrics.json ckpt/baseline-metrics.json --cost ckpt/cost-paper.json ckpt/cost-cpu.json --models ../graspcaps.onnx ../baseline.onnx --breakdown ckpt/graspcaps-breakdown.json ckpt/baseline-breakdown.json > ../README.md")
+    w("(cd ../.. && cargo run --release -- evaluate --model models/graspcaps.onnx --views 256 --json) > ckpt/graspcaps-evaluate.json")
+    w("(cd ../.. && cargo run --release -- evaluate --model models/baseline.onnx --views 256 --json) > ckpt/baseline-evaluate.json")
+    w("../../.venv/bin/python card.py ckpt/graspcaps-metrics.json ckpt/baseline-metrics.json --cost ckpt/cost-paper.json ckpt/cost-cpu.json --models ../graspcaps.onnx ../baseline.onnx --breakdown ckpt/graspcaps-breakdown.json ckpt/baseline-breakdown.json --evaluate ckpt/graspcaps-evaluate.json ckpt/baseline-evaluate.json > ../README.md")
     w("```")
     w("\nTraining resumes from the last checkpoint when interrupted.")
     print("\n".join(out))

@@ -67,6 +67,9 @@ pub struct Inference {
     #[serde(skip)]
     pub fitness: Vec<f32>,
     pub grasp: Option<ChosenGrasp>,
+    /// The object point the grasp was chosen at (base frame).
+    #[serde(skip)]
+    pub grasp_point: Option<[f32; 3]>,
     /// Why there is no grasp, when there is none.
     pub no_grasp: Option<String>,
 }
@@ -204,6 +207,7 @@ pub fn infer(
     let gripper = Gripper::default();
     let obstacles = voxel_subsample(scene, 0.004);
     let mut grasp = None;
+    let mut grasp_point = None;
     for (rank, &k) in order.iter().take(settings.max_candidates).enumerate() {
         let (_, q, width) = best[seen[k]].expect("seen points have a grasp");
         let rotation = Rotation::from_xyzw(q[0], q[1], q[2], q[3]).normalize();
@@ -229,6 +233,7 @@ pub fn infer(
                 frame: frame.to_string(),
                 fallback_rank: rank,
             });
+            grasp_point = Some(p);
             break;
         }
     }
@@ -244,6 +249,7 @@ pub fn infer(
         points,
         fitness,
         grasp,
+        grasp_point,
         no_grasp,
     })
 }

@@ -210,6 +210,48 @@ pub fn place_with(
         })
 }
 
+/// A grasp at grasp point `position`: its executable origin (`None` when it collides at every
+/// insertion depth) and its fitness (`f32::MIN` then).
+#[allow(clippy::too_many_arguments)]
+pub fn score(
+    g: &Gripper,
+    scene: &Scene,
+    ignore: &[usize],
+    cloud: &ObjectCloud,
+    position: Vector,
+    rotation: Rotation,
+    width: f32,
+    w: &Weights,
+) -> (Option<Vector>, f32) {
+    match place(g, scene, ignore, position, rotation, width) {
+        Some(pose) => {
+            let mut f = factors(g, cloud, pose.translation, rotation, width);
+            f.centre = (-(position - cloud.centre).length() / CENTRE_SCALE).exp();
+            (Some(pose.translation), f.fitness(w))
+        }
+        None => (None, f32::MIN),
+    }
+}
+
+/// [`score`] as the dataset's quality: the fitness over [`max_fitness`], clamped to [0, 1]; 0
+/// for a grasp that collides at every depth.
+#[allow(clippy::too_many_arguments)]
+pub fn quality(
+    g: &Gripper,
+    scene: &Scene,
+    ignore: &[usize],
+    cloud: &ObjectCloud,
+    position: Vector,
+    rotation: Rotation,
+    width: f32,
+    w: &Weights,
+) -> f32 {
+    match score(g, scene, ignore, cloud, position, rotation, width, w) {
+        (Some(_), fit) => (fit / max_fitness(w)).clamp(0.0, 1.0),
+        (None, _) => 0.0,
+    }
+}
+
 /// Anneals one grasp at grasp point `position`. `scene` and `ignore` give what the gripper must not
 /// touch (the table always).
 #[allow(clippy::too_many_arguments)]
@@ -223,17 +265,8 @@ pub fn anneal(
     w: &Weights,
     rng: &mut impl Rng,
 ) -> Option<Grasp> {
-    // A state's executable origin (None when colliding at every depth) and its fitness.
-    let evaluate = |rot: Rotation, width: f32| -> (Option<Vector>, f32) {
-        match place(g, scene, ignore, position, rot, width) {
-            Some(pose) => {
-                let mut f = factors(g, cloud, pose.translation, rot, width);
-                f.centre = (-(position - cloud.centre).length() / CENTRE_SCALE).exp();
-                (Some(pose.translation), f.fitness(w))
-            }
-            None => (None, f32::MIN),
-        }
-    };
+    let evaluate =
+        |rot: Rotation, width: f32| score(g, scene, ignore, cloud, position, rot, width, w);
     let mut rot = start_rotation(position, rng);
     let mut width = rng.random_range(0.5 * g.max_opening..=g.max_opening);
     let (mut origin, mut fit) = evaluate(rot, width);
