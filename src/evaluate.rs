@@ -199,6 +199,9 @@ pub fn evaluate(
     count: usize,
     settings: &grasp::Settings,
 ) -> Result<Evaluation, String> {
+    if count == 0 {
+        return Err("no views to evaluate (--views 0)".into());
+    }
     let samples = held_out(objects, spec, count)?;
     if samples.is_empty() {
         return Err("the dataset plan has no held-out views".into());

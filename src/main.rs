@@ -134,7 +134,6 @@ enum Command {
         #[arg(long)]
         model: Option<PathBuf>,
     },
-    /// Generate the simulated-annealing grasp dataset the model is trained on.
     /// Simulated grasp success of a model on held-out views of the dataset: the replay's grasp
     /// pipeline on each view, its grasp scored on the true scene with the dataset's grasp
     /// quality, against two references without the model (docs/model.md).
@@ -155,6 +154,7 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Generate the simulated-annealing grasp dataset the model is trained on.
     Dataset {
         /// Output file (safetensors).
         #[arg(long)]
