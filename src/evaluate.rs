@@ -192,12 +192,14 @@ fn view(
 /// passes and the renderer use the cores themselves, and a pass must not run inside another
 /// pool's job (tract keeps matrix-product scratch space per thread, and a thread waiting on
 /// tract's pool would pick up the next view's pass).
+/// `progress` is called after each view.
 pub fn evaluate(
     model: &Model,
     objects: &[Arc<ObjectModel>],
     spec: &Spec,
     count: usize,
     settings: &grasp::Settings,
+    progress: &dyn Fn(),
 ) -> Result<Evaluation, String> {
     if count == 0 {
         return Err("no views to evaluate (--views 0)".into());
@@ -208,7 +210,11 @@ pub fn evaluate(
     }
     let views = samples
         .iter()
-        .map(|s| view(model, objects, spec, *s, settings))
+        .map(|s| {
+            let v = view(model, objects, spec, *s, settings);
+            progress();
+            v
+        })
         .collect::<Result<Vec<_>, _>>()?;
     let n = views.len() as f64;
     Ok(Evaluation {

@@ -208,6 +208,16 @@ fn objects(
     Ok(objects)
 }
 
+/// A progress bar over `n` views, on stderr.
+fn views_bar(n: usize) -> indicatif::ProgressBar {
+    indicatif::ProgressBar::new(n as u64).with_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} views, {eta} left",
+        )
+        .expect("template"),
+    )
+}
+
 fn evaluate(
     model: Option<PathBuf>,
     seed: u64,
@@ -226,7 +236,11 @@ fn evaluate(
         permutations,
         ..Default::default()
     };
-    let e = graspcaps::evaluate::evaluate(&model, &objects, &spec, views, &settings)?;
+    let bar = views_bar(views);
+    let e =
+        graspcaps::evaluate::evaluate(&model, &objects, &spec, views, &settings, &|| bar.inc(1));
+    bar.finish_and_clear();
+    let e = e?;
     if json {
         println!(
             "{}",
@@ -259,12 +273,7 @@ fn dataset(
         ..Default::default()
     };
     let total = per_class * graspcaps::sim::objects::CLASSES.len();
-    let bar = indicatif::ProgressBar::new(total as u64).with_style(
-        indicatif::ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:40}] {pos}/{len} views, {eta} left",
-        )
-        .expect("template"),
-    );
+    let bar = views_bar(total);
     let start = std::time::Instant::now();
     let samples = dataset::generate(&objects, &spec, &|| bar.inc(1))?;
     bar.finish_and_clear();
