@@ -133,10 +133,7 @@ pub fn sample_rng(spec: &Spec, index: usize) -> ChaCha8Rng {
 
 /// Drops `object` on the table and renders it with the rig camera; `None` when the camera sees
 /// fewer than 30 of its points (the sample then tries again from where the stream is).
-pub fn render_view(
-    object: &Arc<ObjectModel>,
-    rng: &mut ChaCha8Rng,
-) -> Result<Option<View>, String> {
+fn render_view(object: &Arc<ObjectModel>, rng: &mut ChaCha8Rng) -> Result<Option<View>, String> {
     let cam = Camera::rig();
     let s = scene::isolated(Arc::clone(object), rng)?;
     let rect = camera::object_rect(&s, &cam, 0, 4);
@@ -152,6 +149,19 @@ pub fn render_view(
 /// How many views a sample may render before it gives up on an object.
 pub const VIEW_TRIES: usize = 10;
 
+/// The first of up to [`VIEW_TRIES`] renders ([`render_view`]) that sees enough of `object`.
+pub fn first_view(object: &Arc<ObjectModel>, rng: &mut ChaCha8Rng) -> Result<View, String> {
+    for _ in 0..VIEW_TRIES {
+        if let Some(v) = render_view(object, rng)? {
+            return Ok(v);
+        }
+    }
+    Err(format!(
+        "object {}: no view with enough points in {VIEW_TRIES} tries",
+        object.id
+    ))
+}
+
 /// Generates sample `index` (of class `label`) from `object`.
 pub fn sample(
     objects: &[Arc<ObjectModel>],
@@ -163,58 +173,49 @@ pub fn sample(
 ) -> Result<Sample, String> {
     let mut rng = sample_rng(spec, index);
     let gripper = Gripper::default();
-    for _attempt in 0..VIEW_TRIES {
-        let Some(View {
-            scene: s,
-            points: pts,
-            normals,
-        }) = render_view(&objects[object], &mut rng)?
-        else {
-            continue;
-        };
-        let raw: Vec<[f32; 3]> = pts.iter().map(|p| [p.x, p.y, p.z]).collect();
-        let prep = prepare::prepare(&raw, &mut rng)?;
-        let sampled: Vec<Vector> = prep.source.iter().map(|i| pts[*i]).collect();
-        let sampled_normals: Vec<Vector> = prep.source.iter().map(|i| normals[*i]).collect();
-        let centre = sampled.iter().copied().sum::<Vector>() / sampled.len() as f32;
-        let cloud = ObjectCloud {
-            points: &sampled,
-            normals: &sampled_normals,
-            centre,
-        };
-        let grasps: Vec<Grasp> = (0..spec.grasps_per_view)
-            .filter_map(|_| {
-                let p = sampled[rng.random_range(0..sampled.len())];
-                annealing::anneal(
-                    &gripper,
-                    &s,
-                    &[],
-                    &cloud,
-                    p,
-                    &spec.annealing,
-                    &WEIGHTS,
-                    &mut rng,
-                )
-            })
-            .collect();
-        let (quaternion, quality, width) = point_targets(&sampled, &grasps);
-        return Ok(Sample {
-            points: prep.points,
-            label,
-            object,
-            test,
-            quaternion,
-            quality,
-            width,
-            centre: prep.centre,
-            scale: prep.scale,
-            grasps_found: grasps.len(),
-        });
-    }
-    Err(format!(
-        "object {}: no view with enough points in {VIEW_TRIES} tries",
-        objects[object].id
-    ))
+    let View {
+        scene: s,
+        points: pts,
+        normals,
+    } = first_view(&objects[object], &mut rng)?;
+    let raw: Vec<[f32; 3]> = pts.iter().map(|p| [p.x, p.y, p.z]).collect();
+    let prep = prepare::prepare(&raw, &mut rng)?;
+    let sampled: Vec<Vector> = prep.source.iter().map(|i| pts[*i]).collect();
+    let sampled_normals: Vec<Vector> = prep.source.iter().map(|i| normals[*i]).collect();
+    let centre = sampled.iter().copied().sum::<Vector>() / sampled.len() as f32;
+    let cloud = ObjectCloud {
+        points: &sampled,
+        normals: &sampled_normals,
+        centre,
+    };
+    let grasps: Vec<Grasp> = (0..spec.grasps_per_view)
+        .filter_map(|_| {
+            let p = sampled[rng.random_range(0..sampled.len())];
+            annealing::anneal(
+                &gripper,
+                &s,
+                &[],
+                &cloud,
+                p,
+                &spec.annealing,
+                &WEIGHTS,
+                &mut rng,
+            )
+        })
+        .collect();
+    let (quaternion, quality, width) = point_targets(&sampled, &grasps);
+    Ok(Sample {
+        points: prep.points,
+        label,
+        object,
+        test,
+        quaternion,
+        quality,
+        width,
+        centre: prep.centre,
+        scale: prep.scale,
+        grasps_found: grasps.len(),
+    })
 }
 
 /// The (object, label, test) of every sample: classes balanced, each class's samples split

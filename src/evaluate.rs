@@ -1,13 +1,13 @@
 //! Simulated grasp success of a model on held-out views of the dataset: the whole grasp
 //! pipeline a replay runs ([`grasp::infer`]: permutations, vote, smoothing, collision fallback)
 //! on each view's object points, its chosen grasp then scored on the true scene with the
-//! dataset's own grasp quality ([`annealing::quality`], the fitness the annealer maximises,
-//! 0 when the gripper collides at every insertion depth).
+//! dataset's own grasp quality ([`annealing::score`] as [`annealing::quality`], the fitness the
+//! annealer maximises, 0 when the gripper collides at every insertion depth).
 //!
 //! Two references are scored on the same views and points: the annealer's starting guess at a
 //! random object point (what one gets without a model), and an annealed grasp at a random
 //! object point (how the dataset's targets were made). The views are regenerated from the
-//! dataset's seed and sample index ([`dataset::render_view`]), so they are the very views of
+//! dataset's seed and sample index ([`dataset::first_view`]), so they are the very views of
 //! its test split.
 
 use std::sync::Arc;
@@ -79,41 +79,30 @@ fn rate(q: impl Iterator<Item = f32>) -> Rate {
     }
 }
 
-/// `count` held-out sample indices of `spec`, evenly spaced over its test split.
-pub fn held_out(
-    objects: &[Arc<ObjectModel>],
-    spec: &Spec,
-    count: usize,
-) -> Result<Vec<usize>, String> {
-    let plan = dataset::plan(objects, spec)?;
+/// The dataset plan's entry of one sample: (object, label, test).
+type Planned = (usize, usize, bool);
+
+/// `count` held-out sample indices of a dataset plan, evenly spaced over its test split.
+pub fn held_out(plan: &[Planned], count: usize) -> Vec<usize> {
     let test: Vec<usize> = (0..plan.len()).filter(|i| plan[*i].2).collect();
     let count = count.min(test.len());
-    Ok((0..count)
+    (0..count)
         .map(|i| test[i * test.len() / count.max(1)])
-        .collect())
+        .collect()
 }
 
-/// Scores one view (see the module doc).
+/// Scores one view (see the module doc): sample `sample`, planned as `(object, label, _)`.
 fn view(
     model: &Model,
     objects: &[Arc<ObjectModel>],
     spec: &Spec,
     sample: usize,
+    (object, label, _): Planned,
     settings: &grasp::Settings,
 ) -> Result<ViewResult, String> {
-    let plan = dataset::plan(objects, spec)?;
-    let (object, label, _) = *plan
-        .get(sample)
-        .ok_or_else(|| format!("sample {sample} is not in the dataset plan"))?;
     let mut rng = dataset::sample_rng(spec, sample);
-    let mut seen = None;
-    for _ in 0..dataset::VIEW_TRIES {
-        if let Some(v) = dataset::render_view(&objects[object], &mut rng)? {
-            seen = Some(v);
-            break;
-        }
-    }
-    let v = seen.ok_or_else(|| format!("sample {sample}: no view with enough points"))?;
+    let v = dataset::first_view(&objects[object], &mut rng)
+        .map_err(|e| format!("sample {sample}: {e}"))?;
     let centre = v.points.iter().copied().sum::<Vector>() / v.points.len() as f32;
     let cloud = ObjectCloud {
         points: &v.points,
@@ -121,17 +110,18 @@ fn view(
         centre,
     };
     let gripper = Gripper::default();
-    let quality = |point: Vector, rotation: Rotation, width: f32| {
-        annealing::quality(
-            &gripper,
-            &v.scene,
-            &[],
-            &cloud,
-            point,
-            rotation,
-            width,
-            &WEIGHTS,
-        )
+    let quality = |point: Vector, rotation: Rotation, width: f32| match annealing::score(
+        &gripper,
+        &v.scene,
+        &[],
+        &cloud,
+        point,
+        rotation,
+        width,
+        &WEIGHTS,
+    ) {
+        (Some(_), fitness) => annealing::quality(fitness, &WEIGHTS),
+        (None, _) => 0.0,
     };
     let points: Vec<[f32; 3]> = v.points.iter().map(|p| [p.x, p.y, p.z]).collect();
     let table = Plane {
@@ -204,14 +194,15 @@ pub fn evaluate(
     if count == 0 {
         return Err("no views to evaluate (--views 0)".into());
     }
-    let samples = held_out(objects, spec, count)?;
+    let plan = dataset::plan(objects, spec)?;
+    let samples = held_out(&plan, count);
     if samples.is_empty() {
         return Err("the dataset plan has no held-out views".into());
     }
     let views = samples
         .iter()
         .map(|s| {
-            let v = view(model, objects, spec, *s, settings);
+            let v = view(model, objects, spec, *s, plan[*s], settings);
             progress();
             v
         })
@@ -278,7 +269,7 @@ mod tests {
         let objects = crate::sim::objects::builtin_catalog();
         let spec = Spec::default();
         let plan = dataset::plan(&objects, &spec).unwrap();
-        let picked = held_out(&objects, &spec, 16).unwrap();
+        let picked = held_out(&plan, 16);
         assert_eq!(picked.len(), 16);
         assert!(picked.iter().all(|i| plan[*i].2), "all from the test split");
         let classes: std::collections::HashSet<usize> = picked.iter().map(|i| plan[*i].1).collect();
@@ -293,13 +284,11 @@ mod tests {
             ..Spec::default()
         };
         let plan = dataset::plan(&objects, &spec).unwrap();
-        let sample = held_out(&objects, &spec, 3).unwrap()[1];
+        let sample = held_out(&plan, 3)[1];
         let (object, label, test) = plan[sample];
         let written = dataset::sample(&objects, object, label, test, &spec, sample).unwrap();
         let mut rng = dataset::sample_rng(&spec, sample);
-        let v = dataset::render_view(&objects[object], &mut rng)
-            .unwrap()
-            .unwrap();
+        let v = dataset::first_view(&objects[object], &mut rng).unwrap();
         let raw: Vec<[f32; 3]> = v.points.iter().map(|p| [p.x, p.y, p.z]).collect();
         let prep = crate::perception::prepare::prepare(&raw, &mut rng).unwrap();
         assert_eq!(prep.points, written.points);

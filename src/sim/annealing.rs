@@ -233,23 +233,9 @@ pub fn score(
     }
 }
 
-/// [`score`] as the dataset's quality: the fitness over [`max_fitness`], clamped to [0, 1]; 0
-/// for a grasp that collides at every depth.
-#[allow(clippy::too_many_arguments)]
-pub fn quality(
-    g: &Gripper,
-    scene: &Scene,
-    ignore: &[usize],
-    cloud: &ObjectCloud,
-    position: Vector,
-    rotation: Rotation,
-    width: f32,
-    w: &Weights,
-) -> f32 {
-    match score(g, scene, ignore, cloud, position, rotation, width, w) {
-        (Some(_), fit) => (fit / max_fitness(w)).clamp(0.0, 1.0),
-        (None, _) => 0.0,
-    }
+/// A fitness as the dataset's quality: over [`max_fitness`], clamped to [0, 1].
+pub fn quality(fitness: f32, w: &Weights) -> f32 {
+    (fitness / max_fitness(w)).clamp(0.0, 1.0)
 }
 
 /// Anneals one grasp at grasp point `position`. `scene` and `ignore` give what the gripper must not
@@ -301,7 +287,7 @@ pub fn anneal(
         position: origin,
         rotation,
         width,
-        quality: (fit / max_fitness(w)).clamp(0.0, 1.0),
+        quality: quality(fit, w),
     })
 }
 
