@@ -259,6 +259,14 @@ impl Model {
         &self.path
     }
 
+    /// An error about this model's file.
+    fn error(&self, problem: String) -> ModelError {
+        ModelError {
+            path: self.path.clone(),
+            problem,
+        }
+    }
+
     /// The executor a pass over `batch` clouds runs under ([`Options::threads`]).
     fn executor(&self, batch: usize) -> Executor {
         match &self.pool {
@@ -275,10 +283,6 @@ impl Model {
         if let Some(p) = self.plans.lock().expect("plan cache").get(&batch) {
             return Ok(Arc::clone(p));
         }
-        let err = |p: String| ModelError {
-            path: self.path.clone(),
-            problem: p,
-        };
         let typed = self
             .parsed
             .clone()
@@ -292,23 +296,25 @@ impl Model {
                 }
             })
             .map_err(|e| {
-                err(format!(
+                self.error(format!(
                     "model does not accept points [{batch}, {POINTS}, 3]: {e:#}"
                 ))
             })?;
         let outputs = typed
             .output_outlets()
-            .map_err(|e| err(e.to_string()))?
+            .map_err(|e| self.error(e.to_string()))?
             .to_vec();
         if outputs.len() != OUTPUTS.len() {
-            return Err(err(format!(
+            return Err(self.error(format!(
                 "model has {} outputs, expected {}",
                 outputs.len(),
                 OUTPUTS.len()
             )));
         }
         for (outlet, (name, last)) in outputs.iter().zip(OUTPUTS) {
-            let fact = typed.outlet_fact(*outlet).map_err(|e| err(e.to_string()))?;
+            let fact = typed
+                .outlet_fact(*outlet)
+                .map_err(|e| self.error(e.to_string()))?;
             let shape: Vec<Option<usize>> = fact.shape.iter().map(|d| d.to_usize().ok()).collect();
             let expected: Vec<Option<usize>> = match name {
                 "scores" => vec![Some(batch), Some(self.meta.classes.len())],
@@ -316,12 +322,14 @@ impl Model {
                 _ => vec![Some(batch), Some(POINTS), Some(last)],
             };
             if shape != expected {
-                return Err(err(format!(
+                return Err(self.error(format!(
                     "output {name} has shape {shape:?}, expected {expected:?}"
                 )));
             }
         }
-        let plan = typed.into_runnable().map_err(|e| err(e.to_string()))?;
+        let plan = typed
+            .into_runnable()
+            .map_err(|e| self.error(e.to_string()))?;
         self.plans
             .lock()
             .expect("plan cache")
@@ -344,18 +352,14 @@ impl Model {
 
     /// The input tensor `points [clouds, POINTS, 3]`; every cloud must have [`POINTS`] points.
     fn input(&self, clouds: &[Vec<[f32; 3]>]) -> Result<Tensor, ModelError> {
-        let err = |p: String| ModelError {
-            path: self.path.clone(),
-            problem: p,
-        };
         if let Some(c) = clouds.iter().find(|c| c.len() != POINTS) {
-            return Err(err(format!(
+            return Err(self.error(format!(
                 "a cloud has {} points, the model takes {POINTS}",
                 c.len()
             )));
         }
         let flat: Vec<f32> = clouds.iter().flatten().flatten().copied().collect();
-        Tensor::from_shape(&[clouds.len(), POINTS, 3], &flat).map_err(|e| err(e.to_string()))
+        Tensor::from_shape(&[clouds.len(), POINTS, 3], &flat).map_err(|e| self.error(e.to_string()))
     }
 
     /// Times every node of the plan for one pass over `clouds`, summed over `runs` passes (after
@@ -366,16 +370,12 @@ impl Model {
         clouds: &[Vec<[f32; 3]>],
         runs: usize,
     ) -> Result<Vec<NodeTime>, ModelError> {
-        let err = |p: String| ModelError {
-            path: self.path.clone(),
-            problem: p,
-        };
         let input = self.input(clouds)?;
         let plan = self.plan(clouds.len())?;
         let mut times = vec![std::time::Duration::ZERO; plan.model().nodes().len()];
         for run in 0..=runs {
             let mut state = tract_onnx::tract_core::internal::SimpleState::new(&plan)
-                .map_err(|e| err(e.to_string()))?;
+                .map_err(|e| self.error(e.to_string()))?;
             multithread_tract_scope(self.executor(clouds.len()), || {
                 state.run_plan_with_eval(tvec!(input.clone().into()), |ctx, st, node, inputs| {
                     let t = std::time::Instant::now();
@@ -386,7 +386,7 @@ impl Model {
                     out
                 })
             })
-            .map_err(|e| err(format!("inference failed: {e}")))?;
+            .map_err(|e| self.error(format!("inference failed: {e}")))?;
         }
         let mut nodes: Vec<NodeTime> = plan
             .model()
@@ -409,10 +409,6 @@ impl Model {
 
     /// One forward pass over all of `clouds`.
     fn run_pass(&self, clouds: &[Vec<[f32; 3]>]) -> Result<Vec<Prediction>, ModelError> {
-        let err = |p: String| ModelError {
-            path: self.path.clone(),
-            problem: p,
-        };
         let batch = clouds.len();
         if batch == 0 {
             return Ok(Vec::new());
@@ -420,11 +416,11 @@ impl Model {
         let input = self.input(clouds)?;
         let plan = self.plan(batch)?;
         let out = multithread_tract_scope(self.executor(batch), || plan.run(tvec!(input.into())))
-            .map_err(|e| err(format!("inference failed: {e}")))?;
+            .map_err(|e| self.error(format!("inference failed: {e}")))?;
         let view = |i: usize| -> Result<Vec<f32>, ModelError> {
             Ok(out[i]
                 .to_plain_array_view::<f32>()
-                .map_err(|e| err(e.to_string()))?
+                .map_err(|e| self.error(e.to_string()))?
                 .iter()
                 .copied()
                 .collect())
