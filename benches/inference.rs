@@ -9,7 +9,7 @@
 use std::{hint::black_box, path::PathBuf, process::Command, time::Instant};
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use graspcaps::model::{Model, Options, read_clouds};
+use graspcaps::model::{Model, Options};
 
 /// The allocator the `graspcaps` binary uses (src/main.rs), so the figures are the tool's.
 #[global_allocator]
@@ -19,9 +19,12 @@ fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// The parity fixture's clouds, shared with the examples.
+#[path = "../examples/common/mod.rs"]
+mod common;
+
 fn clouds(n: usize) -> Vec<Vec<[f32; 3]>> {
-    let all = read_clouds(&root().join("tests/data/model/graspcaps-parity.safetensors")).unwrap();
-    (0..n).map(|i| all[i % all.len()].clone()).collect()
+    common::clouds(n).unwrap()
 }
 
 fn model_path() -> PathBuf {

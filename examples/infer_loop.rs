@@ -4,7 +4,9 @@
 
 use std::path::Path;
 
-use graspcaps::model::{Model, read_clouds};
+use graspcaps::model::Model;
+
+mod common;
 
 /// The allocator the `graspcaps` binary uses (src/main.rs).
 #[global_allocator]
@@ -13,18 +15,9 @@ static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 fn main() -> anyhow::Result<()> {
     // SAFETY: first thing in main, before any other thread.
     unsafe { graspcaps::model::keep_freed_memory() };
-    let args: Vec<String> = std::env::args().collect();
-    let path = args
-        .get(1)
-        .map(String::as_str)
-        .unwrap_or("models/graspcaps.onnx");
-    let batch: usize = args.get(2).map(|s| s.parse()).transpose()?.unwrap_or(8);
-    let runs: usize = args.get(3).map(|s| s.parse()).transpose()?.unwrap_or(20);
-    let model = Model::load(Path::new(path))?;
-    let fixture =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/model/graspcaps-parity.safetensors");
-    let all = read_clouds(&fixture)?;
-    let clouds: Vec<_> = (0..batch).map(|i| all[i % all.len()].clone()).collect();
+    let common::Args { path, batch, runs } = common::args(8, 20)?;
+    let model = Model::load(Path::new(&path))?;
+    let clouds = common::clouds(batch)?;
     model.run(&clouds)?;
     let t = std::time::Instant::now();
     for _ in 0..runs {
