@@ -17,16 +17,7 @@ fn evaluate_scores_every_view_and_its_rates_follow_from_them() {
     let e: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let views = e["views"].as_array().unwrap();
     assert_eq!(views.len(), 3);
-    let classes = [
-        "box",
-        "vertical_cylinder",
-        "horizontal_cylinder",
-        "sphere",
-        "cutlery",
-        "flat",
-        "mug",
-        "bowl",
-    ];
+    let classes = graspcaps::sim::objects::CLASSES;
     let q = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap_or(0.0);
     for v in views {
         assert!(classes.contains(&v["class"].as_str().unwrap()), "{v}");
