@@ -50,6 +50,7 @@ fn bench(c: &mut Criterion) {
                 quality: 0.7,
                 frame: "base_link".into(),
                 fallback_rank: 0,
+                predicted_hold: true,
             }),
             problem: None,
             ms: 1.0,

@@ -1,5 +1,6 @@
-//! Simulation throughput: depth rays per second, annealed grasps per second, and the time one
-//! dataset sample takes, extrapolated to the default dataset (4,576 samples). Set
+//! Simulation throughput: depth rays per second, grasps placed and judged on an observed cloud
+//! per second, execution tests per second, one planner run, and the time one dataset sample
+//! takes, extrapolated to the default dataset (4,576 samples). Set
 //! `GRASPCAPS_BENCH_FULL_DATASET=1` to also time the whole default dataset once.
 
 use std::{hint::black_box, sync::Arc, time::Instant};
@@ -7,15 +8,14 @@ use std::{hint::black_box, sync::Arc, time::Instant};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use graspcaps::{
     dataset,
+    grasp::{candidates, planner::Planner},
     sim::{
-        annealing::{self, ObjectCloud, Params, WEIGHTS},
         camera::{self, Camera},
-        gripper::Gripper,
+        gripper::{Grasp, Gripper},
         objects::builtin_catalog,
-        scene,
+        scene, trial,
     },
 };
-use parry3d::math::Vector;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -36,36 +36,47 @@ fn bench(c: &mut Criterion) {
     let mug = cat.iter().find(|o| o.class == "mug").unwrap();
     let iso = scene::isolated(Arc::clone(mug), &mut rng).unwrap();
     let frame = camera::render_rect(&iso, &cam, camera::object_rect(&iso, &cam, 0, 4), Some(1));
-    let (pts, normals) = camera::object_points(&frame, &cam, 0);
-    let centre = pts.iter().copied().sum::<Vector>() / pts.len() as f32;
-    let cloud = ObjectCloud {
-        points: &pts,
-        normals: &normals,
-        centre,
-    };
+    let (pts, _) = camera::object_points(&frame, &cam, 0);
+    let observed = trial::observed(&trial::Observation {
+        target: &pts,
+        scene: &pts,
+        view: Some(&camera::depth_view(&frame, &cam)),
+    });
     let gripper = Gripper::default();
-    let params = Params {
-        iterations: 40,
-        ..Params::default()
-    };
-    let mut g = c.benchmark_group("annealing");
+    let cands = candidates::generate(&gripper, &pts, &candidates::Spec::default(), &mut rng);
+    let mut g = c.benchmark_group("grasps");
     g.throughput(Throughput::Elements(1));
-    g.bench_function("grasp_40_iterations", |b| {
+    g.bench_function("place_and_judge_on_the_cloud", |b| {
         let mut k = 0usize;
         b.iter(|| {
-            k += 1;
-            black_box(annealing::anneal(
-                &gripper,
-                &iso,
-                &[],
-                &cloud,
-                pts[k * 31 % pts.len()],
-                &params,
-                &WEIGHTS,
-                &mut rng,
-            ))
+            k = (k + 1) % cands.len();
+            let c = &cands[k];
+            black_box(observed.judge(pts[c.point], c.rotation, c.width))
         })
     });
+    let placed: Vec<Grasp> = cands
+        .iter()
+        .filter_map(|c| {
+            let j = observed.judge(pts[c.point], c.rotation, c.width)?;
+            Some(Grasp {
+                point: pts[c.point],
+                position: j.pose.translation,
+                rotation: c.rotation,
+                width: c.width,
+                quality: 0.0,
+            })
+        })
+        .collect();
+    g.bench_function("execution_test", |b| {
+        let mut k = 0usize;
+        b.iter(|| {
+            k = (k + 1) % placed.len();
+            black_box(trial::execute(&gripper, &iso, 0, &placed[k]))
+        })
+    });
+    g.sample_size(10);
+    let planner = Planner::default();
+    g.bench_function("planner", |b| b.iter(|| black_box(planner.plan(&pts, &observed, &mut rng))));
     g.finish();
 
     let spec = dataset::Spec::default();
@@ -73,7 +84,7 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("dataset");
     g.sample_size(10);
     let mut k = 0usize;
-    g.bench_function("one_sample_120_grasps", |b| {
+    g.bench_function("one_sample", |b| {
         b.iter(|| {
             k = (k + 97) % plan.len();
             let (object, label, test) = plan[k];
@@ -89,17 +100,17 @@ fn bench(c: &mut Criterion) {
         samples_per_class: batch / 8,
         ..dataset::Spec::default()
     };
-    black_box(dataset::generate(&cat, &small, &|| {}).unwrap());
+    black_box(dataset::generate(&cat, &small, dataset::Shard::WHOLE, &|| {}).unwrap());
     let per = t.elapsed().as_secs_f64() / batch as f64;
     eprintln!(
-        "dataset: {:.1} ms per sample on {} threads; default size (4,576) extrapolates to {:.1} min (goal: well under 15)",
+        "dataset: {:.1} ms per sample on {} threads; default size (4,576) extrapolates to {:.1} min (goal: at most 30)",
         per * 1e3,
         rayon::current_num_threads(),
         per * 4576.0 / 60.0
     );
     if std::env::var("GRASPCAPS_BENCH_FULL_DATASET").is_ok() {
         let t = Instant::now();
-        black_box(dataset::generate(&cat, &spec, &|| {}).unwrap());
+        black_box(dataset::generate(&cat, &spec, dataset::Shard::WHOLE, &|| {}).unwrap());
         eprintln!(
             "dataset: the default size took {:.1} min",
             t.elapsed().as_secs_f64() / 60.0

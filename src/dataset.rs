@@ -1,59 +1,91 @@
 //! The grasp dataset the model is trained on (paper sections 4 and 5.1): isolated views of the
 //! catalog's objects, each with its normalised 1024-point cloud in canonical order, its class,
-//! and per-point grasp targets from simulated annealing. Written as one safetensors file whose
-//! layout `docs/dataset.md` documents.
+//! and grasp labels from the execution test: candidate grasps on the view's observed cloud
+//! ([`crate::grasp::candidates`]), each placed on the observed scene as the replay would place it
+//! ([`crate::grasp::observed`]) and executed against the true scene ([`sim::trial::execute`]),
+//! plus perturbed copies of some passing ones (hard negatives where they fail). A point's quality
+//! target is the local share of executed grasps that held; its rotation and width targets are the
+//! set of passing grasps near it. Written as one safetensors file whose layout `docs/dataset.md`
+//! documents.
 //!
 //! Every sample has its own random stream (seed and sample index), so the file is the same for a
-//! seed however many threads write it.
+//! seed however many threads, or shards ([`Shard`]), write it.
 
 use std::{collections::HashMap, path::Path, sync::Arc};
 
-use parry3d::math::Vector;
+use parry3d::math::{Rotation, Vector};
 use rand::{Rng, SeedableRng, seq::SliceRandom};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use safetensors::tensor::{Dtype, TensorView};
 
 use crate::{
+    grasp::{
+        candidates::{self, Candidate},
+        observed::Observed,
+    },
+    log::Outcome,
     perception::prepare::{self, POINTS},
     sim::{
-        annealing::{self, ObjectCloud, Params, WEIGHTS},
         camera::{self, Camera},
         gripper::{Grasp, Gripper},
         objects::{CLASSES, ObjectModel, class_index},
-        scene,
+        scene, trial,
     },
 };
+
+/// The file format this module writes and reads.
+pub const FORMAT: &str = "graspcaps-dataset-2";
+/// Passing grasps kept per view (the most robust first).
+pub const GRASPS_PER_VIEW: usize = 64;
+/// An executed grasp labels the points within this distance of its surface point (metres).
+pub const ASSOC_RADIUS: f32 = 0.01;
+/// Weight of an executed grasp in a point's quality target: Gaussian in the distance from its
+/// surface point (sigma, metres).
+pub const TARGET_SIGMA: f32 = 0.005;
 
 /// What to generate.
 #[derive(Debug, Clone)]
 pub struct Spec {
     pub samples_per_class: usize,
-    pub grasps_per_view: usize,
     pub seed: u64,
     /// Share of each class's objects (and samples) in the training split.
     pub train_share: f64,
-    pub annealing: Params,
+    /// Candidates per view.
+    pub candidates: candidates::Spec,
+    /// Passing candidates per view (drawn at random) of which a perturbed copy is executed.
+    pub perturbations: usize,
 }
 
 impl Default for Spec {
-    /// The paper's size: 4,576 samples, 572 per class, 120 grasps per view.
+    /// The paper's size: 4,576 samples, 572 per class.
     fn default() -> Self {
         Spec {
             samples_per_class: 572,
-            grasps_per_view: 120,
             seed: 1,
             train_share: 0.7,
-            annealing: Params {
-                iterations: 40,
-                ..Params::default()
+            candidates: candidates::Spec {
+                seeds: 16,
+                yaws: 8,
+                ..candidates::Spec::default()
             },
+            perturbations: 48,
         }
     }
 }
 
-/// Spread of a grasp's quality onto nearby points (metres).
-pub const TARGET_SIGMA: f32 = 0.01;
+/// A grasp executed for a view's labels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Labelled {
+    /// Index into the sample's 1024 points of the surface point the approach passes through.
+    pub point: usize,
+    /// Gripper frame as `[x, y, z, w]`, `w >= 0`.
+    pub quaternion: [f32; 4],
+    pub width: f32,
+    pub pass: bool,
+    /// A perturbed copy of a passing grasp.
+    pub perturbed: bool,
+}
 
 /// One sample.
 #[derive(Debug, Clone)]
@@ -62,12 +94,23 @@ pub struct Sample {
     pub label: usize,
     pub object: usize,
     pub test: bool,
+    /// Per point: the most robust passing grasp at the point (identity and 0 where none).
     pub quaternion: Vec<[f32; 4]>,
     pub quality: Vec<f32>,
     pub width: Vec<f32>,
     pub centre: [f32; 3],
     pub scale: f32,
-    pub grasps_found: usize,
+    /// Every grasp executed for the labels.
+    pub executed: Vec<Labelled>,
+    /// The passing grasps kept for the file (at most [`GRASPS_PER_VIEW`], those at the points of
+    /// highest quality first).
+    pub kept: Vec<Labelled>,
+}
+
+impl Sample {
+    pub fn passing(&self) -> usize {
+        self.executed.iter().filter(|l| l.pass).count()
+    }
 }
 
 /// The deterministic 70/30 split of a catalog's objects, per class: `true` = test.
@@ -87,32 +130,42 @@ pub fn object_split(objects: &[Arc<ObjectModel>], train_share: f64, seed: u64) -
     test
 }
 
-/// Per-point targets from a view's annealed grasps: each point takes the grasp whose grasp point
-/// is nearest; its quality is the grasp's, fading with that distance (Gaussian, [`TARGET_SIGMA`]).
-pub fn point_targets(points_m: &[Vector], grasps: &[Grasp]) -> (Vec<[f32; 4]>, Vec<f32>, Vec<f32>) {
-    let mut quats = Vec::with_capacity(points_m.len());
-    let mut quality = Vec::with_capacity(points_m.len());
-    let mut width = Vec::with_capacity(points_m.len());
-    for p in points_m {
-        match grasps
-            .iter()
-            .map(|g| ((g.point - *p).length_squared(), g))
-            .min_by(|a, b| a.0.total_cmp(&b.0))
-        {
-            Some((d2, g)) => {
-                let mut q = g.xyzw();
-                if q[3] < 0.0 {
-                    q = [-q[0], -q[1], -q[2], -q[3]];
+fn xyzw(r: Rotation) -> [f32; 4] {
+    let q = [r.x, r.y, r.z, r.w];
+    if q[3] < 0.0 { q.map(|v| -v) } else { q }
+}
+
+/// Per-point targets from a view's executed grasps: a point's quality is the share of the
+/// executed grasps whose surface point lies within [`ASSOC_RADIUS`] that held, each weighted by a
+/// Gaussian in that distance ([`TARGET_SIGMA`]; 0 with none there); its quaternion and width are
+/// those of the nearest passing one.
+pub fn point_targets(
+    points_m: &[Vector],
+    executed: &[Labelled],
+) -> (Vec<[f32; 4]>, Vec<f32>, Vec<f32>) {
+    let mut quats = vec![[0.0, 0.0, 0.0, 1.0]; points_m.len()];
+    let mut quality = vec![0.0f32; points_m.len()];
+    let mut width = vec![0.0f32; points_m.len()];
+    for (i, p) in points_m.iter().enumerate() {
+        let (mut held, mut all, mut nearest) = (0.0f32, 0.0f32, f32::MAX);
+        for l in executed {
+            let d = (points_m[l.point] - *p).length();
+            if d > ASSOC_RADIUS {
+                continue;
+            }
+            let w = (-d * d / (2.0 * TARGET_SIGMA * TARGET_SIGMA)).exp();
+            all += w;
+            if l.pass {
+                held += w;
+                if d < nearest {
+                    nearest = d;
+                    quats[i] = l.quaternion;
+                    width[i] = l.width;
                 }
-                quats.push(q);
-                quality.push(g.quality * (-d2 / (2.0 * TARGET_SIGMA * TARGET_SIGMA)).exp());
-                width.push(g.width);
             }
-            None => {
-                quats.push([0.0, 0.0, 0.0, 1.0]);
-                quality.push(0.0);
-                width.push(0.0);
-            }
+        }
+        if all > 0.0 {
+            quality[i] = held / all;
         }
     }
     (quats, quality, width)
@@ -124,6 +177,8 @@ pub struct View {
     pub scene: scene::Scene,
     pub points: Vec<Vector>,
     pub normals: Vec<Vector>,
+    /// The rendered depth (the rectangle around the object).
+    pub depth: crate::grasp::observed::DepthView,
 }
 
 /// The random stream of sample `index`.
@@ -139,10 +194,11 @@ fn render_view(object: &Arc<ObjectModel>, rng: &mut ChaCha8Rng) -> Result<Option
     let rect = camera::object_rect(&s, &cam, 0, 4);
     let frame = camera::render_rect(&s, &cam, rect, Some(rng.random()));
     let (points, normals) = camera::object_points(&frame, &cam, 0);
-    Ok((points.len() >= 30).then_some(View {
+    Ok((points.len() >= 30).then(|| View {
         scene: s,
         points,
         normals,
+        depth: camera::depth_view(&frame, &cam),
     }))
 }
 
@@ -162,6 +218,51 @@ pub fn first_view(object: &Arc<ObjectModel>, rng: &mut ChaCha8Rng) -> Result<Vie
     ))
 }
 
+/// The observed scene of a view: its points on the 4 mm grid the replay uses, and the table.
+pub fn observed(view: &View) -> Observed {
+    trial::observed(&trial::Observation {
+        target: &view.points,
+        scene: &view.points,
+        view: Some(&view.depth),
+    })
+}
+
+/// Places `c` on `observed` and executes it on the true scene: `None` when it cannot be placed,
+/// else whether it held.
+pub fn execute_candidate(
+    observed: &Observed,
+    truth: &scene::Scene,
+    cloud: &[Vector],
+    c: &Candidate,
+) -> Option<bool> {
+    let j = observed.best(cloud[c.point], c.rotation, c.width)?;
+    let grasp = Grasp {
+        point: cloud[c.point],
+        position: j.pose.translation,
+        rotation: c.rotation,
+        width: c.width,
+        quality: 0.0,
+    };
+    Some(trial::execute(&observed.gripper, truth, 0, &grasp).outcome == Outcome::Success)
+}
+
+/// A perturbed copy of a candidate: turned about the approach by 0.2 rad, or moved 6 mm along
+/// the closing axis (onto the surface point found there), either way at random.
+fn perturbed(cloud: &[Vector], c: &Candidate, rng: &mut ChaCha8Rng) -> Option<Candidate> {
+    let sign = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+    if rng.random_bool(0.5) {
+        let turn = Rotation::from_axis_angle(c.rotation * Vector::Z, sign * 0.2);
+        Some(Candidate {
+            rotation: (turn * c.rotation).normalize(),
+            ..*c
+        })
+    } else {
+        let shift = c.rotation * Vector::new(0.0, sign * 0.006, -0.01);
+        candidates::surface_point(cloud, cloud[c.point] + shift, c.rotation)
+            .map(|point| Candidate { point, ..*c })
+    }
+}
+
 /// Generates sample `index` (of class `label`) from `object`.
 pub fn sample(
     objects: &[Arc<ObjectModel>],
@@ -172,38 +273,40 @@ pub fn sample(
     index: usize,
 ) -> Result<Sample, String> {
     let mut rng = sample_rng(spec, index);
-    let gripper = Gripper::default();
-    let View {
-        scene: s,
-        points: pts,
-        normals,
-    } = first_view(&objects[object], &mut rng)?;
-    let raw: Vec<[f32; 3]> = pts.iter().map(|p| [p.x, p.y, p.z]).collect();
+    let view = first_view(&objects[object], &mut rng)?;
+    let raw: Vec<[f32; 3]> = view.points.iter().map(|p| [p.x, p.y, p.z]).collect();
     let prep = prepare::prepare(&raw, &mut rng)?;
-    let sampled: Vec<Vector> = prep.source.iter().map(|i| pts[*i]).collect();
-    let sampled_normals: Vec<Vector> = prep.source.iter().map(|i| normals[*i]).collect();
-    let centre = sampled.iter().copied().sum::<Vector>() / sampled.len() as f32;
-    let cloud = ObjectCloud {
-        points: &sampled,
-        normals: &sampled_normals,
-        centre,
+    let sampled: Vec<Vector> = prep.source.iter().map(|i| view.points[*i]).collect();
+    let observed = observed(&view);
+    let gripper = Gripper::default();
+    let cands = candidates::generate(&gripper, &sampled, &spec.candidates, &mut rng);
+    let label_of = |c: &Candidate, pass: bool, perturbed: bool| Labelled {
+        point: c.point,
+        quaternion: xyzw(c.rotation),
+        width: c.width,
+        pass,
+        perturbed,
     };
-    let grasps: Vec<Grasp> = (0..spec.grasps_per_view)
-        .filter_map(|_| {
-            let p = sampled[rng.random_range(0..sampled.len())];
-            annealing::anneal(
-                &gripper,
-                &s,
-                &[],
-                &cloud,
-                p,
-                &spec.annealing,
-                &WEIGHTS,
-                &mut rng,
-            )
-        })
+    let tried: Vec<(Candidate, bool)> = cands
+        .iter()
+        .filter_map(|c| execute_candidate(&observed, &view.scene, &sampled, c).map(|p| (*c, p)))
         .collect();
-    let (quaternion, quality, width) = point_targets(&sampled, &grasps);
+    let mut executed: Vec<Labelled> = tried.iter().map(|(c, p)| label_of(c, *p, false)).collect();
+    // Hard negatives: a perturbed copy of some passing candidates.
+    let mut passing: Vec<Candidate> = tried.iter().filter(|(_, p)| *p).map(|(c, _)| *c).collect();
+    passing.shuffle(&mut rng);
+    passing.truncate(spec.perturbations);
+    for c in &passing {
+        if let Some(p) = perturbed(&sampled, c, &mut rng)
+            && let Some(pass) = execute_candidate(&observed, &view.scene, &sampled, &p)
+        {
+            executed.push(label_of(&p, pass, true));
+        }
+    }
+    let (quaternion, quality, width) = point_targets(&sampled, &executed);
+    let mut kept: Vec<Labelled> = executed.iter().filter(|l| l.pass).copied().collect();
+    kept.sort_by(|a, b| quality[b.point].total_cmp(&quality[a.point]));
+    kept.truncate(GRASPS_PER_VIEW);
     Ok(Sample {
         points: prep.points,
         label,
@@ -214,7 +317,8 @@ pub fn sample(
         width,
         centre: prep.centre,
         scale: prep.scale,
-        grasps_found: grasps.len(),
+        executed,
+        kept,
     })
 }
 
@@ -250,24 +354,57 @@ pub fn plan(
     Ok(out)
 }
 
-/// Generates every sample, in parallel, calling `progress` after each.
+/// Shard `index` of `count` of a dataset (`--shard K/N`): the samples whose index is `index`
+/// modulo `count`. Shards written separately and merged ([`merge`]) give the one-run file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    pub index: usize,
+    pub count: usize,
+}
+
+impl Shard {
+    pub const WHOLE: Shard = Shard { index: 0, count: 1 };
+
+    /// Parses `K/N` (0 <= K < N).
+    pub fn parse(s: &str) -> Result<Shard, String> {
+        let bad = || format!("--shard {s}: expected K/N with 0 <= K < N, e.g. 0/4");
+        let (k, n) = s.split_once('/').ok_or_else(bad)?;
+        let (index, count) = (
+            k.trim().parse::<usize>().map_err(|_| bad())?,
+            n.trim().parse::<usize>().map_err(|_| bad())?,
+        );
+        if count == 0 || index >= count {
+            return Err(bad());
+        }
+        Ok(Shard { index, count })
+    }
+
+    pub fn holds(&self, sample: usize) -> bool {
+        sample % self.count == self.index
+    }
+}
+
+/// Generates the samples of `shard`, in parallel, calling `progress` after each. Returns them
+/// with their sample indices.
 pub fn generate(
     objects: &[Arc<ObjectModel>],
     spec: &Spec,
+    shard: Shard,
     progress: &(dyn Fn() + Sync),
-) -> Result<Vec<Sample>, String> {
+) -> Result<Vec<(usize, Sample)>, String> {
     for o in objects {
         if class_index(&o.class).is_none() {
             return Err(format!("object {} has unknown class {}", o.id, o.class));
         }
     }
     let plan = plan(objects, spec)?;
-    plan.par_iter()
-        .enumerate()
-        .map(|(i, (object, label, test))| {
-            let s = sample(objects, *object, *label, *test, spec, i);
+    let mine: Vec<usize> = (0..plan.len()).filter(|i| shard.holds(*i)).collect();
+    mine.par_iter()
+        .map(|&i| {
+            let (object, label, test) = plan[i];
+            let s = sample(objects, object, label, test, spec, i);
             progress();
-            s
+            s.map(|s| (i, s))
         })
         .collect()
 }
@@ -280,77 +417,347 @@ fn f32_bytes<'a>(v: impl Iterator<Item = &'a f32>) -> Vec<u8> {
     v.flat_map(|x| x.to_le_bytes()).collect()
 }
 
-/// Writes samples as safetensors with the layout of `docs/dataset.md`.
-pub fn write(
-    path: &Path,
-    samples: &[Sample],
-    objects: &[Arc<ObjectModel>],
-    spec: &Spec,
-) -> Result<(), String> {
-    let n = samples.len();
-    let points = f32_bytes(samples.iter().flat_map(|s| s.points.iter().flatten()));
-    let quats = f32_bytes(samples.iter().flat_map(|s| s.quaternion.iter().flatten()));
-    let quality = f32_bytes(samples.iter().flat_map(|s| s.quality.iter()));
-    let width = f32_bytes(samples.iter().flat_map(|s| s.width.iter()));
-    let centre = f32_bytes(samples.iter().flat_map(|s| s.centre.iter()));
-    let scale = f32_bytes(samples.iter().map(|s| &s.scale));
-    let label: Vec<u8> = samples
-        .iter()
-        .flat_map(|s| (s.label as i64).to_le_bytes())
-        .collect();
-    let object: Vec<u8> = samples
-        .iter()
-        .flat_map(|s| (s.object as i64).to_le_bytes())
-        .collect();
-    let split: Vec<u8> = samples.iter().map(|s| s.test as u8).collect();
-    let tensors = vec![
-        ("points", view(Dtype::F32, vec![n, POINTS, 3], &points)?),
-        ("quaternion", view(Dtype::F32, vec![n, POINTS, 4], &quats)?),
-        ("quality", view(Dtype::F32, vec![n, POINTS], &quality)?),
-        ("width", view(Dtype::F32, vec![n, POINTS], &width)?),
-        ("centre", view(Dtype::F32, vec![n, 3], &centre)?),
-        ("scale", view(Dtype::F32, vec![n], &scale)?),
-        ("label", view(Dtype::I64, vec![n], &label)?),
-        ("object", view(Dtype::I64, vec![n], &object)?),
-        ("split", view(Dtype::U8, vec![n], &split)?),
-    ];
+fn i64_bytes(v: impl Iterator<Item = i64>) -> Vec<u8> {
+    v.flat_map(|x| x.to_le_bytes()).collect()
+}
+
+/// The metadata of a dataset written with `spec` from `objects` (a shard adds `shard`).
+fn metadata(objects: &[Arc<ObjectModel>], spec: &Spec, shard: Shard) -> HashMap<String, String> {
     let mut meta = HashMap::new();
-    meta.insert("format".to_string(), "graspcaps-dataset-1".to_string());
-    meta.insert(
-        "classes".to_string(),
-        serde_json::to_string(&CLASSES).expect("json"),
-    );
-    meta.insert(
-        "objects".to_string(),
+    let mut put = |k: &str, v: String| meta.insert(k.to_string(), v);
+    put("format", FORMAT.to_string());
+    put("classes", serde_json::to_string(&CLASSES).expect("json"));
+    put(
+        "objects",
         serde_json::to_string(&objects.iter().map(|o| &o.id).collect::<Vec<_>>()).expect("json"),
     );
-    meta.insert("seed".to_string(), spec.seed.to_string());
-    meta.insert(
-        "grasps_per_view".to_string(),
-        spec.grasps_per_view.to_string(),
+    put("seed", spec.seed.to_string());
+    put("samples_per_class", spec.samples_per_class.to_string());
+    put("train_share", spec.train_share.to_string());
+    put("candidate_seeds", spec.candidates.seeds.to_string());
+    put("candidate_yaws", spec.candidates.yaws.to_string());
+    put(
+        "candidate_tilts",
+        serde_json::to_string(&spec.candidates.tilts).expect("json"),
     );
-    meta.insert(
-        "annealing_iterations".to_string(),
-        spec.annealing.iterations.to_string(),
-    );
-    meta.insert("point_order".to_string(), "morton-10bit-xyz".to_string());
-    meta.insert(
-        "normalisation".to_string(),
+    put("perturbations", spec.perturbations.to_string());
+    put("grasps_per_view", GRASPS_PER_VIEW.to_string());
+    put("assoc_radius_m", ASSOC_RADIUS.to_string());
+    put("target_sigma_m", TARGET_SIGMA.to_string());
+    put("success", "sim::trial::execute (docs/simulation.md)".to_string());
+    put("point_order", "morton-10bit-xyz".to_string());
+    put(
+        "normalisation",
         "centre (mean x, mean y, mid z) in base frame, divide by max |coord|".to_string(),
     );
-    meta.insert(
-        "quaternion_order".to_string(),
+    put(
+        "quaternion_order",
         "x,y,z,w (w >= 0), gripper frame in base frame".to_string(),
     );
-    meta.insert("width_unit".to_string(), "m".to_string());
-    safetensors::serialize_to_file(tensors, Some(meta), path)
+    put("width_unit", "m".to_string());
+    if shard != Shard::WHOLE {
+        put("shard", format!("{}/{}", shard.index, shard.count));
+    }
+    meta
+}
+
+/// The tensors of `samples` (in the order given) as named byte buffers, with their shapes.
+fn tensors(samples: &[&Sample], indices: &[usize]) -> Vec<(&'static str, Dtype, Vec<usize>, Vec<u8>)> {
+    let n = samples.len();
+    let g = GRASPS_PER_VIEW;
+    let grasps = f32_bytes(
+        samples
+            .iter()
+            .flat_map(|s| {
+                (0..g).flat_map(|k| match s.kept.get(k) {
+                    Some(l) => [
+                        l.quaternion[0],
+                        l.quaternion[1],
+                        l.quaternion[2],
+                        l.quaternion[3],
+                        l.width,
+                    ],
+                    None => [0.0, 0.0, 0.0, 1.0, 0.0],
+                })
+            })
+            .collect::<Vec<f32>>()
+            .iter(),
+    );
+    vec![
+        (
+            "points",
+            Dtype::F32,
+            vec![n, POINTS, 3],
+            f32_bytes(samples.iter().flat_map(|s| s.points.iter().flatten())),
+        ),
+        (
+            "quaternion",
+            Dtype::F32,
+            vec![n, POINTS, 4],
+            f32_bytes(samples.iter().flat_map(|s| s.quaternion.iter().flatten())),
+        ),
+        (
+            "quality",
+            Dtype::F32,
+            vec![n, POINTS],
+            f32_bytes(samples.iter().flat_map(|s| s.quality.iter())),
+        ),
+        (
+            "width",
+            Dtype::F32,
+            vec![n, POINTS],
+            f32_bytes(samples.iter().flat_map(|s| s.width.iter())),
+        ),
+        ("grasps", Dtype::F32, vec![n, g, 5], grasps),
+        (
+            "grasp_point",
+            Dtype::I64,
+            vec![n, g],
+            i64_bytes(
+                samples
+                    .iter()
+                    .flat_map(|s| (0..g).map(|k| s.kept.get(k).map_or(-1, |l| l.point as i64))),
+            ),
+        ),
+        (
+            "executed",
+            Dtype::I64,
+            vec![n, 2],
+            i64_bytes(
+                samples
+                    .iter()
+                    .flat_map(|s| [s.executed.len() as i64, s.passing() as i64]),
+            ),
+        ),
+        (
+            "centre",
+            Dtype::F32,
+            vec![n, 3],
+            f32_bytes(samples.iter().flat_map(|s| s.centre.iter())),
+        ),
+        (
+            "scale",
+            Dtype::F32,
+            vec![n],
+            f32_bytes(samples.iter().map(|s| &s.scale)),
+        ),
+        (
+            "label",
+            Dtype::I64,
+            vec![n],
+            i64_bytes(samples.iter().map(|s| s.label as i64)),
+        ),
+        (
+            "object",
+            Dtype::I64,
+            vec![n],
+            i64_bytes(samples.iter().map(|s| s.object as i64)),
+        ),
+        (
+            "split",
+            Dtype::U8,
+            vec![n],
+            samples.iter().map(|s| s.test as u8).collect(),
+        ),
+        (
+            "sample",
+            Dtype::I64,
+            vec![n],
+            i64_bytes(indices.iter().map(|i| *i as i64)),
+        ),
+    ]
+}
+
+/// Serialises named tensors and metadata as safetensors bytes with the metadata's keys sorted,
+/// so equal contents give equal files (the crate writes them in hash order).
+fn serialize(
+    tensors: &[(&'static str, Dtype, Vec<usize>, Vec<u8>)],
+    meta: HashMap<String, String>,
+) -> Result<Vec<u8>, String> {
+    let views = tensors
+        .iter()
+        .map(|(name, dtype, shape, data)| Ok((*name, view(*dtype, shape.clone(), data)?)))
+        .collect::<Result<Vec<_>, String>>()?;
+    let mut bytes = safetensors::serialize(views, Some(meta)).map_err(|e| e.to_string())?;
+    let n = u64::from_le_bytes(bytes[..8].try_into().expect("8 bytes")) as usize;
+    let header = std::str::from_utf8(&bytes[8..8 + n]).map_err(|e| e.to_string())?;
+    let mut value: serde_json::Value =
+        serde_json::from_str(header.trim_end()).map_err(|e| e.to_string())?;
+    if let Some(m) = value.get_mut("__metadata__").and_then(|m| m.as_object_mut()) {
+        let mut entries: Vec<(String, serde_json::Value)> =
+            std::mem::take(m).into_iter().collect();
+        entries.sort_by(|a, b| a.0.cmp(&b.0));
+        m.extend(entries);
+    }
+    let sorted = serde_json::to_string(&value).map_err(|e| e.to_string())?;
+    if sorted.len() > n {
+        return Err("safetensors header grew when sorted".into());
+    }
+    let mut padded = sorted.into_bytes();
+    padded.resize(n, b' ');
+    bytes[8..8 + n].copy_from_slice(&padded);
+    Ok(bytes)
+}
+
+fn write_bytes(path: &Path, bytes: &[u8]) -> Result<(), String> {
+    let tmp = path.with_extension("safetensors.tmp");
+    std::fs::write(&tmp, bytes)
+        .and_then(|_| std::fs::rename(&tmp, path))
         .map_err(|e| format!("{}: cannot write: {e}", path.display()))
+}
+
+/// Writes samples (with their indices, in index order) as safetensors with the layout of
+/// `docs/dataset.md`.
+pub fn write(
+    path: &Path,
+    samples: &[(usize, Sample)],
+    objects: &[Arc<ObjectModel>],
+    spec: &Spec,
+    shard: Shard,
+) -> Result<(), String> {
+    let mut sorted: Vec<&(usize, Sample)> = samples.iter().collect();
+    sorted.sort_by_key(|(i, _)| *i);
+    let indices: Vec<usize> = sorted.iter().map(|(i, _)| *i).collect();
+    let refs: Vec<&Sample> = sorted.iter().map(|(_, s)| s).collect();
+    let bytes = serialize(&tensors(&refs, &indices), metadata(objects, spec, shard))?;
+    write_bytes(path, &bytes)
+}
+
+/// Merges shard files written with `--shard K/N` for every K of one N (any order) into the file
+/// one run would have written. Errors name the file and what differs: another format, another
+/// dataset (metadata other than `shard`), a missing or repeated shard.
+pub fn merge(out: &Path, shards: &[std::path::PathBuf]) -> Result<usize, String> {
+    let files = shards
+        .iter()
+        .map(|p| std::fs::read(p).map_err(|e| format!("{}: cannot read: {e}", p.display())))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut parsed = Vec::new();
+    for (p, bytes) in shards.iter().zip(&files) {
+        let err = |e: String| format!("{}: {e}", p.display());
+        let (_, header) =
+            safetensors::SafeTensors::read_metadata(bytes).map_err(|e| err(e.to_string()))?;
+        let meta = header
+            .metadata()
+            .clone()
+            .ok_or_else(|| err("no metadata: not a graspcaps dataset".into()))?;
+        check_format(&meta).map_err(err)?;
+        let st = safetensors::SafeTensors::deserialize(bytes).map_err(|e| err(e.to_string()))?;
+        parsed.push((p, meta, st));
+    }
+    let Some((first, meta0, _)) = parsed.first() else {
+        return Err("no shard files to merge".into());
+    };
+    let without_shard = |m: &HashMap<String, String>| {
+        let mut m = m.clone();
+        m.remove("shard");
+        m
+    };
+    let base = without_shard(meta0);
+    let mut seen = Vec::new();
+    let mut count = None;
+    for (p, meta, _) in &parsed {
+        if without_shard(meta) != base {
+            return Err(format!(
+                "{}: another dataset than {} (metadata differs)",
+                p.display(),
+                first.display()
+            ));
+        }
+        let shard = Shard::parse(meta.get("shard").map_or("0/1", |s| s.as_str()))
+            .map_err(|e| format!("{}: {e}", p.display()))?;
+        if count.is_some_and(|c| c != shard.count) {
+            return Err(format!("{}: shard of another split ({})", p.display(), meta["shard"]));
+        }
+        count = Some(shard.count);
+        if seen.contains(&shard.index) {
+            return Err(format!("{}: shard {} given twice", p.display(), shard.index));
+        }
+        seen.push(shard.index);
+    }
+    let count = count.unwrap_or(1);
+    if let Some(k) = (0..count).find(|k| !seen.contains(k)) {
+        return Err(format!("shard {k}/{count} is missing"));
+    }
+    // Rows of every tensor, gathered in sample order.
+    let names: Vec<String> = {
+        let mut v: Vec<String> = parsed[0].2.names().into_iter().map(String::from).collect();
+        v.sort();
+        v
+    };
+    let mut order: Vec<(i64, usize, usize)> = Vec::new(); // (sample, file, row)
+    for (f, (p, _, st)) in parsed.iter().enumerate() {
+        let t = st
+            .tensor("sample")
+            .map_err(|e| format!("{}: {e}", p.display()))?;
+        for (row, b) in t.data().chunks_exact(8).enumerate() {
+            order.push((i64::from_le_bytes(b.try_into().expect("8 bytes")), f, row));
+        }
+    }
+    order.sort();
+    let mut out_tensors = Vec::new();
+    for name in &names {
+        let t0 = parsed[0]
+            .2
+            .tensor(name)
+            .map_err(|e| format!("{}: {e}", parsed[0].0.display()))?;
+        let mut shape = t0.shape().to_vec();
+        let row_bytes = |t: &safetensors::tensor::TensorView| {
+            t.data().len() / t.shape().first().copied().unwrap_or(1).max(1)
+        };
+        let mut data = Vec::new();
+        for (_, f, row) in &order {
+            let t = parsed[*f]
+                .2
+                .tensor(name)
+                .map_err(|e| format!("{}: {e}", parsed[*f].0.display()))?;
+            if t.dtype() != t0.dtype() || t.shape()[1..] != shape[1..] {
+                return Err(format!(
+                    "{}: tensor {name} has another type or shape",
+                    parsed[*f].0.display()
+                ));
+            }
+            let rb = row_bytes(&t);
+            data.extend_from_slice(&t.data()[row * rb..(row + 1) * rb]);
+        }
+        shape[0] = order.len();
+        let static_name: &'static str = Box::leak(name.clone().into_boxed_str());
+        out_tensors.push((static_name, t0.dtype(), shape, data));
+    }
+    let bytes = serialize(&out_tensors, base)?;
+    write_bytes(out, &bytes)?;
+    Ok(order.len())
+}
+
+/// Checks a dataset's metadata names this module's format.
+pub fn check_format(meta: &HashMap<String, String>) -> Result<(), String> {
+    match meta.get("format") {
+        Some(f) if f == FORMAT => Ok(()),
+        Some(f) => Err(format!(
+            "dataset format {f}, but this graspcaps reads and writes {FORMAT}; regenerate it with `graspcaps dataset`"
+        )),
+        None => Err("no format in the metadata: not a graspcaps dataset".into()),
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::sim::objects::builtin_catalog;
+
+    fn small() -> Spec {
+        Spec {
+            samples_per_class: 2,
+            train_share: 0.5,
+            candidates: candidates::Spec {
+                seeds: 4,
+                yaws: 4,
+                tilts: vec![0.0],
+                ..candidates::Spec::default()
+            },
+            perturbations: 2,
+            ..Spec::default()
+        }
+    }
 
     #[test]
     fn split_is_by_object_and_deterministic() {
@@ -380,65 +787,99 @@ mod tests {
     }
 
     #[test]
-    fn samples_have_targets_on_every_point_and_repeat_for_a_seed() {
+    fn labels_are_executed_grasps_and_repeat_for_a_seed() {
         let cat = builtin_catalog();
         let spec = Spec {
-            samples_per_class: 1,
-            grasps_per_view: 12,
-            annealing: Params {
-                iterations: 20,
-                ..Params::default()
+            candidates: candidates::Spec {
+                seeds: 12,
+                yaws: 8,
+                ..candidates::Spec::default()
             },
-            ..Spec::default()
+            perturbations: 8,
+            ..small()
         };
-        let mug = cat.iter().position(|o| o.class == "mug").unwrap();
-        let s = sample(&cat, mug, 6, false, &spec, 3).unwrap();
+        let bx = cat.iter().position(|o| o.class == "box").unwrap();
+        let s = sample(&cat, bx, 0, false, &spec, 3).unwrap();
         assert_eq!(
-            (
-                s.points.len(),
-                s.quaternion.len(),
-                s.quality.len(),
-                s.width.len()
-            ),
+            (s.points.len(), s.quaternion.len(), s.quality.len(), s.width.len()),
             (POINTS, POINTS, POINTS, POINTS)
         );
-        assert!(s.grasps_found > 0);
+        assert!(s.passing() > 0, "some candidate holds a box");
+        assert!(s.executed.iter().any(|l| !l.pass), "and some fail");
         assert!(s.quality.iter().all(|q| (0.0..=1.0).contains(q)));
-        assert!(s.quality.iter().any(|q| *q > 0.1));
+        assert!(s.quality.iter().any(|q| *q > 0.3));
+        // Every point with quality has a passing grasp within the radius.
+        let pts: Vec<Vector> = s
+            .points
+            .iter()
+            .map(|p| Vector::new(p[0], p[1], p[2]) * s.scale)
+            .collect();
+        for (i, q) in s.quality.iter().enumerate() {
+            if *q > 0.0 {
+                assert!(s.kept.iter().chain(&s.executed).any(|l| l.pass
+                    && (pts[l.point] - pts[i]).length() <= ASSOC_RADIUS + 1e-4));
+            }
+        }
+        // The kept grasps are passing ones, those at the points of highest quality first.
+        assert!(s.kept.iter().all(|l| l.pass));
         assert!(
-            s.quaternion
-                .iter()
-                .all(
-                    |q| ((q.iter().map(|v| v * v).sum::<f32>()) - 1.0).abs() < 1e-4 && q[3] >= 0.0
-                )
+            s.kept
+                .windows(2)
+                .all(|w| s.quality[w[0].point] >= s.quality[w[1].point])
         );
-        let again = sample(&cat, mug, 6, false, &spec, 3).unwrap();
+        assert!(s.executed.iter().any(|l| l.perturbed), "hard negatives tried");
+        let again = sample(&cat, bx, 0, false, &spec, 3).unwrap();
         assert_eq!(s.points, again.points);
         assert_eq!(s.quality, again.quality);
+        assert_eq!(s.executed, again.executed);
     }
 
     #[test]
-    fn written_file_reads_back() {
+    fn shards_merge_into_the_one_run_file() {
         let cat = builtin_catalog();
-        let spec = Spec {
-            samples_per_class: 2,
-            grasps_per_view: 4,
-            annealing: Params {
-                iterations: 5,
-                ..Params::default()
-            },
-            train_share: 0.5,
-            ..Spec::default()
-        };
-        let samples = generate(&cat, &spec, &|| {}).unwrap();
-        assert_eq!(samples.len(), 16);
+        let spec = small();
+        let dir = tempfile::tempdir().unwrap();
+        let whole = dir.path().join("whole.safetensors");
+        let all = generate(&cat, &spec, Shard::WHOLE, &|| {}).unwrap();
+        assert_eq!(all.len(), 16);
+        write(&whole, &all, &cat, &spec, Shard::WHOLE).unwrap();
+        let mut parts = Vec::new();
+        for k in [2, 0, 1] {
+            let shard = Shard { index: k, count: 3 };
+            let p = dir.path().join(format!("part{k}.safetensors"));
+            write(&p, &generate(&cat, &spec, shard, &|| {}).unwrap(), &cat, &spec, shard).unwrap();
+            parts.push(p);
+        }
+        let merged = dir.path().join("merged.safetensors");
+        assert_eq!(merge(&merged, &parts).unwrap(), 16);
+        assert_eq!(std::fs::read(&whole).unwrap(), std::fs::read(&merged).unwrap());
+        // A missing shard, a repeated one, another dataset: errors naming the file.
+        let e = merge(&merged, &parts[..2]).unwrap_err();
+        assert!(e.contains("missing"), "{e}");
+        let e = merge(&merged, &[parts[0].clone(), parts[0].clone()]).unwrap_err();
+        assert!(e.contains("twice"), "{e}");
+        let other = dir.path().join("other.safetensors");
+        let spec2 = Spec { seed: 9, ..small() };
+        let shard = Shard { index: 1, count: 3 };
+        write(&other, &generate(&cat, &spec2, shard, &|| {}).unwrap(), &cat, &spec2, shard)
+            .unwrap();
+        let e = merge(&merged, &[parts[0].clone(), other.clone(), parts[1].clone()]).unwrap_err();
+        assert!(e.contains("other.safetensors") && e.contains("another dataset"), "{e}");
+        assert!(Shard::parse("3/3").is_err() && Shard::parse("a/2").is_err());
+    }
+
+    #[test]
+    fn written_file_reads_back_and_names_its_format() {
+        let cat = builtin_catalog();
+        let spec = small();
+        let samples = generate(&cat, &spec, Shard::WHOLE, &|| {}).unwrap();
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("d.safetensors");
-        write(&path, &samples, &cat, &spec).unwrap();
+        write(&path, &samples, &cat, &spec, Shard::WHOLE).unwrap();
         let bytes = std::fs::read(&path).unwrap();
         let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
         assert_eq!(st.tensor("points").unwrap().shape(), &[16, POINTS, 3]);
-        assert_eq!(st.tensor("label").unwrap().shape(), &[16]);
+        assert_eq!(st.tensor("grasps").unwrap().shape(), &[16, GRASPS_PER_VIEW, 5]);
         let labels: Vec<i64> = st
             .tensor("label")
             .unwrap()
@@ -447,11 +888,14 @@ mod tests {
             .map(|b| i64::from_le_bytes(b.try_into().unwrap()))
             .collect();
         for c in 0..8 {
-            assert_eq!(
-                labels.iter().filter(|l| **l == c).count(),
-                2,
-                "balanced classes"
-            );
+            assert_eq!(labels.iter().filter(|l| **l == c).count(), 2, "balanced");
         }
+        let (_, header) = safetensors::SafeTensors::read_metadata(&bytes).unwrap();
+        let meta = header.metadata().clone().unwrap();
+        check_format(&meta).unwrap();
+        let mut old = meta.clone();
+        old.insert("format".into(), "graspcaps-dataset-1".into());
+        let e = check_format(&old).unwrap_err();
+        assert!(e.contains("graspcaps-dataset-1") && e.contains(FORMAT), "{e}");
     }
 }

@@ -133,14 +133,18 @@ enum Command {
         /// Plan grasps with this ONNX model instead of the annealing planner.
         #[arg(long)]
         model: Option<PathBuf>,
-    },
-    /// Simulated grasp success of a model on held-out views of the dataset: the replay's grasp
-    /// pipeline on each view, its grasp scored on the true scene with the dataset's grasp
-    /// quality, against two references without the model (docs/model.md).
-    Evaluate {
-        /// The ONNX model (default: the bundled models/graspcaps.onnx).
+        /// Print the attempts and the totals as one JSON object instead of text.
         #[arg(long)]
-        model: Option<PathBuf>,
+        json: bool,
+    },
+    /// Simulated grasp success on held-out views of the dataset, by the execution test: each
+    /// model's grasp (the replay's pipeline), the annealing planner's and the oracle's, with 95%
+    /// intervals and a paired test of the first two models (docs/model.md).
+    Evaluate {
+        /// ONNX models, repeatable (default: the bundled models/graspcaps.onnx and
+        /// models/baseline.onnx).
+        #[arg(long)]
+        model: Vec<PathBuf>,
         /// The dataset's seed (the shipped models were trained on seed 1).
         #[arg(long, default_value_t = 1)]
         seed: u64,
@@ -154,26 +158,41 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Generate the simulated-annealing grasp dataset the model is trained on.
-    Dataset {
-        /// Output file (safetensors).
-        #[arg(long)]
-        out: PathBuf,
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        /// Samples per class (the paper's size is 572, 4,576 in all).
-        #[arg(long, default_value_t = 572)]
-        per_class: usize,
-        /// Annealed grasps per object view.
-        #[arg(long, default_value_t = 120)]
-        grasps: usize,
-        /// Annealing iterations per grasp.
-        #[arg(long, default_value_t = 40)]
-        iterations: u32,
-        /// Extra objects (TOML catalog of OBJ/STL meshes) added to the built-in ones.
-        #[arg(long)]
-        catalog: Option<PathBuf>,
-    },
+    /// Generate the grasp dataset the model is trained on: views of the catalog's objects with
+    /// per-point grasp labels from the execution test (docs/dataset.md).
+    Dataset(DatasetArgs),
+}
+
+// The dataset command's arguments (its help is the variant's doc comment).
+#[derive(clap::Args)]
+struct DatasetArgs {
+    /// Output file (safetensors).
+    #[arg(long)]
+    out: PathBuf,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Samples per class (the paper's size is 572, 4,576 in all).
+    #[arg(long, default_value_t = 572)]
+    per_class: usize,
+    /// Seed points of candidate grasps per view.
+    #[arg(long, default_value_t = 16)]
+    candidate_seeds: usize,
+    /// Yaws of the closing axis per seed point.
+    #[arg(long, default_value_t = 8)]
+    yaws: usize,
+    /// Passing candidates per view of which a perturbed copy is executed (hard negatives).
+    #[arg(long, default_value_t = 48)]
+    perturbations: usize,
+    /// Extra objects (TOML catalog of OBJ/STL meshes) added to the built-in ones.
+    #[arg(long)]
+    catalog: Option<PathBuf>,
+    /// Write only shard K of N (the samples whose index is K modulo N), e.g. 0/4, for array
+    /// jobs; `--merge` joins the shards into the one-run file.
+    #[arg(long, value_parser = graspcaps::dataset::Shard::parse, conflicts_with = "merge")]
+    shard: Option<graspcaps::dataset::Shard>,
+    /// Merge these shard files (every K of one N) into --out instead of generating.
+    #[arg(long, num_args = 1..)]
+    merge: Vec<PathBuf>,
 }
 
 /// Expands directories into the `*.mcap` files they hold (sorted).
@@ -219,14 +238,22 @@ fn views_bar(n: usize) -> indicatif::ProgressBar {
 }
 
 fn evaluate(
-    model: Option<PathBuf>,
+    models: Vec<PathBuf>,
     seed: u64,
     views: usize,
     permutations: usize,
     json: bool,
 ) -> Result<(), String> {
-    let path = model.unwrap_or_else(default_model);
-    let model = graspcaps::model::Model::load(&path).map_err(|e| e.to_string())?;
+    let paths = if models.is_empty() {
+        vec![default_model(), default_model().with_file_name("baseline.onnx")]
+    } else {
+        models
+    };
+    let models = paths
+        .iter()
+        .map(|p| graspcaps::model::Model::load(p).map_err(|e| e.to_string()))
+        .collect::<Result<Vec<_>, _>>()?;
+    let refs: Vec<&graspcaps::model::Model> = models.iter().collect();
     let objects = objects(None)?;
     let spec = graspcaps::dataset::Spec {
         seed,
@@ -237,8 +264,15 @@ fn evaluate(
         ..Default::default()
     };
     let bar = views_bar(views);
-    let e =
-        graspcaps::evaluate::evaluate(&model, &objects, &spec, views, &settings, &|| bar.inc(1));
+    let e = graspcaps::evaluate::evaluate(
+        &refs,
+        &objects,
+        &spec,
+        views,
+        &settings,
+        &Default::default(),
+        &|| bar.inc(1),
+    );
     bar.finish_and_clear();
     let e = e?;
     if json {
@@ -252,40 +286,57 @@ fn evaluate(
     Ok(())
 }
 
-fn dataset(
-    out: PathBuf,
-    seed: u64,
-    per_class: usize,
-    grasps: usize,
-    iterations: u32,
-    catalog: Option<PathBuf>,
-) -> Result<(), String> {
-    use graspcaps::{dataset, sim::annealing::Params};
+#[allow(clippy::too_many_arguments)]
+fn dataset(args: DatasetArgs) -> Result<(), String> {
+    let DatasetArgs {
+        out,
+        seed,
+        per_class,
+        candidate_seeds,
+        yaws,
+        perturbations,
+        catalog,
+        shard,
+        merge,
+    } = args;
+    use graspcaps::dataset::{self, Shard};
+    if !merge.is_empty() {
+        let n = dataset::merge(&out, &merge)?;
+        eprintln!("wrote {}: {n} samples from {} shards", out.display(), merge.len());
+        return Ok(());
+    }
     let objects = objects(catalog.as_deref())?;
+    let defaults = dataset::Spec::default();
     let spec = dataset::Spec {
         samples_per_class: per_class,
-        grasps_per_view: grasps,
         seed,
-        annealing: Params {
-            iterations,
-            ..Params::default()
+        candidates: graspcaps::grasp::candidates::Spec {
+            seeds: candidate_seeds,
+            yaws,
+            ..defaults.candidates.clone()
         },
-        ..Default::default()
+        perturbations,
+        ..defaults
     };
-    let total = per_class * graspcaps::sim::objects::CLASSES.len();
+    let shard = shard.unwrap_or(Shard::WHOLE);
+    let total = (0..per_class * graspcaps::sim::objects::CLASSES.len())
+        .filter(|i| shard.holds(*i))
+        .count();
     let bar = views_bar(total);
     let start = std::time::Instant::now();
-    let samples = dataset::generate(&objects, &spec, &|| bar.inc(1))?;
+    let samples = dataset::generate(&objects, &spec, shard, &|| bar.inc(1))?;
     bar.finish_and_clear();
-    dataset::write(&out, &samples, &objects, &spec)?;
-    let test = samples.iter().filter(|s| s.test).count();
-    let grasps_found: usize = samples.iter().map(|s| s.grasps_found).sum();
+    dataset::write(&out, &samples, &objects, &spec, shard)?;
+    let test = samples.iter().filter(|(_, s)| s.test).count();
+    let executed: usize = samples.iter().map(|(_, s)| s.executed.len()).sum();
+    let passing: usize = samples.iter().map(|(_, s)| s.passing()).sum();
+    let with_grasp = samples.iter().filter(|(_, s)| s.passing() > 0).count();
     eprintln!(
-        "wrote {}: {} samples ({} train, {test} test), {grasps_found} of {} annealed grasps free of collision, in {:.1} s on {} threads",
+        "wrote {}: {} samples ({} train, {test} test); {executed} grasps executed, {passing} held ({:.1}%); {with_grasp} views with a grasp that held; {:.1} s on {} threads",
         out.display(),
         samples.len(),
         samples.len() - test,
-        samples.len() * grasps,
+        100.0 * passing as f64 / executed.max(1) as f64,
         start.elapsed().as_secs_f64(),
         rayon::current_num_threads()
     );
@@ -299,6 +350,7 @@ fn simulate(
     out: PathBuf,
     catalog: Option<PathBuf>,
     model: Option<PathBuf>,
+    json: bool,
 ) -> Result<(), String> {
     use graspcaps::sim::trial::{self, AnnealingPlanner, ModelPlanner, Planner};
     let spec = trial::TrialSpec {
@@ -318,6 +370,41 @@ fn simulate(
         .map_err(|e| format!("{}: cannot create: {e}", out.display()))?;
     let start = std::time::Instant::now();
     let (_, results) = trial::run(std::io::BufWriter::new(file), &spec, planner.as_mut())?;
+    let ok = results
+        .iter()
+        .filter(|r| r.outcome == graspcaps::log::Outcome::Success)
+        .count();
+    let seconds = start.elapsed().as_secs_f64();
+    if json {
+        let rate = graspcaps::review::stats::Rate::of(ok as u32, results.len() as u32);
+        let attempts: Vec<serde_json::Value> = results
+            .iter()
+            .map(|r| {
+                serde_json::json!({
+                    "attempt": r.attempt,
+                    "class": r.class,
+                    "object_id": r.object_id,
+                    "outcome": r.outcome.to_string(),
+                    "reason": r.reason,
+                    "planned_quality": r.quality,
+                })
+            })
+            .collect();
+        let summary = serde_json::json!({
+            "log": out.display().to_string(),
+            "scenario": scenario.name(),
+            "seed": seed,
+            "planner": planner.name(),
+            "success": rate,
+            "seconds": seconds,
+            "attempts": attempts,
+        });
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?
+        );
+        return Ok(());
+    }
     for r in &results {
         println!(
             "attempt {:>3}  {:<20} {:<10} {:<8} {}{}",
@@ -330,18 +417,13 @@ fn simulate(
                 .map_or(String::new(), |q| format!(" (planned quality {q:.2})"))
         );
     }
-    let ok = results
-        .iter()
-        .filter(|r| r.outcome == graspcaps::log::Outcome::Success)
-        .count();
     println!(
-        "{}: {} {} attempts with the {} planner, {ok} succeeded ({:.0}%), in {:.1} s",
+        "{}: {} {} attempts with the {} planner, {ok} succeeded ({:.0}%), in {seconds:.1} s",
         out.display(),
         results.len(),
         scenario.name(),
         planner.name(),
         100.0 * ok as f64 / results.len().max(1) as f64,
-        start.elapsed().as_secs_f64()
     );
     Ok(())
 }
@@ -670,7 +752,8 @@ fn main() -> ExitCode {
             out,
             catalog,
             model,
-        } => finish(simulate(scenario, attempts, seed, out, catalog, model)),
+            json,
+        } => finish(simulate(scenario, attempts, seed, out, catalog, model, json)),
         Command::Evaluate {
             model,
             seed,
@@ -678,14 +761,7 @@ fn main() -> ExitCode {
             permutations,
             json,
         } => finish(evaluate(model, seed, views, permutations, json)),
-        Command::Dataset {
-            out,
-            seed,
-            per_class,
-            grasps,
-            iterations,
-            catalog,
-        } => finish(dataset(out, seed, per_class, grasps, iterations, catalog)),
+        Command::Dataset(args) => finish(dataset(args)),
         Command::Info {
             logs,
             topics,

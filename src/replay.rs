@@ -56,10 +56,12 @@ pub fn cache_path(log: &Path) -> PathBuf {
     log.with_file_name(name)
 }
 
+/// What a cached replay depends on besides the model and the log. The version counts changes to
+/// the pipeline itself (v2: grasps placed and judged on the observed scene).
 fn settings_key(s: &Settings, seed: u64) -> String {
     format!(
-        "perm{}-tie{}-sigma{}-cand{}-seed{seed}-v1",
-        s.permutations, s.max_tie_breaks, s.smoothing_sigma, s.max_candidates
+        "perm{}-tie{}-sigma{}-cand{}-judge{}-seed{seed}-v2",
+        s.permutations, s.max_tie_breaks, s.smoothing_sigma, s.max_candidates, s.judge
     )
 }
 
@@ -149,14 +151,19 @@ pub const CACHE_ENTRIES: usize = 4;
 
 /// The cache file: the latest replays of one log, newest last.
 #[derive(Debug, Default, Serialize, Deserialize)]
-struct CacheFile {
-    replays: Vec<Replay>,
+pub struct CacheFile {
+    pub replays: Vec<Replay>,
+}
+
+/// Parses a cache file's text (a damaged cache is only a cache: callers start afresh).
+pub fn parse_cache(text: &str) -> Result<CacheFile, String> {
+    serde_json::from_str(text).map_err(|e| e.to_string())
 }
 
 fn read_cache(log: &Path) -> CacheFile {
     std::fs::read_to_string(cache_path(log))
         .ok()
-        .and_then(|t| serde_json::from_str(&t).ok())
+        .and_then(|t| parse_cache(&t).ok())
         .unwrap_or_default()
 }
 

@@ -18,39 +18,45 @@ fn evaluate_scores_every_view_and_its_rates_follow_from_them() {
     let views = e["views"].as_array().unwrap();
     assert_eq!(views.len(), 3);
     let classes = graspcaps::sim::objects::CLASSES;
-    let q = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap_or(0.0);
+    let models = e["models"].as_array().unwrap();
+    assert_eq!(models.len(), 2, "both bundled models by default");
     for v in views {
         assert!(classes.contains(&v["class"].as_str().unwrap()), "{v}");
-        assert!(
-            classes.contains(&v["predicted_class"].as_str().unwrap()),
-            "{v}"
-        );
-        for k in ["model_quality", "guess_quality", "annealed_quality"] {
-            assert!((0.0..=1.0).contains(&q(v, k)), "{k} in {v}");
+        for m in v["models"].as_array().unwrap() {
+            assert!(classes.contains(&m["predicted_class"].as_str().unwrap()), "{v}");
         }
     }
-    for (rate, k) in [
-        ("model_rate", "model_quality"),
-        ("guess_rate", "guess_quality"),
-        ("annealed_rate", "annealed_quality"),
-    ] {
-        let success = views.iter().filter(|v| q(v, k) >= 0.3).count() as f64 / 3.0;
-        let mean = views.iter().map(|v| q(v, k)).sum::<f64>() / 3.0;
-        assert!(
-            (e[rate]["success"].as_f64().unwrap() - success).abs() < 1e-9,
-            "{rate}"
-        );
-        assert!(
-            (e[rate]["mean_quality"].as_f64().unwrap() - mean).abs() < 1e-6,
-            "{rate}"
-        );
+    let held = |v: &serde_json::Value, f: &dyn Fn(&serde_json::Value) -> &serde_json::Value| {
+        f(v).as_bool() == Some(true)
+    };
+    for (m, summary) in models.iter().enumerate() {
+        let k = views
+            .iter()
+            .filter(|v| held(v, &|v| &v["models"][m]["held"]))
+            .count() as u64;
+        assert_eq!(summary["success"]["successes"].as_u64(), Some(k));
+        assert_eq!(summary["success"]["attempts"].as_u64(), Some(3));
+        let lo = summary["success"]["low"].as_f64().unwrap();
+        let hi = summary["success"]["high"].as_f64().unwrap();
+        assert!(lo <= k as f64 / 3.0 && k as f64 / 3.0 <= hi);
+        let correct = views
+            .iter()
+            .filter(|v| v["class"] == v["models"][m]["predicted_class"])
+            .count() as f64
+            / 3.0;
+        assert!((summary["class_accuracy"].as_f64().unwrap() - correct).abs() < 1e-9);
     }
-    let correct = views
+    let planner = views.iter().filter(|v| held(v, &|v| &v["planner"])).count() as u64;
+    assert_eq!(e["planner"]["successes"].as_u64(), Some(planner));
+    let oracle = views.iter().filter(|v| held(v, &|v| &v["oracle"])).count() as u64;
+    assert_eq!(e["oracle"]["successes"].as_u64(), Some(oracle));
+    let c = &e["comparison"];
+    let total: u64 = ["both", "only_a", "only_b", "neither"]
         .iter()
-        .filter(|v| v["class"] == v["predicted_class"])
-        .count() as f64
-        / 3.0;
-    assert!((e["class_accuracy"].as_f64().unwrap() - correct).abs() < 1e-9);
+        .map(|k| c[k].as_u64().unwrap())
+        .sum();
+    assert_eq!(total, 3);
+    assert!((0.0..=1.0).contains(&c["p_value"].as_f64().unwrap()));
 }
 
 #[test]

@@ -55,6 +55,7 @@ fn fake(
                 quality: 0.5,
                 frame: e.frame.clone(),
                 fallback_rank: 0,
+                predicted_hold: true,
             });
             AttemptReplay {
                 attempt: a.attempt,

@@ -37,6 +37,7 @@ fn replay_of(log: &TrialLog) -> Replay {
                     quality: 0.7,
                     frame: e.frame.clone(),
                     fallback_rank: 0,
+                    predicted_hold: true,
                 }),
                 problem: None,
                 ms: 1.0,

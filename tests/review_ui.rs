@@ -68,6 +68,7 @@ fn fake_predictions(app: &mut App) {
                     quality: 0.8,
                     frame: "base_link".into(),
                     fallback_rank: 0,
+                    predicted_hold: true,
                 }),
                 problem: None,
                 ms: 100.0,

@@ -1,17 +1,19 @@
-"""Writes models/README.md (the model card) from the training metrics, so every figure in it
-comes from the held-out evaluation train.py recorded.
+"""Writes models/README.md (the model card) from recorded logs, so every figure in it comes from
+a run: the dataset's figures (dataset_stats.py, the dataset command's output), the training
+metrics train.py recorded, `graspcaps evaluate --json` and `graspcaps simulate --json`.
 
     python card.py logs/graspcaps-metrics.json logs/baseline-metrics.json \
         --cost logs/cost-paper.json logs/cost-cpu.json --models ../graspcaps.onnx ../baseline.onnx \
-        --breakdown logs/graspcaps-breakdown.json logs/baseline-breakdown.json \
-        --evaluate logs/graspcaps-evaluate.json logs/baseline-evaluate.json > ../README.md
+        --dataset logs/dataset-stats.json logs/dataset.log --evaluate logs/evaluate.json \
+        --ablation logs/graspcaps-paper-loss-metrics.json logs/evaluate-paper-loss.json \
+        --simulate logs/simulate-*.json > ../README.md
 
 The cost files come from cost.py; the models' metadata gives the check of their inference form.
 """
 
 import argparse
-
 import json
+import re
 import sys
 
 import net
@@ -23,6 +25,17 @@ def table(conf):
     sep = "|---" * (len(net.CLASSES) + 1) + "|"
     rows = [f"| {net.CLASSES[i]} | " + " | ".join(str(v) for v in row) + " |" for i, row in enumerate(conf)]
     return "\n".join([head, sep] + rows)
+
+
+def mcnemar(b, c):
+    """Exact two-sided McNemar p-value for the discordant counts b and c."""
+    from math import comb
+
+    n = b + c
+    if n == 0:
+        return 1.0
+    k = min(b, c)
+    return min(1.0, 2 * sum(comb(n, i) for i in range(k + 1)) / 2 ** n)
 
 
 def model_meta(path):
@@ -37,14 +50,22 @@ def main(argv):
     ap.add_argument("metrics", nargs="+")
     ap.add_argument("--cost", nargs="*", default=[])
     ap.add_argument("--models", nargs="*", default=[])
-    ap.add_argument("--breakdown", nargs="*", default=[], help="breakdown.py's JSON per model")
-    ap.add_argument("--evaluate", nargs="*", default=[], help="`graspcaps evaluate --json` per model")
+    ap.add_argument("--dataset", nargs=2, metavar=("STATS", "LOG"), help="dataset_stats.py's JSON, the dataset command's output")
+    ap.add_argument("--evaluate", help="`graspcaps evaluate --json` of the shipped models")
+    ap.add_argument("--ablation", nargs=2, metavar=("METRICS", "EVALUATE"), help="a GraspCaps trained with --grasp-loss paper, and its evaluation")
+    ap.add_argument("--simulate", nargs="*", default=[], help="`graspcaps simulate --json` outputs")
     args = ap.parse_args(argv)
     runs = [json.load(open(p)) for p in args.metrics]
     costs = [json.load(open(p)) for p in args.cost]
     metas = [(p.split("/")[-1], model_meta(p)) for p in args.models]
-    breakdowns = [json.load(open(p)) for p in args.breakdown]
-    evaluations = [json.load(open(p)) for p in args.evaluate]
+    stats = json.load(open(args.dataset[0])) if args.dataset else None
+    dataset_seconds = None
+    if args.dataset:
+        m = re.search(r"; ([0-9.]+) s on (\d+) threads", open(args.dataset[1]).read())
+        dataset_seconds = (float(m.group(1)), int(m.group(2))) if m else None
+    evaluation = json.load(open(args.evaluate)) if args.evaluate else None
+    ablation = (json.load(open(args.ablation[0])), json.load(open(args.ablation[1]))) if args.ablation else None
+    simulations = [json.load(open(p)) for p in args.simulate]
     out = []
     w = out.append
     w("# The shipped models\n")
@@ -58,9 +79,23 @@ def main(argv):
     w("This card is written by `models/training/card.py` from the metrics `train.py` recorded.\n")
     w("## Data\n")
     r0 = runs[0]
-    w(f"`graspcaps dataset --seed 1` (the paper's size: 4,576 views, 572 per class, 120 annealed grasps per view;")
-    w(f"`docs/dataset.md`). Split by object, 70/30: {r0['train_samples']} training views of 62 objects,")
-    w(f"{r0['final']['samples']} held-out views of 28 objects never seen in training.\n")
+    if stats:
+        held = 100 * stats["held"] / max(stats["executed"], 1)
+        per = sorted({c["views"] for c in stats["classes"]})
+        per = f"{per[0]} per class" if len(per) == 1 else f"{per[0]} to {per[-1]} per class"
+        w(f"`graspcaps dataset --seed 1` (`docs/dataset.md`): {stats['views']:,} views, {per}, each labelled by")
+        w(f"the execution test: {stats['executed']:,} candidate grasps placed as the replay places them and executed on the")
+        w(f"true scene, {stats['held']:,} of them held ({held:.1f}%).")
+        if dataset_seconds:
+            w(f"It took {dataset_seconds[0] / 60:.1f} min on {dataset_seconds[1]} threads here.")
+        w(f"Split by object, 70/30: {stats['train_views']} training views of {stats['train_objects']} objects,")
+        w(f"{stats['test_views']} held-out views of {stats['test_objects']} objects never seen in training.\n")
+        w("| class | views | views where some grasp held | grasps held / executed | points with a quality target | mean quality target |")
+        w("|---|---|---|---|---|---|")
+        for c in stats["classes"]:
+            w(f"| {c['class']} | {c['views']} | {c['views_with_a_hold']} | {c['held']:,} / {c['executed']:,} | "
+              f"{100 * c['points_with_quality']:.0f}% | {c['mean_quality']:.3f} |")
+        w("")
     w("## Preset and training\n")
     e1, e2, lr = train.SCHEDULE["cpu"]
     p = net.PRESETS["cpu"]
@@ -90,7 +125,17 @@ def main(argv):
     w("  weights (a choice, not compared here).")
     w("- quality through a sigmoid and width as 0.08 m x sigmoid (the paper's heads are linear): keeps")
     w("  both in their physical range. The width loss is the squared error in millimetres (x alpha = 0.001).")
-    w("- the baseline's classifier is trained with cross-entropy on its softmax (the margin loss is for capsules).\n")
+    w("- the baseline's classifier is trained with cross-entropy on its softmax (the margin loss is for capsules).")
+    w("- labels: the paper's per-point targets are the nearest of 120 annealed grasps with their fitness as")
+    w("  quality; here every label comes from the execution test (`docs/dataset.md`), since the annealing")
+    w("  fitness does not predict whether a grasp holds (issue 12: the models trained on those labels held 1 of 30 simulated attempts).")
+    w("- grasp loss: binary cross-entropy on the quality target, and per point the smallest rotation")
+    w("  (1 - |<q, q_t>|, up to the half turn about the approach) plus width (0.003 per mm) error over the")
+    w("  passing grasps within 1 cm (`train.py --grasp-loss set`), weighted by the quality target; the paper's")
+    w("  loss (squared quality error, quality-weighted rotation and width error against one target per point) is")
+    w("  `--grasp-loss paper`, and its measured effect is below.")
+    w("- grasp selection: the first point whose grasp is predicted to hold on the observed scene, not the best")
+    w("  point that does not collide (`docs/model.md`); both are measured below.\n")
     if metas:
         w("## Inference form\n")
         w("`export.py` writes the DGCNN in an equivalent, cheaper form: the edge convolution")
@@ -107,48 +152,82 @@ def main(argv):
                 f"{c['preset']} {c['forward_gflop']:.2f} against {c['inference_gflop']:.2f} GFLOP" for c in inference) + ".")
         w("")
     w("## Held-out results\n")
-    w("Grasp accuracy (defined here): at the point the network rates best, the dataset's target quality is")
-    w("at least 0.3, the predicted rotation is within 30 degrees of the target (up to the 180-degree turn")
-    w("about the approach axis) and the width within 1 cm.\n")
-    w("| model | classification accuracy | grasp accuracy | training time |")
+    w("Label agreement (train.py's per-epoch figure, cheap): at the point the network rates best, some")
+    w("passing grasp of the dataset labels the point, within 30 degrees (up to the half turn) and 1 cm of the")
+    w("predicted rotation and width. What matters is the execution test, below.\n")
+    w("| model | classification accuracy | label agreement | training time |")
     w("|---|---|---|---|")
     for r in runs:
         f = r["final"]
         secs = sum(h["seconds"] for h in r["history"])
         w(f"| {r['arch']} | {100 * f['accuracy']:.1f}% | {100 * f['grasp_accuracy']:.1f}% | {secs / 60:.0f} min |")
     w("")
-    if breakdowns:
-        pct = lambda v: f"{100 * v:.1f}%"
-        w("Reading the grasp accuracy (`breakdown.py`, all held-out views): each of its three tests on its own")
-        w("at the point the network rates best; the same rotation and width tests at the point the dataset")
-        w("rates best (an oracle for the choice of point); and how often a uniformly random rotation passes")
-        w("the 30-degree test.\n")
-        w("| model | target quality >= 0.3 | rotation within 30 deg | width within 1 cm | median rotation error | median width error | at the oracle point: rotation / width | random rotation |")
-        w("|---|---|---|---|---|---|---|---|")
-        for b in breakdowns:
-            w(f"| {b['arch']} | {pct(b['chosen_quality_ok'])} | {pct(b['chosen_rotation_ok'])} | {pct(b['chosen_width_ok'])} | "
-              f"{b['chosen_median_angle_deg']:.0f} deg | {b['chosen_median_width_error_mm']:.1f} mm | "
-              f"{pct(b['oracle_rotation_ok'])} / {pct(b['oracle_width_ok'])} | {pct(b['chance_rotation_ok'])} |")
+    pct = lambda r: "-" if r["rate"] is None else f"{100 * r['rate']:.1f}% [{100 * r['low']:.1f}, {100 * r['high']:.1f}]"
+    if evaluation:
+        e = evaluation
+        w("### Execution success on held-out views (`graspcaps evaluate`)\n")
+        w(f"{len(e['views'])} held-out views of the dataset (seed {e['seed']}); each model's grasp, chosen by the replay's")
+        w("pipeline, executed on the true scene (95% Wilson intervals):\n")
+        w("| grasps by | success (judged selection) | success (paper's selection) | class accuracy | mean quality: held / failed |")
+        w("|---|---|---|---|---|")
+        q = lambda v: "-" if v is None else f"{v:.3f}"
+        for m in e["models"]:
+            w(f"| {m['model'].split('/')[-1]} | {pct(m['success'])} | {pct(m['paper_success'])} | "
+              f"{100 * m['class_accuracy']:.1f}% | {q(m['mean_quality_held'])} / {q(m['mean_quality_failed'])} |")
+        w(f"| annealing planner (observed cloud) | {pct(e['planner'])} | | | |")
+        w(f"| oracle (some candidate holds) | {pct(e['oracle'])} | | | |")
         w("")
-    if evaluations:
-        w("### Simulated grasp success\n")
-        w("`graspcaps evaluate` (docs/model.md) runs the replay's whole pipeline (8 permutations, vote,")
-        w("smoothing, collision fallback) on held-out views rendered again from the dataset's seed, and scores")
-        w("the chosen grasp on the true scene with the dataset's grasp quality (the annealer's fitness over its")
-        w("maximum; 0 when the gripper collides). Success: quality at least 0.3. The references use the same")
-        w("views: the annealer's starting guess, and an annealed grasp, each at a random object point.\n")
-        w("| model | views | class accuracy | model: success / mean quality | annealer's start: success / mean | annealed: success / mean |")
-        w("|---|---|---|---|---|---|")
-        for e in evaluations:
-            arch = e["model"].split("/")[-1]
-            r = lambda k: f"{100 * e[k]['success']:.1f}% / {e[k]['mean_quality']:.3f}"
-            w(f"| {arch} | {len(e['views'])} | {100 * e['class_accuracy']:.1f}% | {r('model_rate')} | {r('guess_rate')} | {r('annealed_rate')} |")
+        c = e.get("comparison")
+        if c:
+            w(f"Paired on the same views (exact McNemar): both held {c['both']}, only {c['a'].split('/')[-1]} {c['only_a']},")
+            w(f"only {c['b'].split('/')[-1]} {c['only_b']}, neither {c['neither']}; p = {c['p_value']:.3f}.\n")
+        w("| class | " + " | ".join(m["model"].split("/")[-1] for m in e["models"]) + " | annealing planner |")
+        w("|---" * (len(e["models"]) + 2) + "|")
+        for i, name in enumerate(net.CLASSES):
+            cells = [pct(m["per_class"][i]) for m in e["models"]] + [pct(e["planner_per_class"][i])]
+            w(f"| {name} | " + " | ".join(cells) + " |")
+        w("")
+    if ablation:
+        metrics, ev = ablation
+        m = ev["models"][0]
+        w("### The loss, measured\n")
+        w("GraspCaps trained the same way but with the paper's grasp loss on the per-point targets")
+        w("(`--grasp-loss paper`); its grasping phase starts from the shipped model's trunk (`--grasp-from`,")
+        w("the trunk is frozen while grasping), so only the grasp heads' loss differs. On the same")
+        w(f"{len(ev['views'])} views: classification")
+        w(f"{100 * m['class_accuracy']:.1f}%, execution success {pct(m['success'])} (judged selection) and")
+        w(f"{pct(m['paper_success'])} (paper's selection), label agreement {100 * metrics['final']['grasp_accuracy']:.1f}%.")
+        if evaluation:
+            shipped = {v["sample"]: v["models"][0]["held"] for v in evaluation["views"]}
+            pairs = [(shipped[v["sample"]], v["models"][0]["held"]) for v in ev["views"] if v["sample"] in shipped]
+            only_set = sum(1 for a, b in pairs if a and not b)
+            only_paper = sum(1 for a, b in pairs if b and not a)
+            w(f"Paired with the shipped GraspCaps (set loss) on the {len(pairs)} common views: only the set loss held")
+            w(f"{only_set}, only the paper's loss {only_paper}; exact McNemar p = {mcnemar(only_set, only_paper):.3f}.")
+        w("")
+    if simulations:
+        w("### Simulated trials (`graspcaps simulate`)\n")
+        w("Whole attempts: render, perceive, plan, execute on the true scene.\n")
+        w("| scenario | planner | seeds | attempts | success |")
+        w("|---|---|---|---|---|")
+        groups = {}
+        for s_ in simulations:
+            groups.setdefault((s_["scenario"], s_["planner"].split(" (")[0]), []).append(s_)
+        for (scenario, planner), runs_ in groups.items():
+            k = sum(r["success"]["successes"] for r in runs_)
+            n = sum(r["success"]["attempts"] for r in runs_)
+            z = 1.959963984540054
+            p_ = k / max(n, 1)
+            centre = (p_ + z * z / (2 * n)) / (1 + z * z / n)
+            half = z / (1 + z * z / n) * (p_ * (1 - p_) / n + z * z / (4 * n * n)) ** 0.5
+            seeds = ", ".join(str(r["seed"]) for r in runs_)
+            w(f"| {scenario} | {planner} | {seeds} | {n} | {100 * p_:.1f}% [{100 * max(centre - half, 0):.1f}, {100 * min(centre + half, 1):.1f}] |")
         w("")
     for r in runs:
         w(f"### {r['arch']}: confusion matrix (held-out views)\n")
         w(table(r["final"]["confusion"]))
         w("")
-        w("| epoch | phase | loss | test accuracy | test grasp accuracy |")
+        w("| epoch | phase | loss | test accuracy | label agreement |")
         w("|---|---|---|---|---|")
         for h in r["history"]:
             w(f"| {h['epoch']} | {h['phase']} | {h['loss']:.4f} | {100 * h['test_accuracy']:.1f}% | {100 * h['test_grasp_accuracy']:.1f}% |")
@@ -157,20 +236,31 @@ def main(argv):
     w("## Reproduce\n")
     w("```sh")
     w("python3 -m venv .venv && .venv/bin/pip install -r models/training/requirements.txt")
-    w("cargo run --release -- dataset --out data.safetensors --seed 1")
+    w("cargo run --release -- dataset --out data.safetensors --seed 1 2> models/training/logs/dataset.log")
     w("cd models/training")
+    w("../../.venv/bin/python dataset_stats.py ../../data.safetensors --json logs/dataset-stats.json")
     w("../../.venv/bin/python train.py --data ../../data.safetensors --arch graspcaps --out ckpt")
     w("../../.venv/bin/python train.py --data ../../data.safetensors --arch baseline --out ckpt")
     w("../../.venv/bin/python export.py --checkpoint ckpt/graspcaps.pt --data ../../data.safetensors --out ../graspcaps.onnx --fixture ../../tests/data/model/graspcaps-parity.safetensors")
     w("../../.venv/bin/python export.py --checkpoint ckpt/baseline.pt --data ../../data.safetensors --out ../baseline.onnx --fixture ../../tests/data/model/baseline-parity.safetensors")
-    w("../../.venv/bin/python cost.py --preset paper --json ckpt/cost-paper.json")
-    w("../../.venv/bin/python cost.py --preset cpu --json ckpt/cost-cpu.json")
-    w("../../.venv/bin/python breakdown.py --checkpoint ckpt/graspcaps.pt --data ../../data.safetensors --json ckpt/graspcaps-breakdown.json")
-    w("../../.venv/bin/python breakdown.py --checkpoint ckpt/baseline.pt --data ../../data.safetensors --json ckpt/baseline-breakdown.json")
-    w("(cd ../.. && cargo run --release -- evaluate --model models/graspcaps.onnx --views 256 --json) > ckpt/graspcaps-evaluate.json")
-    w("(cd ../.. && cargo run --release -- evaluate --model models/baseline.onnx --views 256 --json) > ckpt/baseline-evaluate.json")
-    w("../../.venv/bin/python card.py ckpt/graspcaps-metrics.json ckpt/baseline-metrics.json --cost ckpt/cost-paper.json ckpt/cost-cpu.json --models ../graspcaps.onnx ../baseline.onnx --breakdown ckpt/graspcaps-breakdown.json ckpt/baseline-breakdown.json --evaluate ckpt/graspcaps-evaluate.json ckpt/baseline-evaluate.json > ../README.md")
+    w("../../.venv/bin/python cost.py --preset paper --json logs/cost-paper.json")
+    w("../../.venv/bin/python cost.py --preset cpu --json logs/cost-cpu.json")
+    w("(cd ../.. && cargo run --release -- evaluate --views 256 --json) > logs/evaluate.json")
+    w("cp ckpt/graspcaps-metrics.json ckpt/baseline-metrics.json logs/")
+    w("for seed in 1 2 3 4; do for m in annealing graspcaps baseline; do")
+    w("  if [ $m = annealing ]; then model=; else model=\"--model models/$m.onnx\"; fi")
+    w("  (cd ../.. && cargo run --release -- simulate --scenario isolated --attempts 30 --seed $seed $model --out /tmp/s.mcap --json) > logs/simulate-$m-$seed.json")
+    w("done; done")
+    w("../../.venv/bin/python train.py --data ../../data.safetensors --arch graspcaps --out ckpt-paper --grasp-loss paper --grasp-from ckpt/graspcaps.pt")
+    w("cp ckpt-paper/graspcaps-metrics.json logs/graspcaps-paper-loss-metrics.json")
+    w("../../.venv/bin/python export.py --checkpoint ckpt-paper/graspcaps.pt --data ../../data.safetensors --out paper-loss.onnx --fixture paper-loss-parity.safetensors")
+    w("(cd ../.. && cargo run --release -- evaluate --model models/training/paper-loss.onnx --views 256 --json) > logs/evaluate-paper-loss.json")
+    w("../../.venv/bin/python card.py logs/graspcaps-metrics.json logs/baseline-metrics.json --cost logs/cost-paper.json logs/cost-cpu.json --models ../graspcaps.onnx ../baseline.onnx --dataset logs/dataset-stats.json logs/dataset.log --evaluate logs/evaluate.json --ablation logs/graspcaps-paper-loss-metrics.json logs/evaluate-paper-loss.json --simulate logs/simulate-*.json > ../README.md")
     w("```")
+    w("")
+    w("`train.py` runs unchanged under `torchrun --nproc-per-node N` (DDP); `check_ddp.sh` compares two")
+    w("processes with one on a small dataset. `graspcaps dataset --shard K/N` and `--merge` split the dataset")
+    w("over array jobs (`docs/dataset.md`).")
     w("\nTraining resumes from the last checkpoint when interrupted.")
     print("\n".join(out))
 

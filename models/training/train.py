@@ -4,6 +4,19 @@ capsule modules frozen. Checkpoints after every epoch and resumes from the last 
 
     python train.py --data DATASET --arch graspcaps|baseline --preset cpu|paper --out DIR
 
+Runs unchanged under torchrun for data-parallel training (DDP; gloo on CPU, NCCL on CUDA):
+
+    torchrun --nproc-per-node 2 train.py --data DATASET --arch graspcaps --out DIR
+
+Each process takes its share of every epoch's batches (the global batch stays --batch); process 0
+evaluates, checkpoints and prints.
+
+The grasp loss (--grasp-loss set, the default) learns the execution-test labels of dataset format 2
+(docs/dataset.md) without averaging their modes: binary cross-entropy on the per-point quality
+target, and for every point the smallest rotation-plus-width error over the passing grasps whose
+surface point lies within the dataset's association radius (up to the gripper's half turn about its
+approach), weighted by the point's target quality. --grasp-loss paper is the paper's loss on the
+per-point targets (squared quality error + quality-weighted rotation and width error) for comparison.
 Deviations from the paper, and why, are in models/README.md.
 """
 
@@ -15,13 +28,17 @@ import time
 
 import numpy as np
 import torch
+import torch.distributed as dist
 import torch.nn.functional as F
+from safetensors import safe_open
 from safetensors.numpy import load_file
 
 import net
 
 BETA = 0.0005  # reconstruction weight
-ALPHA = 0.001  # width weight (width error in millimetres)
+ALPHA = 0.001  # width weight of the paper's loss (squared width error in millimetres)
+SET_WIDTH = 0.003  # width weight of the set loss (absolute width error in millimetres)
+DATASET_FORMAT = "graspcaps-dataset-2"
 M_PLUS, M_MINUS, LAMBDA = 0.9, 0.1, 0.5
 
 # Epochs per phase for each preset (classification, grasping), and the learning rate.
@@ -55,9 +72,41 @@ def rotation_loss(q_true, q_pred):
 
 
 def grasp_loss(quat, quality, width, t_quat, t_quality, t_width):
+    """The paper's grasp loss on per-point targets (equation 2)."""
     l_quality = (quality - t_quality) ** 2
     l_width = ((width - t_width) * 1000.0) ** 2
     return (l_quality + t_quality * (rotation_loss(t_quat, quat) + ALPHA * l_width)).mean()
+
+
+def point_sets(points, scale, grasp_point, radius):
+    """Which kept grasps label which points: [B, N, G], true where grasp g's surface point lies
+    within `radius` metres of point i."""
+    gp = grasp_point.clamp(min=0)
+    gpos = torch.gather(points, 1, gp[..., None].expand(-1, -1, 3))
+    d = torch.cdist(points, gpos) * scale[:, None, None]
+    return (grasp_point >= 0)[:, None, :] & (d <= radius)
+
+
+def set_costs(quat, width, grasps):
+    """Rotation (up to the half turn about the approach) plus width error of every point's
+    prediction against every kept grasp: [B, N, G]."""
+    q_t = grasps[..., :4]
+    dot = torch.einsum("bnc,bgc->bng", quat, q_t).abs()
+    dot_flip = torch.einsum("bnc,bgc->bng", quat, rotate_pi_about_z(q_t)).abs()
+    rot = 1 - torch.maximum(dot, dot_flip)
+    w_err = (width[:, :, None] - grasps[..., 4][:, None, :]).abs() * 1000.0
+    return rot + SET_WIDTH * w_err
+
+
+def set_loss(quat, quality, width, t_quality, sets, grasps):
+    """BCE on the quality target, plus the quality-weighted minimum set cost (module doc)."""
+    l_quality = F.binary_cross_entropy(quality.clamp(1e-6, 1 - 1e-6), t_quality)
+    cost = set_costs(quat, width, grasps).masked_fill(~sets, float("inf"))
+    best = cost.min(dim=-1).values
+    has = sets.any(dim=-1)
+    w = t_quality * has
+    l_set = (torch.where(has, best, torch.zeros_like(best)) * w).sum() / w.sum().clamp(min=1.0)
+    return l_quality + l_set
 
 
 def angle_between(q_true, q_pred):
@@ -66,26 +115,36 @@ def angle_between(q_true, q_pred):
     return torch.rad2deg(2 * torch.acos(d.clamp(max=1.0)))
 
 
-def grasp_hits(quat, quality, width, t_quat, t_quality, t_width):
-    """Grasp accuracy (models/README.md): at the point the network rates best, the target quality
-    is at least 0.3, the rotation within 30 degrees (up to symmetry) and the width within 1 cm."""
+def grasp_hits(quat, quality, width, sets, grasps):
+    """Label agreement (models/README.md): at the point the network rates best, some passing
+    grasp of the dataset labels the point, within 30 degrees of the predicted rotation (up to the
+    half turn) and 1 cm of the predicted width. A cheap per-epoch figure; `graspcaps evaluate`
+    measures what matters, the execution test."""
     best = quality.argmax(dim=1)
-    pick = lambda t: t[torch.arange(t.shape[0]), best]
-    ok = (pick(t_quality) >= 0.3) & (angle_between(pick(t_quat), pick(quat)) <= 30.0) & ((pick(width) - pick(t_width)).abs() <= 0.01)
-    return ok
+    rows = torch.arange(quat.shape[0])
+    q = quat[rows, best][:, None, :].expand(-1, grasps.shape[1], -1)
+    ang = angle_between(grasps[..., :4], q)
+    w_ok = (width[rows, best][:, None] - grasps[..., 4]).abs() <= 0.01
+    ok = sets[rows, best] & (ang <= 30.0) & w_ok
+    return ok.any(dim=-1)
 
 
 def load(path):
+    with safe_open(path, "np") as f:
+        meta = f.metadata() or {}
+    if meta.get("format") != DATASET_FORMAT:
+        raise SystemExit(f"{path}: dataset format {meta.get('format')!r}, but train.py reads {DATASET_FORMAT}; "
+                         "regenerate it with `graspcaps dataset`")
     d = load_file(path)
     tensors = {k: torch.from_numpy(v.copy()) for k, v in d.items()}
-    return tensors
+    return tensors, meta
 
 
 def subset(t, mask):
     return {k: v[mask] for k, v in t.items()}
 
 
-def evaluate(model, data, batch=32):
+def evaluate(model, data, radius, batch=32):
     model.eval()
     n = data["label"].shape[0]
     correct, hits, confusion = 0, 0, np.zeros((len(net.CLASSES),) * 2, dtype=np.int64)
@@ -98,8 +157,17 @@ def evaluate(model, data, batch=32):
             correct += (pred == lab).sum().item()
             for t, p in zip(lab.tolist(), pred.tolist()):
                 confusion[t, p] += 1
-            hits += grasp_hits(quat, quality, width, data["quaternion"][sl], data["quality"][sl], data["width"][sl]).sum().item()
+            sets = point_sets(data["points"][sl], data["scale"][sl], data["grasp_point"][sl], radius)
+            hits += grasp_hits(quat, quality, width, sets, data["grasps"][sl]).sum().item()
     return {"accuracy": correct / max(n, 1), "grasp_accuracy": hits / max(n, 1), "confusion": confusion.tolist(), "samples": n}
+
+
+def distributed():
+    """(rank, world size); sets up the process group when run under torchrun."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world > 1 and not dist.is_initialized():
+        dist.init_process_group("nccl" if torch.cuda.is_available() else "gloo")
+    return (dist.get_rank() if world > 1 else 0), world
 
 
 def main():
@@ -110,22 +178,32 @@ def main():
     ap.add_argument("--out", required=True, help="checkpoint directory")
     ap.add_argument("--epochs", type=int, nargs=2, default=None, metavar=("CLASSIFY", "GRASP"))
     ap.add_argument("--train-limit", type=int, default=None, help="use at most this many training samples")
-    ap.add_argument("--batch", type=int, default=16)
+    ap.add_argument("--batch", type=int, default=16, help="global batch (split over the processes under torchrun)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=None)
+    ap.add_argument("--grasp-loss", choices=["set", "paper"], default="set")
+    ap.add_argument("--grasp-from", metavar="CKPT", help="skip the classification phase: start the grasping phase from this "
+                    "checkpoint's trunk and reconstruction head (the trunk is frozen while grasping, so it is the trunk the "
+                    "classification phase left) with fresh grasp heads; for loss ablations")
     args = ap.parse_args()
 
-    device = "cuda" if torch.cuda.is_available() else "cpu"
-    preset = args.preset or ("paper" if device == "cuda" else "cpu")
+    rank, world = distributed()
+    lead = rank == 0
+    say = print if lead else (lambda *a, **k: None)
+    if args.batch % world:
+        raise SystemExit(f"--batch {args.batch} does not split over {world} processes")
+    device = f"cuda:{rank % torch.cuda.device_count()}" if torch.cuda.is_available() else "cpu"
+    preset = args.preset or ("paper" if device.startswith("cuda") else "cpu")
     e1, e2, lr = SCHEDULE[preset]
     if args.epochs:
         e1, e2 = args.epochs
     if args.threads:
         torch.set_num_threads(args.threads)
-    torch.manual_seed(args.seed)
-    rng = np.random.default_rng(args.seed)
+    torch.manual_seed(args.seed + rank)
+    rng = np.random.default_rng(args.seed)  # the same on every process: the same batches
 
-    data = load(args.data)
+    data, meta = load(args.data)
+    radius = float(meta["assoc_radius_m"])
     train = subset(data, data["split"] == 0)
     test = subset(data, data["split"] == 1)
     if args.train_limit and train["label"].shape[0] > args.train_limit:
@@ -145,13 +223,30 @@ def main():
         state = ck["state"]
         if state["epoch"] < e1:
             opt.load_state_dict(ck["opt"])
-        print(f"resumed {ckpt_path} at epoch {state['epoch']}")
+        say(f"resumed {ckpt_path} at epoch {state['epoch']}")
+    elif args.grasp_from:
+        ck = torch.load(args.grasp_from, map_location=device, weights_only=False)
+        fresh = {k: v for k, v in model.state_dict().items() if k.startswith(("heads.quat", "heads.quality", "heads.width"))}
+        model.load_state_dict({**ck["model"], **fresh})
+        state = {"epoch": e1, "history": [h for h in ck["state"]["history"] if h["phase"] == "classify"][:e1],
+                 "grasp_from": args.grasp_from}
+        say(f"grasping phase from {args.grasp_from}'s trunk, fresh grasp heads")
 
+    def wrap():
+        """The module the batches go through: DDP over the parameters that train now."""
+        if world == 1:
+            return model
+        return torch.nn.parallel.DistributedDataParallel(model, find_unused_parameters=True)
+
+    runner = wrap()
     n = train["label"].shape[0]
-    print(f"{args.arch} ({preset}) on {device}: {n} train, {test['label'].shape[0]} test samples; epochs {e1} + {e2}; lr {lr}")
+    say(f"{args.arch} ({preset}) on {device} x {world}: {n} train, {test['label'].shape[0]} test samples; epochs {e1} + {e2}; "
+        f"lr {lr}; grasp loss {args.grasp_loss}")
+    frozen = False
     for epoch in range(state["epoch"], e1 + e2):
         grasping = epoch >= e1
-        if grasping and epoch == e1 or (grasping and "grasp_opt" not in state):
+        if grasping and not frozen:
+            frozen = True
             for m in model.trunk():
                 for p in m.parameters():
                     p.requires_grad_(False)
@@ -159,20 +254,24 @@ def main():
             state["grasp_opt"] = True
             if os.path.exists(ckpt_path) and epoch > e1:
                 opt.load_state_dict(torch.load(ckpt_path, map_location=device, weights_only=False)["opt"])
+            runner = wrap()
         model.train()
         for m in model.trunk() if grasping else []:
             m.eval()  # frozen: batch-norm statistics stay as trained
         perm = torch.from_numpy(rng.permutation(n)).to(device)
         t0, total, steps = time.time(), 0.0, 0
         for i in range(0, n - args.batch + 1, args.batch):
-            idx = perm[i : i + args.batch]
+            idx = perm[i : i + args.batch][rank::world]
             pts = train["points"][idx]
             noise = torch.clamp(torch.randn_like(pts) * 0.0025, -0.005, 0.005)
             labels = train["label"][idx]
-            scores, recon, quat, quality, width = model(pts + noise, labels)
+            scores, recon, quat, quality, width = runner(pts + noise, labels)
             loss = class_loss(args.arch, scores, labels) + BETA * F.mse_loss(recon, pts)
-            if grasping:
+            if grasping and args.grasp_loss == "paper":
                 loss = loss + grasp_loss(quat, quality, width, train["quaternion"][idx], train["quality"][idx], train["width"][idx])
+            elif grasping:
+                sets = point_sets(pts, train["scale"][idx], train["grasp_point"][idx], radius)
+                loss = loss + set_loss(quat, quality, width, train["quality"][idx], sets, train["grasps"][idx])
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -180,18 +279,25 @@ def main():
             steps += 1
         last = epoch + 1 == e1 + e2
         dt = time.time() - t0
-        metrics = evaluate(model, test if last else subset(test, torch.linspace(0, test["label"].shape[0] - 1, min(EVAL_EVERY_EPOCH, test["label"].shape[0])).long()))
         state["epoch"] = epoch + 1
-        state["history"].append({"epoch": epoch + 1, "phase": "grasp" if grasping else "classify", "loss": total / max(steps, 1),
-                                 "seconds": dt, "test_accuracy": metrics["accuracy"], "test_grasp_accuracy": metrics["grasp_accuracy"]})
-        state["preset"], state["arch"], state["train_samples"] = preset, args.arch, n
-        state["final"] = metrics
-        torch.save({"model": model.state_dict(), "opt": opt.state_dict(), "state": state}, ckpt_path)
-        print(f"epoch {epoch + 1}/{e1 + e2} {'grasp' if grasping else 'classify'}: loss {total / max(steps, 1):.4f}, "
-              f"test accuracy {metrics['accuracy']:.3f}, grasp accuracy {metrics['grasp_accuracy']:.3f}, {dt:.0f} s ({dt / max(steps, 1):.2f} s/step)",
-              flush=True)
-    with open(os.path.join(args.out, f"{args.arch}-metrics.json"), "w") as f:
-        json.dump(state, f, indent=1)
+        if lead:
+            held_out = test if last else subset(test, torch.linspace(0, test["label"].shape[0] - 1, min(EVAL_EVERY_EPOCH, test["label"].shape[0])).long())
+            metrics = evaluate(model, held_out, radius)
+            state["history"].append({"epoch": epoch + 1, "phase": "grasp" if grasping else "classify", "loss": total / max(steps, 1),
+                                     "seconds": dt, "test_accuracy": metrics["accuracy"], "test_grasp_accuracy": metrics["grasp_accuracy"]})
+            state["preset"], state["arch"], state["train_samples"] = preset, args.arch, n
+            state["processes"], state["grasp_loss"] = world, args.grasp_loss
+            state["final"] = metrics
+            torch.save({"model": model.state_dict(), "opt": opt.state_dict(), "state": state}, ckpt_path)
+            say(f"epoch {epoch + 1}/{e1 + e2} {'grasp' if grasping else 'classify'}: loss {total / max(steps, 1):.4f}, "
+                f"test accuracy {metrics['accuracy']:.3f}, label agreement {metrics['grasp_accuracy']:.3f}, {dt:.0f} s ({dt / max(steps, 1):.2f} s/step)",
+                flush=True)
+    if lead:
+        with open(os.path.join(args.out, f"{args.arch}-metrics.json"), "w") as f:
+            json.dump(state, f, indent=1)
+    if world > 1:
+        dist.barrier()
+        dist.destroy_process_group()
 
 
 if __name__ == "__main__":

@@ -1,11 +1,21 @@
 //! From network outputs to one executable grasp (paper section 5): several permutations of the
 //! object cloud, a majority vote on the class (more permutations drawn on a tie), the fitness
 //! (quality) smoothed over each point's neighbourhood with a Gaussian, the best point's grasp put
-//! back in metres in the base and camera frames, and checked with the gripper model against the
-//! scene cloud, falling back to the next best point when it collides.
+//! back in metres in the base and camera frames, placed and judged with the gripper model on the
+//! scene cloud ([`observed`]), falling back to the next best point while a grasp cannot be placed
+//! or is predicted to fail the execution test.
+//!
+//! Submodules: [`observed`] (grasps on the observed scene: placement and the predicted
+//! execution test), [`candidates`] and [`annealing`] (grasp synthesis on a cloud) and
+//! [`planner`] (the planner without a network that combines them).
+
+pub mod annealing;
+pub mod candidates;
+pub mod observed;
+pub mod planner;
 
 use nalgebra::{Isometry3, Point3};
-use parry3d::math::{Pose, Rotation, Vector};
+use parry3d::math::{Rotation, Vector};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
@@ -26,6 +36,9 @@ pub struct Settings {
     pub smoothing_sigma: f32,
     /// Candidate points tried, best smoothed quality first.
     pub max_candidates: usize,
+    /// Take the first candidate predicted to hold ([`observed::Observed::judge`]); otherwise
+    /// the first that can be placed (the paper's choice: the best point that does not collide).
+    pub judge: bool,
 }
 
 impl Default for Settings {
@@ -35,6 +48,7 @@ impl Default for Settings {
             max_tie_breaks: 8,
             smoothing_sigma: 0.01,
             max_candidates: 64,
+            judge: true,
         }
     }
 }
@@ -51,8 +65,12 @@ pub struct ChosenGrasp {
     /// Smoothed quality at the grasp point.
     pub quality: f64,
     pub frame: String,
-    /// 0 when the best point was collision-free; k when the k best collided.
+    /// 0 when the best point was taken; k when the k best could not be placed or (with
+    /// [`Settings::judge`]) were predicted to fail.
     pub fallback_rank: usize,
+    /// Predicted to pass the execution test on the observed scene.
+    #[serde(default)]
+    pub predicted_hold: bool,
 }
 
 /// What inference gave for one object.
@@ -106,50 +124,30 @@ pub fn vote(predictions: &[Prediction], classes: usize) -> (Vec<u32>, Option<usi
     (votes.clone(), (winners.len() == 1).then(|| winners[0]))
 }
 
-/// Whether the gripper at `pose` with opening `width` has any obstacle point inside one of its
-/// boxes, or reaches below the table plane.
-pub fn collides_with_cloud(
-    g: &Gripper,
-    pose: &Pose,
-    width: f32,
-    obstacles: &[[f32; 3]],
-    table: Option<&Plane>,
-) -> bool {
-    for (local, cuboid) in g.boxes(width) {
-        let world = *pose * local;
-        let h = cuboid.half_extents;
-        if let Some(plane) = table {
-            let below = |i: usize| {
-                let p = world.transform_point(crate::sim::gripper::corner(h, i));
-                plane.height(&[p.x, p.y, p.z]) < 0.0
-            };
-            if (0..8).any(below) {
-                return true;
-            }
-        }
-        for o in obstacles {
-            let l = world.inverse_transform_point(Vector::new(o[0], o[1], o[2]));
-            if l.x.abs() <= h.x && l.y.abs() <= h.y && l.z.abs() <= h.z {
-                return true;
-            }
-        }
-    }
-    false
+/// What the network said of one object, before a grasp is chosen: the voted class and, per
+/// object point it saw, the smoothed quality and the grasp of the permutation that rated the
+/// point highest.
+#[derive(Debug, Clone)]
+pub struct Predicted {
+    /// Index of the winning class.
+    pub winner: usize,
+    pub votes: Vec<u32>,
+    /// The object points the network saw (a subset of the input, in its order).
+    pub points: Vec<[f32; 3]>,
+    /// Smoothed quality per point.
+    pub fitness: Vec<f32>,
+    /// Per point: quaternion `[x, y, z, w]` and opening (metres).
+    pub grasps: Vec<([f32; 4], f32)>,
 }
 
-/// Runs the model on an object cloud and chooses a grasp. `scene` holds the obstacle points
-/// (everything the camera saw above the table, the object included).
-#[allow(clippy::too_many_arguments)]
-pub fn infer(
+/// Runs the network on permutations of an object cloud (metres, base frame): vote, then the
+/// per-point quality over the winning permutations, smoothed.
+pub fn predict(
     model: &Model,
     object: &[[f32; 3]],
-    scene: &[[f32; 3]],
-    table: Option<&Plane>,
-    camera_pose: &Isometry3<f64>,
-    frame: &str,
     settings: &Settings,
     rng: &mut impl Rng,
-) -> Result<Inference, String> {
+) -> Result<Predicted, String> {
     let classes = model.meta.classes.len();
     let mut prepared = Vec::new();
     for _ in 0..settings.permutations.max(1) {
@@ -202,54 +200,127 @@ pub fn infer(
     let points: Vec<[f32; 3]> = seen.iter().map(|i| object[*i]).collect();
     let raw: Vec<f32> = seen.iter().map(|i| sum[*i] / count[*i] as f32).collect();
     let fitness = smooth(&points, &raw, settings.smoothing_sigma);
-    let mut order: Vec<usize> = (0..points.len()).collect();
-    order.sort_by(|a, b| fitness[*b].total_cmp(&fitness[*a]));
-    let gripper = Gripper::default();
-    let obstacles = voxel_subsample(scene, 0.004);
-    let mut grasp = None;
-    let mut grasp_point = None;
-    for (rank, &k) in order.iter().take(settings.max_candidates).enumerate() {
-        let (_, q, width) = best[seen[k]].expect("seen points have a grasp");
-        let rotation = Rotation::from_xyzw(q[0], q[1], q[2], q[3]).normalize();
-        let p = points[k];
-        let point = Vector::new(p[0], p[1], p[2]);
-        let width = width.clamp(gripper.min_opening, gripper.max_opening);
-        if let Some(pose) = crate::sim::annealing::place_with(&gripper, point, rotation, |pose| {
-            collides_with_cloud(&gripper, pose, width, &obstacles, table)
-        }) {
-            let t = pose.translation;
-            let cam = camera_pose.inverse() * Point3::new(t.x as f64, t.y as f64, t.z as f64);
-            grasp = Some(ChosenGrasp {
-                position: [t.x as f64, t.y as f64, t.z as f64],
-                orientation_xyzw: [
-                    rotation.x as f64,
-                    rotation.y as f64,
-                    rotation.z as f64,
-                    rotation.w as f64,
-                ],
-                position_camera: [cam.x, cam.y, cam.z],
-                width: width as f64,
-                quality: fitness[k] as f64,
-                frame: frame.to_string(),
-                fallback_rank: rank,
-            });
-            grasp_point = Some(p);
-            break;
-        }
-    }
-    let no_grasp = grasp.is_none().then(|| {
-        format!(
-            "the {} best points all collide with the scene",
-            order.len().min(settings.max_candidates)
-        )
-    });
-    Ok(Inference {
-        predicted_class: model.meta.classes.get(winner).cloned().unwrap_or_default(),
-        votes: model.meta.classes.iter().cloned().zip(votes).collect(),
+    let grasps = seen
+        .iter()
+        .map(|i| best[*i].map_or(([0.0, 0.0, 0.0, 1.0], 0.0), |(_, q, w)| (q, w)))
+        .collect();
+    Ok(Predicted {
+        winner,
+        votes,
         points,
         fitness,
+        grasps,
+    })
+}
+
+/// A grasp chosen from a [`Predicted`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Selected {
+    /// Its point's rank by smoothed quality (0 = the best).
+    pub rank: usize,
+    /// Index into [`Predicted::points`].
+    pub point: usize,
+    pub rotation: Rotation,
+    pub judged: observed::Judged,
+}
+
+/// Chooses a grasp: the points by smoothed quality, best first (at most
+/// [`Settings::max_candidates`]), each point's grasp placed and judged on `observed`; the first
+/// predicted to hold ([`Settings::judge`]), else the first that could be placed.
+pub fn select(
+    predicted: &Predicted,
+    observed: &observed::Observed,
+    settings: &Settings,
+) -> Option<Selected> {
+    let g = &observed.gripper;
+    let mut order: Vec<usize> = (0..predicted.points.len()).collect();
+    order.sort_by(|a, b| predicted.fitness[*b].total_cmp(&predicted.fitness[*a]));
+    let mut placed = None;
+    for (rank, &k) in order.iter().take(settings.max_candidates).enumerate() {
+        let (q, width) = predicted.grasps[k];
+        let rotation = Rotation::from_xyzw(q[0], q[1], q[2], q[3]).normalize();
+        let p = predicted.points[k];
+        let width = width.clamp(g.min_opening, g.max_opening);
+        let Some(judged) = observed.best(Vector::new(p[0], p[1], p[2]), rotation, width) else {
+            continue;
+        };
+        let s = Selected {
+            rank,
+            point: k,
+            rotation,
+            judged,
+        };
+        if !settings.judge || judged.pass {
+            return Some(s);
+        }
+        placed.get_or_insert(s);
+    }
+    placed
+}
+
+/// The observed scene of a replay: the target's points, the scene points on a 4 mm grid, and
+/// the table.
+pub fn observed_scene(
+    target: &[[f32; 3]],
+    scene: &[[f32; 3]],
+    table: Option<&Plane>,
+) -> observed::Observed {
+    let v = |p: &[f32; 3]| Vector::new(p[0], p[1], p[2]);
+    let obstacles = voxel_subsample(scene, 0.004).iter().map(v).collect();
+    observed::Observed::new(
+        Gripper::default(),
+        target.iter().map(v).collect(),
+        obstacles,
+        table.copied(),
+    )
+}
+
+/// Runs the model on an object cloud and chooses a grasp ([`predict`], then [`select`]).
+/// `scene` holds the obstacle points (everything the camera saw above the table, the object
+/// included).
+#[allow(clippy::too_many_arguments)]
+pub fn infer(
+    model: &Model,
+    object: &[[f32; 3]],
+    scene: &[[f32; 3]],
+    table: Option<&Plane>,
+    camera_pose: &Isometry3<f64>,
+    frame: &str,
+    settings: &Settings,
+    rng: &mut impl Rng,
+) -> Result<Inference, String> {
+    let predicted = predict(model, object, settings, rng)?;
+    let observed = observed_scene(object, scene, table);
+    let selected = select(&predicted, &observed, settings);
+    let grasp = selected.map(|s| {
+        let t = s.judged.pose.translation;
+        let cam = camera_pose.inverse() * Point3::new(t.x as f64, t.y as f64, t.z as f64);
+        let r = s.rotation;
+        ChosenGrasp {
+            position: [t.x as f64, t.y as f64, t.z as f64],
+            orientation_xyzw: [r.x as f64, r.y as f64, r.z as f64, r.w as f64],
+            position_camera: [cam.x, cam.y, cam.z],
+            width: s.judged.width as f64,
+            quality: predicted.fitness[s.point] as f64,
+            frame: frame.to_string(),
+            fallback_rank: s.rank,
+            predicted_hold: s.judged.pass,
+        }
+    });
+    let no_grasp = grasp.is_none().then(|| {
+        format!(
+            "the {} best points cannot be placed clear of the scene",
+            predicted.points.len().min(settings.max_candidates)
+        )
+    });
+    let classes = &model.meta.classes;
+    Ok(Inference {
+        predicted_class: classes.get(predicted.winner).cloned().unwrap_or_default(),
+        votes: classes.iter().cloned().zip(predicted.votes).collect(),
+        grasp_point: selected.map(|s| predicted.points[s.point]),
+        points: predicted.points,
+        fitness: predicted.fitness,
         grasp,
-        grasp_point,
         no_grasp,
     })
 }
@@ -319,27 +390,5 @@ mod tests {
         };
         assert_eq!(vote(&[p(1), p(1), p(2)], 3), (vec![0, 2, 1], Some(1)));
         assert_eq!(vote(&[p(0), p(2)], 3).1, None);
-    }
-
-    #[test]
-    fn cloud_collision_sees_points_in_the_fingers_and_the_table() {
-        let g = Gripper::default();
-        let down = Pose::from_parts(
-            Vector::new(0.0, 0.0, 0.1),
-            Rotation::from_rotation_x(std::f32::consts::PI),
-        );
-        assert!(
-            !collides_with_cloud(&g, &down, 0.06, &[[0.0, 0.0, 0.1]], None),
-            "a point between the fingers"
-        );
-        assert!(
-            collides_with_cloud(&g, &down, 0.06, &[[0.0, 0.036, 0.1]], None),
-            "a point in a finger"
-        );
-        let table = Plane {
-            normal: [0.0, 0.0, 1.0],
-            d: 0.09,
-        };
-        assert!(collides_with_cloud(&g, &down, 0.06, &[], Some(&table)));
     }
 }

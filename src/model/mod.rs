@@ -18,6 +18,63 @@ use tract_onnx::{prelude::*, tract_hir::internal::DimLike};
 
 use crate::perception::prepare::POINTS;
 
+/// What the pipeline feeds a model and reads from it, as its metadata must say
+/// (`docs/model.md`): key, the start the value must have, and what this graspcaps does.
+const CONTRACT: [(&str, &str, &str); 4] = [
+    (
+        "point_order",
+        "morton-10bit-xyz",
+        "orders points by their 10-bit Morton code (morton-10bit-xyz)",
+    ),
+    (
+        "normalisation",
+        "centre (mean x, mean y, (min z + max z) / 2)",
+        "centres on (mean x, mean y, (min z + max z) / 2) and divides by the largest coordinate",
+    ),
+    (
+        "quaternion_order",
+        "x,y,z,w",
+        "reads quaternions as x,y,z,w",
+    ),
+    ("width_unit", "m", "reads widths in metres (m)"),
+];
+
+/// Checks a model's metadata against [`CONTRACT`], its output names and its classes.
+fn check_contract(properties: &HashMap<String, String>, classes: &[String]) -> Result<(), String> {
+    for (key, start, what) in CONTRACT {
+        match properties.get(key) {
+            Some(v) if v.starts_with(start) && (key != "width_unit" || v == start) => {}
+            Some(v) => {
+                return Err(format!(
+                    "model contract differs: graspcaps.{key} is \"{v}\", but this graspcaps {what}"
+                ));
+            }
+            None => {
+                return Err(format!(
+                    "model contract incomplete: no graspcaps.{key} in the metadata (this graspcaps {what})"
+                ));
+            }
+        }
+    }
+    let names: Vec<&str> = OUTPUTS.iter().map(|(n, _)| *n).collect();
+    let outputs: Option<Vec<String>> = properties
+        .get("outputs")
+        .and_then(|v| serde_json::from_str(v).ok());
+    if outputs.as_deref().map(|o| o.iter().map(String::as_str).collect::<Vec<_>>()) != Some(names.clone()) {
+        return Err(format!(
+            "model contract differs: graspcaps.outputs is {}, but this graspcaps reads {names:?}",
+            properties.get("outputs").map_or("missing".into(), |v| v.clone())
+        ));
+    }
+    let mut seen = std::collections::HashSet::new();
+    if classes.is_empty() || classes.iter().any(|c| c.is_empty() || !seen.insert(c)) {
+        return Err(format!(
+            "model contract differs: graspcaps.classes {classes:?} must be distinct, non-empty names"
+        ));
+    }
+    Ok(())
+}
+
 /// A problem with a model file.
 #[derive(Debug, Clone, thiserror::Error)]
 #[error("{}: {problem}", path.display())]
@@ -211,6 +268,7 @@ impl Model {
             .ok_or_else(
                 || err("metadata graspcaps.classes is missing or not a JSON list".into()),
             )?;
+        check_contract(&properties, &classes).map_err(err)?;
         let num = |k: &str| properties.get(k).and_then(|v| v.parse().ok());
         let meta = ModelMeta {
             arch: properties.get("arch").cloned().unwrap_or_default(),

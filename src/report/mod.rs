@@ -538,6 +538,7 @@ mod tests {
             quality: 0.8,
             frame: "base_link".into(),
             fallback_rank: 0,
+            predicted_hold: true,
         }
     }
 

@@ -81,6 +81,25 @@ pub fn wilson(k: u32, n: u32, z: f64) -> Option<(f64, f64)> {
     Some(((centre - half).max(0.0), (centre + half).min(1.0)))
 }
 
+/// The exact two-sided McNemar test of paired outcomes: the p-value of `b` pairs where only the
+/// first succeeded against `c` where only the second did, under equal success rates (the
+/// discordant pairs binomial with p = 1/2).
+pub fn mcnemar(b: u32, c: u32) -> f64 {
+    let n = b + c;
+    if n == 0 {
+        return 1.0;
+    }
+    let ln_all = n as f64 * std::f64::consts::LN_2;
+    let (mut ln_choose, mut tail) = (0.0f64, 0.0f64);
+    for i in 0..=b.min(c) {
+        if i > 0 {
+            ln_choose += ((n - i + 1) as f64).ln() - (i as f64).ln();
+        }
+        tail += (ln_choose - ln_all).exp();
+    }
+    (2.0 * tail).min(1.0)
+}
+
 impl Rate {
     pub fn of(successes: u32, attempts: u32) -> Self {
         let ci = wilson(successes, attempts, Z95);
@@ -216,6 +235,19 @@ pub fn summarise(rows: &[Row], classes: &[String]) -> Summary {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn mcnemar_matches_the_binomial_tail() {
+        assert_eq!(mcnemar(0, 0), 1.0);
+        assert!((mcnemar(5, 0) - 0.0625).abs() < 1e-12);
+        // 1 against 9: 2 x (1 + 10) / 1024.
+        assert!((mcnemar(1, 9) - 22.0 / 1024.0).abs() < 1e-12);
+        assert!((mcnemar(9, 1) - mcnemar(1, 9)).abs() < 1e-12);
+        assert_eq!(mcnemar(4, 4), 1.0);
+        // Large counts stay finite and in range.
+        let p = mcnemar(400, 520);
+        assert!(p > 0.0 && p < 0.001, "{p}");
+    }
 
     #[test]
     fn wilson_matches_known_values() {

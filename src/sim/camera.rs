@@ -291,8 +291,34 @@ pub fn object_rect(
     (u0, v0, u1.saturating_sub(u0), v1.saturating_sub(v0))
 }
 
+/// A rendered frame as the depth view grasps are judged against (what is hidden behind a seen
+/// surface).
+pub fn depth_view(frame: &Frame, cam: &Camera) -> crate::grasp::observed::DepthView {
+    crate::grasp::observed::DepthView {
+        depth: frame.depth_m.clone(),
+        width: frame.width,
+        height: frame.height,
+        origin: frame.origin,
+        fx: cam.k.fx,
+        fy: cam.k.fy,
+        cx: cam.k.cx,
+        cy: cam.k.cy,
+        camera: cam.pose,
+    }
+}
+
 /// World points (and their surface normals) of the pixels that saw `object` and have a reading.
 pub fn object_points(frame: &Frame, cam: &Camera, object: usize) -> (Vec<Vector>, Vec<Vector>) {
+    points_where(frame, cam, |o| o == object as i32)
+}
+
+/// World points (and their surface normals) of the pixels with a reading whose hit's object
+/// index (-1 for the table) passes `keep`.
+pub fn points_where(
+    frame: &Frame,
+    cam: &Camera,
+    keep: impl Fn(i32) -> bool,
+) -> (Vec<Vector>, Vec<Vector>) {
     let mut pts = Vec::new();
     let mut normals = Vec::new();
     for row in 0..frame.height {
@@ -301,7 +327,7 @@ pub fn object_points(frame: &Frame, cam: &Camera, object: usize) -> (Vec<Vector>
             let (Some(hit), z) = (frame.hits[i], frame.depth_m[i]) else {
                 continue;
             };
-            if hit.object == object as i32 && z.is_finite() {
+            if keep(hit.object) && z.is_finite() {
                 pts.push(cam.unproject(
                     (frame.origin.0 + col) as f32,
                     (frame.origin.1 + row) as f32,

@@ -3,7 +3,6 @@
 //! parry, simulated-annealing grasp synthesis, and a recorder that writes trial logs to the
 //! contract. `docs/simulation.md` documents the choices.
 
-pub mod annealing;
 pub mod camera;
 pub mod gripper;
 pub mod objects;

@@ -95,6 +95,26 @@ impl Mesh {
             .sum()
     }
 
+    /// Edges that belong to one triangle only (0 for a closed surface), vertices matched by
+    /// position to the micrometre (OBJ and STL files repeat vertices).
+    pub fn open_edges(&self) -> usize {
+        let key = |i: u32| {
+            let v = self.vertices[i as usize];
+            [v.x, v.y, v.z].map(|c| (c * 1e6).round() as i64)
+        };
+        let mut count: std::collections::HashMap<([i64; 3], [i64; 3]), u32> =
+            std::collections::HashMap::new();
+        for t in &self.indices {
+            for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
+                let (ka, kb) = (key(a), key(b));
+                if ka != kb {
+                    *count.entry(if ka < kb { (ka, kb) } else { (kb, ka) }).or_default() += 1;
+                }
+            }
+        }
+        count.values().filter(|n| **n == 1).count()
+    }
+
     /// The parry mesh (with pseudo-normals, so points can be tested for being inside).
     pub fn to_trimesh(&self) -> Result<TriMesh, String> {
         let flags = TriMeshFlags::ORIENTED
@@ -223,21 +243,24 @@ fn procedural(class: &str, rng: &mut impl Rng) -> Mesh {
         }
         "flat" => {
             if plate {
-                // A plate: a shallow dish.
+                // A plate: a flat dish whose rim wall rises steeply, so a gripper can pinch it
+                // from above with one finger in the dish.
                 let (r, h, t) = (u(0.08, 0.12), u(0.015, 0.025), 0.005);
                 lathe(
                     &[
                         (0.0, 0.0),
-                        (r * 0.6, 0.0),
+                        (r - 0.004, 0.0),
                         (r, h),
                         (r - t, h),
-                        (r * 0.6 - t, t),
+                        (r - t - 0.004, t),
                         (0.0, t),
                     ],
                     32,
                 )
             } else {
-                cuboid(u(0.14, 0.22), u(0.1, 0.16), u(0.02, 0.04))
+                // A book, phone or tablet lying flat, narrow enough across to be picked from
+                // above (a wider one can only be slid to the table's edge).
+                cuboid(u(0.12, 0.2), u(0.05, 0.072), u(0.015, 0.035))
             }
         }
         "mug" => {
@@ -288,6 +311,11 @@ fn procedural(class: &str, rng: &mut impl Rng) -> Mesh {
         other => unreachable!("unknown class {other}"),
     }
 }
+
+/// Smallest extent of a catalog object along any axis (metres).
+pub const MIN_EXTENT: f32 = 0.002;
+/// Smallest volume a catalog object's mesh must enclose (cubic metres; 0.1 cm^3).
+pub const MIN_VOLUME: f32 = 1e-7;
 
 /// How many built-in objects each class has (90 in all, as in the paper).
 pub const PER_CLASS: [usize; 8] = [12, 12, 11, 11, 11, 11, 11, 11];
@@ -365,14 +393,47 @@ pub fn load_catalog(path: &Path) -> Result<Vec<Arc<ObjectModel>>, String> {
             *v *= e.scale;
         }
         let (lo, hi) = mesh.bounds();
+        let size = hi - lo;
+        let in_file =
+            |problem: String| format!("{}: object {}: {problem}", mesh_path.display(), e.id);
+        if size.min_element() < MIN_EXTENT {
+            return Err(in_file(format!(
+                "degenerate mesh: {:.1} x {:.1} x {:.1} mm after scale {} (a flat or tiny object; is the scale right?)",
+                size.x * 1e3,
+                size.y * 1e3,
+                size.z * 1e3,
+                e.scale
+            )));
+        }
+        let open = mesh.open_edges();
+        if open > 0 {
+            return Err(in_file(format!(
+                "degenerate mesh: not a closed surface ({open} edges belong to one triangle only)"
+            )));
+        }
+        let volume = mesh.signed_volume();
+        if volume.abs() < MIN_VOLUME {
+            return Err(in_file(format!(
+                "degenerate mesh: it encloses {:.3} cm^3 (not a closed surface?)",
+                volume.abs() * 1e6
+            )));
+        }
+        if volume < 0.0 {
+            // Wound clockwise seen from outside (inside out): the same surface, turned outwards.
+            for t in &mut mesh.indices {
+                t.swap(1, 2);
+            }
+        }
         let shift = Vector::new(-(lo.x + hi.x) / 2.0, -(lo.y + hi.y) / 2.0, -lo.z);
         let mesh = mesh.transformed(&Pose::from_translation(shift));
-        out.push(Arc::new(ObjectModel {
-            id: e.id,
-            class: e.class,
+        let model = Arc::new(ObjectModel {
+            id: e.id.clone(),
+            class: e.class.clone(),
             mesh,
             source: mesh_path.display().to_string(),
-        }));
+        });
+        SolidObject::new(Arc::clone(&model)).map_err(|err| format!("{}: {err}", mesh_path.display()))?;
+        out.push(model);
     }
     Ok(out)
 }
@@ -474,6 +535,7 @@ mod tests {
         for o in &cat {
             let v = o.mesh.signed_volume();
             assert!(v > 0.0, "{} has volume {v}", o.id);
+            assert_eq!(o.mesh.open_edges(), 0, "{} is a closed surface", o.id);
             let (lo, hi) = o.mesh.bounds();
             assert!(lo.z.abs() < 1e-4, "{} rests on z=0 ({})", o.id, lo.z);
             assert!(
@@ -554,6 +616,35 @@ mod tests {
                 .unwrap_err()
                 .contains("unknown class \"teapot\"")
         );
+        // Degenerate meshes: a flat one, an open one, and an inside-out one (turned outwards).
+        let write_obj = |name: &str, m: &Mesh| {
+            let mut obj = String::new();
+            for v in &m.vertices {
+                obj.push_str(&format!("v {} {} {}\n", v.x, v.y, v.z));
+            }
+            for t in &m.indices {
+                obj.push_str(&format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1));
+            }
+            std::fs::write(dir.path().join(name), obj).unwrap();
+            std::fs::write(
+                &cat,
+                format!("[[object]]\nid = \"d\"\nclass = \"box\"\nmesh = \"{name}\"\n"),
+            )
+            .unwrap();
+            load_catalog(&cat)
+        };
+        let e = write_obj("flat.obj", &cuboid(0.05, 0.04, 0.0005)).unwrap_err();
+        assert!(e.contains("flat.obj") && e.contains("degenerate mesh"), "{e}");
+        let mut open = cuboid(0.05, 0.04, 0.03);
+        open.indices.truncate(6);
+        let e = write_obj("open.obj", &open).unwrap_err();
+        assert!(e.contains("open.obj") && e.contains("not a closed surface"), "{e}");
+        let mut inside_out = cuboid(0.05, 0.04, 0.03);
+        for t in &mut inside_out.indices {
+            t.swap(1, 2);
+        }
+        let o = write_obj("inside_out.obj", &inside_out).unwrap();
+        assert!(o[0].mesh.signed_volume() > 0.0);
         std::fs::write(dir.path().join("bad.stl"), b"solid x\nfacet normal").unwrap();
         assert!(
             load_mesh(&dir.path().join("bad.stl"))

@@ -1,18 +1,22 @@
-//! Running simulated trials and recording them to the trial-log contract.
+//! Running simulated trials and recording them to the trial-log contract, and the execution
+//! test: the one meaning of grasp success in the simulator, the dataset's labels, `evaluate` and
+//! the model card.
 //!
 //! Per attempt: render the scene, pick the target (isolated: the object; pile: the object the
-//! camera sees most of, usually the top of the pile), plan a grasp on its observed cloud (the
-//! annealing planner, or the network when a model is given: [`ModelPlanner`]), execute it, decide the outcome by a
-//! physical test, and record depth, camera info, joint states with the gripper width, TF and the
-//! events. In a pile, picked objects are removed; an emptied pile is dropped again, and so is a
-//! pile the robot failed on three times in a row (the operator resets it).
+//! camera sees most of, usually the top of the pile), plan a grasp from what the camera saw
+//! ([`Observation`]: points only; the annealing planner, or the network when a model is given:
+//! [`ModelPlanner`]), execute it on the true scene ([`execute`]), and record depth, camera info,
+//! joint states with the gripper width, TF and the events. In a pile, picked objects are
+//! removed; an emptied pile is dropped again, and so is a pile the robot failed on three times in
+//! a row (the operator resets it).
 //!
-//! The physical test (`docs/simulation.md`): (1) the approach from 10 cm back along the approach
-//! axis to the grasp pose is free of collision with the table and every object; (2) each finger
-//! closes from the planned opening until it touches the target (the object is pushed to the
-//! centre); a finger that reaches the centre plane touched nothing; (3) both pads touch, and for
-//! each pad a contact normal lies inside a friction cone of mu = 0.5 about the closing axis
-//! (antipodal): then the object is held through the lift and the attempt succeeds.
+//! The execution test (`docs/simulation.md`): (1) the approach from 10 cm back along the
+//! approach axis to the grasp pose is free of collision with the table and every object; (2)
+//! each finger closes from the planned opening until it touches the target (the object is pushed
+//! to the centre); a finger that reaches the centre plane touched nothing; (3) both pads touch,
+//! and for each pad the object's surface within 3 mm of it has a normal inside a friction cone of
+//! mu = 0.5 about the closing axis: then the object is held through the lift and the attempt
+//! succeeds.
 
 use std::{
     io::{Seek, Write},
@@ -27,12 +31,12 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::{
-    annealing::{self, ObjectCloud, Params, WEIGHTS},
     camera::{self, Camera},
     gripper::{Grasp, Gripper},
     objects::ObjectModel,
     scene::{self, Scenario, Scene},
 };
+use crate::grasp::observed::Observed;
 use crate::log::{
     events::{Event, ExecutedGrasp, ObjectTruth, Outcome},
     ros,
@@ -42,86 +46,75 @@ use crate::log::{
 
 /// Friction coefficient of the finger pads for the antipodal test.
 pub const FRICTION: f32 = 0.5;
+/// Rays of the friction test per finger pad: across its width, along its length.
+pub const PAD_RAYS: (usize, usize) = (5, 21);
 /// Objects per pile.
 pub const PILE_SIZE: usize = 5;
-/// Candidate grasps annealed per attempt by the planner.
-pub const PLANNER_CANDIDATES: usize = 24;
 
-/// Chooses a grasp for a target's observed cloud. The annealing planner implements it; the
-/// model-driven planner does too.
+/// What a planner is shown of an attempt: what the camera saw, points and depth (world frame).
+#[derive(Debug, Clone, Copy)]
+pub struct Observation<'a> {
+    /// The target's points.
+    pub target: &'a [Vector],
+    /// Every point seen on an object (the target's included), for collisions.
+    pub scene: &'a [Vector],
+    /// The depth image they came from, if the planner may use it.
+    pub view: Option<&'a crate::grasp::observed::DepthView>,
+}
+
+/// Chooses a grasp for a target from what the camera saw; only [`execute`] sees the true scene.
+/// The annealing planner implements it; the model-driven planner does too.
 pub trait Planner {
     fn name(&self) -> String;
-    /// `points`/`normals`: the target's observed cloud (world frame); `target`: its index.
-    fn plan(
-        &mut self,
-        scene: &Scene,
-        target: usize,
-        points: &[Vector],
-        normals: &[Vector],
-        rng: &mut ChaCha8Rng,
-    ) -> Option<Grasp>;
+    fn plan(&mut self, seen: &Observation, rng: &mut ChaCha8Rng) -> Option<Grasp>;
 }
 
-/// The simulated-annealing planner (works before any model exists).
-pub struct AnnealingPlanner {
-    pub gripper: Gripper,
-    pub params: Params,
-}
-
-impl Default for AnnealingPlanner {
-    fn default() -> Self {
-        AnnealingPlanner {
-            gripper: Gripper::default(),
-            params: Params {
-                iterations: 80,
-                ..Params::default()
-            },
-        }
+/// The known table plane of the simulator (z = 0).
+pub fn table_plane() -> crate::perception::cloud::Plane {
+    crate::perception::cloud::Plane {
+        normal: [0.0, 0.0, 1.0],
+        d: 0.0,
     }
+}
+
+/// The observed scene of an observation: its points on a 4 mm voxel grid, and the table.
+pub fn observed(seen: &Observation) -> Observed {
+    let arr = |v: &[Vector]| -> Vec<[f32; 3]> { v.iter().map(|p| [p.x, p.y, p.z]).collect() };
+    let o = crate::grasp::observed_scene(&arr(seen.target), &arr(seen.scene), Some(&table_plane()));
+    match seen.view {
+        Some(v) => o.with_view(v.clone()),
+        None => o,
+    }
+}
+
+/// The annealing planner (works before any model exists): [`crate::grasp::planner`] on the
+/// observation.
+#[derive(Debug, Clone, Default)]
+pub struct AnnealingPlanner {
+    pub planner: crate::grasp::planner::Planner,
 }
 
 impl Planner for AnnealingPlanner {
     fn name(&self) -> String {
         "annealing".into()
     }
-    fn plan(
-        &mut self,
-        scene: &Scene,
-        _target: usize,
-        points: &[Vector],
-        normals: &[Vector],
-        rng: &mut ChaCha8Rng,
-    ) -> Option<Grasp> {
-        if points.is_empty() {
+    fn plan(&mut self, seen: &Observation, rng: &mut ChaCha8Rng) -> Option<Grasp> {
+        if seen.target.is_empty() {
             return None;
         }
-        let centre = points.iter().copied().sum::<Vector>() / points.len() as f32;
-        let cloud = ObjectCloud {
-            points,
-            normals,
-            centre,
-        };
-        (0..PLANNER_CANDIDATES)
-            .filter_map(|_| {
-                let p = points[rng.random_range(0..points.len())];
-                annealing::anneal(
-                    &self.gripper,
-                    scene,
-                    &[],
-                    &cloud,
-                    p,
-                    &self.params,
-                    &WEIGHTS,
-                    rng,
-                )
-            })
-            .filter(|g| approach_clear(&self.gripper, scene, g))
-            .max_by(|a, b| a.quality.total_cmp(&b.quality))
+        let p = self.planner.plan(seen.target, &observed(seen), rng)?;
+        Some(Grasp {
+            point: p.point,
+            position: p.judged.pose.translation,
+            rotation: p.rotation,
+            width: p.judged.width,
+            quality: p.judged.score.clamp(0.0, 1.0),
+        })
     }
 }
 
 /// The network as planner: perception's target cloud through [`crate::grasp::infer`] (vote,
-/// smoothing, collision check against the target's cloud and the table).
+/// smoothing, placement and judgement on the observed scene).
 pub struct ModelPlanner {
     pub model: crate::model::Model,
     pub settings: crate::grasp::Settings,
@@ -135,26 +128,14 @@ impl Planner for ModelPlanner {
             self.model.path().display()
         )
     }
-    fn plan(
-        &mut self,
-        _scene: &Scene,
-        _target: usize,
-        points: &[Vector],
-        _normals: &[Vector],
-        rng: &mut ChaCha8Rng,
-    ) -> Option<Grasp> {
-        let object: Vec<[f32; 3]> = points.iter().map(|p| [p.x, p.y, p.z]).collect();
-        let table = crate::perception::cloud::Plane {
-            normal: [0.0, 0.0, 1.0],
-            d: 0.0,
-        };
-        let camera = nalgebra::Isometry3::identity();
+    fn plan(&mut self, seen: &Observation, rng: &mut ChaCha8Rng) -> Option<Grasp> {
+        let arr = |v: &[Vector]| -> Vec<[f32; 3]> { v.iter().map(|p| [p.x, p.y, p.z]).collect() };
         let inf = crate::grasp::infer(
             &self.model,
-            &object,
-            &object,
-            Some(&table),
-            &camera,
+            &arr(seen.target),
+            &arr(seen.scene),
+            Some(&table_plane()),
+            &nalgebra::Isometry3::identity(),
             "base_link",
             &self.settings,
             rng,
@@ -164,7 +145,7 @@ impl Planner for ModelPlanner {
         let q = g.orientation_xyzw;
         let v = |a: [f64; 3]| Vector::new(a[0] as f32, a[1] as f32, a[2] as f32);
         Some(Grasp {
-            point: v(g.position),
+            point: inf.grasp_point.map_or(v(g.position), |p| Vector::new(p[0], p[1], p[2])),
             position: v(g.position),
             rotation: Rotation::from_xyzw(q[0] as f32, q[1] as f32, q[2] as f32, q[3] as f32)
                 .normalize(),
@@ -233,28 +214,35 @@ pub fn execute(g: &Gripper, scene: &Scene, target: usize, grasp: &Grasp) -> Exec
     if offsets.iter().any(|a| *a <= 0.0) {
         return fail(contact, "one finger does not touch the object");
     }
-    // Antipodal check: rays from a 3 x 3 grid over each finger pad, along the closing axis, must
-    // meet the object within 3 mm of the pad, and one such contact per pad must lie inside the
-    // friction cone.
+    // Friction test: rays along the closing axis from a dense grid over each finger pad (every
+    // 2.5 mm along it, 5 across) find the object's surface within 3 mm of the stopped pad; one
+    // such contact per pad must have its normal inside the friction cone.
     let o = &scene.objects[target];
     let closing = grasp.closing();
     let x_axis = grasp.rotation * Vector::X;
     let approach = grasp.approach();
     let cos_cone = 1.0 / (1.0 + FRICTION * FRICTION).sqrt();
+    let (across, along) = PAD_RAYS;
     for (i, side) in [-1.0f32, 1.0].into_iter().enumerate() {
         let mut inside_cone = false;
-        for (u, v) in (0..9).map(|k| (k % 3, k / 3)) {
-            let pad = pose.translation
-                + closing * (side * (offsets[i] + 0.002))
-                + x_axis * ((u as f32 - 1.0) * 0.4 * g.finger_width)
-                + approach * ((v as f32 - 1.0) * 0.4 * g.finger_depth);
-            let ray = Ray::new(pad, closing * -side);
-            if let Some(hit) = o
-                .solid
-                .shape
-                .cast_ray_and_get_normal(&o.pose, &ray, 0.005, true)
-            {
-                inside_cone |= hit.normal.dot(closing).abs() >= cos_cone;
+        'pad: for u in 0..across {
+            for v in 0..along {
+                let fu = u as f32 / (across - 1) as f32 - 0.5;
+                let fv = v as f32 / (along - 1) as f32 - 0.5;
+                let pad = pose.translation
+                    + closing * (side * (offsets[i] + 0.002))
+                    + x_axis * (fu * 0.9 * g.finger_width)
+                    + approach * (fv * 0.96 * g.finger_depth);
+                let ray = Ray::new(pad, closing * -side);
+                if let Some(hit) = o
+                    .solid
+                    .shape
+                    .cast_ray_and_get_normal(&o.pose, &ray, 0.005, true)
+                    && hit.normal.dot(closing).abs() >= cos_cone
+                {
+                    inside_cone = true;
+                    break 'pad;
+                }
             }
         }
         if !inside_cone {
@@ -427,8 +415,17 @@ pub fn run<W: Write + Seek>(
                     .count()
             })
             .unwrap_or(0);
-        let (points, normals) = camera::object_points(&frame, &cam, target);
-        let planned = planner.plan(&scene, target, &points, &normals, &mut rng);
+        let (points, _) = camera::object_points(&frame, &cam, target);
+        let (seen, _) = camera::points_where(&frame, &cam, |object| object >= 0);
+        let view = camera::depth_view(&frame, &cam);
+        let planned = planner.plan(
+            &Observation {
+                target: &points,
+                scene: &seen,
+                view: Some(&view),
+            },
+            &mut rng,
+        );
         let execution = planned.map(|g| execute(&gripper, &scene, target, &g));
         let (outcome, reason) = execution.map_or((Outcome::Failure, "no grasp found"), |e| {
             (e.outcome, e.reason)

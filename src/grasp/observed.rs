@@ -1,0 +1,688 @@
+//! Grasps judged on what the camera saw: the scene as points (no meshes), the table as a plane,
+//! and the gripper's three boxes of the execution test (`sim::gripper`).
+//!
+//! [`Observed::place`] puts a grasp (a surface point, a rotation, an opening) at its deepest
+//! insertion along the approach at which neither the final pose nor the straight approach to it
+//! from [`APPROACH_BACK`] back meets an obstacle or comes within [`TABLE_CLEARANCE`] of the
+//! table. What the camera did not see below a seen point is taken as solid: every obstacle point
+//! stands for the column from it down to the table (so a tilted finger cannot slip under the
+//! hidden lower half of a lying cylinder). [`Observed::judge`] then predicts the execution test
+//! from the target's points: each finger closes until it meets a point, the two must stop on
+//! points either side of the centre plane, and the surface each pad meets (a plane fitted to the
+//! points within [`BAND`] of the pad) must face it within the friction cone. A surface seen only
+//! as an edge is taken to run straight along the approach from it (a top-down grasp meets the
+//! hidden side of a box as a wall below its top face's far edge).
+//!
+//! A grasp's depth is then chosen by [`Observed::best`]: the fittest of the free depths from the
+//! deepest to [`DEPTH_SEARCH`] above it (a bowl's rim holds only where the pads stay on its
+//! straight top, not deep where its wall curves in).
+//!
+//! Everything here sees only the observed cloud: planners and the model's grasp selection use it;
+//! only the simulator's execution test sees the true meshes.
+
+use parry3d::math::{Pose, Rotation, Vector};
+
+use crate::{perception::cloud::Plane, sim::gripper::Gripper};
+
+/// How far back the straight approach starts (metres), as in the execution test.
+pub const APPROACH_BACK: f32 = 0.1;
+/// Step of the insertion-depth search (metres).
+pub const DEPTH_STEP: f32 = 0.0025;
+/// Least height of any gripper corner above the table (metres).
+pub const TABLE_CLEARANCE: f32 = 0.002;
+/// Points this close to a finger's stopping point form the surface it meets (metres).
+pub const BAND: f32 = 0.004;
+/// Friction coefficient of the pads (the execution test's).
+pub const FRICTION: f32 = crate::sim::trial::FRICTION;
+/// Margin below the friction cone's half-angle a predicted contact must keep (radians).
+pub const CONE_MARGIN: f32 = 0.05;
+/// A finger must stop at least this far from the centre plane (metres), or it touched nothing.
+pub const MIN_OFFSET: f32 = 0.001;
+/// Fewest points a surface met by a pad must show to count as a contact.
+pub const MIN_SUPPORT: usize = 3;
+/// Points a contact's surface must show for its full score (fewer scale it down).
+pub const FULL_SUPPORT: usize = 12;
+/// Points within this distance of a pad's front or back edge (along the approach) do not count
+/// as touching it (metres): a surface the pad only grazes with its tip does not hold.
+pub const PAD_EDGE: f32 = 0.003;
+
+/// Only this close to a pad's tip (along the approach) does a pad meet a surface it rests on
+/// (metres; see [`Observed::judge_placed`]).
+pub const TIP_BAND: f32 = 0.008;
+
+/// A grasp placed on the observed scene.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Placement {
+    /// Gripper frame in the world at the deepest free insertion.
+    pub pose: Pose,
+    /// A seen point, not the table or the finger length, kept it from going deeper.
+    pub held_up: bool,
+    /// The free shallower depths, deepest first.
+    pub shallower: Vec<Pose>,
+}
+
+/// The depth image the scene was seen in, for telling seen free space from space hidden behind a
+/// surface.
+#[derive(Debug, Clone)]
+pub struct DepthView {
+    /// Metres along the optical axis, NaN where there is no reading; row-major.
+    pub depth: Vec<f32>,
+    pub width: u32,
+    pub height: u32,
+    /// Pixel of `depth[0]` in the full image (for a rendered rectangle).
+    pub origin: (u32, u32),
+    pub fx: f32,
+    pub fy: f32,
+    pub cx: f32,
+    pub cy: f32,
+    /// The camera's optical frame (z forward, x right, y down) in the world.
+    pub camera: Pose,
+}
+
+/// Depth by which a seen surface must lie in front of a point for the point to count as hidden
+/// (metres; the sensor's noise is a few millimetres).
+pub const HIDDEN_MARGIN: f32 = 0.006;
+
+impl DepthView {
+    /// Whether the camera saw past `q` (`Some(true)`: the pixel's surface lies behind it), saw a
+    /// surface in front of it (`Some(false)`: `q` is hidden), or cannot tell (`None`: outside
+    /// the image or no reading).
+    pub fn seen_free(&self, q: Vector) -> Option<bool> {
+        let c = self.camera.inverse_transform_point(q);
+        if c.z <= 0.0 {
+            return None;
+        }
+        let u = (self.fx * c.x / c.z + self.cx).round() - self.origin.0 as f32;
+        let v = (self.fy * c.y / c.z + self.cy).round() - self.origin.1 as f32;
+        if u < 0.0 || v < 0.0 || u >= self.width as f32 || v >= self.height as f32 {
+            return None;
+        }
+        let d = self.depth[v as usize * self.width as usize + u as usize];
+        d.is_finite().then(|| d > c.z - HIDDEN_MARGIN)
+    }
+}
+
+/// The observed scene a grasp is judged against.
+#[derive(Debug, Clone)]
+pub struct Observed {
+    pub gripper: Gripper,
+    /// The target's points at full resolution, world frame (what the fingers close on).
+    pub target: Vec<Vector>,
+    /// Every point seen above the table (the target included), thinned, world frame.
+    pub obstacles: Vec<Vector>,
+    /// The table plane (height 0 on it, positive above), if one is known.
+    pub table: Option<Plane>,
+    /// The depth image, if known: fingers in space hidden behind a seen surface are counted
+    /// ([`Judged::hidden`]).
+    pub view: Option<DepthView>,
+}
+
+/// What a finger is predicted to meet.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Contact {
+    /// Distance of the pad from the centre plane when it stops (metres).
+    pub offset: f32,
+    /// Angle between the closing axis and the normal of the surface it meets (radians).
+    pub angle: f32,
+    /// Points that surface was fitted to.
+    pub support: usize,
+}
+
+/// A grasp placed and judged on the observed scene.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Judged {
+    /// Gripper frame in the world at the chosen insertion depth.
+    pub pose: Pose,
+    pub width: f32,
+    /// Left (-y) and right (+y) finger.
+    pub contacts: [Option<Contact>; 2],
+    /// Predicted to pass the execution test.
+    pub pass: bool,
+    /// Share of the fingers' volume in space hidden behind a seen surface
+    /// ([`Observed::hidden`]): what the fingers may meet there was not seen.
+    pub hidden: f32,
+    /// The smaller of the two contacts' margins inside the friction cone, as a share of the
+    /// cone's half-angle, each scaled down when its surface shows fewer than [`FULL_SUPPORT`]
+    /// points (1 = well-seen surfaces face the pads squarely; <= 0 = predicted to slip or to
+    /// close on nothing).
+    pub score: f32,
+    pub reason: &'static str,
+}
+
+/// The friction cone's half-angle.
+pub fn cone_angle() -> f32 {
+    FRICTION.atan()
+}
+
+/// How far above its deepest free depth a grasp is tried ([`Observed::best`], metres).
+pub const DEPTH_SEARCH: f32 = 0.02;
+/// Fitness lost per share of the fingers in hidden space ([`fitness`]).
+pub const HIDDEN_WEIGHT: f32 = 5.0;
+
+/// How good a judged grasp looks: its margin inside the friction cone ([`Judged::score`]), plus
+/// up to 0.1 for fingers that stop at equal distances from the centre plane (a grasp centred on
+/// what it holds keeps its margin when the object sits a little elsewhere than seen), less
+/// [`HIDDEN_WEIGHT`] per share of the fingers in space the camera could not see
+/// ([`Judged::hidden`]).
+pub fn fitness(j: &Judged) -> f32 {
+    let centring = match j.contacts {
+        [Some(a), Some(b)] => 1.0 - (a.offset - b.offset).abs() / j.width.max(1e-3),
+        _ => 0.0,
+    };
+    j.score + 0.1 * centring - HIDDEN_WEIGHT * j.hidden
+}
+
+impl Observed {
+    pub fn new(
+        gripper: Gripper,
+        target: Vec<Vector>,
+        obstacles: Vec<Vector>,
+        table: Option<Plane>,
+    ) -> Self {
+        Observed {
+            gripper,
+            target,
+            obstacles,
+            table,
+            view: None,
+        }
+    }
+
+    /// The same scene, seen in `view`.
+    pub fn with_view(mut self, view: DepthView) -> Self {
+        self.view = Some(view);
+        self
+    }
+
+    /// The share of sample points of the two fingers that lie in space hidden behind a seen
+    /// surface (0 without a depth view): each finger's volume open at `pose`, and its pad face
+    /// swept from there to where it is predicted to stop (`stops`: distance from the centre plane
+    /// per finger, `None` = to the centre plane).
+    pub fn hidden(&self, pose: &Pose, width: f32, stops: [Option<f32>; 2]) -> f32 {
+        let Some(view) = &self.view else {
+            return 0.0;
+        };
+        let g = &self.gripper;
+        let (mut hidden, mut n) = (0usize, 0usize);
+        let mut sample = |l: Vector| {
+            n += 1;
+            hidden += (view.seen_free(pose.transform_point(l)) == Some(false)) as usize;
+        };
+        let (hx, ht, hz) = (g.finger_width / 2.0, g.finger_thickness / 2.0, g.finger_depth / 2.0);
+        for (side, stop) in [-1.0f32, 1.0].into_iter().zip(stops) {
+            let stop = stop.unwrap_or(0.0).min(width / 2.0);
+            for step in 0..4 {
+                // The pad face from the open position (step 0, with the finger's back face) to
+                // the stop.
+                let y = width / 2.0 - (width / 2.0 - stop) * step as f32 / 3.0;
+                for i in 0..3 {
+                    for k in 0..6 {
+                        let x = (i as f32 - 1.0) * hx;
+                        let z = (k as f32 / 5.0 * 2.0 - 1.0) * hz;
+                        sample(Vector::new(x, side * y, z));
+                        if step == 0 {
+                            sample(Vector::new(x, side * (y + 2.0 * ht), z));
+                        }
+                    }
+                }
+            }
+        }
+        hidden as f32 / n.max(1) as f32
+    }
+
+    /// The deepest insertion of a grasp at surface point `point` with `rotation` and opening
+    /// `width` (see the module doc), or `None` when every depth from `+finger_depth/2` (the
+    /// gripper origin that far beyond the point along the approach) to `-finger_depth/2` is
+    /// blocked.
+    pub fn place(&self, point: Vector, rotation: Rotation, width: f32) -> Option<Pose> {
+        self.placement(point, rotation, width).map(|p| p.pose)
+    }
+
+    /// [`Observed::place`], with whether a seen point (not the table or the finger length) kept
+    /// the gripper from going deeper.
+    pub fn placement(&self, point: Vector, rotation: Rotation, width: f32) -> Option<Placement> {
+        let g = &self.gripper;
+        let approach = rotation * Vector::Z;
+        let steps = (g.finger_depth / DEPTH_STEP).round() as usize;
+        let depth = |k: usize| g.finger_depth / 2.0 - k as f32 * DEPTH_STEP;
+        // blocked[k]: depth k is forbidden; by_points[k]: by a seen point.
+        let mut blocked = vec![false; steps + 1];
+        let mut by_points = vec![false; steps + 1];
+        let boxes = g.boxes(width);
+        if let Some(plane) = &self.table {
+            let n = Vector::new(plane.normal[0], plane.normal[1], plane.normal[2]);
+            let base = n.dot(point) - plane.d;
+            // Lowest corner of any box at depth 0, relative to the point.
+            let lowest = boxes
+                .iter()
+                .flat_map(|(local, cuboid)| {
+                    (0..8).map(move |i| {
+                        let c = local.transform_point(crate::sim::gripper::corner(
+                            cuboid.half_extents,
+                            i,
+                        ));
+                        n.dot(rotation * c)
+                    })
+                })
+                .fold(f32::MAX, f32::min);
+            let rate = n.dot(approach);
+            for (k, b) in blocked.iter_mut().enumerate() {
+                let d = depth(k);
+                let h = |d: f32| base + lowest + rate * d;
+                *b = h(d) < TABLE_CLEARANCE || h(d - APPROACH_BACK) < TABLE_CLEARANCE;
+            }
+        }
+        let inv = rotation.inverse();
+        // The column below an obstacle point runs along `down` (gripper frame) for `height`.
+        let (down, floor) = match &self.table {
+            Some(plane) => {
+                let n = Vector::new(plane.normal[0], plane.normal[1], plane.normal[2]);
+                (inv * -n, Some((n, plane.d)))
+            }
+            None => (Vector::ZERO, None),
+        };
+        for q in &self.obstacles {
+            let l = inv * (*q - point);
+            let height = floor.map_or(0.0, |(n, d)| (n.dot(*q) - d).max(0.0));
+            for (local, cuboid) in &boxes {
+                let (c, h) = (local.translation, cuboid.half_extents);
+                // The part s in [s0, s1] of the column l + s down (s in [0, height]) inside the
+                // box's x and y extents.
+                let (mut s0, mut s1) = (0.0f32, height);
+                for (p, u, c, h) in [(l.x, down.x, c.x, h.x), (l.y, down.y, c.y, h.y)] {
+                    if u.abs() < 1e-6 {
+                        if (p - c).abs() > h {
+                            s1 = -1.0;
+                        }
+                    } else {
+                        let (a, b) = ((c - h - p) / u, (c + h - p) / u);
+                        s0 = s0.max(a.min(b));
+                        s1 = s1.min(a.max(b));
+                    }
+                }
+                if s0 > s1 {
+                    continue;
+                }
+                let (za, zb) = (l.z + s0 * down.z, l.z + s1 * down.z);
+                // Inside this box at depth d' when |z - d' - c.z| <= h.z for some z in
+                // [za, zb]; the approach sweeps d' over [d - back, d].
+                let (lo, hi) = (
+                    za.min(zb) - c.z - h.z,
+                    za.max(zb) - c.z + h.z + APPROACH_BACK,
+                );
+                for (k, b) in by_points.iter_mut().enumerate() {
+                    let d = depth(k);
+                    if d >= lo && d <= hi {
+                        *b = true;
+                    }
+                }
+            }
+        }
+        let free: Vec<usize> = (0..=steps)
+            .filter(|k| !blocked[*k] && !by_points[*k])
+            .collect();
+        let k = *free.first()?;
+        Some(Placement {
+            pose: Pose::from_parts(point + approach * depth(k), rotation),
+            held_up: k > 0 && by_points[k - 1],
+            shallower: free[1..]
+                .iter()
+                .map(|k| Pose::from_parts(point + approach * depth(*k), rotation))
+                .collect(),
+        })
+    }
+
+    /// Places a grasp ([`Observed::place`]) and predicts the execution test (module doc). `None`
+    /// when it cannot be placed.
+    pub fn judge(&self, point: Vector, rotation: Rotation, width: f32) -> Option<Judged> {
+        let p = self.placement(point, rotation, width)?;
+        Some(self.judge_placed(&p, width))
+    }
+
+    /// The grasp at its fittest free depth ([`fitness`]) from the deepest to [`DEPTH_SEARCH`]
+    /// above it (the deeper on a tie); `None` when it cannot be placed. The one placement rule
+    /// of planners, the model's grasp selection and the dataset's labels.
+    pub fn best(&self, point: Vector, rotation: Rotation, width: f32) -> Option<Judged> {
+        self.judge_depths(point, rotation, width, DEPTH_SEARCH)
+            .into_iter()
+            .reduce(|b, d| if fitness(&d) > fitness(&b) { d } else { b })
+    }
+
+    /// The grasp judged at its deepest free depth and at every free depth up to `up` metres
+    /// shallower, deepest first: a rim may hold only where the pads stay on its straight top.
+    pub fn judge_depths(
+        &self,
+        point: Vector,
+        rotation: Rotation,
+        width: f32,
+        up: f32,
+    ) -> Vec<Judged> {
+        let Some(p) = self.placement(point, rotation, width) else {
+            return Vec::new();
+        };
+        let deepest = p.pose.translation;
+        let mut out = vec![self.judge_placed(&p, width)];
+        for pose in &p.shallower {
+            if (pose.translation - deepest).length() > up + 1e-6 {
+                break;
+            }
+            // What lies below a shallower pad could have been reached: a pad meeting it only
+            // with its tip rests on it, as if held up.
+            let held = Placement {
+                pose: *pose,
+                held_up: true,
+                shallower: Vec::new(),
+            };
+            out.push(self.judge_placed(&held, width));
+        }
+        out
+    }
+
+    /// Predicts the execution test for a grasp already at `pose` (as if nothing held it up).
+    pub fn judge_at(&self, pose: Pose, width: f32) -> Judged {
+        self.judge_placed(
+            &Placement {
+                pose,
+                held_up: false,
+                shallower: Vec::new(),
+            },
+            width,
+        )
+    }
+
+    /// Predicts the execution test for a placed grasp. A pad that the target itself keeps from
+    /// going deeper and that meets it only within [`TIP_BAND`] of its tip is taken to slip: it
+    /// rests on a surface that widens below it (the upper half of a sphere or a lying cylinder).
+    pub fn judge_placed(&self, placement: &Placement, width: f32) -> Judged {
+        let pose = placement.pose;
+        let g = &self.gripper;
+        let inv = pose.inverse();
+        let (hx, hz, hw) = (
+            g.finger_width / 2.0,
+            g.finger_depth / 2.0 - PAD_EDGE,
+            width / 2.0,
+        );
+        let between: Vec<Vector> = self
+            .target
+            .iter()
+            .map(|q| inv.transform_point(*q))
+            .filter(|l| l.x.abs() <= hx && l.z.abs() <= hz && l.y.abs() < hw)
+            .collect();
+        let contact = |side: f32| -> Option<Contact> {
+            // The finger on `side` stops at the point nearest it; fewer than MIN_SUPPORT points
+            // near that one are noise, not a surface.
+            let nearest = between
+                .iter()
+                .map(|l| side * l.y)
+                .fold(f32::MIN, f32::max);
+            if nearest == f32::MIN || nearest < MIN_OFFSET {
+                return None;
+            }
+            let band: Vec<&Vector> = between
+                .iter()
+                .filter(|l| side * l.y >= nearest - BAND)
+                .collect();
+            if band.len() < MIN_SUPPORT {
+                return None;
+            }
+            let extreme = band
+                .iter()
+                .max_by(|a, b| (side * a.y).total_cmp(&(side * b.y)))
+                .map_or(0.0, |l| l.x);
+            let at_tip = band.iter().all(|l| l.z >= hz - TIP_BAND);
+            Some(Contact {
+                offset: nearest,
+                angle: if placement.held_up && at_tip {
+                    std::f32::consts::FRAC_PI_2
+                } else {
+                    facing_angle(&band, extreme)
+                },
+                support: band.len(),
+            })
+        };
+        let contacts = [contact(-1.0), contact(1.0)];
+        let cone = cone_angle();
+        let (score, reason) = match contacts {
+            [None, None] => (-1.0, "closes on nothing seen"),
+            [None, _] | [_, None] => (-1.0, "one finger meets nothing seen"),
+            [Some(a), Some(b)] => {
+                let margin = |c: Contact| {
+                    let m = (cone - CONE_MARGIN - c.angle) / cone;
+                    let support = (c.support as f32 / FULL_SUPPORT as f32).min(1.0);
+                    if m > 0.0 { m * support } else { m }
+                };
+                let m = margin(a).min(margin(b));
+                (
+                    m,
+                    if m > 0.0 {
+                        "predicted to hold"
+                    } else {
+                        "a surface is outside the friction cone"
+                    },
+                )
+            }
+        };
+        Judged {
+            pose,
+            width,
+            contacts,
+            pass: score > 0.0,
+            hidden: self.hidden(&pose, width, contacts.map(|c| c.map(|c| c.offset))),
+            score,
+            reason,
+        }
+    }
+}
+
+/// Spreads (metres) below which the band's extent across the pad (x) and along the approach (z)
+/// says nothing about the surface's slant: the fit of [`plane_slant`] is pulled towards a surface
+/// straight along that direction. Along the approach it is wider: a top face's edge seen through
+/// depth noise is spread along the camera's rays, which would read as a slant.
+const FIT_SPREAD_X: f64 = 0.0005;
+const FIT_SPREAD_Z: f64 = 0.0015;
+
+/// Angle between the closing axis (gripper y) and the surface a pad meets, from `band`
+/// (gripper-frame points within [`BAND`] of the pad's stopping point, `extreme_x` the x of the
+/// point it stops at). The band is split at the stopping point across the pad's width, and each
+/// half fitted with a plane ([`plane_slant`]): a pad stopping on a corner meets two faces, and
+/// it holds if either faces it (a flat face gives both halves its slant, a rounded surface two
+/// small ones). A half of fewer than 3 points or under 2 mm wide is left out, unless both are.
+pub fn facing_angle(band: &[&Vector], extreme_x: f32) -> f32 {
+    let half = |left: bool| -> Vec<&Vector> {
+        band.iter()
+            .copied()
+            .filter(|l| if left { l.x <= extreme_x } else { l.x >= extreme_x })
+            .collect()
+    };
+    let usable = |h: &[&Vector]| {
+        let (lo, hi) = h
+            .iter()
+            .fold((f32::MAX, f32::MIN), |(a, b), l| (a.min(l.x), b.max(l.x)));
+        h.len() >= 3 && hi - lo >= 0.002
+    };
+    let halves: Vec<f32> = [half(true), half(false)]
+        .iter()
+        .filter(|h| usable(h))
+        .map(|h| plane_slant(h))
+        .collect();
+    halves
+        .into_iter()
+        .reduce(f32::min)
+        .unwrap_or_else(|| plane_slant(band))
+}
+
+/// Angle between the closing axis (gripper y) and the normal of the plane `y = a + b x + c z`
+/// fitted to `band` (gripper-frame points) by ridge least squares: a band that is one row of
+/// points (a top face's edge) is taken as a wall straight along the approach below it.
+pub fn plane_slant(band: &[&Vector]) -> f32 {
+    let n = band.len() as f64;
+    if n == 0.0 {
+        return std::f32::consts::FRAC_PI_2;
+    }
+    let mean = band.iter().fold(Vector::ZERO, |s, l| s + **l) / n as f32;
+    let (mut sxx, mut szz, mut sxz, mut sxy, mut szy) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
+    for l in band {
+        let d = **l - mean;
+        let (x, y, z) = (d.x as f64, d.y as f64, d.z as f64);
+        sxx += x * x;
+        szz += z * z;
+        sxz += x * z;
+        sxy += x * y;
+        szy += z * y;
+    }
+    let (a11, a22, a12) = (
+        sxx + n * FIT_SPREAD_X * FIT_SPREAD_X,
+        szz + n * FIT_SPREAD_Z * FIT_SPREAD_Z,
+        sxz,
+    );
+    // The ridge keeps the system positive definite: det > 0.
+    let det = a11 * a22 - a12 * a12;
+    let b = (a22 * sxy - a12 * szy) / det;
+    let c = (a11 * szy - a12 * sxy) / det;
+    (b * b + c * c).sqrt().atan() as f32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn down(yaw: f32) -> Rotation {
+        Rotation::from_rotation_z(yaw) * Rotation::from_rotation_x(std::f32::consts::PI)
+    }
+
+    /// The visible surface of a box (top face and the face towards -x), sampled every 2 mm.
+    fn seen_box(half: Vector, yaw: f32) -> Vec<Vector> {
+        let r = Rotation::from_rotation_z(yaw);
+        let mut pts = Vec::new();
+        let step = 0.002;
+        let (nx, ny, nz) = (
+            (2.0 * half.x / step) as i32,
+            (2.0 * half.y / step) as i32,
+            (2.0 * half.z / step) as i32,
+        );
+        for i in 0..=nx {
+            for j in 0..=ny {
+                let p = Vector::new(-half.x + i as f32 * step, -half.y + j as f32 * step, 2.0 * half.z);
+                pts.push(r * p);
+            }
+        }
+        for j in 0..=ny {
+            for k in 0..=nz {
+                let p = Vector::new(-half.x, -half.y + j as f32 * step, k as f32 * step);
+                pts.push(r * p);
+            }
+        }
+        pts.into_iter()
+            .map(|p| p + Vector::new(0.5, 0.0, 0.0))
+            .collect()
+    }
+
+    fn table() -> Option<Plane> {
+        Some(Plane {
+            normal: [0.0, 0.0, 1.0],
+            d: 0.0,
+        })
+    }
+
+    #[test]
+    fn a_square_top_down_grasp_across_a_box_is_predicted_to_hold() {
+        let pts = seen_box(Vector::new(0.025, 0.045, 0.04), 0.0);
+        let o = Observed::new(Gripper::default(), pts.clone(), pts, table());
+        let top = Vector::new(0.5, 0.0, 0.08);
+        // Closing along world x (across the 5 cm side): the gripper's y is world -x at yaw pi/2.
+        let j = o
+            .best(top, down(std::f32::consts::FRAC_PI_2), 0.075)
+            .expect("placed");
+        assert!(j.pass, "{j:?}");
+        assert!(j.score > 0.5, "{j:?}");
+        // Fingertips above the table, pads reaching down the sides.
+        assert!(j.pose.translation.z < 0.08 && j.pose.translation.z > 0.025, "{:?}", j.pose);
+        // Across the 9 cm side the fingers do not fit around the box at any depth above it.
+        let wide = o.judge(top, down(0.0), 0.08);
+        assert!(wide.is_none_or(|j| j.pose.translation.z > 0.08), "{wide:?}");
+    }
+
+    #[test]
+    fn a_grasp_turned_away_from_the_faces_is_predicted_to_slip() {
+        let pts = seen_box(Vector::new(0.02, 0.04, 0.04), 0.0);
+        let o = Observed::new(Gripper::default(), pts.clone(), pts, table());
+        let top = Vector::new(0.5, 0.0, 0.08);
+        let j = o
+            .judge(top, down(std::f32::consts::FRAC_PI_2 + 0.6), 0.08)
+            .expect("placed");
+        assert!(!j.pass, "{j:?}");
+    }
+
+    #[test]
+    fn off_centre_grasps_close_on_nothing_on_one_side() {
+        let pts = seen_box(Vector::new(0.025, 0.04, 0.04), 0.0);
+        let o = Observed::new(Gripper::default(), pts.clone(), pts, table());
+        // A grasp centred 4 cm beside the box: only one finger's side has points.
+        let pose = Pose::from_parts(
+            Vector::new(0.5 - 0.055, 0.0, 0.06),
+            down(std::f32::consts::FRAC_PI_2),
+        );
+        let j = o.judge_at(pose, 0.08);
+        assert!(!j.pass);
+        assert!(j.contacts.iter().any(|c| c.is_none()), "{j:?}");
+    }
+
+    #[test]
+    fn placement_keeps_off_the_table_and_out_of_the_points() {
+        let o = Observed::new(Gripper::default(), vec![], vec![], table());
+        // A point 5 mm above the table, approached straight down: the fingertips stop 2 mm up.
+        let p = o
+            .place(Vector::new(0.5, 0.0, 0.005), down(0.0), 0.08)
+            .expect("placed");
+        let tip = p.translation.z - Gripper::default().finger_depth / 2.0;
+        assert!((TABLE_CLEARANCE..TABLE_CLEARANCE + DEPTH_STEP + 1e-4).contains(&tip), "{tip}");
+        // A point sitting in the swept path of a finger blocks the deeper depths.
+        let o = Observed::new(
+            Gripper::default(),
+            vec![],
+            vec![Vector::new(0.5, 0.045, 0.05)],
+            table(),
+        );
+        let p = o.place(Vector::new(0.5, 0.0, 0.1), down(0.0), 0.08).unwrap();
+        let tip = p.translation.z - Gripper::default().finger_depth / 2.0;
+        assert!(tip > 0.05, "fingertip {tip} above the point");
+        // Tilted about the gripper's x, a finger at its deepest sits 3 cm below a point that is
+        // outside its swept path; the column below the point (hidden, taken as solid) stops it.
+        let tilted = down(0.0) * Rotation::from_rotation_x(0.5);
+        let p = Vector::new(0.5, 0.0, 0.12);
+        let free = Observed::new(Gripper::default(), vec![], vec![], table());
+        let deepest = free.place(p, tilted, 0.08).unwrap();
+        assert!(((deepest.translation - p).length() - 0.025).abs() < 1e-5);
+        let finger = deepest.translation + tilted * Vector::new(0.0, 0.046, 0.0);
+        let q = finger + Vector::new(0.0, 0.0, 0.03);
+        let o = Observed::new(Gripper::default(), vec![], vec![q], table());
+        let placed = o.place(p, tilted, 0.08).unwrap();
+        assert!((placed.translation - p).length() < 0.02, "{placed:?}");
+    }
+
+    #[test]
+    fn facing_angle_reads_the_slant_of_the_band() {
+        let flat: Vec<Vector> = (0..20)
+            .map(|i| Vector::new(i as f32 * 0.001 - 0.01, 0.0, (i % 5) as f32 * 0.004))
+            .collect();
+        let refs: Vec<&Vector> = flat.iter().collect();
+        assert!(facing_angle(&refs, 0.0) < 0.01);
+        let slanted: Vec<Vector> = flat
+            .iter()
+            .map(|p| Vector::new(p.x, p.x * 0.577, p.z))
+            .collect();
+        let refs: Vec<&Vector> = slanted.iter().collect();
+        let a = facing_angle(&refs, -0.01);
+        assert!((a - 0.5236).abs() < 0.05, "{a}");
+        // A corner: two faces at +-50 degrees meeting at x = 0. Neither faces the pad, though
+        // one plane through the whole band would.
+        let corner: Vec<Vector> = flat
+            .iter()
+            .map(|p| Vector::new(p.x, -p.x.abs() * 1.19, p.z))
+            .collect();
+        let refs: Vec<&Vector> = corner.iter().collect();
+        assert!(plane_slant(&refs) < 0.3);
+        let a = facing_angle(&refs, 0.0);
+        assert!((a - 0.87).abs() < 0.05, "{a}");
+    }
+}
