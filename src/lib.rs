@@ -7,6 +7,7 @@
 pub mod dataset;
 pub mod evaluate;
 pub mod grasp;
+pub mod hostile;
 pub mod info;
 pub mod log;
 pub mod model;

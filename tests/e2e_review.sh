@@ -50,6 +50,17 @@ assert [(l["attempt"], l["label"]["verdict"]) for l in lines] == [(1, "success")
 PY'
 check "lock released" '[ ! -e "$work/isolated.mcap.labels.lock" ]'
 tmux kill-session -t "$session" 2>/dev/null
+# Labels that cannot be saved (a folder where the journal goes): refused, shown, exit non-zero.
+cp trials/isolated.mcap "$work/stuck.mcap"
+mkdir "$work/stuck.mcap.labels.jsonl"
+tmux new-session -d -s "$session" -x 110 -y 32 "$bin review $work/stuck.mcap; echo EXITED \$?; sleep 60"
+check "unsaved: the UI says so" 'wait_for "LABELS NOT SAVED"'
+tmux send-keys -t "$session" s
+check "unsaved: the label is refused, naming the file" 'wait_for "stuck.mcap: the label was not saved"'
+tmux send-keys -t "$session" q
+check "unsaved: exits non-zero" 'wait_for "EXITED 1"'
+check "unsaved: the error names the journal" 'tmux capture-pane -p -J -t "$session" | tr -d "\\n" | grep -q "stuck.mcap.labels.jsonl"'
+tmux kill-session -t "$session" 2>/dev/null
 rm -rf "$work"
 echo "e2e-review: $passed passed, $failed failed"
 [ "$failed" -eq 0 ]

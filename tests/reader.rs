@@ -422,6 +422,98 @@ fn a_flipped_byte_in_a_chunk_loses_only_that_chunk() {
     assert!(w.contains(&format!("chunk at byte {at}")), "{w}");
 }
 
+/// Byte offsets and lengths of the chunk records (opcode 0x06) in the data section.
+fn chunk_records(bytes: &[u8]) -> Vec<(usize, usize)> {
+    let mut offset = 8usize;
+    let mut chunks = Vec::new();
+    while offset + 9 <= bytes.len() {
+        let len = u64::from_le_bytes(bytes[offset + 1..offset + 9].try_into().unwrap()) as usize;
+        match bytes[offset] {
+            0x06 => chunks.push((offset, len)),
+            0x02 => break,
+            _ => {}
+        }
+        offset += 9 + len;
+    }
+    chunks
+}
+
+/// The crash of issue 15: a chunk claiming 7.5 EB uncompressed made the `mcap` crate's
+/// decompression allocate it. In every compression, with and without a summary, the chunk must be
+/// reported (when it is read: an indexed read decompresses a chunk of depth images only when an
+/// attempt's frame is fetched, and then that fetch fails naming the limit), the other chunks'
+/// messages kept, and nothing abort.
+#[test]
+fn a_chunk_claiming_a_huge_uncompressed_size_loses_only_that_chunk() {
+    for (compression, summary) in [
+        (Some(mcap::Compression::Zstd), false),
+        (Some(mcap::Compression::Zstd), true),
+        (Some(mcap::Compression::Lz4), false),
+        (Some(mcap::Compression::Lz4), true),
+        (None, false),
+    ] {
+        let spec = Spec {
+            attempts: 4,
+            frames_per_attempt: 1,
+            writer: WriterOptions {
+                compression,
+                chunk_size: 8 << 10,
+                summary,
+            },
+            ..Default::default()
+        };
+        let bytes = synthetic::to_vec(&spec);
+        let total: u64 = open(write_temp(&bytes).path())
+            .channels
+            .iter()
+            .map(|c| c.message_count)
+            .sum();
+        let chunks = chunk_records(&bytes);
+        assert!(chunks.len() >= 3, "{} chunks", chunks.len());
+        let claims = [7_566_047_373_982_433_293u64, u64::MAX, (128 << 20) + 1];
+        for (k, &(at, _)) in chunks.iter().enumerate() {
+            let claim = claims[k % claims.len()];
+            let mut bad = bytes.clone();
+            // Chunk body: start time, end time, then the uncompressed size.
+            bad[at + 9 + 16..at + 9 + 24].copy_from_slice(&claim.to_le_bytes());
+            let f = write_temp(&bad);
+            let case = format!("{compression:?}, summary {summary}, chunk {k} at byte {at}");
+            let log = TrialLog::open(f.path(), &ReadOptions::default())
+                .unwrap_or_else(|e| panic!("{case}: {e}"));
+            let named = log.warnings.iter().any(|w| {
+                w.contains(&format!("chunk at byte {at}")) && w.contains("over the limit")
+            });
+            let fetch_failed = log
+                .attempts
+                .iter()
+                .filter_map(|a| log.depth_image(a).err())
+                .any(|e| e.to_string().contains("over the limit"));
+            assert!(named || fetch_failed, "{case}: {:?}", log.warnings);
+            let found: u64 = log.channels.iter().map(|c| c.message_count).sum();
+            assert!(found > 0 && found <= total, "{case}: {found} of {total}");
+            let linear = TrialLog::open(
+                f.path(),
+                &ReadOptions {
+                    force_linear: true,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
+            let found: u64 = linear.channels.iter().map(|c| c.message_count).sum();
+            assert!(found > 0 && found < total, "{case}, linear: {found} of {total}");
+            assert!(
+                linear
+                    .warnings
+                    .iter()
+                    .any(|w| w.contains(&format!("chunk at byte {at}"))
+                        && w.contains("over the limit")),
+                "{case}, linear: {:?}",
+                linear.warnings
+            );
+        }
+    }
+}
+
 #[test]
 fn crafted_lengths_are_refused_before_allocating() {
     let spec = Spec {

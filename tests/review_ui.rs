@@ -193,3 +193,62 @@ fn labelling_is_journaled_counted_and_undoable() {
     drop(second);
     drop(dir);
 }
+
+/// A journal that cannot be written (a full disk: the journal is /dev/full) or read (a folder
+/// in its place) refuses the label, names the path, and every screen says labels are not being
+/// saved until a write succeeds.
+#[test]
+fn labels_that_cannot_be_saved_are_shown_as_not_saved() {
+    let dir = tempfile::tempdir().unwrap();
+    let trials = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("trials");
+    let isolated = dir.path().join("isolated.mcap");
+    std::fs::copy(trials.join("isolated.mcap"), &isolated).unwrap();
+    let folder = dir.path().join("folder.mcap");
+    std::fs::copy(trials.join("pile.mcap"), &folder).unwrap();
+    std::fs::create_dir(journal::journal_path(&folder)).unwrap();
+    // A device in the journal's place is refused too, not read without end.
+    let device = dir.path().join("device.mcap");
+    std::fs::copy(trials.join("pile.mcap"), &device).unwrap();
+    std::os::unix::fs::symlink("/dev/zero", journal::journal_path(&device)).unwrap();
+    let logs = [&isolated, &folder, &device]
+        .iter()
+        .map(|p| TrialLog::open(p, &ReadOptions::default()).unwrap())
+        .collect();
+    let mut app = App::new(logs);
+    assert!(app.logs[0].saving());
+    assert!(!app.logs[1].saving() && !app.logs[2].saving());
+    for name in ["folder.mcap.labels.jsonl", "device.mcap.labels.jsonl"] {
+        assert!(
+            app.messages.iter().any(|m| m.contains(name)),
+            "{name}: {:?}",
+            app.messages
+        );
+    }
+    // The disk fills up: the first log's journal now appends to /dev/full.
+    let full = dir.path().join("full.mcap");
+    std::os::unix::fs::symlink("/dev/full", journal::journal_path(&full)).unwrap();
+    let fingerprint = app.logs[0].log.fingerprint.clone();
+    match journal::Writer::open(&full, &fingerprint, &mut Vec::new()).unwrap() {
+        journal::Opened::Writable(w) => app.logs[0].writer = Some(w),
+        journal::Opened::ReadOnly(h) => panic!("locked by {h}"),
+    }
+    let first = app.current().unwrap();
+    assert_eq!(first.log, 0);
+    app.apply(Action::Mark(Verdict::Success));
+    assert_eq!(app.label(first).verdict, None, "applied although not saved");
+    assert!(!app.logs[0].saving());
+    let last = app.messages.last().unwrap();
+    assert!(
+        last.contains("full.mcap.labels.jsonl") && last.contains("not saved"),
+        "{last}"
+    );
+    let screen = render(&mut app, 160, 30);
+    assert!(screen.contains("LABELS NOT SAVED (3 of 3 logs)"), "{screen}");
+    // A label on a read-only log is refused too; both count for the exit status.
+    let last = app.visible.len() - 1;
+    app.apply(Action::Select(last));
+    assert_eq!(app.current().unwrap().log, 2);
+    app.apply(Action::Mark(Verdict::Failure));
+    assert_eq!(app.unsaved.len(), 2, "{:?}", app.unsaved);
+    assert!(app.unsaved[1].contains("device.mcap"), "{:?}", app.unsaved);
+}

@@ -11,10 +11,15 @@
 //!   recovered, and what was lost (a truncated tail, a corrupt chunk) becomes a warning with its byte
 //!   offset.
 //!
-//! Record lengths are checked against [`Limits`] and against the bytes left in the file before
-//! anything is allocated, so a crafted length cannot make the reader allocate without bound.
+//! Every length is checked before it is used: record lengths against [`Limits`] and against the
+//! bytes left in the file or chunk, a chunk's claimed uncompressed size against
+//! [`Limits::max_chunk_bytes`] before its buffer is allocated (the decompressor may not produce
+//! more, the result must be exactly that size and match its CRC). Chunks are decompressed here,
+//! not by the `mcap` crate, whose decompression allocates the claimed size unchecked. So a crafted
+//! length cannot make the reader allocate beyond the mapped file plus one bounded chunk.
 
 use std::{
+    borrow::Cow,
     collections::{BTreeMap, HashMap},
     fs::File,
     path::{Path, PathBuf},
@@ -30,8 +35,11 @@ use super::LogError;
 pub struct Limits {
     /// Largest file accepted, in bytes.
     pub max_file_bytes: u64,
-    /// Largest single record (and largest decompressed chunk), in bytes.
+    /// Largest single record, in bytes (records are read in place from the mapped file).
     pub max_record_bytes: u64,
+    /// Largest decompressed chunk, in bytes: the one buffer a file can make the reader allocate,
+    /// so it bounds the reader's memory beyond the mapped file. Writers use chunks of a few MiB.
+    pub max_chunk_bytes: u64,
 }
 
 impl Default for Limits {
@@ -39,6 +47,7 @@ impl Default for Limits {
         Limits {
             max_file_bytes: 64 << 30,
             max_record_bytes: 512 << 20,
+            max_chunk_bytes: 128 << 20,
         }
     }
 }
@@ -395,29 +404,22 @@ impl McapFile {
         visit: &mut Visitor<'_>,
         report: &mut ScanReport,
     ) {
-        let records = match self.chunk_records(chunk_offset, body) {
-            Ok(r) => r,
-            Err(problem) => {
-                report.warnings.push(problem);
-                return;
-            }
-        };
-        report.chunks_read += 1;
-        for (ordinal, record) in records {
+        let result = self.chunk_records(chunk_offset, body, &mut |ordinal, record| {
             let loc = Locator::InChunk {
                 chunk_offset,
                 ordinal,
             };
             handle_record(record, loc, wants_data, visit, report);
+        });
+        match result {
+            Ok(()) => report.chunks_read += 1,
+            Err(problem) => report.warnings.push(problem),
         }
     }
 
-    /// All records of a chunk, each message with its ordinal, or a description of what is wrong.
-    fn chunk_records<'a>(
-        &self,
-        chunk_offset: u64,
-        body: &'a [u8],
-    ) -> Result<Vec<(u32, Record<'a>)>, String> {
+    /// Decompresses the chunk record `body` at `chunk_offset` into its records' bytes, with every
+    /// size checked before anything is allocated (module doc), or a description of what is wrong.
+    fn chunk_data<'a>(&self, chunk_offset: u64, body: &'a [u8]) -> Result<Cow<'a, [u8]>, String> {
         let bad = |e: String| {
             format!("chunk at byte {chunk_offset} is corrupt ({e}); its messages are lost")
         };
@@ -426,30 +428,44 @@ impl McapFile {
         else {
             return Err(bad("not a chunk".into()));
         };
-        if header.uncompressed_size > self.limits.max_record_bytes {
-            return Err(bad(format!(
-                "claims {} bytes uncompressed, over the limit of {}",
-                header.uncompressed_size, self.limits.max_record_bytes
-            )));
-        }
-        let compression = header.compression.clone();
         let data: &'a [u8] = match data {
-            std::borrow::Cow::Borrowed(d) => d,
-            std::borrow::Cow::Owned(_) => return Err(bad("chunk data not borrowed".into())),
+            Cow::Borrowed(d) => d,
+            Cow::Owned(_) => return Err(bad("chunk data not borrowed".into())),
         };
-        let reader = mcap::read::ChunkReader::new(header, data)
-            .map_err(|e| bad(format!("{e} ({compression:?})")))?;
-        let mut out = Vec::new();
+        decompress_chunk(&header, data, self.limits.max_chunk_bytes).map_err(bad)
+    }
+
+    /// All records of a chunk, each message with its ordinal, handed to `deliver` once the whole
+    /// chunk has decoded and its CRC matched; or a description of what is wrong.
+    fn chunk_records(
+        &self,
+        chunk_offset: u64,
+        body: &[u8],
+        deliver: &mut dyn FnMut(u32, Record<'_>),
+    ) -> Result<(), String> {
+        let data = self.chunk_data(chunk_offset, body)?;
+        let bad = |e: String| {
+            format!("chunk at byte {chunk_offset} is corrupt ({e}); its messages are lost")
+        };
+        // Two passes, so that nothing is held per record: the first checks that every record
+        // parses (a chunk contributes all of its messages or none), the second delivers them.
+        for r in RecordIter::new(&data) {
+            let (at, opcode, body) = r.map_err(bad)?;
+            mcap::parse_record(opcode, body)
+                .map_err(|e| bad(format!("record (opcode 0x{opcode:02x}) at offset {at}: {e}")))?;
+        }
         let mut ordinal = 0u32;
-        for record in reader {
-            let record = record.map_err(|e| bad(e.to_string()))?;
+        for (_, opcode, body) in RecordIter::new(&data).flatten() {
+            let Ok(record) = mcap::parse_record(opcode, body) else {
+                continue;
+            };
             let this = ordinal;
             if matches!(record, Record::Message { .. }) {
                 ordinal += 1;
             }
-            out.push((this, record));
+            deliver(this, record);
         }
-        Ok(out)
+        Ok(())
     }
 
     /// Fetches one message's payload again.
@@ -473,49 +489,149 @@ impl McapFile {
                     Ok(_) => return Err(self.err(format!("no chunk at byte {chunk_offset}"))),
                     Err(p) => return Err(self.err(p)),
                 };
-                let records = self
-                    .chunk_records(chunk_offset, body)
-                    .map_err(|p| self.err(p))?;
-                records
-                    .into_iter()
-                    .find_map(|(n, r)| match r {
-                        Record::Message { data, .. } if n == ordinal => Some(data.into_owned()),
-                        _ => None,
-                    })
-                    .ok_or_else(|| {
-                        self.err(format!(
-                            "chunk at byte {chunk_offset} has no message #{ordinal}"
-                        ))
-                    })
+                let mut found = None;
+                self.chunk_records(chunk_offset, body, &mut |n, r| {
+                    if let Record::Message { data, .. } = r
+                        && n == ordinal
+                    {
+                        found = Some(data.into_owned());
+                    }
+                })
+                .map_err(|p| self.err(p))?;
+                found.ok_or_else(|| {
+                    self.err(format!(
+                        "chunk at byte {chunk_offset} has no message #{ordinal}"
+                    ))
+                })
             }
             Locator::Indexed {
                 chunk_offset,
                 offset,
             } => {
-                let summary = self
-                    .summary
-                    .as_ref()
-                    .ok_or_else(|| self.err("no summary to seek in".into()))?;
-                let ci = summary
-                    .chunk_indexes
-                    .iter()
-                    .find(|c| c.chunk_start_offset == chunk_offset)
-                    .ok_or_else(|| self.err(format!("no chunk index for byte {chunk_offset}")))?;
-                let entry = records::MessageIndexEntry {
-                    log_time: meta.log_time,
-                    offset,
+                let body = match self.read_record_at(chunk_offset) {
+                    Ok(Some((op::CHUNK, body))) => body,
+                    Ok(_) => return Err(self.err(format!("no chunk at byte {chunk_offset}"))),
+                    Err(p) => return Err(self.err(p)),
                 };
-                summary
-                    .seek_message(&self.map, ci, &entry)
-                    .map(|m| m.data.into_owned())
-                    .map_err(|e| {
-                        self.err(format!(
-                            "message at offset {offset} of the chunk at byte {chunk_offset}: {e}"
-                        ))
-                    })
+                let data = self.chunk_data(chunk_offset, body).map_err(|p| self.err(p))?;
+                let missing = || {
+                    self.err(format!(
+                        "no message at offset {offset} of the chunk at byte {chunk_offset}"
+                    ))
+                };
+                let (_, opcode, body) = usize::try_from(offset)
+                    .ok()
+                    .and_then(|o| RecordIter::at(&data, o).next())
+                    .ok_or_else(missing)?
+                    .map_err(|p| self.err(format!("chunk at byte {chunk_offset}: {p}")))?;
+                match mcap::parse_record(opcode, body) {
+                    Ok(Record::Message { data, .. }) => Ok(data.into_owned()),
+                    _ => Err(missing()),
+                }
             }
         }
     }
+}
+
+/// The records of a decompressed chunk, `(offset, opcode, body)` each, every length checked
+/// against the bytes left before it is used.
+struct RecordIter<'a> {
+    data: &'a [u8],
+    at: usize,
+    failed: bool,
+}
+
+impl<'a> RecordIter<'a> {
+    fn new(data: &'a [u8]) -> Self {
+        Self::at(data, 0)
+    }
+    fn at(data: &'a [u8], at: usize) -> Self {
+        RecordIter {
+            data,
+            at,
+            failed: false,
+        }
+    }
+}
+
+impl<'a> Iterator for RecordIter<'a> {
+    type Item = Result<(usize, u8, &'a [u8]), String>;
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.failed || self.at >= self.data.len() {
+            return None;
+        }
+        let left = self.data.len() - self.at;
+        if left < 9 {
+            self.failed = true;
+            return Some(Err(format!(
+                "{left} stray bytes at offset {} where a record header needs 9",
+                self.at
+            )));
+        }
+        let o = self.at;
+        let opcode = self.data[o];
+        let len = u64::from_le_bytes(self.data[o + 1..o + 9].try_into().expect("8 bytes"));
+        if len > (left - 9) as u64 {
+            self.failed = true;
+            return Some(Err(format!(
+                "record (opcode 0x{opcode:02x}) at offset {o} claims {len} bytes, only {} remain",
+                left - 9
+            )));
+        }
+        let body = &self.data[o + 9..o + 9 + len as usize];
+        self.at = o + 9 + len as usize;
+        Some(Ok((o, opcode, body)))
+    }
+}
+
+/// A chunk's records, decompressed: the claimed uncompressed size is checked against `limit`
+/// before a buffer of it is allocated, the decompressor may not produce more than it, the result
+/// must be exactly that size, and its CRC (when the writer set one) must match.
+fn decompress_chunk<'a>(
+    header: &records::ChunkHeader,
+    data: &'a [u8],
+    limit: u64,
+) -> Result<Cow<'a, [u8]>, String> {
+    let size = header.uncompressed_size;
+    if size > limit {
+        return Err(format!(
+            "claims {size} bytes uncompressed, over the limit of {limit}"
+        ));
+    }
+    let size = size as usize;
+    let out: Cow<'a, [u8]> = match header.compression.as_str() {
+        "" => Cow::Borrowed(data),
+        "zstd" => Cow::Owned(
+            zstd::bulk::decompress(data, size).map_err(|e| format!("zstd: {e}"))?,
+        ),
+        "lz4" => {
+            use std::io::Read;
+            let decoder = lz4::Decoder::new(data).map_err(|e| format!("lz4: {e}"))?;
+            let mut out = Vec::with_capacity(size);
+            decoder
+                .take(size as u64 + 1)
+                .read_to_end(&mut out)
+                .map_err(|e| format!("lz4: {e}"))?;
+            Cow::Owned(out)
+        }
+        other => return Err(format!("unknown compression {other:?}")),
+    };
+    if out.len() != size {
+        return Err(format!(
+            "decompresses to {} bytes, but claims {size}",
+            out.len()
+        ));
+    }
+    if header.uncompressed_crc != 0 {
+        let crc = crc32fast::hash(&out);
+        if crc != header.uncompressed_crc {
+            return Err(format!(
+                "CRC 0x{crc:08x} of its records, but it claims 0x{:08x}",
+                header.uncompressed_crc
+            ));
+        }
+    }
+    Ok(out)
 }
 
 fn channel_info_from(ch: &mcap::Channel) -> ChannelInfo {

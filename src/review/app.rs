@@ -105,8 +105,17 @@ pub struct LogState {
     pub log: TrialLog,
     pub labels: BTreeMap<u32, Label>,
     pub writer: Option<journal::Writer>,
-    /// Set when another review holds the lock.
+    /// Why labels of this log are not being saved: another review holds the lock, the folder is
+    /// read-only, or the last write failed (a full disk). Shown on every screen until a write
+    /// succeeds.
     pub read_only: Option<String>,
+}
+
+impl LogState {
+    /// Whether a label set now would be saved.
+    pub fn saving(&self) -> bool {
+        self.writer.is_some() && self.read_only.is_none()
+    }
 }
 
 /// One row: an attempt of a log.
@@ -138,6 +147,8 @@ pub struct App {
     pub quit: bool,
     pub progress: Progress,
     pub messages: Vec<String>,
+    /// Why each label the operator set was refused (not saved), for the exit status.
+    pub unsaved: Vec<String>,
     undo: Vec<(RowRef, Label)>,
     redo: Vec<(RowRef, Label)>,
     /// Decoded depth frame of the selected attempt.
@@ -225,6 +236,7 @@ impl App {
             quit: false,
             progress: Progress::default(),
             messages,
+            unsaved: Vec::new(),
             undo: Vec::new(),
             redo: Vec::new(),
             depth: None,
@@ -314,18 +326,22 @@ impl App {
         }
         let state = &mut self.logs[r.log];
         let Some(writer) = state.writer.as_mut() else {
-            self.messages.push(
-                state
-                    .read_only
-                    .clone()
-                    .unwrap_or_else(|| "read-only".into()),
+            let why = format!(
+                "{}: the label was not saved ({})",
+                state.log.path().display(),
+                state.read_only.as_deref().unwrap_or("read-only")
             );
+            self.messages.push(why.clone());
+            self.unsaved.push(why);
             return false;
         };
         if let Err(e) = writer.append(n, &label) {
-            self.messages.push(e);
+            self.messages.push(e.clone());
+            self.unsaved.push(e.clone());
+            state.read_only = Some(e);
             return false;
         }
+        state.read_only = None;
         if label.is_empty() {
             state.labels.remove(&n);
         } else {

@@ -27,6 +27,27 @@ pub fn write(
 ) -> Result<usize, String> {
     let at = |e: String| format!("{}: {e}", log.display());
     let bytes = std::fs::read(log).map_err(|e| at(format!("cannot read: {e}")))?;
+    // Written under a temporary name and renamed when complete, so a crash or a full disk never
+    // leaves half a copy under the final name.
+    let mut tmp_name = out.as_os_str().to_owned();
+    tmp_name.push(".tmp");
+    let tmp = PathBuf::from(tmp_name);
+    let result = copy_with_labels(&bytes, labels, fingerprint, &tmp, &at);
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e);
+    }
+    std::fs::rename(&tmp, out).map_err(|e| format!("{}: cannot write: {e}", out.display()))?;
+    Ok(labels.len())
+}
+
+fn copy_with_labels(
+    bytes: &[u8],
+    labels: &BTreeMap<u32, Label>,
+    fingerprint: &str,
+    out: &Path,
+    at: &dyn Fn(String) -> String,
+) -> Result<(), String> {
     let file =
         std::fs::File::create(out).map_err(|e| format!("{}: cannot create: {e}", out.display()))?;
     let mut w = mcap::WriteOptions::new()
@@ -34,7 +55,7 @@ pub fn write(
         .profile("ros2")
         .create(std::io::BufWriter::new(file))
         .map_err(|e| format!("{}: {e}", out.display()))?;
-    let stream = mcap::MessageStream::new(&bytes).map_err(|e| at(e.to_string()))?;
+    let stream = mcap::MessageStream::new(bytes).map_err(|e| at(e.to_string()))?;
     for m in stream {
         let m = m.map_err(|e| {
             at(format!(
@@ -57,7 +78,8 @@ pub fn write(
     })
     .map_err(|e| format!("{}: {e}", out.display()))?;
     w.finish().map_err(|e| format!("{}: {e}", out.display()))?;
-    Ok(labels.len())
+    drop(w);
+    Ok(())
 }
 
 #[cfg(test)]

@@ -137,6 +137,14 @@ pub fn replay(text: &str, fingerprint: &str, path: &Path) -> Loaded {
 /// Reads a log's journal (empty when there is none).
 pub fn load(log: &Path, fingerprint: &str) -> Result<Loaded, String> {
     let path = journal_path(log);
+    // Only a regular file is read: a device or a folder in the journal's place (a `/dev/zero`
+    // link reads without end) is refused, so the log opens read-only.
+    match std::fs::metadata(&path) {
+        Ok(m) if !m.is_file() => {
+            return Err(format!("{}: not a regular file", path.display()));
+        }
+        _ => {}
+    }
     match std::fs::read(&path) {
         Ok(bytes) => Ok(replay(&String::from_utf8_lossy(&bytes), fingerprint, &path)),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Loaded::default()),

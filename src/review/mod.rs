@@ -58,5 +58,15 @@ pub fn run(
     })();
     let _ = execute!(std::io::stdout(), DisableMouseCapture);
     ratatui::restore();
-    result
+    result?;
+    if app.unsaved.is_empty() {
+        return Ok(());
+    }
+    let mut why = app.unsaved.clone();
+    why.dedup();
+    Err(format!(
+        "{} label(s) were not saved:\n  {}",
+        app.unsaved.len(),
+        why.join("\n  ")
+    ))
 }

@@ -84,7 +84,7 @@ fn draw_header(f: &mut Frame, app: &App, area: Rect) {
         (None, t) if p.done >= t => format!("inference: {t}/{t} done"),
         (None, t) => format!("inference: {}/{t} running", p.done),
     };
-    let line = Line::from(vec![
+    let mut spans = vec![
         Span::styled("graspcaps review", Style::new().bold()),
         Span::raw(format!(
             "  {} attempts, {labelled} labelled  {inference}  ",
@@ -93,7 +93,15 @@ fn draw_header(f: &mut Frame, app: &App, area: Rect) {
         tab("1 List", app.screen == Screen::List),
         tab("2 Attempt", app.screen == Screen::Attempt),
         tab("3 Stats", app.screen == Screen::Stats),
-    ]);
+    ];
+    let unsaved = app.logs.iter().filter(|l| !l.saving()).count();
+    if unsaved > 0 {
+        spans.insert(1, Span::styled(
+            format!(" LABELS NOT SAVED ({unsaved} of {} logs) ", app.logs.len()),
+            Style::new().fg(Color::White).bg(Color::Red).bold(),
+        ));
+    }
+    let line = Line::from(spans);
     f.render_widget(Paragraph::new(line), area);
 }
 

@@ -1,0 +1,31 @@
+//! Writes the container fuzz target's seeds (`fuzz/seeds/container/`): small synthetic trial logs
+//! with zstd, lz4 and uncompressed chunks, with and without a summary.
+use graspcaps::log::{synthetic, writer::WriterOptions};
+
+fn main() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/seeds/container");
+    std::fs::create_dir_all(&dir).unwrap();
+    for (name, compression, summary) in [
+        ("zstd.mcap", Some(mcap::Compression::Zstd), true),
+        ("lz4.mcap", Some(mcap::Compression::Lz4), true),
+        ("plain.mcap", None, true),
+        ("no_summary.mcap", Some(mcap::Compression::Zstd), false),
+    ] {
+        let spec = synthetic::Spec {
+            attempts: 2,
+            width: 16,
+            height: 12,
+            frames_per_attempt: 1,
+            joint_samples: 8,
+            writer: WriterOptions {
+                compression,
+                chunk_size: 4096,
+                summary,
+            },
+            ..Default::default()
+        };
+        let bytes = synthetic::to_vec(&spec);
+        println!("{name}: {} bytes", bytes.len());
+        std::fs::write(dir.join(name), bytes).unwrap();
+    }
+}

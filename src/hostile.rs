@@ -1,0 +1,133 @@
+//! One entry point per parser that a file can reach, taking raw bytes: the fuzz targets
+//! (`fuzz/`) call them, and `tests/hostile.rs` calls them on every input the fuzzers ever
+//! crashed, so each crash stays a regression test. Each must return, whatever the bytes; the
+//! results are thrown away (what is checked is that nothing panics, aborts or allocates without
+//! bound).
+//!
+//! Readers that take paths (logs are memory-mapped, meshes opened by name) get the bytes in a
+//! scratch folder the caller owns.
+
+use std::path::Path;
+
+/// The targets, by the names `fuzz/run` and `tests/data/hostile/` use.
+pub const TARGETS: [&str; 8] = [
+    "container",
+    "cdr",
+    "events",
+    "topics",
+    "journal",
+    "catalog",
+    "mesh",
+    "cache",
+];
+
+/// Runs target `name` on `data`, with `scratch` an existing folder for its files.
+pub fn run(name: &str, data: &[u8], scratch: &Path) {
+    match name {
+        "container" => container(data, scratch),
+        "cdr" => cdr(data),
+        "events" => events(data),
+        "topics" => topics(data),
+        "journal" => journal(data),
+        "catalog" => catalog(data, scratch),
+        "mesh" => mesh(data, scratch),
+        "cache" => cache(data),
+        other => panic!("no fuzz target {other:?}"),
+    }
+}
+
+/// The MCAP container and everything `graspcaps info` does with a log: the indexed and the
+/// linear scan, every message of a known schema decoded and validated, the attempts resolved,
+/// every attempt's depth frame fetched again and decoded.
+pub fn container(data: &[u8], scratch: &Path) {
+    let path = scratch.join("log.mcap");
+    std::fs::write(&path, data).expect("scratch file");
+    for force_linear in [false, true] {
+        let options = crate::log::ReadOptions {
+            validate_all: true,
+            force_linear,
+            ..Default::default()
+        };
+        if let Ok(log) = crate::log::TrialLog::open(&path, &options) {
+            let info = crate::info::Info::of(&log);
+            let _ = info.to_json();
+            for a in &log.attempts {
+                let _ = log.depth_image(a);
+            }
+        }
+    }
+}
+
+/// CDR decoding of every message type the reader decodes, each with its validation, and a depth
+/// image converted to metres.
+pub fn cdr(data: &[u8]) {
+    use crate::log::ros::{self, schema};
+    for s in [
+        schema::IMAGE,
+        schema::CAMERA_INFO,
+        schema::JOINT_STATE,
+        schema::TF_MESSAGE,
+        schema::STRING,
+        schema::POINT_CLOUD2,
+    ] {
+        let _ = ros::validate_known(s, data);
+    }
+    if let Ok(img) = ros::decode::<ros::Image>(data) {
+        let _ = crate::log::DepthImage::from_ros(&img, 0);
+    }
+}
+
+/// The trial events' JSON.
+pub fn events(data: &[u8]) {
+    if let Ok(text) = std::str::from_utf8(data)
+        && let Ok(parsed) = crate::log::events::parse(text)
+    {
+        let _ = format!("{parsed:?}");
+    }
+}
+
+/// The topic map's TOML.
+pub fn topics(data: &[u8]) {
+    if let Ok(text) = std::str::from_utf8(data) {
+        let _ = crate::log::TopicMap::from_toml(text);
+    }
+}
+
+/// The operator's labels journal (JSON lines, possibly cut off mid-write).
+pub fn journal(data: &[u8]) {
+    let text = String::from_utf8_lossy(data);
+    let loaded = crate::review::journal::replay(&text, "fingerprint", Path::new("log.mcap"));
+    let _ = format!("{:?}", loaded.warnings);
+}
+
+const BOX_OBJ: &str = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n\
+f 1 3 2\nf 1 4 3\nf 5 6 7\nf 5 7 8\nf 1 2 6\nf 1 6 5\nf 2 3 7\nf 2 7 6\nf 3 4 8\nf 3 8 7\nf 4 1 5\nf 4 5 8\n";
+
+/// The object catalog's TOML, pointing at a mesh beside it (`box.obj`, a box).
+pub fn catalog(data: &[u8], scratch: &Path) {
+    std::fs::write(scratch.join("box.obj"), BOX_OBJ).expect("scratch file");
+    let cat = scratch.join("catalog.toml");
+    std::fs::write(&cat, data).expect("scratch file");
+    let _ = crate::sim::objects::load_catalog(&cat);
+}
+
+/// Catalog meshes: the same bytes as an STL and as an OBJ, each loaded as a catalog object.
+pub fn mesh(data: &[u8], scratch: &Path) {
+    for name in ["m.stl", "m.obj"] {
+        std::fs::write(scratch.join(name), data).expect("scratch file");
+        let cat = scratch.join("catalog.toml");
+        std::fs::write(
+            &cat,
+            format!("[[object]]\nid = \"m\"\nclass = \"box\"\nmesh = \"{name}\"\nscale = 0.001\n"),
+        )
+        .expect("scratch file");
+        let _ = crate::sim::objects::load_catalog(&cat);
+    }
+}
+
+/// The replay cache file next to a log.
+pub fn cache(data: &[u8]) {
+    if let Ok(text) = std::str::from_utf8(data) {
+        let _ = crate::replay::parse_cache(text);
+    }
+}

@@ -1,0 +1,279 @@
+//! Hostile input (issue 15): every input the fuzzers ever crashed on (`tests/data/hostile/TARGET/`)
+//! and the fuzz seeds run through the fuzz targets' entry points (`graspcaps::hostile`); mutated
+//! logs never panic; and crafted logs that decompress to the chunk limit keep `info` and `replay`
+//! within the file's size plus 256 MiB of memory.
+
+use std::{
+    io::Write,
+    path::{Path, PathBuf},
+    process::Command,
+};
+
+use graspcaps::{
+    hostile,
+    log::{
+        synthetic::{self, Spec},
+        writer::WriterOptions,
+    },
+};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn files(dir: &Path) -> Vec<PathBuf> {
+    let mut out: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map(|d| d.flatten().map(|e| e.path()).filter(|p| p.is_file()).collect())
+        .unwrap_or_default();
+    out.sort();
+    out
+}
+
+#[test]
+fn committed_crashes_and_seeds_return() {
+    let scratch = tempfile::tempdir().unwrap();
+    let mut ran = 0;
+    for target in hostile::TARGETS {
+        let inputs: Vec<PathBuf> = files(&root().join("tests/data/hostile").join(target))
+            .into_iter()
+            .chain(files(&root().join("fuzz/seeds").join(target)))
+            .collect();
+        assert!(
+            !inputs.is_empty(),
+            "{target}: no seeds in fuzz/seeds/{target}"
+        );
+        for input in inputs {
+            let data = std::fs::read(&input).unwrap();
+            eprintln!("{target}: {}", input.display());
+            hostile::run(target, &data, scratch.path());
+            ran += 1;
+        }
+    }
+    assert!(ran >= hostile::TARGETS.len());
+}
+
+/// The mutations that aborted `info` before issue 15 (bit flips, byte runs, huge length fields,
+/// truncation, duplicated ranges), a few hundred of them, deterministic.
+#[test]
+fn mutated_logs_never_panic() {
+    let scratch = tempfile::tempdir().unwrap();
+    let mut bases = Vec::new();
+    for (compression, summary) in [
+        (Some(mcap::Compression::Zstd), true),
+        (Some(mcap::Compression::Lz4), false),
+        (None, true),
+    ] {
+        bases.push(synthetic::to_vec(&Spec {
+            attempts: 2,
+            width: 16,
+            height: 12,
+            frames_per_attempt: 1,
+            joint_samples: 8,
+            writer: WriterOptions {
+                compression,
+                chunk_size: 2048,
+                summary,
+            },
+            ..Default::default()
+        }));
+    }
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        state
+    };
+    for i in 0..300 {
+        let mut b = bases[i % bases.len()].clone();
+        let n = b.len();
+        let at = (next() as usize) % n;
+        match i % 5 {
+            0 => b[at] ^= 1 << (next() % 8),
+            1 => {
+                for k in at..(at + 16).min(n) {
+                    b[k] = next() as u8;
+                }
+            }
+            2 => {
+                let end = (at + 8).min(n);
+                let huge = [u64::MAX, u64::MAX / 2, 7_566_047_373_982_433_293][i % 3];
+                b[at..end].copy_from_slice(&huge.to_le_bytes()[..end - at]);
+            }
+            3 => b.truncate(at),
+            _ => {
+                let len = (next() as usize % 256).min(n - at);
+                let run = b[at..at + len].to_vec();
+                let to = (next() as usize) % n;
+                b.splice(to..to, run);
+            }
+        }
+        hostile::container(&b, scratch.path());
+    }
+}
+
+/// Counts what goes through to the zstd encoder: the chunk's uncompressed size.
+struct Counting<W> {
+    inner: W,
+    bytes: u64,
+}
+
+impl<W: Write> Write for Counting<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.bytes += n as u64;
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
+}
+
+/// An MCAP with one zstd chunk of the records `fill` writes (no summary): a few kilobytes that
+/// decompress to as much as `fill` wrote. Streamed, so this process stays small (a spawned
+/// child's peak memory includes its parent's until it execs).
+fn bomb(fill: impl FnOnce(&mut dyn Write)) -> Vec<u8> {
+    fn string(out: &mut Vec<u8>, s: &str) {
+        out.extend_from_slice(&(s.len() as u32).to_le_bytes());
+        out.extend_from_slice(s.as_bytes());
+    }
+    fn record(out: &mut Vec<u8>, op: u8, body: &[u8]) {
+        out.push(op);
+        out.extend_from_slice(&(body.len() as u64).to_le_bytes());
+        out.extend_from_slice(body);
+    }
+    let mut out = b"\x89MCAP0\r\n".to_vec();
+    let mut header = Vec::new();
+    string(&mut header, "ros2");
+    string(&mut header, "crafted");
+    record(&mut out, 0x01, &header);
+    let mut w = Counting {
+        inner: zstd::stream::Encoder::new(Vec::new(), 19).unwrap(),
+        bytes: 0,
+    };
+    fill(&mut w);
+    let size = w.bytes;
+    let compressed = w.inner.finish().unwrap();
+    let mut chunk = Vec::new();
+    chunk.extend_from_slice(&0u64.to_le_bytes());
+    chunk.extend_from_slice(&u64::MAX.to_le_bytes());
+    chunk.extend_from_slice(&size.to_le_bytes());
+    chunk.extend_from_slice(&0u32.to_le_bytes());
+    string(&mut chunk, "zstd");
+    chunk.extend_from_slice(&(compressed.len() as u64).to_le_bytes());
+    chunk.extend_from_slice(&compressed);
+    record(&mut out, 0x06, &chunk);
+    record(&mut out, 0x0f, &0u32.to_le_bytes());
+    record(&mut out, 0x02, &[0u8; 20]);
+    out.extend_from_slice(b"\x89MCAP0\r\n");
+    out
+}
+
+/// `size` zero bytes: records of opcode 0 and length 0, 9 bytes each.
+fn zeros(size: usize) -> impl FnOnce(&mut dyn Write) {
+    move |w| {
+        let block = vec![0u8; 1 << 20];
+        let mut left = size;
+        while left > 0 {
+            let n = left.min(block.len());
+            w.write_all(&block[..n]).unwrap();
+            left -= n;
+        }
+    }
+}
+
+/// Up to `size` bytes of records: a schema and a channel for `topic`, then empty messages.
+fn tiny_messages(size: usize, topic: &'static str, schema: &'static str) -> impl FnOnce(&mut dyn Write) {
+    move |w| {
+        let mut head = Vec::new();
+        let mut body = Vec::new();
+        body.extend_from_slice(&1u16.to_le_bytes());
+        for s in [schema, "ros2msg"] {
+            body.extend_from_slice(&(s.len() as u32).to_le_bytes());
+            body.extend_from_slice(s.as_bytes());
+        }
+        body.extend_from_slice(&0u32.to_le_bytes());
+        head.push(0x03);
+        head.extend_from_slice(&(body.len() as u64).to_le_bytes());
+        head.extend_from_slice(&body);
+        let mut body = Vec::new();
+        body.extend_from_slice(&1u16.to_le_bytes());
+        body.extend_from_slice(&1u16.to_le_bytes());
+        for s in [topic, "cdr"] {
+            body.extend_from_slice(&(s.len() as u32).to_le_bytes());
+            body.extend_from_slice(s.as_bytes());
+        }
+        body.extend_from_slice(&0u32.to_le_bytes());
+        head.push(0x04);
+        head.extend_from_slice(&(body.len() as u64).to_le_bytes());
+        head.extend_from_slice(&body);
+        w.write_all(&head).unwrap();
+        let mut msg = vec![0x05];
+        msg.extend_from_slice(&22u64.to_le_bytes());
+        msg.extend_from_slice(&1u16.to_le_bytes());
+        msg.extend_from_slice(&[0u8; 20]);
+        let block: Vec<u8> = msg.iter().copied().cycle().take(msg.len() * 32768).collect();
+        let mut left = (size - head.len()) / msg.len();
+        while left > 0 {
+            let n = left.min(32768);
+            w.write_all(&block[..n * msg.len()]).unwrap();
+            left -= n;
+        }
+    }
+}
+
+/// Peak resident memory, in bytes, of the children this process has waited for.
+fn children_peak_rss() -> u64 {
+    let mut usage = std::mem::MaybeUninit::<libc::rusage>::zeroed();
+    // SAFETY: getrusage fills the struct it is given.
+    let usage = unsafe {
+        assert_eq!(libc::getrusage(libc::RUSAGE_CHILDREN, usage.as_mut_ptr()), 0);
+        usage.assume_init()
+    };
+    usage.ru_maxrss as u64 * 1024
+}
+
+#[test]
+fn crafted_logs_stay_within_their_size_plus_256_mib() {
+    let dir = tempfile::tempdir().unwrap();
+    let limit = 128usize << 20; // Limits::default().max_chunk_bytes
+    let cases = [
+        // A zero-filled chunk is 14 million empty records of opcode 0.
+        ("zeros.mcap", bomb(zeros(limit))),
+        // 4 million empty messages of a topic nobody reads, and of one that is decoded.
+        ("unknown.mcap", bomb(tiny_messages(limit, "/unknown", "x/msg/Unknown"))),
+        (
+            "joints.mcap",
+            bomb(tiny_messages(limit, "/joint_states", "sensor_msgs/msg/JointState")),
+        ),
+    ];
+    for (name, bytes) in cases {
+        let path = dir.path().join(name);
+        std::fs::write(&path, &bytes).unwrap();
+        for args in [vec!["info", "--json"], vec!["replay", "--json"]] {
+            let out = Command::new(env!("CARGO_BIN_EXE_graspcaps"))
+                .args(&args)
+                .arg(&path)
+                .current_dir(root())
+                .output()
+                .unwrap();
+            assert!(
+                out.status.code().is_some(),
+                "{name} {args:?}: killed ({:?})",
+                out.status
+            );
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            assert!(!stderr.contains("panicked"), "{name} {args:?}: {stderr}");
+            // Each child's peak; RUSAGE_CHILDREN keeps the largest so far.
+            let peak = children_peak_rss();
+            let bound = bytes.len() as u64 + (256 << 20);
+            eprintln!(
+                "{name} {args:?}: {} bytes, peak {:.0} MiB, exit {:?}",
+                bytes.len(),
+                peak as f64 / 1048576.0,
+                out.status.code()
+            );
+            assert!(peak <= bound, "{name} {args:?}: peak {peak} > {bound}");
+        }
+    }
+}
