@@ -76,7 +76,9 @@ fn bench(c: &mut Criterion) {
     });
     g.sample_size(10);
     let planner = Planner::default();
-    g.bench_function("planner", |b| b.iter(|| black_box(planner.plan(&pts, &observed, &mut rng))));
+    g.bench_function("planner", |b| {
+        b.iter(|| black_box(planner.plan(&pts, &observed, &mut rng)))
+    });
     g.finish();
 
     let spec = dataset::Spec::default();

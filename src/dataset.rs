@@ -444,7 +444,10 @@ fn metadata(objects: &[Arc<ObjectModel>], spec: &Spec, shard: Shard) -> HashMap<
     put("grasps_per_view", GRASPS_PER_VIEW.to_string());
     put("assoc_radius_m", ASSOC_RADIUS.to_string());
     put("target_sigma_m", TARGET_SIGMA.to_string());
-    put("success", "sim::trial::execute (docs/simulation.md)".to_string());
+    put(
+        "success",
+        "sim::trial::execute (docs/simulation.md)".to_string(),
+    );
     put("point_order", "morton-10bit-xyz".to_string());
     put(
         "normalisation",
@@ -462,7 +465,10 @@ fn metadata(objects: &[Arc<ObjectModel>], spec: &Spec, shard: Shard) -> HashMap<
 }
 
 /// The tensors of `samples` (in the order given) as named byte buffers, with their shapes.
-fn tensors(samples: &[&Sample], indices: &[usize]) -> Vec<(&'static str, Dtype, Vec<usize>, Vec<u8>)> {
+fn tensors(
+    samples: &[&Sample],
+    indices: &[usize],
+) -> Vec<(&'static str, Dtype, Vec<usize>, Vec<u8>)> {
     let n = samples.len();
     let g = GRASPS_PER_VIEW;
     let grasps = f32_bytes(
@@ -583,9 +589,11 @@ fn serialize(
     let header = std::str::from_utf8(&bytes[8..8 + n]).map_err(|e| e.to_string())?;
     let mut value: serde_json::Value =
         serde_json::from_str(header.trim_end()).map_err(|e| e.to_string())?;
-    if let Some(m) = value.get_mut("__metadata__").and_then(|m| m.as_object_mut()) {
-        let mut entries: Vec<(String, serde_json::Value)> =
-            std::mem::take(m).into_iter().collect();
+    if let Some(m) = value
+        .get_mut("__metadata__")
+        .and_then(|m| m.as_object_mut())
+    {
+        let mut entries: Vec<(String, serde_json::Value)> = std::mem::take(m).into_iter().collect();
         entries.sort_by(|a, b| a.0.cmp(&b.0));
         m.extend(entries);
     }
@@ -666,11 +674,19 @@ pub fn merge(out: &Path, shards: &[std::path::PathBuf]) -> Result<usize, String>
         let shard = Shard::parse(meta.get("shard").map_or("0/1", |s| s.as_str()))
             .map_err(|e| format!("{}: {e}", p.display()))?;
         if count.is_some_and(|c| c != shard.count) {
-            return Err(format!("{}: shard of another split ({})", p.display(), meta["shard"]));
+            return Err(format!(
+                "{}: shard of another split ({})",
+                p.display(),
+                meta["shard"]
+            ));
         }
         count = Some(shard.count);
         if seen.contains(&shard.index) {
-            return Err(format!("{}: shard {} given twice", p.display(), shard.index));
+            return Err(format!(
+                "{}: shard {} given twice",
+                p.display(),
+                shard.index
+            ));
         }
         seen.push(shard.index);
     }
@@ -801,7 +817,12 @@ mod tests {
         let bx = cat.iter().position(|o| o.class == "box").unwrap();
         let s = sample(&cat, bx, 0, false, &spec, 3).unwrap();
         assert_eq!(
-            (s.points.len(), s.quaternion.len(), s.quality.len(), s.width.len()),
+            (
+                s.points.len(),
+                s.quaternion.len(),
+                s.quality.len(),
+                s.width.len()
+            ),
             (POINTS, POINTS, POINTS, POINTS)
         );
         assert!(s.passing() > 0, "some candidate holds a box");
@@ -816,8 +837,12 @@ mod tests {
             .collect();
         for (i, q) in s.quality.iter().enumerate() {
             if *q > 0.0 {
-                assert!(s.kept.iter().chain(&s.executed).any(|l| l.pass
-                    && (pts[l.point] - pts[i]).length() <= ASSOC_RADIUS + 1e-4));
+                assert!(
+                    s.kept
+                        .iter()
+                        .chain(&s.executed)
+                        .any(|l| l.pass && (pts[l.point] - pts[i]).length() <= ASSOC_RADIUS + 1e-4)
+                );
             }
         }
         // The kept grasps are passing ones, those at the points of highest quality first.
@@ -827,7 +852,10 @@ mod tests {
                 .windows(2)
                 .all(|w| s.quality[w[0].point] >= s.quality[w[1].point])
         );
-        assert!(s.executed.iter().any(|l| l.perturbed), "hard negatives tried");
+        assert!(
+            s.executed.iter().any(|l| l.perturbed),
+            "hard negatives tried"
+        );
         let again = sample(&cat, bx, 0, false, &spec, 3).unwrap();
         assert_eq!(s.points, again.points);
         assert_eq!(s.quality, again.quality);
@@ -847,12 +875,22 @@ mod tests {
         for k in [2, 0, 1] {
             let shard = Shard { index: k, count: 3 };
             let p = dir.path().join(format!("part{k}.safetensors"));
-            write(&p, &generate(&cat, &spec, shard, &|| {}).unwrap(), &cat, &spec, shard).unwrap();
+            write(
+                &p,
+                &generate(&cat, &spec, shard, &|| {}).unwrap(),
+                &cat,
+                &spec,
+                shard,
+            )
+            .unwrap();
             parts.push(p);
         }
         let merged = dir.path().join("merged.safetensors");
         assert_eq!(merge(&merged, &parts).unwrap(), 16);
-        assert_eq!(std::fs::read(&whole).unwrap(), std::fs::read(&merged).unwrap());
+        assert_eq!(
+            std::fs::read(&whole).unwrap(),
+            std::fs::read(&merged).unwrap()
+        );
         // A missing shard, a repeated one, another dataset: errors naming the file.
         let e = merge(&merged, &parts[..2]).unwrap_err();
         assert!(e.contains("missing"), "{e}");
@@ -861,10 +899,23 @@ mod tests {
         let other = dir.path().join("other.safetensors");
         let spec2 = Spec { seed: 9, ..small() };
         let shard = Shard { index: 1, count: 3 };
-        write(&other, &generate(&cat, &spec2, shard, &|| {}).unwrap(), &cat, &spec2, shard)
-            .unwrap();
-        let e = merge(&merged, &[parts[0].clone(), other.clone(), parts[1].clone()]).unwrap_err();
-        assert!(e.contains("other.safetensors") && e.contains("another dataset"), "{e}");
+        write(
+            &other,
+            &generate(&cat, &spec2, shard, &|| {}).unwrap(),
+            &cat,
+            &spec2,
+            shard,
+        )
+        .unwrap();
+        let e = merge(
+            &merged,
+            &[parts[0].clone(), other.clone(), parts[1].clone()],
+        )
+        .unwrap_err();
+        assert!(
+            e.contains("other.safetensors") && e.contains("another dataset"),
+            "{e}"
+        );
         assert!(Shard::parse("3/3").is_err() && Shard::parse("a/2").is_err());
     }
 
@@ -879,7 +930,10 @@ mod tests {
         let bytes = std::fs::read(&path).unwrap();
         let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
         assert_eq!(st.tensor("points").unwrap().shape(), &[16, POINTS, 3]);
-        assert_eq!(st.tensor("grasps").unwrap().shape(), &[16, GRASPS_PER_VIEW, 5]);
+        assert_eq!(
+            st.tensor("grasps").unwrap().shape(),
+            &[16, GRASPS_PER_VIEW, 5]
+        );
         let labels: Vec<i64> = st
             .tensor("label")
             .unwrap()
@@ -896,6 +950,9 @@ mod tests {
         let mut old = meta.clone();
         old.insert("format".into(), "graspcaps-dataset-1".into());
         let e = check_format(&old).unwrap_err();
-        assert!(e.contains("graspcaps-dataset-1") && e.contains(FORMAT), "{e}");
+        assert!(
+            e.contains("graspcaps-dataset-1") && e.contains(FORMAT),
+            "{e}"
+        );
     }
 }

@@ -151,7 +151,9 @@ fn view(
     let observed = dataset::observed(&v);
     let points: Vec<[f32; 3]> = v.points.iter().map(|p| [p.x, p.y, p.z]).collect();
     // Its own stream per view, the same for every model (the same permutations).
-    let stream = |k: u64| ChaCha8Rng::seed_from_u64(spec.seed ^ 0xe7a1 ^ ((sample as u64) << 20) ^ (k << 48));
+    let stream = |k: u64| {
+        ChaCha8Rng::seed_from_u64(spec.seed ^ 0xe7a1 ^ ((sample as u64) << 20) ^ (k << 48))
+    };
     let mut results = Vec::new();
     for model in models {
         let predicted = grasp::predict(model, &points, settings, &mut stream(0))?;
@@ -213,7 +215,13 @@ pub fn summarise(seed: u64, views: Vec<ViewResult>, names: &[String]) -> Evaluat
         .map(|(m, name)| {
             let mv = |v: &ViewResult| v.models[m].clone();
             let quality = |f: &dyn Fn(&ModelView) -> bool| {
-                mean(views.iter().map(mv).filter(|x| f(x)).filter_map(|x| x.quality))
+                mean(
+                    views
+                        .iter()
+                        .map(mv)
+                        .filter(|x| f(x))
+                        .filter_map(|x| x.quality),
+                )
             };
             ModelSummary {
                 model: name.clone(),
@@ -234,7 +242,10 @@ pub fn summarise(seed: u64, views: Vec<ViewResult>, names: &[String]) -> Evaluat
     let comparison = (names.len() >= 2).then(|| {
         let (mut both, mut only_a, mut only_b, mut neither) = (0, 0, 0, 0);
         for v in &views {
-            match (v.models[0].held == Some(true), v.models[1].held == Some(true)) {
+            match (
+                v.models[0].held == Some(true),
+                v.models[1].held == Some(true),
+            ) {
                 (true, true) => both += 1,
                 (true, false) => only_a += 1,
                 (false, true) => only_b += 1,
@@ -291,7 +302,10 @@ pub fn evaluate(
             v
         })
         .collect::<Result<Vec<_>, _>>()?;
-    let names: Vec<String> = models.iter().map(|m| m.path().display().to_string()).collect();
+    let names: Vec<String> = models
+        .iter()
+        .map(|m| m.path().display().to_string())
+        .collect();
     Ok(summarise(spec.seed, views, &names))
 }
 
@@ -315,9 +329,8 @@ impl Evaluation {
             self.views.len(),
             self.seed
         );
-        let row = |name: &str, r: &Rate, extra: String| {
-            format!("  {name:<44} {}  {extra}\n", pct(r))
-        };
+        let row =
+            |name: &str, r: &Rate, extra: String| format!("  {name:<44} {}  {extra}\n", pct(r));
         for m in &self.models {
             s += &row(
                 &format!("{} (judged selection)", m.model),
@@ -326,8 +339,10 @@ impl Evaluation {
                     "class accuracy {:.1}%, mean quality {:.3} (held {}, failed {})",
                     100.0 * m.class_accuracy,
                     m.mean_quality,
-                    m.mean_quality_held.map_or("-".into(), |q| format!("{q:.3}")),
-                    m.mean_quality_failed.map_or("-".into(), |q| format!("{q:.3}"))
+                    m.mean_quality_held
+                        .map_or("-".into(), |q| format!("{q:.3}")),
+                    m.mean_quality_failed
+                        .map_or("-".into(), |q| format!("{q:.3}"))
                 ),
             );
             s += &row(
@@ -336,8 +351,16 @@ impl Evaluation {
                 String::new(),
             );
         }
-        s += &row("annealing planner (observed cloud)", &self.planner, String::new());
-        s += &row("oracle (some candidate passes)", &self.oracle, String::new());
+        s += &row(
+            "annealing planner (observed cloud)",
+            &self.planner,
+            String::new(),
+        );
+        s += &row(
+            "oracle (some candidate passes)",
+            &self.oracle,
+            String::new(),
+        );
         if let Some(c) = &self.comparison {
             s += &format!(
                 "  McNemar, {} vs {}: both held {}, only the first {}, only the second {}, neither {}; exact p = {:.3}\n",
@@ -368,7 +391,10 @@ mod tests {
             .map(|i| ViewResult {
                 sample: i,
                 class: "box".into(),
-                models: vec![mv("box", i < 8), mv(if i < 5 { "box" } else { "mug" }, i < 3)],
+                models: vec![
+                    mv("box", i < 8),
+                    mv(if i < 5 { "box" } else { "mug" }, i < 3),
+                ],
                 planner: Some(i % 2 == 0),
                 oracle: i != 9,
             })

@@ -245,7 +245,10 @@ fn evaluate(
     json: bool,
 ) -> Result<(), String> {
     let paths = if models.is_empty() {
-        vec![default_model(), default_model().with_file_name("baseline.onnx")]
+        vec![
+            default_model(),
+            default_model().with_file_name("baseline.onnx"),
+        ]
     } else {
         models
     };
@@ -302,7 +305,11 @@ fn dataset(args: DatasetArgs) -> Result<(), String> {
     use graspcaps::dataset::{self, Shard};
     if !merge.is_empty() {
         let n = dataset::merge(&out, &merge)?;
-        eprintln!("wrote {}: {n} samples from {} shards", out.display(), merge.len());
+        eprintln!(
+            "wrote {}: {n} samples from {} shards",
+            out.display(),
+            merge.len()
+        );
         return Ok(());
     }
     let objects = objects(catalog.as_deref())?;
@@ -753,7 +760,9 @@ fn main() -> ExitCode {
             catalog,
             model,
             json,
-        } => finish(simulate(scenario, attempts, seed, out, catalog, model, json)),
+        } => finish(simulate(
+            scenario, attempts, seed, out, catalog, model, json,
+        )),
         Command::Evaluate {
             model,
             seed,

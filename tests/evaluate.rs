@@ -23,7 +23,10 @@ fn evaluate_scores_every_view_and_its_rates_follow_from_them() {
     for v in views {
         assert!(classes.contains(&v["class"].as_str().unwrap()), "{v}");
         for m in v["models"].as_array().unwrap() {
-            assert!(classes.contains(&m["predicted_class"].as_str().unwrap()), "{v}");
+            assert!(
+                classes.contains(&m["predicted_class"].as_str().unwrap()),
+                "{v}"
+            );
         }
     }
     let held = |v: &serde_json::Value, f: &dyn Fn(&serde_json::Value) -> &serde_json::Value| {

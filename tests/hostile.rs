@@ -23,7 +23,12 @@ fn root() -> PathBuf {
 
 fn files(dir: &Path) -> Vec<PathBuf> {
     let mut out: Vec<PathBuf> = std::fs::read_dir(dir)
-        .map(|d| d.flatten().map(|e| e.path()).filter(|p| p.is_file()).collect())
+        .map(|d| {
+            d.flatten()
+                .map(|e| e.path())
+                .filter(|p| p.is_file())
+                .collect()
+        })
         .unwrap_or_default();
     out.sort();
     out
@@ -91,8 +96,9 @@ fn mutated_logs_never_panic() {
         match i % 5 {
             0 => b[at] ^= 1 << (next() % 8),
             1 => {
-                for k in at..(at + 16).min(n) {
-                    b[k] = next() as u8;
+                let end = (at + 16).min(n);
+                for byte in &mut b[at..end] {
+                    *byte = next() as u8;
                 }
             }
             2 => {
@@ -183,7 +189,11 @@ fn zeros(size: usize) -> impl FnOnce(&mut dyn Write) {
 }
 
 /// Up to `size` bytes of records: a schema and a channel for `topic`, then empty messages.
-fn tiny_messages(size: usize, topic: &'static str, schema: &'static str) -> impl FnOnce(&mut dyn Write) {
+fn tiny_messages(
+    size: usize,
+    topic: &'static str,
+    schema: &'static str,
+) -> impl FnOnce(&mut dyn Write) {
     move |w| {
         let mut head = Vec::new();
         let mut body = Vec::new();
@@ -212,7 +222,12 @@ fn tiny_messages(size: usize, topic: &'static str, schema: &'static str) -> impl
         msg.extend_from_slice(&22u64.to_le_bytes());
         msg.extend_from_slice(&1u16.to_le_bytes());
         msg.extend_from_slice(&[0u8; 20]);
-        let block: Vec<u8> = msg.iter().copied().cycle().take(msg.len() * 32768).collect();
+        let block: Vec<u8> = msg
+            .iter()
+            .copied()
+            .cycle()
+            .take(msg.len() * 32768)
+            .collect();
         let mut left = (size - head.len()) / msg.len();
         while left > 0 {
             let n = left.min(32768);
@@ -227,7 +242,10 @@ fn children_peak_rss() -> u64 {
     let mut usage = std::mem::MaybeUninit::<libc::rusage>::zeroed();
     // SAFETY: getrusage fills the struct it is given.
     let usage = unsafe {
-        assert_eq!(libc::getrusage(libc::RUSAGE_CHILDREN, usage.as_mut_ptr()), 0);
+        assert_eq!(
+            libc::getrusage(libc::RUSAGE_CHILDREN, usage.as_mut_ptr()),
+            0
+        );
         usage.assume_init()
     };
     usage.ru_maxrss as u64 * 1024
@@ -241,10 +259,17 @@ fn crafted_logs_stay_within_their_size_plus_256_mib() {
         // A zero-filled chunk is 14 million empty records of opcode 0.
         ("zeros.mcap", bomb(zeros(limit))),
         // 4 million empty messages of a topic nobody reads, and of one that is decoded.
-        ("unknown.mcap", bomb(tiny_messages(limit, "/unknown", "x/msg/Unknown"))),
+        (
+            "unknown.mcap",
+            bomb(tiny_messages(limit, "/unknown", "x/msg/Unknown")),
+        ),
         (
             "joints.mcap",
-            bomb(tiny_messages(limit, "/joint_states", "sensor_msgs/msg/JointState")),
+            bomb(tiny_messages(
+                limit,
+                "/joint_states",
+                "sensor_msgs/msg/JointState",
+            )),
         ),
     ];
     for (name, bytes) in cases {

@@ -134,7 +134,11 @@ fn a_model_without_the_contract_or_with_the_wrong_input_is_refused() {
     );
     // A contract other than the pipeline's: the error names the file and what differs.
     let path = dir.path().join("identity-random-order.onnx");
-    std::fs::write(&path, include_bytes!("data/model/identity-random-order.onnx")).unwrap();
+    std::fs::write(
+        &path,
+        include_bytes!("data/model/identity-random-order.onnx"),
+    )
+    .unwrap();
     let e = Model::load(&path).err().unwrap().to_string();
     assert!(
         e.contains("identity-random-order.onnx")

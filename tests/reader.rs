@@ -500,7 +500,10 @@ fn a_chunk_claiming_a_huge_uncompressed_size_loses_only_that_chunk() {
             )
             .unwrap();
             let found: u64 = linear.channels.iter().map(|c| c.message_count).sum();
-            assert!(found > 0 && found < total, "{case}, linear: {found} of {total}");
+            assert!(
+                found > 0 && found < total,
+                "{case}, linear: {found} of {total}"
+            );
             assert!(
                 linear
                     .warnings

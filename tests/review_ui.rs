@@ -243,7 +243,10 @@ fn labels_that_cannot_be_saved_are_shown_as_not_saved() {
         "{last}"
     );
     let screen = render(&mut app, 160, 30);
-    assert!(screen.contains("LABELS NOT SAVED (3 of 3 logs)"), "{screen}");
+    assert!(
+        screen.contains("LABELS NOT SAVED (3 of 3 logs)"),
+        "{screen}"
+    );
     // A label on a read-only log is refused too; both count for the exit status.
     let last = app.visible.len() - 1;
     app.apply(Action::Select(last));

@@ -104,10 +104,18 @@ mod tests {
         let mut cloud: Vec<Vector> = Vec::new();
         for i in 0..51 {
             for j in 0..16 {
-                cloud.push(Vector::new(0.4 + i as f32 * 0.002, -0.015 + j as f32 * 0.002, 0.02));
+                cloud.push(Vector::new(
+                    0.4 + i as f32 * 0.002,
+                    -0.015 + j as f32 * 0.002,
+                    0.02,
+                ));
             }
             for k in 0..10 {
-                cloud.push(Vector::new(0.4 + i as f32 * 0.002, -0.015, k as f32 * 0.002));
+                cloud.push(Vector::new(
+                    0.4 + i as f32 * 0.002,
+                    -0.015,
+                    k as f32 * 0.002,
+                ));
             }
         }
         let observed = Observed::new(

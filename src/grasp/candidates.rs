@@ -169,7 +169,10 @@ mod tests {
             assert!((approach - Vector::new(0.0, 0.0, -1.0)).length() < 1e-5);
             let side = rotation(yaw, std::f32::consts::FRAC_PI_2);
             assert!((side * Vector::Z).z.abs() < 1e-5, "from the side");
-            assert!(((side * Vector::Y) - closing).length() < 1e-5, "same closing axis");
+            assert!(
+                ((side * Vector::Y) - closing).length() < 1e-5,
+                "same closing axis"
+            );
         }
     }
 

@@ -98,7 +98,7 @@ impl DepthView {
             return None;
         }
         let d = self.depth[v as usize * self.width as usize + u as usize];
-        d.is_finite().then(|| d > c.z - HIDDEN_MARGIN)
+        d.is_finite().then_some(d > c.z - HIDDEN_MARGIN)
     }
 }
 
@@ -208,7 +208,11 @@ impl Observed {
             n += 1;
             hidden += (view.seen_free(pose.transform_point(l)) == Some(false)) as usize;
         };
-        let (hx, ht, hz) = (g.finger_width / 2.0, g.finger_thickness / 2.0, g.finger_depth / 2.0);
+        let (hx, ht, hz) = (
+            g.finger_width / 2.0,
+            g.finger_thickness / 2.0,
+            g.finger_depth / 2.0,
+        );
         for (side, stop) in [-1.0f32, 1.0].into_iter().zip(stops) {
             let stop = stop.unwrap_or(0.0).min(width / 2.0);
             for step in 0..4 {
@@ -257,10 +261,8 @@ impl Observed {
                 .iter()
                 .flat_map(|(local, cuboid)| {
                     (0..8).map(move |i| {
-                        let c = local.transform_point(crate::sim::gripper::corner(
-                            cuboid.half_extents,
-                            i,
-                        ));
+                        let c = local
+                            .transform_point(crate::sim::gripper::corner(cuboid.half_extents, i));
                         n.dot(rotation * c)
                     })
                 })
@@ -411,10 +413,7 @@ impl Observed {
         let contact = |side: f32| -> Option<Contact> {
             // The finger on `side` stops at the point nearest it; fewer than MIN_SUPPORT points
             // near that one are noise, not a surface.
-            let nearest = between
-                .iter()
-                .map(|l| side * l.y)
-                .fold(f32::MIN, f32::max);
+            let nearest = between.iter().map(|l| side * l.y).fold(f32::MIN, f32::max);
             if nearest == f32::MIN || nearest < MIN_OFFSET {
                 return None;
             }
@@ -491,7 +490,13 @@ pub fn facing_angle(band: &[&Vector], extreme_x: f32) -> f32 {
     let half = |left: bool| -> Vec<&Vector> {
         band.iter()
             .copied()
-            .filter(|l| if left { l.x <= extreme_x } else { l.x >= extreme_x })
+            .filter(|l| {
+                if left {
+                    l.x <= extreme_x
+                } else {
+                    l.x >= extreme_x
+                }
+            })
             .collect()
     };
     let usable = |h: &[&Vector]| {
@@ -562,7 +567,11 @@ mod tests {
         );
         for i in 0..=nx {
             for j in 0..=ny {
-                let p = Vector::new(-half.x + i as f32 * step, -half.y + j as f32 * step, 2.0 * half.z);
+                let p = Vector::new(
+                    -half.x + i as f32 * step,
+                    -half.y + j as f32 * step,
+                    2.0 * half.z,
+                );
                 pts.push(r * p);
             }
         }
@@ -596,7 +605,11 @@ mod tests {
         assert!(j.pass, "{j:?}");
         assert!(j.score > 0.5, "{j:?}");
         // Fingertips above the table, pads reaching down the sides.
-        assert!(j.pose.translation.z < 0.08 && j.pose.translation.z > 0.025, "{:?}", j.pose);
+        assert!(
+            j.pose.translation.z < 0.08 && j.pose.translation.z > 0.025,
+            "{:?}",
+            j.pose
+        );
         // Across the 9 cm side the fingers do not fit around the box at any depth above it.
         let wide = o.judge(top, down(0.0), 0.08);
         assert!(wide.is_none_or(|j| j.pose.translation.z > 0.08), "{wide:?}");
@@ -635,7 +648,10 @@ mod tests {
             .place(Vector::new(0.5, 0.0, 0.005), down(0.0), 0.08)
             .expect("placed");
         let tip = p.translation.z - Gripper::default().finger_depth / 2.0;
-        assert!((TABLE_CLEARANCE..TABLE_CLEARANCE + DEPTH_STEP + 1e-4).contains(&tip), "{tip}");
+        assert!(
+            (TABLE_CLEARANCE..TABLE_CLEARANCE + DEPTH_STEP + 1e-4).contains(&tip),
+            "{tip}"
+        );
         // A point sitting in the swept path of a finger blocks the deeper depths.
         let o = Observed::new(
             Gripper::default(),
@@ -643,7 +659,9 @@ mod tests {
             vec![Vector::new(0.5, 0.045, 0.05)],
             table(),
         );
-        let p = o.place(Vector::new(0.5, 0.0, 0.1), down(0.0), 0.08).unwrap();
+        let p = o
+            .place(Vector::new(0.5, 0.0, 0.1), down(0.0), 0.08)
+            .unwrap();
         let tip = p.translation.z - Gripper::default().finger_depth / 2.0;
         assert!(tip > 0.05, "fingertip {tip} above the point");
         // Tilted about the gripper's x, a finger at its deepest sits 3 cm below a point that is
@@ -673,7 +691,7 @@ mod tests {
             .collect();
         let refs: Vec<&Vector> = slanted.iter().collect();
         let a = facing_angle(&refs, -0.01);
-        assert!((a - 0.5236).abs() < 0.05, "{a}");
+        assert!((a - std::f32::consts::FRAC_PI_6).abs() < 0.05, "{a}");
         // A corner: two faces at +-50 degrees meeting at x = 0. Neither faces the pad, though
         // one plane through the whole band would.
         let corner: Vec<Vector> = flat

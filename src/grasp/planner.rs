@@ -91,7 +91,12 @@ impl Planner {
         }
         states
             .into_iter()
-            .map(|p| (robustness(observed, target, &p) + 0.5 * fitness(&p.judged), p))
+            .map(|p| {
+                (
+                    robustness(observed, target, &p) + 0.5 * fitness(&p.judged),
+                    p,
+                )
+            })
             .max_by(|a, b| a.0.total_cmp(&b.0))
             .map(|(_, p)| p)
     }

@@ -451,8 +451,11 @@ impl McapFile {
         // parses (a chunk contributes all of its messages or none), the second delivers them.
         for r in RecordIter::new(&data) {
             let (at, opcode, body) = r.map_err(bad)?;
-            mcap::parse_record(opcode, body)
-                .map_err(|e| bad(format!("record (opcode 0x{opcode:02x}) at offset {at}: {e}")))?;
+            mcap::parse_record(opcode, body).map_err(|e| {
+                bad(format!(
+                    "record (opcode 0x{opcode:02x}) at offset {at}: {e}"
+                ))
+            })?;
         }
         let mut ordinal = 0u32;
         for (_, opcode, body) in RecordIter::new(&data).flatten() {
@@ -513,7 +516,9 @@ impl McapFile {
                     Ok(_) => return Err(self.err(format!("no chunk at byte {chunk_offset}"))),
                     Err(p) => return Err(self.err(p)),
                 };
-                let data = self.chunk_data(chunk_offset, body).map_err(|p| self.err(p))?;
+                let data = self
+                    .chunk_data(chunk_offset, body)
+                    .map_err(|p| self.err(p))?;
                 let missing = || {
                     self.err(format!(
                         "no message at offset {offset} of the chunk at byte {chunk_offset}"
@@ -601,9 +606,7 @@ fn decompress_chunk<'a>(
     let size = size as usize;
     let out: Cow<'a, [u8]> = match header.compression.as_str() {
         "" => Cow::Borrowed(data),
-        "zstd" => Cow::Owned(
-            zstd::bulk::decompress(data, size).map_err(|e| format!("zstd: {e}"))?,
-        ),
+        "zstd" => Cow::Owned(zstd::bulk::decompress(data, size).map_err(|e| format!("zstd: {e}"))?),
         "lz4" => {
             use std::io::Read;
             let decoder = lz4::Decoder::new(data).map_err(|e| format!("lz4: {e}"))?;

@@ -60,10 +60,16 @@ fn check_contract(properties: &HashMap<String, String>, classes: &[String]) -> R
     let outputs: Option<Vec<String>> = properties
         .get("outputs")
         .and_then(|v| serde_json::from_str(v).ok());
-    if outputs.as_deref().map(|o| o.iter().map(String::as_str).collect::<Vec<_>>()) != Some(names.clone()) {
+    if outputs
+        .as_deref()
+        .map(|o| o.iter().map(String::as_str).collect::<Vec<_>>())
+        != Some(names.clone())
+    {
         return Err(format!(
             "model contract differs: graspcaps.outputs is {}, but this graspcaps reads {names:?}",
-            properties.get("outputs").map_or("missing".into(), |v| v.clone())
+            properties
+                .get("outputs")
+                .map_or("missing".into(), |v| v.clone())
         ));
     }
     let mut seen = std::collections::HashSet::new();

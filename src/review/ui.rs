@@ -96,10 +96,13 @@ fn draw_header(f: &mut Frame, app: &App, area: Rect) {
     ];
     let unsaved = app.logs.iter().filter(|l| !l.saving()).count();
     if unsaved > 0 {
-        spans.insert(1, Span::styled(
-            format!(" LABELS NOT SAVED ({unsaved} of {} logs) ", app.logs.len()),
-            Style::new().fg(Color::White).bg(Color::Red).bold(),
-        ));
+        spans.insert(
+            1,
+            Span::styled(
+                format!(" LABELS NOT SAVED ({unsaved} of {} logs) ", app.logs.len()),
+                Style::new().fg(Color::White).bg(Color::Red).bold(),
+            ),
+        );
     }
     let line = Line::from(spans);
     f.render_widget(Paragraph::new(line), area);

@@ -108,7 +108,9 @@ impl Mesh {
             for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
                 let (ka, kb) = (key(a), key(b));
                 if ka != kb {
-                    *count.entry(if ka < kb { (ka, kb) } else { (kb, ka) }).or_default() += 1;
+                    *count
+                        .entry(if ka < kb { (ka, kb) } else { (kb, ka) })
+                        .or_default() += 1;
                 }
             }
         }
@@ -432,7 +434,8 @@ pub fn load_catalog(path: &Path) -> Result<Vec<Arc<ObjectModel>>, String> {
             mesh,
             source: mesh_path.display().to_string(),
         });
-        SolidObject::new(Arc::clone(&model)).map_err(|err| format!("{}: {err}", mesh_path.display()))?;
+        SolidObject::new(Arc::clone(&model))
+            .map_err(|err| format!("{}: {err}", mesh_path.display()))?;
         out.push(model);
     }
     Ok(out)
@@ -634,11 +637,17 @@ mod tests {
             load_catalog(&cat)
         };
         let e = write_obj("flat.obj", &cuboid(0.05, 0.04, 0.0005)).unwrap_err();
-        assert!(e.contains("flat.obj") && e.contains("degenerate mesh"), "{e}");
+        assert!(
+            e.contains("flat.obj") && e.contains("degenerate mesh"),
+            "{e}"
+        );
         let mut open = cuboid(0.05, 0.04, 0.03);
         open.indices.truncate(6);
         let e = write_obj("open.obj", &open).unwrap_err();
-        assert!(e.contains("open.obj") && e.contains("not a closed surface"), "{e}");
+        assert!(
+            e.contains("open.obj") && e.contains("not a closed surface"),
+            "{e}"
+        );
         let mut inside_out = cuboid(0.05, 0.04, 0.03);
         for t in &mut inside_out.indices {
             t.swap(1, 2);

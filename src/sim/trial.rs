@@ -145,7 +145,9 @@ impl Planner for ModelPlanner {
         let q = g.orientation_xyzw;
         let v = |a: [f64; 3]| Vector::new(a[0] as f32, a[1] as f32, a[2] as f32);
         Some(Grasp {
-            point: inf.grasp_point.map_or(v(g.position), |p| Vector::new(p[0], p[1], p[2])),
+            point: inf
+                .grasp_point
+                .map_or(v(g.position), |p| Vector::new(p[0], p[1], p[2])),
             position: v(g.position),
             rotation: Rotation::from_xyzw(q[0] as f32, q[1] as f32, q[2] as f32, q[3] as f32)
                 .normalize(),
