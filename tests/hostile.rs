@@ -302,3 +302,14 @@ fn crafted_logs_stay_within_their_size_plus_256_mib() {
         }
     }
 }
+
+/// Found by the `cdr` fuzzer: an image of width 0 and step 0 (and so 0 bytes of data) passed
+/// validation, and the conversion to metres split its data into rows of 0 bytes and panicked.
+#[test]
+fn an_empty_depth_image_is_an_error() {
+    let data = std::fs::read(root().join("tests/data/hostile/cdr/zero-step-image.cdr")).unwrap();
+    let img = graspcaps::log::ros::decode::<graspcaps::log::ros::Image>(&data).unwrap();
+    assert_eq!(img.step, 0);
+    let err = graspcaps::log::DepthImage::from_ros(&img, 0).unwrap_err();
+    assert!(err.contains("empty depth image"), "{err}");
+}

@@ -71,6 +71,10 @@ impl DepthImage {
     pub fn from_ros(img: &ros::Image<'_>, stamp_ns: u64) -> Result<Self, String> {
         img.validate().map_err(|e| e.to_string())?;
         let (w, h, step) = (img.width as usize, img.height as usize, img.step as usize);
+        if w == 0 || h == 0 {
+            // Also keeps `chunks_exact` below from a zero step (found by fuzzing).
+            return Err(format!("empty depth image ({w} x {h})"));
+        }
         let mut depth = Vec::with_capacity(w * h);
         let big = img.is_bigendian != 0;
         match img.encoding.as_str() {
