@@ -11,19 +11,11 @@ fn main() {
         ("plain.mcap", None, true),
         ("no_summary.mcap", Some(mcap::Compression::Zstd), false),
     ] {
-        let spec = synthetic::Spec {
-            attempts: 2,
-            width: 16,
-            height: 12,
-            frames_per_attempt: 1,
-            joint_samples: 8,
-            writer: WriterOptions {
-                compression,
-                chunk_size: 4096,
-                summary,
-            },
-            ..Default::default()
-        };
+        let spec = synthetic::Spec::small(WriterOptions {
+            compression,
+            chunk_size: 4096,
+            summary,
+        });
         let bytes = synthetic::to_vec(&spec);
         println!("{name}: {} bytes", bytes.len());
         std::fs::write(dir.join(name), bytes).unwrap();

@@ -68,19 +68,11 @@ fn mutated_logs_never_panic() {
         (Some(mcap::Compression::Lz4), false),
         (None, true),
     ] {
-        bases.push(synthetic::to_vec(&Spec {
-            attempts: 2,
-            width: 16,
-            height: 12,
-            frames_per_attempt: 1,
-            joint_samples: 8,
-            writer: WriterOptions {
-                compression,
-                chunk_size: 2048,
-                summary,
-            },
-            ..Default::default()
-        }));
+        bases.push(synthetic::to_vec(&Spec::small(WriterOptions {
+            compression,
+            chunk_size: 2048,
+            summary,
+        })));
     }
     let mut state = 0x9e37_79b9_7f4a_7c15u64;
     let mut next = move || {
@@ -135,19 +127,23 @@ impl<W: Write> Write for Counting<W> {
     }
 }
 
+/// An MCAP string: u32 length, then the bytes.
+fn string(out: &mut Vec<u8>, s: &str) {
+    out.extend_from_slice(&(s.len() as u32).to_le_bytes());
+    out.extend_from_slice(s.as_bytes());
+}
+
+/// An MCAP record: opcode, u64 length, body.
+fn record(out: &mut Vec<u8>, op: u8, body: &[u8]) {
+    out.push(op);
+    out.extend_from_slice(&(body.len() as u64).to_le_bytes());
+    out.extend_from_slice(body);
+}
+
 /// An MCAP with one zstd chunk of the records `fill` writes (no summary): a few kilobytes that
 /// decompress to as much as `fill` wrote. Streamed, so this process stays small (a spawned
 /// child's peak memory includes its parent's until it execs).
 fn bomb(fill: impl FnOnce(&mut dyn Write)) -> Vec<u8> {
-    fn string(out: &mut Vec<u8>, s: &str) {
-        out.extend_from_slice(&(s.len() as u32).to_le_bytes());
-        out.extend_from_slice(s.as_bytes());
-    }
-    fn record(out: &mut Vec<u8>, op: u8, body: &[u8]) {
-        out.push(op);
-        out.extend_from_slice(&(body.len() as u64).to_le_bytes());
-        out.extend_from_slice(body);
-    }
     let mut out = b"\x89MCAP0\r\n".to_vec();
     let mut header = Vec::new();
     string(&mut header, "ros2");
@@ -196,32 +192,23 @@ fn tiny_messages(
 ) -> impl FnOnce(&mut dyn Write) {
     move |w| {
         let mut head = Vec::new();
-        let mut body = Vec::new();
-        body.extend_from_slice(&1u16.to_le_bytes());
-        for s in [schema, "ros2msg"] {
-            body.extend_from_slice(&(s.len() as u32).to_le_bytes());
-            body.extend_from_slice(s.as_bytes());
-        }
-        body.extend_from_slice(&0u32.to_le_bytes());
-        head.push(0x03);
-        head.extend_from_slice(&(body.len() as u64).to_le_bytes());
-        head.extend_from_slice(&body);
-        let mut body = Vec::new();
-        body.extend_from_slice(&1u16.to_le_bytes());
-        body.extend_from_slice(&1u16.to_le_bytes());
-        for s in [topic, "cdr"] {
-            body.extend_from_slice(&(s.len() as u32).to_le_bytes());
-            body.extend_from_slice(s.as_bytes());
-        }
-        body.extend_from_slice(&0u32.to_le_bytes());
-        head.push(0x04);
-        head.extend_from_slice(&(body.len() as u64).to_le_bytes());
-        head.extend_from_slice(&body);
+        let mut schema_body = 1u16.to_le_bytes().to_vec();
+        string(&mut schema_body, schema);
+        string(&mut schema_body, "ros2msg");
+        schema_body.extend_from_slice(&0u32.to_le_bytes());
+        record(&mut head, 0x03, &schema_body);
+        let mut channel = [1u16.to_le_bytes(), 1u16.to_le_bytes()].concat();
+        string(&mut channel, topic);
+        string(&mut channel, "cdr");
+        channel.extend_from_slice(&0u32.to_le_bytes());
+        record(&mut head, 0x04, &channel);
         w.write_all(&head).unwrap();
-        let mut msg = vec![0x05];
-        msg.extend_from_slice(&22u64.to_le_bytes());
-        msg.extend_from_slice(&1u16.to_le_bytes());
-        msg.extend_from_slice(&[0u8; 20]);
+        let mut msg = Vec::new();
+        record(
+            &mut msg,
+            0x05,
+            &[1u16.to_le_bytes().as_slice(), &[0u8; 20]].concat(),
+        );
         let block: Vec<u8> = msg
             .iter()
             .copied()

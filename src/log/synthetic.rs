@@ -31,6 +31,22 @@ pub struct Spec {
     pub topics: TopicMap,
 }
 
+impl Spec {
+    /// Two attempts of one 16 x 12 frame and 8 joint samples each: a few kilobytes, for fuzz
+    /// seeds and mutation tests.
+    pub fn small(writer: WriterOptions) -> Self {
+        Spec {
+            attempts: 2,
+            width: 16,
+            height: 12,
+            frames_per_attempt: 1,
+            joint_samples: 8,
+            writer,
+            ..Default::default()
+        }
+    }
+}
+
 impl Default for Spec {
     fn default() -> Self {
         Spec {
