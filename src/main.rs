@@ -697,7 +697,7 @@ fn review(
     } else {
         Some(model.unwrap_or_else(default_model))
     };
-    graspcaps::review::run(opened, model, options)
+    graspcaps::review::run(opened, model)
 }
 
 /// Exit status of a command: failure with its message on stderr.

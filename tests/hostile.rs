@@ -1,7 +1,7 @@
 //! Hostile input (issue 15): every input the fuzzers ever crashed on (`tests/data/hostile/TARGET/`)
 //! and the fuzz seeds run through the fuzz targets' entry points (`graspcaps::hostile`); mutated
-//! logs never panic; and crafted logs that decompress to the chunk limit keep `info` and `replay`
-//! within the file's size plus 256 MiB of memory.
+//! logs never panic; and crafted logs that decompress to the chunk limit keep `info`, `replay` and
+//! `review` within the file's size plus 256 MiB of memory.
 
 use std::{
     io::Write,
@@ -238,9 +238,8 @@ fn children_peak_rss() -> u64 {
     usage.ru_maxrss as u64 * 1024
 }
 
-#[test]
-fn crafted_logs_stay_within_their_size_plus_256_mib() {
-    let dir = tempfile::tempdir().unwrap();
+/// Logs of a few KB whose zstd chunks decompress to the chunk limit.
+fn crafted_logs(dir: &Path) -> Vec<(PathBuf, u64)> {
     let limit = 128usize << 20; // Limits::default().max_chunk_bytes
     let cases = [
         // A zero-filled chunk is 14 million empty records of opcode 0.
@@ -259,9 +258,21 @@ fn crafted_logs_stay_within_their_size_plus_256_mib() {
             )),
         ),
     ];
-    for (name, bytes) in cases {
-        let path = dir.path().join(name);
-        std::fs::write(&path, &bytes).unwrap();
+    cases
+        .into_iter()
+        .map(|(name, bytes)| {
+            let path = dir.join(name);
+            std::fs::write(&path, &bytes).unwrap();
+            (path, bytes.len() as u64)
+        })
+        .collect()
+}
+
+#[test]
+fn crafted_logs_stay_within_their_size_plus_256_mib() {
+    let dir = tempfile::tempdir().unwrap();
+    for (path, size) in crafted_logs(dir.path()) {
+        let name = path.file_name().unwrap().to_string_lossy().to_string();
         for args in [vec!["info", "--json"], vec!["replay", "--json"]] {
             let out = Command::new(env!("CARGO_BIN_EXE_graspcaps"))
                 .args(&args)
@@ -278,15 +289,159 @@ fn crafted_logs_stay_within_their_size_plus_256_mib() {
             assert!(!stderr.contains("panicked"), "{name} {args:?}: {stderr}");
             // Each child's peak; RUSAGE_CHILDREN keeps the largest so far.
             let peak = children_peak_rss();
-            let bound = bytes.len() as u64 + (256 << 20);
+            let bound = size + (256 << 20);
             eprintln!(
-                "{name} {args:?}: {} bytes, peak {:.0} MiB, exit {:?}",
-                bytes.len(),
+                "{name} {args:?}: {size} bytes, peak {:.0} MiB, exit {:?}",
                 peak as f64 / 1048576.0,
                 out.status.code()
             );
             assert!(peak <= bound, "{name} {args:?}: peak {peak} > {bound}");
         }
+    }
+}
+
+/// `review` on each crafted log, for real: in a pseudo-terminal of its own (its controlling
+/// terminal, as under tmux), with the bundled model. The crafted logs hold no attempts, so a copy
+/// of the sample isolated trial runs too, where the model's worker replays all ten attempts
+/// beside the UI. The test waits for the header to say inference is off or done, opens the first
+/// attempt (its depth frame), presses `q`, and reads the child's peak RSS.
+#[test]
+fn review_of_crafted_logs_stays_within_their_size_plus_256_mib() {
+    use std::{
+        io::Read,
+        os::fd::{FromRawFd, OwnedFd},
+        os::unix::process::CommandExt,
+        sync::{Arc, Mutex},
+        time::{Duration, Instant},
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let mut logs = crafted_logs(dir.path());
+    let sample = dir.path().join("isolated.mcap");
+    std::fs::copy(root().join("trials/isolated.mcap"), &sample).unwrap();
+    logs.push((sample.clone(), std::fs::metadata(&sample).unwrap().len()));
+    for (path, size) in logs {
+        let name = path.file_name().unwrap().to_string_lossy().to_string();
+        let (mut master, slave) = {
+            let (mut m, mut s) = (0, 0);
+            let size = libc::winsize {
+                ws_row: 40,
+                ws_col: 120,
+                ws_xpixel: 0,
+                ws_ypixel: 0,
+            };
+            // SAFETY: openpty fills two descriptors that we then own.
+            unsafe {
+                assert_eq!(
+                    libc::openpty(
+                        &mut m,
+                        &mut s,
+                        std::ptr::null_mut(),
+                        std::ptr::null(),
+                        &size
+                    ),
+                    0
+                );
+                (
+                    std::fs::File::from(OwnedFd::from_raw_fd(m)),
+                    OwnedFd::from_raw_fd(s),
+                )
+            }
+        };
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_graspcaps"));
+        cmd.arg("review")
+            .arg(&path)
+            .current_dir(root())
+            .env("TERM", "xterm-256color")
+            .stdin(slave.try_clone().unwrap())
+            .stdout(slave.try_clone().unwrap())
+            .stderr(slave.try_clone().unwrap());
+        // SAFETY: only async-signal-safe calls between fork and exec.
+        unsafe {
+            cmd.pre_exec(|| {
+                if libc::setsid() < 0 || libc::ioctl(0, libc::TIOCSCTTY, 0) < 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                Ok(())
+            });
+        }
+        let mut child = cmd.spawn().unwrap();
+        // The terminal's last holder must be the child, so that reading it ends when it exits.
+        drop(cmd);
+        drop(slave);
+        // What the terminal shows, drawn by an emulator of it.
+        let screen = Arc::new(Mutex::new(vt100::Parser::new(
+            40.try_into().unwrap(),
+            120.try_into().unwrap(),
+            0,
+        )));
+        let reader = {
+            let screen = screen.clone();
+            let mut master = master.try_clone().unwrap();
+            std::thread::spawn(move || {
+                let mut buf = [0u8; 4096];
+                // Ends with EIO once the child has closed the terminal.
+                while let Ok(n) = master.read(&mut buf) {
+                    if n == 0 {
+                        break;
+                    }
+                    screen.lock().unwrap().process(&buf[..n]);
+                }
+            })
+        };
+        let shown = || screen.lock().unwrap().screen().contents();
+        let header = || shown().lines().next().unwrap_or_default().to_string();
+        let start = Instant::now();
+        while !(header().starts_with("graspcaps review")
+            && (header().contains("inference: off") || header().contains(" done")))
+        {
+            if let Some(status) = child.try_wait().unwrap() {
+                panic!(
+                    "{name}: review exited ({status}) before its list showed:\n{}",
+                    shown()
+                );
+            }
+            if start.elapsed() > Duration::from_secs(120) {
+                child.kill().unwrap();
+                panic!(
+                    "{name}: review never showed its list with inference done:\n{}",
+                    shown()
+                );
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        // Where there are attempts, the first one's view with its depth frame.
+        master.write_all(b"\r").unwrap();
+        while !header().contains("review  0 attempts") && !shown().contains("Depth ") {
+            assert!(
+                start.elapsed() < Duration::from_secs(130),
+                "{name}: no attempt view:\n{}",
+                shown()
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        master.write_all(b"q").unwrap();
+        let status = loop {
+            if let Some(status) = child.try_wait().unwrap() {
+                break status;
+            }
+            if start.elapsed() > Duration::from_secs(150) {
+                child.kill().unwrap();
+                panic!("{name}: review did not quit on q");
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        drop(master);
+        reader.join().unwrap();
+        let out = shown();
+        assert!(status.success(), "{name}: review exited {status}:\n{out}");
+        assert!(!out.contains("panicked"), "{name}: {out}");
+        let peak = children_peak_rss();
+        let bound = size + (256 << 20);
+        eprintln!(
+            "{name} review: {size} bytes, peak {:.0} MiB",
+            peak as f64 / 1048576.0
+        );
+        assert!(peak <= bound, "{name} review: peak {peak} > {bound}");
     }
 }
 

@@ -3,7 +3,7 @@
 //! counts), predictions arriving from the background worker, and the statistics derived from all
 //! of it. Rendering (`ui`) only reads this; keys (`keys`) only produce [`Action`]s.
 
-use std::collections::BTreeMap;
+use std::{collections::BTreeMap, sync::Arc};
 
 use crate::{
     log::{Attempt, DepthImage, Outcome, TrialLog, attempts::closings},
@@ -102,7 +102,8 @@ pub enum Action {
 
 /// One log under review.
 pub struct LogState {
-    pub log: TrialLog,
+    /// Shared with the inference worker, which replays the same opened log.
+    pub log: Arc<TrialLog>,
     pub labels: BTreeMap<u32, Label>,
     pub writer: Option<journal::Writer>,
     /// Why labels of this log are not being saved: another review holds the lock, the folder is
@@ -185,6 +186,11 @@ pub const HELD_WIDTH: f64 = 0.003;
 impl App {
     /// Builds the state; takes each log's journal lock (or opens it read-only) and loads labels.
     pub fn new(logs: Vec<TrialLog>) -> Self {
+        Self::shared(logs.into_iter().map(Arc::new).collect())
+    }
+
+    /// [`App::new`] of logs that are also shared with others (the inference worker).
+    pub fn shared(logs: Vec<Arc<TrialLog>>) -> Self {
         let mut messages = Vec::new();
         let mut states = Vec::new();
         for log in logs {

@@ -12,24 +12,23 @@ pub mod stats;
 pub mod ui;
 pub mod worker;
 
-use std::{path::PathBuf, time::Duration};
+use std::{path::PathBuf, sync::Arc, time::Duration};
 
 use ratatui::crossterm::{
     event::{self, DisableMouseCapture, EnableMouseCapture},
     execute,
 };
 
-use crate::log::{ReadOptions, TrialLog};
+use crate::log::TrialLog;
 
 /// Runs the UI until the operator quits. `model: None` runs without inference.
-pub fn run(
-    logs: Vec<TrialLog>,
-    model: Option<PathBuf>,
-    options: ReadOptions,
-) -> Result<(), String> {
-    let paths: Vec<PathBuf> = logs.iter().map(|l| l.path().to_path_buf()).collect();
-    let mut app = app::App::new(logs);
-    let worker = model.map(|m| worker::spawn(paths, m, options));
+pub fn run(logs: Vec<TrialLog>, model: Option<PathBuf>) -> Result<(), String> {
+    let logs: Vec<Arc<TrialLog>> = logs.into_iter().map(Arc::new).collect();
+    let mut app = app::App::shared(logs.clone());
+    // No worker (and no model in memory) when there is nothing to replay.
+    let worker = model
+        .filter(|_| !app.rows.is_empty())
+        .map(|m| worker::spawn(logs, m));
     if worker.is_some() {
         app.progress.total = app.rows.len();
     }

@@ -1,17 +1,20 @@
 //! Background inference for the review UI: one thread that loads the model once and replays the
-//! logs' attempts in order (taking a log's cache when it matches, writing it when done), sending
+//! logs' attempts in order (the logs the UI opened, shared, not opened a second time) (taking a log's cache when it matches, writing it when done), sending
 //! each result over a channel that the UI drains between frames.
 
 use std::{
     path::PathBuf,
-    sync::mpsc::{self, Receiver},
+    sync::{
+        Arc,
+        mpsc::{self, Receiver},
+    },
     thread,
 };
 
 use super::app::App;
 use crate::{
     grasp::Settings,
-    log::{ReadOptions, TrialLog},
+    log::TrialLog,
     model::Model,
     replay::{self, AttemptReplay},
 };
@@ -31,7 +34,7 @@ pub struct Worker {
 }
 
 /// Starts the worker; it reports every attempt of `logs`, in order.
-pub fn spawn(logs: Vec<PathBuf>, model: PathBuf, options: ReadOptions) -> Worker {
+pub fn spawn(logs: Vec<Arc<TrialLog>>, model: PathBuf) -> Worker {
     let (tx, rx) = mpsc::channel();
     thread::spawn(move || {
         let model = match Model::load(&model) {
@@ -48,15 +51,8 @@ pub fn spawn(logs: Vec<PathBuf>, model: PathBuf, options: ReadOptions) -> Worker
             model.meta.preset
         )));
         let settings = Settings::default();
-        for (li, path) in logs.iter().enumerate() {
-            let log = match TrialLog::open(path, &options) {
-                Ok(l) => l,
-                Err(e) => {
-                    let _ = tx.send(Message::Failed(e.to_string()));
-                    continue;
-                }
-            };
-            if let Some(r) = replay::cached(&log, &model, &settings, 1) {
+        for (li, log) in logs.iter().enumerate() {
+            if let Some(r) = replay::cached(log, &model, &settings, 1) {
                 for (ai, a) in r.attempts.into_iter().enumerate() {
                     if tx
                         .send(Message::Done {
@@ -73,7 +69,7 @@ pub fn spawn(logs: Vec<PathBuf>, model: PathBuf, options: ReadOptions) -> Worker
             }
             let mut done = Vec::new();
             for (ai, a) in log.attempts.iter().enumerate() {
-                let r = replay::attempt(&log, a, &model, &settings, 1);
+                let r = replay::attempt(log, a, &model, &settings, 1);
                 done.push(r.clone());
                 if tx
                     .send(Message::Done {
@@ -86,7 +82,7 @@ pub fn spawn(logs: Vec<PathBuf>, model: PathBuf, options: ReadOptions) -> Worker
                     return;
                 }
             }
-            replay::store(&log, &model, &settings, 1, done);
+            replay::store(log, &model, &settings, 1, done);
         }
     });
     Worker { rx }
