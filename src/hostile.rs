@@ -10,9 +10,10 @@
 use std::path::Path;
 
 /// The targets, by the names `fuzz/run` and `tests/data/hostile/` use.
-pub const TARGETS: [&str; 8] = [
+pub const TARGETS: [&str; 9] = [
     "container",
     "cdr",
+    "depth",
     "events",
     "topics",
     "journal",
@@ -26,6 +27,7 @@ pub fn run(name: &str, data: &[u8], scratch: &Path) {
     match name {
         "container" => container(data, scratch),
         "cdr" => cdr(data),
+        "depth" => depth(data),
         "events" => events(data),
         "topics" => topics(data),
         "journal" => journal(data),
@@ -58,23 +60,53 @@ pub fn container(data: &[u8], scratch: &Path) {
     }
 }
 
-/// CDR decoding of every message type the reader decodes, each with its validation, and a depth
-/// image converted to metres.
+/// Decoding of every message type the reader decodes, from ROS 2 CDR and from ROS 1, each with
+/// its validation, and a depth image converted to metres.
 pub fn cdr(data: &[u8]) {
-    use crate::log::ros::{self, schema};
-    for s in [
-        schema::IMAGE,
-        schema::CAMERA_INFO,
-        schema::JOINT_STATE,
-        schema::TF_MESSAGE,
-        schema::STRING,
-        schema::POINT_CLOUD2,
-    ] {
-        let _ = ros::validate_known(s, data);
+    use crate::log::ros::{self, Wire, schema};
+    for wire in [Wire::Cdr, Wire::Ros1] {
+        for s in [
+            schema::IMAGE,
+            schema::CAMERA_INFO,
+            schema::JOINT_STATE,
+            schema::TF_MESSAGE,
+            schema::STRING,
+            schema::POINT_CLOUD2,
+            schema::COMPRESSED_IMAGE,
+        ] {
+            let _ = ros::validate_known(wire, s, data);
+        }
+        if let Ok(img) = ros::decode_wire::<ros::Image>(wire, data) {
+            let _ = crate::log::DepthImage::from_ros(&img, 0);
+        }
+        if let Ok(img) = ros::decode_wire::<ros::CompressedImage>(wire, data) {
+            let _ = crate::log::DepthImage::from_compressed(&img, 0);
+        }
     }
-    if let Ok(img) = ros::decode::<ros::Image>(data) {
-        let _ = crate::log::DepthImage::from_ros(&img, 0);
-    }
+}
+
+/// The `format` strings the `depth` target picks from by its input's first byte.
+pub const DEPTH_FORMATS: [&str; 6] = [
+    "16UC1; compressedDepth",
+    "16UC1; compressedDepth png",
+    "16UC1; compressedDepth rvl",
+    "32FC1; compressedDepth png",
+    "32FC1; compressedDepth rvl",
+    "16UC1; png compressed ",
+];
+
+/// A compressed depth frame (PNG, RVL, the compressedDepth header) decoded to metres: the first
+/// byte picks the format from [`DEPTH_FORMATS`], the rest is the message's `data`.
+pub fn depth(data: &[u8]) {
+    let Some((&pick, rest)) = data.split_first() else {
+        return;
+    };
+    let img = crate::log::ros::CompressedImage {
+        header: Default::default(),
+        format: DEPTH_FORMATS[pick as usize % DEPTH_FORMATS.len()].into(),
+        data: rest,
+    };
+    let _ = crate::log::DepthImage::from_compressed(&img, 0);
 }
 
 /// The trial events' JSON.

@@ -23,6 +23,10 @@ pub struct Info {
     pub end_ns: Option<u64>,
     pub duration_s: Option<f64>,
     pub segmented_by: Option<SegmentedBy>,
+    /// Where depth frames come from (see [`TrialLog::depth_topic`]).
+    pub depth_topic: Option<String>,
+    #[serde(skip)]
+    mapped_depth_topic: String,
     pub channels: Vec<ChannelInfo>,
     pub attempts: Vec<AttemptRow>,
     pub warnings: Vec<String>,
@@ -40,6 +44,8 @@ impl Info {
                 .zip(log.end_ns)
                 .map(|(a, b)| (b - a) as f64 / 1e9),
             segmented_by: log.segmented_by,
+            depth_topic: log.depth_topic.clone(),
+            mapped_depth_topic: log.topics.topics.depth.clone(),
             channels: log.channels.clone(),
             attempts: log
                 .attempts
@@ -101,6 +107,13 @@ impl Info {
                 "    {:<w$}  {:<sw$}  {:<9}  {:>8}",
                 c.topic, c.schema, c.message_encoding, c.message_count
             );
+        }
+        if let Some(d) = self
+            .depth_topic
+            .as_ref()
+            .filter(|d| **d != self.mapped_depth_topic)
+        {
+            let _ = writeln!(s, "  depth: from {d} (compressed)");
         }
         match self.segmented_by {
             Some(by) => {

@@ -135,15 +135,24 @@ fn zstd_talker_strings_decode() {
     assert_eq!(texts[9], "Hello, world! 9");
 }
 
+/// A real ROS 1 file (the mcap crate's demo, converted from a .bag): every /tf message decodes
+/// and validates (a rejected one would be a warning); protobuf is only counted.
 #[test]
-fn ros1_and_protobuf_files_are_listed_not_decoded() {
-    let log = open(&fixture("mcap-crate_demo_tf_compressed.mcap"));
+fn ros1_files_decode_and_protobuf_is_listed_not_decoded() {
+    let path = fixture("mcap-crate_demo_tf_compressed.mcap");
+    let log = open(&path);
     assert_eq!(count(&log, "/tf"), 774);
-    assert!(
-        log.warnings
-            .iter()
-            .any(|w| w.contains("ros1 encoding are counted but not decoded"))
-    );
+    assert!(log.warnings.is_empty(), "{:?}", log.warnings);
+    let tfs = payloads(&path, "/tf");
+    let first: ros::TfMessage = graspcaps::log::ros1::decode(&tfs[0]).unwrap();
+    assert!(!first.transforms.is_empty());
+    first.validate().unwrap();
+    assert!(!first.transforms[0].header.frame_id.is_empty());
+    for p in &tfs {
+        ros::validate_known(ros::Wire::Ros1, "tf2_msgs/TFMessage", p)
+            .unwrap()
+            .unwrap();
+    }
     let log = open(&fixture("rerun_simple-protobuf.mcap"));
     assert_eq!(count(&log, "mouse"), 292);
     assert!(log.warnings.iter().any(|w| w.contains("protobuf")));

@@ -97,6 +97,8 @@ pub enum Locator {
 /// A message's identity and timing, without its payload.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct MessageMeta {
+    /// Which file of a log made of several (a rosbag2 bag's splits); 0 for a single file.
+    pub file: u16,
     pub channel: u16,
     pub log_time: u64,
     pub publish_time: u64,
@@ -273,6 +275,7 @@ impl McapFile {
                         for (channel, entries) in indexes {
                             for e in entries {
                                 metas.push(MessageMeta {
+                                    file: 0,
                                     channel: channel.id,
                                     log_time: e.log_time,
                                     publish_time: e.log_time,
@@ -684,6 +687,7 @@ fn handle_record(
         }
         Record::Message { header, data } => {
             let meta = MessageMeta {
+                file: 0,
                 channel: header.channel_id,
                 log_time: header.log_time,
                 publish_time: header.publish_time,

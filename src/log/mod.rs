@@ -7,9 +7,12 @@
 //! decoded only when an attempt's frame is asked for, so opening a large log stays cheap.
 
 pub mod attempts;
+pub mod bag;
 pub mod container;
+pub mod depth;
 pub mod events;
 pub mod ros;
+pub mod ros1;
 pub mod synthetic;
 pub mod tf;
 pub mod topics;
@@ -188,9 +191,14 @@ struct Failures {
     first: Option<(u64, String)>,
 }
 
-/// An opened trial log: its channels, attempts and what went wrong reading it.
+/// An opened trial log: its channels, attempts and what went wrong reading it. One MCAP file, or
+/// the files of a rosbag2 bag folder ([`bag`]) read as one time line.
 pub struct TrialLog {
-    file: container::McapFile,
+    path: PathBuf,
+    files: Vec<container::McapFile>,
+    /// Each file's channels by id (ids are per file).
+    file_channels: Vec<BTreeMap<u16, ChannelInfo>>,
+    /// Channels by topic, schema and encoding, counted over every file.
     pub channels: Vec<ChannelInfo>,
     pub attempts: Vec<Attempt>,
     pub warnings: Vec<String>,
@@ -198,6 +206,9 @@ pub struct TrialLog {
     pub end_ns: Option<u64>,
     pub segmented_by: Option<SegmentedBy>,
     pub topics: TopicMap,
+    /// The topic depth frames were taken from: the map's depth topic, or where that was not
+    /// recorded its `/compressedDepth` or `/compressed` sub-topic.
+    pub depth_topic: Option<String>,
     /// Identifies the log's content (see [`fingerprint`]): keys caches and label journals.
     pub fingerprint: String,
 }
@@ -215,21 +226,44 @@ pub fn fingerprint(bytes: &[u8]) -> String {
 }
 
 impl TrialLog {
+    /// The log's file, or its bag folder: what labels, caches and reports are keyed by.
     pub fn path(&self) -> &Path {
-        self.file.path()
+        &self.path
     }
+    /// How the (first) file was read.
     pub fn mode(&self) -> ReadMode {
-        self.file.mode()
+        self.files[0].mode()
+    }
+    /// The MCAP files the log was read from, in order.
+    pub fn files(&self) -> Vec<&Path> {
+        self.files.iter().map(|f| f.path()).collect()
     }
 
-    /// Opens and indexes a log: scans every message once and splits the attempts.
+    /// Opens and indexes a log (an MCAP file or a bag folder): scans every message once and
+    /// splits the attempts.
     pub fn open(path: &Path, options: &ReadOptions) -> Result<Self, LogError> {
-        let mut file = container::McapFile::open(path, options.limits)?;
-        if options.force_linear {
-            file.force_linear();
+        let (paths, mut warnings) = if path.is_dir() {
+            let b = bag::files(path)?;
+            (b.files, b.warnings)
+        } else {
+            (vec![path.to_path_buf()], Vec::new())
+        };
+        if paths.len() > u16::MAX as usize {
+            return Err(LogError::new(
+                path,
+                format!("{} files are too many for one log", paths.len()),
+            ));
+        }
+        let mut files = Vec::with_capacity(paths.len());
+        for p in &paths {
+            let mut file = container::McapFile::open(p, options.limits)?;
+            if options.force_linear {
+                file.force_linear();
+            }
+            files.push(file);
         }
         let t = &options.topics.topics;
-        let joint = options.topics.gripper.joint.clone();
+        let gripper_map = &options.topics.gripper;
         let mut depth_frames: Vec<MessageMeta> = Vec::new();
         let mut camera_infos: Vec<(u64, ros::CameraInfo)> = Vec::new();
         let mut gripper: Vec<(u64, f64)> = Vec::new();
@@ -239,10 +273,17 @@ impl TrialLog {
         let mut failures: BTreeMap<String, Failures> = BTreeMap::new();
         let mut unknown_events: BTreeMap<String, u64> = BTreeMap::new();
         let (mut start, mut end) = (u64::MAX, 0u64);
+        let file_index = std::cell::Cell::new(0u16);
 
-        let is_cdr = |c: &ChannelInfo| c.message_encoding == "cdr";
+        // The depth topic, or where the raw one was not recorded, its image_transport sub-topics.
+        let depth_topics = depth_topics(&t.depth);
+        let mut compressed_frames: [Vec<MessageMeta>; 2] = Default::default();
         let wants_data = |c: &ChannelInfo| options.validate_all || c.topic != t.depth;
         let mut visit = |c: &ChannelInfo, m: &MessageMeta, data: Option<&[u8]>| {
+            let m = &MessageMeta {
+                file: file_index.get(),
+                ..*m
+            };
             start = start.min(m.log_time);
             end = end.max(m.log_time);
             let mut fail = |problem: String| {
@@ -251,31 +292,56 @@ impl TrialLog {
                 f.first.get_or_insert((m.log_time, problem));
             };
             let topic = c.topic.as_str();
-            if topic == t.depth && c.schema == ros::schema::IMAGE && is_cdr(c) {
-                if let Some(d) = data {
-                    let r = ros::decode::<ros::Image>(d)
-                        .map_err(|e| e.to_string())
-                        .and_then(|img| DepthImage::from_ros(&img, m.log_time).map(|_| ()));
-                    if let Err(e) = r {
-                        fail(e);
-                        return;
+            let wire = ros::Wire::of(&c.message_encoding);
+            let schema = ros::schema::canonical(&c.schema);
+            if let Some(wire) = wire {
+                if topic == t.depth && schema == ros::schema::IMAGE {
+                    if let Some(d) = data {
+                        let r = ros::decode_wire::<ros::Image>(wire, d)
+                            .map_err(|e| e.to_string())
+                            .and_then(|img| DepthImage::from_ros(&img, m.log_time).map(|_| ()));
+                        if let Err(e) = r {
+                            fail(e);
+                            return;
+                        }
                     }
+                    depth_frames.push(*m);
+                    return;
                 }
-                depth_frames.push(*m);
-                return;
+                if let Some(k) = depth_topics[1..].iter().position(|d| d == topic)
+                    && schema == ros::schema::COMPRESSED_IMAGE
+                {
+                    // The format and the data's size are checked on every frame (cheap); the
+                    // whole frame is decoded only when validating everything.
+                    let Some(d) = data else { return };
+                    let r = ros::decode_wire::<ros::CompressedImage>(wire, d)
+                        .map_err(|e| e.to_string())
+                        .and_then(|img| {
+                            if options.validate_all {
+                                DepthImage::from_compressed(&img, m.log_time).map(|_| ())
+                            } else {
+                                depth::check(&img).map(|_| ())
+                            }
+                        });
+                    match r {
+                        Ok(()) => compressed_frames[k].push(*m),
+                        Err(e) => fail(e),
+                    }
+                    return;
+                }
             }
             let Some(data) = data else { return };
             if topic == t.events
-                && (c.message_encoding == "json" || (c.schema == ros::schema::STRING && is_cdr(c)))
+                && (c.message_encoding == "json"
+                    || (schema == ros::schema::STRING && wire.is_some()))
             {
-                let text = if c.message_encoding == "json" {
-                    std::str::from_utf8(data)
-                        .map(str::to_string)
-                        .map_err(|e| e.to_string())
-                } else {
-                    ros::decode::<ros::StringMsg>(data)
+                let text = match wire {
+                    Some(wire) => ros::decode_wire::<ros::StringMsg>(wire, data)
                         .map(|s| s.data)
-                        .map_err(|e| e.to_string())
+                        .map_err(|e| e.to_string()),
+                    None => std::str::from_utf8(data)
+                        .map(str::to_string)
+                        .map_err(|e| e.to_string()),
                 };
                 match text.and_then(|s| events::parse(&s)) {
                     Ok(events::Parsed::Event(e)) => events.push((m.log_time, e)),
@@ -286,12 +352,10 @@ impl TrialLog {
                 }
                 return;
             }
-            if !is_cdr(c) {
-                return;
-            }
-            match c.schema.as_str() {
+            let Some(wire) = wire else { return };
+            match &*schema {
                 ros::schema::CAMERA_INFO if topic == t.camera_info => {
-                    match ros::decode::<ros::CameraInfo>(data)
+                    match ros::decode_wire::<ros::CameraInfo>(wire, data)
                         .and_then(|ci| ci.validate().map(|_| ci))
                     {
                         Ok(ci) => {
@@ -303,11 +367,11 @@ impl TrialLog {
                     }
                 }
                 ros::schema::JOINT_STATE if topic == t.joint_states => {
-                    match ros::decode::<ros::JointState>(data)
+                    match ros::decode_wire::<ros::JointState>(wire, data)
                         .and_then(|js| js.validate().map(|_| js))
                     {
                         Ok(js) => {
-                            if let Some(w) = js.position_of(&joint) {
+                            if let Some(w) = gripper_map.opening(&js.name, &js.position) {
                                 gripper.push((m.log_time, w));
                             }
                             let pairs = js
@@ -322,7 +386,7 @@ impl TrialLog {
                     }
                 }
                 ros::schema::TF_MESSAGE if topic == t.tf || topic == t.tf_static => {
-                    match ros::decode::<ros::TfMessage>(data)
+                    match ros::decode_wire::<ros::TfMessage>(wire, data)
                         .and_then(|tfm| tfm.validate().map(|_| tfm))
                     {
                         Ok(tfm) => {
@@ -334,17 +398,31 @@ impl TrialLog {
                     }
                 }
                 schema => {
-                    if let Some(Err(e)) = ros::validate_known(schema, data) {
+                    if let Some(Err(e)) = ros::validate_known(wire, schema, data) {
                         fail(e.to_string());
                     }
                 }
             }
         };
-        let report = file.scan(&wants_data, &mut visit)?;
+        let mut file_channels = Vec::with_capacity(files.len());
+        for (i, file) in files.iter().enumerate() {
+            file_index.set(i as u16);
+            let report = file.scan(&wants_data, &mut visit)?;
+            if files.len() > 1 {
+                let name = file
+                    .path()
+                    .file_name()
+                    .unwrap_or_default()
+                    .to_string_lossy();
+                warnings.extend(report.warnings.into_iter().map(|w| format!("{name}: {w}")));
+            } else {
+                warnings.extend(report.warnings);
+            }
+            file_channels.push(report.channels);
+        }
         tf.finish();
 
-        let mut warnings = report.warnings;
-        let channels: Vec<ChannelInfo> = report.channels.into_values().collect();
+        let channels = merge_channels(&file_channels);
         for (topic, f) in &failures {
             let total = channels
                 .iter()
@@ -364,6 +442,14 @@ impl TrialLog {
         }
         check_contract_channels(&channels, &options.topics, &mut warnings);
 
+        let mut depth_topic = (!depth_frames.is_empty()).then(|| t.depth.clone());
+        if depth_frames.is_empty() {
+            // The raw topic was not recorded: its compressedDepth, else its compressed sub-topic.
+            if let Some(k) = (0..2).find(|&k| !compressed_frames[k].is_empty()) {
+                depth_frames = std::mem::take(&mut compressed_frames[k]);
+                depth_topic = Some(depth_topics[k + 1].clone());
+            }
+        }
         depth_frames.sort_by_key(|m| m.log_time);
         events.sort_by_key(|e| e.0);
         gripper.sort_by_key(|g| g.0);
@@ -386,10 +472,12 @@ impl TrialLog {
         } else {
             (Vec::new(), None)
         };
-        if segmented_by.is_none() && channels.iter().any(|c| c.topic == t.depth) {
+        if segmented_by.is_none() && channels.iter().any(|c| depth_topics.contains(&c.topic)) {
             warnings.push(format!(
-                "no events on {} and no {:?} joint on {}: the log cannot be split into attempts",
-                t.events, joint, t.joint_states
+                "no events on {} and no {} on {}: the log cannot be split into attempts",
+                t.events,
+                gripper_map.describe(),
+                t.joint_states
             ));
         }
         let frames = &options.topics.frames;
@@ -408,9 +496,17 @@ impl TrialLog {
                 )
             })
             .collect();
+        let fingerprint = if files.len() == 1 {
+            files[0].fingerprint()
+        } else {
+            let all: Vec<String> = files.iter().map(|f| f.fingerprint()).collect();
+            fingerprint(all.join("\n").as_bytes())
+        };
         Ok(TrialLog {
-            fingerprint: file.fingerprint(),
-            file,
+            fingerprint,
+            path: path.to_path_buf(),
+            files,
+            file_channels,
             channels,
             attempts,
             warnings,
@@ -418,6 +514,7 @@ impl TrialLog {
             end_ns,
             segmented_by,
             topics: options.topics.clone(),
+            depth_topic,
         })
     }
 
@@ -429,21 +526,51 @@ impl TrialLog {
                 format!("attempt {} has no depth frame", attempt.attempt),
             )
         })?;
-        let bytes = self.file.fetch(&meta)?;
-        let topic = &self.topics.topics.depth;
-        let img = ros::decode::<ros::Image>(&bytes).map_err(|e| {
-            LogError::new(
-                self.path(),
-                format!("{topic} at log time {} ns: {e}", meta.log_time),
-            )
+        let file = self.files.get(meta.file as usize).ok_or_else(|| {
+            LogError::new(self.path(), format!("no file {} in this log", meta.file))
         })?;
-        DepthImage::from_ros(&img, meta.log_time).map_err(|e| {
+        let bytes = file.fetch(&meta)?;
+        let channel = self
+            .file_channels
+            .get(meta.file as usize)
+            .and_then(|c| c.get(&meta.channel));
+        let topic = channel.map_or(self.topics.topics.depth.as_str(), |c| c.topic.as_str());
+        let err = |e: String| {
             LogError::new(
                 self.path(),
                 format!("{topic} at log time {} ns: {e}", meta.log_time),
             )
-        })
+        };
+        let wire = channel
+            .and_then(|c| ros::Wire::of(&c.message_encoding))
+            .unwrap_or(ros::Wire::Cdr);
+        let compressed = channel
+            .is_some_and(|c| ros::schema::canonical(&c.schema) == ros::schema::COMPRESSED_IMAGE);
+        if compressed {
+            let img = ros::decode_wire::<ros::CompressedImage>(wire, &bytes)
+                .map_err(|e| err(e.to_string()))?;
+            DepthImage::from_compressed(&img, meta.log_time).map_err(err)
+        } else {
+            let img =
+                ros::decode_wire::<ros::Image>(wire, &bytes).map_err(|e| err(e.to_string()))?;
+            DepthImage::from_ros(&img, meta.log_time).map_err(err)
+        }
     }
+}
+
+/// One row per topic, schema and encoding over every file's channels, counts summed, in the
+/// order first seen.
+fn merge_channels(file_channels: &[BTreeMap<u16, ChannelInfo>]) -> Vec<ChannelInfo> {
+    let mut out: Vec<ChannelInfo> = Vec::new();
+    for c in file_channels.iter().flat_map(|f| f.values()) {
+        match out.iter_mut().find(|o| {
+            o.topic == c.topic && o.schema == c.schema && o.message_encoding == c.message_encoding
+        }) {
+            Some(o) => o.message_count += c.message_count,
+            None => out.push(c.clone()),
+        }
+    }
+    out
 }
 
 fn check_contract_channels(channels: &[ChannelInfo], map: &TopicMap, warnings: &mut Vec<String>) {
@@ -455,11 +582,17 @@ fn check_contract_channels(channels: &[ChannelInfo], map: &TopicMap, warnings: &
         (&t.tf, ros::schema::TF_MESSAGE),
         (&t.tf_static, ros::schema::TF_MESSAGE),
     ];
+    let [_, compressed_depth, compressed] = depth_topics(&t.depth);
+    let expected = expected.into_iter().chain([
+        (&compressed_depth, ros::schema::COMPRESSED_IMAGE),
+        (&compressed, ros::schema::COMPRESSED_IMAGE),
+    ]);
+    let decoded = |c: &ChannelInfo| ros::Wire::of(&c.message_encoding).is_some();
     for (topic, schema) in expected {
         for c in channels.iter().filter(|c| &c.topic == topic) {
-            if c.schema != schema || c.message_encoding != "cdr" {
+            if ros::schema::canonical(&c.schema) != schema || !decoded(c) {
                 warnings.push(format!(
-                    "topic {topic} has schema {:?} with {} encoding; expected {schema} in cdr: ignored",
+                    "topic {topic} has schema {:?} with {} encoding; expected {schema} in cdr or ros1: ignored",
                     c.schema, c.message_encoding
                 ));
             }
@@ -467,27 +600,36 @@ fn check_contract_channels(channels: &[ChannelInfo], map: &TopicMap, warnings: &
     }
     for c in channels.iter().filter(|c| c.topic == t.events) {
         if !(c.message_encoding == "json"
-            || (c.schema == ros::schema::STRING && c.message_encoding == "cdr"))
+            || (ros::schema::canonical(&c.schema) == ros::schema::STRING && decoded(c)))
         {
             warnings.push(format!(
-                "topic {} has schema {:?} with {} encoding; expected std_msgs/msg/String in cdr or json: ignored",
+                "topic {} has schema {:?} with {} encoding; expected std_msgs/msg/String in cdr or ros1, or json: ignored",
                 t.events, c.schema, c.message_encoding
             ));
         }
     }
     let unsupported: Vec<&str> = channels
         .iter()
-        .filter(|c| !matches!(c.message_encoding.as_str(), "cdr" | "json"))
+        .filter(|c| !matches!(c.message_encoding.as_str(), "cdr" | "ros1" | "json"))
         .map(|c| c.message_encoding.as_str())
         .collect::<std::collections::BTreeSet<_>>()
         .into_iter()
         .collect();
     if !unsupported.is_empty() {
         warnings.push(format!(
-            "messages in {} encoding are counted but not decoded (graspcaps decodes ROS 2 cdr and json)",
+            "messages in {} encoding are counted but not decoded (graspcaps decodes ROS 2 cdr, ROS 1 and json)",
             unsupported.join(", ")
         ));
     }
+}
+
+/// The depth topic and its image_transport sub-topics, in the order they are preferred.
+pub fn depth_topics(depth: &str) -> [String; 3] {
+    [
+        depth.to_string(),
+        format!("{depth}/compressedDepth"),
+        format!("{depth}/compressed"),
+    ]
 }
 
 #[allow(clippy::too_many_arguments)]

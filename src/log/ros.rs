@@ -1,4 +1,5 @@
-//! ROS 2 message types that trial logs carry, decoded from CDR without a ROS install.
+//! ROS message types that trial logs carry, decoded without a ROS install: from ROS 2 CDR here,
+//! from ROS 1's wire format in [`super::ros1`] ([`decode_wire`] picks by the channel's encoding).
 //!
 //! CDR as ROS 2 writes it: a 4-byte encapsulation header (`00 00` big endian, `00 01` little
 //! endian, then two option bytes), after which primitives are aligned to their own size counted
@@ -16,6 +17,47 @@ pub mod schema {
     pub const TF_MESSAGE: &str = "tf2_msgs/msg/TFMessage";
     pub const STRING: &str = "std_msgs/msg/String";
     pub const POINT_CLOUD2: &str = "sensor_msgs/msg/PointCloud2";
+    pub const COMPRESSED_IMAGE: &str = "sensor_msgs/msg/CompressedImage";
+
+    /// A schema name in the ROS 2 style: ROS 1's `sensor_msgs/Image` is `sensor_msgs/msg/Image`.
+    pub fn canonical(name: &str) -> std::borrow::Cow<'_, str> {
+        match name.split_once('/') {
+            Some((pkg, ty)) if !ty.contains('/') && !pkg.is_empty() => {
+                format!("{pkg}/msg/{ty}").into()
+            }
+            _ => name.into(),
+        }
+    }
+}
+
+/// The wire formats messages are decoded from, by a channel's message encoding.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Wire {
+    /// ROS 2 CDR (`cdr`).
+    Cdr,
+    /// ROS 1 (`ros1`).
+    Ros1,
+}
+
+impl Wire {
+    pub fn of(message_encoding: &str) -> Option<Wire> {
+        match message_encoding {
+            "cdr" => Some(Wire::Cdr),
+            "ros1" => Some(Wire::Ros1),
+            _ => None,
+        }
+    }
+}
+
+/// Decodes a message of either wire format into `T`.
+pub fn decode_wire<'a, T>(wire: Wire, bytes: &'a [u8]) -> Result<T, DecodeError>
+where
+    T: Deserialize<'a> + super::ros1::Ros1<'a>,
+{
+    match wire {
+        Wire::Cdr => decode(bytes),
+        Wire::Ros1 => super::ros1::decode(bytes),
+    }
 }
 
 /// Why a message could not be decoded or failed validation.
@@ -154,6 +196,16 @@ impl Image<'_> {
         }
         Ok(())
     }
+}
+
+/// `sensor_msgs/msg/CompressedImage`, as image_transport's `compressed` and `compressedDepth`
+/// plugins write it; `format` says how `data` is compressed (see [`super::depth`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CompressedImage<'a> {
+    pub header: Header,
+    pub format: String,
+    #[serde(borrow, with = "serde_bytes")]
+    pub data: &'a [u8],
 }
 
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
@@ -369,14 +421,19 @@ impl PointCloud2<'_> {
 
 /// Decodes and validates a message of a known schema, so a log can be checked message by message.
 /// Returns `None` for schemas this module does not know.
-pub fn validate_known(schema_name: &str, bytes: &[u8]) -> Option<Result<(), DecodeError>> {
-    let r = match schema_name {
-        schema::IMAGE => decode::<Image>(bytes).and_then(|m| m.validate()),
-        schema::CAMERA_INFO => decode::<CameraInfo>(bytes).and_then(|m| m.validate()),
-        schema::JOINT_STATE => decode::<JointState>(bytes).and_then(|m| m.validate()),
-        schema::TF_MESSAGE => decode::<TfMessage>(bytes).and_then(|m| m.validate()),
-        schema::STRING => decode::<StringMsg>(bytes).map(|_| ()),
-        schema::POINT_CLOUD2 => decode::<PointCloud2>(bytes).and_then(|m| m.validate()),
+pub fn validate_known(
+    wire: Wire,
+    schema_name: &str,
+    bytes: &[u8],
+) -> Option<Result<(), DecodeError>> {
+    let r = match &*schema::canonical(schema_name) {
+        schema::IMAGE => decode_wire::<Image>(wire, bytes).and_then(|m| m.validate()),
+        schema::CAMERA_INFO => decode_wire::<CameraInfo>(wire, bytes).and_then(|m| m.validate()),
+        schema::JOINT_STATE => decode_wire::<JointState>(wire, bytes).and_then(|m| m.validate()),
+        schema::TF_MESSAGE => decode_wire::<TfMessage>(wire, bytes).and_then(|m| m.validate()),
+        schema::STRING => decode_wire::<StringMsg>(wire, bytes).map(|_| ()),
+        schema::POINT_CLOUD2 => decode_wire::<PointCloud2>(wire, bytes).and_then(|m| m.validate()),
+        schema::COMPRESSED_IMAGE => decode_wire::<CompressedImage>(wire, bytes).map(|_| ()),
         _ => return None,
     };
     Some(r)

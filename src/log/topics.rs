@@ -27,11 +27,20 @@ pub struct Topics {
     pub events: String,
 }
 
+/// How the gripper's opening is read from joint states: the one-joint form (`joint`, whose
+/// position is the opening in metres), or `joints` whose positions are summed, then
+/// `opening = sum x scale + offset` (a Franka Hand's two fingers at half the opening each; a
+/// Robotiq 2F-85's knuckle angle in radians, 0 = open).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Gripper {
-    /// Joint whose position is the gripper opening width in metres.
+    /// Joint whose position is the gripper opening width in metres (when `joints` is empty).
     pub joint: String,
+    /// Joints whose positions are summed into the opening; all must be in a message.
+    pub joints: Vec<String>,
+    pub scale: f64,
+    /// Metres.
+    pub offset: f64,
     /// Width change (metres) that counts as the gripper closing or re-opening when attempts are
     /// split from the gripper trace.
     pub close_delta_m: f64,
@@ -63,6 +72,9 @@ impl Default for Gripper {
     fn default() -> Self {
         Gripper {
             joint: "gripper_finger_joint".into(),
+            joints: Vec::new(),
+            scale: 1.0,
+            offset: 0.0,
             close_delta_m: 0.005,
         }
     }
@@ -77,10 +89,66 @@ impl Default for Frames {
     }
 }
 
+impl Gripper {
+    /// The joints the opening is read from.
+    pub fn joint_names(&self) -> Vec<&str> {
+        if self.joints.is_empty() {
+            vec![self.joint.as_str()]
+        } else {
+            self.joints.iter().map(String::as_str).collect()
+        }
+    }
+
+    /// The opening in metres from a joint state's names and positions, when it has every joint.
+    pub fn opening(&self, names: &[String], positions: &[f64]) -> Option<f64> {
+        let position = |j: &str| {
+            names
+                .iter()
+                .position(|n| n == j)
+                .and_then(|i| positions.get(i).copied())
+        };
+        if self.joints.is_empty() {
+            return position(&self.joint);
+        }
+        let mut sum = 0.0;
+        for j in &self.joints {
+            sum += position(j)?;
+        }
+        let w = sum * self.scale + self.offset;
+        w.is_finite().then_some(w)
+    }
+
+    /// A readable description of the mapping, for warnings.
+    pub fn describe(&self) -> String {
+        if self.joints.is_empty() {
+            format!("{:?} joint", self.joint)
+        } else {
+            format!("gripper joints {:?}", self.joints)
+        }
+    }
+}
+
 impl TopicMap {
     /// Parses a topic map from TOML text.
     pub fn from_toml(text: &str) -> Result<Self, String> {
-        let map: TopicMap = toml::from_str(text).map_err(|e| e.to_string())?;
+        let raw: toml::Table = toml::from_str(text).map_err(|e| e.to_string())?;
+        let map: TopicMap = raw.clone().try_into().map_err(|e| e.to_string())?;
+        if let Some(g) = raw.get("gripper").and_then(|g| g.as_table())
+            && g.contains_key("joint")
+            && g.contains_key("joints")
+        {
+            return Err("gripper: give either joint (one joint) or joints, not both".into());
+        }
+        let g = &map.gripper;
+        if !(g.scale.is_finite() && g.scale != 0.0 && g.offset.is_finite()) {
+            return Err(format!(
+                "gripper.scale must be a non-zero number and gripper.offset a number, not {} and {}",
+                g.scale, g.offset
+            ));
+        }
+        if g.joints.is_empty() && (g.scale != 1.0 || g.offset != 0.0) {
+            return Err("gripper.scale and gripper.offset apply to gripper.joints; with the one-joint form the position is the opening in metres".into());
+        }
         if !(map.gripper.close_delta_m.is_finite() && map.gripper.close_delta_m > 0.0) {
             return Err(format!(
                 "gripper.close_delta_m must be a positive number, not {}",
@@ -122,5 +190,46 @@ mod tests {
                 .contains("depht")
         );
         assert!(TopicMap::from_toml("[gripper]\nclose_delta_m = -1.0\n").is_err());
+        assert!(
+            TopicMap::from_toml("[gripper]\njoint = \"a\"\njoints = [\"b\"]\n")
+                .unwrap_err()
+                .contains("not both")
+        );
+        assert!(TopicMap::from_toml("[gripper]\njoints = [\"a\"]\nscale = 0.0\n").is_err());
+        assert!(TopicMap::from_toml("[gripper]\nscale = 2.0\n").is_err());
+    }
+
+    #[test]
+    fn the_opening_sums_the_mapped_joints() {
+        let names: Vec<String> = ["x", "fr3_finger_joint1", "fr3_finger_joint2"]
+            .map(String::from)
+            .to_vec();
+        let franka = TopicMap::from_toml(
+            "[gripper]\njoints = [\"fr3_finger_joint1\", \"fr3_finger_joint2\"]\n",
+        )
+        .unwrap()
+        .gripper;
+        let w = franka.opening(&names, &[9.0, 0.02, 0.0175]).unwrap();
+        assert!((w - 0.0375).abs() < 1e-12, "{w}");
+        // A message without every joint gives no opening.
+        assert_eq!(franka.opening(&names[..2], &[9.0, 0.02]), None);
+        let robotiq = TopicMap::load(&std::path::PathBuf::from(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/topics/realsense-robotiq-2f85.toml"
+        )))
+        .unwrap()
+        .gripper;
+        let knuckle = ["robotiq_85_left_knuckle_joint".to_string()];
+        let open = robotiq.opening(&knuckle, &[0.0]).unwrap();
+        let closed = robotiq.opening(&knuckle, &[0.8]).unwrap();
+        assert!(
+            (open - 0.085).abs() < 1e-9 && closed.abs() < 1e-9,
+            "{open} {closed}"
+        );
+        let one = TopicMap::default().gripper;
+        assert_eq!(
+            one.opening(&["gripper_finger_joint".into()], &[0.04]),
+            Some(0.04)
+        );
     }
 }

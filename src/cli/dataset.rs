@@ -1,0 +1,98 @@
+//! `graspcaps dataset`: generate (or merge shards of) the grasp dataset.
+
+use std::path::PathBuf;
+
+use super::*;
+
+// The dataset command's arguments (its help is the variant's doc comment).
+#[derive(clap::Args)]
+pub struct DatasetArgs {
+    /// Output file (safetensors).
+    #[arg(long)]
+    out: PathBuf,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Samples per class (the paper's size is 572, 4,576 in all).
+    #[arg(long, default_value_t = 572)]
+    per_class: usize,
+    /// Seed points of candidate grasps per view.
+    #[arg(long, default_value_t = 16)]
+    candidate_seeds: usize,
+    /// Yaws of the closing axis per seed point.
+    #[arg(long, default_value_t = 8)]
+    yaws: usize,
+    /// Passing candidates per view of which a perturbed copy is executed (hard negatives).
+    #[arg(long, default_value_t = 48)]
+    perturbations: usize,
+    /// Extra objects (TOML catalog of OBJ/STL meshes) added to the built-in ones.
+    #[arg(long)]
+    catalog: Option<PathBuf>,
+    /// Write only shard K of N (the samples whose index is K modulo N), e.g. 0/4, for array
+    /// jobs; `--merge` joins the shards into the one-run file.
+    #[arg(long, value_parser = graspcaps::dataset::Shard::parse, conflicts_with = "merge")]
+    shard: Option<graspcaps::dataset::Shard>,
+    /// Merge these shard files (every K of one N) into --out instead of generating.
+    #[arg(long, num_args = 1..)]
+    merge: Vec<PathBuf>,
+}
+
+#[allow(clippy::too_many_arguments)]
+pub fn run(args: DatasetArgs) -> Result<(), String> {
+    let DatasetArgs {
+        out,
+        seed,
+        per_class,
+        candidate_seeds,
+        yaws,
+        perturbations,
+        catalog,
+        shard,
+        merge,
+    } = args;
+    use graspcaps::dataset::{self, Shard};
+    if !merge.is_empty() {
+        let n = dataset::merge(&out, &merge)?;
+        eprintln!(
+            "wrote {}: {n} samples from {} shards",
+            out.display(),
+            merge.len()
+        );
+        return Ok(());
+    }
+    let objects = objects(catalog.as_deref())?;
+    let defaults = dataset::Spec::default();
+    let spec = dataset::Spec {
+        samples_per_class: per_class,
+        seed,
+        candidates: graspcaps::grasp::candidates::Spec {
+            seeds: candidate_seeds,
+            yaws,
+            ..defaults.candidates.clone()
+        },
+        perturbations,
+        ..defaults
+    };
+    let shard = shard.unwrap_or(Shard::WHOLE);
+    let total = (0..per_class * graspcaps::sim::objects::CLASSES.len())
+        .filter(|i| shard.holds(*i))
+        .count();
+    let bar = views_bar(total);
+    let start = std::time::Instant::now();
+    let samples = dataset::generate(&objects, &spec, shard, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    dataset::write(&out, &samples, &objects, &spec, shard)?;
+    let test = samples.iter().filter(|(_, s)| s.test).count();
+    let executed: usize = samples.iter().map(|(_, s)| s.executed.len()).sum();
+    let passing: usize = samples.iter().map(|(_, s)| s.passing()).sum();
+    let with_grasp = samples.iter().filter(|(_, s)| s.passing() > 0).count();
+    eprintln!(
+        "wrote {}: {} samples ({} train, {test} test); {executed} grasps executed, {passing} held ({:.1}%); {with_grasp} views with a grasp that held; {:.1} s on {} threads",
+        out.display(),
+        samples.len(),
+        samples.len() - test,
+        100.0 * passing as f64 / executed.max(1) as f64,
+        start.elapsed().as_secs_f64(),
+        rayon::current_num_threads()
+    );
+    Ok(())
+}

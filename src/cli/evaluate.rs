@@ -1,0 +1,58 @@
+//! `graspcaps evaluate`: every model and the planner on held-out simulated views, scored by the
+//! execution test.
+
+use std::path::PathBuf;
+
+use super::*;
+
+pub fn run(
+    models: Vec<PathBuf>,
+    seed: u64,
+    views: usize,
+    permutations: usize,
+    json: bool,
+) -> Result<(), String> {
+    let paths = if models.is_empty() {
+        vec![
+            default_model(),
+            default_model().with_file_name("baseline.onnx"),
+        ]
+    } else {
+        models
+    };
+    let models = paths
+        .iter()
+        .map(|p| graspcaps::model::Model::load(p).map_err(|e| e.to_string()))
+        .collect::<Result<Vec<_>, _>>()?;
+    let refs: Vec<&graspcaps::model::Model> = models.iter().collect();
+    let objects = objects(None)?;
+    let spec = graspcaps::dataset::Spec {
+        seed,
+        ..Default::default()
+    };
+    let settings = graspcaps::grasp::Settings {
+        permutations,
+        ..Default::default()
+    };
+    let bar = views_bar(views);
+    let e = graspcaps::evaluate::evaluate(
+        &refs,
+        &objects,
+        &spec,
+        views,
+        &settings,
+        &Default::default(),
+        &|| bar.inc(1),
+    );
+    bar.finish_and_clear();
+    let e = e?;
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&e).map_err(|e| e.to_string())?
+        );
+    } else {
+        print!("{}", e.text());
+    }
+    Ok(())
+}
