@@ -241,70 +241,78 @@ pub fn with_config_header(quant: (f32, f32), payload: &[u8]) -> Vec<u8> {
 /// previous non-zero one, all as variable-length nibbles (3 bits of value and a continuation bit,
 /// low bits first), eight to a little-endian u32 word with the first in the top bits.
 pub mod rvl {
+    /// Reads nibbles from little-endian u32 words, the first nibble in the top bits.
     struct Nibbles<'a> {
-        words: std::slice::ChunksExact<'a, u8>,
+        words: &'a [u8],
         word: u32,
         left: u32,
     }
 
     impl Nibbles<'_> {
-        fn next(&mut self) -> Result<u32, String> {
+        #[inline(always)]
+        fn next(&mut self) -> Option<u32> {
             if self.left == 0 {
-                let w = self
-                    .words
-                    .next()
-                    .ok_or("RVL stream ends before its last pixel")?;
-                self.word = u32::from_le_bytes(w.try_into().expect("4 bytes"));
+                let (w, rest) = self.words.split_first_chunk::<4>()?;
+                self.word = u32::from_le_bytes(*w);
+                self.words = rest;
                 self.left = 8;
             }
             let n = self.word >> 28;
             self.word <<= 4;
             self.left -= 1;
-            Ok(n)
+            Some(n)
         }
-        fn value(&mut self) -> Result<u32, String> {
-            let (mut v, mut shift) = (0u64, 0);
+
+        /// One variable-length value; `None` when the stream ends inside it or it is longer
+        /// than 32 bits.
+        #[inline(always)]
+        fn value(&mut self) -> Option<u32> {
+            let n = self.next()?;
+            if n & 8 == 0 {
+                return Some(n);
+            }
+            let (mut v, mut shift) = ((n & 7) as u64, 3);
             loop {
                 let n = self.next()?;
                 v |= ((n & 7) as u64) << shift;
-                shift += 3;
                 if n & 8 == 0 {
-                    break;
+                    return u32::try_from(v).ok();
                 }
-                if shift > 33 {
-                    return Err("RVL value longer than 32 bits".into());
+                shift += 3;
+                if shift > 30 {
+                    return None;
                 }
             }
-            u32::try_from(v).map_err(|_| "RVL value longer than 32 bits".to_string())
         }
     }
 
     /// Decodes `pixels` values; a stream that runs out or overruns is an error.
     pub fn decode(stream: &[u8], pixels: usize) -> Result<Vec<u16>, String> {
         let mut nib = Nibbles {
-            words: stream.chunks_exact(4),
+            words: stream,
             word: 0,
             left: 0,
         };
-        let mut out = Vec::with_capacity(pixels);
-        let mut prev: u16 = 0;
-        while out.len() < pixels {
-            let zeros = nib.value()? as usize;
-            let nonzeros = nib.value()? as usize;
-            if zeros + nonzeros > pixels - out.len() {
+        let cut = |at: usize| format!("RVL stream ends or breaks off at pixel {at} of {pixels}");
+        let mut out = vec![0u16; pixels];
+        let (mut at, mut prev) = (0usize, 0u16);
+        while at < pixels {
+            let zeros = nib.value().ok_or_else(|| cut(at))? as usize;
+            let nonzeros = nib.value().ok_or_else(|| cut(at))? as usize;
+            if zeros + nonzeros > pixels - at {
                 return Err(format!(
-                    "RVL run of {} pixels at pixel {} overruns the {pixels} of the image",
-                    zeros + nonzeros,
-                    out.len()
+                    "RVL run of {} pixels at pixel {at} overruns the {pixels} of the image",
+                    zeros + nonzeros
                 ));
             }
-            out.resize(out.len() + zeros, 0);
-            for _ in 0..nonzeros {
-                let u = nib.value()?;
+            at += zeros; // already zero
+            for px in &mut out[at..at + nonzeros] {
+                let u = nib.value().ok_or_else(|| cut(at))?;
                 let delta = ((u >> 1) as i32) ^ -((u & 1) as i32);
                 prev = (prev as i32).wrapping_add(delta) as u16;
-                out.push(prev);
+                *px = prev;
             }
+            at += nonzeros;
         }
         Ok(out)
     }
