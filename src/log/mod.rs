@@ -262,260 +262,22 @@ impl TrialLog {
             }
             files.push(file);
         }
-        let t = &options.topics.topics;
-        let gripper_map = &options.topics.gripper;
-        let mut depth_frames: Vec<MessageMeta> = Vec::new();
-        let mut camera_infos: Vec<(u64, ros::CameraInfo)> = Vec::new();
-        let mut gripper: Vec<(u64, f64)> = Vec::new();
-        let mut joint_states: Vec<(u64, Vec<(String, f64)>)> = Vec::new();
-        let mut tf = tf::TfBuffer::default();
-        let mut events: Vec<(u64, events::Event)> = Vec::new();
-        let mut failures: BTreeMap<String, Failures> = BTreeMap::new();
-        let mut unknown_events: BTreeMap<String, u64> = BTreeMap::new();
-        let (mut start, mut end) = (u64::MAX, 0u64);
-        let file_index = std::cell::Cell::new(0u16);
-
-        // The depth topic, or where the raw one was not recorded, its image_transport sub-topics.
-        let depth_topics = depth_topics(&t.depth);
-        let mut compressed_frames: [Vec<MessageMeta>; 2] = Default::default();
-        let wants_data = |c: &ChannelInfo| options.validate_all || c.topic != t.depth;
-        let mut visit = |c: &ChannelInfo, m: &MessageMeta, data: Option<&[u8]>| {
-            let m = &MessageMeta {
-                file: file_index.get(),
-                ..*m
-            };
-            start = start.min(m.log_time);
-            end = end.max(m.log_time);
-            let mut fail = |problem: String| {
-                let f = failures.entry(c.topic.clone()).or_default();
-                f.count += 1;
-                f.first.get_or_insert((m.log_time, problem));
-            };
-            let topic = c.topic.as_str();
-            let wire = ros::Wire::of(&c.message_encoding);
-            let schema = ros::schema::canonical(&c.schema);
-            if let Some(wire) = wire {
-                if topic == t.depth && schema == ros::schema::IMAGE {
-                    if let Some(d) = data {
-                        let r = ros::decode_wire::<ros::Image>(wire, d)
-                            .map_err(|e| e.to_string())
-                            .and_then(|img| DepthImage::from_ros(&img, m.log_time).map(|_| ()));
-                        if let Err(e) = r {
-                            fail(e);
-                            return;
-                        }
-                    }
-                    depth_frames.push(*m);
-                    return;
-                }
-                if let Some(k) = depth_topics[1..].iter().position(|d| d == topic)
-                    && schema == ros::schema::COMPRESSED_IMAGE
-                {
-                    // The format and the data's size are checked on every frame (cheap); the
-                    // whole frame is decoded only when validating everything.
-                    let Some(d) = data else { return };
-                    let r = ros::decode_wire::<ros::CompressedImage>(wire, d)
-                        .map_err(|e| e.to_string())
-                        .and_then(|img| {
-                            if options.validate_all {
-                                DepthImage::from_compressed(&img, m.log_time).map(|_| ())
-                            } else {
-                                depth::check(&img).map(|_| ())
-                            }
-                        });
-                    match r {
-                        Ok(()) => compressed_frames[k].push(*m),
-                        Err(e) => fail(e),
-                    }
-                    return;
-                }
-            }
-            let Some(data) = data else { return };
-            if topic == t.events
-                && (c.message_encoding == "json"
-                    || (schema == ros::schema::STRING && wire.is_some()))
-            {
-                let text = match wire {
-                    Some(wire) => ros::decode_wire::<ros::StringMsg>(wire, data)
-                        .map(|s| s.data)
-                        .map_err(|e| e.to_string()),
-                    None => std::str::from_utf8(data)
-                        .map(str::to_string)
-                        .map_err(|e| e.to_string()),
-                };
-                match text.and_then(|s| events::parse(&s)) {
-                    Ok(events::Parsed::Event(e)) => events.push((m.log_time, e)),
-                    Ok(events::Parsed::Unknown(name)) => {
-                        *unknown_events.entry(name).or_default() += 1
-                    }
-                    Err(e) => fail(e),
-                }
-                return;
-            }
-            let Some(wire) = wire else { return };
-            match &*schema {
-                ros::schema::CAMERA_INFO if topic == t.camera_info => {
-                    match ros::decode_wire::<ros::CameraInfo>(wire, data)
-                        .and_then(|ci| ci.validate().map(|_| ci))
-                    {
-                        Ok(ci) => {
-                            if camera_infos.last().is_none_or(|(_, last)| *last != ci) {
-                                camera_infos.push((m.log_time, ci));
-                            }
-                        }
-                        Err(e) => fail(e.to_string()),
-                    }
-                }
-                ros::schema::JOINT_STATE if topic == t.joint_states => {
-                    match ros::decode_wire::<ros::JointState>(wire, data)
-                        .and_then(|js| js.validate().map(|_| js))
-                    {
-                        Ok(js) => {
-                            if let Some(w) = gripper_map.opening(&js.name, &js.position) {
-                                gripper.push((m.log_time, w));
-                            }
-                            let pairs = js
-                                .name
-                                .iter()
-                                .cloned()
-                                .zip(js.position.iter().copied())
-                                .collect();
-                            joint_states.push((m.log_time, pairs));
-                        }
-                        Err(e) => fail(e.to_string()),
-                    }
-                }
-                ros::schema::TF_MESSAGE if topic == t.tf || topic == t.tf_static => {
-                    match ros::decode_wire::<ros::TfMessage>(wire, data)
-                        .and_then(|tfm| tfm.validate().map(|_| tfm))
-                    {
-                        Ok(tfm) => {
-                            for tr in &tfm.transforms {
-                                tf.insert(m.log_time, tr, topic == t.tf_static);
-                            }
-                        }
-                        Err(e) => fail(e.to_string()),
-                    }
-                }
-                schema => {
-                    if let Some(Err(e)) = ros::validate_known(wire, schema, data) {
-                        fail(e.to_string());
-                    }
-                }
-            }
-        };
-        let mut file_channels = Vec::with_capacity(files.len());
+        let mut scan = Scan::new(options);
         for (i, file) in files.iter().enumerate() {
-            file_index.set(i as u16);
-            let report = file.scan(&wants_data, &mut visit)?;
+            let report = scan.scan_file(i as u16, file, options)?;
             if files.len() > 1 {
                 let name = file
                     .path()
                     .file_name()
                     .unwrap_or_default()
                     .to_string_lossy();
-                warnings.extend(report.warnings.into_iter().map(|w| format!("{name}: {w}")));
+                warnings.extend(report.warnings.iter().map(|w| format!("{name}: {w}")));
             } else {
-                warnings.extend(report.warnings);
+                warnings.extend(report.warnings.iter().cloned());
             }
-            file_channels.push(report.channels);
+            scan.file_channels.push(report.channels);
         }
-        tf.finish();
-
-        let channels = merge_channels(&file_channels);
-        for (topic, f) in &failures {
-            let total = channels
-                .iter()
-                .find(|c| &c.topic == topic)
-                .map_or(0, |c| c.message_count);
-            let (time, first) = f.first.clone().unwrap_or_default();
-            warnings.push(format!(
-                "topic {topic}: {} of {total} messages rejected; first at log time {time} ns: {first}",
-                f.count
-            ));
-        }
-        for (name, n) in &unknown_events {
-            warnings.push(format!(
-                "{n} events of unknown type {name:?} on {} ignored",
-                t.events
-            ));
-        }
-        check_contract_channels(&channels, &options.topics, &mut warnings);
-
-        let mut depth_topic = (!depth_frames.is_empty()).then(|| t.depth.clone());
-        if depth_frames.is_empty() {
-            // The raw topic was not recorded: its compressedDepth, else its compressed sub-topic.
-            if let Some(k) = (0..2).find(|&k| !compressed_frames[k].is_empty()) {
-                depth_frames = std::mem::take(&mut compressed_frames[k]);
-                depth_topic = Some(depth_topics[k + 1].clone());
-            }
-        }
-        depth_frames.sort_by_key(|m| m.log_time);
-        events.sort_by_key(|e| e.0);
-        gripper.sort_by_key(|g| g.0);
-        joint_states.sort_by_key(|j| j.0);
-        let (start_ns, end_ns) = if start <= end {
-            (Some(start), Some(end))
-        } else {
-            (None, None)
-        };
-        let delta = options.topics.gripper.close_delta_m;
-        let (windows, segmented_by) = if !events.is_empty() {
-            let (w, warn) = attempts::from_events(&events, &gripper, delta, end);
-            warnings.extend(warn);
-            (w, Some(SegmentedBy::Events))
-        } else if !gripper.is_empty() {
-            (
-                attempts::from_gripper(&gripper, delta, start, end),
-                Some(SegmentedBy::Gripper),
-            )
-        } else {
-            (Vec::new(), None)
-        };
-        if segmented_by.is_none() && channels.iter().any(|c| depth_topics.contains(&c.topic)) {
-            warnings.push(format!(
-                "no events on {} and no {} on {}: the log cannot be split into attempts",
-                t.events,
-                gripper_map.describe(),
-                t.joint_states
-            ));
-        }
-        let frames = &options.topics.frames;
-        let attempts = windows
-            .into_iter()
-            .map(|w| {
-                resolve(
-                    w,
-                    &depth_frames,
-                    &camera_infos,
-                    &gripper,
-                    &joint_states,
-                    &tf,
-                    frames,
-                    &mut warnings,
-                )
-            })
-            .collect();
-        let fingerprint = if files.len() == 1 {
-            files[0].fingerprint()
-        } else {
-            let all: Vec<String> = files.iter().map(|f| f.fingerprint()).collect();
-            fingerprint(all.join("\n").as_bytes())
-        };
-        Ok(TrialLog {
-            fingerprint,
-            path: path.to_path_buf(),
-            files,
-            file_channels,
-            channels,
-            attempts,
-            warnings,
-            start_ns,
-            end_ns,
-            segmented_by,
-            topics: options.topics.clone(),
-            depth_topic,
-        })
+        Ok(scan.build(path, files, warnings, options))
     }
 
     /// Decodes an attempt's depth frame.
@@ -554,6 +316,311 @@ impl TrialLog {
             let img =
                 ros::decode_wire::<ros::Image>(wire, &bytes).map_err(|e| err(e.to_string()))?;
             DepthImage::from_ros(&img, meta.log_time).map_err(err)
+        }
+    }
+}
+
+/// What a scan of a log's messages has gathered so far: the time lines the attempts are split
+/// and resolved from. [`TrialLog::open`] fills one from every file, then builds the log; a
+/// followed log ([`follow`]) keeps it and feeds it what the recorder appends.
+struct Scan {
+    depth_topics: [String; 3],
+    depth_frames: Vec<MessageMeta>,
+    /// Frames of the `/compressedDepth` and `/compressed` sub-topics.
+    compressed_frames: [Vec<MessageMeta>; 2],
+    camera_infos: Vec<(u64, ros::CameraInfo)>,
+    gripper: Vec<(u64, f64)>,
+    joint_states: Vec<(u64, Vec<(String, f64)>)>,
+    tf: tf::TfBuffer,
+    events: Vec<(u64, events::Event)>,
+    failures: BTreeMap<String, Failures>,
+    unknown_events: BTreeMap<String, u64>,
+    start: u64,
+    end: u64,
+    file_channels: Vec<BTreeMap<u16, ChannelInfo>>,
+}
+
+impl Scan {
+    fn new(options: &ReadOptions) -> Self {
+        Scan {
+            depth_topics: depth_topics(&options.topics.topics.depth),
+            depth_frames: Vec::new(),
+            compressed_frames: Default::default(),
+            camera_infos: Vec::new(),
+            gripper: Vec::new(),
+            joint_states: Vec::new(),
+            tf: tf::TfBuffer::default(),
+            events: Vec::new(),
+            failures: BTreeMap::new(),
+            unknown_events: BTreeMap::new(),
+            start: u64::MAX,
+            end: 0,
+            file_channels: Vec::new(),
+        }
+    }
+
+    fn wants_data(options: &ReadOptions, c: &ChannelInfo) -> bool {
+        options.validate_all || c.topic != options.topics.topics.depth
+    }
+
+    /// Scans every message of `file` (file number `file` of the log).
+    fn scan_file(
+        &mut self,
+        index: u16,
+        file: &container::McapFile,
+        options: &ReadOptions,
+    ) -> Result<container::ScanReport, LogError> {
+        file.scan(&|c| Self::wants_data(options, c), &mut |c, m, data| {
+            self.visit(options, index, c, m, data)
+        })
+    }
+
+    /// Takes in one message.
+    fn visit(
+        &mut self,
+        options: &ReadOptions,
+        file: u16,
+        c: &ChannelInfo,
+        m: &MessageMeta,
+        data: Option<&[u8]>,
+    ) {
+        let t = &options.topics.topics;
+        let gripper_map = &options.topics.gripper;
+        let depth_topics = &self.depth_topics;
+        let m = &MessageMeta { file, ..*m };
+        self.start = self.start.min(m.log_time);
+        self.end = self.end.max(m.log_time);
+        let mut fail = |problem: String| {
+            let f = self.failures.entry(c.topic.clone()).or_default();
+            f.count += 1;
+            f.first.get_or_insert((m.log_time, problem));
+        };
+        let topic = c.topic.as_str();
+        let wire = ros::Wire::of(&c.message_encoding);
+        let schema = ros::schema::canonical(&c.schema);
+        if let Some(wire) = wire {
+            if topic == t.depth && schema == ros::schema::IMAGE {
+                if let Some(d) = data {
+                    let r = ros::decode_wire::<ros::Image>(wire, d)
+                        .map_err(|e| e.to_string())
+                        .and_then(|img| DepthImage::from_ros(&img, m.log_time).map(|_| ()));
+                    if let Err(e) = r {
+                        fail(e);
+                        return;
+                    }
+                }
+                self.depth_frames.push(*m);
+                return;
+            }
+            if let Some(k) = depth_topics[1..].iter().position(|d| d == topic)
+                && schema == ros::schema::COMPRESSED_IMAGE
+            {
+                // The format and the data's size are checked on every frame (cheap); the
+                // whole frame is decoded only when validating everything.
+                let Some(d) = data else { return };
+                let r = ros::decode_wire::<ros::CompressedImage>(wire, d)
+                    .map_err(|e| e.to_string())
+                    .and_then(|img| {
+                        if options.validate_all {
+                            DepthImage::from_compressed(&img, m.log_time).map(|_| ())
+                        } else {
+                            depth::check(&img).map(|_| ())
+                        }
+                    });
+                match r {
+                    Ok(()) => self.compressed_frames[k].push(*m),
+                    Err(e) => fail(e),
+                }
+                return;
+            }
+        }
+        let Some(data) = data else { return };
+        if topic == t.events
+            && (c.message_encoding == "json" || (schema == ros::schema::STRING && wire.is_some()))
+        {
+            let text = match wire {
+                Some(wire) => ros::decode_wire::<ros::StringMsg>(wire, data)
+                    .map(|s| s.data)
+                    .map_err(|e| e.to_string()),
+                None => std::str::from_utf8(data)
+                    .map(str::to_string)
+                    .map_err(|e| e.to_string()),
+            };
+            match text.and_then(|s| events::parse(&s)) {
+                Ok(events::Parsed::Event(e)) => self.events.push((m.log_time, e)),
+                Ok(events::Parsed::Unknown(name)) => {
+                    *self.unknown_events.entry(name).or_default() += 1
+                }
+                Err(e) => fail(e),
+            }
+            return;
+        }
+        let Some(wire) = wire else { return };
+        match &*schema {
+            ros::schema::CAMERA_INFO if topic == t.camera_info => {
+                match ros::decode_wire::<ros::CameraInfo>(wire, data)
+                    .and_then(|ci| ci.validate().map(|_| ci))
+                {
+                    Ok(ci) => {
+                        if self.camera_infos.last().is_none_or(|(_, last)| *last != ci) {
+                            self.camera_infos.push((m.log_time, ci));
+                        }
+                    }
+                    Err(e) => fail(e.to_string()),
+                }
+            }
+            ros::schema::JOINT_STATE if topic == t.joint_states => {
+                match ros::decode_wire::<ros::JointState>(wire, data)
+                    .and_then(|js| js.validate().map(|_| js))
+                {
+                    Ok(js) => {
+                        if let Some(w) = gripper_map.opening(&js.name, &js.position) {
+                            self.gripper.push((m.log_time, w));
+                        }
+                        let pairs = js
+                            .name
+                            .iter()
+                            .cloned()
+                            .zip(js.position.iter().copied())
+                            .collect();
+                        self.joint_states.push((m.log_time, pairs));
+                    }
+                    Err(e) => fail(e.to_string()),
+                }
+            }
+            ros::schema::TF_MESSAGE if topic == t.tf || topic == t.tf_static => {
+                match ros::decode_wire::<ros::TfMessage>(wire, data)
+                    .and_then(|tfm| tfm.validate().map(|_| tfm))
+                {
+                    Ok(tfm) => {
+                        for tr in &tfm.transforms {
+                            self.tf.insert(m.log_time, tr, topic == t.tf_static);
+                        }
+                    }
+                    Err(e) => fail(e.to_string()),
+                }
+            }
+            schema => {
+                if let Some(Err(e)) = ros::validate_known(wire, schema, data) {
+                    fail(e.to_string());
+                }
+            }
+        }
+    }
+
+    /// The log as gathered so far (sorting the time lines in place; nothing is consumed).
+    fn build(
+        &mut self,
+        path: &Path,
+        files: Vec<container::McapFile>,
+        mut warnings: Vec<String>,
+        options: &ReadOptions,
+    ) -> TrialLog {
+        let t = &options.topics.topics;
+        let gripper_map = &options.topics.gripper;
+        let depth_topics = self.depth_topics.clone();
+        self.tf.finish();
+
+        let channels = merge_channels(&self.file_channels);
+        for (topic, f) in &self.failures {
+            let total = channels
+                .iter()
+                .find(|c| &c.topic == topic)
+                .map_or(0, |c| c.message_count);
+            let (time, first) = f.first.clone().unwrap_or_default();
+            warnings.push(format!(
+                "topic {topic}: {} of {total} messages rejected; first at log time {time} ns: {first}",
+                f.count
+            ));
+        }
+        for (name, n) in &self.unknown_events {
+            warnings.push(format!(
+                "{n} events of unknown type {name:?} on {} ignored",
+                t.events
+            ));
+        }
+        check_contract_channels(&channels, &options.topics, &mut warnings);
+
+        let mut depth_topic = (!self.depth_frames.is_empty()).then(|| t.depth.clone());
+        let mut frames_of = 0;
+        if self.depth_frames.is_empty() {
+            // The raw topic was not recorded: its compressedDepth, else its compressed sub-topic.
+            if let Some(k) = (0..2).find(|&k| !self.compressed_frames[k].is_empty()) {
+                frames_of = k + 1;
+                depth_topic = Some(depth_topics[k + 1].clone());
+            }
+        }
+        for f in std::iter::once(&mut self.depth_frames).chain(&mut self.compressed_frames) {
+            f.sort_by_key(|m| m.log_time);
+        }
+        let depth_frames = match frames_of {
+            0 => &self.depth_frames,
+            k => &self.compressed_frames[k - 1],
+        };
+        self.events.sort_by_key(|e| e.0);
+        self.gripper.sort_by_key(|g| g.0);
+        self.joint_states.sort_by_key(|j| j.0);
+        let (start_ns, end_ns) = if self.start <= self.end {
+            (Some(self.start), Some(self.end))
+        } else {
+            (None, None)
+        };
+        let delta = options.topics.gripper.close_delta_m;
+        let (windows, segmented_by) = if !self.events.is_empty() {
+            let (w, warn) = attempts::from_events(&self.events, &self.gripper, delta, self.end);
+            warnings.extend(warn);
+            (w, Some(SegmentedBy::Events))
+        } else if !self.gripper.is_empty() {
+            (
+                attempts::from_gripper(&self.gripper, delta, self.start, self.end),
+                Some(SegmentedBy::Gripper),
+            )
+        } else {
+            (Vec::new(), None)
+        };
+        if segmented_by.is_none() && channels.iter().any(|c| depth_topics.contains(&c.topic)) {
+            warnings.push(format!(
+                "no self.events on {} and no {} on {}: the log cannot be split into attempts",
+                t.events,
+                gripper_map.describe(),
+                t.joint_states
+            ));
+        }
+        let frames = &options.topics.frames;
+        let attempts = windows
+            .into_iter()
+            .map(|w| {
+                resolve(
+                    w,
+                    depth_frames,
+                    &self.camera_infos,
+                    &self.gripper,
+                    &self.joint_states,
+                    &self.tf,
+                    frames,
+                    &mut warnings,
+                )
+            })
+            .collect();
+        let fingerprint = if files.len() == 1 {
+            files[0].fingerprint()
+        } else {
+            let all: Vec<String> = files.iter().map(|f| f.fingerprint()).collect();
+            fingerprint(all.join("\n").as_bytes())
+        };
+        TrialLog {
+            fingerprint,
+            path: path.to_path_buf(),
+            files,
+            file_channels: self.file_channels.clone(),
+            channels,
+            attempts,
+            warnings,
+            start_ns,
+            end_ns,
+            segmented_by,
+            topics: options.topics.clone(),
+            depth_topic,
         }
     }
 }
