@@ -39,6 +39,9 @@ pub struct Window {
     pub outcome: Option<Outcome>,
     pub object_id: Option<String>,
     pub segmented_by: SegmentedBy,
+    /// Ends at the log's end because no end was seen (no `attempt_end`, no re-open yet): in
+    /// progress while the log is still being recorded.
+    pub open_ended: bool,
 }
 
 /// One gripper closing found in a width trace.
@@ -114,6 +117,7 @@ pub fn from_gripper(trace: &[(u64, f64)], delta: f64, log_start: u64, log_end: u
                 outcome: None,
                 object_id: None,
                 segmented_by: SegmentedBy::Gripper,
+                open_ended: c.reopen_ns.is_none(),
             };
             start = end;
             w
@@ -146,6 +150,7 @@ pub fn from_events(
                         windows[i].attempt
                     ));
                     windows[i].end_ns = *t;
+                    windows[i].open_ended = false;
                 }
                 if let Some(s) = scenario
                     .as_deref()
@@ -169,6 +174,7 @@ pub fn from_events(
                     outcome: None,
                     object_id: None,
                     segmented_by: SegmentedBy::Events,
+                    open_ended: true,
                 });
                 open = Some(windows.len() - 1);
             }
@@ -191,6 +197,7 @@ pub fn from_events(
             } => match open.filter(|i| windows[*i].attempt == *attempt) {
                 Some(i) => {
                     windows[i].end_ns = *t;
+                    windows[i].open_ended = false;
                     windows[i].outcome = *outcome;
                     windows[i].object_id = object_id.clone();
                     open = None;

@@ -105,6 +105,15 @@ pub struct MessageMeta {
     pub at: Locator,
 }
 
+/// Where a scan of a growing log stopped ([`McapFile::scan_growing`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Growing {
+    pub resume: u64,
+    /// Nothing more will be read: the footer was reached, or a record is corrupt beyond reading.
+    pub finished: bool,
+    pub footer: bool,
+}
+
 /// What a scan found besides the messages.
 #[derive(Debug, Clone, Default)]
 pub struct ScanReport {
@@ -351,30 +360,83 @@ impl McapFile {
         visit: &mut Visitor<'_>,
         report: &mut ScanReport,
     ) -> Result<(), LogError> {
-        let mut offset = mcap::MAGIC.len() as u64;
-        let mut saw_footer = false;
+        let end = self.walk_linear(mcap::MAGIC.len() as u64, false, wants_data, visit, report);
+        if !end.footer && !report.warnings.iter().any(|w| w.contains("truncated")) {
+            report.warnings.push(format!(
+                "no footer record: the file ends at byte {} without one (recording cut short?)",
+                end.resume
+            ));
+        }
+        Ok(())
+    }
+
+    /// Scans a log that a recorder is still appending to, from byte `from` (the magic's end at
+    /// first, then the `resume` of the last call), with `report` kept between calls. A record
+    /// not yet wholly written ends the scan quietly: `resume` is where it starts, to be read
+    /// once it is. `finished` once the footer is there (or the file is corrupt beyond reading).
+    pub fn scan_growing(
+        &self,
+        from: u64,
+        wants_data: &dyn Fn(&ChannelInfo) -> bool,
+        visit: &mut Visitor<'_>,
+        report: &mut ScanReport,
+    ) -> Growing {
+        self.walk_linear(from.max(mcap::MAGIC.len() as u64), true, wants_data, visit, report)
+    }
+
+    fn walk_linear(
+        &self,
+        from: u64,
+        growing: bool,
+        wants_data: &dyn Fn(&ChannelInfo) -> bool,
+        visit: &mut Visitor<'_>,
+        report: &mut ScanReport,
+    ) -> Growing {
+        let mut offset = from;
         loop {
+            let here = offset;
             let (opcode, body) = match self.read_record_at(offset) {
                 Ok(Some(r)) => r,
-                Ok(None) => break,
+                Ok(None) => {
+                    return Growing {
+                        resume: here,
+                        finished: false,
+                        footer: false,
+                    };
+                }
                 Err(problem) => {
+                    // Still being written: wait for the rest. Over the limit: corrupt for good.
+                    let cut_short = problem.contains("truncated") || problem.contains("file ends");
+                    if growing && cut_short {
+                        return Growing {
+                            resume: here,
+                            finished: false,
+                            footer: false,
+                        };
+                    }
                     report.warnings.push(problem);
-                    break;
+                    return Growing {
+                        resume: here,
+                        finished: true,
+                        footer: false,
+                    };
                 }
             };
-            let here = offset;
             offset += 9 + body.len() as u64;
             match opcode {
                 op::FOOTER => {
-                    saw_footer = true;
                     let tail = &self.map[offset as usize..];
-                    if tail != mcap::MAGIC {
+                    if tail != mcap::MAGIC && !(growing && mcap::MAGIC.starts_with(tail)) {
                         report.warnings.push(format!(
                             "file truncated after the footer at byte {here}: {} of the 8 closing magic bytes present",
                             tail.len().min(8)
                         ));
                     }
-                    break;
+                    return Growing {
+                        resume: offset,
+                        finished: true,
+                        footer: true,
+                    };
                 }
                 op::CHUNK => self.visit_chunk(here, body, wants_data, visit, report),
                 op::SCHEMA | op::CHANNEL | op::MESSAGE => match mcap::parse_record(opcode, body) {
@@ -389,12 +451,6 @@ impl McapFile {
                 _ => {}
             }
         }
-        if !saw_footer && !report.warnings.iter().any(|w| w.contains("truncated")) {
-            report.warnings.push(format!(
-                "no footer record: the file ends at byte {offset} without one (recording cut short?)"
-            ));
-        }
-        Ok(())
     }
 
     /// Decompresses one chunk and visits its messages. Messages are delivered only once the whole

@@ -11,6 +11,7 @@ pub mod bag;
 pub mod container;
 pub mod depth;
 pub mod events;
+pub mod follow;
 pub mod ros;
 pub mod ros1;
 pub mod synthetic;
@@ -182,6 +183,8 @@ pub struct Attempt {
     #[serde(skip)]
     pub joints_at_grasp: Vec<(String, f64)>,
     pub segmented_by: SegmentedBy,
+    /// Still being recorded: a followed log's last attempt that has not ended yet.
+    pub in_progress: bool,
 }
 
 /// Per-channel validation failures.
@@ -277,7 +280,7 @@ impl TrialLog {
             }
             scan.file_channels.push(report.channels);
         }
-        Ok(scan.build(path, files, warnings, options))
+        Ok(scan.build(path, files, warnings, options, false))
     }
 
     /// Decodes an attempt's depth frame.
@@ -515,6 +518,7 @@ impl Scan {
         files: Vec<container::McapFile>,
         mut warnings: Vec<String>,
         options: &ReadOptions,
+        growing: bool,
     ) -> TrialLog {
         let t = &options.topics.topics;
         let gripper_map = &options.topics.gripper;
@@ -590,7 +594,8 @@ impl Scan {
         let attempts = windows
             .into_iter()
             .map(|w| {
-                resolve(
+                let open_ended = w.open_ended;
+                let mut a = resolve(
                     w,
                     depth_frames,
                     &self.camera_infos,
@@ -599,7 +604,9 @@ impl Scan {
                     &self.tf,
                     frames,
                     &mut warnings,
-                )
+                );
+                a.in_progress = growing && open_ended;
+                a
             })
             .collect();
         let fingerprint = if files.len() == 1 {
@@ -792,5 +799,6 @@ fn resolve(
         gripper_trace,
         joints_at_grasp,
         segmented_by: w.segmented_by,
+        in_progress: false,
     }
 }
