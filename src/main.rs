@@ -54,8 +54,14 @@ enum Command {
         /// Review without running the network.
         #[arg(long)]
         no_model: bool,
-        #[arg(long)]
+        /// Topic map (TOML) for logs whose topics, gripper joints or frames differ from the
+        /// contract's (docs/trial-log.md; ready maps in topics/).
+        #[arg(long, value_name = "FILE.toml")]
         topics: Option<PathBuf>,
+        /// Follow the named log files while they are recorded: attempts appear as the recorder
+        /// appends them, an attempt not yet ended is shown in progress.
+        #[arg(long)]
+        follow: bool,
     },
     /// Replay each attempt's depth frame through perception and the network: predicted class with
     /// votes, the chosen grasp and the time taken. Results are cached next to the log.
@@ -135,6 +141,9 @@ enum Command {
         /// Print the attempts and the totals as one JSON object instead of text.
         #[arg(long)]
         json: bool,
+        /// Bytes of messages per MCAP chunk (rosbag2 writes 1 MiB).
+        #[arg(long, default_value_t = 4 << 20, value_parser = clap::value_parser!(u64).range(1024..))]
+        chunk_size: u64,
     },
     /// Simulated grasp success on held-out views of the dataset, by the execution test: each
     /// model's grasp (the replay's pipeline), the annealing planner's and the oracle's, with 95%
@@ -172,7 +181,8 @@ fn main() -> ExitCode {
             model,
             no_model,
             topics,
-        } => finish(cli::review::run(logs, model, no_model, topics)),
+            follow,
+        } => finish(cli::review::run(logs, model, no_model, topics, follow)),
         Command::Replay {
             log,
             model,
@@ -212,8 +222,9 @@ fn main() -> ExitCode {
             catalog,
             model,
             json,
+            chunk_size,
         } => finish(cli::simulate::run(
-            scenario, attempts, seed, out, catalog, model, json,
+            scenario, attempts, seed, out, catalog, model, json, chunk_size,
         )),
         Command::Evaluate {
             model,

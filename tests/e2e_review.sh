@@ -61,6 +61,46 @@ tmux send-keys -t "$session" q
 check "unsaved: exits non-zero" 'wait_for "EXITED 1"'
 check "unsaved: the error names the journal" 'tmux capture-pane -p -J -t "$session" | tr -d "\\n" | grep -q "stuck.mcap.labels.jsonl"'
 tmux kill-session -t "$session" 2>/dev/null
+# Following a log while it is recorded: a simulated log in 64 KiB chunks, its first 40% (cut
+# mid-record) and then the rest appended as a recorder would. A label set meanwhile is kept once
+# the recording is complete.
+"$bin" simulate --scenario isolated --attempts 4 --seed 1 --chunk-size 65536 --out "$work/full.mcap" > /dev/null
+size="$(stat -c %s "$work/full.mcap")"
+head -c $((size * 2 / 5)) "$work/full.mcap" > "$work/live.mcap"
+tmux new-session -d -s "$session" -x 110 -y 32 "$bin review --no-model --follow $work/live.mcap; echo EXITED \$?; sleep 60"
+check "follow: the UI starts on the partial log" 'wait_for "graspcaps review"'
+check "follow: the attempt being recorded is shown as ongoing" 'wait_for "ongoing"'
+tmux send-keys -t "$session" s
+check "follow: a label while recording" 'wait_for "1 labelled"'
+pid="$(tmux list-panes -t "$session" -F "#{pane_pid}")"
+app="$(pgrep -P "$pid" -f "graspcaps review" | head -1)"
+ticks() { awk '{print $14 + $15}' "/proc/$app/stat"; }
+before="$(ticks)"; sleep 5; after="$(ticks)"
+hz="$(getconf CLK_TCK)"
+idle_pct="$(python3 -c "print(round(100 * ($after - $before) / $hz / 5, 1))")"
+echo "     follow: idle CPU ${idle_pct}% of one core over 5 s"
+check "follow: idle below 5% of one core" 'python3 -c "import sys; sys.exit(0 if $idle_pct < 5 else 1)"'
+t0="$(date +%s.%N)"
+tail -c +$((size * 2 / 5 + 1)) "$work/full.mcap" >> "$work/live.mcap"
+check "follow: the rest of the attempts appear" 'wait_for "showing 4 of 4"'
+t1="$(date +%s.%N)"
+shown_s="$(python3 -c "print(round($t1 - $t0, 2))")"
+echo "     follow: appended attempts shown after ${shown_s} s"
+check "follow: shown within 1 s" 'python3 -c "import sys; sys.exit(0 if $shown_s < 1 else 1)"'
+check "follow: nothing left ongoing" '! pane | grep -q "ongoing"'
+tmux send-keys -t "$session" q
+check "follow: quits cleanly" 'wait_for "EXITED 0"'
+tmux kill-session -t "$session" 2>/dev/null
+# Opened again, finished: the label made while it was recorded is there.
+tmux new-session -d -s "$session" -x 110 -y 32 "$bin review --no-model $work/live.mcap; echo EXITED \$?; sleep 60"
+check "follow: the label made while recording holds on the finished log" 'wait_for "4 attempts, 1 labelled"'
+tmux send-keys -t "$session" q
+check "follow: the journal line records the length it was made at" 'python3 - "$work/live.mcap.labels.jsonl" <<PY
+import json, sys
+lines = [json.loads(l) for l in open(sys.argv[1])]
+assert len(lines) == 1 and lines[0]["log_len"] < $size, lines
+PY'
+tmux kill-session -t "$session" 2>/dev/null
 rm -rf "$work"
 echo "e2e-review: $passed passed, $failed failed"
 [ "$failed" -eq 0 ]

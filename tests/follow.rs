@@ -42,14 +42,17 @@ fn a_growing_log_gains_its_attempts_as_they_are_written() {
     let (mut follower, first) = Follower::open(&path, &ReadOptions::default()).unwrap();
     assert!(!follower.finished);
     let seen = first.attempts.len();
-    assert!(seen >= 1 && seen < 6, "{seen} attempts in 40 %");
+    assert!((1..6).contains(&seen), "{seen} attempts in 40 %");
     assert!(first.attempts.last().unwrap().in_progress);
     assert!(first.attempts[..seen - 1].iter().all(|a| !a.in_progress));
     // Nothing new: nothing to do.
     assert!(follower.poll().unwrap().is_none());
 
     // The rest, in uneven pieces; every look sees at least as many attempts as the one before.
-    let mut file = std::fs::OpenOptions::new().append(true).open(&path).unwrap();
+    let mut file = std::fs::OpenOptions::new()
+        .append(true)
+        .open(&path)
+        .unwrap();
     let mut at = cut;
     let mut counts = vec![seen];
     let mut last = None;

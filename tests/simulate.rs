@@ -3,6 +3,7 @@
 use std::io::Cursor;
 
 use graspcaps::{
+    log::writer::WriterOptions,
     log::{Outcome, ReadOptions, SegmentedBy, TrialLog},
     sim::{
         camera::Camera,
@@ -18,6 +19,7 @@ fn simulate(scenario: Scenario, attempts: u32, seed: u64) -> (Vec<u8>, Vec<trial
         attempts,
         seed,
         objects: builtin_catalog(),
+        chunk_size: WriterOptions::default().chunk_size,
     };
     let (w, results) = trial::run(
         Cursor::new(Vec::new()),

@@ -9,6 +9,7 @@ pub fn run(
     model: Option<PathBuf>,
     no_model: bool,
     topics: Option<PathBuf>,
+    follow: bool,
 ) -> Result<(), String> {
     let logs = if logs.is_empty() {
         let here = PathBuf::from("trials");
@@ -24,10 +25,20 @@ pub fn run(
         topics: load_topics(topics)?,
         ..Default::default()
     };
-    let opened = expand(&logs)?
-        .iter()
-        .map(|p| TrialLog::open(p, &options).map_err(|e| e.to_string()))
-        .collect::<Result<Vec<_>, _>>()?;
+    let mut opened = Vec::new();
+    let mut followers = Vec::new();
+    if follow {
+        for (i, p) in logs.iter().enumerate() {
+            let (f, log) =
+                graspcaps::log::follow::Follower::open(p, &options).map_err(|e| e.to_string())?;
+            opened.push(log);
+            followers.push((i, f));
+        }
+    } else {
+        for p in expand(&logs)? {
+            opened.push(TrialLog::open(&p, &options).map_err(|e| e.to_string())?);
+        }
+    }
     if !std::io::IsTerminal::is_terminal(&std::io::stdout()) {
         return Err("review needs a terminal (stdout is not a TTY)".into());
     }
@@ -36,5 +47,5 @@ pub fn run(
     } else {
         Some(model.unwrap_or_else(default_model))
     };
-    graspcaps::review::run(opened, model)
+    graspcaps::review::run(opened, model, followers)
 }

@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use super::*;
 
+#[allow(clippy::too_many_arguments)]
 pub fn run(
     scenario: graspcaps::sim::scene::Scenario,
     attempts: u32,
@@ -12,6 +13,7 @@ pub fn run(
     catalog: Option<PathBuf>,
     model: Option<PathBuf>,
     json: bool,
+    chunk_size: u64,
 ) -> Result<(), String> {
     use graspcaps::sim::trial::{self, AnnealingPlanner, ModelPlanner, Planner};
     let spec = trial::TrialSpec {
@@ -19,6 +21,7 @@ pub fn run(
         attempts,
         seed,
         objects: objects(catalog.as_deref())?,
+        chunk_size,
     };
     let mut planner: Box<dyn Planner> = match model {
         Some(m) => Box::new(ModelPlanner {

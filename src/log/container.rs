@@ -210,6 +210,11 @@ impl McapFile {
         super::fingerprint(&self.map)
     }
 
+    /// The fingerprint the file had when it was `n` bytes long (`None` when it is shorter).
+    pub fn fingerprint_prefix(&self, n: u64) -> Option<String> {
+        (n <= self.len()).then(|| super::fingerprint(&self.map[..n as usize]))
+    }
+
     /// The Statistics record, when the file has one.
     pub fn statistics(&self) -> Option<&records::Statistics> {
         self.summary.as_ref().and_then(|s| s.stats.as_ref())
@@ -381,7 +386,13 @@ impl McapFile {
         visit: &mut Visitor<'_>,
         report: &mut ScanReport,
     ) -> Growing {
-        self.walk_linear(from.max(mcap::MAGIC.len() as u64), true, wants_data, visit, report)
+        self.walk_linear(
+            from.max(mcap::MAGIC.len() as u64),
+            true,
+            wants_data,
+            visit,
+            report,
+        )
     }
 
     fn walk_linear(

@@ -237,6 +237,17 @@ impl TrialLog {
     pub fn mode(&self) -> ReadMode {
         self.files[0].mode()
     }
+    /// The file's length, for a log of one file.
+    pub fn file_len(&self) -> Option<u64> {
+        (self.files.len() == 1).then(|| self.files[0].len())
+    }
+    /// The fingerprint of the log's first `n` bytes, for a log of one file at least `n` long:
+    /// what [`fingerprint`] was when the file was that long.
+    pub fn prefix_fingerprint(&self, n: u64) -> Option<String> {
+        (self.files.len() == 1)
+            .then(|| self.files[0].fingerprint_prefix(n))
+            .flatten()
+    }
     /// The MCAP files the log was read from, in order.
     pub fn files(&self) -> Vec<&Path> {
         self.files.iter().map(|f| f.path()).collect()

@@ -42,7 +42,7 @@ pub fn gather(
     let mut labels = Vec::new();
     let mut journal_warnings = Vec::new();
     for log in &opened {
-        let loaded = journal::load(log.path(), &log.fingerprint)?;
+        let loaded = journal::load_log(log)?;
         labels.push(loaded.labels);
         journal_warnings.push(loaded.warnings);
     }

@@ -197,11 +197,14 @@ impl App {
             for w in &log.warnings {
                 messages.push(format!("{}: {w}", log.path().display()));
             }
-            let (labels, writer, read_only) = match journal::load(log.path(), &log.fingerprint) {
+            let (labels, writer, read_only) = match journal::load_log(&log) {
                 Ok(loaded) => {
                     messages.extend(loaded.warnings);
                     match journal::Writer::open(log.path(), &log.fingerprint, &mut messages) {
-                        Ok(Opened::Writable(w)) => (loaded.labels, Some(w), None),
+                        Ok(Opened::Writable(mut w)) => {
+                            w.rekey(&log.fingerprint, log.file_len());
+                            (loaded.labels, Some(w), None)
+                        }
                         Ok(Opened::ReadOnly(h)) => (
                             loaded.labels,
                             None,
@@ -566,6 +569,35 @@ impl App {
     }
 
     /// A prediction from the worker.
+    /// Takes log `i` as it now is (a followed log that grew): its new attempts get rows, labels
+    /// go on being written to its journal under its new fingerprint. Returns the attempts that
+    /// have ended since, for the worker to replay.
+    pub fn replace_log(&mut self, i: usize, log: Arc<TrialLog>) -> Vec<usize> {
+        let old = &self.logs[i].log;
+        let ended: Vec<usize> = (0..log.attempts.len())
+            .filter(|&ai| {
+                !log.attempts[ai].in_progress && old.attempts.get(ai).is_none_or(|b| b.in_progress)
+            })
+            .collect();
+        if let Some(w) = &mut self.logs[i].writer {
+            w.rekey(&log.fingerprint, log.file_len());
+        }
+        self.logs[i].log = log;
+        self.rows = self
+            .logs
+            .iter()
+            .enumerate()
+            .flat_map(|(l, s)| {
+                (0..s.log.attempts.len()).map(move |a| RowRef { log: l, attempt: a })
+            })
+            .collect();
+        if self.depth.as_ref().is_some_and(|(r, _)| r.log == i) {
+            self.depth = None;
+        }
+        self.refilter();
+        ended
+    }
+
     pub fn predicted(&mut self, log: usize, attempt: usize, p: AttemptReplay) {
         self.predictions.insert((log, attempt), p);
         self.progress.done = self.predictions.len();

@@ -71,6 +71,11 @@ pub struct Entry {
     pub label: Label,
     /// Unix time in milliseconds.
     pub time_ms: u64,
+    /// The log file's length when labelled. A log that was appended to since (one followed
+    /// while it was recorded) keeps the label when its first `log_len` bytes still have the
+    /// fingerprint `log`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub log_len: Option<u64>,
 }
 
 /// Labels by attempt, replayed from a journal, with what was wrong with it.
@@ -101,6 +106,24 @@ fn suffixed(log: &Path, suffix: &str) -> PathBuf {
 /// Replays journal text. `fingerprint` selects the lines of this log; lines of another (the log
 /// was re-recorded under the same name) are counted in a warning and ignored.
 pub fn replay(text: &str, fingerprint: &str, path: &Path) -> Loaded {
+    replay_with(text, fingerprint, &|_| None, path)
+}
+
+/// [`replay`], also taking the lines of an earlier length of this log: `prefix(n)` is the
+/// fingerprint of the log's first `n` bytes (`None` where it has no such prefix).
+pub fn replay_with(
+    text: &str,
+    fingerprint: &str,
+    prefix: &dyn Fn(u64) -> Option<String>,
+    path: &Path,
+) -> Loaded {
+    let mut prefixes: BTreeMap<u64, Option<String>> = BTreeMap::new();
+    let mut ours = |e: &Entry| {
+        e.log == fingerprint
+            || e.log_len.is_some_and(|n| {
+                prefixes.entry(n).or_insert_with(|| prefix(n)).as_deref() == Some(e.log.as_str())
+            })
+    };
     let mut out = Loaded::default();
     let torn_tail = !text.is_empty() && !text.ends_with('\n');
     let lines: Vec<&str> = text.split('\n').collect();
@@ -111,7 +134,7 @@ pub fn replay(text: &str, fingerprint: &str, path: &Path) -> Loaded {
         }
         let last = i == lines.len() - 1;
         match serde_json::from_str::<Entry>(line) {
-            Ok(e) if e.log == fingerprint => {
+            Ok(e) if ours(&e) => {
                 out.labels.insert(e.attempt, e.label);
                 out.entries += 1;
             }
@@ -134,8 +157,20 @@ pub fn replay(text: &str, fingerprint: &str, path: &Path) -> Loaded {
     out
 }
 
+/// Reads an opened log's journal: the labels of this log, and of its earlier lengths when it
+/// was appended to since ([`Entry::log_len`]).
+pub fn load_log(log: &crate::log::TrialLog) -> Result<Loaded, String> {
+    read(log.path(), &|text, path| {
+        replay_with(text, &log.fingerprint, &|n| log.prefix_fingerprint(n), path)
+    })
+}
+
 /// Reads a log's journal (empty when there is none).
 pub fn load(log: &Path, fingerprint: &str) -> Result<Loaded, String> {
+    read(log, &|text, path| replay(text, fingerprint, path))
+}
+
+fn read(log: &Path, replay: &dyn Fn(&str, &Path) -> Loaded) -> Result<Loaded, String> {
     let path = journal_path(log);
     // Only a regular file is read: a device or a folder in the journal's place (a `/dev/zero`
     // link reads without end) is refused, so the log opens read-only.
@@ -146,7 +181,7 @@ pub fn load(log: &Path, fingerprint: &str) -> Result<Loaded, String> {
         _ => {}
     }
     match std::fs::read(&path) {
-        Ok(bytes) => Ok(replay(&String::from_utf8_lossy(&bytes), fingerprint, &path)),
+        Ok(bytes) => Ok(replay(&String::from_utf8_lossy(&bytes), &path)),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Loaded::default()),
         Err(e) => Err(format!("{}: cannot read: {e}", path.display())),
     }
@@ -195,6 +230,7 @@ pub struct Writer {
     path: PathBuf,
     lock: PathBuf,
     fingerprint: String,
+    log_len: Option<u64>,
 }
 
 /// How a journal was opened.
@@ -239,6 +275,7 @@ impl Writer {
                         path,
                         lock,
                         fingerprint: fingerprint.to_string(),
+                        log_len: None,
                     }));
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
@@ -269,6 +306,13 @@ impl Writer {
         Err(format!("{}: could not take the lock", lock.display()))
     }
 
+    /// Labels from now on belong to the log as it now is: its fingerprint, and its file's length
+    /// (a followed log grows; see [`Entry::log_len`]).
+    pub fn rekey(&mut self, fingerprint: &str, log_len: Option<u64>) {
+        self.fingerprint = fingerprint.to_string();
+        self.log_len = log_len;
+    }
+
     /// Appends one label and makes it durable (fsync) before returning.
     pub fn append(&mut self, attempt: u32, label: &Label) -> Result<(), String> {
         let entry = Entry {
@@ -276,6 +320,7 @@ impl Writer {
             attempt,
             label: label.clone(),
             time_ms: now_ms(),
+            log_len: self.log_len,
         };
         let mut line = serde_json::to_string(&entry).expect("json");
         line.push('\n');
@@ -360,7 +405,8 @@ mod tests {
                     log: "fp".into(),
                     attempt: 3,
                     label: label(Verdict::Skip),
-                    time_ms: 0
+                    time_ms: 0,
+                    log_len: None,
                 })
                 .unwrap()
             ),
@@ -375,6 +421,40 @@ mod tests {
         );
     }
 
+    /// A label made while the log was shorter (followed while recorded) is kept when the log's
+    /// first `log_len` bytes still have its fingerprint; a rewritten log's is not.
+    #[test]
+    fn labels_of_an_earlier_length_of_the_log_are_kept() {
+        let line = |fp: &str, n: u64| {
+            serde_json::to_string(&Entry {
+                log: fp.into(),
+                attempt: 2,
+                label: label(Verdict::Failure),
+                time_ms: 0,
+                log_len: Some(n),
+            })
+            .unwrap()
+        };
+        let prefix = |n: u64| (n == 100).then(|| "fp@100".to_string());
+        let text = format!("{}\n", line("fp@100", 100));
+        let kept = replay_with(&text, "fp-now", &prefix, Path::new("x"));
+        assert_eq!(kept.labels[&2].verdict, Some(Verdict::Failure));
+        let text = format!("{}\n", line("other", 100));
+        let dropped = replay_with(&text, "fp-now", &prefix, Path::new("x"));
+        assert!(dropped.labels.is_empty());
+        assert!(dropped.warnings[0].contains("another recording"));
+        // Without a length, only the exact fingerprint counts (the plain replay).
+        assert!(
+            replay(
+                &format!("{}\n", line("fp@100", 100)),
+                "fp-now",
+                Path::new("x")
+            )
+            .labels
+            .is_empty()
+        );
+    }
+
     #[test]
     fn entries_of_another_recording_are_ignored() {
         let e = |fp: &str| {
@@ -383,6 +463,7 @@ mod tests {
                 attempt: 1,
                 label: label(Verdict::Success),
                 time_ms: 0,
+                log_len: None,
             })
             .unwrap()
         };

@@ -12,31 +12,71 @@ pub mod stats;
 pub mod ui;
 pub mod worker;
 
-use std::{path::PathBuf, sync::Arc, time::Duration};
+use std::{
+    path::PathBuf,
+    sync::Arc,
+    time::{Duration, Instant},
+};
 
 use ratatui::crossterm::{
     event::{self, DisableMouseCapture, EnableMouseCapture},
     execute,
 };
 
-use crate::log::TrialLog;
+use crate::log::{TrialLog, follow::Follower};
 
-/// Runs the UI until the operator quits. `model: None` runs without inference.
-pub fn run(logs: Vec<TrialLog>, model: Option<PathBuf>) -> Result<(), String> {
+/// How often a followed log is looked at.
+const FOLLOW_EVERY: Duration = Duration::from_millis(250);
+
+/// Runs the UI until the operator quits. `model: None` runs without inference. `followers`
+/// holds, for each log followed while it is recorded, its index and its [`Follower`].
+pub fn run(
+    logs: Vec<TrialLog>,
+    model: Option<PathBuf>,
+    mut followers: Vec<(usize, Follower)>,
+) -> Result<(), String> {
     let logs: Vec<Arc<TrialLog>> = logs.into_iter().map(Arc::new).collect();
     let mut app = app::App::shared(logs.clone());
-    // No worker (and no model in memory) when there is nothing to replay.
+    let finished = |app: &app::App| {
+        app.rows
+            .iter()
+            .filter(|r| !app.attempt(**r).in_progress)
+            .count()
+    };
+    // No worker (and no model in memory) when there is nothing to replay, nor will be.
     let worker = model
-        .filter(|_| !app.rows.is_empty())
+        .filter(|_| !app.rows.is_empty() || !followers.is_empty())
         .map(|m| worker::spawn(logs, m));
     if worker.is_some() {
-        app.progress.total = app.rows.len();
+        app.progress.total = finished(&app);
     }
+    let mut looked = Instant::now();
     let mut terminal = ratatui::init();
     let _ = execute!(std::io::stdout(), EnableMouseCapture);
     let result = (|| -> Result<(), String> {
         let mut geometry = ui::ListGeometry::default();
         while !app.quit {
+            if !followers.is_empty() && looked.elapsed() >= FOLLOW_EVERY {
+                looked = Instant::now();
+                followers.retain_mut(|(i, f)| match f.poll() {
+                    Ok(Some(log)) => {
+                        let log = Arc::new(log);
+                        let ended = app.replace_log(*i, log.clone());
+                        if let Some(w) = &worker {
+                            w.submit(*i, log, ended);
+                        }
+                        !f.finished
+                    }
+                    Ok(None) => !f.finished,
+                    Err(e) => {
+                        app.messages.push(e.to_string());
+                        false
+                    }
+                });
+                if worker.is_some() {
+                    app.progress.total = finished(&app);
+                }
+            }
             if let Some(w) = &worker {
                 w.drain(&mut app);
             }
@@ -46,7 +86,13 @@ pub fn run(logs: Vec<TrialLog>, model: Option<PathBuf>) -> Result<(), String> {
             terminal
                 .draw(|f| geometry = ui::draw(f, &app))
                 .map_err(|e| e.to_string())?;
-            if event::poll(Duration::from_millis(100)).map_err(|e| e.to_string())? {
+            // Idle, wait for a key (or the next look at a followed log).
+            let wait = if followers.is_empty() {
+                Duration::from_millis(100)
+            } else {
+                FOLLOW_EVERY.saturating_sub(looked.elapsed())
+            };
+            if event::poll(wait).map_err(|e| e.to_string())? {
                 let ev = event::read().map_err(|e| e.to_string())?;
                 if let Some(a) = keys::action(&app, &ev, geometry.top, geometry.offset) {
                     app.apply(a);

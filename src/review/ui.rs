@@ -212,7 +212,12 @@ fn draw_list(f: &mut Frame, app: &App, area: Rect) -> ListGeometry {
                 Cell::from(app.true_class(r).unwrap_or_else(|| "-".into())),
                 Cell::from(predicted),
                 Cell::from(quality),
-                Cell::from(a.outcome.map_or("-".into(), |o| o.to_string())),
+                // "in progress" in the attempt view; the column is 8 wide.
+                Cell::from(if a.in_progress {
+                    "ongoing".to_string()
+                } else {
+                    a.outcome.map_or("-".into(), |o| o.to_string())
+                }),
                 Cell::from(verdict_text(app, r)),
                 Cell::from(if app.label(r).note.is_some() { "*" } else { "" }),
             ])
@@ -473,7 +478,11 @@ fn draw_attempt(f: &mut Frame, app: &App, area: Rect) {
         )),
         Line::from(format!(
             "recorded {}   label {}   suggested {}",
-            a.outcome.map_or("-".into(), |o| o.to_string()),
+            if a.in_progress {
+                "in progress (still being recorded)".to_string()
+            } else {
+                a.outcome.map_or("-".into(), |o| o.to_string())
+            },
             label.verdict.map_or("-", |v| v.name()),
             app.suggestion(r).map_or("-", |v| v.name())
         )),

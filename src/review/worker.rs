@@ -6,7 +6,7 @@ use std::{
     path::PathBuf,
     sync::{
         Arc,
-        mpsc::{self, Receiver},
+        mpsc::{self, Receiver, Sender},
     },
     thread,
 };
@@ -31,11 +31,20 @@ pub enum Message {
 
 pub struct Worker {
     rx: Receiver<Message>,
+    jobs: Sender<Job>,
 }
 
-/// Starts the worker; it reports every attempt of `logs`, in order.
+/// Attempts of one log to replay (indices into its attempts).
+struct Job {
+    log_index: usize,
+    log: Arc<TrialLog>,
+    attempts: Vec<usize>,
+}
+
+/// Starts the worker on every finished attempt of `logs`; [`Worker::submit`] adds more.
 pub fn spawn(logs: Vec<Arc<TrialLog>>, model: PathBuf) -> Worker {
     let (tx, rx) = mpsc::channel();
+    let (jobs, queue) = mpsc::channel::<Job>();
     thread::spawn(move || {
         let model = match Model::load(&model) {
             Ok(m) => m,
@@ -51,44 +60,64 @@ pub fn spawn(logs: Vec<Arc<TrialLog>>, model: PathBuf) -> Worker {
             model.meta.preset
         )));
         let settings = Settings::default();
-        for (li, log) in logs.iter().enumerate() {
-            if let Some(r) = replay::cached(log, &model, &settings, 1) {
+        // Ends when the UI drops its sender (it quit).
+        for job in queue {
+            let (li, log) = (job.log_index, &job.log);
+            let whole = job.attempts.len() == log.attempts.len()
+                && log.attempts.iter().all(|a| !a.in_progress);
+            if whole && let Some(r) = replay::cached(log, &model, &settings, 1) {
                 for (ai, a) in r.attempts.into_iter().enumerate() {
-                    if tx
-                        .send(Message::Done {
-                            log: li,
-                            attempt: ai,
-                            replay: Box::new(a),
-                        })
-                        .is_err()
-                    {
+                    let done = Message::Done {
+                        log: li,
+                        attempt: ai,
+                        replay: Box::new(a),
+                    };
+                    if tx.send(done).is_err() {
                         return;
                     }
                 }
                 continue;
             }
             let mut done = Vec::new();
-            for (ai, a) in log.attempts.iter().enumerate() {
-                let r = replay::attempt(log, a, &model, &settings, 1);
+            for &ai in &job.attempts {
+                let r = replay::attempt(log, &log.attempts[ai], &model, &settings, 1);
                 done.push(r.clone());
-                if tx
-                    .send(Message::Done {
-                        log: li,
-                        attempt: ai,
-                        replay: Box::new(r),
-                    })
-                    .is_err()
-                {
+                let msg = Message::Done {
+                    log: li,
+                    attempt: ai,
+                    replay: Box::new(r),
+                };
+                if tx.send(msg).is_err() {
                     return;
                 }
             }
-            replay::store(log, &model, &settings, 1, done);
+            if whole {
+                replay::store(log, &model, &settings, 1, done);
+            }
         }
     });
-    Worker { rx }
+    let worker = Worker { rx, jobs };
+    for (li, log) in logs.into_iter().enumerate() {
+        let finished: Vec<usize> = (0..log.attempts.len())
+            .filter(|&ai| !log.attempts[ai].in_progress)
+            .collect();
+        worker.submit(li, log, finished);
+    }
+    worker
 }
 
 impl Worker {
+    /// Queues attempts of log `log_index` (as `log` now is) for replay.
+    pub fn submit(&self, log_index: usize, log: Arc<TrialLog>, attempts: Vec<usize>) {
+        if !attempts.is_empty() {
+            let _ = self.jobs.send(Job {
+                log_index,
+                log,
+                attempts,
+            });
+        }
+    }
+
     /// Applies every result that has arrived.
     pub fn drain(&self, app: &mut App) {
         while let Ok(m) = self.rx.try_recv() {

@@ -264,6 +264,8 @@ pub struct TrialSpec {
     pub attempts: u32,
     pub seed: u64,
     pub objects: Vec<Arc<ObjectModel>>,
+    /// Bytes per MCAP chunk of the log (rosbag2 writes 1 MiB chunks; the default is 4 MiB).
+    pub chunk_size: u64,
 }
 
 /// One recorded attempt, for the summary the command prints.
@@ -344,8 +346,11 @@ pub fn run<W: Write + Seek>(
 ) -> Result<(W, Vec<AttemptResult>), String> {
     let topics = TopicMap::default();
     let mcap_err = |e: mcap::McapError| format!("writing the log: {e}");
-    let mut out =
-        TrialWriter::new(w, &topics, WriterOptions::default(), false).map_err(mcap_err)?;
+    let options = WriterOptions {
+        chunk_size: spec.chunk_size,
+        ..Default::default()
+    };
+    let mut out = TrialWriter::new(w, &topics, options, false).map_err(mcap_err)?;
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
     let cam = Camera::rig();
     let gripper = Gripper::default();
