@@ -13,11 +13,20 @@ use cli::finish;
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
+/// `--version`: the crate's version and the embedded default model's SHA-256.
+const VERSION: &str = concat!(
+    env!("CARGO_PKG_VERSION"),
+    " (default model graspcaps.onnx, embedded, sha256 ",
+    env!("GRASPCAPS_MODEL_SHA256"),
+    ")"
+);
+
 #[derive(Parser)]
 #[command(
     name = "graspcaps",
-    version,
-    about = "Replay, review and report robot grasping trials recorded as ROS 2 MCAP logs"
+    version = VERSION,
+    about = "Replay, review and report robot grasping trials recorded as ROS 2 MCAP logs",
+    help_expected = true
 )]
 struct Cli {
     #[command(subcommand)]
@@ -47,6 +56,8 @@ enum Command {
     /// Review attempts in a terminal UI: step through them, label outcomes and true classes,
     /// watch per-class statistics. Without arguments: the sample logs in trials/.
     Review {
+        /// Trial logs: MCAP files, rosbag2 bag folders, or folders of them (default: the sample
+        /// trials in trials/).
         logs: Vec<PathBuf>,
         /// The ONNX model for predictions (default: the bundled models/graspcaps.onnx).
         #[arg(long)]
@@ -66,10 +77,12 @@ enum Command {
     /// Replay each attempt's depth frame through perception and the network: predicted class with
     /// votes, the chosen grasp and the time taken. Results are cached next to the log.
     Replay {
+        /// The trial log: an MCAP file or a rosbag2 bag folder.
         log: PathBuf,
         /// The ONNX model (default: the bundled models/graspcaps.onnx).
         #[arg(long)]
         model: Option<PathBuf>,
+        /// Print one JSON object (every attempt) instead of text.
         #[arg(long)]
         json: bool,
         /// Permutations of 1024 points per attempt (majority vote).
@@ -78,7 +91,9 @@ enum Command {
         /// Recompute even when a matching cache exists.
         #[arg(long)]
         no_cache: bool,
-        #[arg(long)]
+        /// Topic map (TOML) for logs whose topics, gripper joints or frames differ from the
+        /// contract's (docs/trial-log.md; ready maps in topics/).
+        #[arg(long, value_name = "FILE.toml")]
         topics: Option<PathBuf>,
         /// Also write the replay as a Rerun recording (.rrd) to open in the Rerun viewer
         /// (needs the `rerun` cargo feature).
@@ -118,15 +133,20 @@ enum Command {
         /// Permutations of 1024 points per attempt (majority vote).
         #[arg(long, default_value_t = 8)]
         permutations: usize,
-        #[arg(long)]
+        /// Topic map (TOML) for logs whose topics, gripper joints or frames differ from the
+        /// contract's (docs/trial-log.md; ready maps in topics/).
+        #[arg(long, value_name = "FILE.toml")]
         topics: Option<PathBuf>,
     },
     /// Run a simulated trial and record it as a trial log.
     Simulate {
+        /// One object on the table at a time, or piles of five.
         #[arg(long, value_enum)]
         scenario: graspcaps::sim::scene::Scenario,
+        /// Grasp attempts to record.
         #[arg(long, default_value_t = 8)]
         attempts: u32,
+        /// Seed of the scenes, the camera noise and the planner (the same seed, the same log).
         #[arg(long, default_value_t = 1)]
         seed: u64,
         /// Output trial log (MCAP).
@@ -169,6 +189,15 @@ enum Command {
     /// Generate the grasp dataset the model is trained on: views of the catalog's objects with
     /// per-point grasp labels from the execution test (docs/dataset.md).
     Dataset(cli::dataset::DatasetArgs),
+    /// Print a shell completion script, e.g. `graspcaps completions bash >
+    /// ~/.local/share/bash-completion/completions/graspcaps`.
+    Completions {
+        /// The shell.
+        #[arg(value_enum)]
+        shell: clap_complete::Shell,
+    },
+    /// Print the manual page (roff), e.g. `graspcaps man > ~/.local/share/man/man1/graspcaps.1`.
+    Man,
 }
 
 fn main() -> ExitCode {
@@ -241,5 +270,44 @@ fn main() -> ExitCode {
             fast,
             linear,
         } => cli::info::run(logs, topics, json, fast, linear),
+        Command::Completions { shell } => {
+            let mut cmd = <Cli as clap::CommandFactory>::command();
+            clap_complete::generate(shell, &mut cmd, "graspcaps", &mut std::io::stdout());
+            ExitCode::SUCCESS
+        }
+        Command::Man => {
+            let cmd = <Cli as clap::CommandFactory>::command();
+            finish(
+                clap_mangen::Man::new(cmd)
+                    .render(&mut std::io::stdout())
+                    .map_err(|e| format!("writing the manual page: {e}")),
+            )
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    /// The command tree is well formed, and every argument of every command has help text.
+    #[test]
+    fn every_argument_has_help() {
+        fn missing(cmd: &clap::Command, path: &str, out: &mut Vec<String>) {
+            for a in cmd.get_arguments() {
+                if a.get_help().is_none() && !matches!(a.get_id().as_str(), "help" | "version") {
+                    out.push(format!("{path} {}", a.get_id()));
+                }
+            }
+            for sub in cmd.get_subcommands() {
+                if sub.get_about().is_none() {
+                    out.push(format!("{path} {} (no about)", sub.get_name()));
+                }
+                missing(sub, &format!("{path} {}", sub.get_name()), out);
+            }
+        }
+        let cmd = <super::Cli as clap::CommandFactory>::command();
+        cmd.clone().debug_assert();
+        let mut out = Vec::new();
+        missing(&cmd, "graspcaps", &mut out);
+        assert!(out.is_empty(), "arguments without help: {out:?}");
     }
 }

@@ -10,6 +10,7 @@ pub struct DatasetArgs {
     /// Output file (safetensors).
     #[arg(long)]
     out: PathBuf,
+    /// Seed of the views, the candidates and their perturbations (the same seed, the same file).
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Samples per class (the paper's size is 572, 4,576 in all).

@@ -13,10 +13,7 @@ pub fn run(
     json: bool,
 ) -> Result<(), String> {
     let paths = if models.is_empty() {
-        vec![
-            default_model(),
-            default_model().with_file_name("baseline.onnx"),
-        ]
+        vec![default_model(), baseline_model()]
     } else {
         models
     };

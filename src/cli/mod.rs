@@ -41,13 +41,56 @@ pub fn views_bar(n: usize) -> indicatif::ProgressBar {
     )
 }
 
-/// The bundled model: `models/graspcaps.onnx` under the working directory, else in the source tree.
+/// The default model, embedded in the binary so that an installed `graspcaps` works from any
+/// folder; its SHA-256 is in `--version`.
+static EMBEDDED_MODEL: &[u8] = include_bytes!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/models/graspcaps.onnx"
+));
+pub const MODEL_SHA256: &str = env!("GRASPCAPS_MODEL_SHA256");
+
+/// The default model: `models/graspcaps.onnx` under the working folder when there is one (a
+/// checkout), else the embedded copy, written once to the cache folder
+/// (`$XDG_CACHE_HOME/graspcaps` or `~/.cache/graspcaps`, else the temporary folder) under its
+/// SHA-256, so replay caches keyed by the model's path stay valid.
 pub fn default_model() -> PathBuf {
     let here = PathBuf::from("models/graspcaps.onnx");
-    if here.exists() {
+    if here.is_file() {
+        return here;
+    }
+    let name = format!("graspcaps-{}.onnx", &MODEL_SHA256[..16]);
+    let dirs = [
+        std::env::var_os("XDG_CACHE_HOME").map(PathBuf::from),
+        std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")),
+        Some(std::env::temp_dir()),
+    ];
+    for dir in dirs.into_iter().flatten() {
+        let dir = dir.join("graspcaps");
+        let path = dir.join(&name);
+        if std::fs::metadata(&path).is_ok_and(|m| m.len() == EMBEDDED_MODEL.len() as u64) {
+            return path;
+        }
+        // Written under a temporary name and renamed: never half a model.
+        let tmp = dir.join(format!("{name}.{}.tmp", std::process::id()));
+        let written = std::fs::create_dir_all(&dir)
+            .and_then(|_| std::fs::write(&tmp, EMBEDDED_MODEL))
+            .and_then(|_| std::fs::rename(&tmp, &path));
+        if written.is_ok() {
+            return path;
+        }
+        let _ = std::fs::remove_file(&tmp);
+    }
+    // Nowhere to write: the error loading this path names it.
+    here
+}
+
+/// The paper's ablated baseline beside the default model in a checkout (not embedded).
+pub fn baseline_model() -> PathBuf {
+    let here = PathBuf::from("models/baseline.onnx");
+    if here.is_file() {
         here
     } else {
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/graspcaps.onnx")
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/baseline.onnx")
     }
 }
 
