@@ -10,7 +10,7 @@
 use std::path::Path;
 
 /// The targets, by the names `fuzz/run` and `tests/data/hostile/` use.
-pub const TARGETS: [&str; 9] = [
+pub const TARGETS: [&str; 10] = [
     "container",
     "cdr",
     "depth",
@@ -20,6 +20,7 @@ pub const TARGETS: [&str; 9] = [
     "catalog",
     "mesh",
     "cache",
+    "index",
 ];
 
 /// Runs target `name` on `data`, with `scratch` an existing folder for its files.
@@ -34,6 +35,7 @@ pub fn run(name: &str, data: &[u8], scratch: &Path) {
         "catalog" => catalog(data, scratch),
         "mesh" => mesh(data, scratch),
         "cache" => cache(data),
+        "index" => index(data, scratch),
         other => panic!("no fuzz target {other:?}"),
     }
 }
@@ -158,6 +160,33 @@ pub fn mesh(data: &[u8], scratch: &Path) {
 }
 
 /// The replay cache file next to a log.
+/// The attempt index beside a small log: read (parsed whatever its key), and the log opened
+/// through it.
+pub fn index(data: &[u8], scratch: &Path) {
+    use crate::log::{
+        ReadOptions, TrialLog,
+        synthetic::{self, Spec},
+        writer::WriterOptions,
+    };
+    let log = scratch.join("indexed.mcap");
+    if !log.exists() {
+        let _ = std::fs::write(&log, synthetic::to_vec(&Spec::small(WriterOptions::default())));
+    }
+    let place = &crate::log::index::places(&log)[0];
+    if std::fs::write(place, data).is_err() {
+        return;
+    }
+    let options = ReadOptions {
+        index: true,
+        ..Default::default()
+    };
+    if let Ok(l) = TrialLog::open(&log, &options) {
+        for a in &l.attempts {
+            let _ = l.depth_image(a);
+        }
+    }
+}
+
 pub fn cache(data: &[u8]) {
     if let Ok(text) = std::str::from_utf8(data) {
         let _ = crate::replay::parse_cache(text);

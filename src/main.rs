@@ -52,6 +52,10 @@ enum Command {
         /// Ignore the summary section and scan the file linearly.
         #[arg(long)]
         linear: bool,
+        /// Read the logs afresh instead of from the attempt index kept next to them (which is
+        /// then rewritten).
+        #[arg(long)]
+        no_cache: bool,
     },
     /// Review attempts in a terminal UI: step through them, label outcomes and true classes,
     /// watch per-class statistics. Without arguments: the sample logs in trials/.
@@ -88,7 +92,7 @@ enum Command {
         /// Permutations of 1024 points per attempt (majority vote).
         #[arg(long, default_value_t = 8)]
         permutations: usize,
-        /// Recompute even when a matching cache exists.
+        /// Recompute even when a matching replay cache (and attempt index) exists.
         #[arg(long)]
         no_cache: bool,
         /// Topic map (TOML) for logs whose topics, gripper joints or frames differ from the
@@ -269,7 +273,8 @@ fn main() -> ExitCode {
             json,
             fast,
             linear,
-        } => cli::info::run(logs, topics, json, fast, linear),
+            no_cache,
+        } => cli::info::run(logs, topics, json, fast, linear, no_cache),
         Command::Completions { shell } => {
             let mut cmd = <Cli as clap::CommandFactory>::command();
             clap_complete::generate(shell, &mut cmd, "graspcaps", &mut std::io::stdout());

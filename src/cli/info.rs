@@ -10,6 +10,7 @@ pub fn run(
     json: bool,
     fast: bool,
     linear: bool,
+    no_cache: bool,
 ) -> ExitCode {
     let topics = match topics.map(|p| TopicMap::load(&p)).transpose() {
         Ok(t) => t.unwrap_or_default(),
@@ -29,6 +30,7 @@ pub fn run(
         topics,
         validate_all: !fast,
         force_linear: linear,
+        index: !no_cache,
         ..Default::default()
     };
     let mut failed = false;

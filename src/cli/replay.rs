@@ -39,6 +39,7 @@ pub fn run(
     use graspcaps::{grasp::Settings, model::Model, replay};
     let options = ReadOptions {
         topics: load_topics(topics)?,
+        index: !no_cache,
         ..Default::default()
     };
     let log = TrialLog::open(&log, &options).map_err(|e| e.to_string())?;

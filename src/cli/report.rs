@@ -17,6 +17,7 @@ pub fn run(
     use graspcaps::{grasp::Settings, report};
     let options = ReadOptions {
         topics: load_topics(topics)?,
+        index: true,
         ..Default::default()
     };
     let models = match (no_model, models.is_empty()) {

@@ -23,6 +23,7 @@ pub fn run(
     };
     let options = ReadOptions {
         topics: load_topics(topics)?,
+        index: true,
         ..Default::default()
     };
     let mut opened = Vec::new();

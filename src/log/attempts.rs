@@ -7,7 +7,7 @@ use serde::Serialize;
 use super::events::{Event, ExecutedGrasp, ObjectTruth, Outcome};
 
 /// How an attempt's boundaries were found.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SegmentedBy {
     /// `attempt_start` / `attempt_end` events.

@@ -70,7 +70,7 @@ impl std::fmt::Display for ReadMode {
 }
 
 /// A channel as the log declares it, with the number of messages actually found on it.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ChannelInfo {
     #[serde(skip)]
     pub id: u16,
@@ -84,7 +84,7 @@ pub struct ChannelInfo {
 }
 
 /// Where a message's bytes are, so it can be fetched again without rescanning.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Locator {
     /// A message record outside any chunk, at this file offset.
     Record { offset: u64 },
@@ -95,7 +95,7 @@ pub enum Locator {
 }
 
 /// A message's identity and timing, without its payload.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct MessageMeta {
     /// Which file of a log made of several (a rosbag2 bag's splits); 0 for a single file.
     pub file: u16,

@@ -12,6 +12,7 @@ pub mod container;
 pub mod depth;
 pub mod events;
 pub mod follow;
+pub mod index;
 pub mod ros;
 pub mod ros1;
 pub mod synthetic;
@@ -58,6 +59,8 @@ pub struct ReadOptions {
     pub validate_all: bool,
     /// Ignore the summary and walk the file linearly.
     pub force_linear: bool,
+    /// Use and keep the attempt index between runs ([`index`]).
+    pub index: bool,
 }
 
 /// A depth frame in metres, row-major; NaN where the sensor gave no reading.
@@ -140,7 +143,7 @@ impl DepthImage {
 }
 
 /// Pinhole intrinsics of the depth camera.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct Intrinsics {
     pub width: u32,
     pub height: u32,
@@ -153,8 +156,8 @@ pub struct Intrinsics {
     pub frame_id: String,
 }
 
-/// A grasp attempt resolved from a log.
-#[derive(Debug, Clone, Serialize)]
+/// A grasp attempt resolved from a log (serialised whole in the attempt index, [`index`]).
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
 pub struct Attempt {
     pub attempt: u32,
     pub scenario: Option<String>,
@@ -166,25 +169,47 @@ pub struct Attempt {
     pub end_ns: u64,
     pub grasp_ns: Option<u64>,
     pub depth_time_ns: Option<u64>,
-    #[serde(skip)]
     pub depth: Option<MessageMeta>,
     pub intrinsics: Option<Intrinsics>,
     /// Camera optical frame in the base frame at the depth frame's time.
-    #[serde(skip)]
+    #[serde(with = "pose")]
     pub camera_pose: Option<Isometry3<f64>>,
     /// Tool frame in the base frame at the grasp time.
-    #[serde(skip)]
+    #[serde(with = "pose")]
     pub tool_pose: Option<Isometry3<f64>>,
     pub executed_grasp: Option<ExecutedGrasp>,
     /// Gripper opening (metres) over the attempt.
-    #[serde(skip)]
     pub gripper_trace: Vec<(u64, f64)>,
     /// Joint names and positions at the grasp time, when joint states were recorded.
-    #[serde(skip)]
     pub joints_at_grasp: Vec<(String, f64)>,
     pub segmented_by: SegmentedBy,
     /// Still being recorded: a followed log's last attempt that has not ended yet.
     pub in_progress: bool,
+}
+
+/// Poses in the attempt index as `[x, y, z, qx, qy, qz, qw]` (nalgebra is built without serde).
+mod pose {
+    use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(p: &Option<Isometry3<f64>>, s: S) -> Result<S::Ok, S::Error> {
+        p.map(|p| {
+            let (t, q) = (p.translation.vector, p.rotation.into_inner());
+            [t.x, t.y, t.z, q.i, q.j, q.k, q.w]
+        })
+        .serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(
+        d: D,
+    ) -> Result<Option<Isometry3<f64>>, D::Error> {
+        Ok(Option::<[f64; 7]>::deserialize(d)?.map(|v| {
+            Isometry3::from_parts(
+                Translation3::new(v[0], v[1], v[2]),
+                UnitQuaternion::new_unchecked(Quaternion::new(v[6], v[3], v[4], v[5])),
+            )
+        }))
+    }
 }
 
 /// Per-channel validation failures.
@@ -276,6 +301,22 @@ impl TrialLog {
             }
             files.push(file);
         }
+        let fingerprint = log_fingerprint(&files);
+        let key = options
+            .index
+            .then(|| index::key(&paths, &fingerprint, options))
+            .flatten();
+        let total: u64 = files.iter().map(|f| f.len()).sum();
+        let mut index_warnings = Vec::new();
+        if let Some(k) = &key {
+            let (cached, w) = index::load(path, k, total);
+            if let Some(c) = cached {
+                let mut log = TrialLog::from_cached(path, files, c, fingerprint, options);
+                log.warnings.extend(w);
+                return Ok(log);
+            }
+            index_warnings = w;
+        }
         let mut scan = Scan::new(options);
         for (i, file) in files.iter().enumerate() {
             let report = scan.scan_file(i as u16, file, options)?;
@@ -291,7 +332,50 @@ impl TrialLog {
             }
             scan.file_channels.push(report.channels);
         }
-        Ok(scan.build(path, files, warnings, options, false))
+        let mut log = scan.build(path, files, warnings, options, false);
+        if let Some(k) = key
+            && let Err(w) = index::store(path, &k, &log.to_cached(), total)
+        {
+            index_warnings.push(w);
+        }
+        log.warnings.extend(index_warnings);
+        Ok(log)
+    }
+
+    fn from_cached(
+        path: &Path,
+        files: Vec<container::McapFile>,
+        c: index::Cached,
+        fingerprint: String,
+        options: &ReadOptions,
+    ) -> TrialLog {
+        TrialLog {
+            path: path.to_path_buf(),
+            files,
+            file_channels: c.file_channels,
+            channels: c.channels,
+            attempts: c.attempts,
+            warnings: c.warnings,
+            start_ns: c.start_ns,
+            end_ns: c.end_ns,
+            segmented_by: c.segmented_by,
+            topics: options.topics.clone(),
+            depth_topic: c.depth_topic,
+            fingerprint,
+        }
+    }
+
+    fn to_cached(&self) -> index::Cached {
+        index::Cached {
+            file_channels: self.file_channels.clone(),
+            channels: self.channels.clone(),
+            attempts: self.attempts.clone(),
+            warnings: self.warnings.clone(),
+            start_ns: self.start_ns,
+            end_ns: self.end_ns,
+            segmented_by: self.segmented_by,
+            depth_topic: self.depth_topic.clone(),
+        }
     }
 
     /// Decodes an attempt's depth frame.
@@ -620,12 +704,7 @@ impl Scan {
                 a
             })
             .collect();
-        let fingerprint = if files.len() == 1 {
-            files[0].fingerprint()
-        } else {
-            let all: Vec<String> = files.iter().map(|f| f.fingerprint()).collect();
-            fingerprint(all.join("\n").as_bytes())
-        };
+        let fingerprint = log_fingerprint(&files);
         TrialLog {
             fingerprint,
             path: path.to_path_buf(),
@@ -640,6 +719,16 @@ impl Scan {
             topics: options.topics.clone(),
             depth_topic,
         }
+    }
+}
+
+/// A log's fingerprint: its file's, or for a bag, one made from its files'.
+fn log_fingerprint(files: &[container::McapFile]) -> String {
+    if files.len() == 1 {
+        files[0].fingerprint()
+    } else {
+        let all: Vec<String> = files.iter().map(|f| f.fingerprint()).collect();
+        fingerprint(all.join("\n").as_bytes())
     }
 }
 

@@ -1,0 +1,192 @@
+//! The attempt index kept between runs: what opening a log found (its channels, attempts and
+//! warnings), stored next to the log as `LOG.graspcaps-index.json`, or in the cache folder
+//! (`$XDG_CACHE_HOME/graspcaps/index/` or `~/.cache/graspcaps/index/`) when the log's folder
+//! cannot be written. It is used only while the log's files have the size, modification time and
+//! fingerprint it was made from, and was made with the same reading options; otherwise the log is
+//! read afresh and the index rewritten. An index that does not parse is reported and rebuilt,
+//! never trusted; one that cannot be written anywhere is only a warning.
+
+use std::{
+    collections::BTreeMap,
+    path::{Path, PathBuf},
+};
+
+use serde::{Deserialize, Serialize};
+
+use super::{Attempt, ChannelInfo, ReadOptions, SegmentedBy};
+
+/// Bumped whenever what the index holds, or how a log is read, changes.
+const VERSION: u32 = 1;
+/// Entries per index file (one per set of reading options: `info` validates, `replay` not).
+const MAX_ENTRIES: usize = 4;
+
+/// A log as opening it found it, without its mapped files.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Cached {
+    pub file_channels: Vec<BTreeMap<u16, ChannelInfo>>,
+    pub channels: Vec<ChannelInfo>,
+    pub attempts: Vec<Attempt>,
+    pub warnings: Vec<String>,
+    pub start_ns: Option<u64>,
+    pub end_ns: Option<u64>,
+    pub segmented_by: Option<SegmentedBy>,
+    pub depth_topic: Option<String>,
+}
+
+/// What an index entry was made from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Key {
+    /// Per file: length and modification time (ns since the epoch).
+    pub files: Vec<(u64, i128)>,
+    pub fingerprint: String,
+    pub options: String,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+struct Entry {
+    key: Key,
+    log: Cached,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+struct IndexFile {
+    version: u32,
+    entries: Vec<Entry>,
+}
+
+/// The key of `paths` as they are now, with the log's fingerprint, for `options`.
+pub fn key(paths: &[PathBuf], fingerprint: &str, options: &ReadOptions) -> Option<Key> {
+    let mut files = Vec::new();
+    for p in paths {
+        let m = std::fs::metadata(p).ok()?;
+        let mtime = m
+            .modified()
+            .ok()?
+            .duration_since(std::time::UNIX_EPOCH)
+            .ok()?
+            .as_nanos() as i128;
+        files.push((m.len(), mtime));
+    }
+    Some(Key {
+        files,
+        fingerprint: fingerprint.to_string(),
+        options: format!(
+            "{} v{VERSION} {:?} validate_all={} linear={} {:?}",
+            env!("CARGO_PKG_VERSION"),
+            options.topics,
+            options.validate_all,
+            options.force_linear,
+            options.limits
+        ),
+    })
+}
+
+/// Where the index of the log at `path` is kept: beside it, then in the cache folder.
+pub fn places(path: &Path) -> Vec<PathBuf> {
+    let mut name = path
+        .file_name()
+        .map(|n| n.to_os_string())
+        .unwrap_or_default();
+    name.push(".graspcaps-index.json");
+    let mut out = vec![path.with_file_name(name)];
+    let cache = std::env::var_os("XDG_CACHE_HOME")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")));
+    if let Some(c) = cache {
+        use sha2::Digest;
+        let abs = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+        let h = sha2::Sha256::digest(abs.to_string_lossy().as_bytes());
+        let hex = format!("{h:x}");
+        out.push(
+            c.join("graspcaps")
+                .join("index")
+                .join(format!("{}.json", &hex[..16])),
+        );
+    }
+    out
+}
+
+/// The index of `path` at `place`: entries, or a warning when it is there but broken. An index
+/// far larger than its log is not read.
+fn read(place: &Path, limit: u64) -> Result<Option<IndexFile>, String> {
+    let Ok(meta) = std::fs::metadata(place) else {
+        return Ok(None);
+    };
+    if !meta.is_file() || meta.len() > limit {
+        return Err(format!(
+            "{}: not a regular file of a plausible size; ignored, the log is read afresh",
+            place.display()
+        ));
+    }
+    let text = std::fs::read(place).map_err(|e| format!("{}: {e}", place.display()))?;
+    match serde_json::from_slice::<IndexFile>(&text) {
+        Ok(f) if f.version == VERSION => Ok(Some(f)),
+        Ok(_) => Ok(None),
+        Err(e) => Err(format!(
+            "{}: corrupt attempt index ({e}); rebuilt from the log",
+            place.display()
+        )),
+    }
+}
+
+/// The cached log for `key`, with warnings about indexes that were stale or broken.
+pub fn load(path: &Path, key: &Key, log_bytes: u64) -> (Option<Cached>, Vec<String>) {
+    let mut warnings = Vec::new();
+    // An index holds a few hundred bytes per attempt; 64 MiB plus the log's size is generous.
+    let limit = log_bytes + (64 << 20);
+    for place in places(path) {
+        match read(&place, limit) {
+            Ok(Some(f)) => {
+                if let Some(e) = f.entries.into_iter().find(|e| e.key == *key) {
+                    return (Some(e.log), warnings);
+                }
+            }
+            Ok(None) => {}
+            Err(w) => warnings.push(w),
+        }
+    }
+    (None, warnings)
+}
+
+/// Stores `log` under `key` in the first place that can be written (temporary name, then
+/// renamed); a warning when none can.
+pub fn store(path: &Path, key: &Key, log: &Cached, log_bytes: u64) -> Result<(), String> {
+    let mut why = Vec::new();
+    for place in places(path) {
+        let mut entries = match read(&place, log_bytes + (64 << 20)) {
+            Ok(Some(f)) => f.entries,
+            _ => Vec::new(),
+        };
+        entries.retain(|e| e.key.options != key.options);
+        entries.insert(
+            0,
+            Entry {
+                key: key.clone(),
+                log: log.clone(),
+            },
+        );
+        entries.truncate(MAX_ENTRIES);
+        let file = IndexFile {
+            version: VERSION,
+            entries,
+        };
+        let text = serde_json::to_vec(&file).expect("the index serialises");
+        let tmp = place.with_extension(format!("json.{}.tmp", std::process::id()));
+        let written = place
+            .parent()
+            .map_or(Ok(()), std::fs::create_dir_all)
+            .and_then(|_| std::fs::write(&tmp, &text))
+            .and_then(|_| std::fs::rename(&tmp, &place));
+        match written {
+            Ok(()) => return Ok(()),
+            Err(e) => {
+                let _ = std::fs::remove_file(&tmp);
+                why.push(format!("{}: {e}", place.display()));
+            }
+        }
+    }
+    Err(format!(
+        "the attempt index could not be written ({}); the log will be read afresh next time",
+        why.join("; ")
+    ))
+}

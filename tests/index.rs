@@ -1,0 +1,156 @@
+//! The attempt index kept between runs (issue 16): a second open of an unchanged log comes from
+//! the index; any change to the log, a corrupt index or one that cannot be written beside the
+//! log are detected, and the log is read afresh.
+
+use std::{path::Path, process::Command};
+
+use graspcaps::log::{
+    ReadOptions, TrialLog, index,
+    synthetic::{self, Spec},
+};
+
+fn indexed() -> ReadOptions {
+    ReadOptions {
+        index: true,
+        ..Default::default()
+    }
+}
+
+fn write_log(path: &Path, attempts: u32) {
+    std::fs::write(
+        path,
+        synthetic::to_vec(&Spec {
+            attempts,
+            ..Default::default()
+        }),
+    )
+    .unwrap();
+}
+
+/// Puts a marker into every cached warning list, to see whether an open used the index.
+fn mark(index_file: &Path) {
+    let text = std::fs::read_to_string(index_file).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    for e in v["entries"].as_array_mut().unwrap() {
+        e["log"]["warnings"] = serde_json::json!(["MARK: from the index"]);
+    }
+    std::fs::write(index_file, v.to_string()).unwrap();
+}
+
+#[test]
+fn a_second_open_comes_from_the_index_until_the_log_changes() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("trial.mcap");
+    write_log(&log, 3);
+    let first = TrialLog::open(&log, &indexed()).unwrap();
+    let beside = &index::places(&log)[0];
+    assert!(beside.is_file(), "no index beside the log");
+    mark(beside);
+    let second = TrialLog::open(&log, &indexed()).unwrap();
+    assert_eq!(second.warnings, ["MARK: from the index"]);
+    // The same log otherwise: attempts whole, depth frames decodable from the cached locators.
+    assert_eq!(second.attempts.len(), first.attempts.len());
+    for (a, b) in second.attempts.iter().zip(&first.attempts) {
+        assert_eq!(
+            (a.attempt, a.start_ns, a.end_ns, a.depth, &a.gripper_trace),
+            (b.attempt, b.start_ns, b.end_ns, b.depth, &b.gripper_trace)
+        );
+        assert_eq!(
+            a.camera_pose.map(|p| p.translation),
+            b.camera_pose.map(|p| p.translation)
+        );
+        assert_eq!(
+            second.depth_image(a).unwrap().width,
+            first.depth_image(b).unwrap().width
+        );
+    }
+    // Without the index option the log is read afresh.
+    let fresh = TrialLog::open(&log, &ReadOptions::default()).unwrap();
+    assert!(fresh.warnings.iter().all(|w| !w.contains("MARK")));
+    // Other reading options are another entry, not this one.
+    let validating = ReadOptions {
+        validate_all: true,
+        ..indexed()
+    };
+    assert!(
+        TrialLog::open(&log, &validating)
+            .unwrap()
+            .warnings
+            .iter()
+            .all(|w| !w.contains("MARK"))
+    );
+    // The log rewritten (another recording under the name): the index is not trusted.
+    write_log(&log, 4);
+    let changed = TrialLog::open(&log, &indexed()).unwrap();
+    assert_eq!(changed.attempts.len(), 4);
+    assert!(changed.warnings.iter().all(|w| !w.contains("MARK")));
+}
+
+#[test]
+fn a_corrupt_index_is_reported_and_rebuilt() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("trial.mcap");
+    write_log(&log, 2);
+    TrialLog::open(&log, &indexed()).unwrap();
+    let beside = &index::places(&log)[0];
+    let text = std::fs::read(beside).unwrap();
+    std::fs::write(beside, &text[..text.len() / 2]).unwrap();
+    let reopened = TrialLog::open(&log, &indexed()).unwrap();
+    assert_eq!(reopened.attempts.len(), 2);
+    assert!(
+        reopened
+            .warnings
+            .iter()
+            .any(|w| w.contains("corrupt attempt index") && w.contains("trial.mcap")),
+        "{:?}",
+        reopened.warnings
+    );
+    // Rebuilt: whole again, and the next open has no warning.
+    serde_json::from_slice::<serde_json::Value>(&std::fs::read(beside).unwrap()).unwrap();
+    assert!(
+        TrialLog::open(&log, &indexed())
+            .unwrap()
+            .warnings
+            .is_empty()
+    );
+}
+
+/// Where the index cannot be written beside the log, it goes to the cache folder; where it can be
+/// written nowhere, that is a warning and the log still opens.
+#[test]
+fn an_index_that_cannot_be_written_beside_the_log_goes_to_the_cache_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("trial.mcap");
+    write_log(&log, 2);
+    // A folder where the index would go (root can write anywhere, so chmod would not do).
+    std::fs::create_dir(dir.path().join("trial.mcap.graspcaps-index.json")).unwrap();
+    let cache = dir.path().join("cache");
+    let info = |cache: &Path| {
+        Command::new(env!("CARGO_BIN_EXE_graspcaps"))
+            .args(["info", "--json"])
+            .arg(&log)
+            .env("XDG_CACHE_HOME", cache)
+            .output()
+            .unwrap()
+    };
+    let out = info(&cache);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let in_cache: Vec<_> = std::fs::read_dir(cache.join("graspcaps/index"))
+        .unwrap()
+        .flatten()
+        .collect();
+    assert_eq!(in_cache.len(), 1);
+    // Nowhere to write: a warning, and the same attempts.
+    let blocked = dir.path().join("blocked");
+    std::fs::write(&blocked, b"a file, not a folder").unwrap();
+    let out = info(&blocked);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["attempts"].as_array().unwrap().len(), 2);
+    let w = v["warnings"].to_string();
+    assert!(w.contains("could not be written"), "{w}");
+}
