@@ -170,7 +170,10 @@ pub fn index(data: &[u8], scratch: &Path) {
     };
     let log = scratch.join("indexed.mcap");
     if !log.exists() {
-        let _ = std::fs::write(&log, synthetic::to_vec(&Spec::small(WriterOptions::default())));
+        let _ = std::fs::write(
+            &log,
+            synthetic::to_vec(&Spec::small(WriterOptions::default())),
+        );
     }
     let place = &crate::log::index::places(&log)[0];
     if std::fs::write(place, data).is_err() {

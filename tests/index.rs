@@ -84,6 +84,21 @@ fn a_second_open_comes_from_the_index_until_the_log_changes() {
     let changed = TrialLog::open(&log, &indexed()).unwrap();
     assert_eq!(changed.attempts.len(), 4);
     assert!(changed.warnings.iter().all(|w| !w.contains("MARK")));
+    assert!(
+        changed
+            .warnings
+            .iter()
+            .any(|w| w.contains("another state of the log")),
+        "{:?}",
+        changed.warnings
+    );
+    // Rebuilt: the next open is clean.
+    assert!(
+        TrialLog::open(&log, &indexed())
+            .unwrap()
+            .warnings
+            .is_empty()
+    );
 }
 
 #[test]

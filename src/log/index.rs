@@ -137,6 +137,15 @@ pub fn load(path: &Path, key: &Key, log_bytes: u64) -> (Option<Cached>, Vec<Stri
     for place in places(path) {
         match read(&place, limit) {
             Ok(Some(f)) => {
+                if f.entries
+                    .iter()
+                    .any(|e| e.key.options == key.options && e.key != *key)
+                {
+                    warnings.push(format!(
+                        "{}: the attempt index was made from another state of the log (its size, time or content changed); rebuilt from the log",
+                        place.display()
+                    ));
+                }
                 if let Some(e) = f.entries.into_iter().find(|e| e.key == *key) {
                     return (Some(e.log), warnings);
                 }
