@@ -101,6 +101,15 @@ lines = [json.loads(l) for l in open(sys.argv[1])]
 assert len(lines) == 1 and lines[0]["log_len"] < $size, lines
 PY'
 tmux kill-session -t "$session" 2>/dev/null
+# A log that cannot be opened is listed with its error; the others still load.
+printf 'not an mcap file' > "$work/broken.mcap"
+cp trials/isolated.mcap "$work/good.mcap"
+tmux new-session -d -s "$session" -x 110 -y 32 "$bin review --no-model $work/good.mcap $work/broken.mcap; echo EXITED \$?; sleep 60"
+check "broken log: the others load" 'wait_for "showing 10 of 10"'
+check "broken log: its error is shown, naming it" 'wait_for "not opened: .*broken.mcap"'
+tmux send-keys -t "$session" q
+check "broken log: quits cleanly" 'wait_for "EXITED 0"'
+tmux kill-session -t "$session" 2>/dev/null
 rm -rf "$work"
 echo "e2e-review: $passed passed, $failed failed"
 [ "$failed" -eq 0 ]

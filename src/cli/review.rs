@@ -35,9 +35,18 @@ pub fn run(
             opened.push(log);
             followers.push((i, f));
         }
-    } else {
+    }
+    // A log that fails to open is listed with its error; the rest still load.
+    let mut failed = Vec::new();
+    if !follow {
         for p in expand(&logs)? {
-            opened.push(TrialLog::open(&p, &options).map_err(|e| e.to_string())?);
+            match TrialLog::open(&p, &options) {
+                Ok(log) => opened.push(log),
+                Err(e) => failed.push(format!("not opened: {e}")),
+            }
+        }
+        if opened.is_empty() {
+            return Err(failed.join("\n"));
         }
     }
     if !std::io::IsTerminal::is_terminal(&std::io::stdout()) {
@@ -48,5 +57,5 @@ pub fn run(
     } else {
         Some(model.unwrap_or_else(default_model))
     };
-    graspcaps::review::run(opened, model, followers)
+    graspcaps::review::run(opened, model, followers, failed)
 }

@@ -29,14 +29,17 @@ use crate::log::{TrialLog, follow::Follower};
 const FOLLOW_EVERY: Duration = Duration::from_millis(250);
 
 /// Runs the UI until the operator quits. `model: None` runs without inference. `followers`
-/// holds, for each log followed while it is recorded, its index and its [`Follower`].
+/// holds, for each log followed while it is recorded, its index and its [`Follower`]; `failed`
+/// says which logs could not be opened (shown among the messages).
 pub fn run(
     logs: Vec<TrialLog>,
     model: Option<PathBuf>,
     mut followers: Vec<(usize, Follower)>,
+    failed: Vec<String>,
 ) -> Result<(), String> {
     let logs: Vec<Arc<TrialLog>> = logs.into_iter().map(Arc::new).collect();
     let mut app = app::App::shared(logs.clone());
+    app.messages.extend(failed);
     let finished = |app: &app::App| {
         app.rows
             .iter()
