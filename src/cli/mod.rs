@@ -59,13 +59,9 @@ pub fn default_model() -> PathBuf {
         return here;
     }
     let name = format!("graspcaps-{}.onnx", &MODEL_SHA256[..16]);
-    let dirs = [
-        std::env::var_os("XDG_CACHE_HOME").map(PathBuf::from),
-        std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")),
-        Some(std::env::temp_dir()),
-    ];
-    for dir in dirs.into_iter().flatten() {
-        let dir = dir.join("graspcaps");
+    let mut dirs = graspcaps::cache_dirs();
+    dirs.push(std::env::temp_dir().join("graspcaps"));
+    for dir in dirs {
         let path = dir.join(&name);
         if std::fs::metadata(&path).is_ok_and(|m| m.len() == EMBEDDED_MODEL.len() as u64) {
             return path;

@@ -105,6 +105,23 @@ pub struct MessageMeta {
     pub at: Locator,
 }
 
+/// Why a record could not be read: its description, and whether the file merely ends inside
+/// it (truncated, or not yet wholly written by a recorder) rather than it being corrupt.
+#[derive(Debug)]
+struct RecordError {
+    problem: String,
+    cut_short: bool,
+}
+
+impl RecordError {
+    fn cut_short(problem: String) -> Self {
+        RecordError {
+            problem,
+            cut_short: true,
+        }
+    }
+}
+
 /// Where a scan of a growing log stopped ([`McapFile::scan_growing`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Growing {
@@ -321,7 +338,7 @@ impl McapFile {
                     "chunk index points at byte {} where there is no chunk record; skipped",
                     ci.chunk_start_offset
                 )),
-                Err(problem) => report.warnings.push(problem),
+                Err(e) => report.warnings.push(e.problem),
             }
         }
         Ok(())
@@ -329,31 +346,34 @@ impl McapFile {
 
     /// Reads the record at `offset`: `Ok(None)` at a clean end of file, `Err` with a description
     /// when the record is cut short or over the length limit.
-    fn read_record_at(&self, offset: u64) -> Result<Option<(u8, &[u8])>, String> {
+    fn read_record_at(&self, offset: u64) -> Result<Option<(u8, &[u8])>, RecordError> {
         let len = self.len();
         if offset == len {
             return Ok(None);
         }
         let left = len.saturating_sub(offset);
         if left < 9 {
-            return Err(format!(
+            return Err(RecordError::cut_short(format!(
                 "file ends {left} bytes into a record header at byte {offset}: truncated, the last {left} bytes are lost"
-            ));
+            )));
         }
         let o = offset as usize;
         let opcode = self.map[o];
         let rec_len = u64::from_le_bytes(self.map[o + 1..o + 9].try_into().expect("8 bytes"));
         if rec_len > self.limits.max_record_bytes {
-            return Err(format!(
-                "record (opcode 0x{opcode:02x}) at byte {offset} claims {rec_len} bytes, over the limit of {} bytes: corrupt; the rest of the file ({left} bytes) is lost",
-                self.limits.max_record_bytes
-            ));
+            return Err(RecordError {
+                problem: format!(
+                    "record (opcode 0x{opcode:02x}) at byte {offset} claims {rec_len} bytes, over the limit of {} bytes: corrupt; the rest of the file ({left} bytes) is lost",
+                    self.limits.max_record_bytes
+                ),
+                cut_short: false,
+            });
         }
         if rec_len > left - 9 {
-            return Err(format!(
+            return Err(RecordError::cut_short(format!(
                 "file truncated: record (opcode 0x{opcode:02x}) at byte {offset} needs {rec_len} bytes, only {} remain; the last {left} bytes are lost",
                 left - 9
-            ));
+            )));
         }
         let body = &self.map[o + 9..o + 9 + rec_len as usize];
         Ok(Some((opcode, body)))
@@ -415,17 +435,16 @@ impl McapFile {
                         footer: false,
                     };
                 }
-                Err(problem) => {
+                Err(e) => {
                     // Still being written: wait for the rest. Over the limit: corrupt for good.
-                    let cut_short = problem.contains("truncated") || problem.contains("file ends");
-                    if growing && cut_short {
+                    if growing && e.cut_short {
                         return Growing {
                             resume: here,
                             finished: false,
                             footer: false,
                         };
                     }
-                    report.warnings.push(problem);
+                    report.warnings.push(e.problem);
                     return Growing {
                         resume: here,
                         finished: true,
@@ -551,7 +570,7 @@ impl McapFile {
                     Err(e) => Err(self.err(format!("message at byte {offset} is corrupt: {e}"))),
                 },
                 Ok(_) => Err(self.err(format!("no message record at byte {offset}"))),
-                Err(problem) => Err(self.err(problem)),
+                Err(e) => Err(self.err(e.problem)),
             },
             Locator::InChunk {
                 chunk_offset,
@@ -560,7 +579,7 @@ impl McapFile {
                 let body = match self.read_record_at(chunk_offset) {
                     Ok(Some((op::CHUNK, body))) => body,
                     Ok(_) => return Err(self.err(format!("no chunk at byte {chunk_offset}"))),
-                    Err(p) => return Err(self.err(p)),
+                    Err(e) => return Err(self.err(e.problem)),
                 };
                 let mut found = None;
                 self.chunk_records(chunk_offset, body, &mut |n, r| {
@@ -584,7 +603,7 @@ impl McapFile {
                 let body = match self.read_record_at(chunk_offset) {
                     Ok(Some((op::CHUNK, body))) => body,
                     Ok(_) => return Err(self.err(format!("no chunk at byte {chunk_offset}"))),
-                    Err(p) => return Err(self.err(p)),
+                    Err(e) => return Err(self.err(e.problem)),
                 };
                 let data = self
                     .chunk_data(chunk_offset, body)

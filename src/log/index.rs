@@ -89,19 +89,12 @@ pub fn places(path: &Path) -> Vec<PathBuf> {
         .unwrap_or_default();
     name.push(".graspcaps-index.json");
     let mut out = vec![path.with_file_name(name)];
-    let cache = std::env::var_os("XDG_CACHE_HOME")
-        .map(PathBuf::from)
-        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")));
-    if let Some(c) = cache {
+    if let Some(c) = crate::cache_dirs().into_iter().next() {
         use sha2::Digest;
         let abs = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
         let h = sha2::Sha256::digest(abs.to_string_lossy().as_bytes());
         let hex = format!("{h:x}");
-        out.push(
-            c.join("graspcaps")
-                .join("index")
-                .join(format!("{}.json", &hex[..16])),
-        );
+        out.push(c.join("index").join(format!("{}.json", &hex[..16])));
     }
     out
 }

@@ -180,6 +180,14 @@ pub fn suggest(a: &Attempt, delta: f64) -> Option<Verdict> {
     })
 }
 
+/// One row per attempt of every log, in order.
+fn rows_of(logs: &[LogState]) -> Vec<RowRef> {
+    logs.iter()
+        .enumerate()
+        .flat_map(|(l, s)| (0..s.log.attempts.len()).map(move |a| RowRef { log: l, attempt: a }))
+        .collect()
+}
+
 /// Opening (metres) above which a closed gripper is taken to hold something.
 pub const HELD_WIDTH: f64 = 0.003;
 
@@ -225,13 +233,7 @@ impl App {
                 read_only,
             });
         }
-        let rows = states
-            .iter()
-            .enumerate()
-            .flat_map(|(l, s)| {
-                (0..s.log.attempts.len()).map(move |a| RowRef { log: l, attempt: a })
-            })
-            .collect();
+        let rows = rows_of(&states);
         let mut app = App {
             logs: states,
             rows,
@@ -583,14 +585,7 @@ impl App {
             w.rekey(&log.fingerprint, log.file_len());
         }
         self.logs[i].log = log;
-        self.rows = self
-            .logs
-            .iter()
-            .enumerate()
-            .flat_map(|(l, s)| {
-                (0..s.log.attempts.len()).map(move |a| RowRef { log: l, attempt: a })
-            })
-            .collect();
+        self.rows = rows_of(&self.logs);
         if self.depth.as_ref().is_some_and(|(r, _)| r.log == i) {
             self.depth = None;
         }
