@@ -615,3 +615,72 @@ fn nan_and_garbage_in_messages_are_reported_per_topic() {
         "{joined}"
     );
 }
+
+/// Chunks are decompressed on every core, a batch at a time within `Limits::parallel_bytes`,
+/// and delivered in file order: with budgets that make batches of one, two and all chunks (the
+/// next batch decompressed while one is delivered, or not), the log read is the same as the
+/// linear scan's, and a corrupt chunk loses only its own messages, reported the same way.
+#[test]
+fn parallel_chunk_decompression_reads_what_a_sequential_scan_reads() {
+    let spec = Spec {
+        attempts: 6,
+        writer: WriterOptions {
+            compression: Some(mcap::Compression::Zstd),
+            chunk_size: 16 << 10,
+            summary: true,
+        },
+        ..Default::default()
+    };
+    let bytes = synthetic::to_vec(&spec);
+    let chunks = chunk_records(&bytes);
+    assert!(chunks.len() >= 8, "{} chunks", chunks.len());
+    let mut corrupt = bytes.clone();
+    let (at, len) = chunks[3];
+    corrupt[at + 9 + len - 10] ^= 0x5a;
+    let read = |bytes: &[u8], parallel_bytes: u64, force_linear: bool| {
+        let f = write_temp(bytes);
+        let log = TrialLog::open(
+            f.path(),
+            &ReadOptions {
+                validate_all: true,
+                force_linear,
+                limits: Limits {
+                    parallel_bytes,
+                    ..Limits::default()
+                },
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        (
+            format!("{:?}", log.attempts),
+            format!("{:?}", log.channels),
+            log.warnings.clone(),
+        )
+    };
+    for file in [&bytes, &corrupt] {
+        let (attempts, channels, warnings) = read(file, 64 << 20, true);
+        for budget in [0, 40 << 10, 80 << 10, 64 << 20] {
+            let (a, c, w) = read(file, budget, false);
+            assert_eq!(a, attempts, "budget {budget}");
+            assert_eq!(c, channels, "budget {budget}");
+            let corrupt_warnings = |w: &[String]| -> Vec<String> {
+                w.iter()
+                    .filter(|w| w.contains("corrupt"))
+                    .cloned()
+                    .collect()
+            };
+            assert_eq!(
+                corrupt_warnings(&w),
+                corrupt_warnings(&warnings),
+                "budget {budget}"
+            );
+        }
+    }
+    let (_, _, w) = read(&corrupt, 40 << 10, false);
+    assert!(
+        w.iter()
+            .any(|w| w.contains(&format!("chunk at byte {at} is corrupt"))),
+        "{w:?}"
+    );
+}

@@ -40,6 +40,10 @@ pub struct Limits {
     /// Largest decompressed chunk, in bytes: the one buffer a file can make the reader allocate,
     /// so it bounds the reader's memory beyond the mapped file. Writers use chunks of a few MiB.
     pub max_chunk_bytes: u64,
+    /// Decompressed chunk bytes an indexed scan holds at once while it works on several chunks in
+    /// parallel; a chunk over half of it is worked on alone (up to `max_chunk_bytes`). Enough
+    /// for every core to take a few chunks of the usual size (writers use 1-4 MiB).
+    pub parallel_bytes: u64,
 }
 
 impl Default for Limits {
@@ -48,6 +52,7 @@ impl Default for Limits {
             max_file_bytes: 64 << 30,
             max_record_bytes: 512 << 20,
             max_chunk_bytes: 128 << 20,
+            parallel_bytes: 64 << 20,
         }
     }
 }
@@ -293,55 +298,156 @@ impl McapFile {
         }
         let mut chunks: Vec<&records::ChunkIndex> = summary.chunk_indexes.iter().collect();
         chunks.sort_by_key(|c| c.chunk_start_offset);
-        for ci in chunks {
-            let located_only = !ci.message_index_offsets.is_empty()
-                && ci
-                    .message_index_offsets
-                    .keys()
-                    .all(|id| report.channels.get(id).is_some_and(|c| !wants_data(c)));
-            if located_only {
-                match summary.read_message_indexes(&self.map, ci) {
-                    Ok(indexes) => {
-                        let mut metas = Vec::new();
-                        for (channel, entries) in indexes {
-                            for e in entries {
-                                metas.push(MessageMeta {
-                                    file: 0,
-                                    channel: channel.id,
-                                    log_time: e.log_time,
-                                    publish_time: e.log_time,
-                                    at: Locator::Indexed { chunk_offset: ci.chunk_start_offset, offset: e.offset },
-                                });
-                            }
-                        }
-                        metas.sort_by_key(|m| (m.log_time, m.channel));
-                        for m in &metas {
-                            if let Some(c) = report.channels.get_mut(&m.channel) {
-                                c.message_count += 1;
-                                visit(c, m, None);
-                            }
-                        }
-                        report.chunks_skipped_by_index += 1;
-                        continue;
-                    }
-                    Err(e) => report.warnings.push(format!(
-                        "message index of the chunk at byte {} unreadable ({e}); chunk decompressed instead",
-                        ci.chunk_start_offset
-                    )),
+        // Which chunks need decompressing is decided here, from the summary's channels, so the
+        // work below needs nothing of the caller's and can run on every core.
+        let jobs: Vec<ChunkJob<'_>> = chunks
+            .into_iter()
+            .map(|index| {
+                let located_only = !index.message_index_offsets.is_empty()
+                    && index
+                        .message_index_offsets
+                        .keys()
+                        .all(|id| report.channels.get(id).is_some_and(|c| !wants_data(c)));
+                ChunkJob {
+                    index,
+                    located_only,
                 }
-            }
-            match self.read_record_at(ci.chunk_start_offset) {
-                Ok(Some((op::CHUNK, body))) => {
-                    self.visit_chunk(ci.chunk_start_offset, body, wants_data, visit, report)
+            })
+            .collect();
+        let budget = self.limits.parallel_bytes;
+        let batches = batches(&jobs, budget / 2);
+        let buffers = Buffers::default();
+        let prepare = |b: &[ChunkJob<'_>]| -> Vec<Prepared<'_>> {
+            use rayon::prelude::*;
+            b.par_iter()
+                .map(|j| self.prepare(summary, j, &buffers))
+                .collect()
+        };
+        let bytes = |b: &[ChunkJob<'_>]| b.iter().map(ChunkJob::claimed).sum::<u64>();
+        let mut ready = batches.first().map(|b| prepare(b));
+        for (k, _) in batches.iter().enumerate() {
+            let current = ready
+                .take()
+                .expect("each batch is prepared before it is visited");
+            let next = batches.get(k + 1);
+            // The next batch is decompressed while this one is delivered, when both fit in the
+            // budget together; so at most `max_chunk_bytes` of chunks are held at once.
+            match next {
+                Some(n) if bytes(batches[k]) + bytes(n) <= budget => {
+                    std::thread::scope(|s| {
+                        let h = s.spawn(|| prepare(n));
+                        self.deliver(current, wants_data, visit, report, &buffers);
+                        ready = Some(h.join().expect("chunk preparation does not panic"));
+                    });
                 }
-                Ok(_) => report.warnings.push(format!(
-                    "chunk index points at byte {} where there is no chunk record; skipped",
-                    ci.chunk_start_offset
-                )),
-                Err(e) => report.warnings.push(e.problem),
+                _ => {
+                    self.deliver(current, wants_data, visit, report, &buffers);
+                    ready = next.map(|n| prepare(n));
+                }
             }
         }
         Ok(())
+    }
+
+    /// The work on one chunk that needs nothing but the file: its message index read, or it
+    /// decompressed and every record checked.
+    fn prepare<'s>(
+        &'s self,
+        summary: &mcap::Summary,
+        job: &ChunkJob<'_>,
+        buffers: &Buffers,
+    ) -> Prepared<'s> {
+        let ci = job.index;
+        let mut warning = None;
+        if job.located_only {
+            match summary.read_message_indexes(&self.map, ci) {
+                Ok(indexes) => {
+                    let mut metas = Vec::new();
+                    for (channel, entries) in indexes {
+                        for e in entries {
+                            metas.push(MessageMeta {
+                                file: 0,
+                                channel: channel.id,
+                                log_time: e.log_time,
+                                publish_time: e.log_time,
+                                at: Locator::Indexed {
+                                    chunk_offset: ci.chunk_start_offset,
+                                    offset: e.offset,
+                                },
+                            });
+                        }
+                    }
+                    metas.sort_by_key(|m| (m.log_time, m.channel));
+                    return Prepared::Located(metas);
+                }
+                Err(e) => {
+                    warning = Some(format!(
+                        "message index of the chunk at byte {} unreadable ({e}); chunk decompressed instead",
+                        ci.chunk_start_offset
+                    ))
+                }
+            }
+        }
+        let records = match self.read_record_at(ci.chunk_start_offset) {
+            Ok(Some((op::CHUNK, body))) => {
+                self.checked_chunk(ci.chunk_start_offset, body, buffers.take())
+            }
+            Ok(_) => Err(format!(
+                "chunk index points at byte {} where there is no chunk record; skipped",
+                ci.chunk_start_offset
+            )),
+            Err(e) => Err(e.problem),
+        };
+        Prepared::Chunk {
+            offset: ci.chunk_start_offset,
+            warning,
+            records,
+        }
+    }
+
+    /// Hands a prepared batch's messages to the visitor, in file order.
+    fn deliver(
+        &self,
+        batch: Vec<Prepared<'_>>,
+        wants_data: &dyn Fn(&ChannelInfo) -> bool,
+        visit: &mut Visitor<'_>,
+        report: &mut ScanReport,
+        buffers: &Buffers,
+    ) {
+        for p in batch {
+            match p {
+                Prepared::Located(metas) => {
+                    for m in &metas {
+                        if let Some(c) = report.channels.get_mut(&m.channel) {
+                            c.message_count += 1;
+                            visit(c, m, None);
+                        }
+                    }
+                    report.chunks_skipped_by_index += 1;
+                }
+                Prepared::Chunk {
+                    offset,
+                    warning,
+                    records,
+                } => {
+                    report.warnings.extend(warning);
+                    match records {
+                        Ok(data) => {
+                            deliver_records(&data, &mut |ordinal, record| {
+                                let loc = Locator::InChunk {
+                                    chunk_offset: offset,
+                                    ordinal,
+                                };
+                                handle_record(record, loc, wants_data, visit, report);
+                            });
+                            report.chunks_read += 1;
+                            buffers.give(data);
+                        }
+                        Err(problem) => report.warnings.push(problem),
+                    }
+                }
+            }
+        }
     }
 
     /// Reads the record at `offset`: `Ok(None)` at a clean end of file, `Err` with a description
@@ -508,10 +614,14 @@ impl McapFile {
 
     /// Decompresses the chunk record `body` at `chunk_offset` into its records' bytes, with every
     /// size checked before anything is allocated (module doc), or a description of what is wrong.
-    fn chunk_data<'a>(&self, chunk_offset: u64, body: &'a [u8]) -> Result<Cow<'a, [u8]>, String> {
-        let bad = |e: String| {
-            format!("chunk at byte {chunk_offset} is corrupt ({e}); its messages are lost")
-        };
+    /// A compressed chunk is decompressed into `buffer` (one from [`Buffers`], or a new one).
+    fn chunk_data<'a>(
+        &self,
+        chunk_offset: u64,
+        body: &'a [u8],
+        buffer: Vec<u8>,
+    ) -> Result<Cow<'a, [u8]>, String> {
+        let bad = |e: String| chunk_corrupt(chunk_offset, e);
         let Record::Chunk { header, data } =
             mcap::parse_record(op::CHUNK, body).map_err(|e| bad(e.to_string()))?
         else {
@@ -521,7 +631,29 @@ impl McapFile {
             Cow::Borrowed(d) => d,
             Cow::Owned(_) => return Err(bad("chunk data not borrowed".into())),
         };
-        decompress_chunk(&header, data, self.limits.max_chunk_bytes).map_err(bad)
+        decompress_chunk(&header, data, self.limits.max_chunk_bytes, buffer).map_err(bad)
+    }
+
+    /// The chunk record `body` at `chunk_offset` decompressed, with every record in it checked
+    /// to parse (a chunk contributes all of its messages or none); or a description of what is
+    /// wrong.
+    fn checked_chunk<'a>(
+        &self,
+        chunk_offset: u64,
+        body: &'a [u8],
+        buffer: Vec<u8>,
+    ) -> Result<Cow<'a, [u8]>, String> {
+        let data = self.chunk_data(chunk_offset, body, buffer)?;
+        for r in RecordIter::new(&data) {
+            let (at, opcode, body) = r.map_err(|e| chunk_corrupt(chunk_offset, e))?;
+            mcap::parse_record(opcode, body).map_err(|e| {
+                chunk_corrupt(
+                    chunk_offset,
+                    format!("record (opcode 0x{opcode:02x}) at offset {at}: {e}"),
+                )
+            })?;
+        }
+        Ok(data)
     }
 
     /// All records of a chunk, each message with its ordinal, handed to `deliver` once the whole
@@ -532,31 +664,8 @@ impl McapFile {
         body: &[u8],
         deliver: &mut dyn FnMut(u32, Record<'_>),
     ) -> Result<(), String> {
-        let data = self.chunk_data(chunk_offset, body)?;
-        let bad = |e: String| {
-            format!("chunk at byte {chunk_offset} is corrupt ({e}); its messages are lost")
-        };
-        // Two passes, so that nothing is held per record: the first checks that every record
-        // parses (a chunk contributes all of its messages or none), the second delivers them.
-        for r in RecordIter::new(&data) {
-            let (at, opcode, body) = r.map_err(bad)?;
-            mcap::parse_record(opcode, body).map_err(|e| {
-                bad(format!(
-                    "record (opcode 0x{opcode:02x}) at offset {at}: {e}"
-                ))
-            })?;
-        }
-        let mut ordinal = 0u32;
-        for (_, opcode, body) in RecordIter::new(&data).flatten() {
-            let Ok(record) = mcap::parse_record(opcode, body) else {
-                continue;
-            };
-            let this = ordinal;
-            if matches!(record, Record::Message { .. }) {
-                ordinal += 1;
-            }
-            deliver(this, record);
-        }
+        let data = self.checked_chunk(chunk_offset, body, Vec::new())?;
+        deliver_records(&data, deliver);
         Ok(())
     }
 
@@ -606,7 +715,7 @@ impl McapFile {
                     Err(e) => return Err(self.err(e.problem)),
                 };
                 let data = self
-                    .chunk_data(chunk_offset, body)
+                    .chunk_data(chunk_offset, body, Vec::new())
                     .map_err(|p| self.err(p))?;
                 let missing = || {
                     self.err(format!(
@@ -624,6 +733,103 @@ impl McapFile {
                 }
             }
         }
+    }
+}
+
+thread_local! {
+    /// Each thread's zstd decompression context, made once.
+    static ZSTD: std::cell::RefCell<Option<zstd::bulk::Decompressor<'static>>> =
+        const { std::cell::RefCell::new(None) };
+}
+
+/// Chunk buffers given back after their messages were delivered, for the next chunks: a scan
+/// holds no more of them than it had chunks in flight at once.
+#[derive(Default)]
+struct Buffers(std::sync::Mutex<Vec<Vec<u8>>>);
+
+impl Buffers {
+    fn take(&self) -> Vec<u8> {
+        self.0
+            .lock()
+            .map(|mut b| b.pop())
+            .ok()
+            .flatten()
+            .unwrap_or_default()
+    }
+    fn give(&self, data: Cow<'_, [u8]>) {
+        if let (Cow::Owned(v), Ok(mut b)) = (data, self.0.lock()) {
+            b.push(v);
+        }
+    }
+}
+
+/// One chunk of an indexed scan, and whether its message index is enough (every channel in it
+/// only located).
+struct ChunkJob<'a> {
+    index: &'a records::ChunkIndex,
+    located_only: bool,
+}
+
+impl ChunkJob<'_> {
+    /// Bytes the chunk's preparation may hold (its claimed uncompressed size, when decompressed).
+    fn claimed(&self) -> u64 {
+        if self.located_only {
+            0
+        } else {
+            self.index.uncompressed_size
+        }
+    }
+}
+
+/// A chunk after the work that can run in parallel.
+enum Prepared<'a> {
+    /// Its messages, located through the message index.
+    Located(Vec<MessageMeta>),
+    /// Its records decompressed and checked, or why not; `warning` when its message index was
+    /// unreadable.
+    Chunk {
+        offset: u64,
+        warning: Option<String>,
+        records: Result<Cow<'a, [u8]>, String>,
+    },
+}
+
+/// Splits `jobs` into runs of consecutive chunks whose claimed bytes add up to at most `budget`
+/// (a chunk over it alone), to be decompressed together.
+fn batches<'j, 'a>(jobs: &'j [ChunkJob<'a>], budget: u64) -> Vec<&'j [ChunkJob<'a>]> {
+    let mut out = Vec::new();
+    let (mut start, mut bytes) = (0, 0u64);
+    for (i, j) in jobs.iter().enumerate() {
+        let b = j.claimed();
+        if i > start && bytes.saturating_add(b) > budget {
+            out.push(&jobs[start..i]);
+            (start, bytes) = (i, 0);
+        }
+        bytes = bytes.saturating_add(b);
+    }
+    if start < jobs.len() {
+        out.push(&jobs[start..]);
+    }
+    out
+}
+
+fn chunk_corrupt(chunk_offset: u64, e: String) -> String {
+    format!("chunk at byte {chunk_offset} is corrupt ({e}); its messages are lost")
+}
+
+/// The records of a checked chunk (see [`McapFile::checked_chunk`]), each message with its
+/// ordinal among the chunk's messages.
+fn deliver_records(data: &[u8], deliver: &mut dyn FnMut(u32, Record<'_>)) {
+    let mut ordinal = 0u32;
+    for (_, opcode, body) in RecordIter::new(data).flatten() {
+        let Ok(record) = mcap::parse_record(opcode, body) else {
+            continue;
+        };
+        let this = ordinal;
+        if matches!(record, Record::Message { .. }) {
+            ordinal += 1;
+        }
+        deliver(this, record);
     }
 }
 
@@ -685,6 +891,7 @@ fn decompress_chunk<'a>(
     header: &records::ChunkHeader,
     data: &'a [u8],
     limit: u64,
+    mut buffer: Vec<u8>,
 ) -> Result<Cow<'a, [u8]>, String> {
     let size = header.uncompressed_size;
     if size > limit {
@@ -695,16 +902,32 @@ fn decompress_chunk<'a>(
     let size = size as usize;
     let out: Cow<'a, [u8]> = match header.compression.as_str() {
         "" => Cow::Borrowed(data),
-        "zstd" => Cow::Owned(zstd::bulk::decompress(data, size).map_err(|e| format!("zstd: {e}"))?),
+        "zstd" => {
+            // Into the buffer's capacity (at least `size`, at most a chunk the limit allowed
+            // before), with this thread's decompression context.
+            buffer.clear();
+            buffer.reserve(size);
+            ZSTD.with(|z| {
+                let mut z = z.borrow_mut();
+                if z.is_none() {
+                    *z = Some(zstd::bulk::Decompressor::new().map_err(|e| format!("zstd: {e}"))?);
+                }
+                let z = z.as_mut().expect("made above");
+                z.decompress_to_buffer(data, &mut buffer)
+                    .map_err(|e| format!("zstd: {e}"))
+            })?;
+            Cow::Owned(buffer)
+        }
         "lz4" => {
             use std::io::Read;
             let decoder = lz4::Decoder::new(data).map_err(|e| format!("lz4: {e}"))?;
-            let mut out = Vec::with_capacity(size);
+            buffer.clear();
+            buffer.reserve(size);
             decoder
                 .take(size as u64 + 1)
-                .read_to_end(&mut out)
+                .read_to_end(&mut buffer)
                 .map_err(|e| format!("lz4: {e}"))?;
-            Cow::Owned(out)
+            Cow::Owned(buffer)
         }
         other => return Err(format!("unknown compression {other:?}")),
     };
@@ -797,5 +1020,50 @@ fn handle_record(
             }
         }
         _ => {}
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn index(uncompressed_size: u64) -> records::ChunkIndex {
+        records::ChunkIndex {
+            message_start_time: 0,
+            message_end_time: 0,
+            chunk_start_offset: 0,
+            chunk_length: 0,
+            message_index_offsets: Default::default(),
+            message_index_length: 0,
+            compression: "zstd".into(),
+            compressed_size: 0,
+            uncompressed_size,
+        }
+    }
+
+    #[test]
+    fn batches_stay_within_the_budget_and_keep_every_chunk_in_order() {
+        let sizes = [4u64, 4, 4, 10, 1, 1, 3, 0, 2];
+        let indexes: Vec<_> = sizes.iter().map(|s| index(*s)).collect();
+        let mut jobs: Vec<ChunkJob<'_>> = indexes
+            .iter()
+            .map(|index| ChunkJob {
+                index,
+                located_only: false,
+            })
+            .collect();
+        jobs[7].located_only = true;
+        let b = batches(&jobs, 8);
+        let claimed: Vec<Vec<u64>> = b
+            .iter()
+            .map(|b| b.iter().map(ChunkJob::claimed).collect())
+            .collect();
+        // A chunk over the budget goes alone; a located-only chunk holds nothing.
+        assert_eq!(
+            claimed,
+            vec![vec![4, 4], vec![4], vec![10], vec![1, 1, 3, 0, 2]]
+        );
+        assert!(batches(&[], 8).is_empty());
+        assert_eq!(batches(&jobs, 0).len(), jobs.len());
     }
 }

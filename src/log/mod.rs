@@ -75,13 +75,26 @@ pub struct DepthImage {
 
 impl DepthImage {
     /// Converts a validated ROS image (`16UC1` millimetres or `32FC1` metres) to metres.
-    pub fn from_ros(img: &ros::Image<'_>, stamp_ns: u64) -> Result<Self, String> {
+    /// Everything [`DepthImage::from_ros`] checks, without converting a pixel: a raw image that
+    /// passes always decodes.
+    pub fn check_ros(img: &ros::Image<'_>) -> Result<(), String> {
         img.validate().map_err(|e| e.to_string())?;
-        let (w, h, step) = (img.width as usize, img.height as usize, img.step as usize);
+        let (w, h) = (img.width, img.height);
         if w == 0 || h == 0 {
-            // Also keeps `chunks_exact` below from a zero step (found by fuzzing).
+            // Also keeps `chunks_exact` in `from_ros` from a zero step (found by fuzzing).
             return Err(format!("empty depth image ({w} x {h})"));
         }
+        match img.encoding.as_str() {
+            "16UC1" | "mono16" | "32FC1" => Ok(()),
+            other => Err(format!(
+                "depth encoding {other:?} is not supported (expected 16UC1 or 32FC1)"
+            )),
+        }
+    }
+
+    pub fn from_ros(img: &ros::Image<'_>, stamp_ns: u64) -> Result<Self, String> {
+        Self::check_ros(img)?;
+        let (w, h, step) = (img.width as usize, img.height as usize, img.step as usize);
         let mut depth = Vec::with_capacity(w * h);
         let big = img.is_bigendian != 0;
         match img.encoding.as_str() {
@@ -501,7 +514,7 @@ impl Scan {
                 if let Some(d) = data {
                     let r = ros::decode_wire::<ros::Image>(wire, d)
                         .map_err(|e| e.to_string())
-                        .and_then(|img| DepthImage::from_ros(&img, m.log_time).map(|_| ()));
+                        .and_then(|img| DepthImage::check_ros(&img));
                     if let Err(e) = r {
                         fail(e);
                         return;
