@@ -98,7 +98,7 @@ fn mcap_crate(path: &Path) -> usize {
     mcap::MessageStream::new(&map)
         .unwrap()
         .map(|m| black_box(m.unwrap().data.len()))
-        .count()
+        .fold(0, |n, _| n + 1)
 }
 
 /// What `graspcaps info --no-cache` reads.

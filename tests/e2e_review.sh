@@ -110,6 +110,11 @@ check "broken log: its error is shown, naming it" 'wait_for "not opened: .*broke
 tmux send-keys -t "$session" q
 check "broken log: quits cleanly" 'wait_for "EXITED 0"'
 tmux kill-session -t "$session" 2>/dev/null
+# When no log opens, the UI ends with their errors and a failing status.
+tmux new-session -d -s "$session" -x 110 -y 32 "$bin review --no-model $work/broken.mcap; echo EXITED \$?; sleep 60"
+check "no log opens: the error names it" 'wait_for "broken.mcap"'
+check "no log opens: exits non-zero" 'wait_for "EXITED [1-9]"'
+tmux kill-session -t "$session" 2>/dev/null
 rm -rf "$work"
 echo "e2e-review: $passed passed, $failed failed"
 [ "$failed" -eq 0 ]

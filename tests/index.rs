@@ -169,3 +169,92 @@ fn an_index_that_cannot_be_written_beside_the_log_goes_to_the_cache_folder() {
     let w = v["warnings"].to_string();
     assert!(w.contains("could not be written"), "{w}");
 }
+
+/// The index is checked by each file's size, time and quick fingerprint (its first and last
+/// 64 KiB), and a log opened from it carries the full fingerprint labels are keyed by: the same
+/// as a fresh read's. A rewrite that keeps the size and the time but changes the summary at the
+/// end is still caught.
+#[test]
+fn the_index_keeps_the_full_fingerprint_and_catches_a_same_size_rewrite() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("trial.mcap");
+    write_log(&log, 3);
+    let fresh = TrialLog::open(&log, &ReadOptions::default()).unwrap();
+    TrialLog::open(&log, &indexed()).unwrap();
+    let beside = &index::places(&log)[0];
+    mark(beside);
+    let cached = TrialLog::open(&log, &indexed()).unwrap();
+    assert_eq!(cached.warnings, ["MARK: from the index"]);
+    assert_eq!(cached.fingerprint, fresh.fingerprint);
+
+    let mtime = std::fs::metadata(&log).unwrap().modified().unwrap();
+    let mut bytes = std::fs::read(&log).unwrap();
+    let n = bytes.len();
+    bytes[n - 30] ^= 0x01; // in the footer's summary CRC area
+    std::fs::write(&log, &bytes).unwrap();
+    std::fs::File::options()
+        .write(true)
+        .open(&log)
+        .unwrap()
+        .set_modified(mtime)
+        .unwrap();
+    assert_eq!(std::fs::metadata(&log).unwrap().len() as usize, n);
+    let reread = TrialLog::open(&log, &indexed()).unwrap();
+    assert!(
+        reread.warnings.iter().all(|w| !w.contains("MARK")),
+        "{:?}",
+        reread.warnings
+    );
+}
+
+/// A log followed while it is recorded becomes indexed once its footer arrives: the next open of
+/// the finished log comes from the index, with what following found.
+#[test]
+fn a_followed_log_is_indexed_when_its_recording_ends() {
+    use std::io::Write;
+    let bytes = synthetic::to_vec(&Spec {
+        attempts: 4,
+        ..Default::default()
+    });
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("live.mcap");
+    let cut = bytes.len() / 2;
+    std::fs::write(&log, &bytes[..cut]).unwrap();
+    let (mut follower, _) = graspcaps::log::follow::Follower::open(&log, &indexed()).unwrap();
+    let beside = &index::places(&log)[0];
+    assert!(!beside.exists(), "no index while the log is recorded");
+    let mut file = std::fs::OpenOptions::new().append(true).open(&log).unwrap();
+    file.write_all(&bytes[cut..]).unwrap();
+    file.flush().unwrap();
+    let followed = follower.poll().unwrap().unwrap();
+    assert!(follower.finished);
+    assert!(beside.is_file(), "indexed once the footer arrived");
+    mark(beside);
+    let next = TrialLog::open(&log, &indexed()).unwrap();
+    assert_eq!(next.warnings, ["MARK: from the index"]);
+    assert_eq!(next.attempts.len(), 4);
+    assert_eq!(next.fingerprint, followed.fingerprint);
+    let fresh = TrialLog::open(&log, &ReadOptions::default()).unwrap();
+    for (a, b) in next.attempts.iter().zip(&fresh.attempts) {
+        assert_eq!(
+            (
+                a.attempt,
+                a.start_ns,
+                a.end_ns,
+                a.depth_time_ns,
+                &a.gripper_trace
+            ),
+            (
+                b.attempt,
+                b.start_ns,
+                b.end_ns,
+                b.depth_time_ns,
+                &b.gripper_trace
+            )
+        );
+        assert_eq!(
+            next.depth_image(a).unwrap().depth_m.len(),
+            fresh.depth_image(b).unwrap().depth_m.len()
+        );
+    }
+}

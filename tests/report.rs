@@ -401,3 +401,80 @@ fn bad_input_names_the_file() {
     assert!(!run.status.success());
     assert!(String::from_utf8_lossy(&run.stderr).contains("broken.onnx"));
 }
+
+/// An archive with a log that cannot be opened: the report is still written, from the others,
+/// and every format lists the broken log with its error.
+#[test]
+fn a_log_that_fails_to_open_is_listed_in_every_format() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(
+        root().join("trials/isolated.mcap"),
+        dir.path().join("good.mcap"),
+    )
+    .unwrap();
+    std::fs::write(dir.path().join("broken.mcap"), b"not an mcap file at all").unwrap();
+    let out = dir.path().join("out");
+    let run = bin()
+        .arg("report")
+        .arg(dir.path())
+        .arg("--no-model")
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("not opened") && stderr.contains("broken.mcap"),
+        "{stderr}"
+    );
+    let good = TrialLog::open(&dir.path().join("good.mcap"), &ReadOptions::default()).unwrap();
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(json["logs"].as_array().unwrap().len(), 1);
+    assert_eq!(
+        json["attempts"].as_array().unwrap().len(),
+        good.attempts.len()
+    );
+    let not_opened = json["not_opened"].as_array().unwrap();
+    assert_eq!(not_opened.len(), 1);
+    assert!(
+        not_opened[0]["path"]
+            .as_str()
+            .unwrap()
+            .ends_with("broken.mcap")
+    );
+    assert!(
+        not_opened[0]["error"]
+            .as_str()
+            .unwrap()
+            .contains("not an MCAP file"),
+        "{}",
+        not_opened[0]
+    );
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        md.contains("1 of the 2 logs given could not be opened"),
+        "{md}"
+    );
+    assert!(md.contains("not opened: ") && md.contains("broken.mcap"));
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.contains("not opened: ") && html.contains("broken.mcap"));
+    let csv = std::fs::read_to_string(out.join("attempts.csv")).unwrap();
+    let mut reader = csv::Reader::from_reader(csv.as_bytes());
+    let rows: Vec<csv::StringRecord> = reader.records().map(|r| r.unwrap()).collect();
+    assert_eq!(rows.len(), good.attempts.len() + 1);
+    let last = rows.last().unwrap();
+    assert!(last[0].ends_with("broken.mcap"));
+    assert!(last[render::CSV_HEADER.len() - 1].starts_with("not opened: "));
+    // Only when no log opens is it an error.
+    let run = bin()
+        .arg("report")
+        .arg(dir.path().join("broken.mcap"))
+        .arg("--no-model")
+        .arg("--out")
+        .arg(dir.path().join("out2"))
+        .output()
+        .unwrap();
+    assert!(!run.status.success());
+}

@@ -255,3 +255,100 @@ fn labels_that_cannot_be_saved_are_shown_as_not_saved() {
     assert_eq!(app.unsaved.len(), 2, "{:?}", app.unsaved);
     assert!(app.unsaved[1].contains("device.mcap"), "{:?}", app.unsaved);
 }
+
+/// An archive's logs join the list while the operator works: the loader opens them in the
+/// background (one broken among them), they are added in order, the selection stays on its
+/// attempt, and the header shows how many are still being opened until all are.
+#[test]
+fn logs_opened_in_the_background_join_the_list_and_keep_the_selection() {
+    use graspcaps::review::loader::{self, Loaded};
+    let dir = tempfile::tempdir().unwrap();
+    let src = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("trials");
+    let mut paths = Vec::new();
+    for (i, name) in ["isolated.mcap", "pile.mcap", "isolated.mcap"]
+        .iter()
+        .enumerate()
+    {
+        let to = dir.path().join(format!("{i}-{name}"));
+        std::fs::copy(src.join(name), &to).unwrap();
+        paths.push(to);
+    }
+    let broken = dir.path().join("3-broken.mcap");
+    std::fs::write(&broken, b"not an mcap file").unwrap();
+    paths.insert(1, broken);
+    let first = TrialLog::open(&paths[0], &ReadOptions::default()).unwrap();
+    let per_log: Vec<usize> = [&paths[0], &paths[2], &paths[3]]
+        .iter()
+        .map(|p| {
+            TrialLog::open(p, &ReadOptions::default())
+                .unwrap()
+                .attempts
+                .len()
+        })
+        .collect();
+
+    let mut app = App::new(vec![first]);
+    app.messages.clear();
+    app.loading.total = 3;
+    app.apply(Action::Next);
+    app.apply(Action::Next);
+    let selected = app.current().unwrap();
+    let mut terminal = Terminal::new(TestBackend::new(150, 20)).unwrap();
+    terminal
+        .draw(|f| {
+            ui::draw(f, &app);
+        })
+        .unwrap();
+    let header: String = (0..150)
+        .map(|x| terminal.backend().buffer()[(x, 0)].symbol().to_string())
+        .collect();
+    assert!(header.contains("opening logs 0/3"), "{header}");
+
+    let l = loader::spawn(paths[1..].to_vec(), ReadOptions::default());
+    let mut failed = Vec::new();
+    while !app.loading.finished() {
+        let mut opened = Vec::new();
+        for item in l.ready() {
+            app.loading.done += 1;
+            match item {
+                Loaded::Log(log) => opened.push(std::sync::Arc::from(log)),
+                Loaded::Failed(e) => failed.push(e),
+            }
+        }
+        if !opened.is_empty() {
+            app.add_logs(opened);
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    assert_eq!(failed.len(), 1);
+    assert!(failed[0].contains("3-broken.mcap"), "{}", failed[0]);
+    assert_eq!(app.logs.len(), 3);
+    assert_eq!(app.rows.len(), per_log.iter().sum::<usize>());
+    let order: Vec<String> = app
+        .logs
+        .iter()
+        .map(|l| {
+            l.log
+                .path()
+                .file_name()
+                .unwrap()
+                .to_string_lossy()
+                .into_owned()
+        })
+        .collect();
+    assert_eq!(order, ["0-isolated.mcap", "1-pile.mcap", "2-isolated.mcap"]);
+    assert_eq!(app.current(), Some(selected));
+    terminal
+        .draw(|f| {
+            ui::draw(f, &app);
+        })
+        .unwrap();
+    let header: String = (0..150)
+        .map(|x| terminal.backend().buffer()[(x, 0)].symbol().to_string())
+        .collect();
+    assert!(!header.contains("opening logs"), "{header}");
+    assert!(
+        header.contains(&format!("{} attempts", app.rows.len())),
+        "{header}"
+    );
+}

@@ -45,6 +45,9 @@ pub fn run(
         eprintln!();
     }
     let r = g.report(report::Tolerance::default());
+    for n in &r.not_opened {
+        eprintln!("warning: not opened, listed in the report: {}", n.error);
+    }
     for path in report::gather::write(&r, &out, &formats)? {
         println!("wrote {}", path.display());
     }

@@ -36,19 +36,13 @@ pub fn run(
             followers.push((i, f));
         }
     }
-    // A log that fails to open is listed with its error; the rest still load.
-    let mut failed = Vec::new();
-    if !follow {
-        for p in expand(&logs)? {
-            match TrialLog::open(&p, &options) {
-                Ok(log) => opened.push(log),
-                Err(e) => failed.push(format!("not opened: {e}")),
-            }
-        }
-        if opened.is_empty() {
-            return Err(failed.join("\n"));
-        }
-    }
+    // Logs are opened in the background (a log that fails to open is listed with its error; the
+    // rest still load), so an archive's list shows at once.
+    let loader = if follow {
+        None
+    } else {
+        Some(graspcaps::review::loader::spawn(expand(&logs)?, options))
+    };
     if !std::io::IsTerminal::is_terminal(&std::io::stdout()) {
         return Err("review needs a terminal (stdout is not a TTY)".into());
     }
@@ -57,5 +51,5 @@ pub fn run(
     } else {
         Some(model.unwrap_or_else(default_model))
     };
-    graspcaps::review::run(opened, model, followers, failed)
+    graspcaps::review::run(opened, loader, model, followers, Vec::new())
 }

@@ -232,6 +232,25 @@ impl McapFile {
         super::fingerprint(&self.map)
     }
 
+    /// The quick fingerprint the attempt index checks the file by.
+    pub fn quick_fingerprint(&self) -> String {
+        super::quick_fingerprint(&self.map)
+    }
+
+    /// Gives the file's pages that were read back to the page cache, so that a log kept open
+    /// (an archive under review) does not keep its bytes resident; they are read again when
+    /// next needed.
+    pub fn release(&self) {
+        #[cfg(unix)]
+        // SAFETY: the map is a read-only shared mapping of a file: after MADV_DONTNEED its pages
+        // are read from the file again when touched, nothing is lost, and no slice into the map
+        // outlives this call's caller holding `&self` with changed contents.
+        let _ = unsafe {
+            self.map
+                .unchecked_advise(memmap2::UncheckedAdvice::DontNeed)
+        };
+    }
+
     /// The fingerprint the file had when it was `n` bytes long (`None` when it is shorter).
     pub fn fingerprint_prefix(&self, n: u64) -> Option<String> {
         (n <= self.len()).then(|| super::fingerprint(&self.map[..n as usize]))

@@ -3,7 +3,9 @@
 //! the time lines gathered so far. An attempt that has not ended yet is marked in progress.
 //!
 //! Recorders append whole chunks (and, at close, the summary and footer): a record not yet wholly
-//! on disk is left for the next look. A file that shrinks was rewritten, which is an error.
+//! on disk is left for the next look. A file that shrinks was rewritten, which is an error. When
+//! the footer arrives, the log as followed is stored as its attempt index (with the reading's
+//! options), so the finished log opens next without a scan.
 
 use std::path::{Path, PathBuf};
 
@@ -62,8 +64,17 @@ impl Follower {
         self.scan.file_channels = vec![self.report.channels.clone()];
         let warnings = self.report.warnings.clone();
         let growing = !self.finished;
-        self.scan
-            .build(&self.path, vec![file], warnings, &self.options, growing)
+        let mut log = self
+            .scan
+            .build(&self.path, vec![file], warnings, &self.options, growing);
+        // Once the recording has ended, what was gathered while following becomes the log's
+        // attempt index: opening it next is not a scan.
+        if self.finished
+            && let Err(w) = log.store_index(&self.options)
+        {
+            log.warnings.push(w);
+        }
+        log
     }
 
     /// Looks at the file again: the log as it now is when it grew, `None` when it did not.

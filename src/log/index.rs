@@ -1,9 +1,13 @@
 //! The attempt index kept between runs: what opening a log found (its channels, attempts and
 //! warnings), stored next to the log as `LOG.graspcaps-index.json`, or in the cache folder
 //! (`$XDG_CACHE_HOME/graspcaps/index/` or `~/.cache/graspcaps/index/`) when the log's folder
-//! cannot be written. It is used only while the log's files have the size, modification time and
-//! fingerprint it was made from, and was made with the same reading options; otherwise the log is
-//! read afresh and the index rewritten. An index that does not parse is reported and rebuilt,
+//! cannot be written. It is used only while the log's files have the size, modification time
+//! (ns) and quick fingerprint (of their first and last 64 KiB, see [`super::quick_fingerprint`])
+//! it was made from, and was made with the same reading options; otherwise the log is read afresh
+//! and the index rewritten. The log's full fingerprint, which labels are keyed by, is stored in
+//! the index, so a log opened from it is not hashed again: opening an indexed archive of
+//! thousands of logs reads little more than their index files. (A file rewritten in its middle
+//! only, keeping its size, its time to the nanosecond and both ends, would go unnoticed.) An index that does not parse is reported and rebuilt,
 //! never trusted; one that cannot be written anywhere is only a warning.
 
 use std::{
@@ -16,7 +20,7 @@ use serde::{Deserialize, Serialize};
 use super::{Attempt, ChannelInfo, ReadOptions, SegmentedBy};
 
 /// Bumped whenever what the index holds, or how a log is read, changes.
-const VERSION: u32 = 1;
+const VERSION: u32 = 2;
 /// Entries per index file (one per set of reading options: `info` validates, `replay` not).
 const MAX_ENTRIES: usize = 4;
 
@@ -31,6 +35,8 @@ pub struct Cached {
     pub end_ns: Option<u64>,
     pub segmented_by: Option<SegmentedBy>,
     pub depth_topic: Option<String>,
+    /// The log's full fingerprint ([`super::fingerprint`]), which labels are keyed by.
+    pub fingerprint: String,
 }
 
 /// What an index entry was made from.
@@ -38,6 +44,7 @@ pub struct Cached {
 pub struct Key {
     /// Per file: length and modification time (ns since the epoch).
     pub files: Vec<(u64, i128)>,
+    /// Each file's [`super::quick_fingerprint`].
     pub fingerprint: String,
     pub options: String,
 }
@@ -54,7 +61,7 @@ struct IndexFile {
     entries: Vec<Entry>,
 }
 
-/// The key of `paths` as they are now, with the log's fingerprint, for `options`.
+/// The key of `paths` as they are now, with their quick fingerprints, for `options`.
 pub fn key(paths: &[PathBuf], fingerprint: &str, options: &ReadOptions) -> Option<Key> {
     let mut files = Vec::new();
     for p in paths {

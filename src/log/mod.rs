@@ -257,13 +257,24 @@ pub struct TrialLog {
 /// A fingerprint of a log's bytes: SHA-256 over its length and its first and last MiB. Cheap on
 /// large logs, and it changes whenever a recording is rewritten or appended to.
 pub fn fingerprint(bytes: &[u8]) -> String {
+    fingerprint_ends(bytes, 1 << 20)
+}
+
+/// SHA-256 of the length and the first and last `n` bytes, in hex (32 digits).
+fn fingerprint_ends(bytes: &[u8], n: usize) -> String {
     use sha2::Digest;
     let mut h = sha2::Sha256::new();
     h.update((bytes.len() as u64).to_le_bytes());
-    let mib = 1 << 20;
-    h.update(&bytes[..bytes.len().min(mib)]);
-    h.update(&bytes[bytes.len().saturating_sub(mib)..]);
+    h.update(&bytes[..bytes.len().min(n)]);
+    h.update(&bytes[bytes.len().saturating_sub(n)..]);
     format!("{:x}", h.finalize())[..32].to_string()
+}
+
+/// What the attempt index checks a file by, besides its size and time: [`fingerprint_ends`] of
+/// its first and last 64 KiB, where an MCAP file keeps its header and its summary (the chunk
+/// indexes, the Statistics, the footer's CRC), cheap enough for archives of thousands of logs.
+pub fn quick_fingerprint(bytes: &[u8]) -> String {
+    fingerprint_ends(bytes, 64 << 10)
 }
 
 impl TrialLog {
@@ -314,17 +325,14 @@ impl TrialLog {
             }
             files.push(file);
         }
-        let fingerprint = log_fingerprint(&files);
-        let key = options
-            .index
-            .then(|| index::key(&paths, &fingerprint, options))
-            .flatten();
+        let key = index_key(&files, options);
         let total: u64 = files.iter().map(|f| f.len()).sum();
         let mut index_warnings = Vec::new();
         if let Some(k) = &key {
             let (cached, w) = index::load(path, k, total);
             if let Some(c) = cached {
-                let mut log = TrialLog::from_cached(path, files, c, fingerprint, options);
+                files.iter().for_each(container::McapFile::release);
+                let mut log = TrialLog::from_cached(path, files, c, options);
                 log.warnings.extend(w);
                 return Ok(log);
             }
@@ -344,8 +352,11 @@ impl TrialLog {
                 warnings.extend(report.warnings.iter().cloned());
             }
             scan.file_channels.push(report.channels);
+            file.release();
         }
         let mut log = scan.build(path, files, warnings, options, false);
+        // The fingerprint was read after the scan.
+        log.files.iter().for_each(container::McapFile::release);
         if let Some(k) = key
             && let Err(w) = index::store(path, &k, &log.to_cached(), total)
         {
@@ -355,11 +366,21 @@ impl TrialLog {
         Ok(log)
     }
 
+    /// Stores the attempt index of a log read by other means than [`TrialLog::open`] (a followed
+    /// log once its recording ended), so that opening it next comes from the index; a warning
+    /// when it cannot be written.
+    pub fn store_index(&self, options: &ReadOptions) -> Result<(), String> {
+        let Some(key) = index_key(&self.files, options) else {
+            return Ok(());
+        };
+        let total = self.files.iter().map(|f| f.len()).sum();
+        index::store(&self.path, &key, &self.to_cached(), total)
+    }
+
     fn from_cached(
         path: &Path,
         files: Vec<container::McapFile>,
         c: index::Cached,
-        fingerprint: String,
         options: &ReadOptions,
     ) -> TrialLog {
         TrialLog {
@@ -374,7 +395,7 @@ impl TrialLog {
             segmented_by: c.segmented_by,
             topics: options.topics.clone(),
             depth_topic: c.depth_topic,
-            fingerprint,
+            fingerprint: c.fingerprint,
         }
     }
 
@@ -388,6 +409,7 @@ impl TrialLog {
             end_ns: self.end_ns,
             segmented_by: self.segmented_by,
             depth_topic: self.depth_topic.clone(),
+            fingerprint: self.fingerprint.clone(),
         }
     }
 
@@ -402,7 +424,11 @@ impl TrialLog {
         let file = self.files.get(meta.file as usize).ok_or_else(|| {
             LogError::new(self.path(), format!("no file {} in this log", meta.file))
         })?;
-        let bytes = file.fetch(&meta)?;
+        let bytes = file.fetch(&meta);
+        // The frame's pages go back to the page cache: replaying every attempt of an archive
+        // would otherwise keep all of it resident.
+        file.release();
+        let bytes = bytes?;
         let channel = self
             .file_channels
             .get(meta.file as usize)
@@ -736,6 +762,16 @@ impl Scan {
 }
 
 /// A log's fingerprint: its file's, or for a bag, one made from its files'.
+/// The attempt index's key for `files` as they are now, when `options` use the index.
+fn index_key(files: &[container::McapFile], options: &ReadOptions) -> Option<index::Key> {
+    if !options.index {
+        return None;
+    }
+    let paths: Vec<PathBuf> = files.iter().map(|f| f.path().to_path_buf()).collect();
+    let quick: Vec<String> = files.iter().map(|f| f.quick_fingerprint()).collect();
+    index::key(&paths, &quick.join(" "), options)
+}
+
 fn log_fingerprint(files: &[container::McapFile]) -> String {
     if files.len() == 1 {
         files[0].fingerprint()

@@ -1,4 +1,4 @@
-//! The report's I/O: opening the logs, reading their label journals (read-only: a report never
+//! The report's I/O: opening the logs (on every core; one that fails is listed, not fatal), reading their label journals (read-only: a report never
 //! takes the operator's lock or writes labels), replaying every log with every model (through the
 //! replay cache), and writing the output files atomically.
 
@@ -7,7 +7,7 @@ use std::{
     path::{Path, PathBuf},
 };
 
-use super::{LogInput, ModelEntry, ModelInput, Report, Tolerance, render::Format};
+use super::{LogInput, ModelEntry, ModelInput, NotOpened, Report, Tolerance, render::Format};
 use crate::{
     grasp::Settings,
     log::{ReadOptions, TrialLog},
@@ -24,6 +24,7 @@ pub struct Gathered {
     pub models: Vec<(ModelEntry, Vec<Replay>)>,
     /// Class order for the confusion matrices: the first model's, else the simulator's.
     pub classes: Vec<String>,
+    pub not_opened: Vec<NotOpened>,
 }
 
 /// Opens `logs`, loads their labels and replays them with each of `models`. `progress` hears
@@ -35,10 +36,28 @@ pub fn gather(
     settings: &Settings,
     progress: &mut dyn FnMut(&str, usize, usize),
 ) -> Result<Gathered, String> {
-    let opened = logs
-        .iter()
-        .map(|p| TrialLog::open(p, options).map_err(|e| e.to_string()))
-        .collect::<Result<Vec<_>, _>>()?;
+    // On every core; a log that fails to open is listed in the report, unless none opens.
+    let results: Vec<Result<TrialLog, String>> = {
+        use rayon::prelude::*;
+        logs.par_iter()
+            .map(|p| TrialLog::open(p, options).map_err(|e| e.to_string()))
+            .collect()
+    };
+    let mut opened = Vec::new();
+    let mut not_opened = Vec::new();
+    for (path, r) in logs.iter().zip(results) {
+        match r {
+            Ok(log) => opened.push(log),
+            Err(error) => not_opened.push(NotOpened {
+                path: path.display().to_string(),
+                error,
+            }),
+        }
+    }
+    if opened.is_empty() && !not_opened.is_empty() {
+        let all: Vec<String> = not_opened.iter().map(|n| n.error.clone()).collect();
+        return Err(all.join("\n"));
+    }
     let mut labels = Vec::new();
     let mut journal_warnings = Vec::new();
     for log in &opened {
@@ -80,6 +99,7 @@ pub fn gather(
         journal_warnings,
         models: replays,
         classes,
+        not_opened,
     })
 }
 
@@ -104,7 +124,9 @@ impl Gathered {
                 replays: replays.iter().collect(),
             })
             .collect();
-        super::build(&logs, &models, &self.classes, tol)
+        let mut r = super::build(&logs, &models, &self.classes, tol);
+        r.not_opened = self.not_opened.clone();
+        r
     }
 }
 

@@ -173,6 +173,15 @@ pub struct Report {
     pub piles: Piles,
     pub per_model: Vec<ModelFigures>,
     pub attempts: Vec<AttemptEntry>,
+    /// Logs that could not be opened: listed, their attempts not counted.
+    pub not_opened: Vec<NotOpened>,
+}
+
+/// A log the report could not open, and why.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct NotOpened {
+    pub path: String,
+    pub error: String,
 }
 
 /// One log with its labels.
@@ -500,6 +509,7 @@ pub fn build(
         },
         per_model,
         attempts,
+        not_opened: Vec::new(),
     }
 }
 

@@ -108,6 +108,13 @@ pub fn sections(r: &Report) -> Vec<Section> {
                 r.success.without_outcome
             ),
             format!("Grasp success overall: {}.", rate(&r.success.overall.rate)),
+            match r.not_opened.len() {
+                0 => s("Every log given was opened."),
+                n => format!(
+                    "{n} of the {} logs given could not be opened (listed below as \"not opened\"); their attempts are not counted.",
+                    n + r.logs.len()
+                ),
+            },
             match r.piles.cleared.rate {
                 Some(_) => format!(
                     "Pile objects cleared: {} over {} piles.",
@@ -131,6 +138,9 @@ pub fn sections(r: &Report) -> Vec<Section> {
                         if l.warnings.is_empty() { s("-") } else { l.warnings.join("; ") },
                     ]
                 })
+                .chain(r.not_opened.iter().map(|n| {
+                    vec![n.path.clone(), s("-"), s("-"), format!("not opened: {}", n.error)]
+                }))
                 .collect(),
         }],
     });
@@ -462,7 +472,7 @@ pub fn json(r: &Report) -> String {
 }
 
 /// The CSV columns.
-pub const CSV_HEADER: [&str; 27] = [
+pub const CSV_HEADER: [&str; 28] = [
     "log",
     "attempt",
     "scenario",
@@ -490,12 +500,15 @@ pub const CSV_HEADER: [&str; 27] = [
     "executed_qz",
     "executed_qw",
     "executed_width",
+    "problem",
 ];
 
 /// One row per attempt and model (one per attempt without models): the model's chosen grasp
 /// (`x..qw` in `frame`, metres; `width` in metres; `score` its smoothed quality), `label` the
 /// attempt's outcome (1 success, 0 failure, empty without one), `label_applies` whether the
-/// chosen grasp agrees with the executed one, and the executed grasp.
+/// chosen grasp agrees with the executed one, the executed grasp, and `problem` why the model
+/// gave no prediction or grasp. A log that could not be opened is one row of its path and
+/// `problem` "not opened: ...".
 pub fn csv(r: &Report) -> Result<String, String> {
     let mut w = csv::Writer::from_writer(Vec::new());
     w.write_record(CSV_HEADER).map_err(|e| e.to_string())?;
@@ -548,8 +561,15 @@ pub fn csv(r: &Report) -> Result<String, String> {
             row.push(source(a.outcome_source).into());
             row.push(p.agrees.map_or(String::new(), |x| (x as u8).to_string()));
             row.extend(executed.iter().cloned());
+            row.push(p.problem.clone().unwrap_or_default());
             w.write_record(&row).map_err(|e| e.to_string())?;
         }
+    }
+    for n in &r.not_opened {
+        let mut row = vec![String::new(); CSV_HEADER.len()];
+        row[0] = n.path.clone();
+        row[CSV_HEADER.len() - 1] = format!("not opened: {}", n.error);
+        w.write_record(&row).map_err(|e| e.to_string())?;
     }
     String::from_utf8(w.into_inner().map_err(|e| e.to_string())?).map_err(|e| e.to_string())
 }

@@ -135,8 +135,23 @@ pub struct Progress {
     pub error: Option<String>,
 }
 
+/// Logs still being opened in the background (an archive's first review indexes them).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Loading {
+    /// Logs opened or failed so far, of `total`.
+    pub done: usize,
+    pub total: usize,
+}
+
+impl Loading {
+    pub fn finished(&self) -> bool {
+        self.done >= self.total
+    }
+}
+
 pub struct App {
     pub logs: Vec<LogState>,
+    pub loading: Loading,
     pub rows: Vec<RowRef>,
     pub predictions: BTreeMap<(usize, usize), AttemptReplay>,
     pub visible: Vec<usize>,
@@ -180,6 +195,41 @@ pub fn suggest(a: &Attempt, delta: f64) -> Option<Verdict> {
     })
 }
 
+/// A log's review state: its labels from the journal, and the journal's lock (or why labels of it
+/// cannot be saved), with what went wrong added to `messages`.
+fn log_state(log: Arc<TrialLog>, messages: &mut Vec<String>) -> LogState {
+    for w in &log.warnings {
+        messages.push(format!("{}: {w}", log.path().display()));
+    }
+    let (labels, writer, read_only) = match journal::load_log(&log) {
+        Ok(loaded) => {
+            messages.extend(loaded.warnings);
+            match journal::Writer::open(log.path(), &log.fingerprint, messages) {
+                Ok(Opened::Writable(mut w)) => {
+                    w.rekey(&log.fingerprint, log.file_len());
+                    (loaded.labels, Some(w), None)
+                }
+                Ok(Opened::ReadOnly(h)) => (
+                    loaded.labels,
+                    None,
+                    Some(format!("read-only: labels are being written by {h}")),
+                ),
+                Err(e) => (loaded.labels, None, Some(format!("read-only: {e}"))),
+            }
+        }
+        Err(e) => (BTreeMap::new(), None, Some(format!("read-only: {e}"))),
+    };
+    if let Some(r) = &read_only {
+        messages.push(format!("{}: {r}", log.path().display()));
+    }
+    LogState {
+        log,
+        labels,
+        writer,
+        read_only,
+    }
+}
+
 /// One row per attempt of every log, in order.
 fn rows_of(logs: &[LogState]) -> Vec<RowRef> {
     logs.iter()
@@ -200,42 +250,38 @@ impl App {
     /// [`App::new`] of logs that are also shared with others (the inference worker).
     pub fn shared(logs: Vec<Arc<TrialLog>>) -> Self {
         let mut messages = Vec::new();
-        let mut states = Vec::new();
+        let states = logs
+            .into_iter()
+            .map(|log| log_state(log, &mut messages))
+            .collect();
+        Self::of_states(states, messages)
+    }
+
+    /// Adds a log opened after the UI started (an archive loading in the background) at the end;
+    /// the selection stays on its row. Returns its index.
+    pub fn add_log(&mut self, log: Arc<TrialLog>) -> usize {
+        self.add_logs(vec![log]).start
+    }
+
+    /// [`App::add_log`] of several logs at once (one refiltering); returns their indices.
+    pub fn add_logs(&mut self, logs: Vec<Arc<TrialLog>>) -> std::ops::Range<usize> {
+        let first = self.logs.len();
         for log in logs {
-            for w in &log.warnings {
-                messages.push(format!("{}: {w}", log.path().display()));
-            }
-            let (labels, writer, read_only) = match journal::load_log(&log) {
-                Ok(loaded) => {
-                    messages.extend(loaded.warnings);
-                    match journal::Writer::open(log.path(), &log.fingerprint, &mut messages) {
-                        Ok(Opened::Writable(mut w)) => {
-                            w.rekey(&log.fingerprint, log.file_len());
-                            (loaded.labels, Some(w), None)
-                        }
-                        Ok(Opened::ReadOnly(h)) => (
-                            loaded.labels,
-                            None,
-                            Some(format!("read-only: labels are being written by {h}")),
-                        ),
-                        Err(e) => (loaded.labels, None, Some(format!("read-only: {e}"))),
-                    }
-                }
-                Err(e) => (BTreeMap::new(), None, Some(format!("read-only: {e}"))),
-            };
-            if let Some(r) = &read_only {
-                messages.push(format!("{}: {r}", log.path().display()));
-            }
-            states.push(LogState {
-                log,
-                labels,
-                writer,
-                read_only,
-            });
+            let state = log_state(log, &mut self.messages);
+            let i = self.logs.len();
+            self.rows
+                .extend((0..state.log.attempts.len()).map(|a| RowRef { log: i, attempt: a }));
+            self.logs.push(state);
         }
+        self.refilter();
+        first..self.logs.len()
+    }
+
+    fn of_states(states: Vec<LogState>, messages: Vec<String>) -> Self {
         let rows = rows_of(&states);
         let mut app = App {
             logs: states,
+            loading: Loading::default(),
             rows,
             predictions: BTreeMap::new(),
             visible: Vec::new(),

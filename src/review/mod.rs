@@ -2,12 +2,14 @@
 //! depth frame, the cloud, the predicted grasp and the robot state, labels outcomes and true
 //! classes, and watches the statistics. State ([`app`]) is kept apart from drawing ([`ui`]) and
 //! from input ([`keys`]); labels live in the journal ([`journal`]); inference runs on a
-//! background worker ([`worker`]) so the UI never waits for it.
+//! background worker ([`worker`]) so the UI never waits for it; an archive's logs are opened in
+//! the background too ([`loader`]), joining the list as they come.
 
 pub mod app;
 pub mod export;
 pub mod journal;
 pub mod keys;
+pub mod loader;
 pub mod stats;
 pub mod ui;
 pub mod worker;
@@ -28,28 +30,36 @@ use crate::log::{TrialLog, follow::Follower};
 /// How often a followed log is looked at.
 const FOLLOW_EVERY: Duration = Duration::from_millis(250);
 
-/// Runs the UI until the operator quits. `model: None` runs without inference. `followers`
+/// Runs the UI until the operator quits. `logs` are shown at once; `loader`'s logs join the list
+/// as they are opened, with a progress line. `model: None` runs without inference. `followers`
 /// holds, for each log followed while it is recorded, its index and its [`Follower`]; `failed`
-/// says which logs could not be opened (shown among the messages).
+/// says which logs could not be opened (shown among the messages). When no log opens at all,
+/// the UI ends with their errors.
 pub fn run(
     logs: Vec<TrialLog>,
+    loader: Option<loader::Loader>,
     model: Option<PathBuf>,
     mut followers: Vec<(usize, Follower)>,
-    failed: Vec<String>,
+    mut failed: Vec<String>,
 ) -> Result<(), String> {
     let logs: Vec<Arc<TrialLog>> = logs.into_iter().map(Arc::new).collect();
     let mut app = app::App::shared(logs.clone());
-    app.messages.extend(failed);
+    app.messages.extend(failed.iter().cloned());
+    if let Some(l) = &loader {
+        app.loading.total = l.total;
+    }
     let finished = |app: &app::App| {
         app.rows
             .iter()
             .filter(|r| !app.attempt(**r).in_progress)
             .count()
     };
-    // No worker (and no model in memory) when there is nothing to replay, nor will be.
-    let worker = model
-        .filter(|_| !app.rows.is_empty() || !followers.is_empty())
-        .map(|m| worker::spawn(logs, m));
+    // No worker (and no model in memory) until there is something to replay.
+    let wanted = |app: &app::App, following: bool| !app.rows.is_empty() || following;
+    let mut worker = model
+        .as_ref()
+        .filter(|_| wanted(&app, !followers.is_empty()))
+        .map(|m| worker::spawn(logs, m.clone()));
     if worker.is_some() {
         app.progress.total = finished(&app);
     }
@@ -80,6 +90,39 @@ pub fn run(
                     app.progress.total = finished(&app);
                 }
             }
+            if let Some(l) = &loader {
+                let mut opened = Vec::new();
+                for item in l.ready() {
+                    app.loading.done += 1;
+                    match item {
+                        loader::Loaded::Log(log) => opened.push(Arc::from(log)),
+                        loader::Loaded::Failed(e) => {
+                            app.messages.push(e.clone());
+                            failed.push(e);
+                        }
+                    }
+                }
+                if !opened.is_empty() {
+                    let at = app.add_logs(opened.clone());
+                    if worker.is_none()
+                        && let Some(m) = model.as_ref().filter(|_| wanted(&app, false))
+                    {
+                        worker = Some(worker::spawn(Vec::new(), m.clone()));
+                    }
+                    if let Some(w) = &worker {
+                        for (i, log) in at.zip(opened) {
+                            let ended = (0..log.attempts.len())
+                                .filter(|&a| !log.attempts[a].in_progress)
+                                .collect();
+                            w.submit(i, log, ended);
+                        }
+                        app.progress.total = finished(&app);
+                    }
+                }
+                if app.loading.finished() && app.logs.is_empty() && followers.is_empty() {
+                    return Err(failed.join("\n"));
+                }
+            }
             if let Some(w) = &worker {
                 w.drain(&mut app);
             }
@@ -90,7 +133,9 @@ pub fn run(
                 .draw(|f| geometry = ui::draw(f, &app))
                 .map_err(|e| e.to_string())?;
             // Idle, wait for a key (or the next look at a followed log).
-            let wait = if followers.is_empty() {
+            let wait = if !app.loading.finished() {
+                Duration::from_millis(30)
+            } else if followers.is_empty() {
                 Duration::from_millis(100)
             } else {
                 FOLLOW_EVERY.saturating_sub(looked.elapsed())

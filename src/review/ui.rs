@@ -84,10 +84,15 @@ fn draw_header(f: &mut Frame, app: &App, area: Rect) {
         (None, t) if p.done >= t => format!("inference: {t}/{t} done"),
         (None, t) => format!("inference: {}/{t} running", p.done),
     };
+    let loading = if app.loading.finished() {
+        String::new()
+    } else {
+        format!("opening logs {}/{}  ", app.loading.done, app.loading.total)
+    };
     let mut spans = vec![
         Span::styled("graspcaps review", Style::new().bold()),
         Span::raw(format!(
-            "  {} attempts, {labelled} labelled  {inference}  ",
+            "  {} attempts, {labelled} labelled  {loading}{inference}  ",
             app.rows.len()
         )),
         tab("1 List", app.screen == Screen::List),
