@@ -95,6 +95,11 @@ enum Command {
         /// Recompute even when a matching replay cache (and attempt index) exists.
         #[arg(long)]
         no_cache: bool,
+        /// How the objects above the table are split: `voxel` (voxel connectivity; touching
+        /// objects merge) or `convex` (locally convex patches: touching objects come apart,
+        /// curved ones may split); docs/perception.md has the measured figures.
+        #[arg(long, value_enum, default_value_t = SegmentationArg::Voxel)]
+        segmentation: SegmentationArg,
         /// Topic map (TOML) for logs whose topics, gripper joints or frames differ from the
         /// contract's (docs/trial-log.md; ready maps in topics/).
         #[arg(long, value_name = "FILE.toml")]
@@ -222,12 +227,26 @@ fn main() -> ExitCode {
             json,
             permutations,
             no_cache,
+            segmentation,
             topics,
             rerun,
             rerun_connect,
         } => finish(
             cli::replay::rerun_sink(rerun, rerun_connect).and_then(|sink| {
-                cli::replay::run(log, model, json, permutations, no_cache, topics, sink)
+                let segmentation = match segmentation {
+                    SegmentationArg::Convex => graspcaps::grasp::Segmentation::Convex,
+                    SegmentationArg::Voxel => graspcaps::grasp::Segmentation::Voxel,
+                };
+                cli::replay::run(
+                    log,
+                    model,
+                    json,
+                    permutations,
+                    segmentation,
+                    no_cache,
+                    topics,
+                    sink,
+                )
             }),
         ),
         Command::Report {
@@ -315,4 +334,11 @@ mod tests {
         missing(&cmd, "graspcaps", &mut out);
         assert!(out.is_empty(), "arguments without help: {out:?}");
     }
+}
+
+/// `replay --segmentation`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum SegmentationArg {
+    Voxel,
+    Convex,
 }

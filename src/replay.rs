@@ -18,7 +18,7 @@ use crate::{
     grasp::{self, ChosenGrasp, Settings},
     log::{Attempt, TrialLog},
     model::Model,
-    perception::cloud,
+    perception::{cloud, segment},
 };
 
 /// One attempt's replay.
@@ -60,8 +60,17 @@ pub fn cache_path(log: &Path) -> PathBuf {
 /// the pipeline itself (v2: grasps placed and judged on the observed scene).
 fn settings_key(s: &Settings, seed: u64) -> String {
     format!(
-        "perm{}-tie{}-sigma{}-cand{}-judge{}-seed{seed}-v2",
-        s.permutations, s.max_tie_breaks, s.smoothing_sigma, s.max_candidates, s.judge
+        "perm{}-tie{}-sigma{}-cand{}-judge{}{}-seed{seed}-v2",
+        s.permutations,
+        s.max_tie_breaks,
+        s.smoothing_sigma,
+        s.max_candidates,
+        s.judge,
+        // Named only when not the default, so caches made before the choice existed still hold.
+        match s.segmentation {
+            grasp::Segmentation::Voxel => "",
+            grasp::Segmentation::Convex => "-segconvex",
+        }
     )
 }
 
@@ -93,7 +102,14 @@ pub fn attempt(
         let c = cloud::depth_to_cloud(&depth, k, &pose, 2)?;
         let plane = cloud::fit_table(&c.points, 300, seed).ok_or("no table plane found")?;
         let above = cloud::above_table(&c.points, &plane, 0.004);
-        let clusters = cloud::segment(&c.points, &above, 0.01, 40);
+        let clusters = match settings.segmentation {
+            grasp::Segmentation::Voxel => cloud::segment(&c.points, &above, 0.01, 40),
+            grasp::Segmentation::Convex => {
+                let t = pose.translation.vector;
+                let eye = [t.x as f32, t.y as f32, t.z as f32];
+                segment::convex(&c.points, &above, eye, &segment::ConvexSettings::default())
+            }
+        };
         if clusters.is_empty() {
             return Err("no object above the table".into());
         }

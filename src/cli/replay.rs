@@ -32,6 +32,7 @@ pub fn run(
     model: Option<PathBuf>,
     json: bool,
     permutations: usize,
+    segmentation: graspcaps::grasp::Segmentation,
     no_cache: bool,
     topics: Option<PathBuf>,
     rerun: Option<RerunSink>,
@@ -46,6 +47,7 @@ pub fn run(
     let model = Model::load(&model.unwrap_or_else(default_model)).map_err(|e| e.to_string())?;
     let settings = Settings {
         permutations,
+        segmentation,
         ..Settings::default()
     };
     let show = !json && std::io::IsTerminal::is_terminal(&std::io::stderr());

@@ -39,6 +39,21 @@ pub struct Settings {
     /// Take the first candidate predicted to hold ([`observed::Observed::judge`]); otherwise
     /// the first that can be placed (the paper's choice: the best point that does not collide).
     pub judge: bool,
+    /// How replay splits what stands on the table into objects.
+    pub segmentation: Segmentation,
+}
+
+/// How replay finds the objects above the table ([`crate::perception`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Segmentation {
+    /// 1 cm voxels connected through their 26 neighbours (touching objects merge). The default:
+    /// the shipped model was trained on whole isolated objects, and locally convex patches
+    /// split some of those (docs/perception.md has the figures).
+    #[default]
+    Voxel,
+    /// Locally convex patches ([`crate::perception::segment::convex`]): touching objects come
+    /// apart, curved ones may split.
+    Convex,
 }
 
 impl Default for Settings {
@@ -49,6 +64,7 @@ impl Default for Settings {
             smoothing_sigma: 0.01,
             max_candidates: 64,
             judge: true,
+            segmentation: Segmentation::default(),
         }
     }
 }

@@ -4,3 +4,4 @@
 
 pub mod cloud;
 pub mod prepare;
+pub mod segment;

@@ -1,0 +1,133 @@
+//! Segmenting simulated piles (issue 13): `GRASPCAPS_BENCH_PILES` piles (default 24) of five
+//! objects of the built-in catalogue, rendered with sensor noise from the rig's camera, through
+//! the replay's perception (cloud every 2nd pixel, table fit, points 4 mm above it), segmented by
+//! voxel connectivity (`cloud::segment`, what replay uses) and by local convexity
+//! (`segment::convex`), each scored against the ray caster's object ids: objects matched with
+//! IoU >= 0.5, over- and under-segmented, mean IoU; and the time per frame of each, as a ratio.
+
+use std::{hint::black_box, time::Instant};
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use graspcaps::{
+    log::{DepthImage, Intrinsics},
+    perception::{
+        cloud,
+        segment::{self, ConvexSettings, Score},
+    },
+    sim::{
+        camera::{self, Camera},
+        objects::builtin_catalog,
+        scene,
+    },
+};
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// One rendered pile, through perception up to the points above the table.
+struct Frame {
+    points: Vec<[f32; 3]>,
+    above: Vec<usize>,
+    truth: Vec<i32>,
+    eye: [f32; 3],
+}
+
+fn frame(seed: u64) -> Option<Frame> {
+    let cat = builtin_catalog();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let objects = (0..5)
+        .map(|_| cat[rng.random_range(0..cat.len())].clone())
+        .collect();
+    let pile = scene::pile(objects, &mut rng).ok()?;
+    let cam = Camera::rig();
+    let f = camera::render(&pile, &cam, Some(seed));
+    let depth = DepthImage {
+        width: f.width,
+        height: f.height,
+        frame_id: "camera".into(),
+        stamp_ns: 0,
+        depth_m: f.depth_m.clone(),
+    };
+    let k = Intrinsics {
+        width: cam.k.width,
+        height: cam.k.height,
+        fx: cam.k.fx as f64,
+        fy: cam.k.fy as f64,
+        cx: cam.k.cx as f64,
+        cy: cam.k.cy as f64,
+        distortion_model: "plumb_bob".into(),
+        d: vec![0.0; 5],
+        frame_id: "camera".into(),
+    };
+    let (t, q) = (cam.pose.translation, cam.pose.rotation);
+    let pose = Isometry3::from_parts(
+        Translation3::new(t.x as f64, t.y as f64, t.z as f64),
+        UnitQuaternion::from_quaternion(Quaternion::new(
+            q.w as f64, q.x as f64, q.y as f64, q.z as f64,
+        )),
+    );
+    let c = cloud::depth_to_cloud(&depth, &k, &pose, 2).ok()?;
+    let plane = cloud::fit_table(&c.points, 300, seed)?;
+    let above = cloud::above_table(&c.points, &plane, 0.004);
+    let truth = c
+        .pixels
+        .iter()
+        .map(|(u, v)| f.hits[(v * f.width + u) as usize].map_or(-1, |h| h.object))
+        .collect();
+    Some(Frame {
+        points: c.points,
+        above,
+        truth,
+        eye: [t.x, t.y, t.z],
+    })
+}
+
+fn euclidean(f: &Frame) -> Vec<Vec<usize>> {
+    cloud::segment(&f.points, &f.above, 0.01, 40)
+}
+
+fn convex(f: &Frame) -> Vec<Vec<usize>> {
+    segment::convex(&f.points, &f.above, f.eye, &ConvexSettings::default())
+}
+
+fn bench(c: &mut Criterion) {
+    let n: u64 = std::env::var("GRASPCAPS_BENCH_PILES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(24);
+    let frames: Vec<Frame> = (0..n).filter_map(|s| frame(1000 + s)).collect();
+    let run = |name: &str, seg: &dyn Fn(&Frame) -> Vec<Vec<usize>>| {
+        let mut total = Score::default();
+        let t = Instant::now();
+        for f in &frames {
+            total.add(&segment::score(&seg(f), &f.truth, &f.above, 40));
+        }
+        let ms = t.elapsed().as_secs_f64() * 1e3 / frames.len() as f64;
+        eprintln!(
+            "{name}: {} of {} objects matched (IoU >= 0.5, {:.1}%), {} over-segmented, {} under-segmented, mean IoU {:.3}; {ms:.1} ms per frame",
+            total.matched,
+            total.objects,
+            100.0 * total.matched as f64 / total.objects.max(1) as f64,
+            total.over_segmented,
+            total.under_segmented,
+            total.mean_iou()
+        );
+        ms
+    };
+    eprintln!("{} simulated piles of 5 objects", frames.len());
+    let e = run("voxel connectivity (cloud::segment)", &euclidean);
+    let v = run("local convexity (segment::convex)", &convex);
+    eprintln!("time per frame, convex / voxel connectivity = {:.1}", v / e);
+    let mut g = c.benchmark_group("segment_pile_frame");
+    g.sample_size(10);
+    g.bench_function("voxel_connectivity", |b| {
+        b.iter(|| black_box(euclidean(&frames[0])))
+    });
+    g.bench_function("local_convexity", |b| {
+        b.iter(|| black_box(convex(&frames[0])))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
