@@ -617,9 +617,10 @@ fn nan_and_garbage_in_messages_are_reported_per_topic() {
 }
 
 /// Chunks are decompressed on every core, a batch at a time within `Limits::parallel_bytes`,
-/// and delivered in file order: with budgets that make batches of one, two and all chunks (the
-/// next batch decompressed while one is delivered, or not), the log read is the same as the
-/// linear scan's, and a corrupt chunk loses only its own messages, reported the same way.
+/// and delivered in file order, in indexed and linear scans: with budgets that make batches of
+/// one, two and all chunks (the next batch decompressed while one is delivered, or not), the log
+/// read is the same as a linear scan's one chunk at a time, and a corrupt chunk loses only its
+/// own messages, reported the same way.
 #[test]
 fn parallel_chunk_decompression_reads_what_a_sequential_scan_reads() {
     let spec = Spec {
@@ -659,9 +660,13 @@ fn parallel_chunk_decompression_reads_what_a_sequential_scan_reads() {
         )
     };
     for file in [&bytes, &corrupt] {
-        let (attempts, channels, warnings) = read(file, 64 << 20, true);
-        for budget in [0, 40 << 10, 80 << 10, 64 << 20] {
-            let (a, c, w) = read(file, budget, false);
+        // The reference: a linear scan one chunk at a time.
+        let (attempts, channels, warnings) = read(file, 0, true);
+        for (budget, linear) in [0, 40 << 10, 80 << 10, 64 << 20]
+            .into_iter()
+            .flat_map(|b| [(b, false), (b, true)])
+        {
+            let (a, c, w) = read(file, budget, linear);
             assert_eq!(a, attempts, "budget {budget}");
             assert_eq!(c, channels, "budget {budget}");
             let corrupt_warnings = |w: &[String]| -> Vec<String> {

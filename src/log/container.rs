@@ -305,9 +305,9 @@ impl McapFile {
         Ok(report)
     }
 
-    fn scan_indexed(
-        &self,
-        summary: &mcap::Summary,
+    fn scan_indexed<'s>(
+        &'s self,
+        summary: &'s mcap::Summary,
         wants_data: &dyn Fn(&ChannelInfo) -> bool,
         visit: &mut Visitor<'_>,
         report: &mut ScanReport,
@@ -315,11 +315,11 @@ impl McapFile {
         for (id, ch) in &summary.channels {
             report.channels.insert(*id, channel_info_from(ch));
         }
-        let mut chunks: Vec<&records::ChunkIndex> = summary.chunk_indexes.iter().collect();
+        let mut chunks: Vec<&'s records::ChunkIndex> = summary.chunk_indexes.iter().collect();
         chunks.sort_by_key(|c| c.chunk_start_offset);
         // Which chunks need decompressing is decided here, from the summary's channels, so the
         // work below needs nothing of the caller's and can run on every core.
-        let jobs: Vec<ChunkJob<'_>> = chunks
+        let jobs: Vec<Job<'s>> = chunks
             .into_iter()
             .map(|index| {
                 let located_only = !index.message_index_offsets.is_empty()
@@ -327,22 +327,38 @@ impl McapFile {
                         .message_index_offsets
                         .keys()
                         .all(|id| report.channels.get(id).is_some_and(|c| !wants_data(c)));
-                ChunkJob {
+                Job::Indexed {
                     index,
                     located_only,
                 }
             })
             .collect();
+        self.run_jobs(Some(summary), &jobs, wants_data, visit, report);
+        Ok(())
+    }
+
+    /// Does `jobs` in file order: the chunks decompressed and checked on every core, a batch at a
+    /// time within [`Limits::parallel_bytes`] (the next batch while one is delivered, when both
+    /// fit), their messages and the records between them delivered in order.
+    fn run_jobs<'s>(
+        &'s self,
+        summary: Option<&'s mcap::Summary>,
+        jobs: &[Job<'s>],
+        wants_data: &dyn Fn(&ChannelInfo) -> bool,
+        visit: &mut Visitor<'_>,
+        report: &mut ScanReport,
+    ) {
         let budget = self.limits.parallel_bytes;
-        let batches = batches(&jobs, budget / 2);
+        let batches = batches(jobs, budget / 2);
         let buffers = Buffers::default();
-        let prepare = |b: &[ChunkJob<'_>]| -> Vec<Prepared<'_>> {
+        let prepare = |b: &[Job<'s>]| -> Vec<Prepared<'s>> {
             use rayon::prelude::*;
             b.par_iter()
                 .map(|j| self.prepare(summary, j, &buffers))
                 .collect()
         };
-        let bytes = |b: &[ChunkJob<'_>]| b.iter().map(ChunkJob::claimed).sum::<u64>();
+        // Claimed sizes come from the file: added without overflowing.
+        let bytes = |b: &[Job<'_>]| b.iter().map(Job::claimed).fold(0u64, u64::saturating_add);
         let mut ready = batches.first().map(|b| prepare(b));
         for (k, _) in batches.iter().enumerate() {
             let current = ready
@@ -352,7 +368,7 @@ impl McapFile {
             // The next batch is decompressed while this one is delivered, when both fit in the
             // budget together; so at most `max_chunk_bytes` of chunks are held at once.
             match next {
-                Some(n) if bytes(batches[k]) + bytes(n) <= budget => {
+                Some(n) if bytes(batches[k]).saturating_add(bytes(n)) <= budget => {
                     std::thread::scope(|s| {
                         let h = s.spawn(|| prepare(n));
                         self.deliver(current, wants_data, visit, report, &buffers);
@@ -365,20 +381,42 @@ impl McapFile {
                 }
             }
         }
-        Ok(())
     }
 
     /// The work on one chunk that needs nothing but the file: its message index read, or it
     /// decompressed and every record checked.
     fn prepare<'s>(
         &'s self,
-        summary: &mcap::Summary,
-        job: &ChunkJob<'_>,
+        summary: Option<&mcap::Summary>,
+        job: &Job<'s>,
         buffers: &Buffers,
     ) -> Prepared<'s> {
-        let ci = job.index;
+        let (ci, located_only) = match *job {
+            Job::Indexed {
+                index,
+                located_only,
+            } => (index, located_only),
+            Job::Walked { offset, body, .. } => {
+                return Prepared::Chunk {
+                    offset,
+                    warning: None,
+                    records: self.checked_chunk(offset, body, buffers.take()),
+                };
+            }
+            Job::Record {
+                offset,
+                opcode,
+                body,
+            } => {
+                return Prepared::Record {
+                    offset,
+                    opcode,
+                    body,
+                };
+            }
+        };
         let mut warning = None;
-        if job.located_only {
+        if let (true, Some(summary)) = (located_only, summary) {
             match summary.read_message_indexes(&self.map, ci) {
                 Ok(indexes) => {
                     let mut metas = Vec::new();
@@ -465,6 +503,19 @@ impl McapFile {
                         Err(problem) => report.warnings.push(problem),
                     }
                 }
+                Prepared::Record {
+                    offset,
+                    opcode,
+                    body,
+                } => match mcap::parse_record(opcode, body) {
+                    Ok(record) => {
+                        let loc = Locator::Record { offset };
+                        handle_record(record, loc, wants_data, visit, report)
+                    }
+                    Err(e) => report.warnings.push(format!(
+                        "record (opcode 0x{opcode:02x}) at byte {offset} is corrupt ({e}); skipped"
+                    )),
+                },
             }
         }
     }
@@ -540,6 +591,9 @@ impl McapFile {
         )
     }
 
+    /// Walks the records from `from`: the chunks and the schema, channel and message records
+    /// outside them are gathered first (nothing decompressed), then done by [`Self::run_jobs`];
+    /// where the walk ended, and why, is reported after their messages.
     fn walk_linear(
         &self,
         from: u64,
@@ -548,13 +602,15 @@ impl McapFile {
         visit: &mut Visitor<'_>,
         report: &mut ScanReport,
     ) -> Growing {
+        let mut jobs = Vec::new();
+        let mut end_warning = None;
         let mut offset = from;
-        loop {
+        let end = loop {
             let here = offset;
             let (opcode, body) = match self.read_record_at(offset) {
                 Ok(Some(r)) => r,
                 Ok(None) => {
-                    return Growing {
+                    break Growing {
                         resume: here,
                         finished: false,
                         footer: false,
@@ -563,14 +619,14 @@ impl McapFile {
                 Err(e) => {
                     // Still being written: wait for the rest. Over the limit: corrupt for good.
                     if growing && e.cut_short {
-                        return Growing {
+                        break Growing {
                             resume: here,
                             finished: false,
                             footer: false,
                         };
                     }
-                    report.warnings.push(e.problem);
-                    return Growing {
+                    end_warning = Some(e.problem);
+                    break Growing {
                         resume: here,
                         finished: true,
                         footer: false,
@@ -582,53 +638,41 @@ impl McapFile {
                 op::FOOTER => {
                     let tail = &self.map[offset as usize..];
                     if tail != mcap::MAGIC && !(growing && mcap::MAGIC.starts_with(tail)) {
-                        report.warnings.push(format!(
+                        end_warning = Some(format!(
                             "file truncated after the footer at byte {here}: {} of the 8 closing magic bytes present",
                             tail.len().min(8)
                         ));
                     }
-                    return Growing {
+                    break Growing {
                         resume: offset,
                         finished: true,
                         footer: true,
                     };
                 }
-                op::CHUNK => self.visit_chunk(here, body, wants_data, visit, report),
-                op::SCHEMA | op::CHANNEL | op::MESSAGE => match mcap::parse_record(opcode, body) {
-                    Ok(record) => {
-                        let loc = Locator::Record { offset: here };
-                        handle_record(record, loc, wants_data, visit, report)
-                    }
-                    Err(e) => report.warnings.push(format!(
-                        "record (opcode 0x{opcode:02x}) at byte {here} is corrupt ({e}); skipped"
-                    )),
-                },
+                op::CHUNK => {
+                    // The claimed size only (the header parses without decompressing); a chunk
+                    // whose header does not parse is reported when it is prepared.
+                    let size = match mcap::parse_record(op::CHUNK, body) {
+                        Ok(Record::Chunk { header, .. }) => header.uncompressed_size,
+                        _ => 0,
+                    };
+                    jobs.push(Job::Walked {
+                        offset: here,
+                        body,
+                        size,
+                    });
+                }
+                op::SCHEMA | op::CHANNEL | op::MESSAGE => jobs.push(Job::Record {
+                    offset: here,
+                    opcode,
+                    body,
+                }),
                 _ => {}
             }
-        }
-    }
-
-    /// Decompresses one chunk and visits its messages. Messages are delivered only once the whole
-    /// chunk has decoded and its CRC matched, so a corrupt chunk contributes nothing but a warning.
-    fn visit_chunk(
-        &self,
-        chunk_offset: u64,
-        body: &[u8],
-        wants_data: &dyn Fn(&ChannelInfo) -> bool,
-        visit: &mut Visitor<'_>,
-        report: &mut ScanReport,
-    ) {
-        let result = self.chunk_records(chunk_offset, body, &mut |ordinal, record| {
-            let loc = Locator::InChunk {
-                chunk_offset,
-                ordinal,
-            };
-            handle_record(record, loc, wants_data, visit, report);
-        });
-        match result {
-            Ok(()) => report.chunks_read += 1,
-            Err(problem) => report.warnings.push(problem),
-        }
+        };
+        self.run_jobs(None, &jobs, wants_data, visit, report);
+        report.warnings.extend(end_warning);
+        end
     }
 
     /// Decompresses the chunk record `body` at `chunk_offset` into its records' bytes, with every
@@ -782,20 +826,39 @@ impl Buffers {
     }
 }
 
-/// One chunk of an indexed scan, and whether its message index is enough (every channel in it
-/// only located).
-struct ChunkJob<'a> {
-    index: &'a records::ChunkIndex,
-    located_only: bool,
+/// One piece of a scan, in file order.
+enum Job<'a> {
+    /// A chunk through its chunk index, and whether its message index is enough (every channel
+    /// in it only located).
+    Indexed {
+        index: &'a records::ChunkIndex,
+        located_only: bool,
+    },
+    /// A chunk record met in a linear walk: its body, and the size it claims uncompressed.
+    Walked {
+        offset: u64,
+        body: &'a [u8],
+        size: u64,
+    },
+    /// A schema, channel or message record outside any chunk (linear walk).
+    Record {
+        offset: u64,
+        opcode: u8,
+        body: &'a [u8],
+    },
 }
 
-impl ChunkJob<'_> {
-    /// Bytes the chunk's preparation may hold (its claimed uncompressed size, when decompressed).
+impl Job<'_> {
+    /// Bytes the job's preparation may hold (a chunk's claimed uncompressed size, when it is
+    /// decompressed).
     fn claimed(&self) -> u64 {
-        if self.located_only {
-            0
-        } else {
-            self.index.uncompressed_size
+        match self {
+            Job::Indexed {
+                located_only: true, ..
+            }
+            | Job::Record { .. } => 0,
+            Job::Indexed { index, .. } => index.uncompressed_size,
+            Job::Walked { size, .. } => *size,
         }
     }
 }
@@ -811,11 +874,17 @@ enum Prepared<'a> {
         warning: Option<String>,
         records: Result<Cow<'a, [u8]>, String>,
     },
+    /// A record outside chunks, to be parsed and delivered in order.
+    Record {
+        offset: u64,
+        opcode: u8,
+        body: &'a [u8],
+    },
 }
 
 /// Splits `jobs` into runs of consecutive chunks whose claimed bytes add up to at most `budget`
 /// (a chunk over it alone), to be decompressed together.
-fn batches<'j, 'a>(jobs: &'j [ChunkJob<'a>], budget: u64) -> Vec<&'j [ChunkJob<'a>]> {
+fn batches<'j, 'a>(jobs: &'j [Job<'a>], budget: u64) -> Vec<&'j [Job<'a>]> {
     let mut out = Vec::new();
     let (mut start, mut bytes) = (0, 0u64);
     for (i, j) in jobs.iter().enumerate() {
@@ -1064,18 +1133,18 @@ mod tests {
     fn batches_stay_within_the_budget_and_keep_every_chunk_in_order() {
         let sizes = [4u64, 4, 4, 10, 1, 1, 3, 0, 2];
         let indexes: Vec<_> = sizes.iter().map(|s| index(*s)).collect();
-        let mut jobs: Vec<ChunkJob<'_>> = indexes
+        let jobs: Vec<Job<'_>> = indexes
             .iter()
-            .map(|index| ChunkJob {
+            .enumerate()
+            .map(|(k, index)| Job::Indexed {
                 index,
-                located_only: false,
+                located_only: k == 7,
             })
             .collect();
-        jobs[7].located_only = true;
         let b = batches(&jobs, 8);
         let claimed: Vec<Vec<u64>> = b
             .iter()
-            .map(|b| b.iter().map(ChunkJob::claimed).collect())
+            .map(|b| b.iter().map(Job::claimed).collect())
             .collect();
         // A chunk over the budget goes alone; a located-only chunk holds nothing.
         assert_eq!(
