@@ -10,13 +10,14 @@ use std::{
     time::Instant,
 };
 
+use nalgebra::Isometry3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::{
     grasp::{self, ChosenGrasp, Settings},
-    log::{Attempt, TrialLog},
+    log::{Attempt, DepthImage, ExecutedGrasp, Intrinsics, TrialLog},
     model::Model,
     perception::{cloud, segment},
 };
@@ -74,6 +75,93 @@ fn settings_key(s: &Settings, seed: u64) -> String {
     )
 }
 
+/// Points of an object in a cluster smaller than this are not taken for an object.
+const MIN_OBJECT_POINTS: usize = 40;
+
+/// What perception found in a depth frame: the target object's points, every point standing on
+/// the table (for collisions), and the table.
+pub struct Target {
+    pub object: Vec<[f32; 3]>,
+    pub scene: Vec<[f32; 3]>,
+    pub plane: cloud::Plane,
+}
+
+/// Perception of one depth frame: the cloud (every 2nd pixel), the table, the objects on it
+/// (`settings.segmentation`), and the target among them: the one nearest `executed` (the grasp
+/// the robot went for), else the largest. An error says what was missing: readings, the table,
+/// or an object big enough.
+pub fn target(
+    depth: &DepthImage,
+    k: &Intrinsics,
+    pose: &Isometry3<f64>,
+    executed: Option<&ExecutedGrasp>,
+    settings: &Settings,
+    seed: u64,
+) -> Result<Target, String> {
+    let c = cloud::depth_to_cloud(depth, k, pose, 2)?;
+    let valid = c.points.len() as f64 / ((depth.width as f64 / 2.0) * (depth.height as f64 / 2.0));
+    let holes = || {
+        if valid < 0.2 {
+            format!(
+                " ({:.0}% of the frame has no reading)",
+                100.0 * (1.0 - valid)
+            )
+        } else {
+            String::new()
+        }
+    };
+    let plane = cloud::fit_table(&c.points, 300, seed).ok_or_else(|| {
+        format!(
+            "no table plane found among {} points{}",
+            c.points.len(),
+            holes()
+        )
+    })?;
+    let above = cloud::above_table(&c.points, &plane, 0.004);
+    let clusters = match settings.segmentation {
+        grasp::Segmentation::Voxel => cloud::segment(&c.points, &above, 0.01, MIN_OBJECT_POINTS),
+        grasp::Segmentation::Convex => {
+            let t = pose.translation.vector;
+            let eye = [t.x as f32, t.y as f32, t.z as f32];
+            segment::convex(&c.points, &above, eye, &segment::ConvexSettings::default())
+        }
+    };
+    if clusters.is_empty() {
+        let largest = cloud::segment(&c.points, &above, 0.01, 1)
+            .first()
+            .map_or(0, |c| c.len());
+        return Err(format!(
+            "no object above the table: {} points stand on it, the largest piece has {largest} (an object needs {MIN_OBJECT_POINTS}){}",
+            above.len(),
+            holes()
+        ));
+    }
+    let chosen = match executed {
+        Some(g) => {
+            let d = |cl: &Vec<usize>| {
+                cl.iter()
+                    .map(|i| {
+                        let p = c.points[*i];
+                        (p[0] as f64 - g.position[0]).powi(2)
+                            + (p[1] as f64 - g.position[1]).powi(2)
+                            + (p[2] as f64 - g.position[2]).powi(2)
+                    })
+                    .fold(f64::MAX, f64::min)
+            };
+            clusters
+                .iter()
+                .min_by(|x, y| d(x).total_cmp(&d(y)))
+                .expect("non-empty")
+        }
+        None => &clusters[0],
+    };
+    Ok(Target {
+        object: chosen.iter().map(|i| c.points[*i]).collect(),
+        scene: above.iter().map(|i| c.points[*i]).collect(),
+        plane,
+    })
+}
+
 /// Replays one attempt.
 pub fn attempt(
     log: &TrialLog,
@@ -99,41 +187,8 @@ pub fn attempt(
         let pose = a
             .camera_pose
             .ok_or("no camera pose (TF from the base to the camera frame)")?;
-        let c = cloud::depth_to_cloud(&depth, k, &pose, 2)?;
-        let plane = cloud::fit_table(&c.points, 300, seed).ok_or("no table plane found")?;
-        let above = cloud::above_table(&c.points, &plane, 0.004);
-        let clusters = match settings.segmentation {
-            grasp::Segmentation::Voxel => cloud::segment(&c.points, &above, 0.01, 40),
-            grasp::Segmentation::Convex => {
-                let t = pose.translation.vector;
-                let eye = [t.x as f32, t.y as f32, t.z as f32];
-                segment::convex(&c.points, &above, eye, &segment::ConvexSettings::default())
-            }
-        };
-        if clusters.is_empty() {
-            return Err("no object above the table".into());
-        }
-        let target = match &a.executed_grasp {
-            Some(g) => {
-                let d = |cl: &Vec<usize>| {
-                    cl.iter()
-                        .map(|i| {
-                            let p = c.points[*i];
-                            (p[0] as f64 - g.position[0]).powi(2)
-                                + (p[1] as f64 - g.position[1]).powi(2)
-                                + (p[2] as f64 - g.position[2]).powi(2)
-                        })
-                        .fold(f64::MAX, f64::min)
-                };
-                clusters
-                    .iter()
-                    .min_by(|x, y| d(x).total_cmp(&d(y)))
-                    .expect("non-empty")
-            }
-            None => &clusters[0],
-        };
-        let object: Vec<[f32; 3]> = target.iter().map(|i| c.points[*i]).collect();
-        let scene: Vec<[f32; 3]> = above.iter().map(|i| c.points[*i]).collect();
+        let t = target(&depth, k, &pose, a.executed_grasp.as_ref(), settings, seed)?;
+        let (object, scene, plane) = (t.object, t.scene, t.plane);
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ a.attempt as u64);
         let frame = log.topics.frames.base.clone();
         grasp::infer(
@@ -249,4 +304,98 @@ pub fn replay(
         progress(i + 1, total);
     }
     store(log, model, settings, seed, attempts)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const W: u32 = 64;
+    const H: u32 = 48;
+
+    fn k() -> Intrinsics {
+        Intrinsics {
+            width: W,
+            height: H,
+            fx: 600.0,
+            fy: 600.0,
+            cx: 31.5,
+            cy: 23.5,
+            distortion_model: "plumb_bob".into(),
+            d: vec![0.0; 5],
+            frame_id: "camera".into(),
+        }
+    }
+
+    /// A camera 0.8 m above the table looking straight down (optical z is world -z).
+    fn pose() -> Isometry3<f64> {
+        Isometry3::from_parts(
+            nalgebra::Translation3::new(0.0, 0.0, 0.8),
+            nalgebra::UnitQuaternion::from_axis_angle(
+                &nalgebra::Vector3::x_axis(),
+                std::f64::consts::PI,
+            ),
+        )
+    }
+
+    fn frame(depth: impl Fn(u32, u32) -> f32) -> DepthImage {
+        DepthImage {
+            width: W,
+            height: H,
+            frame_id: "camera".into(),
+            stamp_ns: 0,
+            depth_m: (0..W * H).map(|i| depth(i % W, i / W)).collect(),
+        }
+    }
+
+    fn problem(d: &DepthImage) -> String {
+        match target(d, &k(), &pose(), None, &Settings::default(), 1) {
+            Ok(t) => panic!("found an object of {} points", t.object.len()),
+            Err(e) => e,
+        }
+    }
+
+    #[test]
+    fn a_box_on_the_table_is_the_target() {
+        let d = frame(|u, v| {
+            if (20..40).contains(&u) && (16..32).contains(&v) {
+                0.7
+            } else {
+                0.8
+            }
+        });
+        let t = target(&d, &k(), &pose(), None, &Settings::default(), 1).unwrap();
+        assert_eq!(t.object.len(), 10 * 8);
+        assert!(t.object.iter().all(|p| (p[2] - 0.1).abs() < 1e-4));
+    }
+
+    #[test]
+    fn bad_frames_say_what_is_missing() {
+        assert!(problem(&frame(|_, _| f32::NAN)).contains("no valid readings"));
+        // The table only, seen through a frame that is 95% holes.
+        let e = problem(&frame(|u, v| {
+            if (u * 7 + v * 13) % 20 == 0 {
+                0.8
+            } else {
+                f32::NAN
+            }
+        }));
+        assert!(e.contains("% of the frame has no reading"), "{e}");
+        // No table: a wall, the frame tilted 60 degrees from horizontal.
+        let e = problem(&frame(|u, _| 0.5 + 0.03 * u as f32));
+        assert!(e.starts_with("no table plane found"), "{e}");
+        // Three points stand on the table, too few for an object.
+        let e = problem(&frame(|u, v| {
+            if v == 24 && [10, 30, 50].contains(&u) {
+                0.7
+            } else {
+                0.8
+            }
+        }));
+        assert!(
+            e.contains("no object above the table: 3 points stand on it"),
+            "{e}"
+        );
+        assert!(e.contains("largest piece has 1"), "{e}");
+    }
 }
