@@ -1,6 +1,6 @@
 //! One full frame of the review UI's attempt view (depth frame, both cloud projections with the
 //! gripper outline, the gripper trace and the numbers) rendered into a 160x48 buffer. Goal: under
-//! 10 ms.
+//! 10 ms. (The review keeps at most `DISPLAY_POINTS`, 512, of a prediction's cloud.)
 
 use std::hint::black_box;
 

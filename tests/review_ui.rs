@@ -352,3 +352,34 @@ fn logs_opened_in_the_background_join_the_list_and_keep_the_selection() {
         "{header}"
     );
 }
+
+/// A prediction's object cloud is kept for display only: at most `DISPLAY_POINTS` of it, spread
+/// over the whole cloud, each with its own fitness.
+#[test]
+fn predicted_clouds_are_thinned_for_display() {
+    use graspcaps::review::app::DISPLAY_POINTS;
+    let (mut app, _dir) = app();
+    let r = app.current().unwrap();
+    let n = 3000;
+    let points: Vec<[f32; 3]> = (0..n).map(|k| [k as f32, 0.0, 0.0]).collect();
+    let fitness: Vec<f32> = (0..n).map(|k| k as f32).collect();
+    app.predicted(
+        r.log,
+        r.attempt,
+        AttemptReplay {
+            attempt: 1,
+            predicted_class: Some("box".into()),
+            votes: vec![],
+            grasp: None,
+            problem: None,
+            ms: 1.0,
+            points,
+            fitness,
+        },
+    );
+    let p = app.prediction(r).unwrap();
+    assert_eq!(p.points.len(), DISPLAY_POINTS);
+    assert!(p.points.iter().zip(&p.fitness).all(|(q, f)| q[0] == *f));
+    assert_eq!(p.points[0][0], 0.0);
+    assert!(p.points[DISPLAY_POINTS - 1][0] > (n - 10) as f32);
+}

@@ -238,6 +238,9 @@ fn rows_of(logs: &[LogState]) -> Vec<RowRef> {
         .collect()
 }
 
+/// Points of a predicted object cloud the review keeps to draw (see [`App::predicted`]).
+pub const DISPLAY_POINTS: usize = 512;
+
 /// Opening (metres) above which a closed gripper is taken to hold something.
 pub const HELD_WIDTH: f64 = 0.003;
 
@@ -639,7 +642,16 @@ impl App {
         ended
     }
 
-    pub fn predicted(&mut self, log: usize, attempt: usize, p: AttemptReplay) {
+    /// Takes in a replayed attempt. Its object cloud is kept for display only, so at most
+    /// [`DISPLAY_POINTS`] of it (every n-th point, with its fitness): an archive's 10,000
+    /// predictions would otherwise hold hundreds of MB of clouds.
+    pub fn predicted(&mut self, log: usize, attempt: usize, mut p: AttemptReplay) {
+        let n = p.points.len();
+        if n > DISPLAY_POINTS && p.fitness.len() == n {
+            let keep: Vec<usize> = (0..DISPLAY_POINTS).map(|k| k * n / DISPLAY_POINTS).collect();
+            p.points = keep.iter().map(|&i| p.points[i]).collect();
+            p.fitness = keep.iter().map(|&i| p.fitness[i]).collect();
+        }
         self.predictions.insert((log, attempt), p);
         self.progress.done = self.predictions.len();
     }
