@@ -1,7 +1,8 @@
 //! Replaying a log's attempts through perception and the network: per attempt the depth frame
-//! becomes a cloud, the table is removed, the target object is segmented (the cluster nearest
-//! the executed grasp, else the largest), and [`grasp::infer`] predicts the class and chooses the
-//! grasp. Results are cached next to the log, keyed by the log's fingerprint, the model's hash
+//! becomes a cloud, the table is removed, the objects are segmented, and [`grasp::infer`]
+//! predicts the class and chooses the grasp, on the segment nearest the executed grasp; when the
+//! log does not say what the robot went for, on each of the largest few segments, taking the one
+//! whose grasp is predicted to hold with the highest quality ([`target`]). Results are cached next to the log, keyed by the log's fingerprint, the model's hash
 //! and the settings, so a second replay (and the review UI) is instant; the cache holds the
 //! replays of the last few models, so comparing two models does not recompute either.
 
@@ -58,10 +59,11 @@ pub fn cache_path(log: &Path) -> PathBuf {
 }
 
 /// What a cached replay depends on besides the model and the log. The version counts changes to
-/// the pipeline itself (v2: grasps placed and judged on the observed scene).
+/// the pipeline itself (v2: grasps placed and judged on the observed scene; v3: without an
+/// executed grasp, the best-scoring of the largest segments).
 fn settings_key(s: &Settings, seed: u64) -> String {
     format!(
-        "perm{}-tie{}-sigma{}-cand{}-judge{}{}-seed{seed}-v2",
+        "perm{}-tie{}-sigma{}-cand{}-judge{}{}-seed{seed}-v3",
         s.permutations,
         s.max_tie_breaks,
         s.smoothing_sigma,
@@ -78,18 +80,23 @@ fn settings_key(s: &Settings, seed: u64) -> String {
 /// Points of an object in a cluster smaller than this are not taken for an object.
 const MIN_OBJECT_POINTS: usize = 40;
 
-/// What perception found in a depth frame: the target object's points, every point standing on
-/// the table (for collisions), and the table.
+/// Segments considered when the log does not say which object the robot went for.
+pub const CANDIDATES: usize = 3;
+
+/// What perception found in a depth frame: the candidate target objects' points, every point
+/// standing on the table (for collisions), and the table.
 pub struct Target {
-    pub object: Vec<[f32; 3]>,
+    /// The segment nearest the executed grasp; without one, the [`CANDIDATES`] largest, largest
+    /// first (the replay takes the one whose grasp scores best).
+    pub candidates: Vec<Vec<[f32; 3]>>,
     pub scene: Vec<[f32; 3]>,
     pub plane: cloud::Plane,
 }
 
 /// Perception of one depth frame: the cloud (every 2nd pixel), the table, the objects on it
-/// (`settings.segmentation`), and the target among them: the one nearest `executed` (the grasp
-/// the robot went for), else the largest. An error says what was missing: readings, the table,
-/// or an object big enough.
+/// (`settings.segmentation`), and the candidate targets among them: the one nearest `executed`
+/// (the grasp the robot went for), else the largest few. An error says what was missing:
+/// readings, the table, or an object big enough.
 pub fn target(
     depth: &DepthImage,
     k: &Intrinsics,
@@ -136,7 +143,7 @@ pub fn target(
             holes()
         ));
     }
-    let chosen = match executed {
+    let chosen: Vec<&Vec<usize>> = match executed {
         Some(g) => {
             let d = |cl: &Vec<usize>| {
                 cl.iter()
@@ -148,15 +155,20 @@ pub fn target(
                     })
                     .fold(f64::MAX, f64::min)
             };
-            clusters
-                .iter()
-                .min_by(|x, y| d(x).total_cmp(&d(y)))
-                .expect("non-empty")
+            vec![
+                clusters
+                    .iter()
+                    .min_by(|x, y| d(x).total_cmp(&d(y)))
+                    .expect("non-empty"),
+            ]
         }
-        None => &clusters[0],
+        None => clusters.iter().take(CANDIDATES).collect(),
     };
     Ok(Target {
-        object: chosen.iter().map(|i| c.points[*i]).collect(),
+        candidates: chosen
+            .iter()
+            .map(|cl| cl.iter().map(|i| c.points[*i]).collect())
+            .collect(),
         scene: above.iter().map(|i| c.points[*i]).collect(),
         plane,
     })
@@ -188,19 +200,35 @@ pub fn attempt(
             .camera_pose
             .ok_or("no camera pose (TF from the base to the camera frame)")?;
         let t = target(&depth, k, &pose, a.executed_grasp.as_ref(), settings, seed)?;
-        let (object, scene, plane) = (t.object, t.scene, t.plane);
-        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ a.attempt as u64);
         let frame = log.topics.frames.base.clone();
-        grasp::infer(
-            model,
-            &object,
-            &scene,
-            Some(&plane),
-            &pose,
-            &frame,
-            settings,
-            &mut rng,
-        )
+        // Each candidate through the network, with the same draws; the first whose best grasp
+        // is predicted to hold with the highest quality wins (one candidate when the log says
+        // which object the robot went for).
+        let mut best: Option<grasp::Inference> = None;
+        for object in &t.candidates {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed ^ a.attempt as u64);
+            let inf = grasp::infer(
+                model,
+                object,
+                &t.scene,
+                Some(&t.plane),
+                &pose,
+                &frame,
+                settings,
+                &mut rng,
+            )?;
+            let rank =
+                |i: &grasp::Inference| i.grasp.as_ref().map(|g| (g.predicted_hold, g.quality));
+            let better = best.as_ref().is_none_or(|b| match (rank(&inf), rank(b)) {
+                (Some(x), Some(y)) => (x.0 && !y.0) || (x.0 == y.0 && x.1 > y.1),
+                (Some(_), None) => true,
+                _ => false,
+            });
+            if better {
+                best = Some(inf);
+            }
+        }
+        best.ok_or_else(|| "no candidate object".to_string())
     })();
     match result {
         Ok(inf) => {
@@ -350,7 +378,7 @@ mod tests {
 
     fn problem(d: &DepthImage) -> String {
         match target(d, &k(), &pose(), None, &Settings::default(), 1) {
-            Ok(t) => panic!("found an object of {} points", t.object.len()),
+            Ok(t) => panic!("found {} candidate objects", t.candidates.len()),
             Err(e) => e,
         }
     }
@@ -365,8 +393,9 @@ mod tests {
             }
         });
         let t = target(&d, &k(), &pose(), None, &Settings::default(), 1).unwrap();
-        assert_eq!(t.object.len(), 10 * 8);
-        assert!(t.object.iter().all(|p| (p[2] - 0.1).abs() < 1e-4));
+        assert_eq!(t.candidates.len(), 1);
+        assert_eq!(t.candidates[0].len(), 10 * 8);
+        assert!(t.candidates[0].iter().all(|p| (p[2] - 0.1).abs() < 1e-4));
     }
 
     #[test]

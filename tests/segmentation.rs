@@ -52,3 +52,68 @@ fn convex_segmentation_takes_smaller_targets_in_a_pile() {
         "a convex replay is not taken for a voxel one"
     );
 }
+
+/// Without an executed grasp (a log that does not say what the robot went for), replay tries
+/// the largest segments and keeps the one whose grasp is predicted to hold with the highest
+/// quality: never worse than the largest segment alone (the old choice), and better in some.
+#[test]
+fn without_an_executed_grasp_the_best_scoring_segment_is_taken() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("pile.mcap");
+    std::fs::copy(root.join("trials/pile.mcap"), &path).unwrap();
+    let log = TrialLog::open(&path, &ReadOptions::default()).unwrap();
+    let model = Model::load(&root.join("models/graspcaps.onnx")).unwrap();
+    let settings = Settings {
+        permutations: 2,
+        ..Settings::default()
+    };
+    let rank = |g: &Option<graspcaps::grasp::ChosenGrasp>| {
+        g.as_ref().map(|g| (g.predicted_hold, g.quality))
+    };
+    let mut several = 0;
+    let mut improved = 0;
+    for a in log.attempts.iter() {
+        let mut blind = a.clone();
+        blind.executed_grasp = None;
+        let r = replay::attempt(&log, &blind, &model, &settings, 1);
+        let depth = log.depth_image(a).unwrap();
+        let t = replay::target(
+            &depth,
+            a.intrinsics.as_ref().unwrap(),
+            &a.camera_pose.unwrap(),
+            None,
+            &settings,
+            1,
+        )
+        .unwrap();
+        assert!(!t.candidates.is_empty() && t.candidates.len() <= replay::CANDIDATES);
+        several += (t.candidates.len() > 1) as usize;
+        let mut rng =
+            <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(1 ^ a.attempt as u64);
+        let largest = graspcaps::grasp::infer(
+            &model,
+            &t.candidates[0],
+            &t.scene,
+            Some(&t.plane),
+            &a.camera_pose.unwrap(),
+            &log.topics.frames.base,
+            &settings,
+            &mut rng,
+        )
+        .unwrap();
+        match (rank(&r.grasp), rank(&largest.grasp)) {
+            (Some(x), Some(y)) => {
+                assert!((x.0 && !y.0) || (x.0 == y.0 && x.1 >= y.1), "{x:?} {y:?}");
+                improved += (x != y) as usize;
+            }
+            (Some(_), None) => improved += 1,
+            (None, Some(_)) => panic!("attempt {}: the largest segment had a grasp", a.attempt),
+            _ => {}
+        }
+    }
+    assert!(several > 0, "a pile gives several candidates");
+    // On the sample pile another segment beats the largest in some attempts (3 of 10 when
+    // this was written).
+    assert!(improved > 0, "never better than the largest segment alone");
+}

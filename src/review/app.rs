@@ -648,7 +648,9 @@ impl App {
     pub fn predicted(&mut self, log: usize, attempt: usize, mut p: AttemptReplay) {
         let n = p.points.len();
         if n > DISPLAY_POINTS && p.fitness.len() == n {
-            let keep: Vec<usize> = (0..DISPLAY_POINTS).map(|k| k * n / DISPLAY_POINTS).collect();
+            let keep: Vec<usize> = (0..DISPLAY_POINTS)
+                .map(|k| k * n / DISPLAY_POINTS)
+                .collect();
             p.points = keep.iter().map(|&i| p.points[i]).collect();
             p.fitness = keep.iter().map(|&i| p.fitness[i]).collect();
         }
