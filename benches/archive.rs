@@ -5,7 +5,7 @@
 //! in one run, with the process's peak resident memory for each (`VmHWM`, reset in between).
 //! Goals: the indexed list under 1 s, under 500 MB.
 
-use std::{hint::black_box, path::PathBuf, sync::Arc, time::Instant};
+use std::{hint::black_box, path::PathBuf, time::Instant};
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use graspcaps::{
@@ -14,10 +14,7 @@ use graspcaps::{
         synthetic::{self, Spec},
         writer::WriterOptions,
     },
-    review::{
-        app::App,
-        loader::{self, Loaded},
-    },
+    review::{app::App, loader},
 };
 
 /// Peak resident memory of this process so far, in MB, and resets it (Linux).
@@ -43,20 +40,12 @@ fn list(paths: &[PathBuf]) -> usize {
     };
     let l = loader::spawn(paths.to_vec(), options);
     let mut app = App::shared(Vec::new());
-    let mut done = 0;
-    while done < paths.len() {
-        let mut opened = Vec::new();
-        for item in l.ready() {
-            done += 1;
-            match item {
-                Loaded::Log(log) => opened.push(Arc::from(log)),
-                Loaded::Failed(e) => panic!("{e}"),
-            }
-        }
-        if opened.is_empty() {
+    app.loading.total = paths.len();
+    while !app.loading.finished() {
+        let (added, failed) = app.add_loaded(l.ready());
+        assert!(failed.is_empty(), "{failed:?}");
+        if added.is_empty() {
             std::thread::sleep(std::time::Duration::from_millis(1));
-        } else {
-            app.add_logs(opened);
         }
     }
     black_box(app.visible.len())

@@ -261,7 +261,7 @@ fn labels_that_cannot_be_saved_are_shown_as_not_saved() {
 /// attempt, and the header shows how many are still being opened until all are.
 #[test]
 fn logs_opened_in_the_background_join_the_list_and_keep_the_selection() {
-    use graspcaps::review::loader::{self, Loaded};
+    use graspcaps::review::loader;
     let dir = tempfile::tempdir().unwrap();
     let src = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("trials");
     let mut paths = Vec::new();
@@ -294,30 +294,24 @@ fn logs_opened_in_the_background_join_the_list_and_keep_the_selection() {
     app.apply(Action::Next);
     let selected = app.current().unwrap();
     let mut terminal = Terminal::new(TestBackend::new(150, 20)).unwrap();
-    terminal
-        .draw(|f| {
-            ui::draw(f, &app);
-        })
-        .unwrap();
-    let header: String = (0..150)
-        .map(|x| terminal.backend().buffer()[(x, 0)].symbol().to_string())
-        .collect();
-    assert!(header.contains("opening logs 0/3"), "{header}");
+    let mut header = |app: &App| -> String {
+        terminal
+            .draw(|f| {
+                ui::draw(f, app);
+            })
+            .unwrap();
+        (0..150)
+            .map(|x| terminal.backend().buffer()[(x, 0)].symbol().to_string())
+            .collect()
+    };
+    let first_header = header(&app);
+    assert!(first_header.contains("opening logs 0/3"), "{first_header}");
 
     let l = loader::spawn(paths[1..].to_vec(), ReadOptions::default());
     let mut failed = Vec::new();
     while !app.loading.finished() {
-        let mut opened = Vec::new();
-        for item in l.ready() {
-            app.loading.done += 1;
-            match item {
-                Loaded::Log(log) => opened.push(std::sync::Arc::from(log)),
-                Loaded::Failed(e) => failed.push(e),
-            }
-        }
-        if !opened.is_empty() {
-            app.add_logs(opened);
-        }
+        let (_, errors) = app.add_loaded(l.ready());
+        failed.extend(errors);
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
     assert_eq!(failed.len(), 1);
@@ -338,14 +332,7 @@ fn logs_opened_in_the_background_join_the_list_and_keep_the_selection() {
         .collect();
     assert_eq!(order, ["0-isolated.mcap", "1-pile.mcap", "2-isolated.mcap"]);
     assert_eq!(app.current(), Some(selected));
-    terminal
-        .draw(|f| {
-            ui::draw(f, &app);
-        })
-        .unwrap();
-    let header: String = (0..150)
-        .map(|x| terminal.backend().buffer()[(x, 0)].symbol().to_string())
-        .collect();
+    let header = header(&app);
     assert!(!header.contains("opening logs"), "{header}");
     assert!(
         header.contains(&format!("{} attempts", app.rows.len())),

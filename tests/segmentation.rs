@@ -12,14 +12,21 @@ use graspcaps::{
     replay,
 };
 
-#[test]
-fn convex_segmentation_takes_smaller_targets_in_a_pile() {
+/// A copy of the sample pile in a temporary folder (replay caches are written beside it), opened,
+/// and the shipped model.
+fn sample_pile() -> (tempfile::TempDir, TrialLog, Model) {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("pile.mcap");
     std::fs::copy(root.join("trials/pile.mcap"), &path).unwrap();
     let log = TrialLog::open(&path, &ReadOptions::default()).unwrap();
     let model = Model::load(&root.join("models/graspcaps.onnx")).unwrap();
+    (dir, log, model)
+}
+
+#[test]
+fn convex_segmentation_takes_smaller_targets_in_a_pile() {
+    let (_dir, log, model) = sample_pile();
     let with = |segmentation| Settings {
         permutations: 2,
         segmentation,
@@ -58,12 +65,7 @@ fn convex_segmentation_takes_smaller_targets_in_a_pile() {
 /// quality: never worse than the largest segment alone (the old choice), and better in some.
 #[test]
 fn without_an_executed_grasp_the_best_scoring_segment_is_taken() {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("pile.mcap");
-    std::fs::copy(root.join("trials/pile.mcap"), &path).unwrap();
-    let log = TrialLog::open(&path, &ReadOptions::default()).unwrap();
-    let model = Model::load(&root.join("models/graspcaps.onnx")).unwrap();
+    let (_dir, log, model) = sample_pile();
     let settings = Settings {
         permutations: 2,
         ..Settings::default()

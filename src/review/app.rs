@@ -10,6 +10,7 @@ use crate::{
     replay::AttemptReplay,
     review::{
         journal::{self, Label, Opened, Verdict},
+        loader::Loaded,
         stats::{self, Row, Source, Summary},
     },
     sim::objects::CLASSES,
@@ -264,6 +265,28 @@ impl App {
     /// the selection stays on its row. Returns its index.
     pub fn add_log(&mut self, log: Arc<TrialLog>) -> usize {
         self.add_logs(vec![log]).start
+    }
+
+    /// Takes in what the background loader opened: counts each towards [`App::loading`], adds
+    /// the logs (one refiltering) and lists the failures among the messages. Returns the added
+    /// logs with their indices, and the failures.
+    pub fn add_loaded(&mut self, items: Vec<Loaded>) -> (Vec<(usize, Arc<TrialLog>)>, Vec<String>) {
+        let mut opened = Vec::new();
+        let mut failed = Vec::new();
+        for item in items {
+            self.loading.done += 1;
+            match item {
+                Loaded::Log(log) => opened.push(Arc::from(log)),
+                Loaded::Failed(e) => failed.push(e),
+            }
+        }
+        self.messages.extend(failed.iter().cloned());
+        let added = if opened.is_empty() {
+            Vec::new()
+        } else {
+            self.add_logs(opened.clone()).zip(opened).collect()
+        };
+        (added, failed)
     }
 
     /// [`App::add_log`] of several logs at once (one refiltering); returns their indices.

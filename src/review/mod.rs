@@ -91,30 +91,17 @@ pub fn run(
                 }
             }
             if let Some(l) = &loader {
-                let mut opened = Vec::new();
-                for item in l.ready() {
-                    app.loading.done += 1;
-                    match item {
-                        loader::Loaded::Log(log) => opened.push(Arc::from(log)),
-                        loader::Loaded::Failed(e) => {
-                            app.messages.push(e.clone());
-                            failed.push(e);
-                        }
-                    }
-                }
-                if !opened.is_empty() {
-                    let at = app.add_logs(opened.clone());
+                let (added, errors) = app.add_loaded(l.ready());
+                failed.extend(errors);
+                if !added.is_empty() {
                     if worker.is_none()
                         && let Some(m) = model.as_ref().filter(|_| wanted(&app, false))
                     {
                         worker = Some(worker::spawn(Vec::new(), m.clone()));
                     }
                     if let Some(w) = &worker {
-                        for (i, log) in at.zip(opened) {
-                            let ended = (0..log.attempts.len())
-                                .filter(|&a| !log.attempts[a].in_progress)
-                                .collect();
-                            w.submit(i, log, ended);
+                        for (i, log) in added {
+                            w.submit_finished(i, log);
                         }
                         app.progress.total = finished(&app);
                     }

@@ -98,15 +98,20 @@ pub fn spawn(logs: Vec<Arc<TrialLog>>, model: PathBuf) -> Worker {
     });
     let worker = Worker { rx, jobs };
     for (li, log) in logs.into_iter().enumerate() {
-        let finished: Vec<usize> = (0..log.attempts.len())
-            .filter(|&ai| !log.attempts[ai].in_progress)
-            .collect();
-        worker.submit(li, log, finished);
+        worker.submit_finished(li, log);
     }
     worker
 }
 
 impl Worker {
+    /// Queues every finished attempt of log `log_index`.
+    pub fn submit_finished(&self, log_index: usize, log: Arc<TrialLog>) {
+        let finished: Vec<usize> = (0..log.attempts.len())
+            .filter(|&ai| !log.attempts[ai].in_progress)
+            .collect();
+        self.submit(log_index, log, finished);
+    }
+
     /// Queues attempts of log `log_index` (as `log` now is) for replay.
     pub fn submit(&self, log_index: usize, log: Arc<TrialLog>, attempts: Vec<usize>) {
         if !attempts.is_empty() {
