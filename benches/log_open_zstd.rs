@@ -61,6 +61,8 @@ fn simulated(dir: &Path, attempts: u32) -> PathBuf {
         seed: 3,
         objects: builtin_catalog(),
         chunk_size: 4 << 20,
+        rounds: None,
+        segmentation: Default::default(),
     };
     let file = std::io::BufWriter::new(std::fs::File::create(&path).unwrap());
     trial::run(file, &spec, &mut Highest).unwrap();

@@ -9,30 +9,21 @@ use std::{hint::black_box, time::Instant};
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use graspcaps::{
-    log::{DepthImage, Intrinsics},
     perception::{
         cloud,
-        segment::{self, ConvexSettings, Score},
+        segment::{self, Score},
     },
     sim::{
         camera::{self, Camera},
         objects::builtin_catalog,
+        perceive::{self, Perceived},
         scene,
     },
 };
-use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-/// One rendered pile, through perception up to the points above the table.
-struct Frame {
-    points: Vec<[f32; 3]>,
-    above: Vec<usize>,
-    truth: Vec<i32>,
-    eye: [f32; 3],
-}
-
-fn frame(seed: u64) -> Option<Frame> {
+fn frame(seed: u64) -> Option<Perceived> {
     let cat = builtin_catalog();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let objects = (0..5)
@@ -40,54 +31,15 @@ fn frame(seed: u64) -> Option<Frame> {
         .collect();
     let pile = scene::pile(objects, &mut rng).ok()?;
     let cam = Camera::rig();
-    let f = camera::render(&pile, &cam, Some(seed));
-    let depth = DepthImage {
-        width: f.width,
-        height: f.height,
-        frame_id: "camera".into(),
-        stamp_ns: 0,
-        depth_m: f.depth_m.clone(),
-    };
-    let k = Intrinsics {
-        width: cam.k.width,
-        height: cam.k.height,
-        fx: cam.k.fx as f64,
-        fy: cam.k.fy as f64,
-        cx: cam.k.cx as f64,
-        cy: cam.k.cy as f64,
-        distortion_model: "plumb_bob".into(),
-        d: vec![0.0; 5],
-        frame_id: "camera".into(),
-    };
-    let (t, q) = (cam.pose.translation, cam.pose.rotation);
-    let pose = Isometry3::from_parts(
-        Translation3::new(t.x as f64, t.y as f64, t.z as f64),
-        UnitQuaternion::from_quaternion(Quaternion::new(
-            q.w as f64, q.x as f64, q.y as f64, q.z as f64,
-        )),
-    );
-    let c = cloud::depth_to_cloud(&depth, &k, &pose, 2).ok()?;
-    let plane = cloud::fit_table(&c.points, 300, seed)?;
-    let above = cloud::above_table(&c.points, &plane, 0.004);
-    let truth = c
-        .pixels
-        .iter()
-        .map(|(u, v)| f.hits[(v * f.width + u) as usize].map_or(-1, |h| h.object))
-        .collect();
-    Some(Frame {
-        points: c.points,
-        above,
-        truth,
-        eye: [t.x, t.y, t.z],
-    })
+    perceive::perceive(&camera::render(&pile, &cam, Some(seed)), &cam, seed)
 }
 
-fn euclidean(f: &Frame) -> Vec<Vec<usize>> {
+fn euclidean(f: &Perceived) -> Vec<Vec<usize>> {
     cloud::segment(&f.points, &f.above, 0.01, 40)
 }
 
-fn convex(f: &Frame) -> Vec<Vec<usize>> {
-    segment::convex(&f.points, &f.above, f.eye, &ConvexSettings::default())
+fn convex(f: &Perceived) -> Vec<Vec<usize>> {
+    f.convex_segments()
 }
 
 fn bench(c: &mut Criterion) {
@@ -95,8 +47,8 @@ fn bench(c: &mut Criterion) {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(24);
-    let frames: Vec<Frame> = (0..n).filter_map(|s| frame(1000 + s)).collect();
-    let run = |name: &str, seg: &dyn Fn(&Frame) -> Vec<Vec<usize>>| {
+    let frames: Vec<Perceived> = (0..n).filter_map(|s| frame(1000 + s)).collect();
+    let run = |name: &str, seg: &dyn Fn(&Perceived) -> Vec<Vec<usize>>| {
         let mut total = Score::default();
         let t = Instant::now();
         for f in &frames {

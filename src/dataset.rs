@@ -44,6 +44,9 @@ pub const ASSOC_RADIUS: f32 = 0.01;
 /// surface point (sigma, metres).
 pub const TARGET_SIGMA: f32 = 0.005;
 
+/// Share of the views taken inside piles by default (`--pile-share`).
+pub const PILE_SHARE: f64 = 0.5;
+
 /// What to generate.
 #[derive(Debug, Clone)]
 pub struct Spec {
@@ -55,6 +58,8 @@ pub struct Spec {
     pub candidates: candidates::Spec,
     /// Passing candidates per view (drawn at random) of which a perturbed copy is executed.
     pub perturbations: usize,
+    /// Share of the views whose object lies in a pile of [`trial::PILE_SIZE`] ([`is_pile`]).
+    pub pile_share: f64,
 }
 
 impl Default for Spec {
@@ -70,6 +75,7 @@ impl Default for Spec {
                 ..candidates::Spec::default()
             },
             perturbations: 48,
+            pile_share: PILE_SHARE,
         }
     }
 }
@@ -94,6 +100,8 @@ pub struct Sample {
     pub label: usize,
     pub object: usize,
     pub test: bool,
+    /// A view inside a pile ([`is_pile`]).
+    pub pile: bool,
     /// Per point: the most robust passing grasp at the point (identity and 0 where none).
     pub quaternion: Vec<[f32; 4]>,
     pub quality: Vec<f32>,
@@ -171,19 +179,35 @@ pub fn point_targets(
     (quats, quality, width)
 }
 
-/// One rendered view of an object alone on the table: the scene, and the object's points and
-/// normals as the rig camera sees them (base frame).
+/// One rendered view of an object, alone on the table or inside a pile: the scene, and the
+/// object's points as perception gives them (base frame).
 pub struct View {
     pub scene: scene::Scene,
+    /// The object's index in `scene`.
+    pub target: usize,
+    /// Whether the object lies in a pile.
+    pub pile: bool,
+    /// The object's points: alone, every pixel that saw it; in a pile, the segment replay's
+    /// perception cuts out for it (occluded, with whatever of the neighbours it took along).
     pub points: Vec<Vector>,
-    pub normals: Vec<Vector>,
-    /// The rendered depth (the rectangle around the object).
+    /// Every point seen above the table (the scene grasps are judged against).
+    pub scene_points: Vec<Vector>,
+    /// The rendered depth (alone, the rectangle around the object; in a pile, the frame).
     pub depth: crate::grasp::observed::DepthView,
 }
 
 /// The random stream of sample `index`.
 pub fn sample_rng(spec: &Spec, index: usize) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(spec.seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ index as u64)
+}
+
+/// Whether sample `index` is a pile view: drawn with probability `spec.pile_share` from a
+/// stream of its own, so the isolated samples are the same whatever the share.
+pub fn is_pile(spec: &Spec, index: usize) -> bool {
+    let mut r = ChaCha8Rng::seed_from_u64(
+        spec.seed.wrapping_mul(0x2545_f491_4f6c_dd1d) ^ 0x9113 ^ ((index as u64) << 17),
+    );
+    r.random_bool(spec.pile_share.clamp(0.0, 1.0))
 }
 
 /// Drops `object` on the table and renders it with the rig camera; `None` when the camera sees
@@ -193,12 +217,63 @@ fn render_view(object: &Arc<ObjectModel>, rng: &mut ChaCha8Rng) -> Result<Option
     let s = scene::isolated(Arc::clone(object), rng)?;
     let rect = camera::object_rect(&s, &cam, 0, 4);
     let frame = camera::render_rect(&s, &cam, rect, Some(rng.random()));
-    let (points, normals) = camera::object_points(&frame, &cam, 0);
+    let (points, _) = camera::object_points(&frame, &cam, 0);
     Ok((points.len() >= 30).then(|| View {
         scene: s,
+        target: 0,
+        pile: false,
+        scene_points: points.clone(),
         points,
-        normals,
         depth: camera::depth_view(&frame, &cam),
+    }))
+}
+
+/// Points of its own a pile view's segment needs.
+pub const PILE_VIEW_MIN_POINTS: usize = 40;
+
+/// Drops `object` with `PILE_SIZE - 1` others drawn from `neighbours` into a pile, renders the
+/// whole frame and cuts it as replay does ([`crate::sim::perceive`], local convexity); the
+/// object's view is the segment holding most of its points. `None` when no segment holds at
+/// least [`PILE_VIEW_MIN_POINTS`] of them, or the segment is mostly another object's.
+fn render_pile_view(
+    objects: &[Arc<ObjectModel>],
+    object: usize,
+    neighbours: &[usize],
+    rng: &mut ChaCha8Rng,
+) -> Result<Option<View>, String> {
+    let cam = Camera::rig();
+    let mut models: Vec<Arc<ObjectModel>> = (1..trial::PILE_SIZE)
+        .map(|_| Arc::clone(&objects[neighbours[rng.random_range(0..neighbours.len())]]))
+        .collect();
+    let target = rng.random_range(0..trial::PILE_SIZE);
+    models.insert(target, Arc::clone(&objects[object]));
+    let s = scene::pile(models, rng)?;
+    let frame = camera::render(&s, &cam, Some(rng.random()));
+    let Some(seen) = crate::sim::perceive::perceive(&frame, &cam, rng.random()) else {
+        return Ok(None);
+    };
+    let segments = seen.convex_segments();
+    let Some(best) = segments
+        .iter()
+        .max_by_key(|seg| seen.overlap(seg, target))
+        .filter(|seg| {
+            let own = seen.overlap(seg, target);
+            own >= PILE_VIEW_MIN_POINTS && own * 2 > seg.len()
+        })
+    else {
+        return Ok(None);
+    };
+    let v = |i: &usize| {
+        let p = seen.points[*i];
+        Vector::new(p[0], p[1], p[2])
+    };
+    Ok(Some(View {
+        target,
+        pile: true,
+        points: best.iter().map(v).collect(),
+        scene_points: seen.above.iter().map(v).collect(),
+        depth: camera::depth_view(&frame, &cam),
+        scene: s,
     }))
 }
 
@@ -218,20 +293,44 @@ pub fn first_view(object: &Arc<ObjectModel>, rng: &mut ChaCha8Rng) -> Result<Vie
     ))
 }
 
+/// The view of sample `index` ([`plan`]'s `(object, _, test)`): in a pile when [`is_pile`]
+/// says so, with neighbours from the same split (held-out objects stay unseen in training),
+/// else alone ([`first_view`]). A pile view that finds no usable segment in [`VIEW_TRIES`]
+/// piles falls back to the object alone.
+pub fn sample_view(
+    objects: &[Arc<ObjectModel>],
+    spec: &Spec,
+    index: usize,
+    (object, test): (usize, bool),
+    rng: &mut ChaCha8Rng,
+) -> Result<View, String> {
+    if is_pile(spec, index) {
+        let split = object_split(objects, spec.train_share, spec.seed);
+        let neighbours: Vec<usize> = (0..objects.len()).filter(|i| split[*i] == test).collect();
+        for _ in 0..VIEW_TRIES {
+            if let Some(v) = render_pile_view(objects, object, &neighbours, rng)? {
+                return Ok(v);
+            }
+        }
+    }
+    first_view(&objects[object], rng)
+}
+
 /// The observed scene of a view: its points on the 4 mm grid the replay uses, and the table.
 pub fn observed(view: &View) -> Observed {
     trial::observed(&trial::Observation {
         target: &view.points,
-        scene: &view.points,
+        scene: &view.scene_points,
         view: Some(&view.depth),
     })
 }
 
-/// Places `c` on `observed` and executes it on the true scene: `None` when it cannot be placed,
-/// else whether it held.
+/// Places `c` on `observed` and executes it on the true scene (lifting object `target`): `None`
+/// when it cannot be placed, else whether it held.
 pub fn execute_candidate(
     observed: &Observed,
     truth: &scene::Scene,
+    target: usize,
     cloud: &[Vector],
     c: &Candidate,
 ) -> Option<bool> {
@@ -243,7 +342,7 @@ pub fn execute_candidate(
         width: c.width,
         quality: 0.0,
     };
-    Some(trial::execute(&observed.gripper, truth, 0, &grasp).outcome == Outcome::Success)
+    Some(trial::execute(&observed.gripper, truth, target, &grasp).outcome == Outcome::Success)
 }
 
 /// A perturbed copy of a candidate: turned about the approach by 0.2 rad, or moved 6 mm along
@@ -273,7 +372,7 @@ pub fn sample(
     index: usize,
 ) -> Result<Sample, String> {
     let mut rng = sample_rng(spec, index);
-    let view = first_view(&objects[object], &mut rng)?;
+    let view = sample_view(objects, spec, index, (object, test), &mut rng)?;
     let raw: Vec<[f32; 3]> = view.points.iter().map(|p| [p.x, p.y, p.z]).collect();
     let prep = prepare::prepare(&raw, &mut rng)?;
     let sampled: Vec<Vector> = prep.source.iter().map(|i| view.points[*i]).collect();
@@ -289,7 +388,9 @@ pub fn sample(
     };
     let tried: Vec<(Candidate, bool)> = cands
         .iter()
-        .filter_map(|c| execute_candidate(&observed, &view.scene, &sampled, c).map(|p| (*c, p)))
+        .filter_map(|c| {
+            execute_candidate(&observed, &view.scene, view.target, &sampled, c).map(|p| (*c, p))
+        })
         .collect();
     let mut executed: Vec<Labelled> = tried.iter().map(|(c, p)| label_of(c, *p, false)).collect();
     // Hard negatives: a perturbed copy of some passing candidates.
@@ -298,7 +399,7 @@ pub fn sample(
     passing.truncate(spec.perturbations);
     for c in &passing {
         if let Some(p) = perturbed(&sampled, c, &mut rng)
-            && let Some(pass) = execute_candidate(&observed, &view.scene, &sampled, &p)
+            && let Some(pass) = execute_candidate(&observed, &view.scene, view.target, &sampled, &p)
         {
             executed.push(label_of(&p, pass, true));
         }
@@ -312,6 +413,7 @@ pub fn sample(
         label,
         object,
         test,
+        pile: view.pile,
         quaternion,
         quality,
         width,
@@ -441,6 +543,12 @@ fn metadata(objects: &[Arc<ObjectModel>], spec: &Spec, shard: Shard) -> HashMap<
         serde_json::to_string(&spec.candidates.tilts).expect("json"),
     );
     put("perturbations", spec.perturbations.to_string());
+    put("pile_share", spec.pile_share.to_string());
+    put("pile_size", trial::PILE_SIZE.to_string());
+    put(
+        "pile_segmentation",
+        "sim::perceive (every 2nd pixel), segment::convex defaults".to_string(),
+    );
     put("grasps_per_view", GRASPS_PER_VIEW.to_string());
     put("assoc_radius_m", ASSOC_RADIUS.to_string());
     put("target_sigma_m", TARGET_SIGMA.to_string());
@@ -564,6 +672,12 @@ fn tensors(
             Dtype::U8,
             vec![n],
             samples.iter().map(|s| s.test as u8).collect(),
+        ),
+        (
+            "pile",
+            Dtype::U8,
+            vec![n],
+            samples.iter().map(|s| s.pile as u8).collect(),
         ),
         (
             "sample",
@@ -812,6 +926,7 @@ mod tests {
                 ..candidates::Spec::default()
             },
             perturbations: 8,
+            pile_share: 0.0,
             ..small()
         };
         let bx = cat.iter().position(|o| o.class == "box").unwrap();
@@ -860,6 +975,65 @@ mod tests {
         assert_eq!(s.points, again.points);
         assert_eq!(s.quality, again.quality);
         assert_eq!(s.executed, again.executed);
+    }
+
+    #[test]
+    fn pile_views_are_the_segment_perception_cuts_out_and_are_labelled_in_the_pile() {
+        let cat = builtin_catalog();
+        let spec = Spec {
+            pile_share: 1.0,
+            perturbations: 4,
+            candidates: candidates::Spec {
+                seeds: 12,
+                yaws: 8,
+                ..candidates::Spec::default()
+            },
+            ..small()
+        };
+        let none = Spec {
+            pile_share: 0.0,
+            ..spec.clone()
+        };
+        let plan = plan(&cat, &spec).unwrap();
+        let (mut piled, mut executed) = (0, 0);
+        for index in 0..4 {
+            assert!(is_pile(&spec, index) && !is_pile(&none, index));
+            let (object, label, test) = plan[index];
+            let mut rng = sample_rng(&spec, index);
+            let v = sample_view(&cat, &spec, index, (object, test), &mut rng).unwrap();
+            if !v.pile {
+                continue; // no usable segment in VIEW_TRIES piles: the object alone
+            }
+            piled += 1;
+            assert_eq!(v.scene.objects.len(), trial::PILE_SIZE);
+            assert!(Arc::ptr_eq(v.scene.objects[v.target].model(), &cat[object]));
+            assert!(v.points.len() >= PILE_VIEW_MIN_POINTS);
+            assert!(
+                v.scene_points.len() > v.points.len(),
+                "the neighbours are seen"
+            );
+            assert!(v.points.iter().all(|p| v.scene_points.contains(p)));
+            // The segment lies on the object: most points within 1 cm of its true surface.
+            let o = &v.scene.objects[v.target];
+            let near = v
+                .points
+                .iter()
+                .filter(|p| {
+                    use parry3d::query::PointQuery;
+                    o.solid.shape.distance_to_point(&o.pose, **p, true) < 0.01
+                })
+                .count();
+            assert!(
+                near * 2 > v.points.len(),
+                "{near} of {} near",
+                v.points.len()
+            );
+            let s = sample(&cat, object, label, test, &spec, index).unwrap();
+            assert!(s.pile);
+            executed += s.executed.len();
+        }
+        assert!(piled >= 2, "{piled} of 4 samples found a segment");
+        assert!(executed > 0, "candidates executed in the piles");
     }
 
     #[test]

@@ -10,6 +10,15 @@
 //! - the annealing planner ([`grasp::planner`]) on the same observed cloud;
 //! - the oracle: whether any of the dataset's candidates for the view passes.
 //!
+//! Views inside piles (the dataset's `pile_share`) are scored like isolated ones, and every
+//! figure is also given for each scenario.
+//!
+//! [`clutter`] is the pile mode (`evaluate --piles N`): whole simulated clutter-removal rounds
+//! ([`trial::run`] with rounds, as VGN's trials: five objects, attempts until the pile is cleared,
+//! no grasp is found, or two attempts in a row fail), the same piles for each model and the
+//! annealing planner, built from the held-out objects only; it reports grasp success and percent
+//! cleared.
+//!
 //! Rates come with 95% Wilson intervals; the first two models are compared on the same views by
 //! an exact McNemar test.
 
@@ -53,6 +62,8 @@ pub struct ViewResult {
     /// Sample index in the dataset.
     pub sample: usize,
     pub class: String,
+    /// A view inside a pile.
+    pub pile: bool,
     pub models: Vec<ModelView>,
     /// The annealing planner's grasp held (`None`: it found none).
     pub planner: Option<bool>,
@@ -91,6 +102,18 @@ pub struct Comparison {
     pub p_value: f64,
 }
 
+/// The figures of one scenario's views.
+#[derive(Debug, Clone, Serialize)]
+pub struct ScenarioSummary {
+    /// `isolated` or `pile`.
+    pub scenario: String,
+    pub views: usize,
+    /// Per model, in the order given: class accuracy and the judged selection's success.
+    pub class_accuracy: Vec<f64>,
+    pub success: Vec<Rate>,
+    pub planner: Rate,
+}
+
 /// The evaluation.
 #[derive(Debug, Clone, Serialize)]
 pub struct Evaluation {
@@ -101,6 +124,8 @@ pub struct Evaluation {
     pub planner_per_class: Vec<Rate>,
     pub oracle: Rate,
     pub comparison: Option<Comparison>,
+    /// The same figures per scenario (those with views).
+    pub scenarios: Vec<ScenarioSummary>,
 }
 
 /// The dataset plan's entry of one sample: (object, label, test).
@@ -116,7 +141,7 @@ pub fn held_out(plan: &[Planned], count: usize) -> Vec<usize> {
 }
 
 /// Executes a grasp given by its pose on the true scene.
-fn held(observed: &Observed, truth: &Scene, j: &grasp::observed::Judged) -> bool {
+fn held(observed: &Observed, truth: &Scene, target: usize, j: &grasp::observed::Judged) -> bool {
     let g = Grasp {
         point: j.pose.translation,
         position: j.pose.translation,
@@ -124,14 +149,15 @@ fn held(observed: &Observed, truth: &Scene, j: &grasp::observed::Judged) -> bool
         width: j.width,
         quality: 0.0,
     };
-    trial::execute(&observed.gripper, truth, 0, &g).outcome == Outcome::Success
+    trial::execute(&observed.gripper, truth, target, &g).outcome == Outcome::Success
 }
 
 /// Whether any of the dataset's candidates for `view` passes.
 fn oracle(spec: &Spec, view: &dataset::View, observed: &Observed, rng: &mut ChaCha8Rng) -> bool {
     let cands = candidates::generate(&observed.gripper, &view.points, &spec.candidates, rng);
     cands.iter().any(|c| {
-        dataset::execute_candidate(observed, &view.scene, &view.points, c).unwrap_or(false)
+        dataset::execute_candidate(observed, &view.scene, view.target, &view.points, c)
+            .unwrap_or(false)
     })
 }
 
@@ -141,12 +167,12 @@ fn view(
     objects: &[Arc<ObjectModel>],
     spec: &Spec,
     sample: usize,
-    (object, label, _): Planned,
+    (object, label, test): Planned,
     settings: &grasp::Settings,
     planner: &Planner,
 ) -> Result<ViewResult, String> {
     let mut rng = dataset::sample_rng(spec, sample);
-    let v = dataset::first_view(&objects[object], &mut rng)
+    let v = dataset::sample_view(objects, spec, sample, (object, test), &mut rng)
         .map_err(|e| format!("sample {sample}: {e}"))?;
     let observed = dataset::observed(&v);
     let points: Vec<[f32; 3]> = v.points.iter().map(|p| [p.x, p.y, p.z]).collect();
@@ -173,18 +199,19 @@ fn view(
                 .get(predicted.winner)
                 .cloned()
                 .unwrap_or_default(),
-            held: judged.map(|s| held(&observed, &v.scene, &s.judged)),
+            held: judged.map(|s| held(&observed, &v.scene, v.target, &s.judged)),
             predicted_hold: judged.is_some_and(|s| s.judged.pass),
             quality: judged.map(|s| predicted.fitness[s.point]),
-            paper_held: paper.map(|s| held(&observed, &v.scene, &s.judged)),
+            paper_held: paper.map(|s| held(&observed, &v.scene, v.target, &s.judged)),
         });
     }
     let planned = planner.plan(&v.points, &observed, &mut stream(1));
     Ok(ViewResult {
         sample,
         class: CLASSES[label].to_string(),
+        pile: v.pile,
         models: results,
-        planner: planned.map(|p| held(&observed, &v.scene, &p.judged)),
+        planner: planned.map(|p| held(&observed, &v.scene, v.target, &p.judged)),
         oracle: oracle(spec, &v, &observed, &mut stream(2)),
     })
 }
@@ -262,8 +289,31 @@ pub fn summarise(seed: u64, views: Vec<ViewResult>, names: &[String]) -> Evaluat
             p_value: mcnemar(only_a, only_b),
         }
     });
+    let scenarios = [("isolated", false), ("pile", true)]
+        .into_iter()
+        .filter_map(|(scenario, pile)| {
+            let of: Vec<&ViewResult> = views.iter().filter(|v| v.pile == pile).collect();
+            (!of.is_empty()).then(|| ScenarioSummary {
+                scenario: scenario.into(),
+                views: of.len(),
+                class_accuracy: (0..names.len())
+                    .map(|m| {
+                        of.iter()
+                            .filter(|v| v.models[m].predicted_class == v.class)
+                            .count() as f64
+                            / of.len() as f64
+                    })
+                    .collect(),
+                success: (0..names.len())
+                    .map(|m| rate(of.iter().map(|v| v.models[m].held == Some(true))))
+                    .collect(),
+                planner: rate(of.iter().map(|v| v.planner == Some(true))),
+            })
+        })
+        .collect();
     Evaluation {
         seed,
+        scenarios,
         planner: rate(views.iter().map(|v| v.planner == Some(true))),
         planner_per_class: per_class(&views, |v| v.planner == Some(true)),
         oracle: rate(views.iter().map(|v| v.oracle)),
@@ -361,6 +411,19 @@ impl Evaluation {
             &self.oracle,
             String::new(),
         );
+        if self.scenarios.len() > 1 {
+            for sc in &self.scenarios {
+                s += &format!("  {} views ({}):\n", sc.scenario, sc.views);
+                for (m, model) in self.models.iter().enumerate() {
+                    s += &row(
+                        &format!("  {}", model.model),
+                        &sc.success[m],
+                        format!("class accuracy {:.1}%", 100.0 * sc.class_accuracy[m]),
+                    );
+                }
+                s += &row("  annealing planner", &sc.planner, String::new());
+            }
+        }
         if let Some(c) = &self.comparison {
             s += &format!(
                 "  McNemar, {} vs {}: both held {}, only the first {}, only the second {}, neither {}; exact p = {:.3}\n",
@@ -391,6 +454,7 @@ mod tests {
             .map(|i| ViewResult {
                 sample: i,
                 class: "box".into(),
+                pile: i >= 6,
                 models: vec![
                     mv("box", i < 8),
                     mv(if i < 5 { "box" } else { "mug" }, i < 3),
@@ -412,6 +476,15 @@ mod tests {
         assert!((c.p_value - 0.0625).abs() < 1e-9, "{}", c.p_value);
         assert_eq!(e.models[0].per_class[0].attempts, 10);
         assert!(e.text().contains("McNemar"));
+        // Per scenario: views 0-5 isolated, 6-9 in piles.
+        let (iso, pile) = (&e.scenarios[0], &e.scenarios[1]);
+        assert_eq!((iso.scenario.as_str(), iso.views), ("isolated", 6));
+        assert_eq!((pile.scenario.as_str(), pile.views), ("pile", 4));
+        assert_eq!(iso.success[0].successes, 6);
+        assert_eq!(pile.success[0].successes, 2);
+        assert_eq!(pile.class_accuracy[1], 0.0);
+        assert_eq!(pile.planner.successes, 2);
+        assert!(e.text().contains("pile views (4)"));
     }
 
     #[test]
@@ -438,13 +511,201 @@ mod tests {
             ..Spec::default()
         };
         let plan = dataset::plan(&objects, &spec).unwrap();
-        let sample = held_out(&plan, 3)[1];
-        let (object, label, test) = plan[sample];
-        let written = dataset::sample(&objects, object, label, test, &spec, sample).unwrap();
-        let mut rng = dataset::sample_rng(&spec, sample);
-        let v = dataset::first_view(&objects[object], &mut rng).unwrap();
-        let raw: Vec<[f32; 3]> = v.points.iter().map(|p| [p.x, p.y, p.z]).collect();
-        let prep = crate::perception::prepare::prepare(&raw, &mut rng).unwrap();
-        assert_eq!(prep.points, written.points);
+        let picked = held_out(&plan, 16);
+        let isolated = picked.iter().find(|i| !dataset::is_pile(&spec, **i));
+        let pile = picked.iter().find(|i| dataset::is_pile(&spec, **i));
+        for sample in [isolated, pile].map(|s| *s.expect("both kinds among 16")) {
+            let (object, label, test) = plan[sample];
+            let written = dataset::sample(&objects, object, label, test, &spec, sample).unwrap();
+            let mut rng = dataset::sample_rng(&spec, sample);
+            let v =
+                dataset::sample_view(&objects, &spec, sample, (object, test), &mut rng).unwrap();
+            assert_eq!(v.pile, written.pile);
+            let raw: Vec<[f32; 3]> = v.points.iter().map(|p| [p.x, p.y, p.z]).collect();
+            let prep = crate::perception::prepare::prepare(&raw, &mut rng).unwrap();
+            assert_eq!(prep.points, written.points);
+        }
+    }
+}
+
+/// One planner's clutter-removal rounds ([`clutter`]).
+#[derive(Debug, Clone, Serialize)]
+pub struct ClutterResult {
+    pub planner: String,
+    pub rounds: Vec<trial::Round>,
+    /// Successful grasps over attempts, finished rounds.
+    pub grasp_success: Rate,
+    /// Objects removed over objects dropped, finished rounds.
+    pub percent_cleared: Rate,
+    pub seconds: f64,
+}
+
+/// The pile mode's evaluation.
+#[derive(Debug, Clone, Serialize)]
+pub struct Clutter {
+    pub seed: u64,
+    pub rounds: u32,
+    /// Held-out objects the piles were drawn from.
+    pub objects: usize,
+    pub segmentation: String,
+    pub planners: Vec<ClutterResult>,
+}
+
+/// A `Write + Seek` that keeps nothing: the rounds' logs are not needed.
+#[derive(Default)]
+struct Discard {
+    pos: u64,
+    len: u64,
+}
+
+impl std::io::Write for Discard {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.pos += buf.len() as u64;
+        self.len = self.len.max(self.pos);
+        Ok(buf.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+impl std::io::Seek for Discard {
+    fn seek(&mut self, to: std::io::SeekFrom) -> std::io::Result<u64> {
+        let base = match to {
+            std::io::SeekFrom::Start(p) => Some(p),
+            std::io::SeekFrom::End(d) => self.len.checked_add_signed(d),
+            std::io::SeekFrom::Current(d) => self.pos.checked_add_signed(d),
+        };
+        self.pos = base.ok_or_else(|| std::io::Error::other("seek before the start"))?;
+        Ok(self.pos)
+    }
+}
+
+/// Runs `rounds` clutter-removal rounds (module doc) with each model and the annealing planner,
+/// on piles of the held-out objects of the dataset split `seed`; `progress` after each planner.
+pub fn clutter(
+    models: &[&Model],
+    objects: &[Arc<ObjectModel>],
+    rounds: u32,
+    seed: u64,
+    settings: &grasp::Settings,
+    progress: &dyn Fn(),
+) -> Result<Clutter, String> {
+    if rounds == 0 {
+        return Err("no pile rounds to run (--piles 0)".into());
+    }
+    let spec = Spec {
+        seed,
+        ..Spec::default()
+    };
+    let split = dataset::object_split(objects, spec.train_share, seed);
+    let held_out: Vec<Arc<ObjectModel>> = (0..objects.len())
+        .filter(|i| split[*i])
+        .map(|i| Arc::clone(&objects[i]))
+        .collect();
+    if held_out.is_empty() {
+        return Err("the dataset split has no held-out objects".into());
+    }
+    let trial_spec = trial::TrialSpec {
+        scenario: crate::sim::scene::Scenario::Pile,
+        // A round takes at most 2 attempts per object and 2 more to end.
+        attempts: rounds * (2 * trial::PILE_SIZE as u32 + 2),
+        seed,
+        objects: held_out.clone(),
+        chunk_size: crate::log::writer::WriterOptions::default().chunk_size,
+        rounds: Some(rounds),
+        segmentation: settings.segmentation,
+    };
+    let mut run = |name: String, planner: &mut dyn trial::Planner| {
+        let start = std::time::Instant::now();
+        let (_, results) = trial::run(Discard::default(), &trial_spec, planner)?;
+        let rounds = trial::rounds(&results);
+        let (grasp_success, percent_cleared) = trial::clutter_summary(&rounds);
+        progress();
+        Ok::<_, String>(ClutterResult {
+            planner: name,
+            rounds,
+            grasp_success,
+            percent_cleared,
+            seconds: start.elapsed().as_secs_f64(),
+        })
+    };
+    let mut planners = Vec::new();
+    for model in models {
+        let mut p = trial::ModelPlanner {
+            model,
+            settings: *settings,
+        };
+        planners.push(run(model.path().display().to_string(), &mut p)?);
+    }
+    planners.push(run(
+        "annealing planner".into(),
+        &mut trial::AnnealingPlanner::default(),
+    )?);
+    Ok(Clutter {
+        seed,
+        rounds,
+        objects: held_out.len(),
+        segmentation: format!("{:?}", settings.segmentation).to_lowercase(),
+        planners,
+    })
+}
+
+impl Clutter {
+    /// The summary as text.
+    pub fn text(&self) -> String {
+        let mut s = format!(
+            "{} clutter-removal rounds per planner: piles of {} held-out objects (of {}), seed {}, {} segmentation; finished rounds, 95% Wilson intervals\n",
+            self.rounds,
+            trial::PILE_SIZE,
+            self.objects,
+            self.seed,
+            self.segmentation
+        );
+        for p in &self.planners {
+            s += &format!(
+                "  {:<44} grasp success {}  percent cleared {}  ({} attempts, {:.0} s)\n",
+                p.planner,
+                pct(&p.grasp_success),
+                pct(&p.percent_cleared),
+                p.grasp_success.attempts,
+                p.seconds
+            );
+        }
+        s
+    }
+}
+
+#[cfg(test)]
+mod clutter_tests {
+    use std::io::{Seek, SeekFrom, Write};
+
+    use super::*;
+
+    #[test]
+    fn discard_keeps_positions_like_a_file() {
+        let mut d = Discard::default();
+        d.write_all(&[0; 10]).unwrap();
+        assert_eq!(d.seek(SeekFrom::Start(4)).unwrap(), 4);
+        d.write_all(&[0; 2]).unwrap();
+        assert_eq!(d.stream_position().unwrap(), 6);
+        assert_eq!(d.seek(SeekFrom::End(-1)).unwrap(), 9);
+        assert!(d.seek(SeekFrom::Current(-20)).is_err());
+    }
+
+    #[test]
+    fn pile_rounds_for_the_annealing_planner_use_held_out_objects() {
+        let objects = crate::sim::objects::builtin_catalog();
+        let c = clutter(&[], &objects, 1, 1, &Default::default(), &|| {}).unwrap();
+        assert_eq!(c.planners.len(), 1);
+        let p = &c.planners[0];
+        assert_eq!(p.rounds.len(), 1);
+        assert!(p.rounds[0].ended.is_some());
+        assert_eq!(p.percent_cleared.attempts, trial::PILE_SIZE as u32);
+        assert_eq!(p.grasp_success.attempts, p.rounds[0].attempts);
+        let split = dataset::object_split(&objects, 0.7, 1);
+        assert_eq!(c.objects, split.iter().filter(|t| **t).count());
+        assert!(c.text().contains("percent cleared"));
+        assert!(clutter(&[], &objects, 0, 1, &Default::default(), &|| {}).is_err());
     }
 }

@@ -98,7 +98,7 @@ enum Command {
         /// How the objects above the table are split: `voxel` (voxel connectivity; touching
         /// objects merge) or `convex` (locally convex patches: touching objects come apart,
         /// curved ones may split); docs/perception.md has the measured figures.
-        #[arg(long, value_enum, default_value_t = SegmentationArg::Voxel)]
+        #[arg(long, value_enum, default_value_t = SegmentationArg::default())]
         segmentation: SegmentationArg,
         /// Topic map (TOML) for logs whose topics, gripper joints or frames differ from the
         /// contract's (docs/trial-log.md; ready maps in topics/).
@@ -173,6 +173,15 @@ enum Command {
         /// Bytes of messages per MCAP chunk (rosbag2 writes 1 MiB).
         #[arg(long, default_value_t = 4 << 20, value_parser = clap::value_parser!(u64).range(1024..))]
         chunk_size: u64,
+        /// Piles: stop after this many clutter-removal rounds (a round ends when the pile is
+        /// cleared, no grasp is found, or two attempts in a row fail); --attempts still caps
+        /// the attempts.
+        #[arg(long)]
+        rounds: Option<u32>,
+        /// Piles: how perception splits the frame into the segments the planner chooses from
+        /// (as `replay --segmentation`).
+        #[arg(long, value_enum, default_value_t = SegmentationArg::default())]
+        segmentation: SegmentationArg,
     },
     /// Simulated grasp success on held-out views of the dataset, by the execution test: each
     /// model's grasp (the replay's pipeline), the annealing planner's and the oracle's, with 95%
@@ -194,6 +203,15 @@ enum Command {
         /// Print the evaluation, every view included, as JSON.
         #[arg(long)]
         json: bool,
+        /// Pile mode: instead of views, run this many simulated clutter-removal rounds per
+        /// planner (piles of five held-out objects, until cleared, no grasp found, or two
+        /// failures in a row) and report grasp success and percent cleared.
+        #[arg(long)]
+        piles: Option<u32>,
+        /// Pile mode: how perception splits each frame into the segments the planners choose
+        /// from (as `replay --segmentation`).
+        #[arg(long, value_enum, default_value_t = SegmentationArg::default())]
+        segmentation: SegmentationArg,
     },
     /// Generate the grasp dataset the model is trained on: views of the catalog's objects with
     /// per-point grasp labels from the execution test (docs/dataset.md).
@@ -233,16 +251,12 @@ fn main() -> ExitCode {
             rerun_connect,
         } => finish(
             cli::replay::rerun_sink(rerun, rerun_connect).and_then(|sink| {
-                let segmentation = match segmentation {
-                    SegmentationArg::Convex => graspcaps::grasp::Segmentation::Convex,
-                    SegmentationArg::Voxel => graspcaps::grasp::Segmentation::Voxel,
-                };
                 cli::replay::run(
                     log,
                     model,
                     json,
                     permutations,
-                    segmentation,
+                    segmentation.get(),
                     no_cache,
                     topics,
                     sink,
@@ -275,8 +289,19 @@ fn main() -> ExitCode {
             model,
             json,
             chunk_size,
+            rounds,
+            segmentation,
         } => finish(cli::simulate::run(
-            scenario, attempts, seed, out, catalog, model, json, chunk_size,
+            scenario,
+            attempts,
+            seed,
+            out,
+            catalog,
+            model,
+            json,
+            chunk_size,
+            rounds,
+            segmentation.get(),
         )),
         Command::Evaluate {
             model,
@@ -284,7 +309,17 @@ fn main() -> ExitCode {
             views,
             permutations,
             json,
-        } => finish(cli::evaluate::run(model, seed, views, permutations, json)),
+            piles,
+            segmentation,
+        } => finish(cli::evaluate::run(
+            model,
+            seed,
+            views,
+            permutations,
+            json,
+            piles,
+            segmentation.get(),
+        )),
         Command::Dataset(args) => finish(cli::dataset::run(args)),
         Command::Info {
             logs,
@@ -336,9 +371,28 @@ mod tests {
     }
 }
 
-/// `replay --segmentation`.
+/// `--segmentation` of `replay`, `simulate` and `evaluate`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum SegmentationArg {
     Voxel,
     Convex,
+}
+
+impl SegmentationArg {
+    fn get(self) -> graspcaps::grasp::Segmentation {
+        match self {
+            SegmentationArg::Convex => graspcaps::grasp::Segmentation::Convex,
+            SegmentationArg::Voxel => graspcaps::grasp::Segmentation::Voxel,
+        }
+    }
+}
+
+impl Default for SegmentationArg {
+    /// The library's default ([`graspcaps::grasp::Segmentation`]).
+    fn default() -> Self {
+        match graspcaps::grasp::Segmentation::default() {
+            graspcaps::grasp::Segmentation::Convex => SegmentationArg::Convex,
+            graspcaps::grasp::Segmentation::Voxel => SegmentationArg::Voxel,
+        }
+    }
 }

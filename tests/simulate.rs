@@ -14,12 +14,23 @@ use graspcaps::{
 };
 
 fn simulate(scenario: Scenario, attempts: u32, seed: u64) -> (Vec<u8>, Vec<trial::AttemptResult>) {
+    simulate_rounds(scenario, attempts, None, seed)
+}
+
+fn simulate_rounds(
+    scenario: Scenario,
+    attempts: u32,
+    rounds: Option<u32>,
+    seed: u64,
+) -> (Vec<u8>, Vec<trial::AttemptResult>) {
     let spec = TrialSpec {
         scenario,
         attempts,
         seed,
         objects: builtin_catalog(),
         chunk_size: WriterOptions::default().chunk_size,
+        rounds,
+        segmentation: Default::default(),
     };
     let (w, results) = trial::run(
         Cursor::new(Vec::new()),
@@ -88,12 +99,12 @@ fn piles_hold_five_objects_and_lose_the_picked_ones() {
     let (bytes, results) = simulate(Scenario::Pile, 4, 2);
     let (log, _file) = read(&bytes);
     assert_eq!(log.attempts[0].objects.len(), 5);
-    for w in log.attempts.windows(2) {
+    for (w, r) in log.attempts.windows(2).zip(&results) {
         let (before, after) = (&w[0], &w[1]);
         let expected = match before.outcome {
-            Some(Outcome::Success) if before.objects.len() > 1 => before.objects.len() - 1,
-            Some(Outcome::Success) => 5,
-            _ => after.objects.len(),
+            _ if r.round_end.is_some() => 5,
+            Some(Outcome::Success) => before.objects.len() - 1,
+            _ => before.objects.len(),
         };
         assert_eq!(after.objects.len(), expected, "{:?}", before.outcome);
         if before.outcome == Some(Outcome::Success) && before.objects.len() > 1 {
@@ -105,4 +116,84 @@ fn piles_hold_five_objects_and_lose_the_picked_ones() {
         }
     }
     assert_eq!(results.len(), 4);
+}
+
+#[test]
+fn pile_rounds_end_as_clutter_removal_trials_do() {
+    let (bytes, results) = simulate_rounds(Scenario::Pile, 60, Some(2), 2);
+    let rounds = trial::rounds(&results);
+    assert_eq!(rounds.len(), 2, "stops after two rounds");
+    let mut at = 0;
+    for r in &rounds {
+        let of = &results[at..at + r.attempts as usize];
+        at += r.attempts as usize;
+        assert!(of.iter().all(|a| a.round == r.round));
+        let ended = r.ended.expect("a finished round says why");
+        assert!(of[..of.len() - 1].iter().all(|a| a.round_end.is_none()));
+        let ok = |a: &trial::AttemptResult| a.outcome == Outcome::Success;
+        assert_eq!(r.cleared, of.iter().filter(|a| ok(a)).count() as u32);
+        match ended {
+            "cleared" => assert_eq!(r.cleared, 5),
+            "no grasp found" => assert!(of.last().unwrap().quality.is_none()),
+            "two failures in a row" => {
+                assert!(of.len() >= 2 && !ok(&of[of.len() - 1]) && !ok(&of[of.len() - 2]))
+            }
+            other => panic!("unknown end {other}"),
+        }
+        // No two failures in a row before the end.
+        assert!(
+            of[..of.len() - 1]
+                .windows(2)
+                .all(|w| ok(&w[0]) || ok(&w[1]))
+        );
+    }
+    assert_eq!(at, results.len());
+    let (success, cleared) = trial::clutter_summary(&rounds);
+    let total_cleared: u32 = rounds.iter().map(|r| r.cleared).sum();
+    assert_eq!(
+        (success.successes, success.attempts),
+        (total_cleared, at as u32)
+    );
+    assert_eq!((cleared.successes, cleared.attempts), (total_cleared, 10));
+    // Each round starts from its own pile: the same first pile whatever came before.
+    let (_, one) = simulate_rounds(Scenario::Pile, 60, Some(1), 2);
+    assert_eq!(one[0].object_id, results[0].object_id);
+    // The log's attempts start each round with five objects.
+    let (log, _file) = read(&bytes);
+    let second = rounds[0].attempts as usize;
+    assert_eq!(log.attempts[second].objects.len(), 5);
+}
+
+#[test]
+fn simulated_logs_carry_an_instance_image_per_depth_frame() {
+    use graspcaps::log::{ros, writer::INSTANCES_TOPIC};
+    let (bytes, results) = simulate(Scenario::Pile, 2, 5);
+    let (log, _file) = read(&bytes);
+    let mut frames = 0;
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        if m.channel.topic != INSTANCES_TOPIC {
+            continue;
+        }
+        let img: ros::Image = ros::decode(&m.data).unwrap();
+        assert_eq!(
+            (img.width, img.height, img.encoding.as_str()),
+            (640, 480, "16UC1")
+        );
+        let a = &log.attempts[frames];
+        let depth = log.depth_image(a).unwrap();
+        assert_eq!(depth.stamp_ns, img.header.stamp.as_ns() as u64);
+        let ids: Vec<u16> = img
+            .data
+            .chunks_exact(2)
+            .map(|b| u16::from_le_bytes([b[0], b[1]]))
+            .collect();
+        // Ids name the attempt's objects (1-based), and the camera sees most of the pile.
+        let n = a.objects.len() as u16;
+        assert!(ids.iter().all(|i| *i <= n), "ids up to {n}");
+        let seen: std::collections::HashSet<u16> = ids.iter().copied().filter(|i| *i > 0).collect();
+        assert!(seen.len() >= 3, "{} objects seen", seen.len());
+        frames += 1;
+    }
+    assert_eq!(frames, results.len());
 }

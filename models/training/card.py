@@ -162,6 +162,16 @@ def main(argv):
         secs = sum(h["seconds"] for h in r["history"])
         w(f"| {r['arch']} | {100 * f['accuracy']:.1f}% | {100 * f['grasp_accuracy']:.1f}% | {secs / 60:.0f} min |")
     w("")
+    scen = [r for r in runs if r["final"].get("scenarios")]
+    if scen:
+        w("Classification by scenario, held-out views (a pile view is the segment perception cuts out of a")
+        w("pile of five for its object: occluded, with its neighbours' stray points):\n")
+        w("| model | " + " | ".join(f"{k} views" for k in scen[0]["final"]["scenarios"]) + " |")
+        w("|---" * (len(scen[0]["final"]["scenarios"]) + 1) + "|")
+        for r in scen:
+            cells = [f"{100 * v['accuracy']:.1f}% of {v['samples']}" for v in r["final"]["scenarios"].values()]
+            w(f"| {r['arch']} | " + " | ".join(cells) + " |")
+        w("")
     pct = lambda r: "-" if r["rate"] is None else f"{100 * r['rate']:.1f}% [{100 * r['low']:.1f}, {100 * r['high']:.1f}]"
     if evaluation:
         e = evaluation
@@ -177,6 +187,14 @@ def main(argv):
         w(f"| annealing planner (observed cloud) | {pct(e['planner'])} | | | |")
         w(f"| oracle (some candidate holds) | {pct(e['oracle'])} | | | |")
         w("")
+        if len(e.get("scenarios", [])) > 1:
+            w("By scenario (success of the judged selection; class accuracy):\n")
+            w("| scenario | views | " + " | ".join(m["model"].split("/")[-1] for m in e["models"]) + " | annealing planner |")
+            w("|---" * (len(e["models"]) + 3) + "|")
+            for sc in e["scenarios"]:
+                cells = [f"{pct(r)}; {100 * a:.1f}%" for r, a in zip(sc["success"], sc["class_accuracy"])]
+                w(f"| {sc['scenario']} | {sc['views']} | " + " | ".join(cells) + f" | {pct(sc['planner'])} |")
+            w("")
         c = e.get("comparison")
         if c:
             w(f"Paired on the same views (exact McNemar): both held {c['both']}, only {c['a'].split('/')[-1]} {c['only_a']},")

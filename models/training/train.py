@@ -145,9 +145,12 @@ def subset(t, mask):
 
 
 def evaluate(model, data, radius, batch=32):
+    """Held-out figures; with the dataset's `pile` flags, also for the isolated and the pile views
+    separately (`scenarios`)."""
     model.eval()
     n = data["label"].shape[0]
     correct, hits, confusion = 0, 0, np.zeros((len(net.CLASSES),) * 2, dtype=np.int64)
+    right, hit_at = [], []
     with torch.no_grad():
         for i in range(0, n, batch):
             sl = slice(i, i + batch)
@@ -155,11 +158,23 @@ def evaluate(model, data, radius, batch=32):
             pred = scores.argmax(dim=1)
             lab = data["label"][sl]
             correct += (pred == lab).sum().item()
+            right += (pred == lab).tolist()
             for t, p in zip(lab.tolist(), pred.tolist()):
                 confusion[t, p] += 1
             sets = point_sets(data["points"][sl], data["scale"][sl], data["grasp_point"][sl], radius)
-            hits += grasp_hits(quat, quality, width, sets, data["grasps"][sl]).sum().item()
-    return {"accuracy": correct / max(n, 1), "grasp_accuracy": hits / max(n, 1), "confusion": confusion.tolist(), "samples": n}
+            h = grasp_hits(quat, quality, width, sets, data["grasps"][sl])
+            hits += h.sum().item()
+            hit_at += h.tolist()
+    out = {"accuracy": correct / max(n, 1), "grasp_accuracy": hits / max(n, 1), "confusion": confusion.tolist(), "samples": n}
+    if "pile" in data:
+        pile = data["pile"].cpu().tolist()
+        out["scenarios"] = {}
+        for name, flag in (("isolated", 0), ("pile", 1)):
+            idx = [i for i in range(n) if pile[i] == flag]
+            if idx:
+                out["scenarios"][name] = {"samples": len(idx), "accuracy": sum(right[i] for i in idx) / len(idx),
+                                          "grasp_accuracy": sum(hit_at[i] for i in idx) / len(idx)}
+    return out
 
 
 def distributed():
@@ -290,7 +305,9 @@ def main():
             state["final"] = metrics
             torch.save({"model": model.state_dict(), "opt": opt.state_dict(), "state": state}, ckpt_path)
             say(f"epoch {epoch + 1}/{e1 + e2} {'grasp' if grasping else 'classify'}: loss {total / max(steps, 1):.4f}, "
-                f"test accuracy {metrics['accuracy']:.3f}, label agreement {metrics['grasp_accuracy']:.3f}, {dt:.0f} s ({dt / max(steps, 1):.2f} s/step)",
+                f"test accuracy {metrics['accuracy']:.3f}"
+                + "".join(f" ({k} {v['accuracy']:.3f})" for k, v in metrics.get("scenarios", {}).items())
+                + f", label agreement {metrics['grasp_accuracy']:.3f}, {dt:.0f} s ({dt / max(steps, 1):.2f} s/step)",
                 flush=True)
     if lead:
         with open(os.path.join(args.out, f"{args.arch}-metrics.json"), "w") as f:

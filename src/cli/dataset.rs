@@ -25,6 +25,10 @@ pub struct DatasetArgs {
     /// Passing candidates per view of which a perturbed copy is executed (hard negatives).
     #[arg(long, default_value_t = 48)]
     perturbations: usize,
+    /// Share of the views taken inside simulated piles of five (the object's segment as replay
+    /// cuts it out, occluded and with its neighbours' stray points), the rest alone on the table.
+    #[arg(long, default_value_t = graspcaps::dataset::PILE_SHARE)]
+    pile_share: f64,
     /// Extra objects (TOML catalog of OBJ/STL meshes) added to the built-in ones.
     #[arg(long)]
     catalog: Option<PathBuf>,
@@ -46,10 +50,16 @@ pub fn run(args: DatasetArgs) -> Result<(), String> {
         candidate_seeds,
         yaws,
         perturbations,
+        pile_share,
         catalog,
         shard,
         merge,
     } = args;
+    if !(0.0..=1.0).contains(&pile_share) {
+        return Err(format!(
+            "--pile-share {pile_share}: expected a share from 0 to 1"
+        ));
+    }
     use graspcaps::dataset::{self, Shard};
     if !merge.is_empty() {
         let n = dataset::merge(&out, &merge)?;
@@ -71,6 +81,7 @@ pub fn run(args: DatasetArgs) -> Result<(), String> {
             ..defaults.candidates.clone()
         },
         perturbations,
+        pile_share,
         ..defaults
     };
     let shard = shard.unwrap_or(Shard::WHOLE);
@@ -86,8 +97,9 @@ pub fn run(args: DatasetArgs) -> Result<(), String> {
     let executed: usize = samples.iter().map(|(_, s)| s.executed.len()).sum();
     let passing: usize = samples.iter().map(|(_, s)| s.passing()).sum();
     let with_grasp = samples.iter().filter(|(_, s)| s.passing() > 0).count();
+    let piled = samples.iter().filter(|(_, s)| s.pile).count();
     eprintln!(
-        "wrote {}: {} samples ({} train, {test} test); {executed} grasps executed, {passing} held ({:.1}%); {with_grasp} views with a grasp that held; {:.1} s on {} threads",
+        "wrote {}: {} samples ({} train, {test} test; {piled} in piles); {executed} grasps executed, {passing} held ({:.1}%); {with_grasp} views with a grasp that held; {:.1} s on {} threads",
         out.display(),
         samples.len(),
         samples.len() - test,

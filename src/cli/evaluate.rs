@@ -11,6 +11,8 @@ pub fn run(
     views: usize,
     permutations: usize,
     json: bool,
+    piles: Option<u32>,
+    segmentation: graspcaps::grasp::Segmentation,
 ) -> Result<(), String> {
     let paths = if models.is_empty() {
         vec![default_model(), baseline_model()]
@@ -29,8 +31,25 @@ pub fn run(
     };
     let settings = graspcaps::grasp::Settings {
         permutations,
+        segmentation,
         ..Default::default()
     };
+    if let Some(rounds) = piles {
+        let bar = views_bar(refs.len() + 1);
+        let c =
+            graspcaps::evaluate::clutter(&refs, &objects, rounds, seed, &settings, &|| bar.inc(1));
+        bar.finish_and_clear();
+        let c = c?;
+        if json {
+            println!(
+                "{}",
+                serde_json::to_string_pretty(&c).map_err(|e| e.to_string())?
+            );
+        } else {
+            print!("{}", c.text());
+        }
+        return Ok(());
+    }
     let bar = views_bar(views);
     let e = graspcaps::evaluate::evaluate(
         &refs,

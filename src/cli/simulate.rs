@@ -14,6 +14,8 @@ pub fn run(
     model: Option<PathBuf>,
     json: bool,
     chunk_size: u64,
+    rounds: Option<u32>,
+    segmentation: graspcaps::grasp::Segmentation,
 ) -> Result<(), String> {
     use graspcaps::sim::trial::{self, AnnealingPlanner, ModelPlanner, Planner};
     let spec = trial::TrialSpec {
@@ -22,10 +24,15 @@ pub fn run(
         seed,
         objects: objects(catalog.as_deref())?,
         chunk_size,
+        rounds,
+        segmentation,
     };
-    let mut planner: Box<dyn Planner> = match model {
-        Some(m) => Box::new(ModelPlanner {
-            model: graspcaps::model::Model::load(&m).map_err(|e| e.to_string())?,
+    let model = model
+        .map(|m| graspcaps::model::Model::load(&m).map_err(|e| e.to_string()))
+        .transpose()?;
+    let mut planner: Box<dyn Planner> = match &model {
+        Some(model) => Box::new(ModelPlanner {
+            model,
             settings: Default::default(),
         }),
         None => Box::new(AnnealingPlanner::default()),
@@ -39,6 +46,8 @@ pub fn run(
         .filter(|r| r.outcome == graspcaps::log::Outcome::Success)
         .count();
     let seconds = start.elapsed().as_secs_f64();
+    let rounds = trial::rounds(&results);
+    let (round_success, cleared) = trial::clutter_summary(&rounds);
     if json {
         let rate = graspcaps::review::stats::Rate::of(ok as u32, results.len() as u32);
         let attempts: Vec<serde_json::Value> = results
@@ -51,6 +60,8 @@ pub fn run(
                     "outcome": r.outcome.to_string(),
                     "reason": r.reason,
                     "planned_quality": r.quality,
+                    "round": r.round,
+                    "round_end": r.round_end,
                 })
             })
             .collect();
@@ -62,6 +73,11 @@ pub fn run(
             "success": rate,
             "seconds": seconds,
             "attempts": attempts,
+            "rounds": rounds,
+            "finished_rounds": {
+                "grasp_success": round_success,
+                "percent_cleared": cleared,
+            },
         });
         println!(
             "{}",
@@ -79,6 +95,25 @@ pub fn run(
             r.reason,
             r.quality
                 .map_or(String::new(), |q| format!(" (planned quality {q:.2})"))
+        );
+    }
+    for r in &rounds {
+        println!(
+            "round {:>3}  {} attempts, {} of {} objects cleared, {}",
+            r.round,
+            r.attempts,
+            r.cleared,
+            r.objects,
+            r.ended.unwrap_or("cut short by --attempts")
+        );
+    }
+    if let (Some(s), Some(c)) = (round_success.rate, cleared.rate) {
+        println!(
+            "finished rounds: grasp success {:.0}% of {}, {:.0}% of {} objects cleared",
+            100.0 * s,
+            round_success.attempts,
+            100.0 * c,
+            cleared.attempts
         );
     }
     println!(

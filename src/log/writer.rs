@@ -10,6 +10,11 @@ use mcap::{Compression, WriteOptions, records::MessageHeader};
 
 use super::{events::Event, ros, topics::TopicMap};
 
+/// Where simulated logs put the instance-id image of each depth frame: `16UC1`, the same size
+/// and stamp as the depth frame, 0 where the pixel saw the table or nothing, `k + 1` where it saw
+/// object `k` of the attempt's `attempt_start` objects.
+pub const INSTANCES_TOPIC: &str = "/graspcaps/sim/instances";
+
 /// Container options for a written log.
 #[derive(Debug, Clone, Copy)]
 pub struct WriterOptions {
@@ -119,6 +124,17 @@ impl<W: Write + Seek> TrialWriter<W> {
         let topic = self.topics.topics.depth.clone();
         self.write_raw(
             &topic,
+            ros::schema::IMAGE,
+            &ros::definitions::image(),
+            t_ns,
+            &ros::encode(img),
+        )
+    }
+
+    /// The simulator's instance-id image of a depth frame (`docs/trial-log.md`, simulator only).
+    pub fn instances(&mut self, t_ns: u64, img: &ros::Image<'_>) -> Result<()> {
+        self.write_raw(
+            INSTANCES_TOPIC,
             ros::schema::IMAGE,
             &ros::definitions::image(),
             t_ns,

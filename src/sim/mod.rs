@@ -6,5 +6,6 @@
 pub mod camera;
 pub mod gripper;
 pub mod objects;
+pub mod perceive;
 pub mod scene;
 pub mod trial;

@@ -2,13 +2,22 @@
 //! test: the one meaning of grasp success in the simulator, the dataset's labels, `evaluate` and
 //! the model card.
 //!
-//! Per attempt: render the scene, pick the target (isolated: the object; pile: the object the
-//! camera sees most of, usually the top of the pile), plan a grasp from what the camera saw
-//! ([`Observation`]: points only; the annealing planner, or the network when a model is given:
-//! [`ModelPlanner`]), execute it on the true scene ([`execute`]), and record depth, camera info,
-//! joint states with the gripper width, TF and the events. In a pile, picked objects are
-//! removed; an emptied pile is dropped again, and so is a pile the robot failed on three times in
-//! a row (the operator resets it).
+//! Per attempt: render the scene, plan a grasp from what the camera saw ([`Observation`]: points
+//! only; the annealing planner, or the network when a model is given: [`ModelPlanner`]), execute
+//! it on the true scene ([`execute`]), and record depth, camera info, the instance-id image
+//! ([`crate::log::writer::INSTANCES_TOPIC`]), joint states with the gripper width, TF and the
+//! events.
+//!
+//! The target: alone on the table, the object. In a pile the planner is not told: the frame goes
+//! through the replay's perception ([`super::perceive`], the spec's segmentation), the planner
+//! plans on each of the [`CANDIDATES`] largest segments with the whole observed scene for
+//! collisions, and the grasp of highest quality is executed; the grasped object is the one under
+//! the grasp's surface point (the execution test lifts that object).
+//!
+//! Piles are cleared in rounds, as VGN's clutter-removal trials: [`PILE_SIZE`] objects dropped,
+//! picked objects removed, and the round ends when the pile is cleared, the planner finds no
+//! grasp, or two attempts in a row failed; the next round drops a new pile, from a stream of its
+//! own (`seed` and round), so every planner starts each round from the same pile.
 //!
 //! The execution test (`docs/simulation.md`): (1) the approach from 10 cm back along the
 //! approach axis to the grasp pose is free of collision with the table and every object; (2)
@@ -50,6 +59,10 @@ pub const FRICTION: f32 = 0.5;
 pub const PAD_RAYS: (usize, usize) = (5, 21);
 /// Objects per pile.
 pub const PILE_SIZE: usize = 5;
+/// Segments of a pile frame a planner plans on (the largest).
+pub const CANDIDATES: usize = 3;
+/// Failed attempts in a row that end a pile round.
+pub const ROUND_FAILURES: u32 = 2;
 
 /// What a planner is shown of an attempt: what the camera saw, points and depth (world frame).
 #[derive(Debug, Clone, Copy)]
@@ -115,12 +128,12 @@ impl Planner for AnnealingPlanner {
 
 /// The network as planner: perception's target cloud through [`crate::grasp::infer`] (vote,
 /// smoothing, placement and judgement on the observed scene).
-pub struct ModelPlanner {
-    pub model: crate::model::Model,
+pub struct ModelPlanner<'a> {
+    pub model: &'a crate::model::Model,
     pub settings: crate::grasp::Settings,
 }
 
-impl Planner for ModelPlanner {
+impl Planner for ModelPlanner<'_> {
     fn name(&self) -> String {
         format!(
             "{} model ({})",
@@ -131,7 +144,7 @@ impl Planner for ModelPlanner {
     fn plan(&mut self, seen: &Observation, rng: &mut ChaCha8Rng) -> Option<Grasp> {
         let arr = |v: &[Vector]| -> Vec<[f32; 3]> { v.iter().map(|p| [p.x, p.y, p.z]).collect() };
         let inf = crate::grasp::infer(
-            &self.model,
+            self.model,
             &arr(seen.target),
             &arr(seen.scene),
             Some(&table_plane()),
@@ -266,6 +279,10 @@ pub struct TrialSpec {
     pub objects: Vec<Arc<ObjectModel>>,
     /// Bytes per MCAP chunk of the log (rosbag2 writes 1 MiB chunks; the default is 4 MiB).
     pub chunk_size: u64,
+    /// Piles: stop after this many rounds (`attempts` still caps the attempts).
+    pub rounds: Option<u32>,
+    /// Piles: how perception cuts the frame into the segments the planner chooses from.
+    pub segmentation: crate::grasp::Segmentation,
 }
 
 /// One recorded attempt, for the summary the command prints.
@@ -277,6 +294,59 @@ pub struct AttemptResult {
     pub outcome: Outcome,
     pub reason: &'static str,
     pub quality: Option<f32>,
+    /// Piles: the clutter-removal round (1-based; 0 alone on the table).
+    pub round: u32,
+    /// Piles: set on a round's last attempt: why it ended (`cleared`, `no grasp found`,
+    /// `two failures in a row`).
+    pub round_end: Option<&'static str>,
+}
+
+/// One pile round, from its attempts ([`rounds`]).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Round {
+    pub round: u32,
+    pub attempts: u32,
+    /// Objects removed (successful grasps).
+    pub cleared: u32,
+    pub objects: u32,
+    /// Why it ended; `None` when the attempt limit cut it short.
+    pub ended: Option<&'static str>,
+}
+
+/// The pile rounds of a trial's results, in order.
+pub fn rounds(results: &[AttemptResult]) -> Vec<Round> {
+    let mut out: Vec<Round> = Vec::new();
+    for r in results.iter().filter(|r| r.round > 0) {
+        if out.last().is_none_or(|l| l.round != r.round) {
+            out.push(Round {
+                round: r.round,
+                attempts: 0,
+                cleared: 0,
+                objects: PILE_SIZE as u32,
+                ended: None,
+            });
+        }
+        let l = out.last_mut().expect("pushed");
+        l.attempts += 1;
+        l.cleared += (r.outcome == Outcome::Success) as u32;
+        l.ended = r.round_end;
+    }
+    out
+}
+
+/// Clutter-removal figures over finished rounds ([`rounds`] with an end): grasp success rate
+/// (successes over attempts) and percent cleared (objects removed over objects dropped), each
+/// with a 95% Wilson interval (percent cleared's counts objects, which a round ties together, so
+/// its interval is optimistic). Rounds the attempt limit cut short are left out.
+pub fn clutter_summary(
+    rounds: &[Round],
+) -> (crate::review::stats::Rate, crate::review::stats::Rate) {
+    let done: Vec<&Round> = rounds.iter().filter(|r| r.ended.is_some()).collect();
+    let sum = |f: &dyn Fn(&Round) -> u32| done.iter().map(|r| f(r)).sum::<u32>();
+    (
+        crate::review::stats::Rate::of(sum(&|r| r.cleared), sum(&|r| r.attempts)),
+        crate::review::stats::Rate::of(sum(&|r| r.cleared), sum(&|r| r.objects)),
+    )
 }
 
 const MS: u64 = 1_000_000;
@@ -329,6 +399,74 @@ fn camera_info(cam: &Camera, frame: &str) -> ros::CameraInfo {
     }
 }
 
+/// The stream pile round `round` drops its pile from.
+fn round_rng(seed: u64, round: u32) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(seed ^ 0x70_11e0 ^ ((round as u64) << 40))
+}
+
+/// The instance-id image of a frame (`INSTANCES_TOPIC`): little-endian `16UC1`, 0 for the
+/// table or nothing, object index + 1.
+fn instance_ids(frame: &camera::Frame) -> Vec<u8> {
+    frame
+        .hits
+        .iter()
+        .flat_map(|h| {
+            let id = h.map_or(0u16, |h| (h.object + 1).clamp(0, u16::MAX as i32) as u16);
+            id.to_le_bytes()
+        })
+        .collect()
+}
+
+/// The pile planner's choice (module doc): the grasp of highest quality over the largest
+/// segments, and the object that segment mostly is. `None` when perception finds no segment or
+/// no segment gets a grasp.
+fn plan_in_pile(
+    frame: &camera::Frame,
+    cam: &Camera,
+    spec: &TrialSpec,
+    planner: &mut dyn Planner,
+    view: &crate::grasp::observed::DepthView,
+    rng: &mut ChaCha8Rng,
+) -> Option<(Grasp, usize)> {
+    let seen = super::perceive::perceive(frame, cam, rng.random())?;
+    let segments = match spec.segmentation {
+        crate::grasp::Segmentation::Voxel => {
+            crate::perception::cloud::segment(&seen.points, &seen.above, 0.01, 40)
+        }
+        crate::grasp::Segmentation::Convex => seen.convex_segments(),
+    };
+    let v = |i: &usize| {
+        let p = seen.points[*i];
+        Vector::new(p[0], p[1], p[2])
+    };
+    let scene_points: Vec<Vector> = seen.above.iter().map(v).collect();
+    let mut best: Option<(Grasp, &Vec<usize>)> = None;
+    for seg in segments.iter().take(CANDIDATES) {
+        let target: Vec<Vector> = seg.iter().map(v).collect();
+        let planned = planner.plan(
+            &Observation {
+                target: &target,
+                scene: &scene_points,
+                view: Some(view),
+            },
+            rng,
+        );
+        if let Some(g) = planned
+            && best.as_ref().is_none_or(|(b, _)| g.quality > b.quality)
+        {
+            best = Some((g, seg));
+        }
+    }
+    let (g, seg) = best?;
+    // The object under the grasp's surface point (a merged segment holds several).
+    let nearest = seg.iter().filter(|i| seen.truth[**i] >= 0).min_by(|a, b| {
+        (v(a) - g.point)
+            .length()
+            .total_cmp(&(v(b) - g.point).length())
+    })?;
+    Some((g, seen.truth[*nearest] as usize))
+}
+
 fn new_scene(spec: &TrialSpec, rng: &mut ChaCha8Rng) -> Result<Scene, String> {
     let pick =
         |rng: &mut ChaCha8Rng| Arc::clone(&spec.objects[rng.random_range(0..spec.objects.len())]);
@@ -369,12 +507,23 @@ pub fn run<W: Write + Seek>(
         Vector::new(0.3, 0.0, 0.45),
         Rotation::from_rotation_x(std::f32::consts::PI),
     );
-    let mut scene = new_scene(spec, &mut rng)?;
-    let mut results = Vec::new();
+    let pile = spec.scenario == Scenario::Pile;
+    let mut round = u32::from(pile);
+    let mut scene = if pile {
+        new_scene(spec, &mut round_rng(spec.seed, round))?
+    } else {
+        new_scene(spec, &mut rng)?
+    };
+    let mut results: Vec<AttemptResult> = Vec::new();
     let mut failures_in_a_row = 0;
     for n in 1..=spec.attempts {
-        if scene.objects.is_empty() {
-            scene = new_scene(spec, &mut rng)?;
+        if pile && results.last().is_some_and(|r| r.round_end.is_some()) {
+            if spec.rounds.is_some_and(|k| round >= k) {
+                break;
+            }
+            round += 1;
+            scene = new_scene(spec, &mut round_rng(spec.seed, round))?;
+            failures_in_a_row = 0;
         }
         let t0 = T0 + (n as u64 - 1) * ATTEMPT_NS;
         let objects: Vec<ObjectTruth> = scene
@@ -411,8 +560,20 @@ pub fn run<W: Write + Seek>(
             data: &data,
         };
         out.depth(t_depth, &img).map_err(mcap_err)?;
-        // The target: the object with the most visible points.
-        let target = (0..scene.objects.len())
+        let ids = instance_ids(&frame);
+        out.instances(
+            t_depth,
+            &ros::Image {
+                encoding: "16UC1".into(),
+                data: &ids,
+                ..img.clone()
+            },
+        )
+        .map_err(mcap_err)?;
+        let view = camera::depth_view(&frame, &cam);
+        // The object with the most visible points: the target alone on the table, and the
+        // record's object in a pile where no grasp was found.
+        let most_seen = (0..scene.objects.len())
             .max_by_key(|k| {
                 frame
                     .hits
@@ -422,17 +583,24 @@ pub fn run<W: Write + Seek>(
                     .count()
             })
             .unwrap_or(0);
-        let (points, _) = camera::object_points(&frame, &cam, target);
-        let (seen, _) = camera::points_where(&frame, &cam, |object| object >= 0);
-        let view = camera::depth_view(&frame, &cam);
-        let planned = planner.plan(
-            &Observation {
-                target: &points,
-                scene: &seen,
-                view: Some(&view),
-            },
-            &mut rng,
-        );
+        let (planned, target) = if pile {
+            match plan_in_pile(&frame, &cam, spec, planner, &view, &mut rng) {
+                Some((g, object)) => (Some(g), object),
+                None => (None, most_seen),
+            }
+        } else {
+            let (points, _) = camera::object_points(&frame, &cam, most_seen);
+            let (seen, _) = camera::points_where(&frame, &cam, |object| object >= 0);
+            let planned = planner.plan(
+                &Observation {
+                    target: &points,
+                    scene: &seen,
+                    view: Some(&view),
+                },
+                &mut rng,
+            );
+            (planned, most_seen)
+        };
         let execution = planned.map(|g| execute(&gripper, &scene, target, &g));
         let (outcome, reason) = execution.map_or((Outcome::Failure, "no grasp found"), |e| {
             (e.outcome, e.reason)
@@ -524,6 +692,29 @@ pub fn run<W: Write + Seek>(
             extra: Default::default(),
         };
         out.event(t0 + ATTEMPT_NS - MS, &end).map_err(mcap_err)?;
+        failures_in_a_row = if outcome == Outcome::Success {
+            0
+        } else {
+            failures_in_a_row + 1
+        };
+        let mut round_end = None;
+        match spec.scenario {
+            Scenario::Pile => {
+                if outcome == Outcome::Success {
+                    scene.objects.remove(target);
+                }
+                round_end = if scene.objects.is_empty() {
+                    Some("cleared")
+                } else if planned.is_none() {
+                    Some("no grasp found")
+                } else if failures_in_a_row >= ROUND_FAILURES {
+                    Some("two failures in a row")
+                } else {
+                    None
+                };
+            }
+            Scenario::Isolated => scene = new_scene(spec, &mut rng)?,
+        }
         results.push(AttemptResult {
             attempt: n,
             class: target_model.class.clone(),
@@ -531,24 +722,9 @@ pub fn run<W: Write + Seek>(
             outcome,
             reason,
             quality: planned.map(|g| g.quality),
+            round: if pile { round } else { 0 },
+            round_end,
         });
-        failures_in_a_row = if outcome == Outcome::Success {
-            0
-        } else {
-            failures_in_a_row + 1
-        };
-        match spec.scenario {
-            Scenario::Pile if outcome == Outcome::Success => {
-                scene.objects.remove(target);
-            }
-            // The operator resets a pile the robot is stuck on.
-            Scenario::Pile if failures_in_a_row >= 3 => {
-                scene = new_scene(spec, &mut rng)?;
-                failures_in_a_row = 0;
-            }
-            Scenario::Pile => {}
-            Scenario::Isolated => scene = new_scene(spec, &mut rng)?,
-        }
     }
     let w = out.finish().map_err(mcap_err)?;
     Ok((w, results))
