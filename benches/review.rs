@@ -56,6 +56,7 @@ fn bench(c: &mut Criterion) {
             ms: 1.0,
             points,
             fitness,
+            ..Default::default()
         },
     );
     app.apply(Action::Show(Screen::Attempt));

@@ -616,7 +616,7 @@ pub fn clutter(
         rounds: Some(rounds),
         segmentation: settings.segmentation,
     };
-    let mut run = |name: String, planner: &mut dyn trial::Planner| {
+    let run = |name: String, planner: &mut dyn trial::Planner| {
         let start = std::time::Instant::now();
         let (_, results) = trial::run(Discard::default(), &trial_spec, planner)?;
         let rounds = trial::rounds(&results);

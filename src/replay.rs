@@ -24,7 +24,7 @@ use crate::{
 };
 
 /// One attempt's replay.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
 pub struct AttemptReplay {
     pub attempt: u32,
     pub predicted_class: Option<String>,
@@ -36,6 +36,30 @@ pub struct AttemptReplay {
     /// The object cloud (base frame) with its smoothed fitness, for display.
     pub points: Vec<[f32; 3]>,
     pub fitness: Vec<f32>,
+    /// What the classified segment was cut from, for display: the points perception saw above
+    /// the table, at most [`SCENE_POINTS`] of them (every n-th).
+    #[serde(default)]
+    pub scene: Vec<[f32; 3]>,
+    /// Points of the classified segment, and of the scene above the table (before thinning).
+    #[serde(default)]
+    pub segment_points: usize,
+    #[serde(default)]
+    pub scene_points: usize,
+    /// Segments perception found above the table.
+    #[serde(default)]
+    pub segments: usize,
+}
+
+/// Scene points an attempt's replay keeps for display ([`AttemptReplay::scene`]).
+pub const SCENE_POINTS: usize = 1536;
+
+/// Every n-th of `points`, at most `max` of them.
+pub fn thin<T: Copy>(points: &[T], max: usize) -> Vec<T> {
+    let n = points.len();
+    if n <= max {
+        return points.to_vec();
+    }
+    (0..max).map(|k| points[k * n / max]).collect()
 }
 
 /// A whole log's replay with one model.
@@ -60,10 +84,10 @@ pub fn cache_path(log: &Path) -> PathBuf {
 
 /// What a cached replay depends on besides the model and the log. The version counts changes to
 /// the pipeline itself (v2: grasps placed and judged on the observed scene; v3: without an
-/// executed grasp, the best-scoring of the largest segments).
+/// executed grasp, the best-scoring of the largest segments; v4: the scene around the segment).
 fn settings_key(s: &Settings, seed: u64) -> String {
     format!(
-        "perm{}-tie{}-sigma{}-cand{}-judge{}{}-seed{seed}-v3",
+        "perm{}-tie{}-sigma{}-cand{}-judge{}{}-seed{seed}-v4",
         s.permutations,
         s.max_tie_breaks,
         s.smoothing_sigma,
@@ -91,6 +115,8 @@ pub struct Target {
     pub candidates: Vec<Vec<[f32; 3]>>,
     pub scene: Vec<[f32; 3]>,
     pub plane: cloud::Plane,
+    /// Segments found above the table.
+    pub segments: usize,
 }
 
 /// Perception of one depth frame: the cloud (every 2nd pixel), the table, the objects on it
@@ -171,6 +197,7 @@ pub fn target(
             .collect(),
         scene: above.iter().map(|i| c.points[*i]).collect(),
         plane,
+        segments: clusters.len(),
     })
 }
 
@@ -185,15 +212,9 @@ pub fn attempt(
     let start = Instant::now();
     let mut out = AttemptReplay {
         attempt: a.attempt,
-        predicted_class: None,
-        votes: Vec::new(),
-        grasp: None,
-        problem: None,
-        ms: 0.0,
-        points: Vec::new(),
-        fitness: Vec::new(),
+        ..Default::default()
     };
-    let result = (|| -> Result<grasp::Inference, String> {
+    let result = (|| -> Result<(grasp::Inference, Target), String> {
         let depth = log.depth_image(a).map_err(|e| e.to_string())?;
         let k = a.intrinsics.as_ref().ok_or("no camera info")?;
         let pose = a
@@ -228,10 +249,15 @@ pub fn attempt(
                 best = Some(inf);
             }
         }
-        best.ok_or_else(|| "no candidate object".to_string())
+        best.map(|b| (b, t))
+            .ok_or_else(|| "no candidate object".to_string())
     })();
     match result {
-        Ok(inf) => {
+        Ok((inf, t)) => {
+            out.scene = thin(&t.scene, SCENE_POINTS);
+            out.scene_points = t.scene.len();
+            out.segment_points = inf.points.len();
+            out.segments = t.segments;
             out.predicted_class = Some(inf.predicted_class);
             out.votes = inf.votes;
             out.grasp = inf.grasp;

@@ -66,6 +66,7 @@ fn fake(
                 ms: 10.0,
                 points: vec![],
                 fitness: vec![],
+                ..Default::default()
             }
         })
         .collect();

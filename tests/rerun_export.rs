@@ -43,6 +43,7 @@ fn replay_of(log: &TrialLog) -> Replay {
                 ms: 1.0,
                 points: vec![[0.5, 0.0, 0.05], [0.5, 0.01, 0.05]],
                 fitness: vec![0.1, 0.9],
+                ..Default::default()
             })
             .collect(),
     }

@@ -49,6 +49,14 @@ fn fake_predictions(app: &mut App) {
             })
             .collect();
         let fitness: Vec<f32> = (0..200).map(|k| k as f32 / 200.0).collect();
+        // The scene the segment was cut from: the segment, a neighbour 1-2 cm beside it (in
+        // view, grey) and an object 30 cm away (out of view).
+        let scene: Vec<[f32; 3]> = points
+            .iter()
+            .copied()
+            .chain((0..100).map(|k| [0.555 + 0.0001 * k as f32, 0.0, 0.0005 * k as f32]))
+            .chain((0..50).map(|k| [0.8, 0.001 * k as f32, 0.02]))
+            .collect();
         app.predicted(
             r.log,
             r.attempt,
@@ -74,6 +82,10 @@ fn fake_predictions(app: &mut App) {
                 ms: 100.0,
                 points,
                 fitness,
+                segment_points: 200,
+                scene_points: scene.len(),
+                segments: 3,
+                scene,
             },
         );
     }
@@ -99,7 +111,12 @@ fn screens() {
     insta::assert_snapshot!("list", render(&mut app, 120, 30));
     app.apply(Action::Next);
     app.apply(Action::Open);
-    insta::assert_snapshot!("attempt", render(&mut app, 120, 36));
+    let attempt = render(&mut app, 120, 36);
+    assert!(
+        attempt.contains("segment 200 of 350 points, 3 segments (rest grey)"),
+        "{attempt}"
+    );
+    insta::assert_snapshot!("attempt", attempt);
     app.apply(Action::Mark(Verdict::Success));
     app.apply(Action::Show(Screen::Stats));
     insta::assert_snapshot!("stats", render(&mut app, 120, 30));
@@ -360,13 +377,46 @@ fn predicted_clouds_are_thinned_for_display() {
             grasp: None,
             problem: None,
             ms: 1.0,
+            scene: points.clone(),
             points,
             fitness,
+            ..Default::default()
         },
     );
     let p = app.prediction(r).unwrap();
     assert_eq!(p.points.len(), DISPLAY_POINTS);
+    assert!(p.scene.len() <= graspcaps::review::app::DISPLAY_SCENE_POINTS);
     assert!(p.points.iter().zip(&p.fitness).all(|(q, f)| q[0] == *f));
     assert_eq!(p.points[0][0], 0.0);
     assert!(p.points[DISPLAY_POINTS - 1][0] > (n - 10) as f32);
+}
+
+#[test]
+fn the_scene_around_the_classified_segment_is_drawn_in_grey() {
+    use ratatui::style::Color;
+    let (mut app, _dir) = app();
+    fake_predictions(&mut app);
+    app.apply(Action::Next);
+    app.apply(Action::Open);
+    app.load_depth();
+    let grey_cells = |app: &mut App| {
+        let mut t = Terminal::new(TestBackend::new(120, 36)).unwrap();
+        t.draw(|f| {
+            ui::draw(f, app);
+        })
+        .unwrap();
+        let buf = t.backend().buffer().clone();
+        buf.content()
+            .iter()
+            .filter(|c| c.fg == Color::DarkGray && c.symbol() != " ")
+            .count()
+    };
+    let with_scene = grey_cells(&mut app);
+    // The same prediction without its scene: no grey points.
+    let r = app.current().unwrap();
+    let mut p = app.prediction(r).unwrap().clone();
+    p.scene.clear();
+    app.predicted(r.log, r.attempt, p);
+    let without = grey_cells(&mut app);
+    assert!(with_scene > without, "{with_scene} grey cells with the scene, {without} without");
 }

@@ -143,6 +143,17 @@ pub struct AttemptPrediction {
     pub agrees: Option<bool>,
     pub problem: Option<String>,
     pub ms: Option<f64>,
+    /// The classified segment: its points, the points above the table it was cut from, and how
+    /// many segments perception found (`None` without a prediction, or from an older cache).
+    pub segment: Option<SegmentSize>,
+}
+
+/// How big the classified segment was against the scene (see [`AttemptPrediction::segment`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SegmentSize {
+    pub points: usize,
+    pub scene_points: usize,
+    pub segments: usize,
 }
 
 /// One row of the per-attempt table.
@@ -403,6 +414,11 @@ pub fn build(
                         None => Some("not replayed".into()),
                     },
                     ms: p.map(|p| p.ms),
+                    segment: p.filter(|p| p.scene_points > 0).map(|p| SegmentSize {
+                        points: p.segment_points,
+                        scene_points: p.scene_points,
+                        segments: p.segments,
+                    }),
                 });
                 model_rows[mi].push(Row {
                     predicted_class: p.and_then(|p| p.predicted_class.clone()),

@@ -381,6 +381,7 @@ pub fn sections(r: &Report) -> Vec<Section> {
         header.push(format!("{}: predicted", m.name));
         header.push(format!("{}: grasp quality", m.name));
         header.push(format!("{}: agrees", m.name));
+        header.push(format!("{}: segment", m.name));
     }
     header.push(s("note"));
     let rows = r
@@ -411,6 +412,12 @@ pub fn sections(r: &Report) -> Vec<Section> {
                     Some(true) => "yes",
                     Some(false) => "no",
                     None => "-",
+                }));
+                row.push(p.segment.map_or(s("-"), |g| {
+                    format!(
+                        "{} of {} points, {} segments",
+                        g.points, g.scene_points, g.segments
+                    )
                 }));
             }
             row.push(a.note.clone().unwrap_or_default());
@@ -472,7 +479,7 @@ pub fn json(r: &Report) -> String {
 }
 
 /// The CSV columns.
-pub const CSV_HEADER: [&str; 28] = [
+pub const CSV_HEADER: [&str; 31] = [
     "log",
     "attempt",
     "scenario",
@@ -500,13 +507,17 @@ pub const CSV_HEADER: [&str; 28] = [
     "executed_qz",
     "executed_qw",
     "executed_width",
+    "segment_points",
+    "scene_points",
+    "segments",
     "problem",
 ];
 
 /// One row per attempt and model (one per attempt without models): the model's chosen grasp
 /// (`x..qw` in `frame`, metres; `width` in metres; `score` its smoothed quality), `label` the
 /// attempt's outcome (1 success, 0 failure, empty without one), `label_applies` whether the
-/// chosen grasp agrees with the executed one, the executed grasp, and `problem` why the model
+/// chosen grasp agrees with the executed one, the executed grasp, the classified segment's size
+/// (its points, the points above the table, the segments found), and `problem` why the model
 /// gave no prediction or grasp. A log that could not be opened is one row of its path and
 /// `problem` "not opened: ...".
 pub fn csv(r: &Report) -> Result<String, String> {
@@ -536,6 +547,7 @@ pub fn csv(r: &Report) -> Result<String, String> {
             agrees: None,
             problem: None,
             ms: None,
+            segment: None,
         };
         let predictions: Vec<&super::AttemptPrediction> = if a.predictions.is_empty() {
             vec![&none]
@@ -561,6 +573,10 @@ pub fn csv(r: &Report) -> Result<String, String> {
             row.push(source(a.outcome_source).into());
             row.push(p.agrees.map_or(String::new(), |x| (x as u8).to_string()));
             row.extend(executed.iter().cloned());
+            let seg = p.segment.as_ref();
+            row.push(seg.map_or(String::new(), |s| s.points.to_string()));
+            row.push(seg.map_or(String::new(), |s| s.scene_points.to_string()));
+            row.push(seg.map_or(String::new(), |s| s.segments.to_string()));
             row.push(p.problem.clone().unwrap_or_default());
             w.write_record(&row).map_err(|e| e.to_string())?;
         }

@@ -241,6 +241,8 @@ fn rows_of(logs: &[LogState]) -> Vec<RowRef> {
 
 /// Points of a predicted object cloud the review keeps to draw (see [`App::predicted`]).
 pub const DISPLAY_POINTS: usize = 512;
+/// Points of the scene around a predicted object the review keeps to draw.
+pub const DISPLAY_SCENE_POINTS: usize = 384;
 
 /// Opening (metres) above which a closed gripper is taken to hold something.
 pub const HELD_WIDTH: f64 = 0.003;
@@ -666,17 +668,15 @@ impl App {
     }
 
     /// Takes in a replayed attempt. Its object cloud is kept for display only, so at most
-    /// [`DISPLAY_POINTS`] of it (every n-th point, with its fitness): an archive's 10,000
-    /// predictions would otherwise hold hundreds of MB of clouds.
+    /// [`DISPLAY_POINTS`] of it (every n-th point, with its fitness), and of the scene around
+    /// it [`DISPLAY_SCENE_POINTS`]: an archive's 10,000 predictions would otherwise hold
+    /// hundreds of MB of clouds.
     pub fn predicted(&mut self, log: usize, attempt: usize, mut p: AttemptReplay) {
-        let n = p.points.len();
-        if n > DISPLAY_POINTS && p.fitness.len() == n {
-            let keep: Vec<usize> = (0..DISPLAY_POINTS)
-                .map(|k| k * n / DISPLAY_POINTS)
-                .collect();
-            p.points = keep.iter().map(|&i| p.points[i]).collect();
-            p.fitness = keep.iter().map(|&i| p.fitness[i]).collect();
+        if p.fitness.len() == p.points.len() {
+            p.points = crate::replay::thin(&p.points, DISPLAY_POINTS);
+            p.fitness = crate::replay::thin(&p.fitness, DISPLAY_POINTS);
         }
+        p.scene = crate::replay::thin(&p.scene, DISPLAY_SCENE_POINTS);
         self.predictions.insert((log, attempt), p);
         self.progress.done = self.predictions.len();
     }

@@ -323,10 +323,14 @@ pub fn gripper_edges(position: [f64; 3], xyzw: [f64; 4], width: f64) -> Vec<([f3
     edges
 }
 
+/// One projection of the classified segment (coloured by fitness), the gripper's outline, and
+/// in grey the scene points around the segment (the view is framed on the segment, so its
+/// neighbours show where segmentation cut).
 fn projection(
     title: &str,
     points: &[[f32; 3]],
     fitness: &[f32],
+    scene: &[[f32; 3]],
     edges: &[([f32; 3], [f32; 3])],
     axes: (usize, usize),
 ) -> Canvas<'static, impl Fn(&mut ratatui::widgets::canvas::Context<'_>)> {
@@ -346,7 +350,16 @@ fn projection(
     if all.is_empty() {
         (lo_a, hi_a, lo_b, hi_b) = (0.0, 1.0, 0.0, 1.0);
     }
-    let pad = ((hi_a - lo_a).max(hi_b - lo_b) * 0.1).max(0.01);
+    let pad = ((hi_a - lo_a).max(hi_b - lo_b) * 0.1).max(0.03);
+    let inside = |p: &[f32; 3]| {
+        let (x, y) = (p[a] as f64, p[b] as f64);
+        x >= lo_a - pad && x <= hi_a + pad && y >= lo_b - pad && y <= hi_b + pad
+    };
+    let around: Vec<(f64, f64)> = scene
+        .iter()
+        .filter(|p| inside(p))
+        .map(|p| (p[a] as f64, p[b] as f64))
+        .collect();
     let buckets: Vec<Vec<(f64, f64)>> = (0..5)
         .map(|k| {
             points
@@ -368,6 +381,10 @@ fn projection(
         .x_bounds([lo_a - pad, hi_a + pad])
         .y_bounds([lo_b - pad, hi_b + pad])
         .paint(move |ctx| {
+            ctx.draw(&Points {
+                coords: &around,
+                color: Color::DarkGray,
+            });
             for (k, pts) in buckets.iter().enumerate() {
                 let [r, g, b] = crate::grasp::fitness_colour((k as f32 + 0.5) / 5.0);
                 ctx.draw(&Points {
@@ -462,15 +479,15 @@ fn draw_attempt(f: &mut Frame, app: &App, area: Rect) {
     f.render_widget(chart, trace_area);
 
     let pred = app.prediction(r);
-    let (points, fitness): (&[[f32; 3]], &[f32]) =
-        pred.map_or((&[], &[]), |p| (&p.points, &p.fitness));
+    let (points, fitness, scene): (&[[f32; 3]], &[f32], &[[f32; 3]]) =
+        pred.map_or((&[], &[], &[]), |p| (&p.points, &p.fitness, &p.scene));
     let edges = pred
         .and_then(|p| p.grasp.as_ref())
         .map(|g| gripper_edges(g.position, g.orientation_xyzw, g.width))
         .unwrap_or_default();
-    f.render_widget(projection("Top", points, fitness, &edges, (0, 1)), top_area);
+    f.render_widget(projection("Top", points, fitness, scene, &edges, (0, 1)), top_area);
     f.render_widget(
-        projection("Side", points, fitness, &edges, (0, 2)),
+        projection("Side", points, fitness, scene, &edges, (0, 2)),
         side_area,
     );
 
@@ -506,6 +523,12 @@ fn draw_attempt(f: &mut Frame, app: &App, area: Rect) {
                 votes.join(", "),
                 p.ms
             )));
+            if p.scene_points > 0 {
+                lines.push(Line::from(format!(
+                    "segment {} of {} points, {} segments (rest grey)",
+                    p.segment_points, p.scene_points, p.segments
+                )));
+            }
             match &p.grasp {
                 Some(g) => {
                     lines.push(Line::from(format!(
