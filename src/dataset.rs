@@ -996,9 +996,8 @@ mod tests {
         };
         let plan = plan(&cat, &spec).unwrap();
         let (mut piled, mut executed) = (0, 0);
-        for index in 0..4 {
+        for (index, &(object, label, test)) in plan.iter().enumerate().take(4) {
             assert!(is_pile(&spec, index) && !is_pile(&none, index));
-            let (object, label, test) = plan[index];
             let mut rng = sample_rng(&spec, index);
             let v = sample_view(&cat, &spec, index, (object, test), &mut rng).unwrap();
             if !v.pile {

@@ -418,5 +418,8 @@ fn the_scene_around_the_classified_segment_is_drawn_in_grey() {
     p.scene.clear();
     app.predicted(r.log, r.attempt, p);
     let without = grey_cells(&mut app);
-    assert!(with_scene > without, "{with_scene} grey cells with the scene, {without} without");
+    assert!(
+        with_scene > without,
+        "{with_scene} grey cells with the scene, {without} without"
+    );
 }

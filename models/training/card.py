@@ -54,6 +54,7 @@ def main(argv):
     ap.add_argument("--evaluate", help="`graspcaps evaluate --json` of the shipped models")
     ap.add_argument("--ablation", nargs=2, metavar=("METRICS", "EVALUATE"), help="a GraspCaps trained with --grasp-loss paper, and its evaluation")
     ap.add_argument("--simulate", nargs="*", default=[], help="`graspcaps simulate --json` outputs")
+    ap.add_argument("--clutter", help="`graspcaps evaluate --piles N --json` of the shipped models")
     args = ap.parse_args(argv)
     runs = [json.load(open(p)) for p in args.metrics]
     costs = [json.load(open(p)) for p in args.cost]
@@ -222,6 +223,22 @@ def main(argv):
             only_paper = sum(1 for a, b in pairs if b and not a)
             w(f"Paired with the shipped GraspCaps (set loss) on the {len(pairs)} common views: only the set loss held")
             w(f"{only_set}, only the paper's loss {only_paper}; exact McNemar p = {mcnemar(only_set, only_paper):.3f}.")
+        w("")
+    if args.clutter:
+        c = json.load(open(args.clutter))
+        w("### Clearing piles (`graspcaps evaluate --piles`)\n")
+        w(f"{c['rounds']} simulated clutter-removal rounds per planner (as VGN's): piles of five of the {c['objects']} held-out")
+        w("objects, attempts until the pile is cleared, no grasp is found or two attempts in a row fail; round k starts")
+        w(f"from the same pile for every planner; perception's {c['segmentation']} segments, the planner plans on the three")
+        w("largest and the grasp of highest quality is executed. Finished rounds, 95% Wilson intervals (percent cleared")
+        w("counts objects, which a round ties together, so its interval is optimistic):\n")
+        w("| planner | attempts | grasp success | percent cleared | rounds cleared |")
+        w("|---|---|---|---|---|")
+        for p_ in c["planners"]:
+            done = [r for r in p_["rounds"] if r["ended"]]
+            full = sum(1 for r in done if r["ended"] == "cleared")
+            w(f"| {p_['planner'].split('/')[-1]} | {p_['grasp_success']['attempts']} | {pct(p_['grasp_success'])} | "
+              f"{pct(p_['percent_cleared'])} | {full} of {len(done)} |")
         w("")
     if simulations:
         w("### Simulated trials (`graspcaps simulate`)\n")

@@ -485,7 +485,10 @@ fn draw_attempt(f: &mut Frame, app: &App, area: Rect) {
         .and_then(|p| p.grasp.as_ref())
         .map(|g| gripper_edges(g.position, g.orientation_xyzw, g.width))
         .unwrap_or_default();
-    f.render_widget(projection("Top", points, fitness, scene, &edges, (0, 1)), top_area);
+    f.render_widget(
+        projection("Top", points, fitness, scene, &edges, (0, 1)),
+        top_area,
+    );
     f.render_widget(
         projection("Side", points, fitness, scene, &edges, (0, 2)),
         side_area,
