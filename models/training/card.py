@@ -5,8 +5,8 @@ metrics train.py recorded, `graspcaps evaluate --json` and `graspcaps simulate -
     python card.py logs/graspcaps-metrics.json logs/baseline-metrics.json \
         --cost logs/cost-paper.json logs/cost-cpu.json --models ../graspcaps.onnx ../baseline.onnx \
         --dataset logs/dataset-stats.json logs/dataset.log --evaluate logs/evaluate.json \
-        --ablation logs/graspcaps-paper-loss-metrics.json logs/evaluate-paper-loss.json \
-        --simulate logs/simulate-*.json > ../README.md
+        [--ablation logs/graspcaps-paper-loss-metrics.json logs/evaluate-paper-loss.json] \
+        --clutter logs/evaluate-piles.json --simulate logs/simulate-*.json > ../README.md
 
 The cost files come from cost.py; the models' metadata gives the check of their inference form.
 """
@@ -87,6 +87,9 @@ def main(argv):
         w(f"`graspcaps dataset --seed 1` (`docs/dataset.md`): {stats['views']:,} views, {per}, each labelled by")
         w(f"the execution test: {stats['executed']:,} candidate grasps placed as the replay places them and executed on the")
         w(f"true scene, {stats['held']:,} of them held ({held:.1f}%).")
+        if stats.get("pile_views"):
+            w(f"{stats['pile_views']:,} of the views are inside simulated piles of five: the object's segment as the replay's")
+            w("perception cuts it out (partly hidden, with its neighbours' stray points), labelled by executions in the pile.")
         if dataset_seconds:
             w(f"It took {dataset_seconds[0] / 60:.1f} min on {dataset_seconds[1]} threads here.")
         w(f"Split by object, 70/30: {stats['train_views']} training views of {stats['train_objects']} objects,")
@@ -98,13 +101,17 @@ def main(argv):
               f"{100 * c['points_with_quality']:.0f}% | {c['mean_quality']:.3f} |")
         w("")
     w("## Preset and training\n")
-    e1, e2, lr = train.SCHEDULE["cpu"]
+    d1, d2, lr = train.SCHEDULE["cpu"]
+    e1 = sum(1 for h in r0["history"] if h["phase"] == "classify")
+    e2 = sum(1 for h in r0["history"] if h["phase"] == "grasp")
     p = net.PRESETS["cpu"]
     w("Trained here on two CPU cores with the `cpu` preset; the `paper` preset (the paper's widths, k = 20,")
     w(f"300 + 200 epochs, lr 1e-5) is what `train.py` picks on a GPU. The `cpu` preset: k = {p['k']}, the k-NN graphs")
     w(f"built on every {p['feature_stride']}th point of the canonical order (256 points), EdgeConv widths {p['edge']},")
     w(f"embedding {p['emb']}, capsule FC {p['caps_fc']}, 16 primary capsules of 4, 8 class capsules of {p['digit']},")
-    w(f"heads {p['head'][0]} -> {p['head'][1]}; {e1} classification epochs then {e2} grasping epochs with the feature and")
+    w(f"heads {p['head'][0]} -> {p['head'][1]}; {e1} classification epochs then {e2} grasping epochs"
+      + (f" (`--epochs {e1} {e2}`; the preset's default is {d1} + {d2})" if (e1, e2) != (d1, d2) else "")
+      + " with the feature and")
     w(f"capsule modules frozen; Adam, lr {lr}, batch 16, Gaussian point noise clipped to +-0.005.\n")
     w("Deviations from the paper, and why:\n")
     w("- widths, k, the strided k-NN and the epochs: what each preset costs, measured by `cost.py` on this")
@@ -134,7 +141,8 @@ def main(argv):
     w("  (1 - |<q, q_t>|, up to the half turn about the approach) plus width (0.003 per mm) error over the")
     w("  passing grasps within 1 cm (`train.py --grasp-loss set`), weighted by the quality target; the paper's")
     w("  loss (squared quality error, quality-weighted rotation and width error against one target per point) is")
-    w("  `--grasp-loss paper`, and its measured effect is below.")
+    w("  `--grasp-loss paper`" + (", and its measured effect is below." if ablation else
+      " (its effect was measured on an earlier model, trained on isolated views only, and not again for this one)."))
     w("- grasp selection: the first point whose grasp is predicted to hold on the observed scene, not the best")
     w("  point that does not collide (`docs/model.md`); both are measured below.\n")
     if metas:
@@ -274,23 +282,28 @@ def main(argv):
     w("cargo run --release -- dataset --out data.safetensors --seed 1 2> models/training/logs/dataset.log")
     w("cd models/training")
     w("../../.venv/bin/python dataset_stats.py ../../data.safetensors --json logs/dataset-stats.json")
-    w("../../.venv/bin/python train.py --data ../../data.safetensors --arch graspcaps --out ckpt")
-    w("../../.venv/bin/python train.py --data ../../data.safetensors --arch baseline --out ckpt")
+    ep = f" --epochs {e1} {e2}" if (e1, e2) != (d1, d2) else ""
+    w(f"../../.venv/bin/python train.py --data ../../data.safetensors --arch graspcaps --out ckpt{ep}")
+    w(f"../../.venv/bin/python train.py --data ../../data.safetensors --arch baseline --out ckpt{ep}")
     w("../../.venv/bin/python export.py --checkpoint ckpt/graspcaps.pt --data ../../data.safetensors --out ../graspcaps.onnx --fixture ../../tests/data/model/graspcaps-parity.safetensors")
     w("../../.venv/bin/python export.py --checkpoint ckpt/baseline.pt --data ../../data.safetensors --out ../baseline.onnx --fixture ../../tests/data/model/baseline-parity.safetensors")
     w("../../.venv/bin/python cost.py --preset paper --json logs/cost-paper.json")
     w("../../.venv/bin/python cost.py --preset cpu --json logs/cost-cpu.json")
     w("(cd ../.. && cargo run --release -- evaluate --views 256 --json) > logs/evaluate.json")
+    w("(cd ../.. && cargo run --release -- evaluate --piles 15 --json) > logs/evaluate-piles.json")
     w("cp ckpt/graspcaps-metrics.json ckpt/baseline-metrics.json logs/")
     w("for seed in 1 2 3 4; do for m in annealing graspcaps baseline; do")
     w("  if [ $m = annealing ]; then model=; else model=\"--model models/$m.onnx\"; fi")
     w("  (cd ../.. && cargo run --release -- simulate --scenario isolated --attempts 30 --seed $seed $model --out /tmp/s.mcap --json) > logs/simulate-$m-$seed.json")
     w("done; done")
-    w("../../.venv/bin/python train.py --data ../../data.safetensors --arch graspcaps --out ckpt-paper --grasp-loss paper --grasp-from ckpt/graspcaps.pt")
-    w("cp ckpt-paper/graspcaps-metrics.json logs/graspcaps-paper-loss-metrics.json")
-    w("../../.venv/bin/python export.py --checkpoint ckpt-paper/graspcaps.pt --data ../../data.safetensors --out paper-loss.onnx --fixture paper-loss-parity.safetensors")
-    w("(cd ../.. && cargo run --release -- evaluate --model models/training/paper-loss.onnx --views 256 --json) > logs/evaluate-paper-loss.json")
-    w("../../.venv/bin/python card.py logs/graspcaps-metrics.json logs/baseline-metrics.json --cost logs/cost-paper.json logs/cost-cpu.json --models ../graspcaps.onnx ../baseline.onnx --dataset logs/dataset-stats.json logs/dataset.log --evaluate logs/evaluate.json --ablation logs/graspcaps-paper-loss-metrics.json logs/evaluate-paper-loss.json --simulate logs/simulate-*.json > ../README.md")
+    if ablation:
+        w("../../.venv/bin/python train.py --data ../../data.safetensors --arch graspcaps --out ckpt-paper --grasp-loss paper --grasp-from ckpt/graspcaps.pt")
+        w("cp ckpt-paper/graspcaps-metrics.json logs/graspcaps-paper-loss-metrics.json")
+        w("../../.venv/bin/python export.py --checkpoint ckpt-paper/graspcaps.pt --data ../../data.safetensors --out paper-loss.onnx --fixture paper-loss-parity.safetensors")
+        w("(cd ../.. && cargo run --release -- evaluate --model models/training/paper-loss.onnx --views 256 --json) > logs/evaluate-paper-loss.json")
+    w("../../.venv/bin/python card.py logs/graspcaps-metrics.json logs/baseline-metrics.json --cost logs/cost-paper.json logs/cost-cpu.json --models ../graspcaps.onnx ../baseline.onnx --dataset logs/dataset-stats.json logs/dataset.log --evaluate logs/evaluate.json"
+      + (" --ablation logs/graspcaps-paper-loss-metrics.json logs/evaluate-paper-loss.json" if ablation else "")
+      + (" --clutter logs/evaluate-piles.json" if args.clutter else "") + " --simulate logs/simulate-*.json > ../README.md")
     w("```")
     w("")
     w("`train.py` runs unchanged under `torchrun --nproc-per-node N` (DDP); `check_ddp.sh` compares two")

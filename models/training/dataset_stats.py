@@ -27,7 +27,8 @@ def main():
            "train_views": int((d["split"] == 0).sum()), "test_views": int((d["split"] == 1).sum()),
            "train_objects": int(len(set(d["object"][d["split"] == 0].tolist()))),
            "test_objects": int(len(set(d["object"][d["split"] == 1].tolist()))),
-           "executed": int(executed.sum()), "held": int(held.sum()), "classes": []}
+           "executed": int(executed.sum()), "held": int(held.sum()), "classes": [],
+           "pile_views": int(d["pile"].sum()) if "pile" in d else 0}
     for c, name in enumerate(net.CLASSES):
         m = d["label"] == c
         out["classes"].append({

@@ -47,8 +47,8 @@ pub struct Settings {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Segmentation {
     /// 1 cm voxels connected through their 26 neighbours (touching objects merge). The default:
-    /// the shipped model was trained on whole isolated objects, and locally convex patches
-    /// split some of those (docs/perception.md has the figures).
+    /// locally convex patches split some isolated objects (mugs, bowls), which costs them more
+    /// than it gains in piles (docs/perception.md has the figures).
     #[default]
     Voxel,
     /// Locally convex patches ([`crate::perception::segment::convex`]): touching objects come
