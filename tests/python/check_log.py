@@ -42,7 +42,11 @@ def main(path, expected_attempts):
         mm = struct.unpack(f"<{img.width * img.height}H", bytes(img.data))
         valid = [v for v in mm if v > 0]
         check("most pixels have a reading", len(valid) > 0.8 * len(mm), f"{len(valid)} of {len(mm)}")
-        centre = mm[(img.height // 2) * img.width + img.width // 2]
+        # The median reading of the central 21 x 21 pixels (one pixel may have none: an edge).
+        cy, cx = img.height // 2, img.width // 2
+        window = sorted(v for r in range(cy - 10, cy + 11) for c in range(cx - 10, cx + 11)
+                        if (v := mm[r * img.width + c]) > 0)
+        centre = window[len(window) // 2] if window else 0
         check("centre depth is a plausible table distance", 300 < centre < 1500, f"{centre} mm")
     check("joint states decode", len(joints) > 10, f"{len(joints)} messages")
     if joints:
