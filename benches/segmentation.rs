@@ -9,10 +9,8 @@ use std::{hint::black_box, time::Instant};
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use graspcaps::{
-    perception::{
-        cloud,
-        segment::{self, Score},
-    },
+    grasp::Segmentation,
+    perception::segment::{self, Score},
     sim::{
         camera::{self, Camera},
         objects::builtin_catalog,
@@ -35,11 +33,11 @@ fn frame(seed: u64) -> Option<Perceived> {
 }
 
 fn euclidean(f: &Perceived) -> Vec<Vec<usize>> {
-    cloud::segment(&f.points, &f.above, 0.01, 40)
+    f.segments(Segmentation::Voxel)
 }
 
 fn convex(f: &Perceived) -> Vec<Vec<usize>> {
-    f.convex_segments()
+    f.segments(Segmentation::Convex)
 }
 
 fn bench(c: &mut Criterion) {

@@ -252,7 +252,7 @@ fn render_pile_view(
     let Some(seen) = crate::sim::perceive::perceive(&frame, &cam, rng.random()) else {
         return Ok(None);
     };
-    let segments = seen.convex_segments();
+    let segments = seen.segments(crate::grasp::Segmentation::Convex);
     let Some(best) = segments
         .iter()
         .max_by_key(|seg| seen.overlap(seg, target))
@@ -263,10 +263,7 @@ fn render_pile_view(
     else {
         return Ok(None);
     };
-    let v = |i: &usize| {
-        let p = seen.points[*i];
-        Vector::new(p[0], p[1], p[2])
-    };
+    let v = |i: &usize| seen.point(*i);
     Ok(Some(View {
         target,
         pile: true,

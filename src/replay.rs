@@ -20,7 +20,7 @@ use crate::{
     grasp::{self, ChosenGrasp, Settings},
     log::{Attempt, DepthImage, ExecutedGrasp, Intrinsics, TrialLog},
     model::Model,
-    perception::{cloud, segment},
+    perception::cloud,
 };
 
 /// One attempt's replay.
@@ -101,9 +101,6 @@ fn settings_key(s: &Settings, seed: u64) -> String {
     )
 }
 
-/// Points of an object in a cluster smaller than this are not taken for an object.
-const MIN_OBJECT_POINTS: usize = 40;
-
 /// Segments considered when the log does not say which object the robot went for.
 pub const CANDIDATES: usize = 3;
 
@@ -151,21 +148,17 @@ pub fn target(
         )
     })?;
     let above = cloud::above_table(&c.points, &plane, 0.004);
-    let clusters = match settings.segmentation {
-        grasp::Segmentation::Voxel => cloud::segment(&c.points, &above, 0.01, MIN_OBJECT_POINTS),
-        grasp::Segmentation::Convex => {
-            let t = pose.translation.vector;
-            let eye = [t.x as f32, t.y as f32, t.z as f32];
-            segment::convex(&c.points, &above, eye, &segment::ConvexSettings::default())
-        }
-    };
+    let t = pose.translation.vector;
+    let eye = [t.x as f32, t.y as f32, t.z as f32];
+    let clusters = settings.segmentation.split(&c.points, &above, eye);
     if clusters.is_empty() {
         let largest = cloud::segment(&c.points, &above, 0.01, 1)
             .first()
             .map_or(0, |c| c.len());
         return Err(format!(
-            "no object above the table: {} points stand on it, the largest piece has {largest} (an object needs {MIN_OBJECT_POINTS}){}",
+            "no object above the table: {} points stand on it, the largest piece has {largest} (an object needs {}){}",
             above.len(),
+            grasp::MIN_OBJECT_POINTS,
             holes()
         ));
     }

@@ -41,13 +41,9 @@ pub fn run(
         bar.finish_and_clear();
         let c = c?;
         if json {
-            println!(
-                "{}",
-                serde_json::to_string_pretty(&c).map_err(|e| e.to_string())?
-            );
-        } else {
-            print!("{}", c.text());
+            return print_json(&c);
         }
+        print!("{}", c.text());
         return Ok(());
     }
     let bar = views_bar(views);
@@ -63,12 +59,8 @@ pub fn run(
     bar.finish_and_clear();
     let e = e?;
     if json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&e).map_err(|e| e.to_string())?
-        );
-    } else {
-        print!("{}", e.text());
+        return print_json(&e);
     }
+    print!("{}", e.text());
     Ok(())
 }

@@ -99,6 +99,15 @@ pub fn load_topics(topics: Option<PathBuf>) -> Result<TopicMap, String> {
 }
 
 /// Exit status of a command: failure with its message on stderr.
+/// Prints `value` as pretty JSON on stdout (`--json`).
+pub fn print_json(value: &impl serde::Serialize) -> Result<(), String> {
+    println!(
+        "{}",
+        serde_json::to_string_pretty(value).map_err(|e| e.to_string())?
+    );
+    Ok(())
+}
+
 pub fn finish(result: Result<(), String>) -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -79,11 +79,7 @@ pub fn run(
                 "percent_cleared": cleared,
             },
         });
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?
-        );
-        return Ok(());
+        return print_json(&summary);
     }
     for r in &results {
         println!(

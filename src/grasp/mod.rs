@@ -56,6 +56,29 @@ pub enum Segmentation {
     Convex,
 }
 
+/// Segments smaller than this (points) are not taken for an object.
+pub const MIN_OBJECT_POINTS: usize = 40;
+
+impl Segmentation {
+    /// The objects among `points[above]` (the points standing on the table), seen from `eye`
+    /// (the camera's position, same frame), largest first, each a list of point indices.
+    pub fn split(self, points: &[[f32; 3]], above: &[usize], eye: [f32; 3]) -> Vec<Vec<usize>> {
+        use crate::perception::{cloud, segment};
+        match self {
+            Segmentation::Voxel => cloud::segment(points, above, 0.01, MIN_OBJECT_POINTS),
+            Segmentation::Convex => segment::convex(
+                points,
+                above,
+                eye,
+                &segment::ConvexSettings {
+                    min_points: MIN_OBJECT_POINTS,
+                    ..Default::default()
+                },
+            ),
+        }
+    }
+}
+
 impl Default for Settings {
     fn default() -> Self {
         Settings {

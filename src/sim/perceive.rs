@@ -6,13 +6,13 @@
 
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 
+use parry3d::math::Vector;
+
 use super::camera::{Camera, Frame};
 use crate::{
+    grasp::Segmentation,
     log::{DepthImage, Intrinsics},
-    perception::{
-        cloud,
-        segment::{self, ConvexSettings},
-    },
+    perception::cloud,
 };
 
 /// The stride `replay` back-projects depth frames with.
@@ -32,15 +32,16 @@ pub struct Perceived {
 }
 
 impl Perceived {
-    /// The local-convexity segments of the points above the table (what `replay --segmentation
-    /// convex` cuts the frame into), largest first.
-    pub fn convex_segments(&self) -> Vec<Vec<usize>> {
-        segment::convex(
-            &self.points,
-            &self.above,
-            self.eye,
-            &ConvexSettings::default(),
-        )
+    /// The segments of the points above the table, as replay cuts the frame with
+    /// `segmentation`, largest first.
+    pub fn segments(&self, segmentation: Segmentation) -> Vec<Vec<usize>> {
+        segmentation.split(&self.points, &self.above, self.eye)
+    }
+
+    /// Point `i` as a vector.
+    pub fn point(&self, i: usize) -> Vector {
+        let p = self.points[i];
+        Vector::new(p[0], p[1], p[2])
     }
 
     /// How many of `segment`'s points belong to `object`.
@@ -129,7 +130,7 @@ mod tests {
         assert!(on_object > 100, "{on_object} object points above the table");
         // Nearly every point above the table is the object's (a few noisy table points may be).
         assert!(on_object * 10 >= p.above.len() * 9);
-        let segs = p.convex_segments();
+        let segs = p.segments(Segmentation::Convex);
         assert!(!segs.is_empty());
         assert!(p.overlap(&segs[0], 0) * 2 > segs[0].len());
         // A cropped frame is not what replay sees.

@@ -418,8 +418,8 @@ fn instance_ids(frame: &camera::Frame) -> Vec<u8> {
 }
 
 /// The pile planner's choice (module doc): the grasp of highest quality over the largest
-/// segments, and the object that segment mostly is. `None` when perception finds no segment or
-/// no segment gets a grasp.
+/// segments, and the object under its surface point. `None` when perception finds no segment
+/// or no segment gets a grasp.
 fn plan_in_pile(
     frame: &camera::Frame,
     cam: &Camera,
@@ -429,16 +429,8 @@ fn plan_in_pile(
     rng: &mut ChaCha8Rng,
 ) -> Option<(Grasp, usize)> {
     let seen = super::perceive::perceive(frame, cam, rng.random())?;
-    let segments = match spec.segmentation {
-        crate::grasp::Segmentation::Voxel => {
-            crate::perception::cloud::segment(&seen.points, &seen.above, 0.01, 40)
-        }
-        crate::grasp::Segmentation::Convex => seen.convex_segments(),
-    };
-    let v = |i: &usize| {
-        let p = seen.points[*i];
-        Vector::new(p[0], p[1], p[2])
-    };
+    let segments = seen.segments(spec.segmentation);
+    let v = |i: &usize| seen.point(*i);
     let scene_points: Vec<Vector> = seen.above.iter().map(v).collect();
     let mut best: Option<(Grasp, &Vec<usize>)> = None;
     for seg in segments.iter().take(CANDIDATES) {
@@ -573,23 +565,26 @@ pub fn run<W: Write + Seek>(
         let view = camera::depth_view(&frame, &cam);
         // The object with the most visible points: the target alone on the table, and the
         // record's object in a pile where no grasp was found.
-        let most_seen = (0..scene.objects.len())
-            .max_by_key(|k| {
-                frame
-                    .hits
-                    .iter()
-                    .zip(&frame.depth_m)
-                    .filter(|(h, d)| h.is_some_and(|h| h.object == *k as i32) && d.is_finite())
-                    .count()
-            })
-            .unwrap_or(0);
+        let most_seen = || {
+            (0..scene.objects.len())
+                .max_by_key(|k| {
+                    frame
+                        .hits
+                        .iter()
+                        .zip(&frame.depth_m)
+                        .filter(|(h, d)| h.is_some_and(|h| h.object == *k as i32) && d.is_finite())
+                        .count()
+                })
+                .unwrap_or(0)
+        };
         let (planned, target) = if pile {
             match plan_in_pile(&frame, &cam, spec, planner, &view, &mut rng) {
                 Some((g, object)) => (Some(g), object),
-                None => (None, most_seen),
+                None => (None, most_seen()),
             }
         } else {
-            let (points, _) = camera::object_points(&frame, &cam, most_seen);
+            let target = most_seen();
+            let (points, _) = camera::object_points(&frame, &cam, target);
             let (seen, _) = camera::points_where(&frame, &cam, |object| object >= 0);
             let planned = planner.plan(
                 &Observation {
@@ -599,7 +594,7 @@ pub fn run<W: Write + Seek>(
                 },
                 &mut rng,
             );
-            (planned, most_seen)
+            (planned, target)
         };
         let execution = planned.map(|g| execute(&gripper, &scene, target, &g));
         let (outcome, reason) = execution.map_or((Outcome::Failure, "no grasp found"), |e| {
