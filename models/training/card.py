@@ -296,6 +296,13 @@ def main(argv):
     w("  if [ $m = annealing ]; then model=; else model=\"--model models/$m.onnx\"; fi")
     w("  (cd ../.. && cargo run --release -- simulate --scenario isolated --attempts 30 --seed $seed $model --out /tmp/s.mcap --json) > logs/simulate-$m-$seed.json")
     w("done; done")
+    if any(s_["scenario"] == "pile" for s_ in simulations):
+        w("for m in graspcaps baseline; do for seed in 1 2 3; do")
+        w("  (cd ../.. && cargo run --release -- simulate --scenario pile --attempts 40 --seed $seed --model models/$m.onnx --out /tmp/s.mcap --json) > logs/simulate-pile-$m-$seed.json")
+        w("done; done")
+        w("for seed in 11 12 13; do")
+        w("  (cd ../.. && cargo run --release -- simulate --scenario pile --attempts 40 --seed $seed --out /tmp/s.mcap --json) > logs/simulate-pile-annealing-$seed.json")
+        w("done")
     if ablation:
         w("../../.venv/bin/python train.py --data ../../data.safetensors --arch graspcaps --out ckpt-paper --grasp-loss paper --grasp-from ckpt/graspcaps.pt")
         w("cp ckpt-paper/graspcaps-metrics.json logs/graspcaps-paper-loss-metrics.json")
