@@ -40,9 +40,10 @@ pub struct Limits {
     /// Largest decompressed chunk, in bytes: the one buffer a file can make the reader allocate,
     /// so it bounds the reader's memory beyond the mapped file. Writers use chunks of a few MiB.
     pub max_chunk_bytes: u64,
-    /// Decompressed chunk bytes an indexed scan holds at once while it works on several chunks in
-    /// parallel; a chunk over half of it is worked on alone (up to `max_chunk_bytes`). Enough
-    /// for every core to take a few chunks of the usual size (writers use 1-4 MiB).
+    /// Decompressed chunk bytes a scan holds at once (in flight or waiting to be delivered)
+    /// while it works on several chunks in parallel; a chunk over it is worked on alone (up to
+    /// `max_chunk_bytes`). Enough for every core to take a few chunks of the usual size
+    /// (writers use 1-4 MiB).
     pub parallel_bytes: u64,
 }
 
@@ -337,9 +338,10 @@ impl McapFile {
         Ok(())
     }
 
-    /// Does `jobs` in file order: the chunks decompressed and checked on every core, a batch at a
-    /// time within [`Limits::parallel_bytes`] (the next batch while one is delivered, when both
-    /// fit), their messages and the records between them delivered in order.
+    /// Does `jobs` in file order: the chunks decompressed and checked on every core (workers
+    /// take the next job as soon as they are free, while at most [`Limits::parallel_bytes`] of
+    /// claimed chunk bytes are in flight or waiting), their messages and the records between
+    /// them delivered in order on this thread as each is ready.
     fn run_jobs<'s>(
         &'s self,
         summary: Option<&'s mcap::Summary>,
@@ -348,39 +350,34 @@ impl McapFile {
         visit: &mut Visitor<'_>,
         report: &mut ScanReport,
     ) {
-        let budget = self.limits.parallel_bytes;
-        let batches = batches(jobs, budget / 2);
         let buffers = Buffers::default();
-        let prepare = |b: &[Job<'s>]| -> Vec<Prepared<'s>> {
-            use rayon::prelude::*;
-            b.par_iter()
-                .map(|j| self.prepare(summary, j, &buffers))
-                .collect()
-        };
-        // Claimed sizes come from the file: added without overflowing.
-        let bytes = |b: &[Job<'_>]| b.iter().map(Job::claimed).fold(0u64, u64::saturating_add);
-        let mut ready = batches.first().map(|b| prepare(b));
-        for (k, _) in batches.iter().enumerate() {
-            let current = ready
-                .take()
-                .expect("each batch is prepared before it is visited");
-            let next = batches.get(k + 1);
-            // The next batch is decompressed while this one is delivered, when both fit in the
-            // budget together; so at most `max_chunk_bytes` of chunks are held at once.
-            match next {
-                Some(n) if bytes(batches[k]).saturating_add(bytes(n)) <= budget => {
-                    std::thread::scope(|s| {
-                        let h = s.spawn(|| prepare(n));
-                        self.deliver(current, wants_data, visit, report, &buffers);
-                        ready = Some(h.join().expect("chunk preparation does not panic"));
-                    });
-                }
-                _ => {
-                    self.deliver(current, wants_data, visit, report, &buffers);
-                    ready = next.map(|n| prepare(n));
-                }
+        let window = Window::new(
+            jobs.iter().map(Job::claimed).collect(),
+            self.limits.parallel_bytes,
+        );
+        let workers = rayon::current_num_threads().clamp(1, jobs.len().max(1));
+        std::thread::scope(|s| {
+            for _ in 0..workers {
+                s.spawn(|| {
+                    while let Some(k) = window.claim() {
+                        let p = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                            self.prepare(summary, &jobs[k], &buffers)
+                        }));
+                        window.finish(k, p);
+                    }
+                });
             }
-        }
+            for k in 0..jobs.len() {
+                match window.take(k) {
+                    Ok(p) => self.deliver(p, wants_data, visit, report, &buffers),
+                    Err(panic) => {
+                        window.abandon();
+                        std::panic::resume_unwind(panic)
+                    }
+                }
+                window.release(k);
+            }
+        });
     }
 
     /// The work on one chunk that needs nothing but the file: its message index read, or it
@@ -462,61 +459,59 @@ impl McapFile {
         }
     }
 
-    /// Hands a prepared batch's messages to the visitor, in file order.
+    /// Hands a prepared job's messages to the visitor, in file order.
     fn deliver(
         &self,
-        batch: Vec<Prepared<'_>>,
+        p: Prepared<'_>,
         wants_data: &dyn Fn(&ChannelInfo) -> bool,
         visit: &mut Visitor<'_>,
         report: &mut ScanReport,
         buffers: &Buffers,
     ) {
-        for p in batch {
-            match p {
-                Prepared::Located(metas) => {
-                    for m in &metas {
-                        if let Some(c) = report.channels.get_mut(&m.channel) {
-                            c.message_count += 1;
-                            visit(c, m, None);
-                        }
-                    }
-                    report.chunks_skipped_by_index += 1;
-                }
-                Prepared::Chunk {
-                    offset,
-                    warning,
-                    records,
-                } => {
-                    report.warnings.extend(warning);
-                    match records {
-                        Ok(data) => {
-                            deliver_records(&data, &mut |ordinal, record| {
-                                let loc = Locator::InChunk {
-                                    chunk_offset: offset,
-                                    ordinal,
-                                };
-                                handle_record(record, loc, wants_data, visit, report);
-                            });
-                            report.chunks_read += 1;
-                            buffers.give(data);
-                        }
-                        Err(problem) => report.warnings.push(problem),
+        match p {
+            Prepared::Located(metas) => {
+                for m in &metas {
+                    if let Some(c) = report.channels.get_mut(&m.channel) {
+                        c.message_count += 1;
+                        visit(c, m, None);
                     }
                 }
-                Prepared::Record {
-                    offset,
-                    opcode,
-                    body,
-                } => match mcap::parse_record(opcode, body) {
-                    Ok(record) => {
-                        let loc = Locator::Record { offset };
-                        handle_record(record, loc, wants_data, visit, report)
-                    }
-                    Err(e) => report.warnings.push(format!(
-                        "record (opcode 0x{opcode:02x}) at byte {offset} is corrupt ({e}); skipped"
-                    )),
-                },
+                report.chunks_skipped_by_index += 1;
             }
+            Prepared::Chunk {
+                offset,
+                warning,
+                records,
+            } => {
+                report.warnings.extend(warning);
+                match records {
+                    Ok(data) => {
+                        deliver_records(&data, &mut |ordinal, record| {
+                            let loc = Locator::InChunk {
+                                chunk_offset: offset,
+                                ordinal,
+                            };
+                            handle_record(record, loc, wants_data, visit, report);
+                        });
+                        report.chunks_read += 1;
+                        buffers.give(data);
+                    }
+                    Err(problem) => report.warnings.push(problem),
+                }
+            }
+            Prepared::Record {
+                offset,
+                opcode,
+                body,
+            } => match mcap::parse_record(opcode, body) {
+                Ok(record) => {
+                    let loc = Locator::Record { offset };
+                    handle_record(record, loc, wants_data, visit, report)
+                }
+                Err(e) => report.warnings.push(format!(
+                    "record (opcode 0x{opcode:02x}) at byte {offset} is corrupt ({e}); skipped"
+                )),
+            },
         }
     }
 
@@ -882,23 +877,94 @@ enum Prepared<'a> {
     },
 }
 
-/// Splits `jobs` into runs of consecutive chunks whose claimed bytes add up to at most `budget`
-/// (a chunk over it alone), to be decompressed together.
-fn batches<'j, 'a>(jobs: &'j [Job<'a>], budget: u64) -> Vec<&'j [Job<'a>]> {
-    let mut out = Vec::new();
-    let (mut start, mut bytes) = (0, 0u64);
-    for (i, j) in jobs.iter().enumerate() {
-        let b = j.claimed();
-        if i > start && bytes.saturating_add(b) > budget {
-            out.push(&jobs[start..i]);
-            (start, bytes) = (i, 0);
+/// The jobs of a scan shared between the workers that prepare them and the thread that
+/// delivers them: workers claim jobs in file order while the claimed bytes of the jobs in flight
+/// or waiting stay within the budget (a job over it alone); the deliverer takes each in turn and
+/// releases its bytes once delivered.
+struct Window<T> {
+    state: std::sync::Mutex<WindowState<T>>,
+    changed: std::sync::Condvar,
+    claimed: Vec<u64>,
+    budget: u64,
+}
+
+struct WindowState<T> {
+    /// The next job to claim.
+    next: usize,
+    /// Claimed bytes of the jobs claimed and not yet released.
+    held: u64,
+    ready: Vec<Option<T>>,
+    /// The deliverer gave up: workers stop claiming.
+    abandoned: bool,
+}
+
+impl<T> Window<T> {
+    fn new(claimed: Vec<u64>, budget: u64) -> Self {
+        let n = claimed.len();
+        Window {
+            state: std::sync::Mutex::new(WindowState {
+                next: 0,
+                held: 0,
+                ready: (0..n).map(|_| None).collect(),
+                abandoned: false,
+            }),
+            changed: std::sync::Condvar::new(),
+            claimed,
+            budget,
         }
-        bytes = bytes.saturating_add(b);
     }
-    if start < jobs.len() {
-        out.push(&jobs[start..]);
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, WindowState<T>> {
+        // A worker that panicked hands its panic over as a result, never while holding this.
+        self.state.lock().unwrap_or_else(|e| e.into_inner())
     }
-    out
+
+    /// The next job for a worker, waiting while the budget is spent; `None` when none is left.
+    fn claim(&self) -> Option<usize> {
+        let mut s = self.lock();
+        loop {
+            if s.abandoned || s.next >= self.claimed.len() {
+                return None;
+            }
+            let b = self.claimed[s.next];
+            // Claimed sizes come from the file: added without overflowing.
+            if s.held == 0 || s.held.saturating_add(b) <= self.budget {
+                s.held = s.held.saturating_add(b);
+                s.next += 1;
+                return Some(s.next - 1);
+            }
+            s = self.changed.wait(s).unwrap_or_else(|e| e.into_inner());
+        }
+    }
+
+    fn finish(&self, k: usize, done: T) {
+        self.lock().ready[k] = Some(done);
+        self.changed.notify_all();
+    }
+
+    /// Job `k` once it is prepared.
+    fn take(&self, k: usize) -> T {
+        let mut s = self.lock();
+        loop {
+            if let Some(done) = s.ready[k].take() {
+                return done;
+            }
+            s = self.changed.wait(s).unwrap_or_else(|e| e.into_inner());
+        }
+    }
+
+    /// Job `k` was delivered: its bytes are free for the next.
+    fn release(&self, k: usize) {
+        let mut s = self.lock();
+        s.held = s.held.saturating_sub(self.claimed[k]);
+        drop(s);
+        self.changed.notify_all();
+    }
+
+    fn abandon(&self) {
+        self.lock().abandoned = true;
+        self.changed.notify_all();
+    }
 }
 
 fn chunk_corrupt(chunk_offset: u64, e: String) -> String {
@@ -1115,43 +1181,55 @@ fn handle_record(
 mod tests {
     use super::*;
 
-    fn index(uncompressed_size: u64) -> records::ChunkIndex {
-        records::ChunkIndex {
-            message_start_time: 0,
-            message_end_time: 0,
-            chunk_start_offset: 0,
-            chunk_length: 0,
-            message_index_offsets: Default::default(),
-            message_index_length: 0,
-            compression: "zstd".into(),
-            compressed_size: 0,
-            uncompressed_size,
-        }
-    }
-
     #[test]
-    fn batches_stay_within_the_budget_and_keep_every_chunk_in_order() {
-        let sizes = [4u64, 4, 4, 10, 1, 1, 3, 0, 2];
-        let indexes: Vec<_> = sizes.iter().map(|s| index(*s)).collect();
-        let jobs: Vec<Job<'_>> = indexes
-            .iter()
-            .enumerate()
-            .map(|(k, index)| Job::Indexed {
-                index,
-                located_only: k == 7,
-            })
-            .collect();
-        let b = batches(&jobs, 8);
-        let claimed: Vec<Vec<u64>> = b
-            .iter()
-            .map(|b| b.iter().map(Job::claimed).collect())
-            .collect();
-        // A chunk over the budget goes alone; a located-only chunk holds nothing.
-        assert_eq!(
-            claimed,
-            vec![vec![4, 4], vec![4], vec![10], vec![1, 1, 3, 0, 2]]
+    fn the_window_keeps_the_claimed_bytes_within_the_budget_and_hands_jobs_over_in_order() {
+        use std::sync::atomic::{AtomicU64, Ordering};
+        let sizes = vec![4u64, 4, 4, 10, 1, 1, 3, 0, 2, 7, 7];
+        let budget = 8;
+        let window = Window::new(sizes.clone(), budget);
+        let most = AtomicU64::new(0);
+        let in_flight = AtomicU64::new(0);
+        let over = std::sync::atomic::AtomicBool::new(false);
+        let mut order = Vec::new();
+        std::thread::scope(|s| {
+            for _ in 0..3 {
+                s.spawn(|| {
+                    while let Some(k) = window.claim() {
+                        let now = in_flight.fetch_add(sizes[k], Ordering::SeqCst) + sizes[k];
+                        // A job over the budget goes alone (asserted below: a panic here
+                        // would leave the deliverer waiting).
+                        if now > budget.max(sizes[k]) {
+                            over.store(true, Ordering::SeqCst);
+                        }
+                        most.fetch_max(now, Ordering::SeqCst);
+                        window.finish(k, k);
+                    }
+                });
+            }
+            for (k, size) in sizes.iter().enumerate() {
+                order.push(window.take(k));
+                in_flight.fetch_sub(*size, Ordering::SeqCst);
+                window.release(k);
+            }
+        });
+        assert_eq!(order, (0..sizes.len()).collect::<Vec<_>>());
+        assert!(
+            !over.load(Ordering::SeqCst),
+            "more than the budget in flight"
         );
-        assert!(batches(&[], 8).is_empty());
-        assert_eq!(batches(&jobs, 0).len(), jobs.len());
+        assert!(most.load(Ordering::SeqCst) <= 10);
+        assert_eq!(window.claim(), None);
+        // Two jobs of 4 fill a budget of 8 side by side; the third waits for a release.
+        let w = Window::<()>::new(vec![4, 4, 4], 8);
+        assert_eq!((w.claim(), w.claim()), (Some(0), Some(1)));
+        let s = w.lock();
+        assert_eq!((s.held, s.next), (8, 2));
+        drop(s);
+        w.release(0);
+        assert_eq!(w.claim(), Some(2));
+        // An abandoned window hands out nothing more.
+        let w = Window::<()>::new(vec![1, 1], 8);
+        w.abandon();
+        assert_eq!(w.claim(), None);
     }
 }

@@ -915,11 +915,10 @@ fn resolve(
     let tool_pose = w
         .grasp_ns
         .and_then(|g| tf.lookup(&frames.base, &frames.tool, g).ok());
-    let gripper_trace = gripper
-        .iter()
-        .copied()
-        .filter(|(t, _)| *t >= w.start_ns && *t <= w.end_ns)
-        .collect();
+    // `gripper` is sorted by time: the attempt's samples are one run of it.
+    let from = gripper.partition_point(|(t, _)| *t < w.start_ns);
+    let to = from + gripper[from..].partition_point(|(t, _)| *t <= w.end_ns);
+    let gripper_trace = gripper[from..to].to_vec();
     let joints_at_grasp = w
         .grasp_ns
         .and_then(|g| {
