@@ -111,16 +111,15 @@ fn afresh() -> ReadOptions {
     }
 }
 
-fn median(mut f: impl FnMut(), n: usize) -> f64 {
-    let mut t: Vec<f64> = (0..n)
-        .map(|_| {
-            let s = Instant::now();
-            f();
-            s.elapsed().as_secs_f64()
-        })
-        .collect();
+fn timed(f: impl FnOnce()) -> f64 {
+    let s = Instant::now();
+    f();
+    s.elapsed().as_secs_f64()
+}
+
+fn median(mut t: Vec<f64>) -> f64 {
     t.sort_by(f64::total_cmp);
-    t[n / 2]
+    t[t.len() / 2]
 }
 
 fn bench(c: &mut Criterion) {
@@ -174,29 +173,35 @@ fn bench(c: &mut Criterion) {
     });
     g.finish();
 
-    // The same measured back to back, so the ratios come from one run.
-    let n = 5;
-    let ours = median(|| open(&afresh()), n);
-    let again = median(|| open(&indexed), n);
-    let floor = median(|| assert_eq!(mcap_crate(&path), messages), n);
+    // The same measured in turns, each reader once per round, so that the ratios come from one
+    // run and a machine that speeds up or slows down during it weighs on every reader alike.
+    let script = dir.path().join("iter.py");
+    std::fs::write(&script, PY_ITER).unwrap();
+    let py = python();
+    let rounds = 5;
+    let (mut ours, mut again, mut floor, mut py_times) = (vec![], vec![], vec![], vec![]);
+    for _ in 0..rounds {
+        ours.push(timed(|| open(&afresh())));
+        again.push(timed(|| open(&indexed)));
+        floor.push(timed(|| assert_eq!(mcap_crate(&path), messages)));
+        if let Some(py) = &py {
+            py_times.push(timed(|| {
+                let out = Command::new(py).arg(&script).arg(&path).output().unwrap();
+                assert!(out.status.success());
+                let n: usize = String::from_utf8_lossy(&out.stdout).trim().parse().unwrap();
+                assert_eq!(n, messages);
+            }));
+        }
+    }
+    let (ours, again, floor) = (median(ours), median(again), median(floor));
     eprintln!(
-        "graspcaps afresh {ours:.3} s, from the index {:.1} ms, mcap crate plain iteration {floor:.3} s; afresh / mcap crate = {:.2}",
+        "medians of {rounds} rounds: graspcaps afresh {ours:.3} s, from the index {:.1} ms, mcap crate plain iteration {floor:.3} s; afresh / mcap crate = {:.2}",
         again * 1e3,
         ours / floor
     );
-    match python() {
+    match py {
         Some(py) => {
-            let script = dir.path().join("iter.py");
-            std::fs::write(&script, PY_ITER).unwrap();
-            let py_time = median(
-                || {
-                    let out = Command::new(&py).arg(&script).arg(&path).output().unwrap();
-                    assert!(out.status.success());
-                    let n: usize = String::from_utf8_lossy(&out.stdout).trim().parse().unwrap();
-                    assert_eq!(n, messages);
-                },
-                3,
-            );
+            let py_time = median(py_times);
             eprintln!(
                 "PyPI mcap reader ({}) {py_time:.3} s; PyPI / graspcaps afresh = {:.1}x, PyPI / from the index = {:.0}x",
                 py.display(),
