@@ -98,8 +98,8 @@ enum Command {
         /// How the objects above the table are split: `voxel` (voxel connectivity; touching
         /// objects merge) or `convex` (locally convex patches: touching objects come apart,
         /// curved ones may split); docs/perception.md has the measured figures.
-        #[arg(long, value_enum, default_value_t = SegmentationArg::default())]
-        segmentation: SegmentationArg,
+        #[arg(long, value_enum, default_value_t = graspcaps::grasp::Segmentation::default())]
+        segmentation: graspcaps::grasp::Segmentation,
         /// Topic map (TOML) for logs whose topics, gripper joints or frames differ from the
         /// contract's (docs/trial-log.md; ready maps in topics/).
         #[arg(long, value_name = "FILE.toml")]
@@ -148,71 +148,11 @@ enum Command {
         topics: Option<PathBuf>,
     },
     /// Run a simulated trial and record it as a trial log.
-    Simulate {
-        /// One object on the table at a time, or piles of five.
-        #[arg(long, value_enum)]
-        scenario: graspcaps::sim::scene::Scenario,
-        /// Grasp attempts to record.
-        #[arg(long, default_value_t = 8)]
-        attempts: u32,
-        /// Seed of the scenes, the camera noise and the planner (the same seed, the same log).
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        /// Output trial log (MCAP).
-        #[arg(long)]
-        out: PathBuf,
-        /// Extra objects (TOML catalog of OBJ/STL meshes) added to the built-in ones.
-        #[arg(long)]
-        catalog: Option<PathBuf>,
-        /// Plan grasps with this ONNX model instead of the annealing planner.
-        #[arg(long)]
-        model: Option<PathBuf>,
-        /// Print the attempts and the totals as one JSON object instead of text.
-        #[arg(long)]
-        json: bool,
-        /// Bytes of messages per MCAP chunk (rosbag2 writes 1 MiB).
-        #[arg(long, default_value_t = 4 << 20, value_parser = clap::value_parser!(u64).range(1024..))]
-        chunk_size: u64,
-        /// Piles: stop after this many clutter-removal rounds (a round ends when the pile is
-        /// cleared, no grasp is found, or two attempts in a row fail); --attempts still caps
-        /// the attempts.
-        #[arg(long)]
-        rounds: Option<u32>,
-        /// Piles: how perception splits the frame into the segments the planner chooses from
-        /// (as `replay --segmentation`).
-        #[arg(long, value_enum, default_value_t = SegmentationArg::default())]
-        segmentation: SegmentationArg,
-    },
+    Simulate(cli::simulate::SimulateArgs),
     /// Simulated grasp success on held-out views of the dataset, by the execution test: each
     /// model's grasp (the replay's pipeline), the annealing planner's and the oracle's, with 95%
     /// intervals and a paired test of the first two models (docs/model.md).
-    Evaluate {
-        /// ONNX models, repeatable (default: the bundled models/graspcaps.onnx and
-        /// models/baseline.onnx).
-        #[arg(long)]
-        model: Vec<PathBuf>,
-        /// The dataset's seed (the shipped models were trained on seed 1).
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        /// Held-out views, evenly spaced over the test split.
-        #[arg(long, default_value_t = 64)]
-        views: usize,
-        /// Permutations of 1024 points per view (majority vote).
-        #[arg(long, default_value_t = 8)]
-        permutations: usize,
-        /// Print the evaluation, every view included, as JSON.
-        #[arg(long)]
-        json: bool,
-        /// Pile mode: instead of views, run this many simulated clutter-removal rounds per
-        /// planner (piles of five held-out objects, until cleared, no grasp found, or two
-        /// failures in a row) and report grasp success and percent cleared.
-        #[arg(long)]
-        piles: Option<u32>,
-        /// Pile mode: how perception splits each frame into the segments the planners choose
-        /// from (as `replay --segmentation`).
-        #[arg(long, value_enum, default_value_t = SegmentationArg::default())]
-        segmentation: SegmentationArg,
-    },
+    Evaluate(cli::evaluate::EvaluateArgs),
     /// Generate the grasp dataset the model is trained on: views of the catalog's objects with
     /// per-point grasp labels from the execution test (docs/dataset.md).
     Dataset(cli::dataset::DatasetArgs),
@@ -256,7 +196,7 @@ fn main() -> ExitCode {
                     model,
                     json,
                     permutations,
-                    segmentation.get(),
+                    segmentation,
                     no_cache,
                     topics,
                     sink,
@@ -280,46 +220,8 @@ fn main() -> ExitCode {
             permutations,
             topics,
         )),
-        Command::Simulate {
-            scenario,
-            attempts,
-            seed,
-            out,
-            catalog,
-            model,
-            json,
-            chunk_size,
-            rounds,
-            segmentation,
-        } => finish(cli::simulate::run(
-            scenario,
-            attempts,
-            seed,
-            out,
-            catalog,
-            model,
-            json,
-            chunk_size,
-            rounds,
-            segmentation.get(),
-        )),
-        Command::Evaluate {
-            model,
-            seed,
-            views,
-            permutations,
-            json,
-            piles,
-            segmentation,
-        } => finish(cli::evaluate::run(
-            model,
-            seed,
-            views,
-            permutations,
-            json,
-            piles,
-            segmentation.get(),
-        )),
+        Command::Simulate(args) => finish(cli::simulate::run(args)),
+        Command::Evaluate(args) => finish(cli::evaluate::run(args)),
         Command::Dataset(args) => finish(cli::dataset::run(args)),
         Command::Info {
             logs,
@@ -368,31 +270,5 @@ mod tests {
         let mut out = Vec::new();
         missing(&cmd, "graspcaps", &mut out);
         assert!(out.is_empty(), "arguments without help: {out:?}");
-    }
-}
-
-/// `--segmentation` of `replay`, `simulate` and `evaluate`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-enum SegmentationArg {
-    Voxel,
-    Convex,
-}
-
-impl SegmentationArg {
-    fn get(self) -> graspcaps::grasp::Segmentation {
-        match self {
-            SegmentationArg::Convex => graspcaps::grasp::Segmentation::Convex,
-            SegmentationArg::Voxel => graspcaps::grasp::Segmentation::Voxel,
-        }
-    }
-}
-
-impl Default for SegmentationArg {
-    /// The library's default ([`graspcaps::grasp::Segmentation`]).
-    fn default() -> Self {
-        match graspcaps::grasp::Segmentation::default() {
-            graspcaps::grasp::Segmentation::Convex => SegmentationArg::Convex,
-            graspcaps::grasp::Segmentation::Voxel => SegmentationArg::Voxel,
-        }
     }
 }

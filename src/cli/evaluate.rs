@@ -3,17 +3,50 @@
 
 use std::path::PathBuf;
 
+use graspcaps::grasp::Segmentation;
+
 use super::*;
 
-pub fn run(
-    models: Vec<PathBuf>,
-    seed: u64,
-    views: usize,
-    permutations: usize,
-    json: bool,
-    piles: Option<u32>,
-    segmentation: graspcaps::grasp::Segmentation,
-) -> Result<(), String> {
+// The evaluate command's arguments (its help is the variant's doc comment).
+#[derive(clap::Args)]
+pub struct EvaluateArgs {
+    /// ONNX models, repeatable (default: the bundled models/graspcaps.onnx and
+    /// models/baseline.onnx).
+    #[arg(long)]
+    pub model: Vec<PathBuf>,
+    /// The dataset's seed (the shipped models were trained on seed 1).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Held-out views, evenly spaced over the test split.
+    #[arg(long, default_value_t = 64)]
+    pub views: usize,
+    /// Permutations of 1024 points per view (majority vote).
+    #[arg(long, default_value_t = 8)]
+    pub permutations: usize,
+    /// Print the evaluation, every view included, as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Pile mode: instead of views, run this many simulated clutter-removal rounds per
+    /// planner (piles of five held-out objects, until cleared, no grasp found, or two
+    /// failures in a row) and report grasp success and percent cleared.
+    #[arg(long)]
+    pub piles: Option<u32>,
+    /// Pile mode: how perception splits each frame into the segments the planners choose
+    /// from (as `replay --segmentation`).
+    #[arg(long, value_enum, default_value_t = Segmentation::default())]
+    pub segmentation: Segmentation,
+}
+
+pub fn run(args: EvaluateArgs) -> Result<(), String> {
+    let EvaluateArgs {
+        model: models,
+        seed,
+        views,
+        permutations,
+        json,
+        piles,
+        segmentation,
+    } = args;
     let paths = if models.is_empty() {
         vec![default_model(), baseline_model()]
     } else {

@@ -2,21 +2,61 @@
 
 use std::path::PathBuf;
 
+use graspcaps::grasp::Segmentation;
+
 use super::*;
 
-#[allow(clippy::too_many_arguments)]
-pub fn run(
-    scenario: graspcaps::sim::scene::Scenario,
-    attempts: u32,
-    seed: u64,
-    out: PathBuf,
-    catalog: Option<PathBuf>,
-    model: Option<PathBuf>,
-    json: bool,
-    chunk_size: u64,
-    rounds: Option<u32>,
-    segmentation: graspcaps::grasp::Segmentation,
-) -> Result<(), String> {
+// The simulate command's arguments (its help is the variant's doc comment).
+#[derive(clap::Args)]
+pub struct SimulateArgs {
+    /// One object on the table at a time, or piles of five.
+    #[arg(long, value_enum)]
+    pub scenario: graspcaps::sim::scene::Scenario,
+    /// Grasp attempts to record.
+    #[arg(long, default_value_t = 8)]
+    pub attempts: u32,
+    /// Seed of the scenes, the camera noise and the planner (the same seed, the same log).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output trial log (MCAP).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Extra objects (TOML catalog of OBJ/STL meshes) added to the built-in ones.
+    #[arg(long)]
+    pub catalog: Option<PathBuf>,
+    /// Plan grasps with this ONNX model instead of the annealing planner.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Print the attempts and the totals as one JSON object instead of text.
+    #[arg(long)]
+    pub json: bool,
+    /// Bytes of messages per MCAP chunk (rosbag2 writes 1 MiB).
+    #[arg(long, default_value_t = 4 << 20, value_parser = clap::value_parser!(u64).range(1024..))]
+    pub chunk_size: u64,
+    /// Piles: stop after this many clutter-removal rounds (a round ends when the pile is
+    /// cleared, no grasp is found, or two attempts in a row fail); --attempts still caps
+    /// the attempts.
+    #[arg(long)]
+    pub rounds: Option<u32>,
+    /// Piles: how perception splits the frame into the segments the planner chooses from
+    /// (as `replay --segmentation`).
+    #[arg(long, value_enum, default_value_t = Segmentation::default())]
+    pub segmentation: Segmentation,
+}
+
+pub fn run(args: SimulateArgs) -> Result<(), String> {
+    let SimulateArgs {
+        scenario,
+        attempts,
+        seed,
+        out,
+        catalog,
+        model,
+        json,
+        chunk_size,
+        rounds,
+        segmentation,
+    } = args;
     use graspcaps::sim::trial::{self, AnnealingPlanner, ModelPlanner, Planner};
     let spec = trial::TrialSpec {
         scenario,

@@ -43,16 +43,17 @@ pub struct Settings {
     pub segmentation: Segmentation,
 }
 
-/// How replay finds the objects above the table ([`crate::perception`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// How replay finds the objects above the table ([`crate::perception`]); also the
+/// `--segmentation` of `replay`, `simulate` and `evaluate` (each variant's doc is its help).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum Segmentation {
     /// 1 cm voxels connected through their 26 neighbours (touching objects merge). The default:
     /// locally convex patches split some isolated objects (mugs, bowls), which costs them more
     /// than it gains in piles (docs/perception.md has the figures).
     #[default]
     Voxel,
-    /// Locally convex patches ([`crate::perception::segment::convex`]): touching objects come
-    /// apart, curved ones may split.
+    /// Locally convex patches (`perception::segment::convex`): touching objects come apart,
+    /// curved ones may split.
     Convex,
 }
 
