@@ -317,7 +317,8 @@ fn the_command_compares_two_models_and_keeps_a_torn_journal_s_labels() {
     std::fs::copy(root().join("trials/isolated.mcap"), &log).unwrap();
     let fp = TrialLog::open(&log, &ReadOptions::default())
         .unwrap()
-        .fingerprint;
+        .fingerprint
+        .clone();
     // One complete label, then a line cut off mid-write.
     let line = serde_json::json!({"log": fp, "attempt": 1, "label": {"verdict": "failure", "true_class": null, "note": null}, "time_ms": 1});
     std::fs::write(

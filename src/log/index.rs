@@ -10,34 +10,16 @@
 //! only, keeping its size, its time to the nanosecond and both ends, would go unnoticed.) An index that does not parse is reported and rebuilt,
 //! never trusted; one that cannot be written anywhere is only a warning.
 
-use std::{
-    collections::BTreeMap,
-    path::{Path, PathBuf},
-};
+use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::{Attempt, ChannelInfo, ReadOptions, SegmentedBy};
+use super::{Found, ReadOptions};
 
 /// Bumped whenever what the index holds, or how a log is read, changes.
 const VERSION: u32 = 2;
 /// Entries per index file (one per set of reading options: `info` validates, `replay` not).
 const MAX_ENTRIES: usize = 4;
-
-/// A log as opening it found it, without its mapped files.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct Cached {
-    pub file_channels: Vec<BTreeMap<u16, ChannelInfo>>,
-    pub channels: Vec<ChannelInfo>,
-    pub attempts: Vec<Attempt>,
-    pub warnings: Vec<String>,
-    pub start_ns: Option<u64>,
-    pub end_ns: Option<u64>,
-    pub segmented_by: Option<SegmentedBy>,
-    pub depth_topic: Option<String>,
-    /// The log's full fingerprint ([`super::fingerprint`]), which labels are keyed by.
-    pub fingerprint: String,
-}
 
 /// What an index entry was made from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -52,7 +34,7 @@ pub struct Key {
 #[derive(Debug, Serialize, Deserialize)]
 struct Entry {
     key: Key,
-    log: Cached,
+    log: Found,
 }
 
 #[derive(Debug, Serialize, Deserialize)]
@@ -130,7 +112,7 @@ fn read(place: &Path, limit: u64) -> Result<Option<IndexFile>, String> {
 }
 
 /// The cached log for `key`, with warnings about indexes that were stale or broken.
-pub fn load(path: &Path, key: &Key, log_bytes: u64) -> (Option<Cached>, Vec<String>) {
+pub fn load(path: &Path, key: &Key, log_bytes: u64) -> (Option<Found>, Vec<String>) {
     let mut warnings = Vec::new();
     // An index holds a few hundred bytes per attempt; 64 MiB plus the log's size is generous.
     let limit = log_bytes + (64 << 20);
@@ -159,7 +141,7 @@ pub fn load(path: &Path, key: &Key, log_bytes: u64) -> (Option<Cached>, Vec<Stri
 
 /// Stores `log` under `key` in the first place that can be written (temporary name, then
 /// renamed); a warning when none can.
-pub fn store(path: &Path, key: &Key, log: &Cached, log_bytes: u64) -> Result<(), String> {
+pub fn store(path: &Path, key: &Key, log: &Found, log_bytes: u64) -> Result<(), String> {
     let mut why = Vec::new();
     for place in places(path) {
         let mut entries = match read(&place, log_bytes + (64 << 20)) {

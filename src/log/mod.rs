@@ -26,7 +26,7 @@ use std::{
 };
 
 use nalgebra::Isometry3;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 pub use attempts::SegmentedBy;
 pub use container::{ChannelInfo, Limits, MessageMeta, ReadMode};
@@ -232,13 +232,22 @@ struct Failures {
     first: Option<(u64, String)>,
 }
 
-/// An opened trial log: its channels, attempts and what went wrong reading it. One MCAP file, or
-/// the files of a rosbag2 bag folder ([`bag`]) read as one time line.
+/// An opened trial log: its channels, attempts and what went wrong reading it ([`Found`], which
+/// it dereferences to), and the mapped files to fetch its messages from. One MCAP file, or the
+/// files of a rosbag2 bag folder ([`bag`]) read as one time line.
 pub struct TrialLog {
     path: PathBuf,
     files: Vec<container::McapFile>,
+    pub topics: TopicMap,
+    found: Found,
+}
+
+/// What opening a log found: all of it but the mapped files, as the attempt index ([`index`])
+/// keeps it between runs.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Found {
     /// Each file's channels by id (ids are per file).
-    file_channels: Vec<BTreeMap<u16, ChannelInfo>>,
+    pub file_channels: Vec<BTreeMap<u16, ChannelInfo>>,
     /// Channels by topic, schema and encoding, counted over every file.
     pub channels: Vec<ChannelInfo>,
     pub attempts: Vec<Attempt>,
@@ -246,12 +255,25 @@ pub struct TrialLog {
     pub start_ns: Option<u64>,
     pub end_ns: Option<u64>,
     pub segmented_by: Option<SegmentedBy>,
-    pub topics: TopicMap,
     /// The topic depth frames were taken from: the map's depth topic, or where that was not
     /// recorded its `/compressedDepth` or `/compressed` sub-topic.
     pub depth_topic: Option<String>,
-    /// Identifies the log's content (see [`fingerprint`]): keys caches and label journals.
+    /// Identifies the log's content (see [`fingerprint`]): keys caches, label journals and the
+    /// attempt index.
     pub fingerprint: String,
+}
+
+impl std::ops::Deref for TrialLog {
+    type Target = Found;
+    fn deref(&self) -> &Found {
+        &self.found
+    }
+}
+
+impl std::ops::DerefMut for TrialLog {
+    fn deref_mut(&mut self) -> &mut Found {
+        &mut self.found
+    }
 }
 
 /// A fingerprint of a log's bytes: SHA-256 over its length and its first and last MiB. Cheap on
@@ -358,7 +380,7 @@ impl TrialLog {
         // The fingerprint was read after the scan.
         log.files.iter().for_each(container::McapFile::release);
         if let Some(k) = key
-            && let Err(w) = index::store(path, &k, &log.to_cached(), total)
+            && let Err(w) = index::store(path, &k, &log.found, total)
         {
             index_warnings.push(w);
         }
@@ -374,42 +396,20 @@ impl TrialLog {
             return Ok(());
         };
         let total = self.files.iter().map(|f| f.len()).sum();
-        index::store(&self.path, &key, &self.to_cached(), total)
+        index::store(&self.path, &key, &self.found, total)
     }
 
     fn from_cached(
         path: &Path,
         files: Vec<container::McapFile>,
-        c: index::Cached,
+        found: Found,
         options: &ReadOptions,
     ) -> TrialLog {
         TrialLog {
             path: path.to_path_buf(),
             files,
-            file_channels: c.file_channels,
-            channels: c.channels,
-            attempts: c.attempts,
-            warnings: c.warnings,
-            start_ns: c.start_ns,
-            end_ns: c.end_ns,
-            segmented_by: c.segmented_by,
             topics: options.topics.clone(),
-            depth_topic: c.depth_topic,
-            fingerprint: c.fingerprint,
-        }
-    }
-
-    fn to_cached(&self) -> index::Cached {
-        index::Cached {
-            file_channels: self.file_channels.clone(),
-            channels: self.channels.clone(),
-            attempts: self.attempts.clone(),
-            warnings: self.warnings.clone(),
-            start_ns: self.start_ns,
-            end_ns: self.end_ns,
-            segmented_by: self.segmented_by,
-            depth_topic: self.depth_topic.clone(),
-            fingerprint: self.fingerprint.clone(),
+            found,
         }
     }
 
@@ -745,18 +745,20 @@ impl Scan {
             .collect();
         let fingerprint = log_fingerprint(&files);
         TrialLog {
-            fingerprint,
             path: path.to_path_buf(),
             files,
-            file_channels: self.file_channels.clone(),
-            channels,
-            attempts,
-            warnings,
-            start_ns,
-            end_ns,
-            segmented_by,
             topics: options.topics.clone(),
-            depth_topic,
+            found: Found {
+                file_channels: self.file_channels.clone(),
+                channels,
+                attempts,
+                warnings,
+                start_ns,
+                end_ns,
+                segmented_by,
+                depth_topic,
+                fingerprint,
+            },
         }
     }
 }
