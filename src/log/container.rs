@@ -43,7 +43,8 @@ pub struct Limits {
     /// Decompressed chunk bytes a scan holds at once (in flight or waiting to be delivered)
     /// while it works on several chunks in parallel; a chunk over it is worked on alone (up to
     /// `max_chunk_bytes`). Enough for every core to take a few chunks of the usual size
-    /// (writers use 1-4 MiB).
+    /// (writers use 1-4 MiB). A log with at most a sixteenth of it in chunks is read on the
+    /// calling thread alone.
     pub parallel_bytes: u64,
 }
 
@@ -351,6 +352,19 @@ impl McapFile {
         report: &mut ScanReport,
     ) {
         let buffers = Buffers::default();
+        let total = jobs
+            .iter()
+            .map(Job::claimed)
+            .fold(0u64, u64::saturating_add);
+        if total <= self.limits.parallel_bytes / 16 {
+            // A small log (4 MiB of chunks by default): starting workers would cost more than
+            // they save.
+            for j in jobs {
+                let p = self.prepare(summary, j, &buffers);
+                self.deliver(p, wants_data, visit, report, &buffers);
+            }
+            return;
+        }
         let window = Window::new(
             jobs.iter().map(Job::claimed).collect(),
             self.limits.parallel_bytes,
