@@ -84,10 +84,12 @@ pub fn cache_path(log: &Path) -> PathBuf {
 
 /// What a cached replay depends on besides the model and the log. The version counts changes to
 /// the pipeline itself (v2: grasps placed and judged on the observed scene; v3: without an
-/// executed grasp, the best-scoring of the largest segments; v4: the scene around the segment).
+/// executed grasp, the best-scoring of the largest segments; v4: the scene around the segment;
+/// v5: the fittest of the candidates predicted to hold, not the first, judged with the depth
+/// frame's hidden space).
 fn settings_key(s: &Settings, seed: u64) -> String {
     format!(
-        "perm{}-tie{}-sigma{}-cand{}-judge{}{}-seed{seed}-v4",
+        "perm{}-tie{}-sigma{}-cand{}-judge{}{}-seed{seed}-v5",
         s.permutations,
         s.max_tie_breaks,
         s.smoothing_sigma,
@@ -215,22 +217,16 @@ pub fn attempt(
             .ok_or("no camera pose (TF from the base to the camera frame)")?;
         let t = target(&depth, k, &pose, a.executed_grasp.as_ref(), settings, seed)?;
         let frame = log.topics.frames.base.clone();
+        let view = grasp::observed::DepthView::of_frame(&depth, k, &pose);
         // Each candidate through the network, with the same draws; the first whose best grasp
         // is predicted to hold with the highest quality wins (one candidate when the log says
         // which object the robot went for).
         let mut best: Option<grasp::Inference> = None;
         for object in &t.candidates {
             let mut rng = ChaCha8Rng::seed_from_u64(seed ^ a.attempt as u64);
-            let inf = grasp::infer(
-                model,
-                object,
-                &t.scene,
-                Some(&t.plane),
-                &pose,
-                &frame,
-                settings,
-                &mut rng,
-            )?;
+            let observed =
+                grasp::observed_scene(object, &t.scene, Some(&t.plane)).with_view(view.clone());
+            let inf = grasp::infer_on(model, object, &observed, &pose, &frame, settings, &mut rng)?;
             let rank =
                 |i: &grasp::Inference| i.grasp.as_ref().map(|g| (g.predicted_hold, g.quality));
             let better = best.as_ref().is_none_or(|b| match (rank(&inf), rank(b)) {

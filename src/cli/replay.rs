@@ -149,7 +149,7 @@ pub fn run(
                 g.width,
                 g.quality,
                 if g.fallback_rank > 0 {
-                    format!(" (fallback {})", g.fallback_rank)
+                    format!(" (rank {})", g.fallback_rank)
                 } else {
                     String::new()
                 }

@@ -36,8 +36,9 @@ pub struct Settings {
     pub smoothing_sigma: f32,
     /// Candidate points tried, best smoothed quality first.
     pub max_candidates: usize,
-    /// Take the first candidate predicted to hold ([`observed::Observed::judge`]); otherwise
-    /// the first that can be placed (the paper's choice: the best point that does not collide).
+    /// Take the candidate the observed-scene judge rates fittest among those predicted to hold
+    /// ([`select`]); otherwise the first that can be placed (the paper's choice: the best point
+    /// that does not collide).
     pub judge: bool,
     /// How replay splits what stands on the table into objects.
     pub segmentation: Segmentation,
@@ -105,8 +106,8 @@ pub struct ChosenGrasp {
     /// Smoothed quality at the grasp point.
     pub quality: f64,
     pub frame: String,
-    /// 0 when the best point was taken; k when the k best could not be placed or (with
-    /// [`Settings::judge`]) were predicted to fail.
+    /// The chosen point's rank by smoothed quality (0 = the best): the points before it could
+    /// not be placed or (with [`Settings::judge`]) were predicted to fail or judged less fit.
     pub fallback_rank: usize,
     /// Predicted to pass the execution test on the observed scene.
     #[serde(default)]
@@ -265,8 +266,11 @@ pub struct Selected {
 }
 
 /// Chooses a grasp: the points by smoothed quality, best first (at most
-/// [`Settings::max_candidates`]), each point's grasp placed and judged on `observed`; the first
-/// predicted to hold ([`Settings::judge`]), else the first that could be placed.
+/// [`Settings::max_candidates`]), each point's grasp placed and judged on `observed`; of those
+/// predicted to hold, the fittest by the judge ([`observed::fitness`]: the margin inside the
+/// friction cone, the centring, less the share of the fingers in space hidden from the camera
+/// where `observed` knows its depth view), when it is positive ([`Settings::judge`]); else the
+/// first that could be placed.
 pub fn select(
     predicted: &Predicted,
     observed: &observed::Observed,
@@ -276,6 +280,7 @@ pub fn select(
     let mut order: Vec<usize> = (0..predicted.points.len()).collect();
     order.sort_by(|a, b| predicted.fitness[*b].total_cmp(&predicted.fitness[*a]));
     let mut placed = None;
+    let mut fittest: Option<(f32, Selected)> = None;
     for (rank, &k) in order.iter().take(settings.max_candidates).enumerate() {
         let (q, width) = predicted.grasps[k];
         let rotation = Rotation::from_xyzw(q[0], q[1], q[2], q[3]).normalize();
@@ -290,12 +295,16 @@ pub fn select(
             rotation,
             judged,
         };
-        if !settings.judge || judged.pass {
+        if !settings.judge {
             return Some(s);
+        }
+        let f = observed::fitness(&judged);
+        if judged.pass && f > 0.0 && fittest.as_ref().is_none_or(|(best, _)| f > *best) {
+            fittest = Some((f, s));
         }
         placed.get_or_insert(s);
     }
-    placed
+    fittest.map(|(_, s)| s).or(placed)
 }
 
 /// The observed scene of a replay: the target's points, the scene points on a 4 mm grid, and
@@ -329,9 +338,30 @@ pub fn infer(
     settings: &Settings,
     rng: &mut impl Rng,
 ) -> Result<Inference, String> {
+    infer_on(
+        model,
+        object,
+        &observed_scene(object, scene, table),
+        camera_pose,
+        frame,
+        settings,
+        rng,
+    )
+}
+
+/// [`infer`] with the grasps judged on `observed` (a scene that may know its depth view, as the
+/// simulator's planners see it).
+pub fn infer_on(
+    model: &Model,
+    object: &[[f32; 3]],
+    observed: &observed::Observed,
+    camera_pose: &Isometry3<f64>,
+    frame: &str,
+    settings: &Settings,
+    rng: &mut impl Rng,
+) -> Result<Inference, String> {
     let predicted = predict(model, object, settings, rng)?;
-    let observed = observed_scene(object, scene, table);
-    let selected = select(&predicted, &observed, settings);
+    let selected = select(&predicted, observed, settings);
     let grasp = selected.map(|s| {
         let t = s.judged.pose.translation;
         let cam = camera_pose.inverse() * Point3::new(t.x as f64, t.y as f64, t.z as f64);
@@ -399,6 +429,37 @@ pub fn fitness_colour(f: f32) -> [u8; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_judge_takes_the_fittest_grasp_predicted_to_hold_not_the_first() {
+        use observed::tests::{down, seen_box, table};
+        let pts = seen_box(Vector::new(0.025, 0.045, 0.04), 0.0);
+        let o = observed::Observed::new(Gripper::default(), pts.clone(), pts, table());
+        let q = |r: Rotation| [r.x, r.y, r.z, r.w];
+        let top = [0.5, 0.0, 0.08];
+        let square = down(std::f32::consts::FRAC_PI_2);
+        let turned = down(std::f32::consts::FRAC_PI_2 + 0.15);
+        // The network rates the slightly turned grasp best, the square one second.
+        let predicted = Predicted {
+            winner: 0,
+            votes: vec![8],
+            points: vec![top, top],
+            fitness: vec![0.9, 0.8],
+            grasps: vec![(q(turned), 0.075), (q(square), 0.075)],
+        };
+        let judged = |r: Rotation| o.best(Vector::new(0.5, 0.0, 0.08), r, 0.075).unwrap();
+        let (a, b) = (judged(turned), judged(square));
+        assert!(a.pass && b.pass, "{a:?} {b:?}");
+        assert!(observed::fitness(&b) > observed::fitness(&a), "{a:?} {b:?}");
+        let s = select(&predicted, &o, &Settings::default()).unwrap();
+        assert_eq!((s.rank, s.point), (1, 1), "the square grasp, rated second");
+        // The paper's choice: the best point that can be placed.
+        let paper = Settings {
+            judge: false,
+            ..Default::default()
+        };
+        assert_eq!(select(&predicted, &o, &paper).unwrap().point, 0);
+    }
 
     #[test]
     fn fitness_colours_run_from_red_to_green() {

@@ -84,6 +84,30 @@ pub struct DepthView {
 pub const HIDDEN_MARGIN: f32 = 0.006;
 
 impl DepthView {
+    /// A log's depth frame as a view: its pixels, the pinhole of its camera info, and the optical
+    /// frame's pose in the world (base <- optical).
+    pub fn of_frame(
+        depth: &crate::log::DepthImage,
+        k: &crate::log::Intrinsics,
+        camera: &nalgebra::Isometry3<f64>,
+    ) -> DepthView {
+        let (t, q) = (camera.translation.vector, camera.rotation.quaternion());
+        DepthView {
+            depth: depth.depth_m.clone(),
+            width: depth.width,
+            height: depth.height,
+            origin: (0, 0),
+            fx: k.fx as f32,
+            fy: k.fy as f32,
+            cx: k.cx as f32,
+            cy: k.cy as f32,
+            camera: Pose::from_parts(
+                Vector::new(t.x as f32, t.y as f32, t.z as f32),
+                Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32).normalize(),
+            ),
+        }
+    }
+
     /// Whether the camera saw past `q` (`Some(true)`: the pixel's surface lies behind it), saw a
     /// surface in front of it (`Some(false)`: `q` is hidden), or cannot tell (`None`: outside
     /// the image or no reading).
@@ -548,15 +572,16 @@ pub fn plane_slant(band: &[&Vector]) -> f32 {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
 
-    fn down(yaw: f32) -> Rotation {
+    pub(crate) fn down(yaw: f32) -> Rotation {
         Rotation::from_rotation_z(yaw) * Rotation::from_rotation_x(std::f32::consts::PI)
     }
 
     /// The visible surface of a box (top face and the face towards -x), sampled every 2 mm.
-    fn seen_box(half: Vector, yaw: f32) -> Vec<Vector> {
+    /// The points a camera above sees of a box of half-extents `half` standing at x = 0.5.
+    pub(crate) fn seen_box(half: Vector, yaw: f32) -> Vec<Vector> {
         let r = Rotation::from_rotation_z(yaw);
         let mut pts = Vec::new();
         let step = 0.002;
@@ -586,7 +611,7 @@ mod tests {
             .collect()
     }
 
-    fn table() -> Option<Plane> {
+    pub(crate) fn table() -> Option<Plane> {
         Some(Plane {
             normal: [0.0, 0.0, 1.0],
             d: 0.0,

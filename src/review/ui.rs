@@ -535,7 +535,7 @@ fn draw_attempt(f: &mut Frame, app: &App, area: Rect) {
             match &p.grasp {
                 Some(g) => {
                     lines.push(Line::from(format!(
-                        "quality {:.2}   width {:.1} mm   fallback {}",
+                        "quality {:.2}   width {:.1} mm   rank {}",
                         g.quality,
                         g.width * 1000.0,
                         g.fallback_rank

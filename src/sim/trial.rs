@@ -126,8 +126,9 @@ impl Planner for AnnealingPlanner {
     }
 }
 
-/// The network as planner: perception's target cloud through [`crate::grasp::infer`] (vote,
-/// smoothing, placement and judgement on the observed scene).
+/// The network as planner: perception's target cloud through [`crate::grasp::infer_on`] (vote,
+/// smoothing, placement and judgement on the observed scene, with its depth view, as the
+/// annealing planner judges).
 pub struct ModelPlanner<'a> {
     pub model: &'a crate::model::Model,
     pub settings: crate::grasp::Settings,
@@ -143,11 +144,10 @@ impl Planner for ModelPlanner<'_> {
     }
     fn plan(&mut self, seen: &Observation, rng: &mut ChaCha8Rng) -> Option<Grasp> {
         let arr = |v: &[Vector]| -> Vec<[f32; 3]> { v.iter().map(|p| [p.x, p.y, p.z]).collect() };
-        let inf = crate::grasp::infer(
+        let inf = crate::grasp::infer_on(
             self.model,
             &arr(seen.target),
-            &arr(seen.scene),
-            Some(&table_plane()),
+            &observed(seen),
             &nalgebra::Isometry3::identity(),
             "base_link",
             &self.settings,
