@@ -143,8 +143,9 @@ def main(argv):
     w("  loss (squared quality error, quality-weighted rotation and width error against one target per point) is")
     w("  `--grasp-loss paper`" + (", and its measured effect is below." if ablation else
       " (its effect was measured on an earlier model, trained on isolated views only, and not again for this one)."))
-    w("- grasp selection: the first point whose grasp is predicted to hold on the observed scene, not the best")
-    w("  point that does not collide (`docs/model.md`); both are measured below.\n")
+    w("- grasp selection: of the 64 points of best smoothed quality, the grasp the observed-scene judge rates")
+    w("  fittest among those predicted to hold, not the best point that does not collide (`docs/model.md`); both")
+    w("  are measured below.\n")
     if metas:
         w("## Inference form\n")
         w("`export.py` writes the DGCNN in an equivalent, cheaper form: the edge convolution")
