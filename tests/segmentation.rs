@@ -93,11 +93,18 @@ fn without_an_executed_grasp_the_best_scoring_segment_is_taken() {
         several += (t.candidates.len() > 1) as usize;
         let mut rng =
             <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(1 ^ a.attempt as u64);
-        let largest = graspcaps::grasp::infer(
+        // Judged as replay judges: on the scene, with the depth frame's hidden space.
+        let view = graspcaps::grasp::observed::DepthView::of_frame(
+            &depth,
+            a.intrinsics.as_ref().unwrap(),
+            &a.camera_pose.unwrap(),
+        );
+        let observed = graspcaps::grasp::observed_scene(&t.candidates[0], &t.scene, Some(&t.plane))
+            .with_view(view);
+        let largest = graspcaps::grasp::infer_on(
             &model,
             &t.candidates[0],
-            &t.scene,
-            Some(&t.plane),
+            &observed,
             &a.camera_pose.unwrap(),
             &log.topics.frames.base,
             &settings,
