@@ -41,15 +41,27 @@ pub fn run(name: &str, data: &[u8], scratch: &Path) {
 }
 
 /// The MCAP container and everything `graspcaps info` does with a log: the indexed and the
-/// linear scan, every message of a known schema decoded and validated, the attempts resolved,
+/// linear scan (each on one thread and through the parallel window), every message of a known schema decoded and validated, the attempts resolved,
 /// every attempt's depth frame fetched again and decoded.
 pub fn container(data: &[u8], scratch: &Path) {
     let path = scratch.join("log.mcap");
     std::fs::write(&path, data).expect("scratch file");
-    for force_linear in [false, true] {
+    // The default limits read a file of fuzzing size on one thread; a small `parallel_bytes`
+    // sends its chunks through the parallel window too.
+    let small = crate::log::Limits {
+        parallel_bytes: 64 << 10,
+        ..Default::default()
+    };
+    for (force_linear, limits) in [
+        (false, Default::default()),
+        (true, Default::default()),
+        (false, small),
+        (true, small),
+    ] {
         let options = crate::log::ReadOptions {
             validate_all: true,
             force_linear,
+            limits,
             ..Default::default()
         };
         if let Ok(log) = crate::log::TrialLog::open(&path, &options) {
