@@ -41,8 +41,9 @@ pub fn run(name: &str, data: &[u8], scratch: &Path) {
 }
 
 /// The MCAP container and everything `graspcaps info` does with a log: the indexed and the
-/// linear scan (each on one thread and through the parallel window), every message of a known schema decoded and validated, the attempts resolved,
-/// every attempt's depth frame fetched again and decoded.
+/// linear scan (each on one thread and through the parallel window), every message of a known
+/// schema decoded and validated, the attempts resolved, every attempt's depth frame fetched
+/// again and decoded.
 pub fn container(data: &[u8], scratch: &Path) {
     let path = scratch.join("log.mcap");
     std::fs::write(&path, data).expect("scratch file");

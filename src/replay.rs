@@ -217,7 +217,7 @@ pub fn attempt(
             .ok_or("no camera pose (TF from the base to the camera frame)")?;
         let t = target(&depth, k, &pose, a.executed_grasp.as_ref(), settings, seed)?;
         let frame = log.topics.frames.base.clone();
-        let view = grasp::observed::DepthView::of_frame(&depth, k, &pose);
+        let view = grasp::observed::DepthView::of_frame(depth, k, &pose);
         // Each candidate through the network, with the same draws; the first whose best grasp
         // is predicted to hold with the highest quality wins (one candidate when the log says
         // which object the robot went for).

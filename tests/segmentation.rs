@@ -95,7 +95,7 @@ fn without_an_executed_grasp_the_best_scoring_segment_is_taken() {
             <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(1 ^ a.attempt as u64);
         // Judged as replay judges: on the scene, with the depth frame's hidden space.
         let view = graspcaps::grasp::observed::DepthView::of_frame(
-            &depth,
+            depth,
             a.intrinsics.as_ref().unwrap(),
             &a.camera_pose.unwrap(),
         );

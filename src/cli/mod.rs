@@ -98,7 +98,6 @@ pub fn load_topics(topics: Option<PathBuf>) -> Result<TopicMap, String> {
         .unwrap_or_default())
 }
 
-/// Exit status of a command: failure with its message on stderr.
 /// Prints `value` as pretty JSON on stdout (`--json`).
 pub fn print_json(value: &impl serde::Serialize) -> Result<(), String> {
     println!(
@@ -108,6 +107,7 @@ pub fn print_json(value: &impl serde::Serialize) -> Result<(), String> {
     Ok(())
 }
 
+/// Exit status of a command: failure with its message on stderr.
 pub fn finish(result: Result<(), String>) -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -84,16 +84,16 @@ pub struct DepthView {
 pub const HIDDEN_MARGIN: f32 = 0.006;
 
 impl DepthView {
-    /// A log's depth frame as a view: its pixels, the pinhole of its camera info, and the optical
-    /// frame's pose in the world (base <- optical).
+    /// A log's depth frame as a view: its pixels (taken, not copied), the pinhole of its camera
+    /// info, and the optical frame's pose in the world (base <- optical).
     pub fn of_frame(
-        depth: &crate::log::DepthImage,
+        depth: crate::log::DepthImage,
         k: &crate::log::Intrinsics,
         camera: &nalgebra::Isometry3<f64>,
     ) -> DepthView {
         let (t, q) = (camera.translation.vector, camera.rotation.quaternion());
         DepthView {
-            depth: depth.depth_m.clone(),
+            depth: depth.depth_m,
             width: depth.width,
             height: depth.height,
             origin: (0, 0),

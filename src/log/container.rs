@@ -352,10 +352,9 @@ impl McapFile {
         report: &mut ScanReport,
     ) {
         let buffers = Buffers::default();
-        let total = jobs
-            .iter()
-            .map(Job::claimed)
-            .fold(0u64, u64::saturating_add);
+        let claimed: Vec<u64> = jobs.iter().map(Job::claimed).collect();
+        // Claimed sizes come from the file: added without overflowing.
+        let total = claimed.iter().fold(0u64, |t, b| t.saturating_add(*b));
         if total <= self.limits.parallel_bytes / 16 {
             // A small log (4 MiB of chunks by default): starting workers would cost more than
             // they save.
@@ -365,10 +364,7 @@ impl McapFile {
             }
             return;
         }
-        let window = Window::new(
-            jobs.iter().map(Job::claimed).collect(),
-            self.limits.parallel_bytes,
-        );
+        let window = Window::new(claimed, self.limits.parallel_bytes);
         let workers = rayon::current_num_threads().clamp(1, jobs.len().max(1));
         std::thread::scope(|s| {
             for _ in 0..workers {
