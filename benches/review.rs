@@ -51,6 +51,7 @@ fn bench(c: &mut Criterion) {
                 frame: "base_link".into(),
                 fallback_rank: 0,
                 predicted_hold: true,
+                judged_score: 0.5,
             }),
             problem: None,
             ms: 1.0,

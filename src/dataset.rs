@@ -319,6 +319,7 @@ pub fn observed(view: &View) -> Observed {
         target: &view.points,
         scene: &view.scene_points,
         view: Some(&view.depth),
+        avoid: &[],
     })
 }
 

@@ -2,7 +2,8 @@
 //! becomes a cloud, the table is removed, the objects are segmented, and [`grasp::infer`]
 //! predicts the class and chooses the grasp, on the segment nearest the executed grasp; when the
 //! log does not say what the robot went for, on each of the largest few segments, taking the one
-//! whose grasp is predicted to hold with the highest quality ([`target`]). Results are cached next to the log, keyed by the log's fingerprint, the model's hash
+//! whose grasp is predicted to hold with the highest judged score ([`target`]; as the
+//! simulator's planners choose among a pile's segments). Results are cached next to the log, keyed by the log's fingerprint, the model's hash
 //! and the settings, so a second replay (and the review UI) is instant; the cache holds the
 //! replays of the last few models, so comparing two models does not recompute either.
 
@@ -86,10 +87,11 @@ pub fn cache_path(log: &Path) -> PathBuf {
 /// the pipeline itself (v2: grasps placed and judged on the observed scene; v3: without an
 /// executed grasp, the best-scoring of the largest segments; v4: the scene around the segment;
 /// v5: the fittest of the candidates predicted to hold, not the first, judged with the depth
-/// frame's hidden space).
+/// frame's hidden space; v6: ranked as the annealing planner ranks, segments compared by the
+/// judged score).
 fn settings_key(s: &Settings, seed: u64) -> String {
     format!(
-        "perm{}-tie{}-sigma{}-cand{}-judge{}{}-seed{seed}-v5",
+        "perm{}-tie{}-sigma{}-cand{}-judge{}{}-seed{seed}-v6",
         s.permutations,
         s.max_tie_breaks,
         s.smoothing_sigma,
@@ -219,7 +221,7 @@ pub fn attempt(
         let frame = log.topics.frames.base.clone();
         let view = grasp::observed::DepthView::of_frame(depth, k, &pose);
         // Each candidate through the network, with the same draws; the first whose best grasp
-        // is predicted to hold with the highest quality wins (one candidate when the log says
+        // is predicted to hold with the highest judged score wins (one candidate when the log says
         // which object the robot went for).
         let mut best: Option<grasp::Inference> = None;
         for object in &t.candidates {
@@ -228,7 +230,7 @@ pub fn attempt(
                 grasp::observed_scene(object, &t.scene, Some(&t.plane)).with_view(view.clone());
             let inf = grasp::infer_on(model, object, &observed, &pose, &frame, settings, &mut rng)?;
             let rank =
-                |i: &grasp::Inference| i.grasp.as_ref().map(|g| (g.predicted_hold, g.quality));
+                |i: &grasp::Inference| i.grasp.as_ref().map(|g| (g.predicted_hold, g.judged_score));
             let better = best.as_ref().is_none_or(|b| match (rank(&inf), rank(b)) {
                 (Some(x), Some(y)) => (x.0 && !y.0) || (x.0 == y.0 && x.1 > y.1),
                 (Some(_), None) => true,

@@ -56,6 +56,7 @@ fn fake(
                 frame: e.frame.clone(),
                 fallback_rank: 0,
                 predicted_hold: true,
+                judged_score: 0.5,
             });
             AttemptReplay {
                 attempt: a.attempt,

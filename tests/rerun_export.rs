@@ -38,6 +38,7 @@ fn replay_of(log: &TrialLog) -> Replay {
                     frame: e.frame.clone(),
                     fallback_rank: 0,
                     predicted_hold: true,
+                    judged_score: 0.5,
                 }),
                 problem: None,
                 ms: 1.0,

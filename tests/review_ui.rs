@@ -77,6 +77,7 @@ fn fake_predictions(app: &mut App) {
                     frame: "base_link".into(),
                     fallback_rank: 0,
                     predicted_hold: true,
+                    judged_score: 0.5,
                 }),
                 problem: None,
                 ms: 100.0,

@@ -1,9 +1,9 @@
 //! From network outputs to one executable grasp (paper section 5): several permutations of the
 //! object cloud, a majority vote on the class (more permutations drawn on a tie), the fitness
-//! (quality) smoothed over each point's neighbourhood with a Gaussian, the best point's grasp put
-//! back in metres in the base and camera frames, placed and judged with the gripper model on the
-//! scene cloud ([`observed`]), falling back to the next best point while a grasp cannot be placed
-//! or is predicted to fail the execution test.
+//! (quality) smoothed over each point's neighbourhood with a Gaussian, then every point's grasp
+//! placed and judged with the gripper model on the scene cloud ([`observed`]) and, of those
+//! predicted to pass the execution test, the one the annealing planner would rank first
+//! ([`planner::ranking`]) put back in metres in the base and camera frames ([`select`]).
 //!
 //! Submodules: [`observed`] (grasps on the observed scene: placement and the predicted
 //! execution test), [`candidates`] and [`annealing`] (grasp synthesis on a cloud) and
@@ -34,9 +34,10 @@ pub struct Settings {
     pub max_tie_breaks: usize,
     /// Gaussian smoothing radius (sigma, metres).
     pub smoothing_sigma: f32,
-    /// Candidate points tried, best smoothed quality first.
+    /// Candidate points tried, best smoothed quality first (the default, 1024, is every point of
+    /// one permutation: the network's grasps on the whole object are judged).
     pub max_candidates: usize,
-    /// Take the candidate the observed-scene judge rates fittest among those predicted to hold
+    /// Take the candidate the observed-scene judge ranks first among those predicted to hold
     /// ([`select`]); otherwise the first that can be placed (the paper's choice: the best point
     /// that does not collide).
     pub judge: bool,
@@ -87,7 +88,7 @@ impl Default for Settings {
             permutations: 8,
             max_tie_breaks: 8,
             smoothing_sigma: 0.01,
-            max_candidates: 64,
+            max_candidates: 1024,
             judge: true,
             segmentation: Segmentation::default(),
         }
@@ -112,6 +113,10 @@ pub struct ChosenGrasp {
     /// Predicted to pass the execution test on the observed scene.
     #[serde(default)]
     pub predicted_hold: bool,
+    /// The observed-scene judge's score of it ([`observed::Judged::score`], clamped to 0..1:
+    /// its margin inside the friction cone), what a planner compares segments by.
+    #[serde(default)]
+    pub judged_score: f64,
 }
 
 /// What inference gave for one object.
@@ -267,10 +272,12 @@ pub struct Selected {
 
 /// Chooses a grasp: the points by smoothed quality, best first (at most
 /// [`Settings::max_candidates`]), each point's grasp placed and judged on `observed`; of those
-/// predicted to hold, the fittest by the judge ([`observed::fitness`]: the margin inside the
+/// predicted to hold with a positive fitness ([`observed::fitness`]: the margin inside the
 /// friction cone, the centring, less the share of the fingers in space hidden from the camera
-/// where `observed` knows its depth view), when it is positive ([`Settings::judge`]); else the
-/// first that could be placed.
+/// where `observed` knows its depth view), the one the annealing planner would rank first
+/// ([`planner::ranking`]: how often its small perturbations still hold, plus half its fitness;
+/// with [`Settings::judge`]); else the first that could be placed. Grasps that already failed
+/// on the scene ([`observed::Observed::avoided`]) are passed over.
 pub fn select(
     predicted: &Predicted,
     observed: &observed::Observed,
@@ -289,6 +296,9 @@ pub fn select(
         let Some(judged) = observed.best(Vector::new(p[0], p[1], p[2]), rotation, width) else {
             continue;
         };
+        if observed.avoided(&judged.pose) {
+            continue;
+        }
         let s = Selected {
             rank,
             point: k,
@@ -298,9 +308,16 @@ pub fn select(
         if !settings.judge {
             return Some(s);
         }
-        let f = observed::fitness(&judged);
-        if judged.pass && f > 0.0 && fittest.as_ref().is_none_or(|(best, _)| f > *best) {
-            fittest = Some((f, s));
+        if judged.pass && observed::fitness(&judged) > 0.0 {
+            let planned = planner::Planned {
+                point: Vector::new(p[0], p[1], p[2]),
+                rotation,
+                judged,
+            };
+            let r = planner::ranking(observed, &observed.target, &planned);
+            if fittest.as_ref().is_none_or(|(best, _)| r > *best) {
+                fittest = Some((r, s));
+            }
         }
         placed.get_or_insert(s);
     }
@@ -375,6 +392,7 @@ pub fn infer_on(
             frame: frame.to_string(),
             fallback_rank: s.rank,
             predicted_hold: s.judged.pass,
+            judged_score: s.judged.score.clamp(0.0, 1.0) as f64,
         }
     });
     let no_grasp = grasp.is_none().then(|| {
@@ -431,7 +449,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_judge_takes_the_fittest_grasp_predicted_to_hold_not_the_first() {
+    fn the_judge_takes_a_fitter_grasp_predicted_to_hold_over_the_first() {
         use observed::tests::{down, seen_box, table};
         let pts = seen_box(Vector::new(0.025, 0.045, 0.04), 0.0);
         let o = observed::Observed::new(Gripper::default(), pts.clone(), pts, table());
@@ -459,6 +477,69 @@ mod tests {
             ..Default::default()
         };
         assert_eq!(select(&predicted, &o, &paper).unwrap().point, 0);
+    }
+
+    #[test]
+    fn the_judge_prefers_a_grasp_whose_perturbations_still_hold_to_a_slightly_fitter_one() {
+        use observed::tests::{down, seen_box, table};
+        // A box seen from above and from both long sides.
+        let half = Vector::new(0.025, 0.045, 0.04);
+        let mut pts = seen_box(half, 0.0);
+        pts.extend(seen_box(half, std::f32::consts::PI));
+        let o = observed::Observed::new(Gripper::default(), pts.clone(), pts, table());
+        // The network rates a square grasp at the box's very end best, a slightly turned one
+        // across its middle second.
+        let (end, middle) = ([0.5, 0.045, 0.08], [0.5, 0.0, 0.08]);
+        let square = down(std::f32::consts::FRAC_PI_2);
+        let turned = down(std::f32::consts::FRAC_PI_2 + 0.1);
+        let planned = |p: [f32; 3], rotation: Rotation| {
+            let point = Vector::new(p[0], p[1], p[2]);
+            let judged = o.best(point, rotation, 0.075).unwrap();
+            planner::Planned {
+                point,
+                rotation,
+                judged,
+            }
+        };
+        let (a, b) = (planned(end, square), planned(middle, turned));
+        assert!(a.judged.pass && b.judged.pass, "{a:?} {b:?}");
+        let fit = |p: &planner::Planned| observed::fitness(&p.judged);
+        assert!(fit(&a) > fit(&b), "{a:?} {b:?}");
+        let robust = |p: &planner::Planned| planner::robustness(&o, &o.target, p);
+        assert!(robust(&a) < robust(&b), "{} {}", robust(&a), robust(&b));
+        let q = |r: Rotation| [r.x, r.y, r.z, r.w];
+        let predicted = Predicted {
+            winner: 0,
+            votes: vec![8],
+            points: vec![end, middle],
+            fitness: vec![0.9, 0.8],
+            grasps: vec![(q(square), 0.075), (q(turned), 0.075)],
+        };
+        let s = select(&predicted, &o, &Settings::default()).unwrap();
+        assert_eq!((s.rank, s.point), (1, 1), "the grasp across the middle");
+    }
+
+    #[test]
+    fn a_grasp_that_failed_on_the_scene_is_not_chosen_again() {
+        use observed::tests::{down, seen_box, table};
+        let pts = seen_box(Vector::new(0.025, 0.045, 0.04), 0.0);
+        let o = observed::Observed::new(Gripper::default(), pts.clone(), pts, table());
+        let square = down(std::f32::consts::FRAC_PI_2);
+        let q = [square.x, square.y, square.z, square.w];
+        // Two square grasps across the box, 3 cm apart along it.
+        let predicted = Predicted {
+            winner: 0,
+            votes: vec![8],
+            points: vec![[0.5, 0.0, 0.08], [0.5, 0.03, 0.08]],
+            fitness: vec![0.9, 0.8],
+            grasps: vec![(q, 0.075), (q, 0.075)],
+        };
+        let first = select(&predicted, &o, &Settings::default()).unwrap();
+        assert_eq!(first.point, 0);
+        // It failed: the scene now knows its pose, and the other grasp is taken.
+        let o = o.with_avoided(vec![first.judged.pose]);
+        let again = select(&predicted, &o, &Settings::default()).unwrap();
+        assert_eq!(again.point, 1, "{again:?}");
     }
 
     #[test]

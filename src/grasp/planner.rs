@@ -3,7 +3,8 @@
 //! depth ([`super::observed`]); the fittest are placed at their fittest depth
 //! ([`Observed::best`]) and the fittest few also annealed ([`super::annealing`]); of these
 //! states, the one whose small perturbations are most often still predicted to hold wins
-//! ([`robustness`], ties to the fitter). It is the simulator's annealing planner and the
+//! ([`ranking`]: the [`robustness`] plus half the fitness); a grasp that already failed on the
+//! scene ([`Observed::avoided`]) is never chosen again. It is the simulator's annealing planner and the
 //! reference the models are compared with.
 
 use parry3d::math::{Rotation, Vector};
@@ -91,15 +92,17 @@ impl Planner {
         }
         states
             .into_iter()
-            .map(|p| {
-                (
-                    robustness(observed, target, &p) + 0.5 * fitness(&p.judged),
-                    p,
-                )
-            })
+            .filter(|p| !observed.avoided(&p.judged.pose))
+            .map(|p| (ranking(observed, target, &p), p))
             .max_by(|a, b| a.0.total_cmp(&b.0))
             .map(|(_, p)| p)
     }
+}
+
+/// How the planner ranks its states, and [`super::select`] the network's grasps: the
+/// [`robustness`] plus half the [`fitness`].
+pub fn ranking(observed: &Observed, target: &[Vector], p: &Planned) -> f32 {
+    robustness(observed, target, p) + 0.5 * fitness(&p.judged)
 }
 
 /// The share of small perturbations of a planned grasp (turned 0.12 rad either way about the

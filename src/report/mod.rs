@@ -565,6 +565,7 @@ mod tests {
             frame: "base_link".into(),
             fallback_rank: 0,
             predicted_hold: true,
+            judged_score: 0.5,
         }
     }
 

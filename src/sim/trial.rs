@@ -11,8 +11,10 @@
 //! The target: alone on the table, the object. In a pile the planner is not told: the frame goes
 //! through the replay's perception ([`super::perceive`], the spec's segmentation), the planner
 //! plans on each of the [`CANDIDATES`] largest segments with the whole observed scene for
-//! collisions, and the grasp of highest quality is executed; the grasped object is the one under
-//! the grasp's surface point (the execution test lifts that object).
+//! collisions, and the grasp of highest quality (the judge's score) is executed; the grasped
+//! object is the one under the grasp's surface point (the execution test lifts that object). A
+//! failed grasp leaves the pile as it was, so the planners are told the round's failed grasps
+//! since its last success ([`Observation::avoid`]) and do not repeat them.
 //!
 //! Piles are cleared in rounds, as VGN's clutter-removal trials: [`PILE_SIZE`] objects dropped,
 //! picked objects removed, and the round ends when the pile is cleared, the planner finds no
@@ -73,6 +75,10 @@ pub struct Observation<'a> {
     pub scene: &'a [Vector],
     /// The depth image they came from, if the planner may use it.
     pub view: Option<&'a crate::grasp::observed::DepthView>,
+    /// Grasps that already failed on the scene as it stands (in a pile round, those since its
+    /// last success; the scene does not move when a grasp fails): the planners do not repeat
+    /// them.
+    pub avoid: &'a [Grasp],
 }
 
 /// Chooses a grasp for a target from what the camera saw; only [`execute`] sees the true scene.
@@ -93,7 +99,8 @@ pub fn table_plane() -> crate::perception::cloud::Plane {
 /// The observed scene of an observation: its points on a 4 mm voxel grid, and the table.
 pub fn observed(seen: &Observation) -> Observed {
     let arr = |v: &[Vector]| -> Vec<[f32; 3]> { v.iter().map(|p| [p.x, p.y, p.z]).collect() };
-    let o = crate::grasp::observed_scene(&arr(seen.target), &arr(seen.scene), Some(&table_plane()));
+    let o = crate::grasp::observed_scene(&arr(seen.target), &arr(seen.scene), Some(&table_plane()))
+        .with_avoided(seen.avoid.iter().map(Grasp::pose).collect());
     match seen.view {
         Some(v) => o.with_view(v.clone()),
         None => o,
@@ -165,7 +172,8 @@ impl Planner for ModelPlanner<'_> {
             rotation: Rotation::from_xyzw(q[0] as f32, q[1] as f32, q[2] as f32, q[3] as f32)
                 .normalize(),
             width: g.width as f32,
-            quality: g.quality as f32,
+            // Compared across a pile's segments as the annealing planner's are: the judge's.
+            quality: g.judged_score as f32,
         })
     }
 }
@@ -426,6 +434,7 @@ fn plan_in_pile(
     spec: &TrialSpec,
     planner: &mut dyn Planner,
     view: &crate::grasp::observed::DepthView,
+    avoid: &[Grasp],
     rng: &mut ChaCha8Rng,
 ) -> Option<(Grasp, usize)> {
     let seen = super::perceive::perceive(frame, cam, rng.random())?;
@@ -440,6 +449,7 @@ fn plan_in_pile(
                 target: &target,
                 scene: &scene_points,
                 view: Some(view),
+                avoid,
             },
             rng,
         );
@@ -508,6 +518,8 @@ pub fn run<W: Write + Seek>(
     };
     let mut results: Vec<AttemptResult> = Vec::new();
     let mut failures_in_a_row = 0;
+    // The grasps that failed on the pile as it stands (it does not move when a grasp fails).
+    let mut failed: Vec<Grasp> = Vec::new();
     for n in 1..=spec.attempts {
         if pile && results.last().is_some_and(|r| r.round_end.is_some()) {
             if spec.rounds.is_some_and(|k| round >= k) {
@@ -516,6 +528,7 @@ pub fn run<W: Write + Seek>(
             round += 1;
             scene = new_scene(spec, &mut round_rng(spec.seed, round))?;
             failures_in_a_row = 0;
+            failed.clear();
         }
         let t0 = T0 + (n as u64 - 1) * ATTEMPT_NS;
         let objects: Vec<ObjectTruth> = scene
@@ -578,7 +591,7 @@ pub fn run<W: Write + Seek>(
                 .unwrap_or(0)
         };
         let (planned, target) = if pile {
-            match plan_in_pile(&frame, &cam, spec, planner, &view, &mut rng) {
+            match plan_in_pile(&frame, &cam, spec, planner, &view, &failed, &mut rng) {
                 Some((g, object)) => (Some(g), object),
                 None => (None, most_seen()),
             }
@@ -591,6 +604,7 @@ pub fn run<W: Write + Seek>(
                     target: &points,
                     scene: &seen,
                     view: Some(&view),
+                    avoid: &[],
                 },
                 &mut rng,
             );
@@ -697,6 +711,9 @@ pub fn run<W: Write + Seek>(
             Scenario::Pile => {
                 if outcome == Outcome::Success {
                     scene.objects.remove(target);
+                    failed.clear();
+                } else {
+                    failed.extend(planned);
                 }
                 round_end = if scene.objects.is_empty() {
                     Some("cleared")
