@@ -41,7 +41,6 @@ fn bench(c: &mut Criterion) {
         target: &pts,
         scene: &pts,
         view: Some(&camera::depth_view(&frame, &cam)),
-        avoid: &[],
     });
     let gripper = Gripper::default();
     let cands = candidates::generate(&gripper, &pts, &candidates::Spec::default(), &mut rng);

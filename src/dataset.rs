@@ -319,7 +319,6 @@ pub fn observed(view: &View) -> Observed {
         target: &view.points,
         scene: &view.scene_points,
         view: Some(&view.depth),
-        avoid: &[],
     })
 }
 

@@ -143,9 +143,9 @@ def main(argv):
     w("  loss (squared quality error, quality-weighted rotation and width error against one target per point) is")
     w("  `--grasp-loss paper`" + (", and its measured effect is below." if ablation else
       " (its effect was measured on an earlier model, trained on isolated views only, and not again for this one)."))
-    w("- grasp selection: of the 64 points of best smoothed quality, the grasp the observed-scene judge rates")
-    w("  fittest among those predicted to hold, not the best point that does not collide (`docs/model.md`); both")
-    w("  are measured below.\n")
+    w("- grasp selection: the network's grasp at every point (up to 1024) placed and judged on the observed scene;")
+    w("  of those predicted to hold, the one the annealing planner would rank first (robust to small perturbations,")
+    w("  then fit), not the best point that does not collide (`docs/model.md`); both are measured below.\n")
     if metas:
         w("## Inference form\n")
         w("`export.py` writes the DGCNN in an equivalent, cheaper form: the edge convolution")
@@ -291,7 +291,7 @@ def main(argv):
     w("../../.venv/bin/python cost.py --preset paper --json logs/cost-paper.json")
     w("../../.venv/bin/python cost.py --preset cpu --json logs/cost-cpu.json")
     w("(cd ../.. && cargo run --release -- evaluate --views 256 --json) > logs/evaluate.json")
-    w("(cd ../.. && cargo run --release -- evaluate --piles 15 --json) > logs/evaluate-piles.json")
+    w("(cd ../.. && cargo run --release -- evaluate --piles 40 --json) > logs/evaluate-piles.json")
     w("cp ckpt/graspcaps-metrics.json ckpt/baseline-metrics.json logs/")
     w("for seed in 1 2 3 4; do for m in annealing graspcaps baseline; do")
     w("  if [ $m = annealing ]; then model=; else model=\"--model models/$m.onnx\"; fi")

@@ -276,52 +276,63 @@ pub struct Selected {
 /// friction cone, the centring, less the share of the fingers in space hidden from the camera
 /// where `observed` knows its depth view), the one the annealing planner would rank first
 /// ([`planner::ranking`]: how often its small perturbations still hold, plus half its fitness;
-/// with [`Settings::judge`]); else the first that could be placed. Grasps that already failed
-/// on the scene ([`observed::Observed::avoided`]) are passed over.
+/// with [`Settings::judge`]); else the first that could be placed.
 pub fn select(
     predicted: &Predicted,
     observed: &observed::Observed,
     settings: &Settings,
 ) -> Option<Selected> {
+    use rayon::prelude::*;
     let g = &observed.gripper;
     let mut order: Vec<usize> = (0..predicted.points.len()).collect();
     order.sort_by(|a, b| predicted.fitness[*b].total_cmp(&predicted.fitness[*a]));
-    let mut placed = None;
-    let mut fittest: Option<(f32, Selected)> = None;
-    for (rank, &k) in order.iter().take(settings.max_candidates).enumerate() {
+    order.truncate(settings.max_candidates);
+    let place = |rank: usize| -> Option<Selected> {
+        let k = order[rank];
         let (q, width) = predicted.grasps[k];
         let rotation = Rotation::from_xyzw(q[0], q[1], q[2], q[3]).normalize();
         let p = predicted.points[k];
         let width = width.clamp(g.min_opening, g.max_opening);
-        let Some(judged) = observed.best(Vector::new(p[0], p[1], p[2]), rotation, width) else {
-            continue;
-        };
-        if observed.avoided(&judged.pose) {
-            continue;
-        }
-        let s = Selected {
+        let judged = observed.best(Vector::new(p[0], p[1], p[2]), rotation, width)?;
+        Some(Selected {
             rank,
             point: k,
             rotation,
             judged,
-        };
-        if !settings.judge {
-            return Some(s);
-        }
-        if judged.pass && observed::fitness(&judged) > 0.0 {
-            let planned = planner::Planned {
-                point: Vector::new(p[0], p[1], p[2]),
-                rotation,
-                judged,
-            };
-            let r = planner::ranking(observed, &observed.target, &planned);
-            if fittest.as_ref().is_none_or(|(best, _)| r > *best) {
-                fittest = Some((r, s));
-            }
-        }
-        placed.get_or_insert(s);
+        })
+    };
+    if !settings.judge {
+        return (0..order.len()).find_map(place);
     }
-    fittest.map(|(_, s)| s).or(placed)
+    // Every candidate placed, judged and ranked on all cores; the best ranked wins, ties to
+    // the better smoothed quality, so the choice does not depend on the threads.
+    let ranked: Vec<(Selected, Option<f32>)> = (0..order.len())
+        .into_par_iter()
+        .filter_map(|rank| {
+            let s = place(rank)?;
+            let ranking = (s.judged.pass && observed::fitness(&s.judged) > 0.0).then(|| {
+                let p = predicted.points[s.point];
+                let planned = planner::Planned {
+                    point: Vector::new(p[0], p[1], p[2]),
+                    rotation: s.rotation,
+                    judged: s.judged,
+                };
+                planner::ranking(observed, &observed.target, &planned)
+            });
+            Some((s, ranking))
+        })
+        .collect();
+    let mut fittest: Option<(f32, Selected)> = None;
+    for (s, r) in &ranked {
+        if let Some(r) = *r
+            && fittest.as_ref().is_none_or(|(best, _)| r > *best)
+        {
+            fittest = Some((r, *s));
+        }
+    }
+    fittest
+        .map(|(_, s)| s)
+        .or_else(|| ranked.first().map(|(s, _)| *s))
 }
 
 /// The observed scene of a replay: the target's points, the scene points on a 4 mm grid, and
@@ -517,29 +528,6 @@ mod tests {
         };
         let s = select(&predicted, &o, &Settings::default()).unwrap();
         assert_eq!((s.rank, s.point), (1, 1), "the grasp across the middle");
-    }
-
-    #[test]
-    fn a_grasp_that_failed_on_the_scene_is_not_chosen_again() {
-        use observed::tests::{down, seen_box, table};
-        let pts = seen_box(Vector::new(0.025, 0.045, 0.04), 0.0);
-        let o = observed::Observed::new(Gripper::default(), pts.clone(), pts, table());
-        let square = down(std::f32::consts::FRAC_PI_2);
-        let q = [square.x, square.y, square.z, square.w];
-        // Two square grasps across the box, 3 cm apart along it.
-        let predicted = Predicted {
-            winner: 0,
-            votes: vec![8],
-            points: vec![[0.5, 0.0, 0.08], [0.5, 0.03, 0.08]],
-            fitness: vec![0.9, 0.8],
-            grasps: vec![(q, 0.075), (q, 0.075)],
-        };
-        let first = select(&predicted, &o, &Settings::default()).unwrap();
-        assert_eq!(first.point, 0);
-        // It failed: the scene now knows its pose, and the other grasp is taken.
-        let o = o.with_avoided(vec![first.judged.pose]);
-        let again = select(&predicted, &o, &Settings::default()).unwrap();
-        assert_eq!(again.point, 1, "{again:?}");
     }
 
     #[test]

@@ -17,9 +17,6 @@
 //! deepest to [`DEPTH_SEARCH`] above it (a bowl's rim holds only where the pads stay on its
 //! straight top, not deep where its wall curves in).
 //!
-//! A scene may also know grasps that already failed on it as it stands ([`Observed::avoid`]):
-//! a planner does not try them again ([`Observed::avoided`]).
-//!
 //! Everything here sees only the observed cloud: planners and the model's grasp selection use it;
 //! only the simulator's execution test sees the true meshes.
 
@@ -33,11 +30,6 @@ pub const APPROACH_BACK: f32 = 0.1;
 pub const DEPTH_STEP: f32 = 0.0025;
 /// Least height of any gripper corner above the table (metres).
 pub const TABLE_CLEARANCE: f32 = 0.002;
-/// A grasp whose gripper origin is this close to a failed one's ([`Observed::avoided`], metres)
-/// and turned by less than [`AVOID_ANGLE`] from it is the same grasp.
-pub const AVOID_DISTANCE: f32 = 0.02;
-/// Radians; the gripper is symmetric under a half turn about its approach.
-pub const AVOID_ANGLE: f32 = 0.35;
 /// Points this close to a finger's stopping point form the surface it meets (metres).
 pub const BAND: f32 = 0.004;
 /// Friction coefficient of the pads (the execution test's).
@@ -147,9 +139,6 @@ pub struct Observed {
     /// The depth image, if known: fingers in space hidden behind a seen surface are counted
     /// ([`Judged::hidden`]).
     pub view: Option<DepthView>,
-    /// Gripper poses of grasps that failed on this scene as it stands (a pile round's failures
-    /// since its last success): not to be tried again.
-    pub avoid: Vec<Pose>,
 }
 
 /// What a finger is predicted to meet.
@@ -220,28 +209,7 @@ impl Observed {
             obstacles,
             table,
             view: None,
-            avoid: Vec::new(),
         }
-    }
-
-    /// The same scene, with grasps (gripper poses) that already failed on it.
-    pub fn with_avoided(mut self, poses: Vec<Pose>) -> Self {
-        self.avoid = poses;
-        self
-    }
-
-    /// Whether a gripper pose is one of the failed grasps again: its origin within
-    /// [`AVOID_DISTANCE`] of one's and turned less than [`AVOID_ANGLE`] from it (or from it
-    /// turned a half turn about the approach).
-    pub fn avoided(&self, pose: &Pose) -> bool {
-        let flip = Rotation::from_rotation_z(std::f32::consts::PI);
-        self.avoid.iter().any(|f| {
-            (f.translation - pose.translation).length() < AVOID_DISTANCE
-                && f.rotation
-                    .angle_between(pose.rotation)
-                    .min((f.rotation * flip).angle_between(pose.rotation))
-                    < AVOID_ANGLE
-        })
     }
 
     /// The same scene, seen in `view`.
@@ -648,21 +616,6 @@ pub(super) mod tests {
             normal: [0.0, 0.0, 1.0],
             d: 0.0,
         })
-    }
-
-    #[test]
-    fn a_failed_grasp_is_avoided_near_it_and_turned_a_half_turn_but_not_elsewhere() {
-        let o = Observed::new(Gripper::default(), vec![], vec![], table());
-        let pose = |x: f32, yaw: f32| Pose::from_parts(Vector::new(x, 0.0, 0.1), down(yaw));
-        let o = o.with_avoided(vec![pose(0.5, 0.3)]);
-        assert!(o.avoided(&pose(0.5, 0.3)));
-        assert!(o.avoided(&pose(0.51, 0.3 + 0.2)));
-        assert!(o.avoided(&pose(0.5, 0.3 + std::f32::consts::PI)));
-        assert!(!o.avoided(&pose(0.53, 0.3)), "3 cm away");
-        assert!(!o.avoided(&pose(0.5, 0.3 + 0.5)), "turned 0.5 rad");
-        assert!(
-            !Observed::new(Gripper::default(), vec![], vec![], table()).avoided(&pose(0.5, 0.3))
-        );
     }
 
     #[test]

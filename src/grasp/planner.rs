@@ -3,8 +3,7 @@
 //! depth ([`super::observed`]); the fittest are placed at their fittest depth
 //! ([`Observed::best`]) and the fittest few also annealed ([`super::annealing`]); of these
 //! states, the one whose small perturbations are most often still predicted to hold wins
-//! ([`ranking`]: the [`robustness`] plus half the fitness); a grasp that already failed on the
-//! scene ([`Observed::avoided`]) is never chosen again. It is the simulator's annealing planner and the
+//! ([`ranking`]: the [`robustness`] plus half the fitness). It is the simulator's annealing planner and the
 //! reference the models are compared with.
 
 use parry3d::math::{Rotation, Vector};
@@ -92,7 +91,6 @@ impl Planner {
         }
         states
             .into_iter()
-            .filter(|p| !observed.avoided(&p.judged.pose))
             .map(|p| (ranking(observed, target, &p), p))
             .max_by(|a, b| a.0.total_cmp(&b.0))
             .map(|(_, p)| p)

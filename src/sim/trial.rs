@@ -12,9 +12,7 @@
 //! through the replay's perception ([`super::perceive`], the spec's segmentation), the planner
 //! plans on each of the [`CANDIDATES`] largest segments with the whole observed scene for
 //! collisions, and the grasp of highest quality (the judge's score) is executed; the grasped
-//! object is the one under the grasp's surface point (the execution test lifts that object). A
-//! failed grasp leaves the pile as it was, so the planners are told the round's failed grasps
-//! since its last success ([`Observation::avoid`]) and do not repeat them.
+//! object is the one under the grasp's surface point (the execution test lifts that object).
 //!
 //! Piles are cleared in rounds, as VGN's clutter-removal trials: [`PILE_SIZE`] objects dropped,
 //! picked objects removed, and the round ends when the pile is cleared, the planner finds no
@@ -75,10 +73,6 @@ pub struct Observation<'a> {
     pub scene: &'a [Vector],
     /// The depth image they came from, if the planner may use it.
     pub view: Option<&'a crate::grasp::observed::DepthView>,
-    /// Grasps that already failed on the scene as it stands (in a pile round, those since its
-    /// last success; the scene does not move when a grasp fails): the planners do not repeat
-    /// them.
-    pub avoid: &'a [Grasp],
 }
 
 /// Chooses a grasp for a target from what the camera saw; only [`execute`] sees the true scene.
@@ -99,8 +93,7 @@ pub fn table_plane() -> crate::perception::cloud::Plane {
 /// The observed scene of an observation: its points on a 4 mm voxel grid, and the table.
 pub fn observed(seen: &Observation) -> Observed {
     let arr = |v: &[Vector]| -> Vec<[f32; 3]> { v.iter().map(|p| [p.x, p.y, p.z]).collect() };
-    let o = crate::grasp::observed_scene(&arr(seen.target), &arr(seen.scene), Some(&table_plane()))
-        .with_avoided(seen.avoid.iter().map(Grasp::pose).collect());
+    let o = crate::grasp::observed_scene(&arr(seen.target), &arr(seen.scene), Some(&table_plane()));
     match seen.view {
         Some(v) => o.with_view(v.clone()),
         None => o,
@@ -434,7 +427,6 @@ fn plan_in_pile(
     spec: &TrialSpec,
     planner: &mut dyn Planner,
     view: &crate::grasp::observed::DepthView,
-    avoid: &[Grasp],
     rng: &mut ChaCha8Rng,
 ) -> Option<(Grasp, usize)> {
     let seen = super::perceive::perceive(frame, cam, rng.random())?;
@@ -449,7 +441,6 @@ fn plan_in_pile(
                 target: &target,
                 scene: &scene_points,
                 view: Some(view),
-                avoid,
             },
             rng,
         );
@@ -518,8 +509,6 @@ pub fn run<W: Write + Seek>(
     };
     let mut results: Vec<AttemptResult> = Vec::new();
     let mut failures_in_a_row = 0;
-    // The grasps that failed on the pile as it stands (it does not move when a grasp fails).
-    let mut failed: Vec<Grasp> = Vec::new();
     for n in 1..=spec.attempts {
         if pile && results.last().is_some_and(|r| r.round_end.is_some()) {
             if spec.rounds.is_some_and(|k| round >= k) {
@@ -528,7 +517,6 @@ pub fn run<W: Write + Seek>(
             round += 1;
             scene = new_scene(spec, &mut round_rng(spec.seed, round))?;
             failures_in_a_row = 0;
-            failed.clear();
         }
         let t0 = T0 + (n as u64 - 1) * ATTEMPT_NS;
         let objects: Vec<ObjectTruth> = scene
@@ -591,7 +579,7 @@ pub fn run<W: Write + Seek>(
                 .unwrap_or(0)
         };
         let (planned, target) = if pile {
-            match plan_in_pile(&frame, &cam, spec, planner, &view, &failed, &mut rng) {
+            match plan_in_pile(&frame, &cam, spec, planner, &view, &mut rng) {
                 Some((g, object)) => (Some(g), object),
                 None => (None, most_seen()),
             }
@@ -604,7 +592,6 @@ pub fn run<W: Write + Seek>(
                     target: &points,
                     scene: &seen,
                     view: Some(&view),
-                    avoid: &[],
                 },
                 &mut rng,
             );
@@ -711,9 +698,6 @@ pub fn run<W: Write + Seek>(
             Scenario::Pile => {
                 if outcome == Outcome::Success {
                     scene.objects.remove(target);
-                    failed.clear();
-                } else {
-                    failed.extend(planned);
                 }
                 round_end = if scene.objects.is_empty() {
                     Some("cleared")
