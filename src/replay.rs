@@ -88,15 +88,16 @@ pub fn cache_path(log: &Path) -> PathBuf {
 /// executed grasp, the best-scoring of the largest segments; v4: the scene around the segment;
 /// v5: the fittest of the candidates predicted to hold, not the first, judged with the depth
 /// frame's hidden space; v6: ranked as the annealing planner ranks, segments compared by the
-/// judged score).
+/// judged score; v7: the best ranked also annealed, `refine` of them).
 fn settings_key(s: &Settings, seed: u64) -> String {
     format!(
-        "perm{}-tie{}-sigma{}-cand{}-judge{}{}-seed{seed}-v6",
+        "perm{}-tie{}-sigma{}-cand{}-judge{}-refine{}{}-seed{seed}-v7",
         s.permutations,
         s.max_tie_breaks,
         s.smoothing_sigma,
         s.max_candidates,
         s.judge,
+        s.refine,
         // Named only when not the default, so caches made before the choice existed still hold.
         match s.segmentation {
             grasp::Segmentation::Voxel => "",

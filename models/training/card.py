@@ -145,7 +145,8 @@ def main(argv):
       " (its effect was measured on an earlier model, trained on isolated views only, and not again for this one)."))
     w("- grasp selection: the network's grasp at every point (up to 1024) placed and judged on the observed scene;")
     w("  of those predicted to hold, the one the annealing planner would rank first (robust to small perturbations,")
-    w("  then fit), not the best point that does not collide (`docs/model.md`); both are measured below.\n")
+    w("  then fit; the 4 best also annealed on the observed scene), not the best point that does not collide")
+    w("  (`docs/model.md`); both are measured below.\n")
     if metas:
         w("## Inference form\n")
         w("`export.py` writes the DGCNN in an equivalent, cheaper form: the edge convolution")

@@ -3,7 +3,8 @@
 //! (quality) smoothed over each point's neighbourhood with a Gaussian, then every point's grasp
 //! placed and judged with the gripper model on the scene cloud ([`observed`]) and, of those
 //! predicted to pass the execution test, the one the annealing planner would rank first
-//! ([`planner::ranking`]) put back in metres in the base and camera frames ([`select`]).
+//! ([`planner::ranking`]; the best few also annealed on the scene) put back in metres in the base
+//! and camera frames ([`select`]).
 //!
 //! Submodules: [`observed`] (grasps on the observed scene: placement and the predicted
 //! execution test), [`candidates`] and [`annealing`] (grasp synthesis on a cloud) and
@@ -16,7 +17,7 @@ pub mod planner;
 
 use nalgebra::{Isometry3, Point3};
 use parry3d::math::{Rotation, Vector};
-use rand::Rng;
+use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
 
 use crate::{
@@ -41,9 +42,15 @@ pub struct Settings {
     /// ([`select`]); otherwise the first that can be placed (the paper's choice: the best point
     /// that does not collide).
     pub judge: bool,
+    /// How many of the best ranked grasps are also annealed on the observed scene
+    /// ([`annealing::anneal`], as the annealing planner refines its fittest; [`select`]).
+    pub refine: usize,
     /// How replay splits what stands on the table into objects.
     pub segmentation: Segmentation,
 }
+
+/// The stream [`select`] anneals from.
+const REFINE_SEED: u64 = 7;
 
 /// How replay finds the objects above the table ([`crate::perception`]); also the
 /// `--segmentation` of `replay`, `simulate` and `evaluate` (each variant's doc is its help).
@@ -90,6 +97,7 @@ impl Default for Settings {
             smoothing_sigma: 0.01,
             max_candidates: 1024,
             judge: true,
+            refine: 4,
             segmentation: Segmentation::default(),
         }
     }
@@ -276,7 +284,9 @@ pub struct Selected {
 /// friction cone, the centring, less the share of the fingers in space hidden from the camera
 /// where `observed` knows its depth view), the one the annealing planner would rank first
 /// ([`planner::ranking`]: how often its small perturbations still hold, plus half its fitness;
-/// with [`Settings::judge`]); else the first that could be placed.
+/// with [`Settings::judge`]); the [`Settings::refine`] best ranked are also annealed (rotation and
+/// opening, the surface point kept) and an annealed grasp that ranks higher is taken instead.
+/// Else the first that could be placed.
 pub fn select(
     predicted: &Predicted,
     observed: &observed::Observed,
@@ -328,6 +338,49 @@ pub fn select(
             && fittest.as_ref().is_none_or(|(best, _)| r > *best)
         {
             fittest = Some((r, *s));
+        }
+    }
+    // The best ranked also annealed on the observed scene, as the annealing planner refines its
+    // fittest; from a fixed stream, so the choice is a function of its inputs.
+    let mut pool: Vec<(f32, Selected)> = ranked
+        .iter()
+        .filter_map(|(s, r)| r.map(|r| (r, *s)))
+        .collect();
+    pool.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(REFINE_SEED);
+    for (_, s) in pool.iter().take(settings.refine) {
+        let p = predicted.points[s.point];
+        let point = Vector::new(p[0], p[1], p[2]);
+        let params = annealing::Params::default();
+        let annealed = annealing::anneal(
+            observed,
+            point,
+            s.rotation,
+            s.judged.width,
+            &params,
+            &mut rng,
+        );
+        let Some((rotation, judged)) = annealed else {
+            continue;
+        };
+        if !judged.pass || observed::fitness(&judged) <= 0.0 {
+            continue;
+        }
+        let planned = planner::Planned {
+            point,
+            rotation,
+            judged,
+        };
+        let r = planner::ranking(observed, &observed.target, &planned);
+        if fittest.as_ref().is_none_or(|(best, _)| r > *best) {
+            fittest = Some((
+                r,
+                Selected {
+                    rotation,
+                    judged,
+                    ..*s
+                },
+            ));
         }
     }
     fittest
@@ -480,7 +533,12 @@ mod tests {
         let (a, b) = (judged(turned), judged(square));
         assert!(a.pass && b.pass, "{a:?} {b:?}");
         assert!(observed::fitness(&b) > observed::fitness(&a), "{a:?} {b:?}");
-        let s = select(&predicted, &o, &Settings::default()).unwrap();
+        // The network's grasps as they are (annealing would improve the turned one too).
+        let as_is = Settings {
+            refine: 0,
+            ..Default::default()
+        };
+        let s = select(&predicted, &o, &as_is).unwrap();
         assert_eq!((s.rank, s.point), (1, 1), "the square grasp, rated second");
         // The paper's choice: the best point that can be placed.
         let paper = Settings {
@@ -526,8 +584,54 @@ mod tests {
             fitness: vec![0.9, 0.8],
             grasps: vec![(q(square), 0.075), (q(turned), 0.075)],
         };
-        let s = select(&predicted, &o, &Settings::default()).unwrap();
+        let s = select(
+            &predicted,
+            &o,
+            &Settings {
+                refine: 0,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         assert_eq!((s.rank, s.point), (1, 1), "the grasp across the middle");
+    }
+
+    #[test]
+    fn annealing_the_best_ranked_turns_a_skewed_grasp_square() {
+        use observed::tests::{down, seen_box, table};
+        // A box seen from above and from both long sides.
+        let half = Vector::new(0.025, 0.045, 0.04);
+        let mut pts = seen_box(half, 0.0);
+        pts.extend(seen_box(half, std::f32::consts::PI));
+        let o = observed::Observed::new(Gripper::default(), pts.clone(), pts, table());
+        // The network's only grasp is turned 0.3 rad off square across the box.
+        let turned = down(std::f32::consts::FRAC_PI_2 + 0.3);
+        let predicted = Predicted {
+            winner: 0,
+            votes: vec![8],
+            points: vec![[0.5, 0.0, 0.08]],
+            fitness: vec![0.9],
+            grasps: vec![([turned.x, turned.y, turned.z, turned.w], 0.075)],
+        };
+        let plain = Settings {
+            refine: 0,
+            ..Default::default()
+        };
+        let as_is = select(&predicted, &o, &plain).unwrap();
+        let refined = select(&predicted, &o, &Settings::default()).unwrap();
+        assert!(as_is.judged.pass, "{as_is:?}");
+        let f = |s: &Selected| observed::fitness(&s.judged);
+        assert!(
+            f(&refined) > f(&as_is) + 0.05,
+            "{} {}",
+            f(&refined),
+            f(&as_is)
+        );
+        // Turned towards square: its closing axis nearer the box's short side (world x).
+        let closing = |s: &Selected| (s.rotation * Vector::Y).x.abs();
+        assert!(closing(&refined) > closing(&as_is), "{refined:?}");
+        // The same inputs, the same choice.
+        assert_eq!(select(&predicted, &o, &Settings::default()), Some(refined));
     }
 
     #[test]
