@@ -62,7 +62,8 @@ fn convex_segmentation_takes_smaller_targets_in_a_pile() {
 
 /// Without an executed grasp (a log that does not say what the robot went for), replay tries
 /// the largest segments and keeps the one whose grasp is predicted to hold with the highest
-/// quality: never worse than the largest segment alone (the old choice), and better in some.
+/// judged score: never worse than the largest segment alone (the old choice), and better in
+/// some.
 #[test]
 fn without_an_executed_grasp_the_best_scoring_segment_is_taken() {
     let (_dir, log, model) = sample_pile();
@@ -71,7 +72,7 @@ fn without_an_executed_grasp_the_best_scoring_segment_is_taken() {
         ..Settings::default()
     };
     let rank = |g: &Option<graspcaps::grasp::ChosenGrasp>| {
-        g.as_ref().map(|g| (g.predicted_hold, g.quality))
+        g.as_ref().map(|g| (g.predicted_hold, g.judged_score))
     };
     let mut several = 0;
     let mut improved = 0;
