@@ -297,13 +297,16 @@ pub fn select(
     let mut order: Vec<usize> = (0..predicted.points.len()).collect();
     order.sort_by(|a, b| predicted.fitness[*b].total_cmp(&predicted.fitness[*a]));
     order.truncate(settings.max_candidates);
+    let at = |k: usize| {
+        let p = predicted.points[k];
+        Vector::new(p[0], p[1], p[2])
+    };
     let place = |rank: usize| -> Option<Selected> {
         let k = order[rank];
         let (q, width) = predicted.grasps[k];
         let rotation = Rotation::from_xyzw(q[0], q[1], q[2], q[3]).normalize();
-        let p = predicted.points[k];
         let width = width.clamp(g.min_opening, g.max_opening);
-        let judged = observed.best(Vector::new(p[0], p[1], p[2]), rotation, width)?;
+        let judged = observed.best(at(k), rotation, width)?;
         Some(Selected {
             rank,
             point: k,
@@ -314,47 +317,38 @@ pub fn select(
     if !settings.judge {
         return (0..order.len()).find_map(place);
     }
-    // Every candidate placed, judged and ranked on all cores; the best ranked wins, ties to
-    // the better smoothed quality, so the choice does not depend on the threads.
-    let ranked: Vec<(Selected, Option<f32>)> = (0..order.len())
-        .into_par_iter()
-        .filter_map(|rank| {
-            let s = place(rank)?;
-            let ranking = (s.judged.pass && observed::fitness(&s.judged) > 0.0).then(|| {
-                let p = predicted.points[s.point];
-                let planned = planner::Planned {
-                    point: Vector::new(p[0], p[1], p[2]),
-                    rotation: s.rotation,
-                    judged: s.judged,
-                };
-                planner::ranking(observed, &observed.target, &planned)
-            });
-            Some((s, ranking))
+    // A grasp's rank when it is predicted to hold with a positive fitness.
+    let ranking = |s: &Selected| {
+        (s.judged.pass && observed::fitness(&s.judged) > 0.0).then(|| {
+            let planned = planner::Planned {
+                point: at(s.point),
+                rotation: s.rotation,
+                judged: s.judged,
+            };
+            planner::ranking(observed, &observed.target, &planned)
         })
+    };
+    // Every candidate placed, judged and ranked on all cores, in order of smoothed quality.
+    let placed: Vec<(Selected, Option<f32>)> = (0..order.len())
+        .into_par_iter()
+        .filter_map(|rank| place(rank).map(|s| (s, ranking(&s))))
         .collect();
-    let mut fittest: Option<(f32, Selected)> = None;
-    for (s, r) in &ranked {
-        if let Some(r) = *r
-            && fittest.as_ref().is_none_or(|(best, _)| r > *best)
-        {
-            fittest = Some((r, *s));
-        }
-    }
-    // The best ranked also annealed on the observed scene, as the annealing planner refines its
-    // fittest; from a fixed stream, so the choice is a function of its inputs.
-    let mut pool: Vec<(f32, Selected)> = ranked
+    // The ranked, best first (a stable sort: ties to the better smoothed quality, so the choice
+    // does not depend on the threads).
+    let mut pool: Vec<(f32, Selected)> = placed
         .iter()
         .filter_map(|(s, r)| r.map(|r| (r, *s)))
         .collect();
     pool.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let mut fittest = pool.first().copied();
+    // The best ranked also annealed on the observed scene, as the annealing planner refines its
+    // fittest; from a fixed stream, so the choice is a function of its inputs.
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(REFINE_SEED);
+    let params = annealing::Params::default();
     for (_, s) in pool.iter().take(settings.refine) {
-        let p = predicted.points[s.point];
-        let point = Vector::new(p[0], p[1], p[2]);
-        let params = annealing::Params::default();
         let annealed = annealing::anneal(
             observed,
-            point,
+            at(s.point),
             s.rotation,
             s.judged.width,
             &params,
@@ -363,29 +357,20 @@ pub fn select(
         let Some((rotation, judged)) = annealed else {
             continue;
         };
-        if !judged.pass || observed::fitness(&judged) <= 0.0 {
-            continue;
-        }
-        let planned = planner::Planned {
-            point,
+        let refined = Selected {
             rotation,
             judged,
+            ..*s
         };
-        let r = planner::ranking(observed, &observed.target, &planned);
-        if fittest.as_ref().is_none_or(|(best, _)| r > *best) {
-            fittest = Some((
-                r,
-                Selected {
-                    rotation,
-                    judged,
-                    ..*s
-                },
-            ));
+        if let Some(r) = ranking(&refined)
+            && fittest.as_ref().is_none_or(|(best, _)| r > *best)
+        {
+            fittest = Some((r, refined));
         }
     }
     fittest
         .map(|(_, s)| s)
-        .or_else(|| ranked.first().map(|(s, _)| *s))
+        .or_else(|| placed.first().map(|(s, _)| *s))
 }
 
 /// The observed scene of a replay: the target's points, the scene points on a 4 mm grid, and
@@ -548,14 +533,19 @@ mod tests {
         assert_eq!(select(&predicted, &o, &paper).unwrap().point, 0);
     }
 
-    #[test]
-    fn the_judge_prefers_a_grasp_whose_perturbations_still_hold_to_a_slightly_fitter_one() {
-        use observed::tests::{down, seen_box, table};
-        // A box seen from above and from both long sides.
+    /// A box seen from above and from both long sides.
+    fn box_seen_from_both_sides() -> observed::Observed {
+        use observed::tests::{seen_box, table};
         let half = Vector::new(0.025, 0.045, 0.04);
         let mut pts = seen_box(half, 0.0);
         pts.extend(seen_box(half, std::f32::consts::PI));
-        let o = observed::Observed::new(Gripper::default(), pts.clone(), pts, table());
+        observed::Observed::new(Gripper::default(), pts.clone(), pts, table())
+    }
+
+    #[test]
+    fn the_judge_prefers_a_grasp_whose_perturbations_still_hold_to_a_slightly_fitter_one() {
+        use observed::tests::down;
+        let o = box_seen_from_both_sides();
         // The network rates a square grasp at the box's very end best, a slightly turned one
         // across its middle second.
         let (end, middle) = ([0.5, 0.045, 0.08], [0.5, 0.0, 0.08]);
@@ -598,12 +588,8 @@ mod tests {
 
     #[test]
     fn annealing_the_best_ranked_turns_a_skewed_grasp_square() {
-        use observed::tests::{down, seen_box, table};
-        // A box seen from above and from both long sides.
-        let half = Vector::new(0.025, 0.045, 0.04);
-        let mut pts = seen_box(half, 0.0);
-        pts.extend(seen_box(half, std::f32::consts::PI));
-        let o = observed::Observed::new(Gripper::default(), pts.clone(), pts, table());
+        use observed::tests::down;
+        let o = box_seen_from_both_sides();
         // The network's only grasp is turned 0.3 rad off square across the box.
         let turned = down(std::f32::consts::FRAC_PI_2 + 0.3);
         let predicted = Predicted {
