@@ -646,7 +646,8 @@ pub fn clutter(
         seed,
         rounds,
         objects: held_out.len(),
-        segmentation: format!("{:?}", settings.segmentation).to_lowercase(),
+        segmentation: format!("{:?}", settings.segmentation.for_scenario(Some("pile")))
+            .to_lowercase(),
         planners,
     })
 }

@@ -95,7 +95,8 @@ enum Command {
         /// Recompute even when a matching replay cache (and attempt index) exists.
         #[arg(long)]
         no_cache: bool,
-        /// How the objects above the table are split: `voxel` (voxel connectivity; touching
+        /// How the objects above the table are split: `auto` (by each attempt's scenario:
+        /// `convex` for a pile, `voxel` otherwise), `voxel` (voxel connectivity; touching
         /// objects merge) or `convex` (locally convex patches: touching objects come apart,
         /// curved ones may split); docs/perception.md has the measured figures.
         #[arg(long, value_enum, default_value_t = graspcaps::grasp::Segmentation::default())]

@@ -102,6 +102,7 @@ fn settings_key(s: &Settings, seed: u64) -> String {
         match s.segmentation {
             grasp::Segmentation::Voxel => "",
             grasp::Segmentation::Convex => "-segconvex",
+            grasp::Segmentation::Auto => "-segauto",
         }
     )
 }
@@ -199,7 +200,7 @@ pub fn target(
     })
 }
 
-/// Replays one attempt.
+/// Replays one attempt (`settings.segmentation` resolved for the attempt's scenario).
 pub fn attempt(
     log: &TrialLog,
     a: &Attempt,
@@ -208,6 +209,10 @@ pub fn attempt(
     seed: u64,
 ) -> AttemptReplay {
     let start = Instant::now();
+    let settings = &Settings {
+        segmentation: settings.segmentation.for_scenario(a.scenario.as_deref()),
+        ..*settings
+    };
     let mut out = AttemptReplay {
         attempt: a.attempt,
         ..Default::default()

@@ -12,16 +12,58 @@ use graspcaps::{
     replay,
 };
 
-/// A copy of the sample pile in a temporary folder (replay caches are written beside it), opened,
-/// and the shipped model.
-fn sample_pile() -> (tempfile::TempDir, TrialLog, Model) {
+/// A copy of a sample log (`trials/NAME.mcap`) in a temporary folder (replay caches are written
+/// beside it), opened, and the shipped model.
+fn sample(name: &str) -> (tempfile::TempDir, TrialLog, Model) {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("pile.mcap");
-    std::fs::copy(root.join("trials/pile.mcap"), &path).unwrap();
+    let path = dir.path().join(format!("{name}.mcap"));
+    std::fs::copy(root.join(format!("trials/{name}.mcap")), &path).unwrap();
     let log = TrialLog::open(&path, &ReadOptions::default()).unwrap();
     let model = Model::load(&root.join("models/graspcaps.onnx")).unwrap();
     (dir, log, model)
+}
+
+fn sample_pile() -> (tempfile::TempDir, TrialLog, Model) {
+    sample("pile")
+}
+
+/// The default, `auto`, cuts a pile attempt as `convex` does and an isolated one as `voxel`
+/// does (the scenario from each attempt's `attempt_start`), and is cached apart from both.
+#[test]
+fn auto_segmentation_follows_each_attempts_scenario() {
+    let with = |segmentation| Settings {
+        permutations: 2,
+        segmentation,
+        ..Settings::default()
+    };
+    assert_eq!(Settings::default().segmentation, Segmentation::Auto);
+    for (name, same_as, other) in [
+        ("pile", Segmentation::Convex, Segmentation::Voxel),
+        ("isolated", Segmentation::Voxel, Segmentation::Convex),
+    ] {
+        let (_dir, log, model) = sample(name);
+        let mut differs = 0;
+        for a in &log.attempts {
+            assert_eq!(a.scenario.as_deref(), Some(name), "attempt {}", a.attempt);
+            let auto = replay::attempt(&log, a, &model, &with(Segmentation::Auto), 1);
+            let same = replay::attempt(&log, a, &model, &with(same_as), 1);
+            let o = replay::attempt(&log, a, &model, &with(other), 1);
+            assert_eq!(
+                (&auto.points, &auto.predicted_class, auto.segments),
+                (&same.points, &same.predicted_class, same.segments),
+                "{name} attempt {}",
+                a.attempt
+            );
+            differs += (auto.points != o.points) as usize;
+        }
+        // The two segmentations cut the same frame apart differently somewhere in each log.
+        assert!(differs > 0, "{name}: auto is {other:?} as well");
+        let auto = with(Segmentation::Auto);
+        replay::replay(&log, &model, &auto, 1, true, &mut |_, _| {});
+        assert!(replay::cached(&log, &model, &auto, 1).is_some());
+        assert!(replay::cached(&log, &model, &with(same_as), 1).is_none());
+    }
 }
 
 #[test]
@@ -67,8 +109,10 @@ fn convex_segmentation_takes_smaller_targets_in_a_pile() {
 #[test]
 fn without_an_executed_grasp_the_best_scoring_segment_is_taken() {
     let (_dir, log, model) = sample_pile();
+    // As replay cuts a pile by default (`auto` on a pile attempt).
     let settings = Settings {
         permutations: 2,
+        segmentation: Segmentation::Convex,
         ..Settings::default()
     };
     let rank = |g: &Option<graspcaps::grasp::ChosenGrasp>| {

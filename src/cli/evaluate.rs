@@ -32,7 +32,7 @@ pub struct EvaluateArgs {
     #[arg(long)]
     pub piles: Option<u32>,
     /// Pile mode: how perception splits each frame into the segments the planners choose
-    /// from (as `replay --segmentation`).
+    /// from (as `replay --segmentation`; `auto` is `convex` here).
     #[arg(long, value_enum, default_value_t = Segmentation::default())]
     pub segmentation: Segmentation,
 }

@@ -56,13 +56,15 @@ const REFINE_SEED: u64 = 7;
 /// `--segmentation` of `replay`, `simulate` and `evaluate` (each variant's doc is its help).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum Segmentation {
-    /// 1 cm voxels connected through their 26 neighbours (touching objects merge). The default:
-    /// locally convex patches split some isolated objects (mugs, bowls), which costs them more
-    /// than it gains in piles (docs/perception.md has the figures).
+    /// By the attempt's scenario: `convex` for a pile, `voxel` for an isolated object or when
+    /// the log does not say (docs/perception.md has the figures).
     #[default]
+    Auto,
+    /// 1 cm voxels connected through their 26 neighbours (touching objects merge; a single
+    /// object stays whole).
     Voxel,
     /// Locally convex patches (`perception::segment::convex`): touching objects come apart,
-    /// curved ones may split.
+    /// curved ones (mugs, bowls) may split.
     Convex,
 }
 
@@ -70,12 +72,29 @@ pub enum Segmentation {
 pub const MIN_OBJECT_POINTS: usize = 40;
 
 impl Segmentation {
+    /// The segmentation for an attempt of `scenario` (the log's `attempt_start`): [`Auto`]
+    /// becomes [`Convex`] for `pile` and [`Voxel`] otherwise; the others stay as they are.
+    ///
+    /// [`Auto`]: Segmentation::Auto
+    /// [`Convex`]: Segmentation::Convex
+    /// [`Voxel`]: Segmentation::Voxel
+    pub fn for_scenario(self, scenario: Option<&str>) -> Segmentation {
+        match (self, scenario) {
+            (Segmentation::Auto, Some("pile")) => Segmentation::Convex,
+            (Segmentation::Auto, _) => Segmentation::Voxel,
+            (s, _) => s,
+        }
+    }
+
     /// The objects among `points[above]` (the points standing on the table), seen from `eye`
     /// (the camera's position, same frame), largest first, each a list of point indices.
+    /// [`Segmentation::Auto`] splits as `Voxel` (the scenario unknown; see [`Self::for_scenario`]).
     pub fn split(self, points: &[[f32; 3]], above: &[usize], eye: [f32; 3]) -> Vec<Vec<usize>> {
         use crate::perception::{cloud, segment};
         match self {
-            Segmentation::Voxel => cloud::segment(points, above, 0.01, MIN_OBJECT_POINTS),
+            Segmentation::Auto | Segmentation::Voxel => {
+                cloud::segment(points, above, 0.01, MIN_OBJECT_POINTS)
+            }
             Segmentation::Convex => segment::convex(
                 points,
                 above,

@@ -430,7 +430,7 @@ fn plan_in_pile(
     rng: &mut ChaCha8Rng,
 ) -> Option<(Grasp, usize)> {
     let seen = super::perceive::perceive(frame, cam, rng.random())?;
-    let segments = seen.segments(spec.segmentation);
+    let segments = seen.segments(spec.segmentation.for_scenario(Some("pile")));
     let v = |i: &usize| seen.point(*i);
     let scene_points: Vec<Vector> = seen.above.iter().map(v).collect();
     let mut best: Option<(Grasp, &Vec<usize>)> = None;
