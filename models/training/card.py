@@ -55,8 +55,11 @@ def main(argv):
     ap.add_argument("--ablation", nargs=2, metavar=("METRICS", "EVALUATE"), help="a GraspCaps trained with --grasp-loss paper, and its evaluation")
     ap.add_argument("--simulate", nargs="*", default=[], help="`graspcaps simulate --json` outputs")
     ap.add_argument("--clutter", help="`graspcaps evaluate --piles N --json` of the shipped models")
+    ap.add_argument("--first", nargs="*", default=[], help="the metrics of the run a `train.py --classify-from` run "
+                    "continued (its grasping epochs count in the training time)")
     args = ap.parse_args(argv)
     runs = [json.load(open(p)) for p in args.metrics]
+    firsts = {r["arch"]: r for r in (json.load(open(p)) for p in args.first)}
     costs = [json.load(open(p)) for p in args.cost]
     metas = [(p.split("/")[-1], model_meta(p)) for p in args.models]
     stats = json.load(open(args.dataset[0])) if args.dataset else None
@@ -102,8 +105,10 @@ def main(argv):
         w("")
     w("## Preset and training\n")
     d1, d2, lr = train.SCHEDULE["cpu"]
-    e1 = sum(1 for h in r0["history"] if h["phase"] == "classify")
-    e2 = sum(1 for h in r0["history"] if h["phase"] == "grasp")
+    # The schedule every model started with: a continued run's is that of the run it continued.
+    base = firsts.get(r0["arch"], r0) if r0.get("classify_from") else r0
+    e1 = sum(1 for h in base["history"] if h["phase"] == "classify")
+    e2 = sum(1 for h in base["history"] if h["phase"] == "grasp")
     p = net.PRESETS["cpu"]
     w("Trained here on two CPU cores with the `cpu` preset; the `paper` preset (the paper's widths, k = 20,")
     w(f"300 + 200 epochs, lr 1e-5) is what `train.py` picks on a GPU. The `cpu` preset: k = {p['k']}, the k-NN graphs")
@@ -113,6 +118,17 @@ def main(argv):
       + (f" (`--epochs {e1} {e2}`; the preset's default is {d1} + {d2})" if (e1, e2) != (d1, d2) else "")
       + " with the feature and")
     w(f"capsule modules frozen; Adam, lr {lr}, batch 16, Gaussian point noise clipped to +-0.005.\n")
+    for r in runs:
+        if not r.get("classify_from"):
+            continue
+        more = [h for h in r["history"] if h["phase"] == "classify" and h.get("lr", lr) != lr]
+        grasp = [h for h in r["history"] if h["phase"] == "grasp"]
+        rates = sorted({h.get("lr", lr) for h in more})
+        w(f"{r['arch']}'s classification phase was then continued (`train.py --classify-from`): epochs "
+          f"{more[0]['epoch']}-{more[-1]['epoch']} at lr {', '.join(str(x) for x in rates)} with a fresh Adam, "
+          f"then {len(grasp)} grasping epochs starting from the first run's grasp heads; the figures below are "
+          "that network's."
+          + (" The other models were not continued, so they trained for fewer epochs.\n" if len(runs) > 1 else "\n"))
     w("Deviations from the paper, and why:\n")
     w("- widths, k, the strided k-NN and the epochs: what each preset costs, measured by `cost.py` on this")
     w("  machine (FLOPs counted by `torch.utils.flop_counter`, matrix products only; steps timed with the")
@@ -171,6 +187,8 @@ def main(argv):
     for r in runs:
         f = r["final"]
         secs = sum(h["seconds"] for h in r["history"])
+        if r.get("classify_from") and r["arch"] in firsts:
+            secs += sum(h["seconds"] for h in firsts[r["arch"]]["history"] if h["phase"] == "grasp")
         w(f"| {r['arch']} | {100 * f['accuracy']:.1f}% | {100 * f['grasp_accuracy']:.1f}% | {secs / 60:.0f} min |")
     w("")
     scen = [r for r in runs if r["final"].get("scenarios")]
@@ -285,15 +303,29 @@ def main(argv):
     w("cd models/training")
     w("../../.venv/bin/python dataset_stats.py ../../data.safetensors --json logs/dataset-stats.json")
     ep = f" --epochs {e1} {e2}" if (e1, e2) != (d1, d2) else ""
-    w(f"../../.venv/bin/python train.py --data ../../data.safetensors --arch graspcaps --out ckpt{ep}")
-    w(f"../../.venv/bin/python train.py --data ../../data.safetensors --arch baseline --out ckpt{ep}")
-    w("../../.venv/bin/python export.py --checkpoint ckpt/graspcaps.pt --data ../../data.safetensors --out ../graspcaps.onnx --fixture ../../tests/data/model/graspcaps-parity.safetensors")
-    w("../../.venv/bin/python export.py --checkpoint ckpt/baseline.pt --data ../../data.safetensors --out ../baseline.onnx --fixture ../../tests/data/model/baseline-parity.safetensors")
+    cont = {r["arch"]: r for r in runs if r.get("classify_from")}
+    for arch in ("graspcaps", "baseline"):
+        w(f"../../.venv/bin/python train.py --data ../../data.safetensors --arch {arch} --out ckpt{ep}")
+        if arch in cont:
+            r = cont[arch]
+            c1 = sum(1 for h in r["history"] if h["phase"] == "classify")
+            c2 = sum(1 for h in r["history"] if h["phase"] == "grasp")
+            rate = next(h["lr"] for h in r["history"] if h["phase"] == "classify" and h.get("lr", lr) != lr)
+            w(f"../../.venv/bin/python train.py --data ../../data.safetensors --arch {arch} --out ckpt-continued "
+              f"--classify-from ckpt/{arch}.pt --epochs {c1} {c2} --lr {rate}")
+    for arch in ("graspcaps", "baseline"):
+        d = "ckpt-continued" if arch in cont else "ckpt"
+        w(f"../../.venv/bin/python export.py --checkpoint {d}/{arch}.pt --data ../../data.safetensors --out ../{arch}.onnx --fixture ../../tests/data/model/{arch}-parity.safetensors")
     w("../../.venv/bin/python cost.py --preset paper --json logs/cost-paper.json")
     w("../../.venv/bin/python cost.py --preset cpu --json logs/cost-cpu.json")
     w("(cd ../.. && cargo run --release -- evaluate --views 256 --json) > logs/evaluate.json")
     w("(cd ../.. && cargo run --release -- evaluate --piles 40 --json) > logs/evaluate-piles.json")
-    w("cp ckpt/graspcaps-metrics.json ckpt/baseline-metrics.json logs/")
+    w("(cd ../.. && cargo run --release -- evaluate --piles 40 --segmentation voxel --json) > logs/evaluate-piles-voxel.json  # docs/perception.md")
+    for arch in ("graspcaps", "baseline"):
+        if arch in cont:
+            w(f"cp ckpt-continued/{arch}-metrics.json logs/ && cp ckpt/{arch}-metrics.json logs/{arch}-first-metrics.json")
+        else:
+            w(f"cp ckpt/{arch}-metrics.json logs/")
     w("for seed in 1 2 3 4; do for m in annealing graspcaps baseline; do")
     w("  if [ $m = annealing ]; then model=; else model=\"--model models/$m.onnx\"; fi")
     w("  (cd ../.. && cargo run --release -- simulate --scenario isolated --attempts 30 --seed $seed $model --out /tmp/s.mcap --json) > logs/simulate-$m-$seed.json")
@@ -312,7 +344,8 @@ def main(argv):
         w("(cd ../.. && cargo run --release -- evaluate --model models/training/paper-loss.onnx --views 256 --json) > logs/evaluate-paper-loss.json")
     w("../../.venv/bin/python card.py logs/graspcaps-metrics.json logs/baseline-metrics.json --cost logs/cost-paper.json logs/cost-cpu.json --models ../graspcaps.onnx ../baseline.onnx --dataset logs/dataset-stats.json logs/dataset.log --evaluate logs/evaluate.json"
       + (" --ablation logs/graspcaps-paper-loss-metrics.json logs/evaluate-paper-loss.json" if ablation else "")
-      + (" --clutter logs/evaluate-piles.json" if args.clutter else "") + " --simulate logs/simulate-*.json > ../README.md")
+      + (" --clutter logs/evaluate-piles.json" if args.clutter else "") + " --simulate logs/simulate-*.json"
+      + "".join(f" --first logs/{a}-first-metrics.json" for a in cont) + " > ../README.md")
     w("```")
     w("")
     w("`train.py` runs unchanged under `torchrun --nproc-per-node N` (DDP); `check_ddp.sh` compares two")

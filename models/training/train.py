@@ -200,6 +200,10 @@ def main():
     ap.add_argument("--grasp-from", metavar="CKPT", help="skip the classification phase: start the grasping phase from this "
                     "checkpoint's trunk and reconstruction head (the trunk is frozen while grasping, so it is the trunk the "
                     "classification phase left) with fresh grasp heads; for loss ablations")
+    ap.add_argument("--classify-from", metavar="CKPT", help="continue the classification phase from this checkpoint "
+                    "(its whole network and its classification epochs; a fresh optimiser at --lr) up to the CLASSIFY "
+                    "epochs of --epochs, then the grasping phase, its grasp heads as the start")
+    ap.add_argument("--lr", type=float, default=None, help="learning rate (default: the preset's)")
     args = ap.parse_args()
 
     rank, world = distributed()
@@ -212,6 +216,8 @@ def main():
     e1, e2, lr = SCHEDULE[preset]
     if args.epochs:
         e1, e2 = args.epochs
+    if args.lr:
+        lr = args.lr
     if args.threads:
         torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed + rank)
@@ -246,6 +252,14 @@ def main():
         state = {"epoch": e1, "history": [h for h in ck["state"]["history"] if h["phase"] == "classify"][:e1],
                  "grasp_from": args.grasp_from}
         say(f"grasping phase from {args.grasp_from}'s trunk, fresh grasp heads")
+    elif args.classify_from:
+        ck = torch.load(args.classify_from, map_location=device, weights_only=False)
+        model.load_state_dict(ck["model"])
+        history = [h for h in ck["state"]["history"] if h["phase"] == "classify"]
+        if len(history) >= e1:
+            raise SystemExit(f"{args.classify_from} has {len(history)} classification epochs; --epochs asks for {e1}")
+        state = {"epoch": len(history), "history": history, "classify_from": args.classify_from}
+        say(f"classification phase continued from {args.classify_from} at epoch {len(history)}, lr {lr}")
 
     def wrap():
         """The module the batches go through: DDP over the parameters that train now."""
@@ -299,7 +313,7 @@ def main():
             held_out = test if last else subset(test, torch.linspace(0, test["label"].shape[0] - 1, min(EVAL_EVERY_EPOCH, test["label"].shape[0])).long())
             metrics = evaluate(model, held_out, radius)
             state["history"].append({"epoch": epoch + 1, "phase": "grasp" if grasping else "classify", "loss": total / max(steps, 1),
-                                     "seconds": dt, "test_accuracy": metrics["accuracy"], "test_grasp_accuracy": metrics["grasp_accuracy"]})
+                                     "seconds": dt, "lr": lr, "test_accuracy": metrics["accuracy"], "test_grasp_accuracy": metrics["grasp_accuracy"]})
             state["preset"], state["arch"], state["train_samples"] = preset, args.arch, n
             state["processes"], state["grasp_loss"] = world, args.grasp_loss
             state["final"] = metrics
