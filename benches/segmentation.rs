@@ -3,9 +3,14 @@
 //! the replay's perception (cloud every 2nd pixel, table fit, points 4 mm above it), segmented by
 //! voxel connectivity (`cloud::segment`, what replay uses) and by local convexity
 //! (`segment::convex`), each scored against the ray caster's object ids: objects matched with
-//! IoU >= 0.5, over- and under-segmented, mean IoU; and the time per frame of each, as a ratio.
+//! IoU >= 0.5, over- and under-segmented, mean IoU, the objects matched per class; and the time
+//! per frame of each, as a ratio.
 
-use std::{hint::black_box, time::Instant};
+use std::{
+    collections::{BTreeMap, BTreeSet},
+    hint::black_box,
+    time::Instant,
+};
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use graspcaps::{
@@ -21,15 +26,22 @@ use graspcaps::{
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-fn frame(seed: u64) -> Option<Perceived> {
+/// A rendered pile as perception sees it, and the class of each of its objects.
+fn frame(seed: u64) -> Option<(Perceived, Vec<String>)> {
     let cat = builtin_catalog();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let objects = (0..5)
         .map(|_| cat[rng.random_range(0..cat.len())].clone())
         .collect();
     let pile = scene::pile(objects, &mut rng).ok()?;
+    let classes = pile
+        .objects
+        .iter()
+        .map(|o| o.model().class.clone())
+        .collect();
     let cam = Camera::rig();
-    perceive::perceive(&camera::render(&pile, &cam, Some(seed)), &cam, seed)
+    let seen = perceive::perceive(&camera::render(&pile, &cam, Some(seed)), &cam, seed)?;
+    Some((seen, classes))
 }
 
 fn euclidean(f: &Perceived) -> Vec<Vec<usize>> {
@@ -45,14 +57,36 @@ fn bench(c: &mut Criterion) {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(24);
-    let frames: Vec<Perceived> = (0..n).filter_map(|s| frame(1000 + s)).collect();
+    let (frames, classes): (Vec<Perceived>, Vec<Vec<String>>) =
+        (0..n).filter_map(|s| frame(1000 + s)).unzip();
     let run = |name: &str, seg: &dyn Fn(&Perceived) -> Vec<Vec<usize>>| {
         let mut total = Score::default();
         let t = Instant::now();
-        for f in &frames {
-            total.add(&segment::score(&seg(f), &f.truth, &f.above, 40));
-        }
+        let cut: Vec<Vec<Vec<usize>>> = frames.iter().map(seg).collect();
         let ms = t.elapsed().as_secs_f64() * 1e3 / frames.len() as f64;
+        // Per class: the truth kept for that class's objects only (a segment's IoU with an
+        // object does not depend on which other objects it holds).
+        let mut per_class: BTreeMap<&str, Score> = BTreeMap::new();
+        for ((f, segs), names) in frames.iter().zip(&cut).zip(&classes) {
+            total.add(&segment::score(segs, &f.truth, &f.above, 40));
+            for class in names.iter().collect::<BTreeSet<_>>() {
+                let truth: Vec<i32> = f
+                    .truth
+                    .iter()
+                    .map(|&id| {
+                        if id >= 0 && names[id as usize] == *class {
+                            id
+                        } else {
+                            -1
+                        }
+                    })
+                    .collect();
+                per_class
+                    .entry(class)
+                    .or_default()
+                    .add(&segment::score(segs, &truth, &f.above, 40));
+            }
+        }
         eprintln!(
             "{name}: {} of {} objects matched (IoU >= 0.5, {:.1}%), {} over-segmented, {} under-segmented, mean IoU {:.3}; {ms:.1} ms per frame",
             total.matched,
@@ -62,6 +96,11 @@ fn bench(c: &mut Criterion) {
             total.under_segmented,
             total.mean_iou()
         );
+        let classes: Vec<String> = per_class
+            .iter()
+            .map(|(c, s)| format!("{c} {}/{}", s.matched, s.objects))
+            .collect();
+        eprintln!("  matched per class: {}", classes.join(", "));
         ms
     };
     eprintln!("{} simulated piles of 5 objects", frames.len());
