@@ -646,8 +646,7 @@ pub fn clutter(
         seed,
         rounds,
         objects: held_out.len(),
-        segmentation: format!("{:?}", settings.segmentation.for_scenario(Some("pile")))
-            .to_lowercase(),
+        segmentation: format!("{:?}", trial_spec.cut_with()).to_lowercase(),
         planners,
     })
 }

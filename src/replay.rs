@@ -98,7 +98,7 @@ fn settings_key(s: &Settings, seed: u64) -> String {
         s.max_candidates,
         s.judge,
         s.refine,
-        // Named only when not the default, so caches made before the choice existed still hold.
+        // Voxel unnamed, as before the choice existed, so caches made then still hold.
         match s.segmentation {
             grasp::Segmentation::Voxel => "",
             grasp::Segmentation::Convex => "-segconvex",

@@ -24,10 +24,6 @@ fn sample(name: &str) -> (tempfile::TempDir, TrialLog, Model) {
     (dir, log, model)
 }
 
-fn sample_pile() -> (tempfile::TempDir, TrialLog, Model) {
-    sample("pile")
-}
-
 /// The default, `auto`, cuts a pile attempt as `convex` does and an isolated one as `voxel`
 /// does (the scenario from each attempt's `attempt_start`), and is cached apart from both.
 #[test]
@@ -68,7 +64,7 @@ fn auto_segmentation_follows_each_attempts_scenario() {
 
 #[test]
 fn convex_segmentation_takes_smaller_targets_in_a_pile() {
-    let (_dir, log, model) = sample_pile();
+    let (_dir, log, model) = sample("pile");
     let with = |segmentation| Settings {
         permutations: 2,
         segmentation,
@@ -108,7 +104,7 @@ fn convex_segmentation_takes_smaller_targets_in_a_pile() {
 /// some.
 #[test]
 fn without_an_executed_grasp_the_best_scoring_segment_is_taken() {
-    let (_dir, log, model) = sample_pile();
+    let (_dir, log, model) = sample("pile");
     // As replay cuts a pile by default (`auto` on a pile attempt).
     let settings = Settings {
         permutations: 2,

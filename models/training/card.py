@@ -45,6 +45,16 @@ def model_meta(path):
     return {p.key: p.value for p in m.metadata_props}
 
 
+def epochs(run, phase):
+    """How many of a run's recorded epochs were of `phase` (classify or grasp)."""
+    return sum(1 for h in run["history"] if h["phase"] == phase)
+
+
+def continued(run, lr):
+    """The classification epochs a `train.py --classify-from` run added: those at another rate than `lr`."""
+    return [h for h in run["history"] if h["phase"] == "classify" and h.get("lr", lr) != lr]
+
+
 def main(argv):
     ap = argparse.ArgumentParser()
     ap.add_argument("metrics", nargs="+")
@@ -107,8 +117,7 @@ def main(argv):
     d1, d2, lr = train.SCHEDULE["cpu"]
     # The schedule every model started with: a continued run's is that of the run it continued.
     base = firsts.get(r0["arch"], r0) if r0.get("classify_from") else r0
-    e1 = sum(1 for h in base["history"] if h["phase"] == "classify")
-    e2 = sum(1 for h in base["history"] if h["phase"] == "grasp")
+    e1, e2 = epochs(base, "classify"), epochs(base, "grasp")
     p = net.PRESETS["cpu"]
     w("Trained here on two CPU cores with the `cpu` preset; the `paper` preset (the paper's widths, k = 20,")
     w(f"300 + 200 epochs, lr 1e-5) is what `train.py` picks on a GPU. The `cpu` preset: k = {p['k']}, the k-NN graphs")
@@ -121,12 +130,11 @@ def main(argv):
     for r in runs:
         if not r.get("classify_from"):
             continue
-        more = [h for h in r["history"] if h["phase"] == "classify" and h.get("lr", lr) != lr]
-        grasp = [h for h in r["history"] if h["phase"] == "grasp"]
-        rates = sorted({h.get("lr", lr) for h in more})
+        more = continued(r, lr)
+        rates = sorted({h["lr"] for h in more})
         w(f"{r['arch']}'s classification phase was then continued (`train.py --classify-from`): epochs "
           f"{more[0]['epoch']}-{more[-1]['epoch']} at lr {', '.join(str(x) for x in rates)} with a fresh Adam, "
-          f"then {len(grasp)} grasping epochs starting from the first run's grasp heads; the figures below are "
+          f"then {epochs(r, 'grasp')} grasping epochs starting from the first run's grasp heads; the figures below are "
           "that network's."
           + (" The other models were not continued, so they trained for fewer epochs.\n" if len(runs) > 1 else "\n"))
     w("Deviations from the paper, and why:\n")
@@ -308,11 +316,9 @@ def main(argv):
         w(f"../../.venv/bin/python train.py --data ../../data.safetensors --arch {arch} --out ckpt{ep}")
         if arch in cont:
             r = cont[arch]
-            c1 = sum(1 for h in r["history"] if h["phase"] == "classify")
-            c2 = sum(1 for h in r["history"] if h["phase"] == "grasp")
-            rate = next(h["lr"] for h in r["history"] if h["phase"] == "classify" and h.get("lr", lr) != lr)
             w(f"../../.venv/bin/python train.py --data ../../data.safetensors --arch {arch} --out ckpt-continued "
-              f"--classify-from ckpt/{arch}.pt --epochs {c1} {c2} --lr {rate}")
+              f"--classify-from ckpt/{arch}.pt --epochs {epochs(r, 'classify')} {epochs(r, 'grasp')} "
+              f"--lr {continued(r, lr)[0]['lr']}")
     for arch in ("graspcaps", "baseline"):
         d = "ckpt-continued" if arch in cont else "ckpt"
         w(f"../../.venv/bin/python export.py --checkpoint {d}/{arch}.pt --data ../../data.safetensors --out ../{arch}.onnx --fixture ../../tests/data/model/{arch}-parity.safetensors")

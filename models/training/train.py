@@ -216,7 +216,7 @@ def main():
     e1, e2, lr = SCHEDULE[preset]
     if args.epochs:
         e1, e2 = args.epochs
-    if args.lr:
+    if args.lr is not None:
         lr = args.lr
     if args.threads:
         torch.set_num_threads(args.threads)

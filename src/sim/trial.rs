@@ -286,6 +286,14 @@ pub struct TrialSpec {
     pub segmentation: crate::grasp::Segmentation,
 }
 
+impl TrialSpec {
+    /// [`TrialSpec::segmentation`] resolved for the scenario the attempts record, as replay
+    /// resolves it ([`crate::grasp::Segmentation::for_scenario`]).
+    pub fn cut_with(&self) -> crate::grasp::Segmentation {
+        self.segmentation.for_scenario(Some(self.scenario.name()))
+    }
+}
+
 /// One recorded attempt, for the summary the command prints.
 #[derive(Debug, Clone)]
 pub struct AttemptResult {
@@ -430,7 +438,7 @@ fn plan_in_pile(
     rng: &mut ChaCha8Rng,
 ) -> Option<(Grasp, usize)> {
     let seen = super::perceive::perceive(frame, cam, rng.random())?;
-    let segments = seen.segments(spec.segmentation.for_scenario(Some("pile")));
+    let segments = seen.segments(spec.cut_with());
     let v = |i: &usize| seen.point(*i);
     let scene_points: Vec<Vector> = seen.above.iter().map(v).collect();
     let mut best: Option<(Grasp, &Vec<usize>)> = None;
