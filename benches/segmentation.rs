@@ -3,8 +3,9 @@
 //! the replay's perception (cloud every 2nd pixel, table fit, points 4 mm above it), segmented by
 //! voxel connectivity (`cloud::segment`, what replay uses) and by local convexity
 //! (`segment::convex`), each scored against the ray caster's object ids: objects matched with
-//! IoU >= 0.5, over- and under-segmented, mean IoU, the objects matched per class; and the time
-//! per frame of each, as a ratio.
+//! IoU >= 0.5, over- and under-segmented, mean IoU, the objects matched per class; the same for
+//! five times as many single objects (what each costs an object alone); and the time per frame
+//! of each, as a ratio. `GRASPCAPS_BENCH_FIRST_PILE` (default 1000) moves the seeds.
 
 use std::{
     collections::{BTreeMap, BTreeSet},
@@ -44,6 +45,16 @@ fn frame(seed: u64) -> Option<(Perceived, Vec<String>)> {
     Some((seen, classes))
 }
 
+/// One object of the catalogue alone on the table, as perception sees it.
+fn single(seed: u64) -> Option<Perceived> {
+    let cat = builtin_catalog();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let model = cat[seed as usize % cat.len()].clone();
+    let scene = scene::isolated(model, &mut rng).ok()?;
+    let cam = Camera::rig();
+    perceive::perceive(&camera::render(&scene, &cam, Some(seed)), &cam, seed)
+}
+
 fn euclidean(f: &Perceived) -> Vec<Vec<usize>> {
     f.segments(Segmentation::Voxel)
 }
@@ -52,13 +63,22 @@ fn convex(f: &Perceived) -> Vec<Vec<usize>> {
     f.segments(Segmentation::Convex)
 }
 
+fn surface(f: &Perceived) -> Vec<Vec<usize>> {
+    f.segments(Segmentation::Surface)
+}
+
 fn bench(c: &mut Criterion) {
     let n: u64 = std::env::var("GRASPCAPS_BENCH_PILES")
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(24);
+    // The defaults of `segment::surface` were tuned on piles 5000-5039; the bench's are others.
+    let first: u64 = std::env::var("GRASPCAPS_BENCH_FIRST_PILE")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1000);
     let (frames, classes): (Vec<Perceived>, Vec<Vec<String>>) =
-        (0..n).filter_map(|s| frame(1000 + s)).unzip();
+        (0..n).filter_map(|s| frame(first + s)).unzip();
     let run = |name: &str, seg: &dyn Fn(&Perceived) -> Vec<Vec<usize>>| {
         let mut total = Score::default();
         let t = Instant::now();
@@ -106,7 +126,34 @@ fn bench(c: &mut Criterion) {
     eprintln!("{} simulated piles of 5 objects", frames.len());
     let e = run("voxel connectivity (cloud::segment)", &euclidean);
     let v = run("local convexity (segment::convex)", &convex);
-    eprintln!("time per frame, convex / voxel connectivity = {:.1}", v / e);
+    let w = run("surfaces on the pixel grid (segment::surface)", &surface);
+    // Single objects: what a segmentation that parts touching objects costs an object alone.
+    let singles: Vec<Perceived> = (0..n * 5).filter_map(|s| single(first + s)).collect();
+    for (name, seg) in [
+        (
+            "voxel connectivity",
+            &euclidean as &dyn Fn(&Perceived) -> Vec<Vec<usize>>,
+        ),
+        ("local convexity", &convex),
+        ("surfaces", &surface),
+    ] {
+        let mut total = Score::default();
+        for f in &singles {
+            total.add(&segment::score(&seg(f), &f.truth, &f.above, 40));
+        }
+        eprintln!(
+            "single objects, {name}: {} of {} matched, {} over-segmented, mean IoU {:.3}",
+            total.matched,
+            total.objects,
+            total.over_segmented,
+            total.mean_iou()
+        );
+    }
+    eprintln!(
+        "time per frame, convex / voxel connectivity = {:.1}, surface / voxel connectivity = {:.1}",
+        v / e,
+        w / e
+    );
     let mut g = c.benchmark_group("segment_pile_frame");
     g.sample_size(10);
     g.bench_function("voxel_connectivity", |b| {
@@ -115,6 +162,7 @@ fn bench(c: &mut Criterion) {
     g.bench_function("local_convexity", |b| {
         b.iter(|| black_box(convex(&frames[0])))
     });
+    g.bench_function("surface", |b| b.iter(|| black_box(surface(&frames[0]))));
     g.finish();
 }
 

@@ -98,11 +98,13 @@ fn settings_key(s: &Settings, seed: u64) -> String {
         s.max_candidates,
         s.judge,
         s.refine,
-        // Voxel unnamed, as before the choice existed, so caches made then still hold.
+        // Voxel unnamed, as before the choice existed, so caches made then still hold; auto
+        // names what it cuts piles with, so a cache made when that was convex is not reused.
         match s.segmentation {
             grasp::Segmentation::Voxel => "",
             grasp::Segmentation::Convex => "-segconvex",
-            grasp::Segmentation::Auto => "-segauto",
+            grasp::Segmentation::Surface => "-segsurface",
+            grasp::Segmentation::Auto => "-segauto-surface",
         }
     )
 }
@@ -156,7 +158,7 @@ pub fn target(
     let above = cloud::above_table(&c.points, &plane, 0.004);
     let t = pose.translation.vector;
     let eye = [t.x as f32, t.y as f32, t.z as f32];
-    let clusters = settings.segmentation.split(&c.points, &above, eye);
+    let clusters = settings.segmentation.split(&c, &above, eye);
     if clusters.is_empty() {
         let largest = cloud::segment(&c.points, &above, 0.01, 1)
             .first()

@@ -24,7 +24,7 @@ fn sample(name: &str) -> (tempfile::TempDir, TrialLog, Model) {
     (dir, log, model)
 }
 
-/// The default, `auto`, cuts a pile attempt as `convex` does and an isolated one as `voxel`
+/// The default, `auto`, cuts a pile attempt as `surface` does and an isolated one as `voxel`
 /// does (the scenario from each attempt's `attempt_start`), and is cached apart from both.
 #[test]
 fn auto_segmentation_follows_each_attempts_scenario() {
@@ -35,8 +35,8 @@ fn auto_segmentation_follows_each_attempts_scenario() {
     };
     assert_eq!(Settings::default().segmentation, Segmentation::Auto);
     for (name, same_as, other) in [
-        ("pile", Segmentation::Convex, Segmentation::Voxel),
-        ("isolated", Segmentation::Voxel, Segmentation::Convex),
+        ("pile", Segmentation::Surface, Segmentation::Voxel),
+        ("isolated", Segmentation::Voxel, Segmentation::Surface),
     ] {
         let (_dir, log, model) = sample(name);
         let mut differs = 0;

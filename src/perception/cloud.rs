@@ -9,11 +9,13 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::log::{DepthImage, Intrinsics};
 
-/// Points in the base frame with the pixel each came from.
+/// Points in the base frame with the pixel each came from (every `stride`-th pixel of the
+/// image, in both directions).
 #[derive(Debug, Clone, Default)]
 pub struct Cloud {
     pub points: Vec<[f32; 3]>,
     pub pixels: Vec<(u32, u32)>,
+    pub stride: u32,
 }
 
 /// Back-projects every `stride`-th pixel with a reading (pinhole, no undistortion) and moves it
@@ -30,8 +32,11 @@ pub fn depth_to_cloud(
             depth.width, depth.height, k.width, k.height
         ));
     }
-    let mut cloud = Cloud::default();
     let stride = stride.max(1);
+    let mut cloud = Cloud {
+        stride,
+        ..Cloud::default()
+    };
     for v in (0..depth.height).step_by(stride as usize) {
         for u in (0..depth.width).step_by(stride as usize) {
             let z = depth.depth_m[(v * depth.width + u) as usize];

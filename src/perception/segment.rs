@@ -8,6 +8,11 @@
 //! surface folds inwards and the objects fall apart; one object's faces, edges and curved sides
 //! are convex and stay together. Segments below `min_points` are dropped.
 //!
+//! [`surface`] works on the depth image's pixel grid instead of voxels: a normal and a bend per
+//! pixel, seeds cut at concave folds and at depth edges between neighbouring pixels, grown into
+//! the folds, and neighbouring segments joined where their seam is convex. It separates more
+//! touching objects than [`convex`] and keeps more thin ones whole (`docs/perception.md`).
+//!
 //! [`score`] compares segments with per-point object ids (the simulator's ray caster knows which
 //! object every pixel hit): an object is *matched* when some segment overlaps it with IoU >= 0.5,
 //! *over-segmented* when two or more segments each hold at least 20% of it, *under-segmented*
@@ -53,6 +58,47 @@ type Key = (i32, i32, i32);
 /// Points a voxel needs for a normal of its own.
 const MIN_VOXEL_POINTS: usize = 5;
 
+/// The centroid of `pts` and the normal of the plane through them (the direction of least
+/// spread), of either sign.
+fn fit_plane(pts: &[Vector3<f32>]) -> (Vector3<f32>, Vector3<f32>) {
+    let mean = pts.iter().sum::<Vector3<f32>>() / pts.len().max(1) as f32;
+    let cov = pts.iter().fold(Matrix3::zeros(), |m, p| {
+        m + (p - mean) * (p - mean).transpose()
+    });
+    let e = SymmetricEigen::new(cov);
+    (
+        mean,
+        e.eigenvectors.column(e.eigenvalues.imin()).into_owned(),
+    )
+}
+
+/// `n` or `-n`, whichever points along `towards`.
+fn facing(n: Vector3<f32>, towards: Vector3<f32>) -> Vector3<f32> {
+    if n.dot(&towards) < 0.0 { -n } else { n }
+}
+
+/// Two segments' labels, the smaller first.
+type Pair = (usize, usize);
+/// The points either side of a seam between two segments: the first's, the second's.
+type Seam = (Vec<usize>, Vec<usize>);
+
+/// Union-find root of `i`, halving the path.
+fn root(parent: &mut [usize], mut i: usize) -> usize {
+    while parent[i] != i {
+        parent[i] = parent[parent[i]];
+        i = parent[i];
+    }
+    i
+}
+
+/// Joins the sets of `a` and `b` under the smaller root.
+fn join(parent: &mut [usize], a: usize, b: usize) {
+    let (ra, rb) = (root(parent, a), root(parent, b));
+    if ra != rb {
+        parent[ra.max(rb)] = ra.min(rb);
+    }
+}
+
 /// Segments of `points[indices]`, seen from `eye` (the camera's position, same frame), largest
 /// first, each a sorted list of point indices.
 pub fn convex(
@@ -97,18 +143,8 @@ pub fn convex(
             // The normal from the voxel's own points (a wider patch would round off the folds
             // between objects); a voxel with too few for one is attached afterwards.
             let around: Vec<Vector3<f32>> = members.iter().map(|i| v3(&points[*i])).collect();
-            let mean = around.iter().sum::<Vector3<f32>>() / around.len() as f32;
-            let cov = around.iter().fold(Matrix3::zeros(), |m, p| {
-                m + (p - mean) * (p - mean).transpose()
-            });
             let normal = if around.len() >= MIN_VOXEL_POINTS {
-                let e = SymmetricEigen::new(cov);
-                let n: Vector3<f32> = e.eigenvectors.column(e.eigenvalues.imin()).into_owned();
-                if n.dot(&(eye - centroid)) < 0.0 {
-                    -n
-                } else {
-                    n
-                }
+                facing(fit_plane(&around).1, eye - centroid)
             } else {
                 (eye - centroid).normalize()
             };
@@ -122,13 +158,6 @@ pub fn convex(
     let smooth = s.smooth_deg.to_radians().cos();
     let tolerance = s.concave_tolerance_deg.to_radians().sin();
     let mut parent: Vec<usize> = (0..voxels.len()).collect();
-    fn root(parent: &mut [usize], mut i: usize) -> usize {
-        while parent[i] != i {
-            parent[i] = parent[parent[i]];
-            i = parent[i];
-        }
-        i
-    }
     let strong = |i: usize| voxels[i].members.len() >= MIN_VOXEL_POINTS;
     for (i, k) in keys.iter().enumerate() {
         if !strong(i) {
@@ -166,10 +195,7 @@ pub fn convex(
                 cos >= smooth
             };
             if joined {
-                let (ra, rb) = (root(&mut parent, i), root(&mut parent, j));
-                if ra != rb {
-                    parent[ra.max(rb)] = ra.min(rb);
-                }
+                join(&mut parent, i, j);
             }
         }
     }
@@ -195,6 +221,308 @@ pub fn convex(
     for (v, g) in voxels.iter().zip(&group_of) {
         if let Some(g) = g {
             groups.entry(*g).or_default().extend_from_slice(&v.members);
+        }
+    }
+    let mut out: Vec<Vec<usize>> = groups
+        .into_values()
+        .filter(|g| g.len() >= s.min_points)
+        .map(|mut g| {
+            g.sort_unstable();
+            g
+        })
+        .collect();
+    out.sort_by(|a, b| b.len().cmp(&a.len()).then(a[0].cmp(&b[0])));
+    out
+}
+
+/// Tuning of [`surface`]. The defaults are the best of a sweep on simulated piles other than
+/// the benchmark's (`benches/segmentation.rs`, `docs/perception.md`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SurfaceSettings {
+    /// Half-width (grid cells) of the window a point's normal is fitted over.
+    pub normal_window: i32,
+    /// Half-width (grid cells) of the window a point's bend is averaged over.
+    pub concave_window: i32,
+    /// Points farther apart than this (metres) are not in each other's window, whatever their
+    /// pixels.
+    pub radius: f32,
+    /// Neighbouring pixels whose points lie farther apart than this (metres) are across a depth
+    /// edge.
+    pub jump: f32,
+    /// A point whose mean bend towards its window, `(n_i - n_j) . (p_i - p_j) / |p_i - p_j|`, is
+    /// below minus this lies on a concave fold.
+    pub concave: f32,
+    /// Patches smaller than this (points) do not seed a segment; their points are grown into.
+    pub min_seed: usize,
+    /// Join neighbouring segments whose sides meet without a concave fold (fitted over
+    /// `seam_window` cells on either side of the seam).
+    pub merge: bool,
+    pub seam_window: i32,
+    /// Sides whose normals are this close (degrees) are joined whatever the bend.
+    pub seam_smooth_deg: f32,
+    /// A bend across the seam down to minus this still counts as convex.
+    pub seam_concave: f32,
+    /// Seams shorter than this (pixel pairs) are not judged.
+    pub seam_min: usize,
+    pub min_points: usize,
+}
+
+impl Default for SurfaceSettings {
+    fn default() -> Self {
+        SurfaceSettings {
+            normal_window: 2,
+            concave_window: 2,
+            radius: 0.02,
+            jump: 0.008,
+            concave: 0.02,
+            min_seed: 30,
+            merge: true,
+            seam_window: 3,
+            seam_smooth_deg: 15.0,
+            seam_concave: 0.1,
+            seam_min: 3,
+            min_points: 40,
+        }
+    }
+}
+
+/// Segments of `points[indices]` on the depth image's own pixel grid, largest first, each a
+/// sorted list of point indices. `pixels[i]` is the pixel point `i` came from (every
+/// `stride`-th of the image), `eye` the camera's position.
+///
+/// 1. Each point gets a normal (PCA over the points of its grid window, turned to the camera)
+///    and its mean bend towards the window; a point bent inwards (a concave fold, where two
+///    objects touch) is no seed.
+/// 2. Seed points join their 8 grid neighbours unless a depth edge lies between them (their
+///    points more than `jump` apart); patches of at least `min_seed` points become segments.
+/// 3. The segments grow, breadth first, into the other points across no depth edge; what none
+///    reaches makes pieces of its own (a low object of sparse, noisy points).
+/// 4. Neighbouring segments whose sides along the seam meet convexly or smoothly (a flat object
+///    cut by noise, a cylinder's side and top) are joined, longest seam first.
+///
+/// Segments below `min_points` are dropped.
+pub fn surface(
+    points: &[[f32; 3]],
+    pixels: &[(u32, u32)],
+    indices: &[usize],
+    eye: [f32; 3],
+    stride: u32,
+    s: &SurfaceSettings,
+) -> Vec<Vec<usize>> {
+    if indices.is_empty() {
+        return Vec::new();
+    }
+    let stride = stride.max(1);
+    let v3 = |p: &[f32; 3]| Vector3::new(p[0], p[1], p[2]);
+    let cell = |i: usize| ((pixels[i].0 / stride) as i32, (pixels[i].1 / stride) as i32);
+    let (w, h) = indices.iter().fold((0, 0), |(w, h), &i| {
+        let (u, v) = cell(i);
+        (w.max(u + 1), h.max(v + 1))
+    });
+    // Grid cell -> slot in `indices`.
+    let mut grid = vec![u32::MAX; (w as usize) * (h as usize)];
+    for (k, &i) in indices.iter().enumerate() {
+        let (u, v) = cell(i);
+        grid[(v * w + u) as usize] = k as u32;
+    }
+    let at = |u: i32, v: i32| -> Option<usize> {
+        if u < 0 || v < 0 || u >= w || v >= h {
+            return None;
+        }
+        let k = grid[(v * w + u) as usize];
+        (k != u32::MAX).then_some(k as usize)
+    };
+    let eye = v3(&eye);
+    let pos: Vec<Vector3<f32>> = indices.iter().map(|&i| v3(&points[i])).collect();
+    let cells: Vec<(i32, i32)> = indices.iter().map(|&i| cell(i)).collect();
+    let window = |k: usize, r: i32| {
+        let (u, v) = cells[k];
+        let pos = &pos;
+        (-r..=r)
+            .flat_map(move |dv| (-r..=r).map(move |du| (u + du, v + dv)))
+            .filter_map(move |(a, b)| at(a, b))
+            .filter(move |&j| (pos[j] - pos[k]).norm() < s.radius)
+    };
+    // Normals (None: too few neighbours for one).
+    let normals: Vec<Option<Vector3<f32>>> = (0..indices.len())
+        .map(|k| {
+            let near: Vec<Vector3<f32>> = window(k, s.normal_window).map(|j| pos[j]).collect();
+            (near.len() >= 6).then(|| facing(fit_plane(&near).1, eye - pos[k]))
+        })
+        .collect();
+    // A point is a seed point when it has a normal and does not lie on a concave fold.
+    let seed: Vec<bool> = (0..indices.len())
+        .map(|k| {
+            let Some(nk) = normals[k] else { return false };
+            let (mut sum, mut count) = (0.0f32, 0usize);
+            for j in window(k, s.concave_window) {
+                if j == k {
+                    continue;
+                }
+                let Some(nj) = normals[j] else { continue };
+                let d = pos[k] - pos[j];
+                let dist = d.norm();
+                if dist < 1e-6 {
+                    continue;
+                }
+                sum += (nk - nj).dot(&d) / dist;
+                count += 1;
+            }
+            count > 0 && sum / (count as f32) > -s.concave
+        })
+        .collect();
+    let mut parent: Vec<usize> = (0..indices.len()).collect();
+    let steps = [(1, 0), (0, 1), (1, 1), (1, -1)];
+    let linked = |a: usize, b: usize| (pos[a] - pos[b]).norm() < s.jump;
+    for k in 0..indices.len() {
+        if !seed[k] {
+            continue;
+        }
+        let (u, v) = cells[k];
+        for (du, dv) in steps {
+            let Some(j) = at(u + du, v + dv) else {
+                continue;
+            };
+            if seed[j] && linked(k, j) {
+                join(&mut parent, k, j);
+            }
+        }
+    }
+    let mut size = vec![0usize; indices.len()];
+    for (k, _) in seed.iter().enumerate().filter(|(_, s)| **s) {
+        size[root(&mut parent, k)] += 1;
+    }
+    // Labels: patches big enough; then grown, breadth first, into the rest across no depth edge.
+    let mut label: Vec<Option<usize>> = (0..indices.len())
+        .map(|k| {
+            if !seed[k] {
+                return None;
+            }
+            let r = root(&mut parent, k);
+            (size[r] >= s.min_seed).then_some(r)
+        })
+        .collect();
+    let mut frontier: Vec<usize> = (0..indices.len()).filter(|&k| label[k].is_some()).collect();
+    while !frontier.is_empty() {
+        let mut next = Vec::new();
+        for &k in &frontier {
+            let (u, v) = cells[k];
+            for dv in -1..=1 {
+                for du in -1..=1 {
+                    let Some(j) = at(u + du, v + dv) else {
+                        continue;
+                    };
+                    if label[j].is_none() && linked(k, j) {
+                        label[j] = label[k];
+                        next.push(j);
+                    }
+                }
+            }
+        }
+        frontier = next;
+    }
+    // What no patch reached (a low object of sparse, noisy points): its own pieces.
+    for k in 0..indices.len() {
+        if label[k].is_some() {
+            continue;
+        }
+        label[k] = Some(indices.len() + k);
+        let mut stack = vec![k];
+        while let Some(a) = stack.pop() {
+            let (u, v) = cells[a];
+            for dv in -2..=2 {
+                for du in -2..=2 {
+                    let Some(j) = at(u + du, v + dv) else {
+                        continue;
+                    };
+                    if label[j].is_none() && linked(a, j) {
+                        label[j] = label[k];
+                        stack.push(j);
+                    }
+                }
+            }
+        }
+    }
+    // Neighbouring patches whose sides along the seam between them meet without a concave fold
+    // (fitted over `seam_window` cells, wider than a point's normal) are one surface.
+    if s.merge {
+        let mut seams: HashMap<Pair, Seam> = HashMap::new();
+        for k in 0..indices.len() {
+            let (u, v) = cells[k];
+            for (du, dv) in steps {
+                let Some(j) = at(u + du, v + dv) else {
+                    continue;
+                };
+                let (Some(a), Some(b)) = (label[k], label[j]) else {
+                    continue;
+                };
+                if a == b || !linked(k, j) {
+                    continue;
+                }
+                let (key, x, y) = if a < b {
+                    ((a, b), k, j)
+                } else {
+                    ((b, a), j, k)
+                };
+                let e = seams.entry(key).or_default();
+                e.0.push(x);
+                e.1.push(y);
+            }
+        }
+        let side = |edge: &[usize], l: usize| -> Option<(Vector3<f32>, Vector3<f32>)> {
+            let mut near: Vec<usize> = edge
+                .iter()
+                .flat_map(|&k| window(k, s.seam_window))
+                .filter(|&j| label[j] == Some(l))
+                .collect();
+            near.sort_unstable();
+            near.dedup();
+            if near.len() < 8 {
+                return None;
+            }
+            let near: Vec<Vector3<f32>> = near.iter().map(|&j| pos[j]).collect();
+            let (mean, n) = fit_plane(&near);
+            Some((mean, facing(n, eye - mean)))
+        };
+        let mut pairs: Vec<(Pair, Seam)> = seams.into_iter().collect();
+        pairs.sort_by(|a, b| b.1.0.len().cmp(&a.1.0.len()).then(a.0.cmp(&b.0)));
+        let mut merged: HashMap<usize, usize> = HashMap::new();
+        fn find(m: &HashMap<usize, usize>, mut l: usize) -> usize {
+            while let Some(&p) = m.get(&l) {
+                l = p;
+            }
+            l
+        }
+        let smooth = s.seam_smooth_deg.to_radians().cos();
+        let tolerance = s.seam_concave;
+        for ((a, b), (ea, eb)) in pairs {
+            if ea.len() < s.seam_min {
+                continue;
+            }
+            let (Some((ca, na)), Some((cb, nb))) = (side(&ea, a), side(&eb, b)) else {
+                continue;
+            };
+            let d = ca - cb;
+            let dist = d.norm();
+            if dist < 1e-6 {
+                continue;
+            }
+            let convex = (na - nb).dot(&(d / dist)) > -tolerance;
+            if convex || na.dot(&nb) >= smooth {
+                let (ra, rb) = (find(&merged, a), find(&merged, b));
+                if ra != rb {
+                    merged.insert(ra.max(rb), ra.min(rb));
+                }
+            }
+        }
+        for l in label.iter_mut().flatten() {
+            *l = find(&merged, *l);
+        }
+    }
+    let mut groups: HashMap<usize, Vec<usize>> = HashMap::new();
+    for (k, l) in label.iter().enumerate() {
+        if let Some(l) = l {
+            groups.entry(*l).or_default().push(indices[k]);
         }
     }
     let mut out: Vec<Vec<usize>> = groups

@@ -21,8 +21,8 @@ pub const STRIDE: u32 = 2;
 /// A frame as perception sees it (module doc).
 #[derive(Debug, Clone)]
 pub struct Perceived {
-    /// Base-frame points of every [`STRIDE`]-th pixel with a reading.
-    pub points: Vec<[f32; 3]>,
+    /// Base-frame points of every [`STRIDE`]-th pixel with a reading, and their pixels.
+    pub cloud: cloud::Cloud,
     /// Indices of the points above the fitted table (4 mm, as replay).
     pub above: Vec<usize>,
     /// Per point: the object its pixel hit, -1 for the table.
@@ -35,12 +35,12 @@ impl Perceived {
     /// The segments of the points above the table, as replay cuts the frame with
     /// `segmentation`, largest first.
     pub fn segments(&self, segmentation: Segmentation) -> Vec<Vec<usize>> {
-        segmentation.split(&self.points, &self.above, self.eye)
+        segmentation.split(&self.cloud, &self.above, self.eye)
     }
 
     /// Point `i` as a vector.
     pub fn point(&self, i: usize) -> Vector {
-        let p = self.points[i];
+        let p = self.cloud.points[i];
         Vector::new(p[0], p[1], p[2])
     }
 
@@ -100,7 +100,7 @@ pub fn perceive(frame: &Frame, cam: &Camera, seed: u64) -> Option<Perceived> {
         .collect();
     let t = cam.pose.translation;
     Some(Perceived {
-        points: c.points,
+        cloud: c,
         above,
         truth,
         eye: [t.x, t.y, t.z],
@@ -115,7 +115,10 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     use super::*;
-    use crate::sim::{camera, objects::builtin_catalog, scene};
+    use crate::{
+        perception::segment,
+        sim::{camera, objects::builtin_catalog, scene},
+    };
 
     #[test]
     fn an_isolated_object_is_seen_above_the_table_and_its_points_carry_its_id() {
@@ -125,7 +128,7 @@ mod tests {
         let cam = Camera::rig();
         let f = camera::render(&s, &cam, Some(4));
         let p = perceive(&f, &cam, 4).unwrap();
-        assert_eq!(p.points.len(), p.truth.len());
+        assert_eq!(p.cloud.points.len(), p.truth.len());
         let on_object = p.above.iter().filter(|i| p.truth[**i] == 0).count();
         assert!(on_object > 100, "{on_object} object points above the table");
         // Nearly every point above the table is the object's (a few noisy table points may be).
@@ -136,5 +139,100 @@ mod tests {
         // A cropped frame is not what replay sees.
         let rect = camera::object_rect(&s, &cam, 0, 4);
         assert!(perceive(&camera::render_rect(&s, &cam, rect, Some(4)), &cam, 4).is_none());
+    }
+
+    /// Piles of five objects of the catalogue as perception sees them (seeds `first..`).
+    fn piles(first: u64, n: u64) -> Vec<Perceived> {
+        let cat = builtin_catalog();
+        (first..first + n)
+            .filter_map(|seed| {
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                let objects = (0..5)
+                    .map(|_| Arc::clone(&cat[rand::Rng::random_range(&mut rng, 0..cat.len())]))
+                    .collect();
+                let pile = scene::pile(objects, &mut rng).ok()?;
+                let cam = Camera::rig();
+                perceive(&camera::render(&pile, &cam, Some(seed)), &cam, seed)
+            })
+            .collect()
+    }
+
+    fn matched(frames: &[Perceived], segmentation: Segmentation) -> segment::Score {
+        let mut total = segment::Score::default();
+        for f in frames {
+            total.add(&segment::score(
+                &f.segments(segmentation),
+                &f.truth,
+                &f.above,
+                40,
+            ));
+        }
+        total
+    }
+
+    #[test]
+    fn surfaces_part_touching_objects_of_piles_better_than_voxels_and_convex_patches() {
+        let frames = piles(1000, 6);
+        assert_eq!(frames.len(), 6);
+        let voxel = matched(&frames, Segmentation::Voxel);
+        let convex = matched(&frames, Segmentation::Convex);
+        let surface = matched(&frames, Segmentation::Surface);
+        assert!(surface.objects >= 25, "{surface:?}");
+        assert!(surface.matched > convex.matched, "{surface:?} {convex:?}");
+        assert!(convex.matched > voxel.matched, "{convex:?} {voxel:?}");
+        assert!(surface.matched * 100 >= surface.objects * 85, "{surface:?}");
+        assert!(surface.under_segmented < voxel.under_segmented);
+        // Every segment is a set of distinct points above the table, no point in two.
+        for f in &frames {
+            let segs = f.segments(Segmentation::Surface);
+            let mut seen = std::collections::HashSet::new();
+            for s in &segs {
+                assert!(s.len() >= crate::grasp::MIN_OBJECT_POINTS);
+                assert!(s.windows(2).all(|w| w[0] < w[1]));
+                for i in s {
+                    assert!(f.above.binary_search(i).is_ok());
+                    assert!(seen.insert(*i));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn surfaces_keep_a_single_object_whole() {
+        let cat = builtin_catalog();
+        let cam = Camera::rig();
+        let mut total = segment::Score::default();
+        for (k, model) in cat.iter().enumerate() {
+            let seed = 40 + k as u64;
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let s = scene::isolated(Arc::clone(model), &mut rng).unwrap();
+            let p = perceive(&camera::render(&s, &cam, Some(seed)), &cam, seed).unwrap();
+            let segs = p.segments(Segmentation::Surface);
+            total.add(&segment::score(&segs, &p.truth, &p.above, 40));
+        }
+        assert_eq!(total.objects, cat.len());
+        // Every object of the catalogue, alone: at least 95% matched (voxel connectivity keeps
+        // them all, which is why isolated attempts are cut that way).
+        assert!(total.matched * 100 >= total.objects * 95, "{total:?}");
+        assert!(total.mean_iou() > 0.9, "{total:?}");
+    }
+
+    #[test]
+    fn surfaces_of_too_few_points_are_no_object() {
+        let cloud = cloud::Cloud {
+            points: vec![[0.0, 0.0, 0.1], [0.003, 0.0, 0.1], [0.0, 0.003, 0.1]],
+            pixels: vec![(10, 10), (12, 10), (10, 12)],
+            stride: 2,
+        };
+        assert!(
+            Segmentation::Surface
+                .split(&cloud, &[0, 1, 2], [0.0, 0.0, 1.0])
+                .is_empty()
+        );
+        assert!(
+            Segmentation::Surface
+                .split(&cloud, &[], [0.0, 0.0, 1.0])
+                .is_empty()
+        );
     }
 }
