@@ -21,6 +21,7 @@ use safetensors::tensor::{Dtype, TensorView};
 
 use crate::{
     grasp::{
+        Segmentation,
         candidates::{self, Candidate},
         observed::Observed,
     },
@@ -60,6 +61,16 @@ pub struct Spec {
     pub perturbations: usize,
     /// Share of the views whose object lies in a pile of [`trial::PILE_SIZE`] ([`is_pile`]).
     pub pile_share: f64,
+    /// How a pile view's frame is cut into segments ([`Segmentation::Auto`]: as replay cuts a
+    /// pile attempt).
+    pub pile_segmentation: Segmentation,
+}
+
+impl Spec {
+    /// The segmentation pile views are cut with, `Auto` resolved as for a pile attempt.
+    pub fn pile_cut(&self) -> Segmentation {
+        self.pile_segmentation.for_scenario(Some("pile"))
+    }
 }
 
 impl Default for Spec {
@@ -76,6 +87,7 @@ impl Default for Spec {
             },
             perturbations: 48,
             pile_share: PILE_SHARE,
+            pile_segmentation: Segmentation::Auto,
         }
     }
 }
@@ -232,13 +244,14 @@ fn render_view(object: &Arc<ObjectModel>, rng: &mut ChaCha8Rng) -> Result<Option
 pub const PILE_VIEW_MIN_POINTS: usize = 40;
 
 /// Drops `object` with `PILE_SIZE - 1` others drawn from `neighbours` into a pile, renders the
-/// whole frame and cuts it as replay does ([`crate::sim::perceive`], local convexity); the
-/// object's view is the segment holding most of its points. `None` when no segment holds at
+/// whole frame and cuts it with `cut` ([`crate::sim::perceive`]; by default as replay cuts a
+/// pile); the object's view is the segment holding most of its points. `None` when no segment holds at
 /// least [`PILE_VIEW_MIN_POINTS`] of them, or the segment is mostly another object's.
 fn render_pile_view(
     objects: &[Arc<ObjectModel>],
     object: usize,
     neighbours: &[usize],
+    cut: Segmentation,
     rng: &mut ChaCha8Rng,
 ) -> Result<Option<View>, String> {
     let cam = Camera::rig();
@@ -252,7 +265,7 @@ fn render_pile_view(
     let Some(seen) = crate::sim::perceive::perceive(&frame, &cam, rng.random()) else {
         return Ok(None);
     };
-    let segments = seen.segments(crate::grasp::Segmentation::Convex);
+    let segments = seen.segments(cut);
     let Some(best) = segments
         .iter()
         .max_by_key(|seg| seen.overlap(seg, target))
@@ -305,7 +318,7 @@ pub fn sample_view(
         let split = object_split(objects, spec.train_share, spec.seed);
         let neighbours: Vec<usize> = (0..objects.len()).filter(|i| split[*i] == test).collect();
         for _ in 0..VIEW_TRIES {
-            if let Some(v) = render_pile_view(objects, object, &neighbours, rng)? {
+            if let Some(v) = render_pile_view(objects, object, &neighbours, spec.pile_cut(), rng)? {
                 return Ok(v);
             }
         }
@@ -544,7 +557,14 @@ fn metadata(objects: &[Arc<ObjectModel>], spec: &Spec, shard: Shard) -> HashMap<
     put("pile_size", trial::PILE_SIZE.to_string());
     put(
         "pile_segmentation",
-        "sim::perceive (every 2nd pixel), segment::convex defaults".to_string(),
+        format!(
+            "sim::perceive (every 2nd pixel), {}",
+            match spec.pile_cut() {
+                Segmentation::Convex => "segment::convex defaults",
+                Segmentation::Surface => "segment::surface defaults",
+                Segmentation::Voxel | Segmentation::Auto => "cloud::segment, 1 cm voxels",
+            }
+        ),
     );
     put("grasps_per_view", GRASPS_PER_VIEW.to_string());
     put("assoc_radius_m", ASSOC_RADIUS.to_string());
@@ -1030,6 +1050,35 @@ mod tests {
         }
         assert!(piled >= 2, "{piled} of 4 samples found a segment");
         assert!(executed > 0, "candidates executed in the piles");
+    }
+
+    #[test]
+    fn pile_views_are_cut_with_the_specs_segmentation() {
+        let cat = builtin_catalog();
+        let with = |pile_segmentation| Spec {
+            pile_share: 1.0,
+            pile_segmentation,
+            ..small()
+        };
+        assert_eq!(with(Segmentation::Auto).pile_cut(), Segmentation::Surface);
+        let (surface, convex) = (with(Segmentation::Surface), with(Segmentation::Convex));
+        let plan = plan(&cat, &surface).unwrap();
+        let (mut same_pile, mut differ) = (0, 0);
+        for (index, &(object, _, test)) in plan.iter().enumerate().take(6) {
+            let view = |spec: &Spec| {
+                let mut rng = sample_rng(spec, index);
+                sample_view(&cat, spec, index, (object, test), &mut rng).unwrap()
+            };
+            let (a, b) = (view(&surface), view(&convex));
+            // The same first pile is dropped and rendered for both; only the cut differs (a cut
+            // that finds no usable segment tries another pile).
+            if a.pile && b.pile && a.scene_points == b.scene_points {
+                same_pile += 1;
+                differ += (a.points != b.points) as usize;
+            }
+        }
+        assert!(same_pile >= 3, "{same_pile} samples cut the same pile");
+        assert!(differ > 0, "the two cuts never differed");
     }
 
     #[test]

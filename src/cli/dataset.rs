@@ -29,6 +29,10 @@ pub struct DatasetArgs {
     /// cuts it out, occluded and with its neighbours' stray points), the rest alone on the table.
     #[arg(long, default_value_t = graspcaps::dataset::PILE_SHARE)]
     pile_share: f64,
+    /// How pile views are cut into segments: `auto` as replay cuts a pile attempt (`surface`);
+    /// the shipped model's dataset was cut with `convex` (models/README.md).
+    #[arg(long, value_enum, default_value_t = graspcaps::grasp::Segmentation::Auto)]
+    pile_segmentation: graspcaps::grasp::Segmentation,
     /// Extra objects (TOML catalog of OBJ/STL meshes) added to the built-in ones.
     #[arg(long)]
     catalog: Option<PathBuf>,
@@ -51,6 +55,7 @@ pub fn run(args: DatasetArgs) -> Result<(), String> {
         yaws,
         perturbations,
         pile_share,
+        pile_segmentation,
         catalog,
         shard,
         merge,
@@ -82,6 +87,7 @@ pub fn run(args: DatasetArgs) -> Result<(), String> {
         },
         perturbations,
         pile_share,
+        pile_segmentation,
         ..defaults
     };
     let shard = shard.unwrap_or(Shard::WHOLE);

@@ -31,8 +31,9 @@ pub struct EvaluateArgs {
     /// failures in a row) and report grasp success and percent cleared.
     #[arg(long)]
     pub piles: Option<u32>,
-    /// Pile mode: how perception splits each frame into the segments the planners choose
-    /// from (as `replay --segmentation`; `auto` is `convex` here).
+    /// How perception splits a pile's frame into segments: in pile mode those the planners
+    /// choose from, for --views the pile views' segments (as `replay --segmentation`; `auto`
+    /// is `surface` here).
     #[arg(long, value_enum, default_value_t = Segmentation::default())]
     pub segmentation: Segmentation,
 }
@@ -60,6 +61,7 @@ pub fn run(args: EvaluateArgs) -> Result<(), String> {
     let objects = objects(None)?;
     let spec = graspcaps::dataset::Spec {
         seed,
+        pile_segmentation: segmentation,
         ..Default::default()
     };
     let settings = graspcaps::grasp::Settings {

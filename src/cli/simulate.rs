@@ -39,7 +39,7 @@ pub struct SimulateArgs {
     #[arg(long)]
     pub rounds: Option<u32>,
     /// Piles: how perception splits the frame into the segments the planner chooses from
-    /// (as `replay --segmentation`; `auto` is `convex` here).
+    /// (as `replay --segmentation`; `auto` is `surface` here).
     #[arg(long, value_enum, default_value_t = Segmentation::default())]
     pub segmentation: Segmentation,
 }
