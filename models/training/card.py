@@ -67,7 +67,12 @@ def main(argv):
     ap.add_argument("--clutter", help="`graspcaps evaluate --piles N --json` of the shipped models")
     ap.add_argument("--first", nargs="*", default=[], help="the metrics of the run a `train.py --classify-from` run "
                     "continued (its grasping epochs count in the training time)")
+    ap.add_argument("--pile-segmentation", help="the dataset's `graspcaps dataset --pile-segmentation` when it is not the "
+                    "default (its pile views cut another way than replay now cuts a pile)")
+    ap.add_argument("--heldout", nargs="*", default=[], help="heldout.py's figures of the shipped checkpoints on "
+                    "another dataset's held-out views (e.g. one cut as replay now cuts a pile)")
     args = ap.parse_args(argv)
+    cut = f" --pile-segmentation {args.pile_segmentation}" if args.pile_segmentation else ""
     runs = [json.load(open(p)) for p in args.metrics]
     firsts = {r["arch"]: r for r in (json.load(open(p)) for p in args.first)}
     costs = [json.load(open(p)) for p in args.cost]
@@ -97,12 +102,14 @@ def main(argv):
         held = 100 * stats["held"] / max(stats["executed"], 1)
         per = sorted({c["views"] for c in stats["classes"]})
         per = f"{per[0]} per class" if len(per) == 1 else f"{per[0]} to {per[-1]} per class"
-        w(f"`graspcaps dataset --seed 1` (`docs/dataset.md`): {stats['views']:,} views, {per}, each labelled by")
+        w(f"`graspcaps dataset --seed 1{cut}` (`docs/dataset.md`): {stats['views']:,} views, {per}, each labelled by")
         w(f"the execution test: {stats['executed']:,} candidate grasps placed as the replay places them and executed on the")
         w(f"true scene, {stats['held']:,} of them held ({held:.1f}%).")
         if stats.get("pile_views"):
             w(f"{stats['pile_views']:,} of the views are inside simulated piles of five: the object's segment as the replay's")
-            w("perception cuts it out (partly hidden, with its neighbours' stray points), labelled by executions in the pile.")
+            w("perception cuts it out (partly hidden, with its neighbours' stray points), labelled by executions in the pile"
+              + (f"; cut with `--pile-segmentation {args.pile_segmentation}`, which is not how replay cuts a pile now"
+                 " (`docs/perception.md`)." if args.pile_segmentation else "."))
         if dataset_seconds:
             w(f"It took {dataset_seconds[0] / 60:.1f} min on {dataset_seconds[1]} threads here.")
         w(f"Split by object, 70/30: {stats['train_views']} training views of {stats['train_objects']} objects,")
@@ -209,6 +216,18 @@ def main(argv):
             cells = [f"{100 * v['accuracy']:.1f}% of {v['samples']}" for v in r["final"]["scenarios"].values()]
             w(f"| {r['arch']} | " + " | ".join(cells) + " |")
         w("")
+    heldout = [json.load(open(p_)) for p_ in args.heldout]
+    if heldout:
+        w("The same checkpoints on the held-out views of another dataset (`heldout.py`; same seed, objects and")
+        w("isolated views, pile views cut another way):\n")
+        w("| model | pile views cut by | all | isolated views | pile views |")
+        w("|---|---|---|---|---|")
+        for h in heldout:
+            sc = h.get("scenarios", {})
+            cell = lambda k: f"{100 * sc[k]['accuracy']:.1f}% of {sc[k]['samples']}" if k in sc else "-"
+            w(f"| {h['arch']} (shipped) | {h.get('pile_segmentation')} | "
+              f"{100 * h['accuracy']:.1f}% | {cell('isolated')} | {cell('pile')} |")
+        w("")
     pct = lambda r: "-" if r["rate"] is None else f"{100 * r['rate']:.1f}% [{100 * r['low']:.1f}, {100 * r['high']:.1f}]"
     if evaluation:
         e = evaluation
@@ -307,7 +326,7 @@ def main(argv):
     w("## Reproduce\n")
     w("```sh")
     w("python3 -m venv .venv && .venv/bin/pip install -r models/training/requirements.txt")
-    w("cargo run --release -- dataset --out data.safetensors --seed 1 2> models/training/logs/dataset.log")
+    w(f"cargo run --release -- dataset --out data.safetensors --seed 1{cut} 2> models/training/logs/dataset.log")
     w("cd models/training")
     w("../../.venv/bin/python dataset_stats.py ../../data.safetensors --json logs/dataset-stats.json")
     ep = f" --epochs {e1} {e2}" if (e1, e2) != (d1, d2) else ""
@@ -322,11 +341,17 @@ def main(argv):
     for arch in ("graspcaps", "baseline"):
         d = "ckpt-continued" if arch in cont else "ckpt"
         w(f"../../.venv/bin/python export.py --checkpoint {d}/{arch}.pt --data ../../data.safetensors --out ../{arch}.onnx --fixture ../../tests/data/model/{arch}-parity.safetensors")
+    if heldout:
+        w("cargo run --release -- dataset --out ../../data-surface.safetensors --seed 1 2> logs/dataset-surface.log  # heldout.py's")
+        for h in heldout:
+            d = "ckpt-continued" if h["arch"] in cont else "ckpt"
+            w(f"../../.venv/bin/python heldout.py {d}/{h['arch']}.pt ../../data-surface.safetensors > logs/heldout-{h['arch']}-surface.json")
     w("../../.venv/bin/python cost.py --preset paper --json logs/cost-paper.json")
     w("../../.venv/bin/python cost.py --preset cpu --json logs/cost-cpu.json")
     w("(cd ../.. && cargo run --release -- evaluate --views 256 --json) > logs/evaluate.json")
     w("(cd ../.. && cargo run --release -- evaluate --piles 40 --json) > logs/evaluate-piles.json")
     w("(cd ../.. && cargo run --release -- evaluate --piles 40 --segmentation voxel --json) > logs/evaluate-piles-voxel.json  # docs/perception.md")
+    w("(cd ../.. && cargo run --release -- evaluate --piles 40 --segmentation convex --json) > logs/evaluate-piles-convex.json  # docs/perception.md")
     for arch in ("graspcaps", "baseline"):
         if arch in cont:
             w(f"cp ckpt-continued/{arch}-metrics.json logs/ && cp ckpt/{arch}-metrics.json logs/{arch}-first-metrics.json")
@@ -351,7 +376,8 @@ def main(argv):
     w("../../.venv/bin/python card.py logs/graspcaps-metrics.json logs/baseline-metrics.json --cost logs/cost-paper.json logs/cost-cpu.json --models ../graspcaps.onnx ../baseline.onnx --dataset logs/dataset-stats.json logs/dataset.log --evaluate logs/evaluate.json"
       + (" --ablation logs/graspcaps-paper-loss-metrics.json logs/evaluate-paper-loss.json" if ablation else "")
       + (" --clutter logs/evaluate-piles.json" if args.clutter else "") + " --simulate logs/simulate-*.json"
-      + "".join(f" --first logs/{a}-first-metrics.json" for a in cont) + " > ../README.md")
+      + "".join(f" --first logs/{a}-first-metrics.json" for a in cont) + cut
+      + (" --heldout " + " ".join(f"logs/{p_.split('/')[-1]}" for p_ in args.heldout) if heldout else "") + " > ../README.md")
     w("```")
     w("")
     w("`train.py` runs unchanged under `torchrun --nproc-per-node N` (DDP); `check_ddp.sh` compares two")

@@ -28,7 +28,8 @@ def main():
            "train_objects": int(len(set(d["object"][d["split"] == 0].tolist()))),
            "test_objects": int(len(set(d["object"][d["split"] == 1].tolist()))),
            "executed": int(executed.sum()), "held": int(held.sum()), "classes": [],
-           "pile_views": int(d["pile"].sum()) if "pile" in d else 0}
+           "pile_views": int(d["pile"].sum()) if "pile" in d else 0,
+           "pile_segmentation": meta.get("pile_segmentation")}
     for c, name in enumerate(net.CLASSES):
         m = d["label"] == c
         out["classes"].append({

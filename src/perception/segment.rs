@@ -309,6 +309,7 @@ pub fn surface(
     stride: u32,
     s: &SurfaceSettings,
 ) -> Vec<Vec<usize>> {
+    assert_eq!(points.len(), pixels.len(), "a pixel for every point");
     if indices.is_empty() {
         return Vec::new();
     }
