@@ -82,6 +82,20 @@ type Pair = (usize, usize);
 /// The points either side of a seam between two segments: the first's, the second's.
 type Seam = (Vec<usize>, Vec<usize>);
 
+/// The groups of at least `min_points`, each sorted, largest first (ties by first point).
+fn largest_first(groups: HashMap<usize, Vec<usize>>, min_points: usize) -> Vec<Vec<usize>> {
+    let mut out: Vec<Vec<usize>> = groups
+        .into_values()
+        .filter(|g| g.len() >= min_points)
+        .map(|mut g| {
+            g.sort_unstable();
+            g
+        })
+        .collect();
+    out.sort_by(|a, b| b.len().cmp(&a.len()).then(a[0].cmp(&b[0])));
+    out
+}
+
 /// Union-find root of `i`, halving the path.
 fn root(parent: &mut [usize], mut i: usize) -> usize {
     while parent[i] != i {
@@ -223,16 +237,7 @@ pub fn convex(
             groups.entry(*g).or_default().extend_from_slice(&v.members);
         }
     }
-    let mut out: Vec<Vec<usize>> = groups
-        .into_values()
-        .filter(|g| g.len() >= s.min_points)
-        .map(|mut g| {
-            g.sort_unstable();
-            g
-        })
-        .collect();
-    out.sort_by(|a, b| b.len().cmp(&a.len()).then(a[0].cmp(&b[0])));
-    out
+    largest_first(groups, s.min_points)
 }
 
 /// Tuning of [`surface`]. The defaults are the best of a sweep on simulated piles other than
@@ -336,13 +341,17 @@ pub fn surface(
     let eye = v3(&eye);
     let pos: Vec<Vector3<f32>> = indices.iter().map(|&i| v3(&points[i])).collect();
     let cells: Vec<(i32, i32)> = indices.iter().map(|&i| cell(i)).collect();
-    let window = |k: usize, r: i32| {
+    // The points of the grid cells within `r` of point `k`'s (itself included).
+    let around = |k: usize, r: i32| {
         let (u, v) = cells[k];
-        let pos = &pos;
         (-r..=r)
             .flat_map(move |dv| (-r..=r).map(move |du| (u + du, v + dv)))
             .filter_map(move |(a, b)| at(a, b))
-            .filter(move |&j| (pos[j] - pos[k]).norm() < s.radius)
+    };
+    // Those of them within `radius` of it.
+    let window = |k: usize, r: i32| {
+        let pos = &pos;
+        around(k, r).filter(move |&j| (pos[j] - pos[k]).norm() < s.radius)
     };
     // Normals (None: too few neighbours for one).
     let normals: Vec<Option<Vector3<f32>>> = (0..indices.len())
@@ -407,16 +416,10 @@ pub fn surface(
     while !frontier.is_empty() {
         let mut next = Vec::new();
         for &k in &frontier {
-            let (u, v) = cells[k];
-            for dv in -1..=1 {
-                for du in -1..=1 {
-                    let Some(j) = at(u + du, v + dv) else {
-                        continue;
-                    };
-                    if label[j].is_none() && linked(k, j) {
-                        label[j] = label[k];
-                        next.push(j);
-                    }
+            for j in around(k, 1) {
+                if label[j].is_none() && linked(k, j) {
+                    label[j] = label[k];
+                    next.push(j);
                 }
             }
         }
@@ -430,16 +433,10 @@ pub fn surface(
         label[k] = Some(indices.len() + k);
         let mut stack = vec![k];
         while let Some(a) = stack.pop() {
-            let (u, v) = cells[a];
-            for dv in -2..=2 {
-                for du in -2..=2 {
-                    let Some(j) = at(u + du, v + dv) else {
-                        continue;
-                    };
-                    if label[j].is_none() && linked(a, j) {
-                        label[j] = label[k];
-                        stack.push(j);
-                    }
+            for j in around(a, 2) {
+                if label[j].is_none() && linked(a, j) {
+                    label[j] = label[k];
+                    stack.push(j);
                 }
             }
         }
@@ -487,13 +484,8 @@ pub fn surface(
         };
         let mut pairs: Vec<(Pair, Seam)> = seams.into_iter().collect();
         pairs.sort_by(|a, b| b.1.0.len().cmp(&a.1.0.len()).then(a.0.cmp(&b.0)));
-        let mut merged: HashMap<usize, usize> = HashMap::new();
-        fn find(m: &HashMap<usize, usize>, mut l: usize) -> usize {
-            while let Some(&p) = m.get(&l) {
-                l = p;
-            }
-            l
-        }
+        // Labels are point slots (patches) or `indices.len()` + slot (pieces nothing reached).
+        let mut merged: Vec<usize> = (0..2 * indices.len()).collect();
         let smooth = s.seam_smooth_deg.to_radians().cos();
         let tolerance = s.seam_concave;
         for ((a, b), (ea, eb)) in pairs {
@@ -510,14 +502,11 @@ pub fn surface(
             }
             let convex = (na - nb).dot(&(d / dist)) > -tolerance;
             if convex || na.dot(&nb) >= smooth {
-                let (ra, rb) = (find(&merged, a), find(&merged, b));
-                if ra != rb {
-                    merged.insert(ra.max(rb), ra.min(rb));
-                }
+                join(&mut merged, a, b);
             }
         }
         for l in label.iter_mut().flatten() {
-            *l = find(&merged, *l);
+            *l = root(&mut merged, *l);
         }
     }
     let mut groups: HashMap<usize, Vec<usize>> = HashMap::new();
@@ -526,16 +515,7 @@ pub fn surface(
             groups.entry(*l).or_default().push(indices[k]);
         }
     }
-    let mut out: Vec<Vec<usize>> = groups
-        .into_values()
-        .filter(|g| g.len() >= s.min_points)
-        .map(|mut g| {
-            g.sort_unstable();
-            g
-        })
-        .collect();
-    out.sort_by(|a, b| b.len().cmp(&a.len()).then(a[0].cmp(&b[0])));
-    out
+    largest_first(groups, s.min_points)
 }
 
 /// How a segmentation compares with the truth.
