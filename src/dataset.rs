@@ -64,6 +64,9 @@ pub struct Spec {
     /// How a pile view's frame is cut into segments ([`Segmentation::Auto`]: as replay cuts a
     /// pile attempt).
     pub pile_segmentation: Segmentation,
+    /// Whether grasps are executed for each view's labels. Without (`--no-labels`) the file holds
+    /// the views and their classes only: a classification set, made in a fraction of the time.
+    pub labels: bool,
 }
 
 impl Spec {
@@ -88,6 +91,7 @@ impl Default for Spec {
             perturbations: 48,
             pile_share: PILE_SHARE,
             pile_segmentation: Segmentation::Auto,
+            labels: true,
         }
     }
 }
@@ -206,6 +210,13 @@ pub struct View {
     pub scene_points: Vec<Vector>,
     /// The rendered depth (alone, the rectangle around the object; in a pile, the frame).
     pub depth: crate::grasp::observed::DepthView,
+}
+
+impl View {
+    /// The object's class as it lies in the view ([`scene::Placed::class`]).
+    pub fn class(&self) -> &str {
+        self.scene.objects[self.target].class()
+    }
 }
 
 /// The random stream of sample `index`.
@@ -383,12 +394,19 @@ pub fn sample(
 ) -> Result<Sample, String> {
     let mut rng = sample_rng(spec, index);
     let view = sample_view(objects, spec, index, (object, test), &mut rng)?;
+    // Labelled as the object lies: the plan's class, but a cylinder that fell over in a pile is a
+    // horizontal one (`ObjectModel::class_as_placed`).
+    let label = class_index(view.class()).unwrap_or(label);
     let raw: Vec<[f32; 3]> = view.points.iter().map(|p| [p.x, p.y, p.z]).collect();
     let prep = prepare::prepare(&raw, &mut rng)?;
     let sampled: Vec<Vector> = prep.source.iter().map(|i| view.points[*i]).collect();
     let observed = observed(&view);
     let gripper = Gripper::default();
-    let cands = candidates::generate(&gripper, &sampled, &spec.candidates, &mut rng);
+    let cands = if spec.labels {
+        candidates::generate(&gripper, &sampled, &spec.candidates, &mut rng)
+    } else {
+        Vec::new()
+    };
     let label_of = |c: &Candidate, pass: bool, perturbed: bool| Labelled {
         point: c.point,
         quaternion: xyzw(c.rotation),
@@ -553,6 +571,10 @@ fn metadata(objects: &[Arc<ObjectModel>], spec: &Spec, shard: Shard) -> HashMap<
         serde_json::to_string(&spec.candidates.tilts).expect("json"),
     );
     put("perturbations", spec.perturbations.to_string());
+    put(
+        "labels",
+        if spec.labels { "executed" } else { "none" }.to_string(),
+    );
     put("pile_share", spec.pile_share.to_string());
     put("pile_size", trial::PILE_SIZE.to_string());
     put(
@@ -931,6 +953,34 @@ mod tests {
             assert_eq!(cat[*object].class, CLASSES[*label]);
         }
         assert_eq!(plan.iter().filter(|p| p.2).count(), 8 * 3);
+    }
+
+    #[test]
+    fn views_without_labels_are_the_labelled_views_with_no_grasps() {
+        let cat = builtin_catalog();
+        let labelled = Spec {
+            pile_share: 1.0,
+            ..small()
+        };
+        let bare = Spec {
+            labels: false,
+            ..labelled.clone()
+        };
+        let mug = cat.iter().position(|o| o.class == "mug").unwrap();
+        for index in [5, 6] {
+            let a = sample(&cat, mug, 6, false, &labelled, index).unwrap();
+            let b = sample(&cat, mug, 6, false, &bare, index).unwrap();
+            assert!(a.pile && b.pile);
+            assert_eq!((a.points, a.label, a.pile), (b.points, b.label, b.pile));
+            assert!(!a.executed.is_empty(), "with labels, grasps are executed");
+            assert!(b.executed.is_empty() && b.kept.is_empty());
+            assert!(b.quality.iter().all(|q| *q == 0.0));
+        }
+        let meta = |spec: &Spec| metadata(&cat, spec, Shard::WHOLE)["labels"].clone();
+        assert_eq!(
+            (meta(&labelled), meta(&bare)),
+            ("executed".into(), "none".into())
+        );
     }
 
     #[test]

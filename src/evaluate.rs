@@ -167,7 +167,7 @@ fn view(
     objects: &[Arc<ObjectModel>],
     spec: &Spec,
     sample: usize,
-    (object, label, test): Planned,
+    (object, _, test): Planned,
     settings: &grasp::Settings,
     planner: &Planner,
 ) -> Result<ViewResult, String> {
@@ -208,7 +208,7 @@ fn view(
     let planned = planner.plan(&v.points, &observed, &mut stream(1));
     Ok(ViewResult {
         sample,
-        class: CLASSES[label].to_string(),
+        class: v.class().to_string(),
         pile: v.pile,
         models: results,
         planner: planned.map(|p| held(&observed, &v.scene, v.target, &p.judged)),
@@ -521,6 +521,7 @@ mod tests {
             let v =
                 dataset::sample_view(&objects, &spec, sample, (object, test), &mut rng).unwrap();
             assert_eq!(v.pile, written.pile);
+            assert_eq!(CLASSES[written.label], v.class(), "labelled as it lies");
             let raw: Vec<[f32; 3]> = v.points.iter().map(|p| [p.x, p.y, p.z]).collect();
             let prep = crate::perception::prepare::prepare(&raw, &mut rng).unwrap();
             assert_eq!(prep.points, written.points);

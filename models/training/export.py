@@ -186,7 +186,7 @@ def main():
         "graspcaps.train_samples": str(state["train_samples"]),
         "graspcaps.epochs": str(state["epoch"]),
         "graspcaps.test_accuracy": f"{final['accuracy']:.4f}",
-        "graspcaps.test_grasp_accuracy": f"{final['grasp_accuracy']:.4f}",
+        "graspcaps.test_grasp_accuracy": "none" if final["grasp_accuracy"] is None else f"{final['grasp_accuracy']:.4f}",
         "graspcaps.test_confusion": json.dumps(final["confusion"]),
         "graspcaps.test_samples": str(final["samples"]),
         "graspcaps.graph": "inference form: EdgeConv factored as LeakyReLU(max_j (sA) x_j + s(B - A) x_i + t), batch norms folded (export.py FactoredEdgeConv)",

@@ -1,5 +1,6 @@
 """Held-out figures of a checkpoint on a dataset (train.py's evaluation, without training): what a
-model trained on one dataset scores on another's held-out views (e.g. pile views cut another way).
+model trained on one dataset scores on another's held-out views (e.g. pile views cut another way, or
+a --no-labels file's many pile views: classification only).
 
     python heldout.py CKPT DATA [--threads N] > figures.json
 """
@@ -27,8 +28,10 @@ def main():
     state = ck["state"]
     model = net.build(state["arch"], state["preset"])
     model.load_state_dict(ck["model"])
-    out = train.evaluate(model, test, float(meta["assoc_radius_m"]))
-    out.update(checkpoint=args.checkpoint, arch=state["arch"], pile_segmentation=meta.get("pile_segmentation"))
+    labelled = meta.get("labels", "executed") == "executed"
+    out = train.evaluate(model, test, float(meta["assoc_radius_m"]), labelled=labelled)
+    out.update(checkpoint=args.checkpoint, arch=state["arch"], pile_segmentation=meta.get("pile_segmentation"),
+               labels=meta.get("labels", "executed"))
     print(json.dumps(out))
 
 

@@ -18,6 +18,12 @@ surface point lies within the dataset's association radius (up to the gripper's 
 approach), weighted by the point's target quality. --grasp-loss paper is the paper's loss on the
 per-point targets (squared quality error + quality-weighted rotation and width error) for comparison.
 Deviations from the paper, and why, are in models/README.md.
+
+The two phases may train on different files of one object split (the same objects, seed and train
+share, so held-out objects stay unseen): the classification epochs on a file of views only
+(`graspcaps dataset --no-labels`: no grasps executed, so many more views for the time, most of them
+inside piles) with `--epochs C 0`, then the grasping epochs on a labelled file, resuming the same
+--out with `--epochs C G`. Each epoch's record names the file it trained on and was evaluated on.
 """
 
 import argparse
@@ -144,9 +150,9 @@ def subset(t, mask):
     return {k: v[mask] for k, v in t.items()}
 
 
-def evaluate(model, data, radius, batch=32):
+def evaluate(model, data, radius, batch=32, labelled=True):
     """Held-out figures; with the dataset's `pile` flags, also for the isolated and the pile views
-    separately (`scenarios`)."""
+    separately (`scenarios`). Without labels (a --no-labels file) the label agreement is None."""
     model.eval()
     n = data["label"].shape[0]
     correct, hits, confusion = 0, 0, np.zeros((len(net.CLASSES),) * 2, dtype=np.int64)
@@ -165,7 +171,8 @@ def evaluate(model, data, radius, batch=32):
             h = grasp_hits(quat, quality, width, sets, data["grasps"][sl])
             hits += h.sum().item()
             hit_at += h.tolist()
-    out = {"accuracy": correct / max(n, 1), "grasp_accuracy": hits / max(n, 1), "confusion": confusion.tolist(), "samples": n}
+    out = {"accuracy": correct / max(n, 1), "grasp_accuracy": hits / max(n, 1) if labelled else None,
+           "confusion": confusion.tolist(), "samples": n}
     if "pile" in data:
         pile = data["pile"].cpu().tolist()
         out["scenarios"] = {}
@@ -173,7 +180,7 @@ def evaluate(model, data, radius, batch=32):
             idx = [i for i in range(n) if pile[i] == flag]
             if idx:
                 out["scenarios"][name] = {"samples": len(idx), "accuracy": sum(right[i] for i in idx) / len(idx),
-                                          "grasp_accuracy": sum(hit_at[i] for i in idx) / len(idx)}
+                                          "grasp_accuracy": sum(hit_at[i] for i in idx) / len(idx) if labelled else None}
     return out
 
 
@@ -225,11 +232,16 @@ def main():
 
     data, meta = load(args.data)
     radius = float(meta["assoc_radius_m"])
+    split = {k: meta.get(k) for k in ("objects", "seed", "train_share")}
     train = subset(data, data["split"] == 0)
     test = subset(data, data["split"] == 1)
     if args.train_limit and train["label"].shape[0] > args.train_limit:
         keep = torch.from_numpy(np.sort(rng.choice(train["label"].shape[0], args.train_limit, replace=False)))
         train = subset(train, keep)
+    labelled = meta.get("labels", "executed") == "executed"
+    if not labelled and e2 > 0:
+        raise SystemExit(f"{args.data}: written with --no-labels (views only, no grasps); the grasping phase needs a "
+                         "labelled file (train the classification epochs on it with --epochs C 0, then resume on a labelled one)")
     train = {k: v.to(device) for k, v in train.items()}
     test = {k: v.to(device) for k, v in test.items()}
 
@@ -244,6 +256,9 @@ def main():
         state = ck["state"]
         if state["epoch"] < e1:
             opt.load_state_dict(ck["opt"])
+        if state.get("split", split) != split:
+            raise SystemExit(f"{args.data}: its object split (objects, seed, train share) is not the one {ckpt_path} "
+                             "trained on, so held-out objects would be trained on")
         say(f"resumed {ckpt_path} at epoch {state['epoch']}")
     elif args.grasp_from:
         ck = torch.load(args.grasp_from, map_location=device, weights_only=False)
@@ -251,6 +266,8 @@ def main():
         model.load_state_dict({**ck["model"], **fresh})
         state = {"epoch": e1, "history": [h for h in ck["state"]["history"] if h["phase"] == "classify"][:e1],
                  "grasp_from": args.grasp_from}
+        if ck["state"].get("frozen_batch_norm"):
+            state["frozen_batch_norm"] = True
         say(f"grasping phase from {args.grasp_from}'s trunk, fresh grasp heads")
     elif args.classify_from:
         ck = torch.load(args.classify_from, map_location=device, weights_only=False)
@@ -259,6 +276,8 @@ def main():
         if len(history) >= e1:
             raise SystemExit(f"{args.classify_from} has {len(history)} classification epochs; --epochs asks for {e1}")
         state = {"epoch": len(history), "history": history, "classify_from": args.classify_from}
+        if ck["state"].get("frozen_batch_norm"):
+            state["frozen_batch_norm"] = True  # from_onnx.py: unit statistics that must stay
         say(f"classification phase continued from {args.classify_from} at epoch {len(history)}, lr {lr}")
 
     def wrap():
@@ -287,6 +306,12 @@ def main():
         model.train()
         for m in model.trunk() if grasping else []:
             m.eval()  # frozen: batch-norm statistics stay as trained
+        if state.get("frozen_batch_norm"):
+            # A checkpoint rebuilt from an export (from_onnx.py): its batch norms hold the folded
+            # statistics, which batch statistics must not replace.
+            for m in model.modules():
+                if isinstance(m, (torch.nn.BatchNorm1d, torch.nn.BatchNorm2d)):
+                    m.eval()
         perm = torch.from_numpy(rng.permutation(n)).to(device)
         t0, total, steps = time.time(), 0.0, 0
         for i in range(0, n - args.batch + 1, args.batch):
@@ -311,9 +336,11 @@ def main():
         state["epoch"] = epoch + 1
         if lead:
             held_out = test if last else subset(test, torch.linspace(0, test["label"].shape[0] - 1, min(EVAL_EVERY_EPOCH, test["label"].shape[0])).long())
-            metrics = evaluate(model, held_out, radius)
+            metrics = evaluate(model, held_out, radius, labelled=labelled)
             state["history"].append({"epoch": epoch + 1, "phase": "grasp" if grasping else "classify", "loss": total / max(steps, 1),
-                                     "seconds": dt, "lr": lr, "test_accuracy": metrics["accuracy"], "test_grasp_accuracy": metrics["grasp_accuracy"]})
+                                     "seconds": dt, "lr": lr, "test_accuracy": metrics["accuracy"], "test_grasp_accuracy": metrics["grasp_accuracy"],
+                                     "data": os.path.basename(args.data)})
+            state["split"] = split
             state["preset"], state["arch"], state["train_samples"] = preset, args.arch, n
             state["processes"], state["grasp_loss"] = world, args.grasp_loss
             state["final"] = metrics
@@ -321,7 +348,8 @@ def main():
             say(f"epoch {epoch + 1}/{e1 + e2} {'grasp' if grasping else 'classify'}: loss {total / max(steps, 1):.4f}, "
                 f"test accuracy {metrics['accuracy']:.3f}"
                 + "".join(f" ({k} {v['accuracy']:.3f})" for k, v in metrics.get("scenarios", {}).items())
-                + f", label agreement {metrics['grasp_accuracy']:.3f}, {dt:.0f} s ({dt / max(steps, 1):.2f} s/step)",
+                + (f", label agreement {metrics['grasp_accuracy']:.3f}" if labelled else " (views only, no labels)")
+                + f", {dt:.0f} s ({dt / max(steps, 1):.2f} s/step)",
                 flush=True)
     if lead:
         with open(os.path.join(args.out, f"{args.arch}-metrics.json"), "w") as f:

@@ -33,6 +33,10 @@ pub struct DatasetArgs {
     /// the shipped model's dataset was cut with `convex` (models/README.md).
     #[arg(long, value_enum, default_value_t = graspcaps::grasp::Segmentation::Auto)]
     pile_segmentation: graspcaps::grasp::Segmentation,
+    /// Views and classes only, no grasps executed for labels: a classification set for
+    /// train.py's `--classify-data` (quality 0 and no passing grasps in the file).
+    #[arg(long)]
+    no_labels: bool,
     /// Extra objects (TOML catalog of OBJ/STL meshes) added to the built-in ones.
     #[arg(long)]
     catalog: Option<PathBuf>,
@@ -56,6 +60,7 @@ pub fn run(args: DatasetArgs) -> Result<(), String> {
         perturbations,
         pile_share,
         pile_segmentation,
+        no_labels,
         catalog,
         shard,
         merge,
@@ -88,6 +93,7 @@ pub fn run(args: DatasetArgs) -> Result<(), String> {
         perturbations,
         pile_share,
         pile_segmentation,
+        labels: !no_labels,
         ..defaults
     };
     let shard = shard.unwrap_or(Shard::WHOLE);

@@ -25,6 +25,7 @@ impl std::fmt::Display for Outcome {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ObjectTruth {
     pub id: String,
+    /// The class as the object lies (the simulator: `ObjectModel::class_as_placed`).
     pub class: String,
     #[serde(flatten)]
     pub extra: Map<String, Value>,

@@ -197,6 +197,36 @@ pub struct ObjectModel {
     pub source: String,
 }
 
+impl ObjectModel {
+    /// The class an observer names the object by when it lies at `rotation` (its frame in the
+    /// world): its catalogue class, except for the two cylinder classes, which say how a cylinder
+    /// lies, as in the paper (a standing cylinder is grasped from the side, a lying one from
+    /// above). A cylinder whose axis is within 45 degrees of vertical is a `vertical_cylinder`,
+    /// else a `horizontal_cylinder`, whichever class the catalogue gives it: a can that fell over
+    /// in a pile is a horizontal cylinder. The axis, in the object's frame: z for a vertical
+    /// cylinder; for a horizontal one, x or y, whichever the mesh is longer along. Objects placed
+    /// upright ([`crate::sim::scene::isolated`]) keep their catalogue class.
+    pub fn class_as_placed(&self, rotation: Rotation) -> &str {
+        let axis = match self.class.as_str() {
+            "vertical_cylinder" => Vector::Z,
+            "horizontal_cylinder" => {
+                let (lo, hi) = self.mesh.bounds();
+                if hi.x - lo.x > hi.y - lo.y {
+                    Vector::X
+                } else {
+                    Vector::Y
+                }
+            }
+            _ => return &self.class,
+        };
+        if (rotation * axis).z.abs() >= std::f32::consts::FRAC_1_SQRT_2 {
+            "vertical_cylinder"
+        } else {
+            "horizontal_cylinder"
+        }
+    }
+}
+
 /// An object ready for ray casting and collision checks.
 pub struct SolidObject {
     pub model: Arc<ObjectModel>,
@@ -524,6 +554,36 @@ pub fn load_mesh(path: &Path) -> Result<Mesh, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn cylinders_are_named_by_how_they_lie_and_the_rest_by_the_catalogue() {
+        let cat = builtin_catalog();
+        let first = |class: &str| cat.iter().find(|o| o.class == class).unwrap().clone();
+        let (standing, lying, mug) = (
+            first("vertical_cylinder"),
+            first("horizontal_cylinder"),
+            first("mug"),
+        );
+        let upright = Rotation::from_rotation_z(0.7);
+        let on_side = Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2);
+        let tilted = |deg: f32| Rotation::from_rotation_y(deg.to_radians());
+        // As modelled (and at any yaw), each keeps its catalogue class.
+        assert_eq!(standing.class_as_placed(upright), "vertical_cylinder");
+        assert_eq!(lying.class_as_placed(upright), "horizontal_cylinder");
+        // A standing can knocked over lies; the lying one stood on its end stands.
+        assert_eq!(standing.class_as_placed(on_side), "horizontal_cylinder");
+        assert_eq!(lying.class_as_placed(on_side), "vertical_cylinder");
+        // The boundary is 45 degrees of tilt.
+        assert_eq!(standing.class_as_placed(tilted(40.0)), "vertical_cylinder");
+        assert_eq!(
+            standing.class_as_placed(tilted(50.0)),
+            "horizontal_cylinder"
+        );
+        // Other classes do not depend on the pose.
+        for r in [upright, on_side, tilted(50.0)] {
+            assert_eq!(mug.class_as_placed(r), "mug");
+        }
+    }
 
     #[test]
     fn catalog_has_ninety_objects_of_eight_classes_facing_outwards() {

@@ -48,6 +48,10 @@ impl Placed {
     pub fn model(&self) -> &Arc<ObjectModel> {
         &self.solid.model
     }
+    /// The class it is named by as it lies ([`ObjectModel::class_as_placed`]).
+    pub fn class(&self) -> &str {
+        self.solid.model.class_as_placed(self.pose.rotation)
+    }
     /// World-frame centre of the object's bounds.
     pub fn centre(&self) -> Vector {
         let (lo, hi) = self.solid.model.mesh.bounds();

@@ -298,6 +298,8 @@ impl TrialSpec {
 #[derive(Debug, Clone)]
 pub struct AttemptResult {
     pub attempt: u32,
+    /// The grasped object's class as it lay ([`crate::sim::scene::Placed::class`]: a fallen
+    /// vertical cylinder is a horizontal one).
     pub class: String,
     pub object_id: String,
     pub outcome: Outcome,
@@ -532,7 +534,7 @@ pub fn run<W: Write + Seek>(
             .iter()
             .map(|o| ObjectTruth {
                 id: o.model().id.clone(),
-                class: o.model().class.clone(),
+                class: o.class().to_string(),
                 extra: Default::default(),
             })
             .collect();
@@ -689,6 +691,7 @@ pub fn run<W: Write + Seek>(
                 .map_err(mcap_err)?;
         }
         let target_model = Arc::clone(scene.objects[target].model());
+        let target_class = scene.objects[target].class().to_string();
         let end = Event::AttemptEnd {
             attempt: n,
             outcome: Some(outcome),
@@ -721,7 +724,7 @@ pub fn run<W: Write + Seek>(
         }
         results.push(AttemptResult {
             attempt: n,
-            class: target_model.class.clone(),
+            class: target_class,
             object_id: target_model.id.clone(),
             outcome,
             reason,
