@@ -383,7 +383,11 @@ def main(argv):
     w("`train.py` runs unchanged under `torchrun --nproc-per-node N` (DDP); `check_ddp.sh` compares two")
     w("processes with one on a small dataset. `graspcaps dataset --shard K/N` and `--merge` split the dataset")
     w("over array jobs (`docs/dataset.md`).")
-    w("\nTraining resumes from the last checkpoint when interrupted.")
+    w("\nTraining resumes from the last checkpoint when interrupted. `from_onnx.py` rebuilds a training checkpoint from")
+    w("an exported model (the batch norms, folded by the export, come back as unit statistics and stay frozen), so")
+    w("the shipped network can be trained further without its checkpoint; `graspcaps dataset --no-labels` writes views")
+    w("without labels for classification epochs (`train.py --epochs C 0`), resumed on a labelled file for the grasping")
+    w("epochs (`docs/dataset.md`; an experiment with both is in `docs/perception.md`).")
     print("\n".join(out))
 
 
