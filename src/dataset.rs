@@ -1045,6 +1045,39 @@ mod tests {
     }
 
     #[test]
+    fn pile_views_of_cylinders_are_labelled_as_they_lie() {
+        let cat = builtin_catalog();
+        let spec = Spec {
+            pile_share: 1.0,
+            labels: false,
+            samples_per_class: 12,
+            ..small()
+        };
+        let plan = plan(&cat, &spec).unwrap();
+        let standing = class_index("vertical_cylinder").unwrap();
+        let (mut fallen, mut piled) = (0, 0);
+        for (index, &(object, label, test)) in plan.iter().enumerate() {
+            if label != standing {
+                continue;
+            }
+            let s = sample(&cat, object, label, test, &spec, index).unwrap();
+            let mut rng = sample_rng(&spec, index);
+            let v = sample_view(&cat, &spec, index, (object, test), &mut rng).unwrap();
+            assert_eq!(CLASSES[s.label], v.class());
+            if v.pile {
+                piled += 1;
+                fallen += usize::from(s.label != standing);
+            } else {
+                assert_eq!(s.label, standing, "alone, a cylinder stands as modelled");
+            }
+        }
+        // Dropped into a pile, most standing cylinders fall over (70% of 1,229 views of the
+        // 12,000-view file, docs/perception.md).
+        assert!(piled >= 8, "{piled} of 12 in piles");
+        assert!(fallen * 2 > piled, "{fallen} of {piled} fell over");
+    }
+
+    #[test]
     fn pile_views_are_the_segment_perception_cuts_out_and_are_labelled_in_the_pile() {
         let cat = builtin_catalog();
         let spec = Spec {
