@@ -383,6 +383,40 @@ fn perturbed(cloud: &[Vector], c: &Candidate, rng: &mut ChaCha8Rng) -> Option<Ca
     }
 }
 
+/// The grasps executed for a view's labels: candidates on its sampled points, each placed on the
+/// observed scene and executed on the true one, then a perturbed copy of some that held (hard
+/// negatives).
+fn executions(view: &View, sampled: &[Vector], spec: &Spec, rng: &mut ChaCha8Rng) -> Vec<Labelled> {
+    let observed = observed(view);
+    let gripper = Gripper::default();
+    let cands = candidates::generate(&gripper, sampled, &spec.candidates, rng);
+    let label_of = |c: &Candidate, pass: bool, perturbed: bool| Labelled {
+        point: c.point,
+        quaternion: xyzw(c.rotation),
+        width: c.width,
+        pass,
+        perturbed,
+    };
+    let tried: Vec<(Candidate, bool)> = cands
+        .iter()
+        .filter_map(|c| {
+            execute_candidate(&observed, &view.scene, view.target, sampled, c).map(|p| (*c, p))
+        })
+        .collect();
+    let mut executed: Vec<Labelled> = tried.iter().map(|(c, p)| label_of(c, *p, false)).collect();
+    let mut passing: Vec<Candidate> = tried.iter().filter(|(_, p)| *p).map(|(c, _)| *c).collect();
+    passing.shuffle(rng);
+    passing.truncate(spec.perturbations);
+    for c in &passing {
+        if let Some(p) = perturbed(sampled, c, rng)
+            && let Some(pass) = execute_candidate(&observed, &view.scene, view.target, sampled, &p)
+        {
+            executed.push(label_of(&p, pass, true));
+        }
+    }
+    executed
+}
+
 /// Generates sample `index` (of class `label`) from `object`.
 pub fn sample(
     objects: &[Arc<ObjectModel>],
@@ -400,38 +434,11 @@ pub fn sample(
     let raw: Vec<[f32; 3]> = view.points.iter().map(|p| [p.x, p.y, p.z]).collect();
     let prep = prepare::prepare(&raw, &mut rng)?;
     let sampled: Vec<Vector> = prep.source.iter().map(|i| view.points[*i]).collect();
-    let observed = observed(&view);
-    let gripper = Gripper::default();
-    let cands = if spec.labels {
-        candidates::generate(&gripper, &sampled, &spec.candidates, &mut rng)
+    let executed = if spec.labels {
+        executions(&view, &sampled, spec, &mut rng)
     } else {
         Vec::new()
     };
-    let label_of = |c: &Candidate, pass: bool, perturbed: bool| Labelled {
-        point: c.point,
-        quaternion: xyzw(c.rotation),
-        width: c.width,
-        pass,
-        perturbed,
-    };
-    let tried: Vec<(Candidate, bool)> = cands
-        .iter()
-        .filter_map(|c| {
-            execute_candidate(&observed, &view.scene, view.target, &sampled, c).map(|p| (*c, p))
-        })
-        .collect();
-    let mut executed: Vec<Labelled> = tried.iter().map(|(c, p)| label_of(c, *p, false)).collect();
-    // Hard negatives: a perturbed copy of some passing candidates.
-    let mut passing: Vec<Candidate> = tried.iter().filter(|(_, p)| *p).map(|(c, _)| *c).collect();
-    passing.shuffle(&mut rng);
-    passing.truncate(spec.perturbations);
-    for c in &passing {
-        if let Some(p) = perturbed(&sampled, c, &mut rng)
-            && let Some(pass) = execute_candidate(&observed, &view.scene, view.target, &sampled, &p)
-        {
-            executed.push(label_of(&p, pass, true));
-        }
-    }
     let (quaternion, quality, width) = point_targets(&sampled, &executed);
     let mut kept: Vec<Labelled> = executed.iter().filter(|l| l.pass).copied().collect();
     kept.sort_by(|a, b| quality[b.point].total_cmp(&quality[a.point]));

@@ -108,7 +108,7 @@ def main():
     state["from_onnx"] = os.path.basename(args.onnx)
     os.makedirs(args.out, exist_ok=True)
     path = os.path.join(args.out, f"{arch}.pt")
-    # No optimiser state: train.py --classify-from starts a fresh one; resuming needs "opt".
+    # No optimiser state: train.py starts a fresh Adam from it (--classify-from, or resuming).
     torch.save({"model": model.state_dict(), "opt": None, "state": state}, path)
     print(f"wrote {path}: {arch} ({preset}), epoch {state['epoch']}, batch norms frozen")
 

@@ -28,8 +28,7 @@ def main():
     state = ck["state"]
     model = net.build(state["arch"], state["preset"])
     model.load_state_dict(ck["model"])
-    labelled = meta.get("labels", "executed") == "executed"
-    out = train.evaluate(model, test, float(meta["assoc_radius_m"]), labelled=labelled)
+    out = train.evaluate(model, test, float(meta["assoc_radius_m"]), labelled=train.labelled(meta))
     out.update(checkpoint=args.checkpoint, arch=state["arch"], pile_segmentation=meta.get("pile_segmentation"),
                labels=meta.get("labels", "executed"))
     print(json.dumps(out))

@@ -146,6 +146,11 @@ def load(path):
     return tensors, meta
 
 
+def labelled(meta):
+    """Whether a dataset's views carry grasp labels (not a `graspcaps dataset --no-labels` file)."""
+    return meta.get("labels", "executed") == "executed"
+
+
 def subset(t, mask):
     return {k: v[mask] for k, v in t.items()}
 
@@ -238,8 +243,8 @@ def main():
     if args.train_limit and train["label"].shape[0] > args.train_limit:
         keep = torch.from_numpy(np.sort(rng.choice(train["label"].shape[0], args.train_limit, replace=False)))
         train = subset(train, keep)
-    labelled = meta.get("labels", "executed") == "executed"
-    if not labelled and e2 > 0:
+    with_labels = labelled(meta)
+    if not with_labels and e2 > 0:
         raise SystemExit(f"{args.data}: written with --no-labels (views only, no grasps); the grasping phase needs a "
                          "labelled file (train the classification epochs on it with --epochs C 0, then resume on a labelled one)")
     train = {k: v.to(device) for k, v in train.items()}
@@ -254,7 +259,7 @@ def main():
         ck = torch.load(ckpt_path, map_location=device, weights_only=False)
         model.load_state_dict(ck["model"])
         state = ck["state"]
-        if state["epoch"] < e1:
+        if state["epoch"] < e1 and ck["opt"] is not None:  # from_onnx.py writes none: a fresh Adam
             opt.load_state_dict(ck["opt"])
         if state.get("split", split) != split:
             raise SystemExit(f"{args.data}: its object split (objects, seed, train share) is not the one {ckpt_path} "
@@ -336,7 +341,7 @@ def main():
         state["epoch"] = epoch + 1
         if lead:
             held_out = test if last else subset(test, torch.linspace(0, test["label"].shape[0] - 1, min(EVAL_EVERY_EPOCH, test["label"].shape[0])).long())
-            metrics = evaluate(model, held_out, radius, labelled=labelled)
+            metrics = evaluate(model, held_out, radius, labelled=with_labels)
             state["history"].append({"epoch": epoch + 1, "phase": "grasp" if grasping else "classify", "loss": total / max(steps, 1),
                                      "seconds": dt, "lr": lr, "test_accuracy": metrics["accuracy"], "test_grasp_accuracy": metrics["grasp_accuracy"],
                                      "data": os.path.basename(args.data)})
@@ -348,7 +353,7 @@ def main():
             say(f"epoch {epoch + 1}/{e1 + e2} {'grasp' if grasping else 'classify'}: loss {total / max(steps, 1):.4f}, "
                 f"test accuracy {metrics['accuracy']:.3f}"
                 + "".join(f" ({k} {v['accuracy']:.3f})" for k, v in metrics.get("scenarios", {}).items())
-                + (f", label agreement {metrics['grasp_accuracy']:.3f}" if labelled else " (views only, no labels)")
+                + (f", label agreement {metrics['grasp_accuracy']:.3f}" if with_labels else " (views only, no labels)")
                 + f", {dt:.0f} s ({dt / max(steps, 1):.2f} s/step)",
                 flush=True)
     if lead:

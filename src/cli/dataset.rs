@@ -34,7 +34,8 @@ pub struct DatasetArgs {
     #[arg(long, value_enum, default_value_t = graspcaps::grasp::Segmentation::Auto)]
     pile_segmentation: graspcaps::grasp::Segmentation,
     /// Views and classes only, no grasps executed for labels: a classification set for
-    /// train.py's `--classify-data` (quality 0 and no passing grasps in the file).
+    /// train.py's classification epochs (`--epochs C 0`; quality 0 and no passing grasps in the
+    /// file).
     #[arg(long)]
     no_labels: bool,
     /// Extra objects (TOML catalog of OBJ/STL meshes) added to the built-in ones.
