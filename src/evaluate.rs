@@ -182,7 +182,7 @@ fn view(
     };
     let mut results = Vec::new();
     for model in models {
-        let predicted = grasp::predict(model, &points, settings, &mut stream(0))?;
+        let predicted = grasp::predict(model, &points, None, settings, &mut stream(0))?;
         let judged = grasp::select(&predicted, &observed, settings);
         let paper = grasp::select(
             &predicted,

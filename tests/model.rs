@@ -3,7 +3,10 @@
 
 use std::path::PathBuf;
 
-use graspcaps::model::{Model, Options, read_clouds};
+use graspcaps::{
+    model::{Geometry, Model, Options, read_clouds},
+    perception::prepare::{self, Prepared},
+};
 use safetensors::SafeTensors;
 
 fn root() -> PathBuf {
@@ -29,21 +32,63 @@ fn parity(model: &str, fixture: &str) {
     let clouds = read_clouds(&fixture).unwrap();
     let bytes = std::fs::read(&fixture).unwrap();
     let st = SafeTensors::deserialize(&bytes).unwrap();
+    // A geometry model: the geometry export.py fed, which replay's own computation from the
+    // views' points, centre and scale must reproduce.
+    let geometry: Option<Vec<Geometry>> = m.geometry.then(|| {
+        let fed: Vec<Geometry> = floats(&st, "geometry")
+            .chunks_exact(6)
+            .map(|g| g.try_into().unwrap())
+            .collect();
+        let (centre, scale) = (floats(&st, "centre"), floats(&st, "scale"));
+        for (i, cloud) in clouds.iter().enumerate() {
+            let prep = Prepared {
+                points: cloud.clone(),
+                source: (0..cloud.len()).collect(),
+                centre: centre[i * 3..i * 3 + 3].try_into().unwrap(),
+                scale: scale[i],
+            };
+            let ours = prepare::geometry(&prep, None);
+            for (a, b) in ours.iter().zip(&fed[i]) {
+                assert!(
+                    (a - b).abs() <= 1e-5 * b.abs().max(1.0),
+                    "{model}: geometry {ours:?} against {:?}",
+                    fed[i]
+                );
+            }
+        }
+        fed
+    });
+    assert!(
+        m.geometry || st.tensor("geometry").is_err(),
+        "{model}: the fixture has a geometry the model does not take"
+    );
+    let run = |m: &Model, clouds: &[Vec<[f32; 3]>], geometry: Option<&[Geometry]>| {
+        m.run_with(clouds, geometry).unwrap()
+    };
     // The whole batch at once, one cloud at a time, and passes of at most two (the automatic
     // split of large batches) must all match.
-    let batch = m.run(&clouds).unwrap();
+    let batch = run(&m, &clouds, geometry.as_deref());
     let single: Vec<_> = clouds
         .iter()
-        .map(|c| m.run(std::slice::from_ref(c)).unwrap().remove(0))
+        .enumerate()
+        .map(|(i, c)| {
+            run(
+                &m,
+                std::slice::from_ref(c),
+                geometry.as_ref().map(|g| &g[i..i + 1]),
+            )
+            .remove(0)
+        })
         .collect();
     let options = Options {
         max_batch: 2,
         ..Options::default()
     };
-    let split = Model::load_with(&root().join("models").join(model), options)
-        .unwrap()
-        .run(&clouds)
-        .unwrap();
+    let split = run(
+        &Model::load_with(&root().join("models").join(model), options).unwrap(),
+        &clouds,
+        geometry.as_deref(),
+    );
     assert_eq!(split.len(), clouds.len());
     for preds in [&batch, &single, &split] {
         let got = |f: &dyn Fn(&graspcaps::model::Prediction) -> Vec<f32>| {
@@ -144,6 +189,53 @@ fn a_model_without_the_contract_or_with_the_wrong_input_is_refused() {
         e.contains("identity-random-order.onnx")
             && e.contains("graspcaps.point_order is \"random\"")
             && e.contains("morton-10bit-xyz"),
+        "{e}"
+    );
+}
+
+#[test]
+fn the_geometry_input_needs_its_contract_and_its_values() {
+    // The shipped GraspCaps takes the segment geometry; the baseline does not.
+    let path = root().join("models/graspcaps.onnx");
+    let m = Model::load(&path).unwrap();
+    assert!(m.geometry);
+    assert!(
+        !Model::load(&root().join("models/baseline.onnx"))
+            .unwrap()
+            .geometry
+    );
+    // Run without it: the error names the file and what is missing.
+    let clouds =
+        read_clouds(&root().join("tests/data/model/graspcaps-parity.safetensors")).unwrap();
+    let e = m.run(&clouds[..1]).err().unwrap().to_string();
+    assert!(
+        e.contains("graspcaps.onnx") && e.contains("segment geometry"),
+        "{e}"
+    );
+    let e = m
+        .run_with(&clouds[..2], Some(&[[0.0; 6]]))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("2 clouds but 1 geometries"), "{e}");
+    // The same graph whose metadata no longer names the geometry (the key renamed in place, so
+    // the protobuf stays valid): refused, naming the key.
+    let mut bytes = std::fs::read(&path).unwrap();
+    let key = b"graspcaps.geometry";
+    let mut renamed = 0;
+    for i in 0..bytes.len() - key.len() {
+        if &bytes[i..i + key.len()] == key {
+            bytes[i + key.len() - 1] = b'x';
+            renamed += 1;
+        }
+    }
+    assert!(renamed >= 1);
+    let dir = tempfile::tempdir().unwrap();
+    let untagged = dir.path().join("untagged.onnx");
+    std::fs::write(&untagged, &bytes).unwrap();
+    let e = Model::load(&untagged).err().unwrap().to_string();
+    assert!(
+        e.contains("untagged.onnx") && e.contains("graspcaps.geometry") && e.contains("missing"),
         "{e}"
     );
 }

@@ -18,6 +18,7 @@ import torch.nn.functional as F
 from safetensors.numpy import load_file, save_file
 
 import net
+import train
 
 OUTPUTS = ["scores", "quaternion", "quality", "width", "reconstruction"]
 
@@ -105,12 +106,12 @@ class Exported(torch.nn.Module):
         model.features = FactoredDgcnn(model.features)
         self.model = model
 
-    def forward(self, points):
-        scores, recon, quat, quality, width = self.model(points)
+    def forward(self, points, geometry=None):
+        scores, recon, quat, quality, width = self.model(points, None, geometry)
         return scores, quat, quality, width, recon
 
 
-def factored_difference(model, points):
+def factored_difference(model, points, geometry):
     """Largest difference between the network as trained and its factored form (Exported), both
     in float64 with the folded weights computed in float64: rounding only, where the rewrite is
     exact. (In float32 a near-tie in a k-NN graph may pick another neighbour in either form.)"""
@@ -119,9 +120,10 @@ def factored_difference(model, points):
     worst = 0.0
     for start in range(0, len(points), 64):
         batch = torch.from_numpy(points[start : start + 64].astype(np.float64))
+        geo = None if geometry is None else geometry[start : start + 64].double()
         with torch.no_grad():
-            scores, recon, quat, quality, width = reference(batch)
-            got = factored(batch)
+            scores, recon, quat, quality, width = reference(batch, None, geo)
+            got = factored(batch, geo)
         want = (scores, quat, quality, width, recon)
         worst = max(worst, max(float((a - b).abs().max()) for a, b in zip(want, got)))
     return worst
@@ -146,25 +148,34 @@ def main():
 
     ck = torch.load(args.checkpoint, map_location="cpu", weights_only=False)
     state = ck["state"]
-    model = net.build(state["arch"], state["preset"])
+    model = net.build(state["arch"], state["preset"], state.get("geometry", False))
     model.load_state_dict(ck["model"])
     model.eval()
     data = load_file(args.data)
     test = np.where(data["split"] == 1)[0]
     checked = test[: args.check_views]
-    factored_diff = factored_difference(model, data["points"][checked])
+    geometry = None
+    if model.geometry:
+        views = {k: torch.from_numpy(data[k][test].copy()) for k in ("points", "scale", "centre")}
+        geometry = train.with_geometry(views)["geometry"]  # of the held-out views, in `test` order
+
+    def geo(rows):
+        return None if geometry is None else geometry[rows]
+
+    factored_diff = factored_difference(model, data["points"][checked], geo(slice(0, len(checked))))
     print(f"factored vs trained network (float64, {len(checked)} held-out views): max abs difference {factored_diff:.2e}")
     assert factored_diff < 1e-9, factored_diff
     wrapped = Exported(model).eval()
 
     example = torch.from_numpy(data["points"][test[:2]].copy())
+    names = ["points", "geometry"] if model.geometry else ["points"]
     torch.onnx.export(
         wrapped,
-        (example,),
+        (example, geo(slice(0, 2))) if model.geometry else (example,),
         args.out,
-        input_names=["points"],
+        input_names=names,
         output_names=OUTPUTS,
-        dynamic_axes={"points": {0: "batch"}, **{o: {0: "batch"} for o in OUTPUTS}},
+        dynamic_axes={**{i: {0: "batch"} for i in names}, **{o: {0: "batch"} for o in OUTPUTS}},
         opset_version=17,
         dynamo=False,
     )
@@ -175,7 +186,7 @@ def main():
         "graspcaps.arch": state["arch"],
         "graspcaps.preset": state["preset"],
         "graspcaps.classes": json.dumps(net.CLASSES),
-        "graspcaps.input": "points [batch, 1024, 3] float32",
+        "graspcaps.input": "points [batch, 1024, 3] float32" + (", geometry [batch, 6] float32" if model.geometry else ""),
         "graspcaps.normalisation": "centre (mean x, mean y, (min z + max z) / 2) in the base frame (z up), divide by the largest absolute coordinate",
         "graspcaps.point_order": "morton-10bit-xyz (quantised over [-1, 1], ties by x, y, z)",
         "graspcaps.outputs": json.dumps(OUTPUTS),
@@ -192,6 +203,12 @@ def main():
         "graspcaps.graph": "inference form: EdgeConv factored as LeakyReLU(max_j (sA) x_j + s(B - A) x_i + t), batch norms folded (export.py FactoredEdgeConv)",
         "graspcaps.factored_f64_max_abs_diff": f"{factored_diff:.3e}",
     }
+    if model.geometry:
+        meta["graspcaps.geometry"] = json.dumps(net.GEOMETRY)
+        meta["graspcaps.geometry_definition"] = (
+            "of the 1024 prepared points back in metres: heights above the table plane (simulator: base z = 0), "
+            "highest, lowest, difference; square roots of the two largest eigenvalues of the points' covariance "
+            "moved onto the plane; log of the normalisation scale of those points (net.segment_geometry)")
     del m.metadata_props[:]
     for k, v in meta.items():
         p = m.metadata_props.add()
@@ -203,13 +220,19 @@ def main():
 
     # Parity: torch against onnxruntime here; tract against these same numbers in the Rust tests.
     inputs = torch.from_numpy(data["points"][test[:3]].copy())
+    feeds = {"points": inputs.numpy()}
+    if model.geometry:
+        feeds["geometry"] = geo(slice(0, 3)).numpy()
     with torch.no_grad():
-        expected = [t.numpy() for t in wrapped(inputs)]
-    got = sess.run(OUTPUTS, {"points": inputs.numpy()})
+        expected = [t.numpy() for t in wrapped(inputs, geo(slice(0, 3)))]
+    got = sess.run(OUTPUTS, feeds)
     worst = max(float(np.abs(a - b).max()) for a, b in zip(expected, got))
     print(f"onnxruntime vs torch: max abs difference {worst:.2e}")
     assert worst < 1e-4, worst
-    save_file({"points": inputs.numpy(), **{o: g for o, g in zip(OUTPUTS, got)}}, args.fixture, metadata={"model_sha256": sha256(args.out)})
+    # A geometry model's fixture also keeps the views' centre and scale: the Rust tests compute the
+    # geometry from them and the points, as replay does, against the geometry fed here.
+    extra = {k: data[k][test[:3]].copy() for k in ("centre", "scale")} if model.geometry else {}
+    save_file({**feeds, **extra, **{o: g for o, g in zip(OUTPUTS, got)}}, args.fixture, metadata={"model_sha256": sha256(args.out)})
     print(f"wrote {args.out} and {args.fixture}")
 
 

@@ -91,13 +91,17 @@ def main():
         raise SystemExit(f"{args.metrics} (epoch {state['epoch']}, accuracy {state['final']['accuracy']:.4f}) is not the "
                          f"training of {args.onnx} (epoch {meta['graspcaps.epochs']}, accuracy {meta['graspcaps.test_accuracy']})")
 
-    model = net.build(arch, preset)
+    geometry = "graspcaps.geometry" in meta
+    if geometry and json.loads(meta["graspcaps.geometry"]) != net.GEOMETRY:
+        raise SystemExit(f"{args.onnx}: its geometry inputs {meta['graspcaps.geometry']} are not net.py's {net.GEOMETRY}")
+    model = net.build(arch, preset, geometry)
     load_weights(model, {i.name: numpy_helper.to_array(i) for i in m.graph.initializer})
     model.eval()
 
     fixture = load_file(args.fixture)
     with torch.no_grad():
-        scores, recon, quat, quality, width = model(torch.from_numpy(fixture["points"]))
+        geo = torch.from_numpy(fixture["geometry"]) if geometry else None
+        scores, recon, quat, quality, width = model(torch.from_numpy(fixture["points"]), None, geo)
     got = {"scores": scores, "reconstruction": recon, "quaternion": quat, "quality": quality, "width": width}
     worst = max(float(np.abs(got[k].numpy() - fixture[k]).max()) for k in got)
     print(f"checkpoint vs the fixture's onnxruntime outputs ({len(fixture['points'])} views): max abs difference {worst:.2e}")
@@ -105,6 +109,7 @@ def main():
         raise SystemExit(f"{args.onnx}: the rebuilt network differs from the fixture by {worst:.2e}")
 
     state["frozen_batch_norm"] = True
+    state["geometry"] = geometry
     state["from_onnx"] = os.path.basename(args.onnx)
     os.makedirs(args.out, exist_ok=True)
     path = os.path.join(args.out, f"{arch}.pt")

@@ -21,13 +21,27 @@ import onnxruntime as ort
 import torch
 from safetensors.numpy import load_file
 
+import net
 
-def scores(model, points, threads):
+
+def scores(model, d, threads):
     so = ort.SessionOptions()
     if threads:
         so.intra_op_num_threads = threads
     s = ort.InferenceSession(model, so, providers=["CPUExecutionProvider"])
-    return np.concatenate([s.run(["scores"], {"points": points[i : i + 32]})[0] for i in range(0, len(points), 32)])
+    points = d["points"]
+    geo = None
+    if len(s.get_inputs()) == 2:  # a geometry model (docs/model.md)
+        metres = torch.from_numpy(points * d["scale"][:, None, None] + d["centre"][:, None, :])
+        geo = torch.cat([net.segment_geometry(metres[i : i + 4096]) for i in range(0, len(metres), 4096)]).numpy()
+
+    def feeds(i):
+        f = {"points": points[i : i + 32]}
+        if geo is not None:
+            f["geometry"] = geo[i : i + 32]
+        return f
+
+    return np.concatenate([s.run(["scores"], feeds(i))[0] for i in range(0, len(points), 32)])
 
 
 def geometry(d):
@@ -63,7 +77,7 @@ def main():
     ap.add_argument("--threads", type=int, default=None)
     args = ap.parse_args()
     d = load_file(args.views)
-    sc = scores(args.model, d["points"], args.threads)
+    sc = scores(args.model, d, args.threads)
     geo = geometry(d)
     lab, pile = d["label"], d["pile"]
     tr, te = d["split"] == 0, d["split"] == 1

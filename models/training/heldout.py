@@ -7,6 +7,7 @@ a --no-labels file's many pile views: classification only).
 
 import argparse
 import json
+import os
 
 import torch
 
@@ -23,13 +24,13 @@ def main():
     if args.threads:
         torch.set_num_threads(args.threads)
     data, meta = train.load(args.data)
-    test = train.subset(data, data["split"] == 1)
+    test = train.with_geometry(train.subset(data, data["split"] == 1))
     ck = torch.load(args.checkpoint, map_location="cpu", weights_only=False)
     state = ck["state"]
-    model = net.build(state["arch"], state["preset"])
+    model = net.build(state["arch"], state["preset"], state.get("geometry", False))
     model.load_state_dict(ck["model"])
     out = train.evaluate(model, test, float(meta["assoc_radius_m"]), labelled=train.labelled(meta))
-    out.update(checkpoint=args.checkpoint, arch=state["arch"], pile_segmentation=meta.get("pile_segmentation"),
+    out.update(checkpoint=args.checkpoint, arch=state["arch"], data=os.path.basename(args.data), pile_segmentation=meta.get("pile_segmentation"),
                labels=meta.get("labels", "executed"))
     print(json.dumps(out))
 

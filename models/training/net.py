@@ -4,6 +4,12 @@ Shapes: input points [B, 1024, 3] (normalised, canonical Morton order). Outputs,
 the input: reconstruction [B, 1024, 3], quaternion [B, 1024, 4] (x, y, z, w; unit), quality
 [B, 1024] in [0, 1], width [B, 1024] in metres; plus class scores [B, 8] (capsule norms for
 GraspCaps, softmax probabilities for the baseline).
+
+A GraspCaps built with `geometry=True` also takes the segment's metric geometry [B, 6]
+(`segment_geometry`): the input normalisation hides how big the segment is and how high above the
+table it lies, so a box's lid and a plate look alike. The six numbers, standardised by statistics
+of the training views kept in the network (`geometry_mean`, `geometry_std`), join the embedding at
+the capsule FC layer; the grasp heads see them through the capsules.
 """
 
 import torch
@@ -13,6 +19,8 @@ import torch.nn.functional as F
 CLASSES = ["box", "vertical_cylinder", "horizontal_cylinder", "sphere", "cutlery", "flat", "mug", "bowl"]
 POINTS = 1024
 MAX_OPENING = 0.08
+# The segment geometry a geometry network takes, in this order (segment_geometry; docs/model.md).
+GEOMETRY = ["top_m", "bottom_m", "height_m", "spread_major_m", "spread_minor_m", "log_scale"]
 
 # Presets: "paper" is the paper's network; "cpu" is the documented reduction that trains on two
 # CPU cores in this project's time budget (models/README.md).
@@ -22,6 +30,27 @@ PRESETS = {
     # points); the heads still answer for all 1024.
     "cpu": dict(k=16, feature_stride=4, edge=(32, 32, 64, 128), emb=256, caps_fc=128, primary=(16, 4), digit=16, head=(256, 512)),
 }
+
+
+def segment_geometry(metres, normal=(0.0, 0.0, 1.0), offset=0.0):
+    """The geometry of segments [B, N, 3] (metres): heights h = n . p + offset above the table plane
+    (the simulator's table is z = 0 in the base frame), and with q = p - h n the point in the plane:
+    the highest and lowest height, their difference, the square roots of the two largest
+    eigenvalues of the covariance of q (the spreads along the table), and the log of the input
+    normalisation's scale (the largest absolute coordinate after centring on (mean x, mean y,
+    (min z + max z) / 2)). Float64 inside; [B, 6] as the input dtype."""
+    p = metres.double()
+    n = torch.tensor(normal, dtype=torch.float64)
+    h = p @ n + offset
+    q = p - h[..., None] * n
+    q = q - q.mean(dim=1, keepdim=True)
+    ev = torch.linalg.eigvalsh(q.transpose(1, 2) @ q / p.shape[1])  # ascending
+    lo, hi = p[..., 2].min(dim=1).values, p[..., 2].max(dim=1).values
+    centre = torch.stack((p[..., 0].mean(1), p[..., 1].mean(1), (lo + hi) / 2), dim=1)
+    scale = (p - centre[:, None, :]).abs().flatten(1).max(dim=1).values
+    top, bottom = h.max(dim=1).values, h.min(dim=1).values
+    g = torch.stack((top, bottom, top - bottom, ev[:, 2].clamp(min=0).sqrt(), ev[:, 1].clamp(min=0).sqrt(), scale.clamp(min=1e-9).log()), 1)
+    return g.to(metres.dtype)
 
 
 def knn(x, k):
@@ -81,15 +110,17 @@ def squash(s, dim=-1):
 class Capsules(nn.Module):
     """FC (sigmoid) -> primary capsules -> class capsules by routing by agreement (3 iterations)."""
 
-    def __init__(self, emb, fc, primary, digit, classes=len(CLASSES), iterations=3):
+    def __init__(self, emb, fc, primary, digit, classes=len(CLASSES), iterations=3, extra=0):
         super().__init__()
         self.np, self.dp = primary
-        self.fc = nn.Linear(emb, fc)
+        self.fc = nn.Linear(emb + extra, fc)
         self.primary = nn.Linear(fc, self.np * self.dp)
         self.W = nn.Parameter(0.05 * torch.randn(1, self.np, classes, digit, self.dp))
         self.classes, self.iterations = classes, iterations
 
-    def forward(self, feat):
+    def forward(self, feat, extra=None):
+        if extra is not None:
+            feat = torch.cat((feat, extra), dim=1)
         u = squash(self.primary(torch.sigmoid(self.fc(feat))).view(-1, self.np, self.dp))
         u_hat = torch.matmul(self.W, u[:, :, None, :, None]).squeeze(-1)  # [B, np, classes, digit]
         b = torch.zeros(u_hat.shape[:3], device=feat.device)
@@ -124,16 +155,24 @@ class Heads(nn.Module):
 
 
 class GraspCaps(nn.Module):
-    def __init__(self, preset="cpu"):
+    def __init__(self, preset="cpu", geometry=False):
         super().__init__()
         p = PRESETS[preset]
-        self.preset = preset
+        self.preset, self.geometry = preset, geometry
         self.features = Dgcnn(p["k"], p["edge"], p["emb"], p["feature_stride"])
-        self.capsules = Capsules(p["emb"], p["caps_fc"], p["primary"], p["digit"])
+        self.capsules = Capsules(p["emb"], p["caps_fc"], p["primary"], p["digit"], extra=len(GEOMETRY) if geometry else 0)
         self.heads = Heads(len(CLASSES) * p["digit"], p["head"])
+        if geometry:
+            self.register_buffer("geometry_mean", torch.zeros(len(GEOMETRY)))
+            self.register_buffer("geometry_std", torch.ones(len(GEOMETRY)))
 
-    def forward(self, pts, target=None):
-        v = self.capsules(self.features(pts))
+    def forward(self, pts, target=None, geometry=None):
+        extra = None
+        if self.geometry:
+            if geometry is None:
+                raise ValueError("a geometry network needs the segment geometry")
+            extra = (geometry - self.geometry_mean) / self.geometry_std
+        v = self.capsules(self.features(pts), extra)
         scores = v.norm(dim=-1)
         # The winning capsule (by norm, or the true class while training) is kept, the rest masked.
         winner = scores.argmax(dim=1) if target is None else target
@@ -158,7 +197,9 @@ class Baseline(nn.Module):
         self.classify = nn.Linear(256, len(CLASSES))
         self.heads = Heads(256, p["head"])
 
-    def forward(self, pts, target=None):
+    geometry = False
+
+    def forward(self, pts, target=None, geometry=None):
         h = self.hidden(self.features(pts))
         scores = F.softmax(self.classify(h), dim=1)
         recon, quat, quality, width = self.heads(h)
@@ -168,5 +209,17 @@ class Baseline(nn.Module):
         return [self.features, self.hidden, self.classify]
 
 
-def build(arch, preset):
-    return {"graspcaps": GraspCaps, "baseline": Baseline}[arch](preset)
+def build(arch, preset, geometry=False):
+    if geometry and arch != "graspcaps":
+        raise SystemExit(f"{arch}: only GraspCaps takes the segment geometry")
+    return GraspCaps(preset, geometry) if arch == "graspcaps" else Baseline(preset)
+
+
+def widen(model, source_state):
+    """A geometry GraspCaps from a checkpoint's state dict without geometry: the same network, its
+    capsule FC given zero weights for the geometry columns (so it starts as the same function)."""
+    state = dict(source_state)
+    w = state["capsules.fc.weight"]
+    state["capsules.fc.weight"] = torch.cat((w, torch.zeros(w.shape[0], len(GEOMETRY), dtype=w.dtype)), dim=1)
+    state["geometry_mean"], state["geometry_std"] = model.geometry_mean, model.geometry_std
+    model.load_state_dict(state)

@@ -24,6 +24,11 @@ share, so held-out objects stay unseen): the classification epochs on a file of 
 (`graspcaps dataset --no-labels`: no grasps executed, so many more views for the time, most of them
 inside piles) with `--epochs C 0`, then the grasping epochs on a labelled file, resuming the same
 --out with `--epochs C G`. Each epoch's record names the file it trained on and was evaluated on.
+
+--geometry trains a GraspCaps that also takes the segment's metric geometry (net.segment_geometry,
+computed from each view's points, centre and scale; the simulator's table is z = 0). With
+--classify-from a checkpoint without geometry it starts as that network (net.widen: zero weights for
+the new inputs); the standardisation statistics come from the training views.
 """
 
 import argparse
@@ -155,6 +160,20 @@ def subset(t, mask):
     return {k: v[mask] for k, v in t.items()}
 
 
+def with_geometry(data):
+    """Adds each view's segment geometry (metres: the points scaled back and moved to their centre)."""
+    metres = data["points"].double() * data["scale"].double()[:, None, None] + data["centre"].double()[:, None, :]
+    data["geometry"] = torch.cat([net.segment_geometry(metres[i : i + 4096]) for i in range(0, len(metres), 4096)]).float()
+    return data
+
+
+def forward(model, data, idx, points=None, target=None):
+    """The model on views `idx` of `data` (their points, or `points` in their place)."""
+    pts = data["points"][idx] if points is None else points
+    takes = getattr(model, "module", model).geometry  # through DDP's wrapper
+    return model(pts, target, data["geometry"][idx] if takes else None)
+
+
 def evaluate(model, data, radius, batch=32, labelled=True):
     """Held-out figures; with the dataset's `pile` flags, also for the isolated and the pile views
     separately (`scenarios`). Without labels (a --no-labels file) the label agreement is None."""
@@ -165,7 +184,7 @@ def evaluate(model, data, radius, batch=32, labelled=True):
     with torch.no_grad():
         for i in range(0, n, batch):
             sl = slice(i, i + batch)
-            scores, _, quat, quality, width = model(data["points"][sl])
+            scores, _, quat, quality, width = forward(model, data, sl)
             pred = scores.argmax(dim=1)
             lab = data["label"][sl]
             correct += (pred == lab).sum().item()
@@ -216,6 +235,7 @@ def main():
                     "(its whole network and its classification epochs; a fresh optimiser at --lr) up to the CLASSIFY "
                     "epochs of --epochs, then the grasping phase, its grasp heads as the start")
     ap.add_argument("--lr", type=float, default=None, help="learning rate (default: the preset's)")
+    ap.add_argument("--geometry", action="store_true", help="GraspCaps that also takes the segment geometry (module doc)")
     args = ap.parse_args()
 
     rank, world = distributed()
@@ -236,6 +256,7 @@ def main():
     rng = np.random.default_rng(args.seed)  # the same on every process: the same batches
 
     data, meta = load(args.data)
+    data = with_geometry(data)
     radius = float(meta["assoc_radius_m"])
     split = {k: meta.get(k) for k in ("objects", "seed", "train_share")}
     train = subset(data, data["split"] == 0)
@@ -252,8 +273,20 @@ def main():
 
     os.makedirs(args.out, exist_ok=True)
     ckpt_path = os.path.join(args.out, f"{args.arch}.pt")
-    model = net.build(args.arch, preset).to(device)
-    state = {"epoch": 0, "history": []}
+    def takes_geometry(path):
+        return torch.load(path, map_location="cpu", weights_only=False)["state"].get("geometry", False)
+
+    geometry = args.geometry
+    if os.path.exists(ckpt_path):
+        geometry = takes_geometry(ckpt_path)
+    elif args.grasp_from or args.classify_from:
+        geometry = args.geometry or takes_geometry(args.grasp_from or args.classify_from)
+    model = net.build(args.arch, preset, geometry)
+    if geometry:
+        model.geometry_mean.copy_(train["geometry"].mean(0).cpu())
+        model.geometry_std.copy_(train["geometry"].std(0).cpu() + 1e-6)
+    model = model.to(device)
+    state = {"epoch": 0, "history": [], "geometry": geometry}
     opt = torch.optim.Adam(model.parameters(), lr=lr)
     if os.path.exists(ckpt_path):
         ck = torch.load(ckpt_path, map_location=device, weights_only=False)
@@ -270,17 +303,21 @@ def main():
         fresh = {k: v for k, v in model.state_dict().items() if k.startswith(("heads.quat", "heads.quality", "heads.width"))}
         model.load_state_dict({**ck["model"], **fresh})
         state = {"epoch": e1, "history": [h for h in ck["state"]["history"] if h["phase"] == "classify"][:e1],
-                 "grasp_from": args.grasp_from}
+                 "grasp_from": args.grasp_from, "geometry": geometry}
         if ck["state"].get("frozen_batch_norm"):
             state["frozen_batch_norm"] = True
         say(f"grasping phase from {args.grasp_from}'s trunk, fresh grasp heads")
     elif args.classify_from:
         ck = torch.load(args.classify_from, map_location=device, weights_only=False)
-        model.load_state_dict(ck["model"])
+        if geometry and not ck["state"].get("geometry"):
+            net.widen(model, ck["model"])
+            say(f"geometry inputs added to {args.classify_from} (zero weights; statistics of the training views)")
+        else:
+            model.load_state_dict(ck["model"])
         history = [h for h in ck["state"]["history"] if h["phase"] == "classify"]
         if len(history) >= e1:
             raise SystemExit(f"{args.classify_from} has {len(history)} classification epochs; --epochs asks for {e1}")
-        state = {"epoch": len(history), "history": history, "classify_from": args.classify_from}
+        state = {"epoch": len(history), "history": history, "classify_from": args.classify_from, "geometry": geometry}
         if ck["state"].get("frozen_batch_norm"):
             state["frozen_batch_norm"] = True  # from_onnx.py: unit statistics that must stay
         say(f"classification phase continued from {args.classify_from} at epoch {len(history)}, lr {lr}")
@@ -324,7 +361,7 @@ def main():
             pts = train["points"][idx]
             noise = torch.clamp(torch.randn_like(pts) * 0.0025, -0.005, 0.005)
             labels = train["label"][idx]
-            scores, recon, quat, quality, width = runner(pts + noise, labels)
+            scores, recon, quat, quality, width = forward(runner, train, idx, pts + noise, labels)
             loss = class_loss(args.arch, scores, labels) + BETA * F.mse_loss(recon, pts)
             if grasping and args.grasp_loss == "paper":
                 loss = loss + grasp_loss(quat, quality, width, train["quaternion"][idx], train["quality"][idx], train["width"][idx])

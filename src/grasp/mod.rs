@@ -234,10 +234,12 @@ pub struct Predicted {
 }
 
 /// Runs the network on permutations of an object cloud (metres, base frame): vote, then the
-/// per-point quality over the winning permutations, smoothed.
+/// per-point quality over the winning permutations, smoothed. A model that takes the segment
+/// geometry gets each permutation's, its heights above `table` (`None`: the base frame's z = 0).
 pub fn predict(
     model: &Model,
     object: &[[f32; 3]],
+    table: Option<&Plane>,
     settings: &Settings,
     rng: &mut impl Rng,
 ) -> Result<Predicted, String> {
@@ -247,7 +249,11 @@ pub fn predict(
         prepared.push(prepare::prepare(object, rng)?);
     }
     let run = |p: &[prepare::Prepared]| -> Result<Vec<Prediction>, ModelError> {
-        model.run(&p.iter().map(|x| x.points.clone()).collect::<Vec<_>>())
+        let clouds: Vec<Vec<[f32; 3]>> = p.iter().map(|x| x.points.clone()).collect();
+        let geometry: Option<Vec<crate::model::Geometry>> = model
+            .geometry
+            .then(|| p.iter().map(|x| prepare::geometry(x, table)).collect());
+        model.run_with(&clouds, geometry.as_deref())
     };
     let mut predictions = run(&prepared).map_err(|e| e.to_string())?;
     let (mut votes, mut winner) = vote(&predictions, classes);
@@ -465,7 +471,7 @@ pub fn infer_on(
     settings: &Settings,
     rng: &mut impl Rng,
 ) -> Result<Inference, String> {
-    let predicted = predict(model, object, settings, rng)?;
+    let predicted = predict(model, object, observed.table.as_ref(), settings, rng)?;
     let selected = select(&predicted, observed, settings);
     let grasp = selected.map(|s| {
         let t = s.judged.pose.translation;

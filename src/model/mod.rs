@@ -16,7 +16,7 @@ use std::{
 use tract_linalg::multithread::{Executor, multithread_tract_scope};
 use tract_onnx::{prelude::*, tract_hir::internal::DimLike};
 
-use crate::perception::prepare::POINTS;
+use crate::perception::prepare::{GEOMETRY, POINTS};
 
 /// What the pipeline feeds a model and reads from it, as its metadata must say
 /// (`docs/model.md`): key, the start the value must have, and what this graspcaps does.
@@ -214,7 +214,13 @@ pub struct Model {
     pub sha256: String,
     /// Most clouds per forward pass ([`Options::max_batch`], resolved).
     pub max_batch: usize,
+    /// The model takes the segment geometry `geometry [batch, 6]` beside the points
+    /// ([`crate::perception::prepare::geometry`]; its metadata's `graspcaps.geometry` names them).
+    pub geometry: bool,
 }
+
+/// The segment geometry of one cloud ([`GEOMETRY`]).
+pub type Geometry = [f32; GEOMETRY.len()];
 
 const OUTPUTS: [(&str, usize); 5] = [
     ("scores", 0),
@@ -275,6 +281,36 @@ impl Model {
                 || err("metadata graspcaps.classes is missing or not a JSON list".into()),
             )?;
         check_contract(&properties, &classes).map_err(err)?;
+        let inputs = parsed
+            .input_outlets()
+            .map_err(|e| err(format!("ONNX graph has no inputs: {e}")))?
+            .len();
+        let geometry = match inputs {
+            1 => false,
+            2 => {
+                let names: Option<Vec<String>> = properties
+                    .get("geometry")
+                    .and_then(|v| serde_json::from_str(v).ok());
+                if names
+                    .as_deref()
+                    .map(|n| n.iter().map(String::as_str).collect::<Vec<_>>())
+                    != Some(GEOMETRY.to_vec())
+                {
+                    return Err(err(format!(
+                        "model contract differs: a second input needs graspcaps.geometry {GEOMETRY:?}, but it is {}",
+                        properties
+                            .get("geometry")
+                            .map_or("missing".into(), |v| v.clone())
+                    )));
+                }
+                true
+            }
+            n => {
+                return Err(err(format!(
+                    "model has {n} inputs; this graspcaps feeds points [batch, {POINTS}, 3] and, where the metadata names it, the segment geometry"
+                )));
+            }
+        };
         let num = |k: &str| properties.get(k).and_then(|v| v.parse().ok());
         let meta = ModelMeta {
             arch: properties.get("arch").cloned().unwrap_or_default(),
@@ -297,6 +333,7 @@ impl Model {
             meta,
             sha256,
             max_batch: options.max_batch,
+            geometry,
         };
         let one = model.plan(1)?;
         // The largest tensor a node computes (constants, the weights, excluded).
@@ -347,10 +384,15 @@ impl Model {
         if let Some(p) = self.plans.lock().expect("plan cache").get(&batch) {
             return Ok(Arc::clone(p));
         }
-        let typed = self
+        let mut parsed = self
             .parsed
             .clone()
-            .with_input_fact(0, f32::fact([batch, POINTS, 3]).into())
+            .with_input_fact(0, f32::fact([batch, POINTS, 3]).into());
+        if self.geometry {
+            parsed = parsed
+                .and_then(|m| m.with_input_fact(1, f32::fact([batch, GEOMETRY.len()]).into()));
+        }
+        let typed = parsed
             .and_then(|m| m.into_typed())
             .and_then(|m| {
                 if self.options.stock_ops {
@@ -402,20 +444,52 @@ impl Model {
     }
 
     /// Runs the network on prepared clouds (each [`POINTS`] normalised points in canonical order),
-    /// in passes of at most [`Model::max_batch`].
+    /// in passes of at most [`Model::max_batch`]. A model that takes the segment geometry
+    /// ([`Model::geometry`]) needs [`Model::run_with`].
     pub fn run(&self, clouds: &[Vec<[f32; 3]>]) -> Result<Vec<Prediction>, ModelError> {
+        self.run_with(clouds, None)
+    }
+
+    /// [`Model::run`] with each cloud's segment geometry, which a model without the geometry
+    /// input does not read.
+    pub fn run_with(
+        &self,
+        clouds: &[Vec<[f32; 3]>],
+        geometry: Option<&[Geometry]>,
+    ) -> Result<Vec<Prediction>, ModelError> {
+        let geometry = match geometry {
+            Some(g) if g.len() != clouds.len() => {
+                return Err(self.error(format!(
+                    "{} clouds but {} geometries",
+                    clouds.len(),
+                    g.len()
+                )));
+            }
+            _ if !self.geometry => None,
+            None => {
+                return Err(self.error(
+                    "the model takes the segment geometry beside the points (graspcaps.geometry), and none was given".into(),
+                ));
+            }
+            g => g,
+        };
         let mut out = Vec::with_capacity(clouds.len());
-        let mut rest = clouds;
+        let mut start = 0;
         for n in passes(clouds.len(), self.max_batch) {
-            let (now, later) = rest.split_at(n);
-            out.extend(self.run_pass(now)?);
-            rest = later;
+            let range = start..start + n;
+            out.extend(self.run_pass(&clouds[range.clone()], geometry.map(|g| &g[range]))?);
+            start += n;
         }
         Ok(out)
     }
 
-    /// The input tensor `points [clouds, POINTS, 3]`; every cloud must have [`POINTS`] points.
-    fn input(&self, clouds: &[Vec<[f32; 3]>]) -> Result<Tensor, ModelError> {
+    /// The input tensors: `points [clouds, POINTS, 3]` (every cloud must have [`POINTS`] points)
+    /// and, for a geometry model, `geometry [clouds, 6]`.
+    fn inputs(
+        &self,
+        clouds: &[Vec<[f32; 3]>],
+        geometry: Option<&[Geometry]>,
+    ) -> Result<TVec<TValue>, ModelError> {
         if let Some(c) = clouds.iter().find(|c| c.len() != POINTS) {
             return Err(self.error(format!(
                 "a cloud has {} points, the model takes {POINTS}",
@@ -423,25 +497,38 @@ impl Model {
             )));
         }
         let flat: Vec<f32> = clouds.iter().flatten().flatten().copied().collect();
-        Tensor::from_shape(&[clouds.len(), POINTS, 3], &flat).map_err(|e| self.error(e.to_string()))
+        let points = Tensor::from_shape(&[clouds.len(), POINTS, 3], &flat)
+            .map_err(|e| self.error(e.to_string()))?;
+        let mut out = tvec!(points.into());
+        if self.geometry {
+            let flat: Vec<f32> = match geometry {
+                Some(g) => g.iter().flatten().copied().collect(),
+                None => vec![0.0; clouds.len() * GEOMETRY.len()],
+            };
+            let g = Tensor::from_shape(&[clouds.len(), GEOMETRY.len()], &flat)
+                .map_err(|e| self.error(e.to_string()))?;
+            out.push(g.into());
+        }
+        Ok(out)
     }
 
     /// Times every node of the plan for one pass over `clouds`, summed over `runs` passes (after
     /// one untimed pass), slowest first: where a forward pass spends its time, for performance
-    /// work (`examples/profile_ops.rs`).
+    /// work (`examples/profile_ops.rs`). A geometry model is timed with zero geometry (the values
+    /// do not change the work).
     pub fn profile(
         &self,
         clouds: &[Vec<[f32; 3]>],
         runs: usize,
     ) -> Result<Vec<NodeTime>, ModelError> {
-        let input = self.input(clouds)?;
+        let input = self.inputs(clouds, None)?;
         let plan = self.plan(clouds.len())?;
         let mut times = vec![std::time::Duration::ZERO; plan.model().nodes().len()];
         for run in 0..=runs {
             let mut state = tract_onnx::tract_core::internal::SimpleState::new(&plan)
                 .map_err(|e| self.error(e.to_string()))?;
             multithread_tract_scope(self.executor(clouds.len()), || {
-                state.run_plan_with_eval(tvec!(input.clone().into()), |ctx, st, node, inputs| {
+                state.run_plan_with_eval(input.clone(), |ctx, st, node, inputs| {
                     let t = std::time::Instant::now();
                     let out = tract_onnx::tract_core::plan::eval(ctx, st, node, inputs);
                     if run > 0 {
@@ -472,14 +559,18 @@ impl Model {
     }
 
     /// One forward pass over all of `clouds`.
-    fn run_pass(&self, clouds: &[Vec<[f32; 3]>]) -> Result<Vec<Prediction>, ModelError> {
+    fn run_pass(
+        &self,
+        clouds: &[Vec<[f32; 3]>],
+        geometry: Option<&[Geometry]>,
+    ) -> Result<Vec<Prediction>, ModelError> {
         let batch = clouds.len();
         if batch == 0 {
             return Ok(Vec::new());
         }
-        let input = self.input(clouds)?;
+        let input = self.inputs(clouds, geometry)?;
         let plan = self.plan(batch)?;
-        let out = multithread_tract_scope(self.executor(batch), || plan.run(tvec!(input.into())))
+        let out = multithread_tract_scope(self.executor(batch), || plan.run(input))
             .map_err(|e| self.error(format!("inference failed: {e}")))?;
         let view = |i: usize| -> Result<Vec<f32>, ModelError> {
             Ok(out[i]
@@ -579,8 +670,8 @@ mod tests {
             assert_eq!(count("TopK") + count("Gather"), 0, "{name}");
             assert_eq!(
                 count("WholeConcat"),
-                9,
-                "{name}: 4 x 2 k-NN operands and the MLP input"
+                9 + usize::from(model.geometry),
+                "{name}: 4 x 2 k-NN operands, the MLP input and the geometry beside the embedding"
             );
             // Only the max over the neighbours reads the k-NN indices, so none are sorted.
             let sorted = typed

@@ -10,9 +10,15 @@
 //!    quantised to 10 bits each over [-1, 1], ties broken by x, then y, then z.
 //!
 //! Output point i of every per-point head refers to input point i of this order.
+//!
+//! A model that also takes the segment's metric geometry (the normalisation hides it) gets
+//! [`geometry`] of the same prepared points.
 
+use nalgebra::{Matrix3, Vector3};
 use rand::{Rng, seq::index::sample};
 use rand_distr::{Distribution, Normal};
+
+use super::cloud::Plane;
 
 /// Points per network input.
 pub const POINTS: usize = 1024;
@@ -145,6 +151,73 @@ pub fn prepare(points: &[[f32; 3]], rng: &mut impl Rng) -> Result<Prepared, Stri
     })
 }
 
+/// The segment geometry a geometry model takes beside its points, in this order (`docs/model.md`;
+/// the ONNX metadata's `graspcaps.geometry` names them).
+pub const GEOMETRY: [&str; 6] = [
+    "top_m",
+    "bottom_m",
+    "height_m",
+    "spread_major_m",
+    "spread_minor_m",
+    "log_scale",
+];
+
+/// The metric geometry of a prepared cloud's points (back in metres): with the height
+/// `h = n . p - d` above the table plane (`None`: the base frame's z = 0, the simulator's table)
+/// and `q = p - h n` the point moved onto the plane, the highest and lowest height, their
+/// difference, the square roots of the two largest eigenvalues of the covariance of `q` (the
+/// spreads along the table), and the log of the largest absolute coordinate after centring the
+/// points per the contract. In float64, as `models/training/net.py`'s `segment_geometry`.
+pub fn geometry(prep: &Prepared, table: Option<&Plane>) -> [f32; 6] {
+    let (normal, d) = table.map_or((Vector3::z(), 0.0), |t| {
+        (
+            Vector3::new(t.normal[0] as f64, t.normal[1] as f64, t.normal[2] as f64),
+            t.d as f64,
+        )
+    });
+    let metres: Vec<Vector3<f64>> = prep
+        .points
+        .iter()
+        .map(|p| Vector3::from_fn(|i, _| p[i] as f64 * prep.scale as f64 + prep.centre[i] as f64))
+        .collect();
+    let n = metres.len().max(1) as f64;
+    let heights: Vec<f64> = metres.iter().map(|p| normal.dot(p) - d).collect();
+    let on_plane: Vec<Vector3<f64>> = metres
+        .iter()
+        .zip(&heights)
+        .map(|(p, h)| p - normal * *h)
+        .collect();
+    let mean = on_plane.iter().sum::<Vector3<f64>>() / n;
+    let cov = on_plane
+        .iter()
+        .map(|q| (q - mean) * (q - mean).transpose())
+        .sum::<Matrix3<f64>>()
+        / n;
+    let mut ev: Vec<f64> = cov.symmetric_eigenvalues().iter().copied().collect();
+    ev.sort_by(f64::total_cmp);
+    let (top, bottom) = heights
+        .iter()
+        .fold((f64::MIN, f64::MAX), |(a, b), h| (a.max(*h), b.min(*h)));
+    let (zlo, zhi) = metres
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.z), b.max(p.z)));
+    let mean = metres.iter().sum::<Vector3<f64>>() / n;
+    let centre = Vector3::new(mean.x, mean.y, (zlo + zhi) / 2.0);
+    let scale = metres
+        .iter()
+        .map(|p| (p - centre).abs().max())
+        .fold(0.0, f64::max);
+    [
+        top,
+        bottom,
+        top - bottom,
+        ev[2].max(0.0).sqrt(),
+        ev[1].max(0.0).sqrt(),
+        scale.max(1e-9).ln(),
+    ]
+    .map(|v| v as f32)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -162,6 +235,53 @@ mod tests {
                 ]
             })
             .collect()
+    }
+
+    #[test]
+    fn geometry_measures_the_segment_above_the_table_in_metres() {
+        // A 10 x 4 cm slab from 2 to 10 cm above the table, on a grid.
+        let mut slab = Vec::new();
+        for i in 0..=20 {
+            for j in 0..=8 {
+                for k in 0..=8 {
+                    slab.push([
+                        0.3 + 0.005 * i as f32,
+                        -0.1 + 0.005 * j as f32,
+                        0.02 + 0.01 * k as f32,
+                    ]);
+                }
+            }
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let p = prepare(&slab, &mut rng).unwrap();
+        let g = geometry(&p, None);
+        let close = |a: f32, b: f32, tol: f32| (a - b).abs() <= tol;
+        assert!(
+            close(g[0], 0.10, 1e-5) && close(g[1], 0.02, 1e-5) && close(g[2], 0.08, 1e-5),
+            "{g:?}"
+        );
+        // Spreads of a uniform grid: about length / sqrt(12).
+        assert!(
+            close(g[3], 0.1 / 12f32.sqrt(), 0.003) && close(g[4], 0.04 / 12f32.sqrt(), 0.003),
+            "{g:?}"
+        );
+        assert!(
+            close(g[5], p.scale.ln(), 0.01),
+            "{g:?} against scale {}",
+            p.scale
+        );
+        // The same slab on a table 0.7 m up: the heights are above the table, not the base.
+        let raised: Vec<[f32; 3]> = slab.iter().map(|q| [q[0], q[1], q[2] + 0.7]).collect();
+        let p = prepare(&raised, &mut ChaCha8Rng::seed_from_u64(3)).unwrap();
+        let table = Plane {
+            normal: [0.0, 0.0, 1.0],
+            d: 0.7,
+        };
+        let h = geometry(&p, Some(&table));
+        for (a, b) in h.iter().zip(&g) {
+            assert!(close(*a, *b, 1e-4), "{h:?} against {g:?}");
+        }
+        assert!(close(geometry(&p, None)[1], 0.72, 1e-4));
     }
 
     #[test]
