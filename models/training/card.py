@@ -55,6 +55,91 @@ def continued(run, lr):
     return [h for h in run["history"] if h["phase"] == "classify" and h.get("lr", lr) != lr]
 
 
+# The first dataset (train.py's early records do not name their file).
+FIRST_DATA = "data.safetensors"
+# How the chain's other files were written (`graspcaps dataset` options; docs/dataset.md).
+DATASETS = {
+    "data-surface.safetensors": ("--seed 1", "logs/dataset-surface-posed.log"),
+    "views-posed.safetensors": ("--no-labels --seed 1 --per-class 1500 --pile-share 0.8", "logs/dataset-views-posed.log"),
+}
+
+
+def added(chain):
+    """For each run of a chain (the first run, then each `--classify-from` continuation of the one
+    before), the epochs it added: a continuation keeps the classification epochs of the run it
+    continued in its history, so its own are those after them."""
+    out, before = [], 0
+    for r in chain:
+        out.append([h for h in r["history"] if h["epoch"] > before])
+        before = epochs(r, "classify")
+    return out
+
+
+def stretches(history, lr0):
+    """Consecutive epochs of one phase, file and rate: (first, last, phase, file, lr); early records
+    name no rate, which was the preset's `lr0`."""
+    out = []
+    for h in history:
+        key = (h["phase"], h.get("data") or FIRST_DATA, h.get("lr") or lr0)
+        if out and out[-1][2:] == key and out[-1][1] + 1 == h["epoch"]:
+            out[-1] = (out[-1][0], h["epoch"], *key)
+        else:
+            out.append((h["epoch"], h["epoch"], *key))
+    return out
+
+
+def describe(chain, lr0):
+    """One Markdown list item per run of a chain: what it started from and the epochs it added."""
+    lines = []
+    for k, (r, new) in enumerate(zip(chain, added(chain))):
+        prev = chain[k - 1] if k else {}
+        st = r.get("state", r)
+        how = []
+        if k:
+            how.append("continuing run %d's network (`train.py --classify-from`, a fresh Adam)" % k)
+        if st.get("frozen_batch_norm") and not prev.get("frozen_batch_norm"):
+            how.append("rebuilt from its export (`from_onnx.py`: the batch norms, folded by the export, stay frozen)")
+        if st.get("geometry") and not prev.get("geometry"):
+            how.append("with the segment geometry as a second input (`--geometry`; zero weights at the start, so the same function)")
+        parts = [f"epochs {a}-{b} {'classification' if ph == 'classify' else 'grasping'} on `{d}` at lr {lr}"
+                 for a, b, ph, d, lr in stretches(new, lr0)]
+        lines.append(f"{k + 1}. " + (", ".join(how) + ": " if how else "") + "; ".join(parts) + ".")
+    return lines
+
+
+def chain_commands(chain, arch, lr0):
+    """The train.py (and export.py / from_onnx.py) commands of a chain; the last run's directory."""
+    out, d = [], None
+    for k, (r, new) in enumerate(zip(chain, added(chain))):
+        st = r.get("state", r)
+        prev = chain[k - 1] if k else {}
+        here = "ckpt" if k == 0 else ("ckpt-continued" if k == 1 else f"ckpt-{k + 1}")
+        src = d
+        if k and st.get("frozen_batch_norm") and not prev.get("frozen_batch_norm"):
+            data = (prev["history"][-1].get("data") or FIRST_DATA)
+            out.append(f"../../.venv/bin/python export.py --checkpoint {d}/{arch}.pt --data ../../{data} --out run{k}.onnx --fixture run{k}-parity.safetensors")
+            out.append(f"../../.venv/bin/python from_onnx.py --onnx run{k}.onnx --metrics {d}/{arch}-metrics.json --fixture run{k}-parity.safetensors --out {d}-onnx")
+            src = f"{d}-onnx"
+        c, g = epochs(r, "classify"), epochs(r, "grasp")
+        groups = stretches(new, lr0)
+        files = []
+        for a, b, ph, data, lr in groups:
+            if not files or files[-1][0] != data:
+                files.append([data, lr, ph])
+            else:
+                files[-1][2] = ph
+        for i, (data, lr, last) in enumerate(files):
+            cls = c
+            gr = g if i == len(files) - 1 else 0
+            flags = ""
+            if i == 0 and k:
+                flags = f" --classify-from {src}/{arch}.pt" + (" --geometry" if st.get("geometry") and not prev.get("state", prev).get("geometry") else "")
+            rate = f" --lr {lr}" if lr != lr0 else ""
+            out.append(f"../../.venv/bin/python train.py --data ../../{data} --arch {arch} --out {here}{flags} --epochs {cls} {gr}{rate}")
+        d = here
+    return out, d
+
+
 def main(argv):
     ap = argparse.ArgumentParser()
     ap.add_argument("metrics", nargs="+")
@@ -65,7 +150,7 @@ def main(argv):
     ap.add_argument("--ablation", nargs=2, metavar=("METRICS", "EVALUATE"), help="a GraspCaps trained with --grasp-loss paper, and its evaluation")
     ap.add_argument("--simulate", nargs="*", default=[], help="`graspcaps simulate --json` outputs")
     ap.add_argument("--clutter", help="`graspcaps evaluate --piles N --json` of the shipped models")
-    ap.add_argument("--first", nargs="*", default=[], help="the metrics of the run a `train.py --classify-from` run "
+    ap.add_argument("--first", nargs="*", default=[], help="the metrics of the earlier runs of a model trained in a chain of `train.py --classify-from` runs, first run first "
                     "continued (its grasping epochs count in the training time)")
     ap.add_argument("--pile-segmentation", help="the dataset's `graspcaps dataset --pile-segmentation` when it is not the "
                     "default (its pile views cut another way than replay now cuts a pile)")
@@ -74,7 +159,12 @@ def main(argv):
     args = ap.parse_args(argv)
     cut = f" --pile-segmentation {args.pile_segmentation}" if args.pile_segmentation else ""
     runs = [json.load(open(p)) for p in args.metrics]
-    firsts = {r["arch"]: r for r in (json.load(open(p)) for p in args.first)}
+    earlier = {}
+    for p_ in args.first:
+        r = json.load(open(p_))
+        earlier.setdefault(r["arch"], []).append(r)
+    firsts = {a: v[0] for a, v in earlier.items()}
+    chains = {r["arch"]: earlier.get(r["arch"], []) + [r] for r in runs}
     costs = [json.load(open(p)) for p in args.cost]
     metas = [(p.split("/")[-1], model_meta(p)) for p in args.models]
     stats = json.load(open(args.dataset[0])) if args.dataset else None
@@ -120,6 +210,19 @@ def main(argv):
             w(f"| {c['class']} | {c['views']} | {c['views_with_a_hold']} | {c['held']:,} / {c['executed']:,} | "
               f"{100 * c['points_with_quality']:.0f}% | {c['mean_quality']:.3f} |")
         w("")
+    others = sorted({d for r in runs for new in added(chains[r["arch"]]) for *_, d, _ in stretches(new, train.SCHEDULE["cpu"][2])} - {FIRST_DATA})
+    if others:
+        w("Later runs of a chain (below) trained on other files of the same seed and object split (the same training and")
+        w("held-out objects), as the dataset command reported them:\n")
+        for f in others:
+            opts, log = DATASETS[f]
+            m = re.search(r"(\d+) samples \((\d+) train, (\d+) test; (\d+) in piles\); (\d+) grasps executed, (\d+) held "
+                          r"\(([0-9.]+)%\).*?; ([0-9.]+) s on (\d+) threads", open(log).read())
+            views, tr, te, piles, ex, held, pc, secs, th = m.groups()
+            what = (f"{int(ex):,} grasps executed, {int(held):,} held ({pc}%)" if int(ex) else "no grasps executed (views for classification epochs only)")
+            w(f"- `{f}` (`graspcaps dataset {opts}`): {int(views):,} views ({tr} training, {te} held-out), {int(piles):,} of them in piles "
+              f"cut as replay cuts a pile; {what}; {float(secs) / 60:.1f} min on {th} threads.")
+        w("")
     w("## Preset and training\n")
     d1, d2, lr = train.SCHEDULE["cpu"]
     # The schedule every model started with: a continued run's is that of the run it continued.
@@ -137,13 +240,11 @@ def main(argv):
     for r in runs:
         if not r.get("classify_from"):
             continue
-        more = continued(r, lr)
-        rates = sorted({h["lr"] for h in more})
-        w(f"{r['arch']}'s classification phase was then continued (`train.py --classify-from`): epochs "
-          f"{more[0]['epoch']}-{more[-1]['epoch']} at lr {', '.join(str(x) for x in rates)} with a fresh Adam, "
-          f"then {epochs(r, 'grasp')} grasping epochs starting from the first run's grasp heads; the figures below are "
-          "that network's."
-          + (" The other models were not continued, so they trained for fewer epochs.\n" if len(runs) > 1 else "\n"))
+        w(f"{r['arch']} was trained in {len(chains[r['arch']])} runs, each continuing the one before with its grasp heads as the"
+          " start (a grasping phase keeps the trunk frozen); the figures below are the last one's:\n")
+        for line in describe(chains[r["arch"]], lr):
+            w(line)
+        w("\nThe other models were not continued, so they trained for fewer epochs.\n" if len(runs) > 1 else "")
     w("Deviations from the paper, and why:\n")
     w("- widths, k, the strided k-NN and the epochs: what each preset costs, measured by `cost.py` on this")
     w("  machine (FLOPs counted by `torch.utils.flop_counter`, matrix products only; steps timed with the")
@@ -197,35 +298,34 @@ def main(argv):
     w("Label agreement (train.py's per-epoch figure, cheap): at the point the network rates best, some")
     w("passing grasp of the dataset labels the point, within 30 degrees (up to the half turn) and 1 cm of the")
     w("predicted rotation and width. What matters is the execution test, below.\n")
-    w("| model | classification accuracy | label agreement | training time |")
-    w("|---|---|---|---|")
+    w("| model | held-out views of | classification accuracy | label agreement | training time |")
+    w("|---|---|---|---|---|")
     for r in runs:
         f = r["final"]
-        secs = sum(h["seconds"] for h in r["history"])
-        if r.get("classify_from") and r["arch"] in firsts:
-            secs += sum(h["seconds"] for h in firsts[r["arch"]]["history"] if h["phase"] == "grasp")
-        w(f"| {r['arch']} | {100 * f['accuracy']:.1f}% | {100 * f['grasp_accuracy']:.1f}% | {secs / 60:.0f} min |")
+        secs = sum(h["seconds"] for new in added(chains[r["arch"]]) for h in new)
+        data = r["history"][-1].get("data") or FIRST_DATA
+        w(f"| {r['arch']} | `{data}` | {100 * f['accuracy']:.1f}% | {100 * f['grasp_accuracy']:.1f}% | {secs / 60:.0f} min |")
     w("")
     scen = [r for r in runs if r["final"].get("scenarios")]
     if scen:
         w("Classification by scenario, held-out views (a pile view is the segment perception cuts out of a")
         w("pile of five for its object: occluded, with its neighbours' stray points):\n")
-        w("| model | " + " | ".join(f"{k} views" for k in scen[0]["final"]["scenarios"]) + " |")
-        w("|---" * (len(scen[0]["final"]["scenarios"]) + 1) + "|")
+        w("| model | held-out views of | " + " | ".join(f"{k} views" for k in scen[0]["final"]["scenarios"]) + " |")
+        w("|---" * (len(scen[0]["final"]["scenarios"]) + 2) + "|")
         for r in scen:
             cells = [f"{100 * v['accuracy']:.1f}% of {v['samples']}" for v in r["final"]["scenarios"].values()]
-            w(f"| {r['arch']} | " + " | ".join(cells) + " |")
+            w(f"| {r['arch']} | `{r['history'][-1].get('data') or FIRST_DATA}` | " + " | ".join(cells) + " |")
         w("")
     heldout = [json.load(open(p_)) for p_ in args.heldout]
     if heldout:
-        w("The same checkpoints on the held-out views of another dataset (`heldout.py`; same seed, objects and")
-        w("isolated views, pile views cut another way):\n")
-        w("| model | pile views cut by | all | isolated views | pile views |")
-        w("|---|---|---|---|---|")
+        w("The shipped checkpoints on the held-out views of other files of the same seed and objects (`heldout.py`;")
+        w("classification only for a `--no-labels` file):\n")
+        w("| model | held-out views of | pile views cut by | all | isolated views | pile views |")
+        w("|---|---|---|---|---|---|")
         for h in heldout:
             sc = h.get("scenarios", {})
             cell = lambda k: f"{100 * sc[k]['accuracy']:.1f}% of {sc[k]['samples']}" if k in sc else "-"
-            w(f"| {h['arch']} (shipped) | {h.get('pile_segmentation')} | "
+            w(f"| {h['arch']} (shipped) | `{h.get('data', 'data-surface.safetensors')}` | {h.get('pile_segmentation')} | "
               f"{100 * h['accuracy']:.1f}% | {cell('isolated')} | {cell('pile')} |")
         w("")
     pct = lambda r: "-" if r["rate"] is None else f"{100 * r['rate']:.1f}% [{100 * r['low']:.1f}, {100 * r['high']:.1f}]"
@@ -317,10 +417,14 @@ def main(argv):
         w(f"### {r['arch']}: confusion matrix (held-out views)\n")
         w(table(r["final"]["confusion"]))
         w("")
-        w("| epoch | phase | loss | test accuracy | label agreement |")
-        w("|---|---|---|---|---|")
-        for h in r["history"]:
-            w(f"| {h['epoch']} | {h['phase']} | {h['loss']:.4f} | {100 * h['test_accuracy']:.1f}% | {100 * h['test_grasp_accuracy']:.1f}% |")
+        chain = chains[r["arch"]]
+        w(("| run " if len(chain) > 1 else "") + "| epoch | phase | held-out views of | loss | test accuracy | label agreement |")
+        w(("|---" if len(chain) > 1 else "") + "|---|---|---|---|---|---|")
+        ratio = lambda v: "-" if v is None else f"{100 * v:.1f}%"
+        for k, new in enumerate(added(chain)):
+            for h in new:
+                w((f"| {k + 1} " if len(chain) > 1 else "") + f"| {h['epoch']} | {h['phase']} | `{h.get('data') or FIRST_DATA}` | "
+                  f"{h['loss']:.4f} | {ratio(h['test_accuracy'])} | {ratio(h['test_grasp_accuracy'])} |")
         w("")
     w("Per-epoch figures use 320 evenly spaced held-out views; the last row uses all of them.\n")
     w("## Reproduce\n")
@@ -331,21 +435,26 @@ def main(argv):
     w("../../.venv/bin/python dataset_stats.py ../../data.safetensors --json logs/dataset-stats.json")
     ep = f" --epochs {e1} {e2}" if (e1, e2) != (d1, d2) else ""
     cont = {r["arch"]: r for r in runs if r.get("classify_from")}
+    files = {d for r in runs for new in added(chains[r["arch"]]) for *_, d, _ in stretches(new, lr)}
+    files |= {h.get("data", "data-surface.safetensors") for h in heldout}
+    for f in sorted(files - {FIRST_DATA}):
+        opts, log = DATASETS[f]
+        w(f"cargo run --release -- dataset {opts} --out ../../{f} 2> {log}")
+    last = {}
     for arch in ("graspcaps", "baseline"):
-        w(f"../../.venv/bin/python train.py --data ../../data.safetensors --arch {arch} --out ckpt{ep}")
         if arch in cont:
-            r = cont[arch]
-            w(f"../../.venv/bin/python train.py --data ../../data.safetensors --arch {arch} --out ckpt-continued "
-              f"--classify-from ckpt/{arch}.pt --epochs {epochs(r, 'classify')} {epochs(r, 'grasp')} "
-              f"--lr {continued(r, lr)[0]['lr']}")
-    for arch in ("graspcaps", "baseline"):
-        d = "ckpt-continued" if arch in cont else "ckpt"
-        w(f"../../.venv/bin/python export.py --checkpoint {d}/{arch}.pt --data ../../data.safetensors --out ../{arch}.onnx --fixture ../../tests/data/model/{arch}-parity.safetensors")
-    if heldout:
-        w("cargo run --release -- dataset --out ../../data-surface.safetensors --seed 1 2> logs/dataset-surface.log  # heldout.py's")
-        for h in heldout:
-            d = "ckpt-continued" if h["arch"] in cont else "ckpt"
-            w(f"../../.venv/bin/python heldout.py {d}/{h['arch']}.pt ../../data-surface.safetensors > logs/heldout-{h['arch']}-surface.json")
+            cmds, last[arch] = chain_commands(chains[arch], arch, lr)
+            for c in cmds:
+                w(c)
+        else:
+            w(f"../../.venv/bin/python train.py --data ../../data.safetensors --arch {arch} --out ckpt{ep}")
+            last[arch] = "ckpt"
+    for r in runs:
+        arch = r["arch"]
+        data = r["history"][-1].get("data") or FIRST_DATA
+        w(f"../../.venv/bin/python export.py --checkpoint {last[arch]}/{arch}.pt --data ../../{data} --out ../{arch}.onnx --fixture ../../tests/data/model/{arch}-parity.safetensors")
+    for h, p_ in zip(heldout, args.heldout):
+        w(f"../../.venv/bin/python heldout.py {last.get(h['arch'], 'ckpt')}/{h['arch']}.pt ../../{h.get('data', 'data-surface.safetensors')} > logs/{p_.split('/')[-1]}")
     w("../../.venv/bin/python cost.py --preset paper --json logs/cost-paper.json")
     w("../../.venv/bin/python cost.py --preset cpu --json logs/cost-cpu.json")
     w("(cd ../.. && cargo run --release -- evaluate --views 256 --json) > logs/evaluate.json")
@@ -353,10 +462,11 @@ def main(argv):
     w("(cd ../.. && cargo run --release -- evaluate --piles 40 --segmentation voxel --json) > logs/evaluate-piles-voxel.json  # docs/perception.md")
     w("(cd ../.. && cargo run --release -- evaluate --piles 40 --segmentation convex --json) > logs/evaluate-piles-convex.json  # docs/perception.md")
     for arch in ("graspcaps", "baseline"):
-        if arch in cont:
-            w(f"cp ckpt-continued/{arch}-metrics.json logs/ && cp ckpt/{arch}-metrics.json logs/{arch}-first-metrics.json")
-        else:
-            w(f"cp ckpt/{arch}-metrics.json logs/")
+        w(f"cp {last[arch]}/{arch}-metrics.json logs/")
+    for p_, r in zip(args.first, (r for a in ("graspcaps", "baseline") for r in earlier.get(a, []))):
+        k = chains[r["arch"]].index(r)
+        d = "ckpt" if k == 0 else ("ckpt-continued" if k == 1 else f"ckpt-{k + 1}")
+        w(f"cp {d}/{r['arch']}-metrics.json logs/{p_.split('/')[-1]}")
     w("for seed in 1 2 3 4; do for m in annealing graspcaps baseline; do")
     w("  if [ $m = annealing ]; then model=; else model=\"--model models/$m.onnx\"; fi")
     w("  (cd ../.. && cargo run --release -- simulate --scenario isolated --attempts 30 --seed $seed $model --out /tmp/s.mcap --json) > logs/simulate-$m-$seed.json")
@@ -376,7 +486,7 @@ def main(argv):
     w("../../.venv/bin/python card.py logs/graspcaps-metrics.json logs/baseline-metrics.json --cost logs/cost-paper.json logs/cost-cpu.json --models ../graspcaps.onnx ../baseline.onnx --dataset logs/dataset-stats.json logs/dataset.log --evaluate logs/evaluate.json"
       + (" --ablation logs/graspcaps-paper-loss-metrics.json logs/evaluate-paper-loss.json" if ablation else "")
       + (" --clutter logs/evaluate-piles.json" if args.clutter else "") + " --simulate logs/simulate-*.json"
-      + "".join(f" --first logs/{a}-first-metrics.json" for a in cont) + cut
+      + (" --first " + " ".join(f"logs/{p_.split('/')[-1]}" for p_ in args.first) if args.first else "") + cut
       + (" --heldout " + " ".join(f"logs/{p_.split('/')[-1]}" for p_ in args.heldout) if heldout else "") + " > ../README.md")
     w("```")
     w("")
