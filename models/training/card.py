@@ -185,6 +185,11 @@ def main(argv):
     w("`reconstruction [batch, 1024, 3]`. The contract (class order, normalisation, point order,")
     w("quaternion order, gripper frame, width unit), the preset, the dataset's SHA-256 and the held-out")
     w("metrics are in each file's ONNX `metadata_props` (`graspcaps.*`).\n")
+    for name, meta in metas:
+        if "graspcaps.geometry" in meta:
+            w(f"`{name}` also takes `geometry [batch, 6]` ({', '.join(json.loads(meta['graspcaps.geometry']))}): the segment's")
+            w("heights above the table, spreads along it and scale in metres, which the input normalisation hides")
+            w("(`docs/model.md`); its metadata names them.\n")
     w("This card is written by `models/training/card.py` from the metrics `train.py` recorded.\n")
     w("## Data\n")
     r0 = runs[0]
@@ -497,7 +502,7 @@ def main(argv):
     w("an exported model (the batch norms, folded by the export, come back as unit statistics and stay frozen), so")
     w("the shipped network can be trained further without its checkpoint; `graspcaps dataset --no-labels` writes views")
     w("without labels for classification epochs (`train.py --epochs C 0`), resumed on a labelled file for the grasping")
-    w("epochs (`docs/dataset.md`; an experiment with both is in `docs/perception.md`).")
+    w("epochs (`docs/dataset.md`); runs 3 and 4 of the shipped GraspCaps trained so (`docs/perception.md`).")
     print("\n".join(out))
 
 
