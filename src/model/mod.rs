@@ -1,5 +1,6 @@
 //! The GraspCaps network from Rust: loads an exported ONNX file with `tract-onnx`, reads the
-//! model contract from its metadata, and runs batches of prepared clouds. The ONNX file is parsed
+//! model contract from its metadata, and runs batches of prepared clouds (with each cloud's
+//! segment geometry for a model whose metadata names that second input). The ONNX file is parsed
 //! once; an optimised plan is built per batch size on first use and reused. tract's `TopK` is
 //! and its single-axis max and sum are replaced by faster ops ([`fast`]) unless
 //! [`Options::stock_ops`] asks otherwise,
