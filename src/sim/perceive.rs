@@ -107,6 +107,42 @@ pub fn perceive(frame: &Frame, cam: &Camera, seed: u64) -> Option<Perceived> {
     })
 }
 
+/// How much of `segment` (base-frame points) is object `id`'s, by the simulator's instance-id image
+/// `ids` (row-major, `width` pixels a row, object index + 1, 0 for the table), and how much of
+/// that object's points in `scene` the segment holds: the shares `(own, seen)`. Each point is
+/// looked up at its pixel through the camera (`k`, `pose`: base <- optical). `None` for an empty
+/// segment.
+pub fn segment_truth(
+    segment: &[[f32; 3]],
+    scene: &[[f32; 3]],
+    (k, pose): (&Intrinsics, &Isometry3<f64>),
+    (ids, width): (&[u16], u32),
+    id: u16,
+) -> Option<(f64, f64)> {
+    if segment.is_empty() {
+        return None;
+    }
+    let to_camera = pose.inverse();
+    let id_at = |p: &[f32; 3]| -> Option<u16> {
+        let c = to_camera * nalgebra::Point3::new(p[0] as f64, p[1] as f64, p[2] as f64);
+        if c.z <= 0.0 {
+            return None;
+        }
+        let u = (k.fx * c.x / c.z + k.cx).round();
+        let v = (k.fy * c.y / c.z + k.cy).round();
+        if u < 0.0 || v < 0.0 || u >= width as f64 {
+            return None;
+        }
+        ids.get(v as usize * width as usize + u as usize).copied()
+    };
+    let own = segment.iter().filter(|p| id_at(p) == Some(id)).count();
+    let everywhere = scene.iter().filter(|p| id_at(p) == Some(id)).count();
+    Some((
+        own as f64 / segment.len() as f64,
+        own as f64 / everywhere.max(1) as f64,
+    ))
+}
+
 #[cfg(test)]
 mod tests {
     use std::sync::Arc;
@@ -139,6 +175,41 @@ mod tests {
         // A cropped frame is not what replay sees.
         let rect = camera::object_rect(&s, &cam, 0, 4);
         assert!(perceive(&camera::render_rect(&s, &cam, rect, Some(4)), &cam, 4).is_none());
+    }
+
+    #[test]
+    fn segment_truth_finds_the_object_under_its_points() {
+        let cat = builtin_catalog();
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let s = scene::isolated(Arc::clone(&cat[0]), &mut rng).unwrap();
+        let cam = Camera::rig();
+        let f = camera::render(&s, &cam, Some(4));
+        let p = perceive(&f, &cam, 4).unwrap();
+        let ids: Vec<u16> = f
+            .hits
+            .iter()
+            .map(|h| h.map_or(0, |h| (h.object + 1).max(0) as u16))
+            .collect();
+        let (k, pose) = log_camera(&cam);
+        let pts =
+            |idx: &[usize]| -> Vec<[f32; 3]> { idx.iter().map(|i| p.cloud.points[*i]).collect() };
+        let object: Vec<usize> = p
+            .above
+            .iter()
+            .copied()
+            .filter(|i| p.truth[*i] == 0)
+            .collect();
+        let scene = pts(&p.above);
+        let truth =
+            |seg: &[[f32; 3]], id| segment_truth(seg, &scene, (&k, &pose), (&ids, f.width), id);
+        // The object's own points: all its own, all of it.
+        let (own, seen) = truth(&pts(&object), 1).unwrap();
+        assert!(own > 0.99 && seen > 0.99, "{own} {seen}");
+        // Half of them: all its own, half of it; another id owns none.
+        let (own, seen) = truth(&pts(&object[..object.len() / 2]), 1).unwrap();
+        assert!(own > 0.99 && (0.45..0.55).contains(&seen), "{own} {seen}");
+        assert_eq!(truth(&pts(&object), 2).unwrap().0, 0.0);
+        assert!(truth(&[], 1).is_none());
     }
 
     /// Piles of five objects of the catalogue as perception sees them (seeds `first..`).
