@@ -50,11 +50,6 @@ def epochs(run, phase):
     return sum(1 for h in run["history"] if h["phase"] == phase)
 
 
-def continued(run, lr):
-    """The classification epochs a `train.py --classify-from` run added: those at another rate than `lr`."""
-    return [h for h in run["history"] if h["phase"] == "classify" and h.get("lr", lr) != lr]
-
-
 # The first dataset (train.py's early records do not name their file).
 FIRST_DATA = "data.safetensors"
 # How the chain's other files were written (`graspcaps dataset` options; docs/dataset.md).
@@ -88,18 +83,32 @@ def stretches(history, lr0):
     return out
 
 
+def files(chain, lr0):
+    """The dataset files a chain's runs trained on."""
+    return {d for new in added(chain) for *_, d, _ in stretches(new, lr0)}
+
+
+def newly(chain, k, flag):
+    """Whether run k of a chain is the first to carry `flag` in its state (metrics files are
+    train.py's state): `frozen_batch_norm` (rebuilt by from_onnx.py) or `geometry`."""
+    return bool(chain[k].get(flag)) and not (k and chain[k - 1].get(flag))
+
+
+def run_dir(k):
+    """The checkpoint directory of run k of a chain in the reproduce commands."""
+    return "ckpt" if k == 0 else ("ckpt-continued" if k == 1 else f"ckpt-{k + 1}")
+
+
 def describe(chain, lr0):
     """One Markdown list item per run of a chain: what it started from and the epochs it added."""
     lines = []
-    for k, (r, new) in enumerate(zip(chain, added(chain))):
-        prev = chain[k - 1] if k else {}
-        st = r.get("state", r)
+    for k, new in enumerate(added(chain)):
         how = []
         if k:
             how.append("continuing run %d's network (`train.py --classify-from`, a fresh Adam)" % k)
-        if st.get("frozen_batch_norm") and not prev.get("frozen_batch_norm"):
+        if newly(chain, k, "frozen_batch_norm"):
             how.append("rebuilt from its export (`from_onnx.py`: the batch norms, folded by the export, stay frozen)")
-        if st.get("geometry") and not prev.get("geometry"):
+        if newly(chain, k, "geometry"):
             how.append("with the segment geometry as a second input (`--geometry`; zero weights at the start, so the same function)")
         parts = [f"epochs {a}-{b} {'classification' if ph == 'classify' else 'grasping'} on `{d}` at lr {lr}"
                  for a, b, ph, d, lr in stretches(new, lr0)]
@@ -111,31 +120,27 @@ def chain_commands(chain, arch, lr0):
     """The train.py (and export.py / from_onnx.py) commands of a chain; the last run's directory."""
     out, d = [], None
     for k, (r, new) in enumerate(zip(chain, added(chain))):
-        st = r.get("state", r)
-        prev = chain[k - 1] if k else {}
-        here = "ckpt" if k == 0 else ("ckpt-continued" if k == 1 else f"ckpt-{k + 1}")
+        here = run_dir(k)
         src = d
-        if k and st.get("frozen_batch_norm") and not prev.get("frozen_batch_norm"):
-            data = (prev["history"][-1].get("data") or FIRST_DATA)
+        if k and newly(chain, k, "frozen_batch_norm"):
+            data = chain[k - 1]["history"][-1].get("data") or FIRST_DATA
             out.append(f"../../.venv/bin/python export.py --checkpoint {d}/{arch}.pt --data ../../{data} --out run{k}.onnx --fixture run{k}-parity.safetensors")
             out.append(f"../../.venv/bin/python from_onnx.py --onnx run{k}.onnx --metrics {d}/{arch}-metrics.json --fixture run{k}-parity.safetensors --out {d}-onnx")
             src = f"{d}-onnx"
         c, g = epochs(r, "classify"), epochs(r, "grasp")
-        groups = stretches(new, lr0)
-        files = []
-        for a, b, ph, data, lr in groups:
-            if not files or files[-1][0] != data:
-                files.append([data, lr, ph])
-            else:
-                files[-1][2] = ph
-        for i, (data, lr, last) in enumerate(files):
-            cls = c
-            gr = g if i == len(files) - 1 else 0
+        # One train.py command per file the run trained on in turn (a resume for each after the
+        # first); the grasping epochs are the last command's.
+        steps = []
+        for *_, data, lr in stretches(new, lr0):
+            if not steps or steps[-1][0] != data:
+                steps.append((data, lr))
+        for i, (data, lr) in enumerate(steps):
+            gr = g if i == len(steps) - 1 else 0
             flags = ""
             if i == 0 and k:
-                flags = f" --classify-from {src}/{arch}.pt" + (" --geometry" if st.get("geometry") and not prev.get("state", prev).get("geometry") else "")
+                flags = f" --classify-from {src}/{arch}.pt" + (" --geometry" if newly(chain, k, "geometry") else "")
             rate = f" --lr {lr}" if lr != lr0 else ""
-            out.append(f"../../.venv/bin/python train.py --data ../../{data} --arch {arch} --out {here}{flags} --epochs {cls} {gr}{rate}")
+            out.append(f"../../.venv/bin/python train.py --data ../../{data} --arch {arch} --out {here}{flags} --epochs {c} {gr}{rate}")
         d = here
     return out, d
 
@@ -159,11 +164,11 @@ def main(argv):
     args = ap.parse_args(argv)
     cut = f" --pile-segmentation {args.pile_segmentation}" if args.pile_segmentation else ""
     runs = [json.load(open(p)) for p in args.metrics]
-    earlier = {}
+    earlier, first_runs = {}, []
     for p_ in args.first:
         r = json.load(open(p_))
         earlier.setdefault(r["arch"], []).append(r)
-    firsts = {a: v[0] for a, v in earlier.items()}
+        first_runs.append((p_, r))
     chains = {r["arch"]: earlier.get(r["arch"], []) + [r] for r in runs}
     costs = [json.load(open(p)) for p in args.cost]
     metas = [(p.split("/")[-1], model_meta(p)) for p in args.models]
@@ -215,7 +220,7 @@ def main(argv):
             w(f"| {c['class']} | {c['views']} | {c['views_with_a_hold']} | {c['held']:,} / {c['executed']:,} | "
               f"{100 * c['points_with_quality']:.0f}% | {c['mean_quality']:.3f} |")
         w("")
-    others = sorted({d for r in runs for new in added(chains[r["arch"]]) for *_, d, _ in stretches(new, train.SCHEDULE["cpu"][2])} - {FIRST_DATA})
+    others = sorted(set().union(*(files(chains[r["arch"]], train.SCHEDULE["cpu"][2]) for r in runs)) - {FIRST_DATA})
     if others:
         w("Later runs of a chain (below) trained on other files of the same seed and object split (the same training and")
         w("held-out objects), as the dataset command reported them:\n")
@@ -231,7 +236,7 @@ def main(argv):
     w("## Preset and training\n")
     d1, d2, lr = train.SCHEDULE["cpu"]
     # The schedule every model started with: a continued run's is that of the run it continued.
-    base = firsts.get(r0["arch"], r0) if r0.get("classify_from") else r0
+    base = chains[r0["arch"]][0]
     e1, e2 = epochs(base, "classify"), epochs(base, "grasp")
     p = net.PRESETS["cpu"]
     w("Trained here on two CPU cores with the `cpu` preset; the `paper` preset (the paper's widths, k = 20,")
@@ -440,9 +445,9 @@ def main(argv):
     w("../../.venv/bin/python dataset_stats.py ../../data.safetensors --json logs/dataset-stats.json")
     ep = f" --epochs {e1} {e2}" if (e1, e2) != (d1, d2) else ""
     cont = {r["arch"]: r for r in runs if r.get("classify_from")}
-    files = {d for r in runs for new in added(chains[r["arch"]]) for *_, d, _ in stretches(new, lr)}
-    files |= {h.get("data", "data-surface.safetensors") for h in heldout}
-    for f in sorted(files - {FIRST_DATA}):
+    written = set().union(*(files(chains[r["arch"]], lr) for r in runs))
+    written |= {h.get("data", "data-surface.safetensors") for h in heldout}
+    for f in sorted(written - {FIRST_DATA}):
         opts, log = DATASETS[f]
         w(f"cargo run --release -- dataset {opts} --out ../../{f} 2> {log}")
     last = {}
@@ -468,10 +473,8 @@ def main(argv):
     w("(cd ../.. && cargo run --release -- evaluate --piles 40 --segmentation convex --json) > logs/evaluate-piles-convex.json  # docs/perception.md")
     for arch in ("graspcaps", "baseline"):
         w(f"cp {last[arch]}/{arch}-metrics.json logs/")
-    for p_, r in zip(args.first, (r for a in ("graspcaps", "baseline") for r in earlier.get(a, []))):
-        k = chains[r["arch"]].index(r)
-        d = "ckpt" if k == 0 else ("ckpt-continued" if k == 1 else f"ckpt-{k + 1}")
-        w(f"cp {d}/{r['arch']}-metrics.json logs/{p_.split('/')[-1]}")
+    for p_, r in first_runs:
+        w(f"cp {run_dir(chains[r['arch']].index(r))}/{r['arch']}-metrics.json logs/{p_.split('/')[-1]}")
     w("for seed in 1 2 3 4; do for m in annealing graspcaps baseline; do")
     w("  if [ $m = annealing ]; then model=; else model=\"--model models/$m.onnx\"; fi")
     w("  (cd ../.. && cargo run --release -- simulate --scenario isolated --attempts 30 --seed $seed $model --out /tmp/s.mcap --json) > logs/simulate-$m-$seed.json")
