@@ -21,7 +21,7 @@ import onnxruntime as ort
 import torch
 from safetensors.numpy import load_file
 
-import net
+import train
 
 
 def scores(model, d, threads):
@@ -31,9 +31,8 @@ def scores(model, d, threads):
     s = ort.InferenceSession(model, so, providers=["CPUExecutionProvider"])
     points = d["points"]
     geo = None
-    if len(s.get_inputs()) == 2:  # a geometry model (docs/model.md)
-        metres = torch.from_numpy(points * d["scale"][:, None, None] + d["centre"][:, None, :])
-        geo = torch.cat([net.segment_geometry(metres[i : i + 4096]) for i in range(0, len(metres), 4096)]).numpy()
+    if len(s.get_inputs()) == 2:  # a geometry model (docs/model.md), fed as train.py feeds it
+        geo = train.with_geometry({k: torch.from_numpy(d[k]) for k in ("points", "scale", "centre")})["geometry"].numpy()
 
     def feeds(i):
         f = {"points": points[i : i + 32]}

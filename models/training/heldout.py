@@ -24,9 +24,11 @@ def main():
     if args.threads:
         torch.set_num_threads(args.threads)
     data, meta = train.load(args.data)
-    test = train.with_geometry(train.subset(data, data["split"] == 1))
+    test = train.subset(data, data["split"] == 1)
     ck = torch.load(args.checkpoint, map_location="cpu", weights_only=False)
     state = ck["state"]
+    if state.get("geometry"):
+        test = train.with_geometry(test)
     model = net.build(state["arch"], state["preset"], state.get("geometry", False))
     model.load_state_dict(ck["model"])
     out = train.evaluate(model, test, float(meta["assoc_radius_m"]), labelled=train.labelled(meta))

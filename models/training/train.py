@@ -255,8 +255,20 @@ def main():
     torch.manual_seed(args.seed + rank)
     rng = np.random.default_rng(args.seed)  # the same on every process: the same batches
 
+    os.makedirs(args.out, exist_ok=True)
+    ckpt_path = os.path.join(args.out, f"{args.arch}.pt")
+    # The checkpoint this run starts from, loaded once: its own (a resume), else --grasp-from's or
+    # --classify-from's. A resume keeps its network's inputs; a new run adds the geometry with
+    # --geometry or keeps its source's.
+    resuming = os.path.exists(ckpt_path)
+    source = ckpt_path if resuming else (args.grasp_from or args.classify_from)
+    ck = torch.load(source, map_location=device, weights_only=False) if source else None
+    source_geometry = bool(ck and ck["state"].get("geometry"))
+    geometry = source_geometry if resuming else (args.geometry or source_geometry)
+
     data, meta = load(args.data)
-    data = with_geometry(data)
+    if geometry:
+        data = with_geometry(data)
     radius = float(meta["assoc_radius_m"])
     split = {k: meta.get(k) for k in ("objects", "seed", "train_share")}
     train = subset(data, data["split"] == 0)
@@ -271,16 +283,6 @@ def main():
     train = {k: v.to(device) for k, v in train.items()}
     test = {k: v.to(device) for k, v in test.items()}
 
-    os.makedirs(args.out, exist_ok=True)
-    ckpt_path = os.path.join(args.out, f"{args.arch}.pt")
-    def takes_geometry(path):
-        return torch.load(path, map_location="cpu", weights_only=False)["state"].get("geometry", False)
-
-    geometry = args.geometry
-    if os.path.exists(ckpt_path):
-        geometry = takes_geometry(ckpt_path)
-    elif args.grasp_from or args.classify_from:
-        geometry = args.geometry or takes_geometry(args.grasp_from or args.classify_from)
     model = net.build(args.arch, preset, geometry)
     if geometry:
         model.geometry_mean.copy_(train["geometry"].mean(0).cpu())
@@ -288,8 +290,7 @@ def main():
     model = model.to(device)
     state = {"epoch": 0, "history": [], "geometry": geometry}
     opt = torch.optim.Adam(model.parameters(), lr=lr)
-    if os.path.exists(ckpt_path):
-        ck = torch.load(ckpt_path, map_location=device, weights_only=False)
+    if resuming:
         model.load_state_dict(ck["model"])
         state = ck["state"]
         if state["epoch"] < e1 and ck["opt"] is not None:  # from_onnx.py writes none: a fresh Adam
@@ -299,7 +300,6 @@ def main():
                              "trained on, so held-out objects would be trained on")
         say(f"resumed {ckpt_path} at epoch {state['epoch']}")
     elif args.grasp_from:
-        ck = torch.load(args.grasp_from, map_location=device, weights_only=False)
         fresh = {k: v for k, v in model.state_dict().items() if k.startswith(("heads.quat", "heads.quality", "heads.width"))}
         model.load_state_dict({**ck["model"], **fresh})
         state = {"epoch": e1, "history": [h for h in ck["state"]["history"] if h["phase"] == "classify"][:e1],
@@ -308,8 +308,7 @@ def main():
             state["frozen_batch_norm"] = True
         say(f"grasping phase from {args.grasp_from}'s trunk, fresh grasp heads")
     elif args.classify_from:
-        ck = torch.load(args.classify_from, map_location=device, weights_only=False)
-        if geometry and not ck["state"].get("geometry"):
+        if geometry and not source_geometry:
             net.widen(model, ck["model"])
             say(f"geometry inputs added to {args.classify_from} (zero weights; statistics of the training views)")
         else:
