@@ -11,7 +11,7 @@
 use std::path::Path;
 
 use graspcaps::{
-    grasp::Settings,
+    grasp::{Settings, observed::DepthView},
     log::{ReadOptions, TrialLog, ros, writer::INSTANCES_TOPIC},
     replay,
     sim::perceive,
@@ -33,7 +33,7 @@ fn main() -> anyhow::Result<()> {
                 .chunks_exact(2)
                 .map(|b| u16::from_le_bytes([b[0], b[1]]))
                 .collect();
-            instances.push((img.header.stamp.as_ns() as u64, img.width, ids));
+            instances.push((img.header.stamp.as_ns() as u64, ids));
         }
     }
     let mut rows = Vec::new();
@@ -42,9 +42,15 @@ fn main() -> anyhow::Result<()> {
         let (Some(k), Some(pose)) = (a.intrinsics.as_ref(), a.camera_pose) else {
             anyhow::bail!("{path}: attempt {} has no camera info or pose", a.attempt);
         };
-        let Some((_, width, ids)) = instances.iter().find(|(t, _, _)| *t == depth.stamp_ns) else {
+        let Some((_, ids)) = instances.iter().find(|(t, _)| *t == depth.stamp_ns) else {
             anyhow::bail!("{path}: attempt {} has no instance image", a.attempt);
         };
+        if ids.len() != depth.width as usize * depth.height as usize {
+            anyhow::bail!(
+                "{path}: attempt {}: the instance image is not the depth frame's size",
+                a.attempt
+            );
+        }
         let grasped = a
             .object_id
             .as_ref()
@@ -59,8 +65,8 @@ fn main() -> anyhow::Result<()> {
         let t = replay::target(&depth, k, &pose, a.executed_grasp.as_ref(), &settings, 1)
             .map_err(|e| anyhow::anyhow!("{path}: attempt {}: {e}", a.attempt))?;
         let segment = &t.candidates[0];
-        let truth = grasped
-            .and_then(|g| perceive::segment_truth(segment, &t.scene, (k, &pose), (ids, *width), g));
+        let view = DepthView::of_frame(depth, k, &pose);
+        let truth = grasped.and_then(|g| perceive::segment_truth(segment, &t.scene, &view, ids, g));
         rows.push(serde_json::json!({
             "attempt": a.attempt,
             "object_id": a.object_id,

@@ -112,6 +112,14 @@ impl DepthView {
     /// surface in front of it (`Some(false)`: `q` is hidden), or cannot tell (`None`: outside
     /// the image or no reading).
     pub fn seen_free(&self, q: Vector) -> Option<bool> {
+        let (i, z) = self.pixel(q)?;
+        let d = self.depth[i];
+        d.is_finite().then_some(d > z - HIDDEN_MARGIN)
+    }
+
+    /// The pixel world point `q` falls on, as its index in this view's row-major `width x height`
+    /// grid, and `q`'s depth along the optical axis; `None` behind the camera or outside the view.
+    pub fn pixel(&self, q: Vector) -> Option<(usize, f32)> {
         let c = self.camera.inverse_transform_point(q);
         if c.z <= 0.0 {
             return None;
@@ -121,8 +129,7 @@ impl DepthView {
         if u < 0.0 || v < 0.0 || u >= self.width as f32 || v >= self.height as f32 {
             return None;
         }
-        let d = self.depth[v as usize * self.width as usize + u as usize];
-        d.is_finite().then_some(d > c.z - HIDDEN_MARGIN)
+        Some((v as usize * self.width as usize + u as usize, c.z))
     }
 }
 

@@ -144,6 +144,15 @@ impl Frame {
             })
             .collect()
     }
+
+    /// The instance id of every pixel (the simulator's `/graspcaps/sim/instances` image): the
+    /// index + 1 of the object the pixel saw, 0 for the table or nothing.
+    pub fn instance_ids(&self) -> Vec<u16> {
+        self.hits
+            .iter()
+            .map(|h| h.map_or(0, |h| (h.object + 1).clamp(0, u16::MAX as i32) as u16))
+            .collect()
+    }
 }
 
 fn table_hit(ray: &Ray) -> Option<(f32, Vector)> {

@@ -10,7 +10,7 @@ use parry3d::math::Vector;
 
 use super::camera::{Camera, Frame};
 use crate::{
-    grasp::Segmentation,
+    grasp::{Segmentation, observed::DepthView},
     log::{DepthImage, Intrinsics},
     perception::cloud,
 };
@@ -108,32 +108,22 @@ pub fn perceive(frame: &Frame, cam: &Camera, seed: u64) -> Option<Perceived> {
 }
 
 /// How much of `segment` (base-frame points) is object `id`'s, by the simulator's instance-id image
-/// `ids` (row-major, `width` pixels a row, object index + 1, 0 for the table), and how much of
-/// that object's points in `scene` the segment holds: the shares `(own, seen)`. Each point is
-/// looked up at its pixel through the camera (`k`, `pose`: base <- optical). `None` for an empty
-/// segment.
+/// `ids` of the frame `view` shows (the same pixel grid; object index + 1, 0 for the table), and
+/// how much of that object's points in `scene` the segment holds: the shares `(own, seen)`. Each
+/// point is looked up at its pixel ([`DepthView::pixel`]). `None` for an empty segment.
 pub fn segment_truth(
     segment: &[[f32; 3]],
     scene: &[[f32; 3]],
-    (k, pose): (&Intrinsics, &Isometry3<f64>),
-    (ids, width): (&[u16], u32),
+    view: &DepthView,
+    ids: &[u16],
     id: u16,
 ) -> Option<(f64, f64)> {
     if segment.is_empty() {
         return None;
     }
-    let to_camera = pose.inverse();
-    let id_at = |p: &[f32; 3]| -> Option<u16> {
-        let c = to_camera * nalgebra::Point3::new(p[0] as f64, p[1] as f64, p[2] as f64);
-        if c.z <= 0.0 {
-            return None;
-        }
-        let u = (k.fx * c.x / c.z + k.cx).round();
-        let v = (k.fy * c.y / c.z + k.cy).round();
-        if u < 0.0 || v < 0.0 || u >= width as f64 {
-            return None;
-        }
-        ids.get(v as usize * width as usize + u as usize).copied()
+    let id_at = |p: &[f32; 3]| {
+        view.pixel(Vector::new(p[0], p[1], p[2]))
+            .and_then(|(i, _)| ids.get(i).copied())
     };
     let own = segment.iter().filter(|p| id_at(p) == Some(id)).count();
     let everywhere = scene.iter().filter(|p| id_at(p) == Some(id)).count();
@@ -156,14 +146,21 @@ mod tests {
         sim::{camera, objects::builtin_catalog, scene},
     };
 
-    #[test]
-    fn an_isolated_object_is_seen_above_the_table_and_its_points_carry_its_id() {
+    /// The first catalogue object alone on the table (seed 4), its full frame and what
+    /// perception sees of it.
+    fn isolated() -> (scene::Scene, Camera, Frame, Perceived) {
         let cat = builtin_catalog();
         let mut rng = ChaCha8Rng::seed_from_u64(4);
         let s = scene::isolated(Arc::clone(&cat[0]), &mut rng).unwrap();
         let cam = Camera::rig();
         let f = camera::render(&s, &cam, Some(4));
         let p = perceive(&f, &cam, 4).unwrap();
+        (s, cam, f, p)
+    }
+
+    #[test]
+    fn an_isolated_object_is_seen_above_the_table_and_its_points_carry_its_id() {
+        let (s, cam, _, p) = isolated();
         assert_eq!(p.cloud.points.len(), p.truth.len());
         let on_object = p.above.iter().filter(|i| p.truth[**i] == 0).count();
         assert!(on_object > 100, "{on_object} object points above the table");
@@ -179,18 +176,9 @@ mod tests {
 
     #[test]
     fn segment_truth_finds_the_object_under_its_points() {
-        let cat = builtin_catalog();
-        let mut rng = ChaCha8Rng::seed_from_u64(4);
-        let s = scene::isolated(Arc::clone(&cat[0]), &mut rng).unwrap();
-        let cam = Camera::rig();
-        let f = camera::render(&s, &cam, Some(4));
-        let p = perceive(&f, &cam, 4).unwrap();
-        let ids: Vec<u16> = f
-            .hits
-            .iter()
-            .map(|h| h.map_or(0, |h| (h.object + 1).max(0) as u16))
-            .collect();
-        let (k, pose) = log_camera(&cam);
+        let (_, cam, f, p) = isolated();
+        let ids = f.instance_ids();
+        let view = camera::depth_view(&f, &cam);
         let pts =
             |idx: &[usize]| -> Vec<[f32; 3]> { idx.iter().map(|i| p.cloud.points[*i]).collect() };
         let object: Vec<usize> = p
@@ -200,8 +188,7 @@ mod tests {
             .filter(|i| p.truth[*i] == 0)
             .collect();
         let scene = pts(&p.above);
-        let truth =
-            |seg: &[[f32; 3]], id| segment_truth(seg, &scene, (&k, &pose), (&ids, f.width), id);
+        let truth = |seg: &[[f32; 3]], id| segment_truth(seg, &scene, &view, &ids, id);
         // The object's own points: all its own, all of it.
         let (own, seen) = truth(&pts(&object), 1).unwrap();
         assert!(own > 0.99 && seen > 0.99, "{own} {seen}");

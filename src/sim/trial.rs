@@ -415,19 +415,6 @@ fn round_rng(seed: u64, round: u32) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(seed ^ 0x70_11e0 ^ ((round as u64) << 40))
 }
 
-/// The instance-id image of a frame (`INSTANCES_TOPIC`): little-endian `16UC1`, 0 for the
-/// table or nothing, object index + 1.
-fn instance_ids(frame: &camera::Frame) -> Vec<u8> {
-    frame
-        .hits
-        .iter()
-        .flat_map(|h| {
-            let id = h.map_or(0u16, |h| (h.object + 1).clamp(0, u16::MAX as i32) as u16);
-            id.to_le_bytes()
-        })
-        .collect()
-}
-
 /// The pile planner's choice (module doc): the grasp of highest quality over the largest
 /// segments, and the object under its surface point. `None` when perception finds no segment
 /// or no segment gets a grasp.
@@ -563,7 +550,12 @@ pub fn run<W: Write + Seek>(
             data: &data,
         };
         out.depth(t_depth, &img).map_err(mcap_err)?;
-        let ids = instance_ids(&frame);
+        // The instance-id image (`INSTANCES_TOPIC`): little-endian 16UC1, as the depth.
+        let ids: Vec<u8> = frame
+            .instance_ids()
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
         out.instances(
             t_depth,
             &ros::Image {
