@@ -58,21 +58,9 @@ fn check_contract(properties: &HashMap<String, String>, classes: &[String]) -> R
         }
     }
     let names: Vec<&str> = OUTPUTS.iter().map(|(n, _)| *n).collect();
-    let outputs: Option<Vec<String>> = properties
-        .get("outputs")
-        .and_then(|v| serde_json::from_str(v).ok());
-    if outputs
-        .as_deref()
-        .map(|o| o.iter().map(String::as_str).collect::<Vec<_>>())
-        != Some(names.clone())
-    {
-        return Err(format!(
-            "model contract differs: graspcaps.outputs is {}, but this graspcaps reads {names:?}",
-            properties
-                .get("outputs")
-                .map_or("missing".into(), |v| v.clone())
-        ));
-    }
+    names_entry(properties, "outputs", &names).map_err(|found| {
+        format!("model contract differs: graspcaps.outputs is {found}, but this graspcaps reads {names:?}")
+    })?;
     let mut seen = std::collections::HashSet::new();
     if classes.is_empty() || classes.iter().any(|c| c.is_empty() || !seen.insert(c)) {
         return Err(format!(
@@ -80,6 +68,23 @@ fn check_contract(properties: &HashMap<String, String>, classes: &[String]) -> R
         ));
     }
     Ok(())
+}
+
+/// Checks that metadata entry `key` is the JSON list `names`; else the entry as found ("missing"
+/// when there is none), for the caller's error.
+fn names_entry(
+    properties: &HashMap<String, String>,
+    key: &str,
+    names: &[&str],
+) -> Result<(), String> {
+    let found: Option<Vec<String>> = properties
+        .get(key)
+        .and_then(|v| serde_json::from_str(v).ok());
+    if found.is_some_and(|f| f.iter().map(String::as_str).eq(names.iter().copied())) {
+        Ok(())
+    } else {
+        Err(properties.get(key).map_or("missing".into(), |v| v.clone()))
+    }
 }
 
 /// A problem with a model file.
@@ -289,21 +294,11 @@ impl Model {
         let geometry = match inputs {
             1 => false,
             2 => {
-                let names: Option<Vec<String>> = properties
-                    .get("geometry")
-                    .and_then(|v| serde_json::from_str(v).ok());
-                if names
-                    .as_deref()
-                    .map(|n| n.iter().map(String::as_str).collect::<Vec<_>>())
-                    != Some(GEOMETRY.to_vec())
-                {
-                    return Err(err(format!(
-                        "model contract differs: a second input needs graspcaps.geometry {GEOMETRY:?}, but it is {}",
-                        properties
-                            .get("geometry")
-                            .map_or("missing".into(), |v| v.clone())
-                    )));
-                }
+                names_entry(&properties, "geometry", &GEOMETRY).map_err(|found| {
+                    err(format!(
+                        "model contract differs: a second input needs graspcaps.geometry {GEOMETRY:?}, but it is {found}"
+                    ))
+                })?;
                 true
             }
             n => {
