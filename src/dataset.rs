@@ -64,6 +64,12 @@ pub struct Spec {
     /// How a pile view's frame is cut into segments ([`Segmentation::Auto`]: as replay cuts a
     /// pile attempt).
     pub pile_segmentation: Segmentation,
+    /// Share of the pile views cut as a grasp may meet the object rather than as most of it is
+    /// seen: one of the segments that are mostly the object's (a mug's handle, a plate's rim cut
+    /// off by a neighbour), drawn uniformly, instead of the segment holding most of it. Replay
+    /// classifies the segment nearest the executed grasp, which is such a piece when segmentation
+    /// split the object. 0 keeps the largest, as files written before 2026-12-15 did.
+    pub pile_pieces: f64,
     /// Whether grasps are executed for each view's labels. Without (`--no-labels`) the file holds
     /// the views and their classes only: a classification set, made in a fraction of the time.
     pub labels: bool,
@@ -91,6 +97,7 @@ impl Default for Spec {
             perturbations: 48,
             pile_share: PILE_SHARE,
             pile_segmentation: Segmentation::Auto,
+            pile_pieces: 0.0,
             labels: true,
         }
     }
@@ -256,13 +263,14 @@ pub const PILE_VIEW_MIN_POINTS: usize = 40;
 
 /// Drops `object` with `PILE_SIZE - 1` others drawn from `neighbours` into a pile, renders the
 /// whole frame and cuts it with `cut` ([`crate::sim::perceive`]; by default as replay cuts a
-/// pile); the object's view is the segment holding most of its points. `None` when no segment holds at
-/// least [`PILE_VIEW_MIN_POINTS`] of them, or the segment is mostly another object's.
+/// pile); the object's view is the segment holding most of its points, or with probability
+/// `pieces` any segment that is mostly the object's ([`Spec::pile_pieces`]). `None` when no
+/// segment holds at least [`PILE_VIEW_MIN_POINTS`] of them and is mostly the object's.
 fn render_pile_view(
     objects: &[Arc<ObjectModel>],
     object: usize,
     neighbours: &[usize],
-    cut: Segmentation,
+    (cut, pieces): (Segmentation, f64),
     rng: &mut ChaCha8Rng,
 ) -> Result<Option<View>, String> {
     let cam = Camera::rig();
@@ -277,15 +285,23 @@ fn render_pile_view(
         return Ok(None);
     };
     let segments = seen.segments(cut);
-    let Some(best) = segments
+    let usable = |seg: &&Vec<usize>| {
+        let own = seen.overlap(seg, target);
+        own >= PILE_VIEW_MIN_POINTS && own * 2 > seg.len()
+    };
+    let Some(largest) = segments
         .iter()
         .max_by_key(|seg| seen.overlap(seg, target))
-        .filter(|seg| {
-            let own = seen.overlap(seg, target);
-            own >= PILE_VIEW_MIN_POINTS && own * 2 > seg.len()
-        })
+        .filter(usable)
     else {
         return Ok(None);
+    };
+    // No draw at all when `pieces` is 0, so such files stay as they were.
+    let best = if pieces > 0.0 && rng.random_bool(pieces.min(1.0)) {
+        let all: Vec<&Vec<usize>> = segments.iter().filter(usable).collect();
+        all[rng.random_range(0..all.len())]
+    } else {
+        largest
     };
     let v = |i: &usize| seen.point(*i);
     Ok(Some(View {
@@ -329,7 +345,13 @@ pub fn sample_view(
         let split = object_split(objects, spec.train_share, spec.seed);
         let neighbours: Vec<usize> = (0..objects.len()).filter(|i| split[*i] == test).collect();
         for _ in 0..VIEW_TRIES {
-            if let Some(v) = render_pile_view(objects, object, &neighbours, spec.pile_cut(), rng)? {
+            if let Some(v) = render_pile_view(
+                objects,
+                object,
+                &neighbours,
+                (spec.pile_cut(), spec.pile_pieces),
+                rng,
+            )? {
                 return Ok(v);
             }
         }
@@ -584,6 +606,7 @@ fn metadata(objects: &[Arc<ObjectModel>], spec: &Spec, shard: Shard) -> HashMap<
     );
     put("pile_share", spec.pile_share.to_string());
     put("pile_size", trial::PILE_SIZE.to_string());
+    put("pile_pieces", spec.pile_pieces.to_string());
     put(
         "pile_segmentation",
         format!(
@@ -1084,6 +1107,16 @@ mod tests {
         assert!(fallen * 2 > piled, "{fallen} of {piled} fell over");
     }
 
+    /// How many of a view's points lie within 1 cm of its object's true surface.
+    fn near_object(v: &View) -> usize {
+        use parry3d::query::PointQuery;
+        let o = &v.scene.objects[v.target];
+        v.points
+            .iter()
+            .filter(|p| o.solid.shape.distance_to_point(&o.pose, **p, true) < 0.01)
+            .count()
+    }
+
     #[test]
     fn pile_views_are_the_segment_perception_cuts_out_and_are_labelled_in_the_pile() {
         let cat = builtin_catalog();
@@ -1120,15 +1153,7 @@ mod tests {
             );
             assert!(v.points.iter().all(|p| v.scene_points.contains(p)));
             // The segment lies on the object: most points within 1 cm of its true surface.
-            let o = &v.scene.objects[v.target];
-            let near = v
-                .points
-                .iter()
-                .filter(|p| {
-                    use parry3d::query::PointQuery;
-                    o.solid.shape.distance_to_point(&o.pose, **p, true) < 0.01
-                })
-                .count();
+            let near = near_object(&v);
             assert!(
                 near * 2 > v.points.len(),
                 "{near} of {} near",
@@ -1169,6 +1194,48 @@ mod tests {
         }
         assert!(same_pile >= 3, "{same_pile} samples cut the same pile");
         assert!(differ > 0, "the two cuts never differed");
+    }
+
+    #[test]
+    fn pile_pieces_are_segments_of_the_object_in_the_same_pile() {
+        let cat = builtin_catalog();
+        let largest = Spec {
+            pile_share: 1.0,
+            ..small()
+        };
+        let pieces = Spec {
+            pile_pieces: 1.0,
+            ..largest.clone()
+        };
+        let plan = plan(&cat, &largest).unwrap();
+        let (mut same_pile, mut differ) = (0, 0);
+        for (index, &(object, _, test)) in plan.iter().enumerate() {
+            let view = |spec: &Spec| {
+                let mut rng = sample_rng(spec, index);
+                sample_view(&cat, spec, index, (object, test), &mut rng).unwrap()
+            };
+            let (a, b) = (view(&largest), view(&pieces));
+            if !(a.pile && b.pile && a.scene_points == b.scene_points) {
+                continue;
+            }
+            same_pile += 1;
+            if a.points == b.points {
+                continue;
+            }
+            differ += 1;
+            // Another segment of the same frame, and it lies on the object too.
+            assert!(b.points.len() >= PILE_VIEW_MIN_POINTS);
+            assert!(b.points.iter().all(|p| b.scene_points.contains(p)));
+            assert!(b.points.iter().all(|p| !a.points.contains(p)));
+            let near = near_object(&b);
+            assert!(
+                near * 2 > b.points.len(),
+                "{near} of {} near",
+                b.points.len()
+            );
+        }
+        assert!(same_pile >= 8, "{same_pile} samples cut the same pile");
+        assert!(differ > 0, "no object of {same_pile} piles came in pieces");
     }
 
     #[test]

@@ -96,9 +96,10 @@ enum Command {
         #[arg(long)]
         no_cache: bool,
         /// How the objects above the table are split: `auto` (by each attempt's scenario:
-        /// `convex` for a pile, `voxel` otherwise), `voxel` (voxel connectivity; touching
-        /// objects merge) or `convex` (locally convex patches: touching objects come apart,
-        /// curved ones may split); docs/perception.md has the measured figures.
+        /// `surface` for a pile, `voxel` otherwise), `voxel` (voxel connectivity; touching
+        /// objects merge), `convex` (locally convex patches: touching objects come apart,
+        /// curved ones may split) or `surface` (on the depth image's pixel grid);
+        /// docs/perception.md has the measured figures.
         #[arg(long, value_enum, default_value_t = graspcaps::grasp::Segmentation::default())]
         segmentation: graspcaps::grasp::Segmentation,
         /// Topic map (TOML) for logs whose topics, gripper joints or frames differ from the

@@ -33,6 +33,11 @@ pub struct DatasetArgs {
     /// the shipped model's dataset was cut with `convex` (models/README.md).
     #[arg(long, value_enum, default_value_t = graspcaps::grasp::Segmentation::Auto)]
     pile_segmentation: graspcaps::grasp::Segmentation,
+    /// Share of the pile views that are a piece of the object rather than most of it: any
+    /// segment mostly the object's (a mug's handle cut off at its concave joint), drawn
+    /// uniformly, as replay meets it when the grasp touched that piece. 0 keeps the largest.
+    #[arg(long, default_value_t = 0.0)]
+    pile_pieces: f64,
     /// Views and classes only, no grasps executed for labels: a classification set for
     /// train.py's classification epochs (`--epochs C 0`; quality 0 and no passing grasps in the
     /// file).
@@ -61,15 +66,16 @@ pub fn run(args: DatasetArgs) -> Result<(), String> {
         perturbations,
         pile_share,
         pile_segmentation,
+        pile_pieces,
         no_labels,
         catalog,
         shard,
         merge,
     } = args;
-    if !(0.0..=1.0).contains(&pile_share) {
-        return Err(format!(
-            "--pile-share {pile_share}: expected a share from 0 to 1"
-        ));
+    for (flag, share) in [("--pile-share", pile_share), ("--pile-pieces", pile_pieces)] {
+        if !(0.0..=1.0).contains(&share) {
+            return Err(format!("{flag} {share}: expected a share from 0 to 1"));
+        }
     }
     use graspcaps::dataset::{self, Shard};
     if !merge.is_empty() {
@@ -94,6 +100,7 @@ pub fn run(args: DatasetArgs) -> Result<(), String> {
         perturbations,
         pile_share,
         pile_segmentation,
+        pile_pieces,
         labels: !no_labels,
         ..defaults
     };
