@@ -606,7 +606,10 @@ fn metadata(objects: &[Arc<ObjectModel>], spec: &Spec, shard: Shard) -> HashMap<
     );
     put("pile_share", spec.pile_share.to_string());
     put("pile_size", trial::PILE_SIZE.to_string());
-    put("pile_pieces", spec.pile_pieces.to_string());
+    if spec.pile_pieces > 0.0 {
+        // Only when set, so a file written without pieces is byte for byte what it was.
+        put("pile_pieces", spec.pile_pieces.to_string());
+    }
     put(
         "pile_segmentation",
         format!(
