@@ -5,7 +5,8 @@
 //! scenario's segmentation, replay's seed) is looked up in the log's instance-id image
 //! (`sim::perceive::segment_truth`; `/graspcaps/sim/instances`, simulator-only). It prints one JSON
 //! object: per attempt, the segment's size, the share of its points on the grasped object (`own`),
-//! and the share of that object's points above the table the segment holds (`seen`). An analysis
+//! and the share of that object's points above the table the segment holds (`seen`); when the pile
+//! holds two copies of the grasped object's model, the copy seen nearest the executed grasp. An analysis
 //! of where pile classification errors come from (`docs/perception.md`).
 
 use std::path::Path;
@@ -51,11 +52,15 @@ fn main() -> anyhow::Result<()> {
                 a.attempt
             );
         }
-        let grasped = a
-            .object_id
-            .as_ref()
-            .and_then(|id| a.objects.iter().position(|o| &o.id == id))
-            .map(|i| i as u16 + 1);
+        // The log names the grasped object by its catalogue id; a pile may hold two copies of
+        // one model, so the grasped instance is the copy seen nearest the executed grasp.
+        let copies: Vec<u16> = a
+            .objects
+            .iter()
+            .enumerate()
+            .filter(|(_, o)| a.object_id.as_ref() == Some(&o.id))
+            .map(|(i, _)| i as u16 + 1)
+            .collect();
         let settings = Settings {
             segmentation: Settings::default()
                 .segmentation
@@ -66,6 +71,32 @@ fn main() -> anyhow::Result<()> {
             .map_err(|e| anyhow::anyhow!("{path}: attempt {}: {e}", a.attempt))?;
         let segment = &t.candidates[0];
         let view = DepthView::of_frame(depth, k, &pose);
+        let grasped = match (copies.as_slice(), a.executed_grasp.as_ref()) {
+            ([one], _) => Some(*one),
+            ([], _) => None,
+            (_, None) => copies.first().copied(),
+            (_, Some(g)) => {
+                let near = |id: u16| {
+                    t.scene
+                        .iter()
+                        .filter(|p| {
+                            view.pixel(parry3d::math::Vector::new(p[0], p[1], p[2]))
+                                .and_then(|(i, _)| ids.get(i).copied())
+                                == Some(id)
+                        })
+                        .map(|p| {
+                            (0..3)
+                                .map(|j| (p[j] as f64 - g.position[j]).powi(2))
+                                .sum::<f64>()
+                        })
+                        .fold(f64::MAX, f64::min)
+                };
+                copies
+                    .iter()
+                    .copied()
+                    .min_by(|x, y| near(*x).total_cmp(&near(*y)))
+            }
+        };
         let truth = grasped.and_then(|g| perceive::segment_truth(segment, &t.scene, &view, ids, g));
         rows.push(serde_json::json!({
             "attempt": a.attempt,
