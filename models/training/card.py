@@ -56,6 +56,8 @@ FIRST_DATA = "data.safetensors"
 DATASETS = {
     "data-surface.safetensors": ("--seed 1", "logs/dataset-surface-posed.log"),
     "views-posed.safetensors": ("--no-labels --seed 1 --per-class 1500 --pile-share 0.8", "logs/dataset-views-posed.log"),
+    "views-pieces.safetensors": ("--no-labels --seed 1 --per-class 1500 --pile-share 0.8 --pile-pieces 0.5",
+                                 "logs/dataset-views-pieces.log"),
 }
 
 
@@ -92,6 +94,11 @@ def newly(chain, k, flag):
     """Whether run k of a chain is the first to carry `flag` in its state (metrics files are
     train.py's state): `frozen_batch_norm` (rebuilt by from_onnx.py) or `geometry`."""
     return bool(chain[k].get(flag)) and not (k and chain[k - 1].get(flag))
+
+
+def p_text(p):
+    """A p-value as the card prints it: three decimals, or below 0.001 as a bound."""
+    return "p < 0.001" if p < 0.001 else f"p = {p:.3f}"
 
 
 def run_dir(k):
@@ -364,7 +371,7 @@ def main(argv):
         c = e.get("comparison")
         if c:
             w(f"Paired on the same views (exact McNemar): both held {c['both']}, only {c['a'].split('/')[-1]} {c['only_a']},")
-            w(f"only {c['b'].split('/')[-1]} {c['only_b']}, neither {c['neither']}; p = {c['p_value']:.3f}.\n")
+            w(f"only {c['b'].split('/')[-1]} {c['only_b']}, neither {c['neither']}; {p_text(c['p_value'])}.\n")
         w("| class | " + " | ".join(m["model"].split("/")[-1] for m in e["models"]) + " | annealing planner |")
         w("|---" * (len(e["models"]) + 2) + "|")
         for i, name in enumerate(net.CLASSES):
@@ -387,7 +394,7 @@ def main(argv):
             only_set = sum(1 for a, b in pairs if a and not b)
             only_paper = sum(1 for a, b in pairs if b and not a)
             w(f"Paired with the shipped GraspCaps (set loss) on the {len(pairs)} common views: only the set loss held")
-            w(f"{only_set}, only the paper's loss {only_paper}; exact McNemar p = {mcnemar(only_set, only_paper):.3f}.")
+            w(f"{only_set}, only the paper's loss {only_paper}; exact McNemar {p_text(mcnemar(only_set, only_paper))}.")
         w("")
     if args.clutter:
         c = json.load(open(args.clutter))
@@ -505,7 +512,14 @@ def main(argv):
     w("an exported model (the batch norms, folded by the export, come back as unit statistics and stay frozen), so")
     w("the shipped network can be trained further without its checkpoint; `graspcaps dataset --no-labels` writes views")
     w("without labels for classification epochs (`train.py --epochs C 0`), resumed on a labelled file for the grasping")
-    w("epochs (`docs/dataset.md`); runs 3 and 4 of the shipped GraspCaps trained so (`docs/perception.md`).")
+    views_runs = [k + 1 for k, new in enumerate(added(chains["graspcaps"])) if any(
+        h["phase"] == "classify" and (h.get("data") or FIRST_DATA).startswith("views-") for h in new)]
+    if views_runs:
+        w("epochs (`docs/dataset.md`); " + ("run" if len(views_runs) == 1 else "runs") + " "
+          + ", ".join(map(str, views_runs[:-1])) + (" and " if len(views_runs) > 1 else "") + str(views_runs[-1])
+          + " of the shipped GraspCaps trained so (`docs/perception.md`).")
+    else:
+        w("epochs (`docs/dataset.md`).")
     print("\n".join(out))
 
 
