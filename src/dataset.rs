@@ -65,10 +65,10 @@ pub struct Spec {
     /// pile attempt).
     pub pile_segmentation: Segmentation,
     /// Share of the pile views cut as a grasp may meet the object rather than as most of it is
-    /// seen: one of the segments that are mostly the object's (a mug's handle, a plate's rim cut
-    /// off by a neighbour), drawn uniformly, instead of the segment holding most of it. Replay
-    /// classifies the segment nearest the executed grasp, which is such a piece when segmentation
-    /// split the object. 0 keeps the largest, as files written before 2026-12-15 did.
+    /// seen: one of the segments that are mostly the object's (a small piece of a mug cut off
+    /// where its surface folds inwards), drawn uniformly, instead of the segment holding most of
+    /// it. Replay classifies the segment nearest the executed grasp, which is such a piece when
+    /// segmentation split the object. 0 keeps the largest, as files written before 2026-12-15 did.
     pub pile_pieces: f64,
     /// Whether grasps are executed for each view's labels. Without (`--no-labels`) the file holds
     /// the views and their classes only: a classification set, made in a fraction of the time.

@@ -34,8 +34,9 @@ pub struct DatasetArgs {
     #[arg(long, value_enum, default_value_t = graspcaps::grasp::Segmentation::Auto)]
     pile_segmentation: graspcaps::grasp::Segmentation,
     /// Share of the pile views that are a piece of the object rather than most of it: any
-    /// segment mostly the object's (a mug's handle cut off at its concave joint), drawn
-    /// uniformly, as replay meets it when the grasp touched that piece. 0 keeps the largest.
+    /// segment mostly the object's (a small piece of a mug cut off where its surface folds
+    /// inwards), drawn uniformly, as replay meets it when the grasp touched that piece. 0 keeps
+    /// the largest.
     #[arg(long, default_value_t = 0.0)]
     pile_pieces: f64,
     /// Views and classes only, no grasps executed for labels: a classification set for
