@@ -16,7 +16,7 @@ use std::{
 use criterion::{Criterion, criterion_group, criterion_main};
 use graspcaps::{
     grasp::Settings,
-    log::{ReadOptions, TrialLog},
+    log::{ReadOptions, TrialLog, writer::WriterOptions},
     model::Model,
     replay,
     sim::{
@@ -39,7 +39,7 @@ fn bench(c: &mut Criterion) {
         attempts: env("GRASPCAPS_BENCH_ATTEMPTS", 6) as u32,
         seed: env("GRASPCAPS_BENCH_SEED", 11),
         objects: builtin_catalog(),
-        chunk_size: 4 << 20,
+        chunk_size: WriterOptions::default().chunk_size,
         rounds: None,
         segmentation: Default::default(),
     };

@@ -79,11 +79,7 @@ fn main() -> anyhow::Result<()> {
                 let near = |id: u16| {
                     t.scene
                         .iter()
-                        .filter(|p| {
-                            view.pixel(parry3d::math::Vector::new(p[0], p[1], p[2]))
-                                .and_then(|(i, _)| ids.get(i).copied())
-                                == Some(id)
-                        })
+                        .filter(|p| perceive::instance_at(p, &view, ids) == Some(id))
                         .map(|p| {
                             (0..3)
                                 .map(|j| (p[j] as f64 - g.position[j]).powi(2))

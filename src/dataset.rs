@@ -285,20 +285,23 @@ fn render_pile_view(
         return Ok(None);
     };
     let segments = seen.segments(cut);
-    let usable = |seg: &&Vec<usize>| {
-        let own = seen.overlap(seg, target);
-        own >= PILE_VIEW_MIN_POINTS && own * 2 > seg.len()
-    };
-    let Some(largest) = segments
+    // Each segment with how many of the object's points it holds.
+    let owned: Vec<(&Vec<usize>, usize)> = segments
         .iter()
-        .max_by_key(|seg| seen.overlap(seg, target))
-        .filter(usable)
+        .map(|seg| (seg, seen.overlap(seg, target)))
+        .collect();
+    let usable =
+        |&(seg, own): &(&Vec<usize>, usize)| own >= PILE_VIEW_MIN_POINTS && own * 2 > seg.len();
+    let Some(&(largest, _)) = owned
+        .iter()
+        .max_by_key(|(_, own)| *own)
+        .filter(|o| usable(o))
     else {
         return Ok(None);
     };
     // No draw at all when `pieces` is 0, so such files stay as they were.
     let best = if pieces > 0.0 && rng.random_bool(pieces.min(1.0)) {
-        let all: Vec<&Vec<usize>> = segments.iter().filter(usable).collect();
+        let all: Vec<&Vec<usize>> = owned.iter().filter(|o| usable(o)).map(|o| o.0).collect();
         all[rng.random_range(0..all.len())]
     } else {
         largest
@@ -1170,6 +1173,30 @@ mod tests {
         assert!(executed > 0, "candidates executed in the piles");
     }
 
+    /// The views of the first `n` samples of `a`'s plan under two specs, where both are pile views
+    /// of the same dropped pile (the same scene points).
+    fn same_pile_views(
+        cat: &[Arc<ObjectModel>],
+        a: &Spec,
+        b: &Spec,
+        n: usize,
+    ) -> Vec<(View, View)> {
+        plan(cat, a)
+            .unwrap()
+            .iter()
+            .enumerate()
+            .take(n)
+            .map(|(index, &(object, _, test))| {
+                let view = |spec: &Spec| {
+                    let mut rng = sample_rng(spec, index);
+                    sample_view(cat, spec, index, (object, test), &mut rng).unwrap()
+                };
+                (view(a), view(b))
+            })
+            .filter(|(x, y)| x.pile && y.pile && x.scene_points == y.scene_points)
+            .collect()
+    }
+
     #[test]
     fn pile_views_are_cut_with_the_specs_segmentation() {
         let cat = builtin_catalog();
@@ -1180,21 +1207,11 @@ mod tests {
         };
         assert_eq!(with(Segmentation::Auto).pile_cut(), Segmentation::Surface);
         let (surface, convex) = (with(Segmentation::Surface), with(Segmentation::Convex));
-        let plan = plan(&cat, &surface).unwrap();
-        let (mut same_pile, mut differ) = (0, 0);
-        for (index, &(object, _, test)) in plan.iter().enumerate().take(6) {
-            let view = |spec: &Spec| {
-                let mut rng = sample_rng(spec, index);
-                sample_view(&cat, spec, index, (object, test), &mut rng).unwrap()
-            };
-            let (a, b) = (view(&surface), view(&convex));
-            // The same first pile is dropped and rendered for both; only the cut differs (a cut
-            // that finds no usable segment tries another pile).
-            if a.pile && b.pile && a.scene_points == b.scene_points {
-                same_pile += 1;
-                differ += (a.points != b.points) as usize;
-            }
-        }
+        // The same first pile is dropped and rendered for both; only the cut differs (a cut that
+        // finds no usable segment tries another pile).
+        let pairs = same_pile_views(&cat, &surface, &convex, 6);
+        let same_pile = pairs.len();
+        let differ = pairs.iter().filter(|(a, b)| a.points != b.points).count();
         assert!(same_pile >= 3, "{same_pile} samples cut the same pile");
         assert!(differ > 0, "the two cuts never differed");
     }
@@ -1210,27 +1227,16 @@ mod tests {
             pile_pieces: 1.0,
             ..largest.clone()
         };
-        let plan = plan(&cat, &largest).unwrap();
-        let (mut same_pile, mut differ) = (0, 0);
-        for (index, &(object, _, test)) in plan.iter().enumerate() {
-            let view = |spec: &Spec| {
-                let mut rng = sample_rng(spec, index);
-                sample_view(&cat, spec, index, (object, test), &mut rng).unwrap()
-            };
-            let (a, b) = (view(&largest), view(&pieces));
-            if !(a.pile && b.pile && a.scene_points == b.scene_points) {
-                continue;
-            }
-            same_pile += 1;
-            if a.points == b.points {
-                continue;
-            }
+        let pairs = same_pile_views(&cat, &largest, &pieces, usize::MAX);
+        let same_pile = pairs.len();
+        let mut differ = 0;
+        for (a, b) in pairs.iter().filter(|(a, b)| a.points != b.points) {
             differ += 1;
             // Another segment of the same frame, and it lies on the object too.
             assert!(b.points.len() >= PILE_VIEW_MIN_POINTS);
             assert!(b.points.iter().all(|p| b.scene_points.contains(p)));
             assert!(b.points.iter().all(|p| !a.points.contains(p)));
-            let near = near_object(&b);
+            let near = near_object(b);
             assert!(
                 near * 2 > b.points.len(),
                 "{near} of {} near",

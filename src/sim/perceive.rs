@@ -107,6 +107,14 @@ pub fn perceive(frame: &Frame, cam: &Camera, seed: u64) -> Option<Perceived> {
     })
 }
 
+/// The simulator's instance id (object index + 1, 0 for the table) at the pixel of base-frame
+/// point `p` in the instance-id image `ids` of the frame `view` shows ([`DepthView::pixel`]);
+/// `None` outside the frame.
+pub fn instance_at(p: &[f32; 3], view: &DepthView, ids: &[u16]) -> Option<u16> {
+    view.pixel(Vector::new(p[0], p[1], p[2]))
+        .and_then(|(i, _)| ids.get(i).copied())
+}
+
 /// How much of `segment` (base-frame points) is object `id`'s, by the simulator's instance-id image
 /// `ids` of the frame `view` shows (the same pixel grid; object index + 1, 0 for the table), and
 /// how much of that object's points in `scene` the segment holds: the shares `(own, seen)`. Each
@@ -121,10 +129,7 @@ pub fn segment_truth(
     if segment.is_empty() {
         return None;
     }
-    let id_at = |p: &[f32; 3]| {
-        view.pixel(Vector::new(p[0], p[1], p[2]))
-            .and_then(|(i, _)| ids.get(i).copied())
-    };
+    let id_at = |p: &[f32; 3]| instance_at(p, view, ids);
     let own = segment.iter().filter(|p| id_at(p) == Some(id)).count();
     let everywhere = scene.iter().filter(|p| id_at(p) == Some(id)).count();
     Some((
