@@ -3,7 +3,7 @@
 //! its own index) opened by the review's background loader and added to the review list, as
 //! `graspcaps review DIR` does: the first time (every log indexed) and then from the indexes,
 //! in one run, with the process's peak resident memory for each (`VmHWM`, reset in between).
-//! Goals: the indexed list under 1 s, under 500 MB.
+//! Goals: the indexed list under 1 s, under 500 MB. In test mode (`cargo test --benches`) 5 logs.
 
 use std::{hint::black_box, path::PathBuf, time::Instant};
 
@@ -11,11 +11,15 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use graspcaps::{
     log::{
         ReadOptions,
-        synthetic::{self, Spec},
-        writer::WriterOptions,
+        rig::{
+            synthetic::{self, Spec},
+            writer::WriterOptions,
+        },
     },
     review::{app::App, loader},
 };
+
+mod common;
 
 /// Peak resident memory of this process so far, in MB, and resets it (Linux).
 fn peak_mb_and_reset() -> Option<f64> {
@@ -55,7 +59,7 @@ fn bench(c: &mut Criterion) {
     let n: usize = std::env::var("GRASPCAPS_BENCH_ARCHIVE_LOGS")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or(500);
+        .unwrap_or(common::size(500, 5));
     let dir = tempfile::tempdir().unwrap();
     let spec = Spec {
         attempts: 20,

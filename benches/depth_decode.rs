@@ -9,9 +9,13 @@ use std::{hint::black_box, time::Instant};
 use criterion::{Criterion, criterion_group, criterion_main};
 use graspcaps::log::{
     DepthImage,
-    depth::{encode_png16, inverse_depth_params, rvl, with_config_header},
-    ros::{CompressedImage, Header, Image},
+    ros::{
+        CompressedImage, Header, Image,
+        depth::{encode_png16, inverse_depth_params, rvl, with_config_header},
+    },
 };
+
+mod common;
 
 const W: u32 = 640;
 const H: u32 = 480;
@@ -113,7 +117,7 @@ fn bench(c: &mut Criterion) {
     // Ratios against the raw decode, timed here in the same run.
     let time = |run: &dyn Fn()| {
         run();
-        let n = 100;
+        let n = common::size(100, 2);
         let t = Instant::now();
         for _ in 0..n {
             run();

@@ -1,14 +1,17 @@
 //! Opening a log from its attempt index (issue 16: a second open in <= 50 ms) against reading
 //! it afresh, on a synthetic zstd log of 300 attempts of 640x480 depth. One line at the end
-//! gives both times and their ratio, measured in the same run.
+//! gives both times and their ratio, measured in the same run. In test mode (`cargo test
+//! --benches`) 10 attempts.
 
 use std::{hint::black_box, time::Instant};
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use graspcaps::log::{
     ReadOptions, TrialLog,
-    synthetic::{self, Spec},
+    rig::synthetic::{self, Spec},
 };
+
+mod common;
 
 fn bench(c: &mut Criterion) {
     let dir = tempfile::tempdir().unwrap();
@@ -16,7 +19,7 @@ fn bench(c: &mut Criterion) {
     std::fs::write(
         &log,
         synthetic::to_vec(&Spec {
-            attempts: 300,
+            attempts: common::size(300, 10),
             width: 640,
             height: 480,
             frames_per_attempt: 2,
@@ -39,7 +42,7 @@ fn bench(c: &mut Criterion) {
     });
     g.finish();
     let time = |o: &ReadOptions| {
-        let n = 10;
+        let n = common::size(10, 1);
         let t = Instant::now();
         for _ in 0..n {
             black_box(TrialLog::open(&log, o).unwrap());

@@ -1,30 +1,37 @@
 //! GraspCaps inference with tract at batch 1 and batch 8 (the permutations of one attempt), on
-//! the parity fixture's clouds: as shipped (`model::fast` ops, automatic threads: one per core, one for small passes) and
-//! stock (tract's own ops, one thread, the whole batch in one pass), the baseline; stock/ours is printed as a ratio. With `GRASPCAPS_PYTHON` pointing at a Python that has
-//! onnxruntime (models/training/requirements.txt), the same model and inputs are timed with
-//! onnxruntime in the same run and tract/onnxruntime is printed as a ratio.
-//! `GRASPCAPS_BENCH_MODEL=FILE.onnx` times another export (for example a paper-size one) instead
-//! of `models/graspcaps.onnx`.
+//! the parity fixture's views with every input the model takes (the segment geometry of a
+//! geometry model): as shipped (`model::fast` ops, automatic threads: one per core, one for small
+//! passes), stock (tract's own ops, one thread, the whole batch in one pass) and the shipped
+//! baseline, all in one run, printed as ratios. Then the batch-8 pass against its floor: the
+//! multiply-adds tract's cost model counts in the plan ([`Model::fmas`]), at the rate tract
+//! multiplies large matrices on this machine, measured in the same run.
+//!
+//! With `GRASPCAPS_PYTHON` pointing at a Python that has onnxruntime
+//! (`models/training/requirements.txt`), the same models and inputs are timed with onnxruntime
+//! (`models/training/time_onnxruntime.py`) and tract/onnxruntime is printed. With
+//! `GRASPCAPS_BENCH_JSON=FILE` the first pass's figures are also written there as JSON (the model
+//! card reads `models/training/logs/bench-inference.json`). `GRASPCAPS_BENCH_MODEL=FILE.onnx`
+//! times another export instead of `models/graspcaps.onnx`. In test mode (`cargo test --benches`)
+//! each figure is one pass.
 
 use std::{hint::black_box, path::PathBuf, process::Command, time::Instant};
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use graspcaps::model::{Model, Options};
+use tract_onnx::prelude::*;
 
 /// The allocator the `graspcaps` binary uses (src/main.rs), so the figures are the tool's.
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-/// The parity fixture's clouds, shared with the examples.
-#[path = "../examples/common/mod.rs"]
 mod common;
 
-fn clouds(n: usize) -> Vec<Vec<[f32; 3]>> {
-    common::clouds(n).unwrap()
+/// The parity fixture's inputs, shared with the examples.
+#[path = "../examples/common/mod.rs"]
+mod inputs;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
 fn model_path() -> PathBuf {
@@ -33,85 +40,186 @@ fn model_path() -> PathBuf {
         .unwrap_or_else(|| root().join("models/graspcaps.onnx"))
 }
 
+/// A model with its fixture inputs at batch 1 and 8.
+struct Timed {
+    name: &'static str,
+    model: Model,
+    /// Per batch size: the batch, and its inputs.
+    batches: Vec<(usize, inputs::Inputs)>,
+}
+
+impl Timed {
+    fn new(name: &'static str, model: Model) -> Self {
+        let batches = [1usize, 8]
+            .map(|b| (b, inputs::inputs(&model, b).unwrap()))
+            .into();
+        Timed {
+            name,
+            model,
+            batches,
+        }
+    }
+
+    fn run(&self, k: usize) {
+        let (_, (c, g)) = &self.batches[k];
+        black_box(self.model.run_with(c, g.as_deref()).unwrap());
+    }
+
+    /// Mean milliseconds of `n` passes at batch index `k` (after one untimed pass).
+    fn mean_ms(&self, k: usize, n: usize) -> f64 {
+        self.run(k);
+        let t = Instant::now();
+        for _ in 0..n {
+            self.run(k);
+        }
+        t.elapsed().as_secs_f64() * 1e3 / n as f64
+    }
+}
+
+/// Multiply-adds per second of tract multiplying two 512 x 512 `f32` matrices, on the thread
+/// pool the shipped plans use (one thread per core): what the floor of a pass is computed at.
+fn matmul_rate(runs: usize) -> f64 {
+    let n = 512usize;
+    let mut m = TypedModel::default();
+    let a = m.add_source("a", f32::fact([n, n])).unwrap();
+    let b: Tensor = tract_ndarray::Array2::<f32>::from_shape_fn((n, n), |(i, j)| {
+        ((i * 31 + j * 17) % 13) as f32 / 13.0
+    })
+    .into();
+    let b = m.add_const("b", b).unwrap();
+    let product = m
+        .wire_node(
+            "product",
+            tract_onnx::tract_core::ops::einsum::EinSum::new(
+                "mk,kn->mn".parse().unwrap(),
+                f32::datum_type(),
+            ),
+            &[a, b],
+        )
+        .unwrap();
+    m.select_output_outlets(&product).unwrap();
+    let plan = m.into_optimized().unwrap().into_runnable().unwrap();
+    let x: Tensor = tract_ndarray::Array2::<f32>::from_elem((n, n), 0.5).into();
+    let pool = tract_linalg::multithread::Executor::multithread(rayon::current_num_threads());
+    tract_linalg::multithread::multithread_tract_scope(pool, || {
+        plan.run(tvec!(x.clone().into())).unwrap();
+        let t = Instant::now();
+        for _ in 0..runs {
+            black_box(plan.run(tvec!(x.clone().into())).unwrap());
+        }
+        (n * n * n * runs) as f64 / t.elapsed().as_secs_f64()
+    })
+}
+
+/// onnxruntime's time (ms) for `path` at `batch`, from `time_onnxruntime.py`, or why not.
+fn onnxruntime_ms(python: &str, path: &std::path::Path, batch: usize) -> Result<f64, String> {
+    let out = Command::new(python)
+        .arg(root().join("models/training/time_onnxruntime.py"))
+        .arg(path)
+        .arg(inputs::fixture_path())
+        .arg(batch.to_string())
+        .output()
+        .map_err(|e| e.to_string())?;
+    let line = String::from_utf8_lossy(&out.stdout).trim().to_string();
+    line.split(": ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|v| v.parse().ok())
+        .ok_or_else(|| format!("{line} {}", String::from_utf8_lossy(&out.stderr)))
+}
+
 fn bench(c: &mut Criterion) {
     // SAFETY: before this bench starts any thread of its own (criterion runs benches in turn on
     // the main thread).
     unsafe { graspcaps::model::keep_freed_memory() };
     let path = model_path();
+    let baseline_path = root().join("models/baseline.onnx");
     eprintln!("model: {}", path.display());
-    let model = Model::load(&path).unwrap();
-    let stock = Model::load_with(
-        &path,
-        Options {
-            stock_ops: true,
-            threads: 1,
-            max_batch: usize::MAX,
-        },
-    )
-    .unwrap();
-    let mut g = c.benchmark_group("graspcaps_inference");
+    let shipped = Timed::new("graspcaps", Model::load(&path).unwrap());
+    let stock = Timed::new(
+        "graspcaps_stock",
+        Model::load_with(
+            &path,
+            Options {
+                stock_ops: true,
+                threads: 1,
+                max_batch: usize::MAX,
+            },
+        )
+        .unwrap(),
+    );
+    let baseline = Timed::new("baseline", Model::load(&baseline_path).unwrap());
+    let timed = [&shipped, &stock, &baseline];
+    let mut g = c.benchmark_group("inference");
     g.sample_size(10);
-    for batch in [1usize, 8] {
-        let input = clouds(batch);
-        model.run(&input).unwrap();
-        stock.run(&input).unwrap();
-        g.bench_function(format!("tract_batch_{batch}"), |b| {
-            b.iter(|| black_box(model.run(&input).unwrap()))
-        });
-        g.bench_function(format!("tract_stock_batch_{batch}"), |b| {
-            b.iter(|| black_box(stock.run(&input).unwrap()))
-        });
+    for (k, batch) in [1usize, 8].into_iter().enumerate() {
+        for t in timed {
+            g.bench_function(format!("{}_batch_{batch}", t.name), |b| b.iter(|| t.run(k)));
+        }
     }
     g.finish();
-    let mean_ms = |m: &Model, input: &[Vec<[f32; 3]>]| {
-        let t = Instant::now();
-        let n = 10;
-        for _ in 0..n {
-            black_box(m.run(input).unwrap());
-        }
-        t.elapsed().as_secs_f64() * 1e3 / n as f64
-    };
-    for batch in [1usize, 8] {
-        let input = clouds(batch);
-        let (ours, theirs) = (mean_ms(&model, &input), mean_ms(&stock, &input));
-        eprintln!(
-            "batch {batch}: tract as shipped {ours:.2} ms, stock tract (its TopK and Reduce, one thread) {theirs:.2} ms; stock/ours = {:.2}",
-            theirs / ours
-        );
-    }
 
-    let Ok(python) = std::env::var("GRASPCAPS_PYTHON") else {
+    // The first pass's figures, each model in turn per batch, so that the ratios come from one
+    // run.
+    let runs = common::size(10, 1);
+    let mut figures = serde_json::Map::new();
+    let python = std::env::var("GRASPCAPS_PYTHON").ok();
+    for (k, batch) in [1usize, 8].into_iter().enumerate() {
+        let [ours, theirs, base] = timed.map(|t| t.mean_ms(k, runs));
+        eprintln!(
+            "batch {batch}: graspcaps as shipped {ours:.2} ms, stock tract (its TopK and Reduce, one thread) {theirs:.2} ms, baseline {base:.2} ms; stock/ours = {:.2}, graspcaps/baseline = {:.2}",
+            theirs / ours,
+            ours / base
+        );
+        let mut f = serde_json::json!({
+            "graspcaps_ms": ours, "stock_ms": theirs, "baseline_ms": base,
+        });
+        if let Some(py) = &python {
+            for (name, p, ms) in [
+                ("graspcaps", &path, ours),
+                ("baseline", &baseline_path, base),
+            ] {
+                match onnxruntime_ms(py, p, batch) {
+                    Ok(o) => {
+                        eprintln!(
+                            "batch {batch}: {name} tract {ms:.2} ms, onnxruntime {o:.2} ms; tract/onnxruntime = {:.2}",
+                            ms / o
+                        );
+                        f[format!("{name}_onnxruntime_ms")] = o.into();
+                    }
+                    Err(e) => eprintln!("batch {batch}: {name}: onnxruntime said: {e}"),
+                }
+            }
+        }
+        figures.insert(format!("batch_{batch}"), f);
+    }
+    if python.is_none() {
         eprintln!(
             "set GRASPCAPS_PYTHON to a Python with onnxruntime to print tract/onnxruntime ratios"
         );
-        return;
-    };
-    for batch in [1usize, 8] {
-        let input = clouds(batch);
-        let tract_ms = mean_ms(&model, &input);
-        let out = Command::new(&python)
-            .arg(root().join("models/training/time_onnxruntime.py"))
-            .arg(&path)
-            .arg(root().join("tests/data/model/graspcaps-parity.safetensors"))
-            .arg(batch.to_string())
-            .output()
-            .expect("run the onnxruntime timing script");
-        let line = String::from_utf8_lossy(&out.stdout).trim().to_string();
-        let ort_ms: Option<f64> = line
-            .split(": ")
-            .nth(1)
-            .and_then(|r| r.split(' ').next())
-            .and_then(|v| v.parse().ok());
-        match ort_ms {
-            Some(o) => eprintln!(
-                "batch {batch}: tract {tract_ms:.2} ms, {line}; tract/onnxruntime = {:.2}",
-                tract_ms / o
-            ),
-            None => eprintln!(
-                "batch {batch}: tract {tract_ms:.2} ms; onnxruntime script said: {line} {}",
-                String::from_utf8_lossy(&out.stderr)
-            ),
-        }
+    }
+    // The batch-8 pass against the arithmetic it cannot do without.
+    let fmas = shipped.model.fmas(8).unwrap();
+    let rate = matmul_rate(common::size(20, 1));
+    let floor_ms = fmas as f64 / rate * 1e3;
+    let pass_ms = figures["batch_8"]["graspcaps_ms"].as_f64().unwrap();
+    eprintln!(
+        "batch 8: {:.1} M multiply-adds in the plan; tract multiplies 512x512 matrices at {:.2} G multiply-adds/s here, a floor of {floor_ms:.2} ms; pass / floor = {:.2}",
+        fmas as f64 / 1e6,
+        rate / 1e9,
+        pass_ms / floor_ms
+    );
+    figures.insert(
+        "floor".into(),
+        serde_json::json!({
+            "batch": 8, "fmas": fmas, "matmul_fmas_per_s": rate, "floor_ms": floor_ms,
+            "pass_ms": pass_ms, "threads": rayon::current_num_threads(),
+        }),
+    );
+    if let Some(out) = std::env::var_os("GRASPCAPS_BENCH_JSON") {
+        figures.insert("model".into(), path.display().to_string().into());
+        let text = serde_json::to_string_pretty(&figures).unwrap();
+        std::fs::write(&out, text + "\n").unwrap();
     }
 }
 

@@ -2,7 +2,7 @@
 //! linear scan of the same file, with the heap high-water mark of each.
 //!
 //! The log is synthetic, 640x480 16UC1 depth in uncompressed chunks so its size on disk is real;
-//! `GRASPCAPS_BENCH_LOG_MB` sets the size (default 1024).
+//! `GRASPCAPS_BENCH_LOG_MB` sets the size (default 1024; 16 in test mode, `cargo test --benches`).
 
 use std::{
     alloc::{GlobalAlloc, Layout, System},
@@ -14,9 +14,13 @@ use std::{
 use criterion::{Criterion, criterion_group, criterion_main};
 use graspcaps::log::{
     ReadOptions, TrialLog,
-    synthetic::{self, Spec},
-    writer::WriterOptions,
+    rig::{
+        synthetic::{self, Spec},
+        writer::WriterOptions,
+    },
 };
+
+mod common;
 
 struct Counting;
 static CURRENT: AtomicUsize = AtomicUsize::new(0);
@@ -51,7 +55,7 @@ fn bench(c: &mut Criterion) {
     let mb: u64 = std::env::var("GRASPCAPS_BENCH_LOG_MB")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or(1024);
+        .unwrap_or(common::size(1024, 16));
     let frame = 640 * 480 * 2;
     let frames_per_attempt = 10u32;
     let attempts = ((mb << 20) / (frame * frames_per_attempt as u64)).max(1) as u32;

@@ -9,7 +9,8 @@
 //! of yours instead (the figure: `graspcaps simulate --scenario isolated --attempts 400
 //! --seed 3`). The Python reader is `GRASPCAPS_BENCH_PYTHON`, else the test suite's virtual
 //! environment (`$CARGO_TARGET_DIR/pyenv`, made by `tests/run`); without one it is left out and
-//! the bench says so.
+//! the bench says so. In test mode (`cargo test --benches`) the log has 5 attempts and the
+//! rounds are one.
 
 use std::{
     hint::black_box,
@@ -20,15 +21,16 @@ use std::{
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use graspcaps::{
-    log::{ReadOptions, TrialLog},
-    sim::{
+    grasp::{
         gripper::Grasp,
-        objects::builtin_catalog,
-        scene::Scenario,
-        trial::{self, Observation, Planner},
+        planner::{Observation, Planner},
     },
+    log::{ReadOptions, TrialLog},
+    sim::{objects::builtin_catalog, scene::Scenario, trial},
 };
 use rand_chacha::ChaCha8Rng;
+
+mod common;
 
 /// Grasps the target's highest point from above: no search, so simulating is quick.
 struct Highest;
@@ -135,7 +137,7 @@ fn bench(c: &mut Criterion) {
             let n = std::env::var("GRASPCAPS_BENCH_ZSTD_ATTEMPTS")
                 .ok()
                 .and_then(|v| v.parse().ok())
-                .unwrap_or(100);
+                .unwrap_or(common::size(100, 5));
             let t = Instant::now();
             let p = simulated(dir.path(), n);
             eprintln!(
@@ -178,7 +180,7 @@ fn bench(c: &mut Criterion) {
     let script = dir.path().join("iter.py");
     std::fs::write(&script, PY_ITER).unwrap();
     let py = python();
-    let rounds = 5;
+    let rounds = common::size(5, 1);
     let (mut ours, mut again, mut floor, mut py_times) = (vec![], vec![], vec![], vec![]);
     for _ in 0..rounds {
         ours.push(timed(|| open(&afresh())));

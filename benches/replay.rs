@@ -4,7 +4,8 @@
 //! attempt by attempt as `graspcaps replay` does (`replay::attempt`: perception with the pile's
 //! default segmentation, eight permutations through the network, grasp selection and judging),
 //! with the shipped GraspCaps and, as its peer in the same run, the shipped baseline. Prints each
-//! model's mean and slowest attempt and GraspCaps' time as a ratio of the baseline's.
+//! model's mean and slowest attempt and GraspCaps' time as a ratio of the baseline's. In test
+//! mode (`cargo test --benches`) the log has 2 attempts.
 
 use std::{
     hint::black_box,
@@ -15,16 +16,18 @@ use std::{
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use graspcaps::{
-    grasp::Settings,
-    log::{ReadOptions, TrialLog, writer::WriterOptions},
+    grasp::{Settings, planner::AnnealingPlanner},
+    log::{ReadOptions, TrialLog, rig::writer::WriterOptions},
     model::Model,
     replay,
     sim::{
         objects::builtin_catalog,
         scene::Scenario,
-        trial::{self, AnnealingPlanner, TrialSpec},
+        trial::{self, TrialSpec},
     },
 };
+
+mod common;
 
 fn env(name: &str, default: u64) -> u64 {
     std::env::var(name)
@@ -36,7 +39,7 @@ fn env(name: &str, default: u64) -> u64 {
 fn bench(c: &mut Criterion) {
     let spec = TrialSpec {
         scenario: Scenario::Pile,
-        attempts: env("GRASPCAPS_BENCH_ATTEMPTS", 6) as u32,
+        attempts: env("GRASPCAPS_BENCH_ATTEMPTS", common::size(6, 2)) as u32,
         seed: env("GRASPCAPS_BENCH_SEED", 11),
         objects: builtin_catalog(),
         chunk_size: WriterOptions::default().chunk_size,

@@ -5,7 +5,8 @@
 //! (`segment::convex`), each scored against the ray caster's object ids: objects matched with
 //! IoU >= 0.5, over- and under-segmented, mean IoU, the objects matched per class; the same for
 //! five times as many single objects (what each costs an object alone); and the time per frame
-//! of each, as a ratio. `GRASPCAPS_BENCH_FIRST_PILE` (default 1000) moves the seeds.
+//! of each, as a ratio. `GRASPCAPS_BENCH_FIRST_PILE` (default 1000) moves the seeds. In test
+//! mode (`cargo test --benches`) 2 piles.
 
 use std::{
     collections::{BTreeMap, BTreeSet},
@@ -15,7 +16,7 @@ use std::{
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use graspcaps::{
-    grasp::Segmentation,
+    perception::Segmentation,
     perception::segment::{self, Score},
     sim::{
         camera::{self, Camera},
@@ -26,6 +27,8 @@ use graspcaps::{
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+
+mod common;
 
 /// A rendered pile as perception sees it, and the class of each of its objects.
 fn frame(seed: u64) -> Option<(Perceived, Vec<String>)> {
@@ -71,7 +74,7 @@ fn bench(c: &mut Criterion) {
     let n: u64 = std::env::var("GRASPCAPS_BENCH_PILES")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or(24);
+        .unwrap_or(common::size(24, 2));
     // The defaults of `segment::surface` were tuned on piles 5000-5039; the bench's are others.
     let first: u64 = std::env::var("GRASPCAPS_BENCH_FIRST_PILE")
         .ok()

@@ -1,21 +1,28 @@
 //! Simulation throughput: depth rays per second, grasps placed and judged on an observed cloud
 //! per second, execution tests per second, one planner run, and the time one dataset sample
 //! takes, extrapolated to the default dataset (4,576 samples). Set
-//! `GRASPCAPS_BENCH_FULL_DATASET=1` to also time the whole default dataset once.
+//! `GRASPCAPS_BENCH_FULL_DATASET=1` to also time the whole default dataset once. In test mode
+//! (`cargo test --benches`) the extrapolation times 8 samples instead of 64.
 
 use std::{hint::black_box, sync::Arc, time::Instant};
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use graspcaps::{
     dataset,
-    grasp::{candidates, planner::Planner},
+    grasp::{
+        candidates,
+        gripper::{Grasp, Gripper},
+        planner::{AnnealingPlanner, Observation},
+    },
     sim::{
         camera::{self, Camera},
-        gripper::{Grasp, Gripper},
+        execution,
         objects::builtin_catalog,
-        scene, trial,
+        scene,
     },
 };
+
+mod common;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -37,11 +44,14 @@ fn bench(c: &mut Criterion) {
     let iso = scene::isolated(Arc::clone(mug), &mut rng).unwrap();
     let frame = camera::render_rect(&iso, &cam, camera::object_rect(&iso, &cam, 0, 4), Some(1));
     let (pts, _) = camera::object_points(&frame, &cam, 0);
-    let observed = trial::observed(&trial::Observation {
+    let view = camera::depth_view(&frame, &cam);
+    let observed = Observation {
         target: &pts,
         scene: &pts,
-        view: Some(&camera::depth_view(&frame, &cam)),
-    });
+        view: Some(&view),
+        table: scene::table_plane(),
+    }
+    .observed();
     let gripper = Gripper::default();
     let cands = candidates::generate(&gripper, &pts, &candidates::Spec::default(), &mut rng);
     let mut g = c.benchmark_group("grasps");
@@ -71,13 +81,13 @@ fn bench(c: &mut Criterion) {
         let mut k = 0usize;
         b.iter(|| {
             k = (k + 1) % placed.len();
-            black_box(trial::execute(&gripper, &iso, 0, &placed[k]))
+            black_box(execution::execute(&gripper, &iso, 0, &placed[k]))
         })
     });
     g.sample_size(10);
-    let planner = Planner::default();
+    let planner = AnnealingPlanner::default();
     g.bench_function("planner", |b| {
-        b.iter(|| black_box(planner.plan(&pts, &observed, &mut rng)))
+        b.iter(|| black_box(planner.plan_on(&pts, &observed, &mut rng)))
     });
     g.finish();
 
@@ -89,14 +99,13 @@ fn bench(c: &mut Criterion) {
     g.bench_function("one_sample", |b| {
         b.iter(|| {
             k = (k + 97) % plan.len();
-            let (object, label, test) = plan[k];
-            black_box(dataset::sample(&cat, object, label, test, &spec, k).unwrap())
+            black_box(dataset::sample(&cat, plan[k], &spec, k).unwrap())
         })
     });
     g.finish();
 
     // Extrapolation from a timed batch on both cores, as the command runs it.
-    let batch = 64;
+    let batch = common::size(64, 8);
     let t = Instant::now();
     let small = dataset::Spec {
         samples_per_class: batch / 8,
@@ -110,7 +119,7 @@ fn bench(c: &mut Criterion) {
         rayon::current_num_threads(),
         per * 4576.0 / 60.0
     );
-    if std::env::var("GRASPCAPS_BENCH_FULL_DATASET").is_ok() {
+    if common::measuring() && std::env::var("GRASPCAPS_BENCH_FULL_DATASET").is_ok() {
         let t = Instant::now();
         black_box(dataset::generate(&cat, &spec, dataset::Shard::WHOLE, &|| {}).unwrap());
         eprintln!(

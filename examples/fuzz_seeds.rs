@@ -1,6 +1,6 @@
 //! Writes the container fuzz target's seeds (`fuzz/seeds/container/`): small synthetic trial logs
 //! with zstd, lz4 and uncompressed chunks, with and without a summary.
-use graspcaps::log::{synthetic, writer::WriterOptions};
+use graspcaps::log::rig::{synthetic, writer::WriterOptions};
 
 fn main() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/seeds/container");

@@ -17,11 +17,12 @@ fn main() -> anyhow::Result<()> {
     unsafe { graspcaps::model::keep_freed_memory() };
     let common::Args { path, batch, runs } = common::args(8, 20)?;
     let model = Model::load(Path::new(&path))?;
-    let clouds = common::clouds(batch)?;
-    model.run(&clouds)?;
+    let (clouds, geometry) = common::inputs(&model, batch)?;
+    let run = || model.run_with(&clouds, geometry.as_deref());
+    run()?;
     let t = std::time::Instant::now();
     for _ in 0..runs {
-        std::hint::black_box(model.run(&clouds)?);
+        std::hint::black_box(run()?);
     }
     println!(
         "{path}: batch {batch} (passes of at most {}), {:.2} ms per run (mean of {runs})",

@@ -16,8 +16,8 @@ fn main() -> anyhow::Result<()> {
     unsafe { graspcaps::model::keep_freed_memory() };
     let common::Args { path, batch, runs } = common::args(1, 10)?;
     let model = Model::load(Path::new(&path))?;
-    let clouds = common::clouds(batch)?;
-    let nodes = model.profile(&clouds, runs)?;
+    let (clouds, geometry) = common::inputs(&model, batch)?;
+    let nodes = model.profile(&clouds, geometry.as_deref(), runs)?;
     let total: f64 = nodes.iter().map(|n| n.seconds).sum();
     println!(
         "{path}: batch {batch}, {:.2} ms per pass in nodes (mean of {runs})",

@@ -12,8 +12,9 @@
 use std::path::Path;
 
 use graspcaps::{
-    grasp::{Settings, observed::DepthView},
-    log::{ReadOptions, TrialLog, ros, writer::INSTANCES_TOPIC},
+    grasp::Settings,
+    log::{ReadOptions, TrialLog, rig::writer::INSTANCES_TOPIC, ros},
+    perception::DepthView,
     replay,
     sim::perceive,
 };
@@ -28,7 +29,7 @@ fn main() -> anyhow::Result<()> {
     for m in mcap::MessageStream::new(&bytes)? {
         let m = m?;
         if m.channel.topic == INSTANCES_TOPIC {
-            let img: ros::Image = ros::decode(&m.data)?;
+            let img: ros::Image = ros::cdr::decode(&m.data)?;
             let ids: Vec<u16> = img
                 .data
                 .chunks_exact(2)

@@ -2,7 +2,8 @@
 //! catalog's objects, each with its normalised 1024-point cloud in canonical order, its class,
 //! and grasp labels from the execution test: candidate grasps on the view's observed cloud
 //! ([`crate::grasp::candidates`]), each placed on the observed scene as the replay would place it
-//! ([`crate::grasp::observed`]) and executed against the true scene ([`sim::trial::execute`]),
+//! ([`crate::grasp::observed`]) and executed against the true scene
+//! ([`crate::sim::execution::execute`]),
 //! plus perturbed copies of some passing ones (hard negatives where they fail). A point's quality
 //! target is the local share of executed grasps that held; its rotation and width targets are the
 //! set of passing grasps near it. Written as one safetensors file whose layout `docs/dataset.md`
@@ -11,7 +12,11 @@
 //! Every sample has its own random stream (seed and sample index), so the file is the same for a
 //! seed however many threads, or shards ([`Shard`]), write it.
 
-use std::{collections::HashMap, path::Path, sync::Arc};
+use std::{
+    collections::HashMap,
+    path::{Path, PathBuf},
+    sync::Arc,
+};
 
 use parry3d::math::{Rotation, Vector};
 use rand::{Rng, SeedableRng, seq::SliceRandom};
@@ -20,20 +25,72 @@ use rayon::prelude::*;
 use safetensors::tensor::{Dtype, TensorView};
 
 use crate::{
+    classes::{CLASSES, class_index},
+    geom,
     grasp::{
-        Segmentation,
         candidates::{self, Candidate},
+        gripper::{Grasp, Gripper},
         observed::Observed,
+        planner::Observation,
     },
     log::Outcome,
-    perception::prepare::{self, POINTS},
+    perception::{
+        DepthView, PerceptionError, Segmentation,
+        prepare::{self, POINTS},
+    },
     sim::{
+        SimError,
         camera::{self, Camera},
-        gripper::{Grasp, Gripper},
-        objects::{CLASSES, ObjectModel, class_index},
+        execution,
+        objects::ObjectModel,
         scene, trial,
     },
 };
+
+/// What went wrong making, writing or reading a dataset.
+#[derive(Debug, thiserror::Error)]
+pub enum DatasetError {
+    #[error(transparent)]
+    Sim(#[from] SimError),
+    #[error(transparent)]
+    Perception(#[from] PerceptionError),
+    #[error("object {0}: no view with enough points in {VIEW_TRIES} tries")]
+    NoView(String),
+    #[error("class {class} needs objects in both splits (has {train} train, {test} test)")]
+    Split {
+        class: &'static str,
+        train: usize,
+        test: usize,
+    },
+    #[error("object {id} has unknown class {class}")]
+    UnknownClass { id: String, class: String },
+    #[error("--shard {0}: expected K/N with 0 <= K < N, e.g. 0/4")]
+    Shard(String),
+    #[error(
+        "dataset format {0}, but this graspcaps reads and writes {FORMAT}; regenerate it with `graspcaps dataset`"
+    )]
+    OtherFormat(String),
+    #[error("no format in the metadata: not a graspcaps dataset")]
+    NoFormat,
+    #[error("safetensors: {0}")]
+    Safetensors(String),
+    #[error("no shard files to merge")]
+    NoShards,
+    #[error("shard {index}/{count} is missing")]
+    MissingShard { index: usize, count: usize },
+    /// A file that cannot be read, written or merged: the file, and what.
+    #[error("{}: {problem}", path.display())]
+    File { path: PathBuf, problem: String },
+}
+
+impl DatasetError {
+    fn file(path: &Path, problem: impl ToString) -> Self {
+        DatasetError::File {
+            path: path.to_path_buf(),
+            problem: problem.to_string(),
+        }
+    }
+}
 
 /// The file format this module writes and reads.
 pub const FORMAT: &str = "graspcaps-dataset-2";
@@ -162,7 +219,7 @@ pub fn object_split(objects: &[Arc<ObjectModel>], train_share: f64, seed: u64) -
 }
 
 fn xyzw(r: Rotation) -> [f32; 4] {
-    let q = [r.x, r.y, r.z, r.w];
+    let q = geom::xyzw(r);
     if q[3] < 0.0 { q.map(|v| -v) } else { q }
 }
 
@@ -216,7 +273,7 @@ pub struct View {
     /// Every point seen above the table (the scene grasps are judged against).
     pub scene_points: Vec<Vector>,
     /// The rendered depth (alone, the rectangle around the object; in a pile, the frame).
-    pub depth: crate::grasp::observed::DepthView,
+    pub depth: DepthView,
 }
 
 impl View {
@@ -242,7 +299,10 @@ pub fn is_pile(spec: &Spec, index: usize) -> bool {
 
 /// Drops `object` on the table and renders it with the rig camera; `None` when the camera sees
 /// fewer than 30 of its points (the sample then tries again from where the stream is).
-fn render_view(object: &Arc<ObjectModel>, rng: &mut ChaCha8Rng) -> Result<Option<View>, String> {
+fn render_view(
+    object: &Arc<ObjectModel>,
+    rng: &mut ChaCha8Rng,
+) -> Result<Option<View>, DatasetError> {
     let cam = Camera::rig();
     let s = scene::isolated(Arc::clone(object), rng)?;
     let rect = camera::object_rect(&s, &cam, 0, 4);
@@ -272,7 +332,7 @@ fn render_pile_view(
     neighbours: &[usize],
     (cut, pieces): (Segmentation, f64),
     rng: &mut ChaCha8Rng,
-) -> Result<Option<View>, String> {
+) -> Result<Option<View>, DatasetError> {
     let cam = Camera::rig();
     let mut models: Vec<Arc<ObjectModel>> = (1..trial::PILE_SIZE)
         .map(|_| Arc::clone(&objects[neighbours[rng.random_range(0..neighbours.len())]]))
@@ -321,19 +381,16 @@ fn render_pile_view(
 pub const VIEW_TRIES: usize = 10;
 
 /// The first of up to [`VIEW_TRIES`] renders ([`render_view`]) that sees enough of `object`.
-pub fn first_view(object: &Arc<ObjectModel>, rng: &mut ChaCha8Rng) -> Result<View, String> {
+pub fn first_view(object: &Arc<ObjectModel>, rng: &mut ChaCha8Rng) -> Result<View, DatasetError> {
     for _ in 0..VIEW_TRIES {
         if let Some(v) = render_view(object, rng)? {
             return Ok(v);
         }
     }
-    Err(format!(
-        "object {}: no view with enough points in {VIEW_TRIES} tries",
-        object.id
-    ))
+    Err(DatasetError::NoView(object.id.clone()))
 }
 
-/// The view of sample `index` ([`plan`]'s `(object, _, test)`): in a pile when [`is_pile`]
+/// The view of sample `index` (planned as `plan`): in a pile when [`is_pile`]
 /// says so, with neighbours from the same split (held-out objects stay unseen in training),
 /// else alone ([`first_view`]). A pile view that finds no usable segment in [`VIEW_TRIES`]
 /// piles falls back to the object alone.
@@ -341,9 +398,10 @@ pub fn sample_view(
     objects: &[Arc<ObjectModel>],
     spec: &Spec,
     index: usize,
-    (object, test): (usize, bool),
+    plan: SamplePlan,
     rng: &mut ChaCha8Rng,
-) -> Result<View, String> {
+) -> Result<View, DatasetError> {
+    let (object, test) = (plan.object, plan.test);
     if is_pile(spec, index) {
         let split = object_split(objects, spec.train_share, spec.seed);
         let neighbours: Vec<usize> = (0..objects.len()).filter(|i| split[*i] == test).collect();
@@ -364,11 +422,13 @@ pub fn sample_view(
 
 /// The observed scene of a view: its points on the 4 mm grid the replay uses, and the table.
 pub fn observed(view: &View) -> Observed {
-    trial::observed(&trial::Observation {
+    Observation {
         target: &view.points,
         scene: &view.scene_points,
         view: Some(&view.depth),
-    })
+        table: scene::table_plane(),
+    }
+    .observed()
 }
 
 /// Places `c` on `observed` and executes it on the true scene (lifting object `target`): `None`
@@ -388,7 +448,7 @@ pub fn execute_candidate(
         width: c.width,
         quality: 0.0,
     };
-    Some(trial::execute(&observed.gripper, truth, target, &grasp).outcome == Outcome::Success)
+    Some(execution::execute(&observed.gripper, truth, target, &grasp).outcome == Outcome::Success)
 }
 
 /// A perturbed copy of a candidate: turned about the approach by 0.2 rad, or moved 6 mm along
@@ -442,22 +502,24 @@ fn executions(view: &View, sampled: &[Vector], spec: &Spec, rng: &mut ChaCha8Rng
     executed
 }
 
-/// Generates sample `index` (of class `label`) from `object`.
+/// Generates sample `index`, planned as `plan`.
 pub fn sample(
     objects: &[Arc<ObjectModel>],
-    object: usize,
-    label: usize,
-    test: bool,
+    plan: SamplePlan,
     spec: &Spec,
     index: usize,
-) -> Result<Sample, String> {
+) -> Result<Sample, DatasetError> {
+    let SamplePlan {
+        object,
+        label,
+        test,
+    } = plan;
     let mut rng = sample_rng(spec, index);
-    let view = sample_view(objects, spec, index, (object, test), &mut rng)?;
+    let view = sample_view(objects, spec, index, plan, &mut rng)?;
     // Labelled as the object lies: the plan's class, but a cylinder that fell over in a pile is a
     // horizontal one (`ObjectModel::class_as_placed`).
     let label = class_index(view.class()).unwrap_or(label);
-    let raw: Vec<[f32; 3]> = view.points.iter().map(|p| [p.x, p.y, p.z]).collect();
-    let prep = prepare::prepare(&raw, &mut rng)?;
+    let prep = prepare::prepare(&geom::arrays(&view.points), &mut rng)?;
     let sampled: Vec<Vector> = prep.source.iter().map(|i| view.points[*i]).collect();
     let executed = if spec.labels {
         executions(&view, &sampled, spec, &mut rng)
@@ -484,12 +546,20 @@ pub fn sample(
     })
 }
 
-/// The (object, label, test) of every sample: classes balanced, each class's samples split
-/// 70/30 and drawn round-robin from that class's train or test objects.
-pub fn plan(
-    objects: &[Arc<ObjectModel>],
-    spec: &Spec,
-) -> Result<Vec<(usize, usize, bool)>, String> {
+/// What one sample of a dataset is to be.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SamplePlan {
+    /// Index of its object in the catalogue.
+    pub object: usize,
+    /// Its class (the catalogue's; a pile view is labelled as its object lies).
+    pub label: usize,
+    /// In the held-out split.
+    pub test: bool,
+}
+
+/// Every sample's [`SamplePlan`]: classes balanced, each class's samples split 70/30 and drawn
+/// round-robin from that class's train or test objects.
+pub fn plan(objects: &[Arc<ObjectModel>], spec: &Spec) -> Result<Vec<SamplePlan>, DatasetError> {
     let split = object_split(objects, spec.train_share, spec.seed);
     let mut out = Vec::new();
     for (label, class) in CLASSES.iter().enumerate() {
@@ -500,17 +570,21 @@ pub fn plan(
         };
         let (train, test) = (of(false), of(true));
         if train.is_empty() || test.is_empty() {
-            return Err(format!(
-                "class {class} needs objects in both splits (has {} train, {} test)",
-                train.len(),
-                test.len()
-            ));
+            return Err(DatasetError::Split {
+                class,
+                train: train.len(),
+                test: test.len(),
+            });
         }
         let n_train = ((spec.samples_per_class as f64) * spec.train_share).round() as usize;
         for k in 0..spec.samples_per_class {
             let is_test = k >= n_train;
             let pool = if is_test { &test } else { &train };
-            out.push((pool[k % pool.len()], label, is_test));
+            out.push(SamplePlan {
+                object: pool[k % pool.len()],
+                label,
+                test: is_test,
+            });
         }
     }
     Ok(out)
@@ -528,8 +602,8 @@ impl Shard {
     pub const WHOLE: Shard = Shard { index: 0, count: 1 };
 
     /// Parses `K/N` (0 <= K < N).
-    pub fn parse(s: &str) -> Result<Shard, String> {
-        let bad = || format!("--shard {s}: expected K/N with 0 <= K < N, e.g. 0/4");
+    pub fn parse(s: &str) -> Result<Shard, DatasetError> {
+        let bad = || DatasetError::Shard(s.to_string());
         let (k, n) = s.split_once('/').ok_or_else(bad)?;
         let (index, count) = (
             k.trim().parse::<usize>().map_err(|_| bad())?,
@@ -553,26 +627,28 @@ pub fn generate(
     spec: &Spec,
     shard: Shard,
     progress: &(dyn Fn() + Sync),
-) -> Result<Vec<(usize, Sample)>, String> {
+) -> Result<Vec<(usize, Sample)>, DatasetError> {
     for o in objects {
         if class_index(&o.class).is_none() {
-            return Err(format!("object {} has unknown class {}", o.id, o.class));
+            return Err(DatasetError::UnknownClass {
+                id: o.id.clone(),
+                class: o.class.clone(),
+            });
         }
     }
     let plan = plan(objects, spec)?;
     let mine: Vec<usize> = (0..plan.len()).filter(|i| shard.holds(*i)).collect();
     mine.par_iter()
         .map(|&i| {
-            let (object, label, test) = plan[i];
-            let s = sample(objects, object, label, test, spec, i);
+            let s = sample(objects, plan[i], spec, i);
             progress();
             s.map(|s| (i, s))
         })
         .collect()
 }
 
-fn view(dtype: Dtype, shape: Vec<usize>, data: &[u8]) -> Result<TensorView<'_>, String> {
-    TensorView::new(dtype, shape, data).map_err(|e| e.to_string())
+fn safetensors_error(e: impl std::fmt::Display) -> DatasetError {
+    DatasetError::Safetensors(e.to_string())
 }
 
 fn f32_bytes<'a>(v: impl Iterator<Item = &'a f32>) -> Vec<u8> {
@@ -627,6 +703,8 @@ fn metadata(objects: &[Arc<ObjectModel>], spec: &Spec, shard: Shard) -> HashMap<
     put("grasps_per_view", GRASPS_PER_VIEW.to_string());
     put("assoc_radius_m", ASSOC_RADIUS.to_string());
     put("target_sigma_m", TARGET_SIGMA.to_string());
+    // Named as when format 2 was defined (the test now lives in `sim::execution`), so files
+    // regenerate byte for byte.
     put(
         "success",
         "sim::trial::execute (docs/simulation.md)".to_string(),
@@ -768,16 +846,19 @@ fn tensors(
 fn serialize(
     tensors: &[(&'static str, Dtype, Vec<usize>, Vec<u8>)],
     meta: HashMap<String, String>,
-) -> Result<Vec<u8>, String> {
+) -> Result<Vec<u8>, DatasetError> {
     let views = tensors
         .iter()
-        .map(|(name, dtype, shape, data)| Ok((*name, view(*dtype, shape.clone(), data)?)))
-        .collect::<Result<Vec<_>, String>>()?;
-    let mut bytes = safetensors::serialize(views, Some(meta)).map_err(|e| e.to_string())?;
+        .map(|(name, dtype, shape, data)| {
+            TensorView::new(*dtype, shape.clone(), data).map(|v| (*name, v))
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(safetensors_error)?;
+    let mut bytes = safetensors::serialize(views, Some(meta)).map_err(safetensors_error)?;
     let n = u64::from_le_bytes(bytes[..8].try_into().expect("8 bytes")) as usize;
-    let header = std::str::from_utf8(&bytes[8..8 + n]).map_err(|e| e.to_string())?;
+    let header = std::str::from_utf8(&bytes[8..8 + n]).map_err(safetensors_error)?;
     let mut value: serde_json::Value =
-        serde_json::from_str(header.trim_end()).map_err(|e| e.to_string())?;
+        serde_json::from_str(header.trim_end()).map_err(safetensors_error)?;
     if let Some(m) = value
         .get_mut("__metadata__")
         .and_then(|m| m.as_object_mut())
@@ -786,9 +867,9 @@ fn serialize(
         entries.sort_by(|a, b| a.0.cmp(&b.0));
         m.extend(entries);
     }
-    let sorted = serde_json::to_string(&value).map_err(|e| e.to_string())?;
+    let sorted = serde_json::to_string(&value).map_err(safetensors_error)?;
     if sorted.len() > n {
-        return Err("safetensors header grew when sorted".into());
+        return Err(safetensors_error("the header grew when sorted"));
     }
     let mut padded = sorted.into_bytes();
     padded.resize(n, b' ');
@@ -796,11 +877,11 @@ fn serialize(
     Ok(bytes)
 }
 
-fn write_bytes(path: &Path, bytes: &[u8]) -> Result<(), String> {
+fn write_bytes(path: &Path, bytes: &[u8]) -> Result<(), DatasetError> {
     let tmp = path.with_extension("safetensors.tmp");
     std::fs::write(&tmp, bytes)
         .and_then(|_| std::fs::rename(&tmp, path))
-        .map_err(|e| format!("{}: cannot write: {e}", path.display()))
+        .map_err(|e| DatasetError::file(path, format!("cannot write: {e}")))
 }
 
 /// Writes samples (with their indices, in index order) as safetensors with the layout of
@@ -811,7 +892,7 @@ pub fn write(
     objects: &[Arc<ObjectModel>],
     spec: &Spec,
     shard: Shard,
-) -> Result<(), String> {
+) -> Result<(), DatasetError> {
     let mut sorted: Vec<&(usize, Sample)> = samples.iter().collect();
     sorted.sort_by_key(|(i, _)| *i);
     let indices: Vec<usize> = sorted.iter().map(|(i, _)| *i).collect();
@@ -823,26 +904,25 @@ pub fn write(
 /// Merges shard files written with `--shard K/N` for every K of one N (any order) into the file
 /// one run would have written. Errors name the file and what differs: another format, another
 /// dataset (metadata other than `shard`), a missing or repeated shard.
-pub fn merge(out: &Path, shards: &[std::path::PathBuf]) -> Result<usize, String> {
+pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<usize, DatasetError> {
     let files = shards
         .iter()
-        .map(|p| std::fs::read(p).map_err(|e| format!("{}: cannot read: {e}", p.display())))
+        .map(|p| std::fs::read(p).map_err(|e| DatasetError::file(p, format!("cannot read: {e}"))))
         .collect::<Result<Vec<_>, _>>()?;
     let mut parsed = Vec::new();
     for (p, bytes) in shards.iter().zip(&files) {
-        let err = |e: String| format!("{}: {e}", p.display());
-        let (_, header) =
-            safetensors::SafeTensors::read_metadata(bytes).map_err(|e| err(e.to_string()))?;
+        let err = |e: &dyn std::fmt::Display| DatasetError::file(p, e);
+        let (_, header) = safetensors::SafeTensors::read_metadata(bytes).map_err(|e| err(&e))?;
         let meta = header
             .metadata()
             .clone()
-            .ok_or_else(|| err("no metadata: not a graspcaps dataset".into()))?;
-        check_format(&meta).map_err(err)?;
-        let st = safetensors::SafeTensors::deserialize(bytes).map_err(|e| err(e.to_string()))?;
+            .ok_or_else(|| err(&"no metadata: not a graspcaps dataset"))?;
+        check_format(&meta).map_err(|e| err(&e))?;
+        let st = safetensors::SafeTensors::deserialize(bytes).map_err(|e| err(&e))?;
         parsed.push((p, meta, st));
     }
     let Some((first, meta0, _)) = parsed.first() else {
-        return Err("no shard files to merge".into());
+        return Err(DatasetError::NoShards);
     };
     let without_shard = |m: &HashMap<String, String>| {
         let mut m = m.clone();
@@ -854,34 +934,34 @@ pub fn merge(out: &Path, shards: &[std::path::PathBuf]) -> Result<usize, String>
     let mut count = None;
     for (p, meta, _) in &parsed {
         if without_shard(meta) != base {
-            return Err(format!(
-                "{}: another dataset than {} (metadata differs)",
-                p.display(),
-                first.display()
+            return Err(DatasetError::file(
+                p,
+                format!(
+                    "another dataset than {} (metadata differs)",
+                    first.display()
+                ),
             ));
         }
         let shard = Shard::parse(meta.get("shard").map_or("0/1", |s| s.as_str()))
-            .map_err(|e| format!("{}: {e}", p.display()))?;
+            .map_err(|e| DatasetError::file(p, e))?;
         if count.is_some_and(|c| c != shard.count) {
-            return Err(format!(
-                "{}: shard of another split ({})",
-                p.display(),
-                meta["shard"]
+            return Err(DatasetError::file(
+                p,
+                format!("shard of another split ({})", meta["shard"]),
             ));
         }
         count = Some(shard.count);
         if seen.contains(&shard.index) {
-            return Err(format!(
-                "{}: shard {} given twice",
-                p.display(),
-                shard.index
+            return Err(DatasetError::file(
+                p,
+                format!("shard {} given twice", shard.index),
             ));
         }
         seen.push(shard.index);
     }
     let count = count.unwrap_or(1);
     if let Some(k) = (0..count).find(|k| !seen.contains(k)) {
-        return Err(format!("shard {k}/{count} is missing"));
+        return Err(DatasetError::MissingShard { index: k, count });
     }
     // Rows of every tensor, gathered in sample order.
     let names: Vec<String> = {
@@ -891,9 +971,7 @@ pub fn merge(out: &Path, shards: &[std::path::PathBuf]) -> Result<usize, String>
     };
     let mut order: Vec<(i64, usize, usize)> = Vec::new(); // (sample, file, row)
     for (f, (p, _, st)) in parsed.iter().enumerate() {
-        let t = st
-            .tensor("sample")
-            .map_err(|e| format!("{}: {e}", p.display()))?;
+        let t = st.tensor("sample").map_err(|e| DatasetError::file(p, e))?;
         for (row, b) in t.data().chunks_exact(8).enumerate() {
             order.push((i64::from_le_bytes(b.try_into().expect("8 bytes")), f, row));
         }
@@ -904,7 +982,7 @@ pub fn merge(out: &Path, shards: &[std::path::PathBuf]) -> Result<usize, String>
         let t0 = parsed[0]
             .2
             .tensor(name)
-            .map_err(|e| format!("{}: {e}", parsed[0].0.display()))?;
+            .map_err(|e| DatasetError::file(parsed[0].0, e))?;
         let mut shape = t0.shape().to_vec();
         let row_bytes = |t: &safetensors::tensor::TensorView| {
             t.data().len() / t.shape().first().copied().unwrap_or(1).max(1)
@@ -914,11 +992,11 @@ pub fn merge(out: &Path, shards: &[std::path::PathBuf]) -> Result<usize, String>
             let t = parsed[*f]
                 .2
                 .tensor(name)
-                .map_err(|e| format!("{}: {e}", parsed[*f].0.display()))?;
+                .map_err(|e| DatasetError::file(parsed[*f].0, e))?;
             if t.dtype() != t0.dtype() || t.shape()[1..] != shape[1..] {
-                return Err(format!(
-                    "{}: tensor {name} has another type or shape",
-                    parsed[*f].0.display()
+                return Err(DatasetError::file(
+                    parsed[*f].0,
+                    format!("tensor {name} has another type or shape"),
                 ));
             }
             let rb = row_bytes(&t);
@@ -934,13 +1012,11 @@ pub fn merge(out: &Path, shards: &[std::path::PathBuf]) -> Result<usize, String>
 }
 
 /// Checks a dataset's metadata names this module's format.
-pub fn check_format(meta: &HashMap<String, String>) -> Result<(), String> {
+pub fn check_format(meta: &HashMap<String, String>) -> Result<(), DatasetError> {
     match meta.get("format") {
         Some(f) if f == FORMAT => Ok(()),
-        Some(f) => Err(format!(
-            "dataset format {f}, but this graspcaps reads and writes {FORMAT}; regenerate it with `graspcaps dataset`"
-        )),
-        None => Err("no format in the metadata: not a graspcaps dataset".into()),
+        Some(f) => Err(DatasetError::OtherFormat(f.clone())),
+        None => Err(DatasetError::NoFormat),
     }
 }
 
@@ -984,11 +1060,11 @@ mod tests {
         };
         let plan = plan(&cat, &spec).unwrap();
         assert_eq!(plan.len(), 80);
-        for (object, label, test) in &plan {
-            assert_eq!(a[*object], *test, "a sample's split is its object's");
-            assert_eq!(cat[*object].class, CLASSES[*label]);
+        for p in &plan {
+            assert_eq!(a[p.object], p.test, "a sample's split is its object's");
+            assert_eq!(cat[p.object].class, CLASSES[p.label]);
         }
-        assert_eq!(plan.iter().filter(|p| p.2).count(), 8 * 3);
+        assert_eq!(plan.iter().filter(|p| p.test).count(), 8 * 3);
     }
 
     #[test]
@@ -1004,8 +1080,28 @@ mod tests {
         };
         let mug = cat.iter().position(|o| o.class == "mug").unwrap();
         for index in [5, 6] {
-            let a = sample(&cat, mug, 6, false, &labelled, index).unwrap();
-            let b = sample(&cat, mug, 6, false, &bare, index).unwrap();
+            let a = sample(
+                &cat,
+                SamplePlan {
+                    object: mug,
+                    label: 6,
+                    test: false,
+                },
+                &labelled,
+                index,
+            )
+            .unwrap();
+            let b = sample(
+                &cat,
+                SamplePlan {
+                    object: mug,
+                    label: 6,
+                    test: false,
+                },
+                &bare,
+                index,
+            )
+            .unwrap();
             assert!(a.pile && b.pile);
             assert_eq!((a.points, a.label, a.pile), (b.points, b.label, b.pile));
             assert!(!a.executed.is_empty(), "with labels, grasps are executed");
@@ -1033,7 +1129,17 @@ mod tests {
             ..small()
         };
         let bx = cat.iter().position(|o| o.class == "box").unwrap();
-        let s = sample(&cat, bx, 0, false, &spec, 3).unwrap();
+        let s = sample(
+            &cat,
+            SamplePlan {
+                object: bx,
+                label: 0,
+                test: false,
+            },
+            &spec,
+            3,
+        )
+        .unwrap();
         assert_eq!(
             (
                 s.points.len(),
@@ -1074,7 +1180,17 @@ mod tests {
             s.executed.iter().any(|l| l.perturbed),
             "hard negatives tried"
         );
-        let again = sample(&cat, bx, 0, false, &spec, 3).unwrap();
+        let again = sample(
+            &cat,
+            SamplePlan {
+                object: bx,
+                label: 0,
+                test: false,
+            },
+            &spec,
+            3,
+        )
+        .unwrap();
         assert_eq!(s.points, again.points);
         assert_eq!(s.quality, again.quality);
         assert_eq!(s.executed, again.executed);
@@ -1092,13 +1208,13 @@ mod tests {
         let plan = plan(&cat, &spec).unwrap();
         let standing = class_index("vertical_cylinder").unwrap();
         let (mut fallen, mut piled) = (0, 0);
-        for (index, &(object, label, test)) in plan.iter().enumerate() {
-            if label != standing {
+        for (index, p) in plan.iter().enumerate() {
+            if p.label != standing {
                 continue;
             }
-            let s = sample(&cat, object, label, test, &spec, index).unwrap();
+            let s = sample(&cat, *p, &spec, index).unwrap();
             let mut rng = sample_rng(&spec, index);
-            let v = sample_view(&cat, &spec, index, (object, test), &mut rng).unwrap();
+            let v = sample_view(&cat, &spec, index, *p, &mut rng).unwrap();
             assert_eq!(CLASSES[s.label], v.class());
             if v.pile {
                 piled += 1;
@@ -1142,16 +1258,19 @@ mod tests {
         };
         let plan = plan(&cat, &spec).unwrap();
         let (mut piled, mut executed) = (0, 0);
-        for (index, &(object, label, test)) in plan.iter().enumerate().take(4) {
+        for (index, p) in plan.iter().enumerate().take(4) {
             assert!(is_pile(&spec, index) && !is_pile(&none, index));
             let mut rng = sample_rng(&spec, index);
-            let v = sample_view(&cat, &spec, index, (object, test), &mut rng).unwrap();
+            let v = sample_view(&cat, &spec, index, *p, &mut rng).unwrap();
             if !v.pile {
                 continue; // no usable segment in VIEW_TRIES piles: the object alone
             }
             piled += 1;
             assert_eq!(v.scene.objects.len(), trial::PILE_SIZE);
-            assert!(Arc::ptr_eq(v.scene.objects[v.target].model(), &cat[object]));
+            assert!(Arc::ptr_eq(
+                v.scene.objects[v.target].model(),
+                &cat[p.object]
+            ));
             assert!(v.points.len() >= PILE_VIEW_MIN_POINTS);
             assert!(
                 v.scene_points.len() > v.points.len(),
@@ -1165,7 +1284,7 @@ mod tests {
                 "{near} of {} near",
                 v.points.len()
             );
-            let s = sample(&cat, object, label, test, &spec, index).unwrap();
+            let s = sample(&cat, *p, &spec, index).unwrap();
             assert!(s.pile);
             executed += s.executed.len();
         }
@@ -1186,10 +1305,10 @@ mod tests {
             .iter()
             .enumerate()
             .take(n)
-            .map(|(index, &(object, _, test))| {
+            .map(|(index, &p)| {
                 let view = |spec: &Spec| {
                     let mut rng = sample_rng(spec, index);
-                    sample_view(cat, spec, index, (object, test), &mut rng).unwrap()
+                    sample_view(cat, spec, index, p, &mut rng).unwrap()
                 };
                 (view(a), view(b))
             })
@@ -1277,9 +1396,11 @@ mod tests {
             std::fs::read(&merged).unwrap()
         );
         // A missing shard, a repeated one, another dataset: errors naming the file.
-        let e = merge(&merged, &parts[..2]).unwrap_err();
+        let e = merge(&merged, &parts[..2]).unwrap_err().to_string();
         assert!(e.contains("missing"), "{e}");
-        let e = merge(&merged, &[parts[0].clone(), parts[0].clone()]).unwrap_err();
+        let e = merge(&merged, &[parts[0].clone(), parts[0].clone()])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("twice"), "{e}");
         let other = dir.path().join("other.safetensors");
         let spec2 = Spec { seed: 9, ..small() };
@@ -1296,7 +1417,8 @@ mod tests {
             &merged,
             &[parts[0].clone(), other.clone(), parts[1].clone()],
         )
-        .unwrap_err();
+        .unwrap_err()
+        .to_string();
         assert!(
             e.contains("other.safetensors") && e.contains("another dataset"),
             "{e}"
@@ -1334,7 +1456,7 @@ mod tests {
         check_format(&meta).unwrap();
         let mut old = meta.clone();
         old.insert("format".into(), "graspcaps-dataset-1".into());
-        let e = check_format(&old).unwrap_err();
+        let e = check_format(&old).unwrap_err().to_string();
         assert!(
             e.contains("graspcaps-dataset-1") && e.contains(FORMAT),
             "{e}"

@@ -1,5 +1,5 @@
 //! Simulated grasp success on held-out views of the dataset, by the execution test
-//! ([`trial::execute`], `docs/simulation.md`), the one meaning of success everywhere.
+//! ([`execution::execute`], `docs/simulation.md`), the one meaning of success everywhere.
 //!
 //! Per view (regenerated from the dataset's seed and sample index, so they are the very views of
 //! its test split):
@@ -29,18 +29,46 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use crate::{
-    dataset::{self, Spec},
-    grasp::{self, candidates, observed::Observed, planner::Planner},
-    log::Outcome,
-    model::Model,
-    review::stats::{Rate, mcnemar},
-    sim::{
+    classes::CLASSES,
+    dataset::{self, DatasetError, SamplePlan, Spec},
+    geom,
+    grasp::{
+        self, GraspError, candidates,
         gripper::Grasp,
-        objects::{CLASSES, ObjectModel},
-        scene::Scene,
+        observed::Observed,
+        planner::{AnnealingPlanner, ModelPlanner, Planner},
+    },
+    log::{Outcome, rig::writer::WriterOptions},
+    model::Model,
+    sim::{
+        SimError, execution,
+        objects::ObjectModel,
+        scene::{Scenario, Scene},
         trial,
     },
+    stats::{Rate, mcnemar},
 };
+
+/// Why an evaluation could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum EvaluateError {
+    #[error("no views to evaluate (--views 0)")]
+    NoViews,
+    #[error("the dataset plan has no held-out views")]
+    NoHeldOutViews,
+    #[error("no pile rounds to run (--piles 0)")]
+    NoRounds,
+    #[error("the dataset split has no held-out objects")]
+    NoHeldOutObjects,
+    #[error("sample {sample}: {source}")]
+    Sample { sample: usize, source: DatasetError },
+    #[error(transparent)]
+    Dataset(#[from] DatasetError),
+    #[error(transparent)]
+    Grasp(#[from] GraspError),
+    #[error(transparent)]
+    Sim(#[from] SimError),
+}
 
 /// One model on one view.
 #[derive(Debug, Clone, Serialize)]
@@ -128,12 +156,9 @@ pub struct Evaluation {
     pub scenarios: Vec<ScenarioSummary>,
 }
 
-/// The dataset plan's entry of one sample: (object, label, test).
-type Planned = (usize, usize, bool);
-
 /// `count` held-out sample indices of a dataset plan, evenly spaced over its test split.
-pub fn held_out(plan: &[Planned], count: usize) -> Vec<usize> {
-    let test: Vec<usize> = (0..plan.len()).filter(|i| plan[*i].2).collect();
+pub fn held_out(plan: &[SamplePlan], count: usize) -> Vec<usize> {
+    let test: Vec<usize> = (0..plan.len()).filter(|i| plan[*i].test).collect();
     let count = count.min(test.len());
     (0..count)
         .map(|i| test[i * test.len() / count.max(1)])
@@ -149,7 +174,7 @@ fn held(observed: &Observed, truth: &Scene, target: usize, j: &grasp::observed::
         width: j.width,
         quality: 0.0,
     };
-    trial::execute(&observed.gripper, truth, target, &g).outcome == Outcome::Success
+    execution::execute(&observed.gripper, truth, target, &g).outcome == Outcome::Success
 }
 
 /// Whether any of the dataset's candidates for `view` passes.
@@ -167,15 +192,15 @@ fn view(
     objects: &[Arc<ObjectModel>],
     spec: &Spec,
     sample: usize,
-    (object, _, test): Planned,
+    plan: SamplePlan,
     settings: &grasp::Settings,
-    planner: &Planner,
-) -> Result<ViewResult, String> {
+    planner: &AnnealingPlanner,
+) -> Result<ViewResult, EvaluateError> {
     let mut rng = dataset::sample_rng(spec, sample);
-    let v = dataset::sample_view(objects, spec, sample, (object, test), &mut rng)
-        .map_err(|e| format!("sample {sample}: {e}"))?;
+    let v = dataset::sample_view(objects, spec, sample, plan, &mut rng)
+        .map_err(|source| EvaluateError::Sample { sample, source })?;
     let observed = dataset::observed(&v);
-    let points: Vec<[f32; 3]> = v.points.iter().map(|p| [p.x, p.y, p.z]).collect();
+    let points = geom::arrays(&v.points);
     // Its own stream per view, the same for every model (the same permutations).
     let stream = |k: u64| {
         ChaCha8Rng::seed_from_u64(spec.seed ^ 0xe7a1 ^ ((sample as u64) << 20) ^ (k << 48))
@@ -205,7 +230,7 @@ fn view(
             paper_held: paper.map(|s| held(&observed, &v.scene, v.target, &s.judged)),
         });
     }
-    let planned = planner.plan(&v.points, &observed, &mut stream(1));
+    let planned = planner.plan_on(&v.points, &observed, &mut stream(1));
     Ok(ViewResult {
         sample,
         class: v.class().to_string(),
@@ -333,16 +358,16 @@ pub fn evaluate(
     spec: &Spec,
     count: usize,
     settings: &grasp::Settings,
-    planner: &Planner,
+    planner: &AnnealingPlanner,
     progress: &dyn Fn(),
-) -> Result<Evaluation, String> {
+) -> Result<Evaluation, EvaluateError> {
     if count == 0 {
-        return Err("no views to evaluate (--views 0)".into());
+        return Err(EvaluateError::NoViews);
     }
     let plan = dataset::plan(objects, spec)?;
     let samples = held_out(&plan, count);
     if samples.is_empty() {
-        return Err("the dataset plan has no held-out views".into());
+        return Err(EvaluateError::NoHeldOutViews);
     }
     let views = samples
         .iter()
@@ -494,8 +519,12 @@ mod tests {
         let plan = dataset::plan(&objects, &spec).unwrap();
         let picked = held_out(&plan, 16);
         assert_eq!(picked.len(), 16);
-        assert!(picked.iter().all(|i| plan[*i].2), "all from the test split");
-        let classes: std::collections::HashSet<usize> = picked.iter().map(|i| plan[*i].1).collect();
+        assert!(
+            picked.iter().all(|i| plan[*i].test),
+            "all from the test split"
+        );
+        let classes: std::collections::HashSet<usize> =
+            picked.iter().map(|i| plan[*i].label).collect();
         assert_eq!(classes.len(), CLASSES.len(), "every class is represented");
     }
 
@@ -515,15 +544,13 @@ mod tests {
         let isolated = picked.iter().find(|i| !dataset::is_pile(&spec, **i));
         let pile = picked.iter().find(|i| dataset::is_pile(&spec, **i));
         for sample in [isolated, pile].map(|s| *s.expect("both kinds among 16")) {
-            let (object, label, test) = plan[sample];
-            let written = dataset::sample(&objects, object, label, test, &spec, sample).unwrap();
+            let written = dataset::sample(&objects, plan[sample], &spec, sample).unwrap();
             let mut rng = dataset::sample_rng(&spec, sample);
-            let v =
-                dataset::sample_view(&objects, &spec, sample, (object, test), &mut rng).unwrap();
+            let v = dataset::sample_view(&objects, &spec, sample, plan[sample], &mut rng).unwrap();
             assert_eq!(v.pile, written.pile);
             assert_eq!(CLASSES[written.label], v.class(), "labelled as it lies");
-            let raw: Vec<[f32; 3]> = v.points.iter().map(|p| [p.x, p.y, p.z]).collect();
-            let prep = crate::perception::prepare::prepare(&raw, &mut rng).unwrap();
+            let prep =
+                crate::perception::prepare::prepare(&geom::arrays(&v.points), &mut rng).unwrap();
             assert_eq!(prep.points, written.points);
         }
     }
@@ -591,9 +618,9 @@ pub fn clutter(
     seed: u64,
     settings: &grasp::Settings,
     progress: &dyn Fn(),
-) -> Result<Clutter, String> {
+) -> Result<Clutter, EvaluateError> {
     if rounds == 0 {
-        return Err("no pile rounds to run (--piles 0)".into());
+        return Err(EvaluateError::NoRounds);
     }
     let spec = Spec {
         seed,
@@ -605,25 +632,25 @@ pub fn clutter(
         .map(|i| Arc::clone(&objects[i]))
         .collect();
     if held_out.is_empty() {
-        return Err("the dataset split has no held-out objects".into());
+        return Err(EvaluateError::NoHeldOutObjects);
     }
     let trial_spec = trial::TrialSpec {
-        scenario: crate::sim::scene::Scenario::Pile,
+        scenario: Scenario::Pile,
         // A round takes at most 2 attempts per object and 2 more to end.
         attempts: rounds * (2 * trial::PILE_SIZE as u32 + 2),
         seed,
         objects: held_out.clone(),
-        chunk_size: crate::log::writer::WriterOptions::default().chunk_size,
+        chunk_size: WriterOptions::default().chunk_size,
         rounds: Some(rounds),
         segmentation: settings.segmentation,
     };
-    let run = |name: String, planner: &mut dyn trial::Planner| {
+    let run = |name: String, planner: &mut dyn Planner| {
         let start = std::time::Instant::now();
         let (_, results) = trial::run(Discard::default(), &trial_spec, planner)?;
         let rounds = trial::rounds(&results);
         let (grasp_success, percent_cleared) = trial::clutter_summary(&rounds);
         progress();
-        Ok::<_, String>(ClutterResult {
+        Ok::<_, EvaluateError>(ClutterResult {
             planner: name,
             rounds,
             grasp_success,
@@ -633,7 +660,7 @@ pub fn clutter(
     };
     let mut planners = Vec::new();
     for model in models {
-        let mut p = trial::ModelPlanner {
+        let mut p = ModelPlanner {
             model,
             settings: *settings,
         };
@@ -641,7 +668,7 @@ pub fn clutter(
     }
     planners.push(run(
         "annealing planner".into(),
-        &mut trial::AnnealingPlanner::default(),
+        &mut AnnealingPlanner::default(),
     )?);
     Ok(Clutter {
         seed,

@@ -127,7 +127,7 @@ pub fn depth(data: &[u8]) {
 /// The trial events' JSON.
 pub fn events(data: &[u8]) {
     if let Ok(text) = std::str::from_utf8(data)
-        && let Ok(parsed) = crate::log::events::parse(text)
+        && let Ok(parsed) = crate::log::rig::events::parse(text)
     {
         let _ = format!("{parsed:?}");
     }
@@ -143,7 +143,7 @@ pub fn topics(data: &[u8]) {
 /// The operator's labels journal (JSON lines, possibly cut off mid-write).
 pub fn journal(data: &[u8]) {
     let text = String::from_utf8_lossy(data);
-    let loaded = crate::review::journal::replay(&text, "fingerprint", Path::new("log.mcap"));
+    let loaded = crate::labels::journal::replay(&text, "fingerprint", Path::new("log.mcap"));
     let _ = format!("{:?}", loaded.warnings);
 }
 
@@ -172,14 +172,15 @@ pub fn mesh(data: &[u8], scratch: &Path) {
     }
 }
 
-/// The replay cache file next to a log.
 /// The attempt index beside a small log: read (parsed whatever its key), and the log opened
 /// through it.
 pub fn index(data: &[u8], scratch: &Path) {
     use crate::log::{
         ReadOptions, TrialLog,
-        synthetic::{self, Spec},
-        writer::WriterOptions,
+        rig::{
+            synthetic::{self, Spec},
+            writer::WriterOptions,
+        },
     };
     let log = scratch.join("indexed.mcap");
     if !log.exists() {
@@ -203,6 +204,7 @@ pub fn index(data: &[u8], scratch: &Path) {
     }
 }
 
+/// The replay cache file next to a log.
 pub fn cache(data: &[u8]) {
     if let Ok(text) = std::str::from_utf8(data) {
         let _ = crate::replay::parse_cache(text);

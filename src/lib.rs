@@ -1,35 +1,49 @@
 //! graspcaps: replay, review and report robot grasping trials recorded as ROS 2 MCAP logs.
 //!
-//! The modules follow the data flow:
-//! - [`log`]: trial logs (MCAP, ROS 2 CDR) to grasp attempts;
-//! - [`info`]: what a log holds, for `graspcaps info`.
+//! The modules follow the data flow, and every import points down it (`ARCHITECTURE.md`; the
+//! test `architecture::imports_point_down_the_data_flow` checks it):
+//!
+//! 1. below everything, what every layer may use: [`stats`] (rates with Wilson intervals, the
+//!    McNemar test), [`classes`] (the eight shape classes), [`cache`] (the cache folders) and
+//!    [`geom`] (the vector and pose vocabulary and its conversions);
+//! 2. [`log`]: trial logs (MCAP, ROS 2 CDR or ROS 1) to grasp attempts, and contract logs written;
+//! 3. [`perception`]: a depth frame to the objects on the table and the network's input;
+//!    [`labels`]: the operator's label journal and what labels come to; [`info`]: what a log
+//!    holds;
+//! 4. [`model`]: the network, run with tract;
+//! 5. [`grasp`]: the network's outputs to one grasp, the gripper, the observed-scene judge, the
+//!    planners;
+//! 6. [`replay`] (a log's attempts through perception and the network) and [`sim`] (simulated
+//!    trials and the execution test);
+//! 7. [`review`] (the terminal UI), [`report`] (success reports), [`dataset`] (the training
+//!    set) and `rerun_export` (feature `rerun`);
+//! 8. [`evaluate`] (simulated success of the models on held-out views);
+//! 9. [`hostile`] (every parser a file reaches, for the fuzzers); the command line is the binary.
+
+pub mod cache;
+pub mod classes;
+pub mod geom;
+pub mod stats;
+
+pub mod log;
+
+pub mod info;
+pub mod labels;
+pub mod perception;
+
+pub mod model;
+
+pub mod grasp;
+
+pub mod replay;
+pub mod sim;
 
 pub mod dataset;
-pub mod evaluate;
-pub mod grasp;
-pub mod hostile;
-pub mod info;
-pub mod log;
-pub mod model;
-pub mod perception;
-pub mod replay;
 pub mod report;
 #[cfg(feature = "rerun")]
 pub mod rerun_export;
 pub mod review;
-pub mod sim;
 
-/// The user's cache folders for graspcaps, in the order to try them: `$XDG_CACHE_HOME/graspcaps`,
-/// then `~/.cache/graspcaps` (those whose variable is set). The attempt index and the embedded
-/// model's copy live there.
-pub fn cache_dirs() -> Vec<std::path::PathBuf> {
-    use std::path::PathBuf;
-    [
-        std::env::var_os("XDG_CACHE_HOME").map(PathBuf::from),
-        std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")),
-    ]
-    .into_iter()
-    .flatten()
-    .map(|d| d.join("graspcaps"))
-    .collect()
-}
+pub mod evaluate;
+
+pub mod hostile;

@@ -100,8 +100,8 @@ enum Command {
         /// objects merge), `convex` (locally convex patches: touching objects come apart,
         /// curved ones may split) or `surface` (on the depth image's pixel grid);
         /// docs/perception.md has the measured figures.
-        #[arg(long, value_enum, default_value_t = graspcaps::grasp::Segmentation::default())]
-        segmentation: graspcaps::grasp::Segmentation,
+        #[arg(long, value_enum, default_value_t = graspcaps::perception::Segmentation::default())]
+        segmentation: graspcaps::perception::Segmentation,
         /// Topic map (TOML) for logs whose topics, gripper joints or frames differ from the
         /// contract's (docs/trial-log.md; ready maps in topics/).
         #[arg(long, value_name = "FILE.toml")]
@@ -232,18 +232,31 @@ fn main() -> ExitCode {
             fast,
             linear,
             no_cache,
-        } => cli::info::run(logs, topics, json, fast, linear, no_cache),
+        } => match cli::info::run(logs, topics, json, fast, linear, no_cache) {
+            // A log that could not be opened: failure, after the others were listed.
+            Ok(opened_all) if !opened_all => ExitCode::FAILURE,
+            // Bad arguments (the topic map, the paths): status 2, as before any log is read.
+            Err(e) if !cli::reader_gone(&e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(2)
+            }
+            other => finish(other.map(|_| ())),
+        },
         Command::Completions { shell } => {
+            // Made whole, then written: clap's generator panics on a failed write.
             let mut cmd = <Cli as clap::CommandFactory>::command();
-            clap_complete::generate(shell, &mut cmd, "graspcaps", &mut std::io::stdout());
-            ExitCode::SUCCESS
+            let mut script = Vec::new();
+            clap_complete::generate(shell, &mut cmd, "graspcaps", &mut script);
+            finish(cli::print_bytes(&script))
         }
         Command::Man => {
             let cmd = <Cli as clap::CommandFactory>::command();
+            let mut page = Vec::new();
             finish(
                 clap_mangen::Man::new(cmd)
-                    .render(&mut std::io::stdout())
-                    .map_err(|e| format!("writing the manual page: {e}")),
+                    .render(&mut page)
+                    .map_err(|e| anyhow::anyhow!("writing the manual page: {e}"))
+                    .and_then(|()| cli::print_bytes(&page)),
             )
         }
     }

@@ -1,11 +1,12 @@
 //! Replaying a log's attempts through perception and the network: per attempt the depth frame
-//! becomes a cloud, the table is removed, the objects are segmented, and [`grasp::infer`]
-//! predicts the class and chooses the grasp, on the segment nearest the executed grasp; when the
-//! log does not say what the robot went for, on each of the largest few segments, taking the one
-//! whose grasp is predicted to hold with the highest judged score ([`target`]; as the
-//! simulator's planners choose among a pile's segments). Results are cached next to the log, keyed by the log's fingerprint, the model's hash
-//! and the settings, so a second replay (and the review UI) is instant; the cache holds the
-//! replays of the last few models, so comparing two models does not recompute either.
+//! goes through [`perception::perceive`] (cloud, table, what stands on it), the objects are
+//! segmented, and [`grasp::infer_on`] predicts the class and chooses the grasp, on the segment
+//! nearest the executed grasp; when the log does not say what the robot went for, on each of the
+//! [`CANDIDATE_SEGMENTS`] largest segments, taking the one whose grasp is predicted to hold with
+//! the highest judged score ([`target`]). Results are cached next to the log, keyed by the log's
+//! fingerprint, the model's hash and the settings, so a second replay (and the review UI) is
+//! instant; the cache holds the replays of the last few models, so comparing two models does not
+//! recompute either.
 
 use std::{
     path::{Path, PathBuf},
@@ -18,11 +19,28 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::{
-    grasp::{self, ChosenGrasp, Settings},
-    log::{Attempt, DepthImage, ExecutedGrasp, Intrinsics, TrialLog},
+    grasp::{self, CANDIDATE_SEGMENTS, ChosenGrasp, GraspError, Settings},
+    log::{Attempt, DepthImage, ExecutedGrasp, Intrinsics, LogError, TrialLog},
     model::Model,
-    perception::cloud,
+    perception::{self, DepthView, PerceptionError, Segmentation, cloud},
 };
+
+/// Why an attempt could not be replayed (the text `replay` and the review UI show).
+#[derive(Debug, thiserror::Error)]
+pub enum ReplayError {
+    #[error(transparent)]
+    Log(#[from] LogError),
+    #[error("no camera info")]
+    NoCameraInfo,
+    #[error("no camera pose (TF from the base to the camera frame)")]
+    NoCameraPose,
+    #[error(transparent)]
+    Perception(#[from] PerceptionError),
+    #[error(transparent)]
+    Grasp(#[from] GraspError),
+    #[error("no candidate object")]
+    NoCandidate,
+}
 
 /// One attempt's replay.
 #[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
@@ -101,21 +119,18 @@ fn settings_key(s: &Settings, seed: u64) -> String {
         // Voxel unnamed, as before the choice existed, so caches made then still hold; auto
         // names what it cuts piles with, so a cache made when that was convex is not reused.
         match s.segmentation {
-            grasp::Segmentation::Voxel => "",
-            grasp::Segmentation::Convex => "-segconvex",
-            grasp::Segmentation::Surface => "-segsurface",
-            grasp::Segmentation::Auto => "-segauto-surface",
+            Segmentation::Voxel => "",
+            Segmentation::Convex => "-segconvex",
+            Segmentation::Surface => "-segsurface",
+            Segmentation::Auto => "-segauto-surface",
         }
     )
 }
 
-/// Segments considered when the log does not say which object the robot went for.
-pub const CANDIDATES: usize = 3;
-
 /// What perception found in a depth frame: the candidate target objects' points, every point
 /// standing on the table (for collisions), and the table.
 pub struct Target {
-    /// The segment nearest the executed grasp; without one, the [`CANDIDATES`] largest, largest
+    /// The segment nearest the executed grasp; without one, the [`CANDIDATE_SEGMENTS`] largest, largest
     /// first (the replay takes the one whose grasp scores best).
     pub candidates: Vec<Vec<[f32; 3]>>,
     pub scene: Vec<[f32; 3]>,
@@ -124,7 +139,7 @@ pub struct Target {
     pub segments: usize,
 }
 
-/// Perception of one depth frame: the cloud (every 2nd pixel), the table, the objects on it
+/// Perception of one depth frame ([`perception::perceive`]), the objects on the table
 /// (`settings.segmentation`), and the candidate targets among them: the one nearest `executed`
 /// (the grasp the robot went for), else the largest few. An error says what was missing:
 /// readings, the table, or an object big enough.
@@ -135,47 +150,15 @@ pub fn target(
     executed: Option<&ExecutedGrasp>,
     settings: &Settings,
     seed: u64,
-) -> Result<Target, String> {
-    let c = cloud::depth_to_cloud(depth, k, pose, 2)?;
-    let valid = c.points.len() as f64 / ((depth.width as f64 / 2.0) * (depth.height as f64 / 2.0));
-    let holes = || {
-        if valid < 0.2 {
-            format!(
-                " ({:.0}% of the frame has no reading)",
-                100.0 * (1.0 - valid)
-            )
-        } else {
-            String::new()
-        }
-    };
-    let plane = cloud::fit_table(&c.points, 300, seed).ok_or_else(|| {
-        format!(
-            "no table plane found among {} points{}",
-            c.points.len(),
-            holes()
-        )
-    })?;
-    let above = cloud::above_table(&c.points, &plane, 0.004);
-    let t = pose.translation.vector;
-    let eye = [t.x as f32, t.y as f32, t.z as f32];
-    let clusters = settings.segmentation.split(&c, &above, eye);
-    if clusters.is_empty() {
-        let largest = cloud::segment(&c.points, &above, 0.01, 1)
-            .first()
-            .map_or(0, |c| c.len());
-        return Err(format!(
-            "no object above the table: {} points stand on it, the largest piece has {largest} (an object needs {}){}",
-            above.len(),
-            grasp::MIN_OBJECT_POINTS,
-            holes()
-        ));
-    }
+) -> Result<Target, PerceptionError> {
+    let seen = perception::perceive(depth, k, pose, seed)?;
+    let clusters = seen.objects(settings.segmentation)?;
     let chosen: Vec<&Vec<usize>> = match executed {
         Some(g) => {
             let d = |cl: &Vec<usize>| {
                 cl.iter()
                     .map(|i| {
-                        let p = c.points[*i];
+                        let p = seen.cloud.points[*i];
                         (p[0] as f64 - g.position[0]).powi(2)
                             + (p[1] as f64 - g.position[1]).powi(2)
                             + (p[2] as f64 - g.position[2]).powi(2)
@@ -189,15 +172,12 @@ pub fn target(
                     .expect("non-empty"),
             ]
         }
-        None => clusters.iter().take(CANDIDATES).collect(),
+        None => clusters.iter().take(CANDIDATE_SEGMENTS).collect(),
     };
     Ok(Target {
-        candidates: chosen
-            .iter()
-            .map(|cl| cl.iter().map(|i| c.points[*i]).collect())
-            .collect(),
-        scene: above.iter().map(|i| c.points[*i]).collect(),
-        plane,
+        candidates: chosen.iter().map(|cl| seen.points(cl)).collect(),
+        scene: seen.points(&seen.above),
+        plane: seen.table,
         segments: clusters.len(),
     })
 }
@@ -219,15 +199,13 @@ pub fn attempt(
         attempt: a.attempt,
         ..Default::default()
     };
-    let result = (|| -> Result<(grasp::Inference, Target), String> {
-        let depth = log.depth_image(a).map_err(|e| e.to_string())?;
-        let k = a.intrinsics.as_ref().ok_or("no camera info")?;
-        let pose = a
-            .camera_pose
-            .ok_or("no camera pose (TF from the base to the camera frame)")?;
+    let result = (|| -> Result<(grasp::Inference, Target), ReplayError> {
+        let depth = log.depth_image(a)?;
+        let k = a.intrinsics.as_ref().ok_or(ReplayError::NoCameraInfo)?;
+        let pose = a.camera_pose.ok_or(ReplayError::NoCameraPose)?;
         let t = target(&depth, k, &pose, a.executed_grasp.as_ref(), settings, seed)?;
         let frame = log.topics.frames.base.clone();
-        let view = grasp::observed::DepthView::of_frame(depth, k, &pose);
+        let view = DepthView::of_frame(depth, k, &pose);
         // Each candidate through the network, with the same draws; the first whose best grasp
         // is predicted to hold with the highest judged score wins (one candidate when the log says
         // which object the robot went for).
@@ -248,8 +226,7 @@ pub fn attempt(
                 best = Some(inf);
             }
         }
-        best.map(|b| (b, t))
-            .ok_or_else(|| "no candidate object".to_string())
+        best.map(|b| (b, t)).ok_or(ReplayError::NoCandidate)
     })();
     match result {
         Ok((inf, t)) => {
@@ -264,7 +241,7 @@ pub fn attempt(
             out.points = inf.points;
             out.fitness = inf.fitness;
         }
-        Err(e) => out.problem = Some(e),
+        Err(e) => out.problem = Some(e.to_string()),
     }
     out.ms = start.elapsed().as_secs_f64() * 1e3;
     out
@@ -280,8 +257,8 @@ pub struct CacheFile {
 }
 
 /// Parses a cache file's text (a damaged cache is only a cache: callers start afresh).
-pub fn parse_cache(text: &str) -> Result<CacheFile, String> {
-    serde_json::from_str(text).map_err(|e| e.to_string())
+pub fn parse_cache(text: &str) -> Result<CacheFile, serde_json::Error> {
+    serde_json::from_str(text)
 }
 
 fn read_cache(log: &Path) -> CacheFile {
@@ -404,7 +381,7 @@ mod tests {
     fn problem(d: &DepthImage) -> String {
         match target(d, &k(), &pose(), None, &Settings::default(), 1) {
             Ok(t) => panic!("found {} candidate objects", t.candidates.len()),
-            Err(e) => e,
+            Err(e) => e.to_string(),
         }
     }
 

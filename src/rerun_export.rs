@@ -11,11 +11,25 @@ use nalgebra::Isometry3;
 use rerun::{RecordingStream, RecordingStreamBuilder};
 
 use crate::{
+    geom,
+    grasp::gripper::{Gripper, WorldBox},
     log::TrialLog,
     perception::cloud,
     replay::Replay,
-    sim::gripper::{Gripper, WorldBox},
 };
+
+/// What went wrong exporting to Rerun: the file or viewer address, and what.
+#[derive(Debug, thiserror::Error)]
+pub enum ExportError {
+    #[error("{}: cannot write the recording: {problem}", path.display())]
+    File { path: PathBuf, problem: String },
+    #[error(
+        "{url}: cannot connect to a Rerun viewer ({problem}); expected an address like rerun+http://127.0.0.1:9876/proxy"
+    )]
+    Connect { url: String, problem: String },
+    #[error("rerun: {0}")]
+    Stream(String),
+}
 
 /// Where the recording goes.
 #[derive(Debug, Clone, PartialEq)]
@@ -53,43 +67,45 @@ pub struct Exported {
     pub problems: Vec<String>,
 }
 
-fn err(e: impl std::fmt::Display) -> String {
-    format!("rerun: {e}")
+fn err(e: impl std::fmt::Display) -> ExportError {
+    ExportError::Stream(e.to_string())
 }
 
 /// Opens a recording stream to `sink`.
-pub fn open(sink: &Sink) -> Result<RecordingStream, String> {
+pub fn open(sink: &Sink) -> Result<RecordingStream, ExportError> {
     let b = RecordingStreamBuilder::new("graspcaps");
     match sink {
-        Sink::File(p) => b.save(p).map_err(|e| format!("{}: cannot write the recording: {e}", p.display())),
+        Sink::File(p) => b.save(p).map_err(|e| ExportError::File {
+            path: p.clone(),
+            problem: e.to_string(),
+        }),
         Sink::Connect(url) => b
             .connect_grpc_opts(url.clone())
-            .map_err(|e| format!("{url}: cannot connect to a Rerun viewer ({e}); expected an address like rerun+http://127.0.0.1:9876/proxy")),
+            .map_err(|e| ExportError::Connect {
+                url: url.clone(),
+                problem: e.to_string(),
+            }),
     }
 }
 
 /// Flushes the stream, waiting at most `timeout` (a viewer that went away must not hang us).
-pub fn finish(rec: &RecordingStream, timeout: Duration) -> Result<(), String> {
+pub fn finish(rec: &RecordingStream, timeout: Duration) -> Result<(), ExportError> {
     rec.flush_with_timeout(timeout).map_err(err)
 }
 
 /// A rigid transform (camera or tool pose in the base frame) as Rerun's.
 fn transform(pose: &Isometry3<f64>) -> rerun::Transform3D {
-    let t = pose.translation.vector;
-    let q = pose.rotation.coords;
+    let p = geom::pose(pose);
     rerun::Transform3D::from_translation_rotation(
-        [t.x as f32, t.y as f32, t.z as f32],
-        rerun::Quaternion::from_xyzw([q.x as f32, q.y as f32, q.z as f32, q.w as f32]),
+        geom::array(p.translation),
+        rerun::Quaternion::from_xyzw(geom::xyzw(p.rotation)),
     )
 }
 
 fn boxes(b: [WorldBox; 3], colour: [u8; 3], label: &str) -> rerun::Boxes3D {
     rerun::Boxes3D::from_centers_and_half_sizes(
         b.map(|x| x.centre()),
-        b.map(|x| {
-            let h = x.half_extents;
-            [h.x, h.y, h.z]
-        }),
+        b.map(|x| geom::array(x.half_extents)),
     )
     .with_quaternions(b.map(|x| rerun::Quaternion::from_xyzw(x.xyzw())))
     .with_colors([rerun::Color::from_rgb(colour[0], colour[1], colour[2]); 3])
@@ -102,7 +118,7 @@ struct Writer<'a> {
 }
 
 impl Writer<'_> {
-    fn log(&mut self, path: &str, what: &impl rerun::AsComponents) -> Result<(), String> {
+    fn log(&mut self, path: &str, what: &impl rerun::AsComponents) -> Result<(), ExportError> {
         self.rec.log(path, what).map_err(err)?;
         self.out.entities.insert(path.to_string());
         self.out.calls += 1;
@@ -111,7 +127,11 @@ impl Writer<'_> {
 }
 
 /// Writes every attempt of `log`, with `replay`'s predictions, to `rec`.
-pub fn export(rec: &RecordingStream, log: &TrialLog, replay: &Replay) -> Result<Exported, String> {
+pub fn export(
+    rec: &RecordingStream,
+    log: &TrialLog,
+    replay: &Replay,
+) -> Result<Exported, ExportError> {
     let mut w = Writer {
         rec,
         out: Exported::default(),

@@ -1,12 +1,9 @@
 //! `graspcaps info` as a user runs it: text, `--json`, and errors with exit codes.
 
-use std::{io::Write, process::Command};
+use crate::common::bin;
+use std::io::Write;
 
-use graspcaps::log::synthetic::{self, Spec};
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_graspcaps"))
-}
+use graspcaps::log::rig::synthetic::{self, Spec};
 
 fn fixture(name: &str) -> String {
     format!("{}/tests/data/mcap/{name}", env!("CARGO_MANIFEST_DIR"))

@@ -17,7 +17,7 @@ fn evaluate_scores_every_view_and_its_rates_follow_from_them() {
     let e: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let views = e["views"].as_array().unwrap();
     assert_eq!(views.len(), 3);
-    let classes = graspcaps::sim::objects::CLASSES;
+    let classes = graspcaps::classes::CLASSES;
     let models = e["models"].as_array().unwrap();
     assert_eq!(models.len(), 2, "both bundled models by default");
     for v in views {

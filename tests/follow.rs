@@ -8,8 +8,10 @@ use std::io::Write;
 use graspcaps::log::{
     ReadOptions, TrialLog,
     follow::Follower,
-    synthetic::{self, Spec},
-    writer::WriterOptions,
+    rig::{
+        synthetic::{self, Spec},
+        writer::WriterOptions,
+    },
 };
 
 /// A summary-less log (as a recorder writes it until it closes) in small chunks.

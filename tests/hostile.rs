@@ -2,19 +2,16 @@
 //! and the fuzz seeds run through the fuzz targets' entry points (`graspcaps::hostile`); mutated
 //! logs never panic. Bounded memory on crafted logs is measured in `tests/memory.rs`.
 
+use crate::common::root;
 use std::path::{Path, PathBuf};
 
 use graspcaps::{
     hostile,
-    log::{
+    log::rig::{
         synthetic::{self, Spec},
         writer::WriterOptions,
     },
 };
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
 
 fn files(dir: &Path) -> Vec<PathBuf> {
     let mut out: Vec<PathBuf> = std::fs::read_dir(dir)
@@ -110,8 +107,8 @@ fn mutated_logs_never_panic() {
 #[test]
 fn an_empty_depth_image_is_an_error() {
     let data = std::fs::read(root().join("tests/data/hostile/cdr/zero-step-image.cdr")).unwrap();
-    let img = graspcaps::log::ros::decode::<graspcaps::log::ros::Image>(&data).unwrap();
+    let img = graspcaps::log::ros::cdr::decode::<graspcaps::log::ros::Image>(&data).unwrap();
     assert_eq!(img.step, 0);
     let err = graspcaps::log::DepthImage::from_ros(&img, 0).unwrap_err();
-    assert!(err.contains("empty depth image"), "{err}");
+    assert!(err.to_string().contains("empty depth image"), "{err}");
 }

@@ -6,7 +6,7 @@ use std::{path::Path, process::Command};
 
 use graspcaps::log::{
     ReadOptions, TrialLog, index,
-    synthetic::{self, Spec},
+    rig::synthetic::{self, Spec},
 };
 
 fn indexed() -> ReadOptions {

@@ -1,17 +1,9 @@
 //! The installed binary (issue 16, installable): it works from any folder with the model it
 //! embeds, says which model in `--version`, and prints shell completions and its manual page.
 
-use std::{path::PathBuf, process::Command};
+use crate::common::{bin, root};
 
 use sha2::{Digest, Sha256};
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn graspcaps() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_graspcaps"))
-}
 
 fn model_sha() -> String {
     format!(
@@ -22,7 +14,7 @@ fn model_sha() -> String {
 
 #[test]
 fn version_names_the_embedded_model_and_its_sha256() {
-    let out = graspcaps().arg("--version").output().unwrap();
+    let out = bin().arg("--version").output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success());
     assert!(text.contains(env!("CARGO_PKG_VERSION")), "{text}");
@@ -40,7 +32,7 @@ fn replay_works_from_a_folder_without_models() {
         work.join("isolated.mcap"),
     )
     .unwrap();
-    let out = graspcaps()
+    let out = bin()
         .args(["replay", "--json", "--no-cache", "isolated.mcap"])
         .current_dir(&work)
         .env("XDG_CACHE_HOME", &cache)
@@ -64,14 +56,14 @@ fn replay_works_from_a_folder_without_models() {
 
 #[test]
 fn completions_and_the_manual_page() {
-    let out = graspcaps().args(["completions", "bash"]).output().unwrap();
+    let out = bin().args(["completions", "bash"]).output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success());
     assert!(
         text.contains("_graspcaps") && text.contains("--follow"),
         "{text}"
     );
-    let out = graspcaps().arg("man").output().unwrap();
+    let out = bin().arg("man").output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success());
     assert!(

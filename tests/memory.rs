@@ -1,19 +1,17 @@
 //! Bounded memory (issue 15): crafted logs of a few KB whose chunks decompress to the chunk limit
 //! keep `info`, `replay` and `review` within the file's size plus 256 MiB.
 //!
-//! Its own test binary, so that this process stays small: a spawned child's peak memory
-//! (getrusage) includes its parent's until it execs, and `tests/hostile.rs` builds hundreds of
-//! mutated logs in memory.
+//! Each test runs alone in a fresh process of the test binary ([`alone`]), so that the process
+//! that spawns the commands stays small: a spawned child's peak memory (getrusage) includes its
+//! parent's until it execs, and the other tests of this binary (`hostile`'s hundreds of mutated
+//! logs, the models) would count.
 
+use crate::common::root;
 use std::{
     io::Write,
     path::{Path, PathBuf},
     process::Command,
 };
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
 
 /// Counts what goes through to the zstd encoder: the chunk's uncompressed size.
 struct Counting<W> {
@@ -173,8 +171,43 @@ fn crafted_logs(dir: &Path) -> Vec<(PathBuf, u64)> {
         .collect()
 }
 
+/// Runs the ignored test `name` (its path in this binary) alone in a fresh process of this test
+/// binary, and checks that it passed.
+fn alone(name: &str) {
+    let out = Command::new(std::env::current_exe().unwrap())
+        .args([
+            "--exact",
+            name,
+            "--ignored",
+            "--nocapture",
+            "--test-threads",
+            "1",
+        ])
+        .output()
+        .unwrap();
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(out.status.success(), "{name}:\n{text}");
+    assert!(text.contains("1 passed"), "{name} did not run:\n{text}");
+    eprintln!("{text}");
+}
+
 #[test]
 fn crafted_logs_stay_within_their_size_plus_256_mib() {
+    alone("memory::info_and_replay_of_crafted_logs");
+}
+
+#[test]
+fn review_of_crafted_logs_stays_within_their_size_plus_256_mib() {
+    alone("memory::review_of_crafted_logs");
+}
+
+#[test]
+#[ignore = "run alone by crafted_logs_stay_within_their_size_plus_256_mib"]
+fn info_and_replay_of_crafted_logs() {
     let dir = tempfile::tempdir().unwrap();
     for (path, size) in crafted_logs(dir.path()) {
         let name = path.file_name().unwrap().to_string_lossy().to_string();
@@ -211,7 +244,8 @@ fn crafted_logs_stay_within_their_size_plus_256_mib() {
 /// beside the UI. The test waits for the header to say inference is off or done, opens the first
 /// attempt (its depth frame), presses `q`, and reads the child's peak RSS.
 #[test]
-fn review_of_crafted_logs_stays_within_their_size_plus_256_mib() {
+#[ignore = "run alone by review_of_crafted_logs_stays_within_their_size_plus_256_mib"]
+fn review_of_crafted_logs() {
     use std::{
         io::Read,
         os::fd::{FromRawFd, OwnedFd},

@@ -1,17 +1,13 @@
 //! The shipped models from Rust: tract matches the outputs export.py recorded with onnxruntime,
 //! the metadata carries the contract, and broken model files fail with clear errors.
 
-use std::path::PathBuf;
+use crate::common::root;
 
 use graspcaps::{
-    model::{Geometry, Model, Options, read_clouds},
+    model::{Geometry, Model, Options},
     perception::prepare::{self, Prepared},
 };
 use safetensors::SafeTensors;
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
 
 fn floats(st: &SafeTensors, name: &str) -> Vec<f32> {
     st.tensor(name)
@@ -22,6 +18,16 @@ fn floats(st: &SafeTensors, name: &str) -> Vec<f32> {
         .collect()
 }
 
+/// The fixture's `points` as clouds of 1024.
+fn read_clouds(fixture: &std::path::Path) -> Vec<Vec<[f32; 3]>> {
+    let bytes = std::fs::read(fixture).unwrap();
+    let st = SafeTensors::deserialize(&bytes).unwrap();
+    floats(&st, "points")
+        .chunks_exact(1024 * 3)
+        .map(|c| c.chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect())
+        .collect()
+}
+
 fn parity(model: &str, fixture: &str) {
     let m = Model::load(&root().join("models").join(model)).unwrap();
     assert_eq!(m.meta.classes.len(), 8);
@@ -29,7 +35,7 @@ fn parity(model: &str, fixture: &str) {
     assert_eq!(m.meta.properties["quaternion_order"], "x,y,z,w");
     assert_eq!(m.meta.properties["width_unit"], "m");
     let fixture = root().join("tests/data/model").join(fixture);
-    let clouds = read_clouds(&fixture).unwrap();
+    let clouds = read_clouds(&fixture);
     let bytes = std::fs::read(&fixture).unwrap();
     let st = SafeTensors::deserialize(&bytes).unwrap();
     // A geometry model: the geometry export.py fed, which replay's own computation from the
@@ -205,8 +211,7 @@ fn the_geometry_input_needs_its_contract_and_its_values() {
             .geometry
     );
     // Run without it: the error names the file and what is missing.
-    let clouds =
-        read_clouds(&root().join("tests/data/model/graspcaps-parity.safetensors")).unwrap();
+    let clouds = read_clouds(&root().join("tests/data/model/graspcaps-parity.safetensors"));
     let e = m.run(&clouds[..1]).err().unwrap().to_string();
     assert!(
         e.contains("graspcaps.onnx") && e.contains("segment geometry"),

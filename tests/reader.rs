@@ -5,10 +5,12 @@ use std::{io::Write, path::PathBuf};
 
 use graspcaps::log::{
     Outcome, ReadMode, ReadOptions, SegmentedBy, TrialLog,
-    container::{Limits, McapFile},
+    file::container::{Limits, McapFile},
+    rig::{
+        synthetic::{self, Spec},
+        writer::WriterOptions,
+    },
     ros,
-    synthetic::{self, Spec},
-    writer::WriterOptions,
 };
 
 fn fixture(name: &str) -> PathBuf {
@@ -68,19 +70,19 @@ fn rosbag2_recording_counts_and_decodes() {
     assert!(log.warnings.is_empty(), "{:?}", log.warnings);
 
     let img = &payloads(&path, "/image")[0];
-    let img: ros::Image = ros::decode(img).unwrap();
+    let img: ros::Image = ros::cdr::decode(img).unwrap();
     assert_eq!(
         (img.width, img.height, img.encoding.as_str(), img.step),
         (640, 480, "rgb8", 1920)
     );
     img.validate().unwrap();
 
-    let ci: ros::CameraInfo = ros::decode(&payloads(&path, "/camera_info")[0]).unwrap();
+    let ci: ros::CameraInfo = ros::cdr::decode(&payloads(&path, "/camera_info")[0]).unwrap();
     assert_eq!(ci.distortion_model, "plumb_bob");
     ci.validate().unwrap();
     assert_eq!(ci.d.len(), 5);
 
-    let js: ros::JointState = ros::decode(&payloads(&path, "/joint_state")[0]).unwrap();
+    let js: ros::JointState = ros::cdr::decode(&payloads(&path, "/joint_state")[0]).unwrap();
     js.validate().unwrap();
     assert!(
         js.name.iter().any(|n| n == "gripper_joint"),
@@ -90,7 +92,7 @@ fn rosbag2_recording_counts_and_decodes() {
     assert!(js.position_of("gripper_joint").is_some());
 
     let clouds = payloads(&path, "/point_cloud2");
-    let pc: ros::PointCloud2 = ros::decode(&clouds[0]).unwrap();
+    let pc: ros::PointCloud2 = ros::cdr::decode(&clouds[0]).unwrap();
     pc.validate().unwrap();
 }
 
@@ -116,7 +118,8 @@ fn rosbags_file_without_statistics_rejects_the_short_image() {
         "{short}"
     );
 
-    let tf: ros::TfMessage = ros::decode(&payloads(&path, "/test/tf2_msgs/tf_message")[0]).unwrap();
+    let tf: ros::TfMessage =
+        ros::cdr::decode(&payloads(&path, "/test/tf2_msgs/tf_message")[0]).unwrap();
     assert!(!tf.transforms.is_empty());
     tf.validate().unwrap();
 }
@@ -128,7 +131,7 @@ fn zstd_talker_strings_decode() {
     assert_eq!(count(&log, "/topic"), 10);
     let texts: Vec<String> = payloads(&path, "/topic")
         .iter()
-        .map(|p| ros::decode::<ros::StringMsg>(p).unwrap().data)
+        .map(|p| ros::cdr::decode::<ros::StringMsg>(p).unwrap().data)
         .collect();
     assert_eq!(texts.len(), 10);
     assert_eq!(texts[0], "Hello, world! 0");
@@ -144,7 +147,7 @@ fn ros1_files_decode_and_protobuf_is_listed_not_decoded() {
     assert_eq!(count(&log, "/tf"), 774);
     assert!(log.warnings.is_empty(), "{:?}", log.warnings);
     let tfs = payloads(&path, "/tf");
-    let first: ros::TfMessage = graspcaps::log::ros1::decode(&tfs[0]).unwrap();
+    let first: ros::TfMessage = graspcaps::log::ros::ros1::decode(&tfs[0]).unwrap();
     assert!(!first.transforms.is_empty());
     first.validate().unwrap();
     assert!(!first.transforms[0].header.frame_id.is_empty());
@@ -564,7 +567,7 @@ fn crafted_lengths_are_refused_before_allocating() {
 
 #[test]
 fn nan_and_garbage_in_messages_are_reported_per_topic() {
-    use graspcaps::log::{topics::TopicMap, writer::TrialWriter};
+    use graspcaps::log::rig::{topics::TopicMap, writer::TrialWriter};
     let mut w = TrialWriter::new(
         std::io::Cursor::new(Vec::new()),
         &TopicMap::default(),
@@ -591,7 +594,7 @@ fn nan_and_garbage_in_messages_are_reported_per_topic() {
         ros::schema::STRING,
         "",
         3,
-        &ros::encode(&ros::StringMsg {
+        &ros::cdr::encode(&ros::StringMsg {
             data: "{oops".into(),
         }),
     )

@@ -3,13 +3,10 @@
 //! own): read with only the shipped topic map, each gives the attempts, depth frames and gripper
 //! trace of the rig, the depth equal to its source to the millimetre.
 
+use crate::common::root;
 use std::path::{Path, PathBuf};
 
 use graspcaps::log::{ReadOptions, SegmentedBy, TopicMap, TrialLog};
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
 
 fn data(name: &str) -> PathBuf {
     root().join("tests/data/real-rigs").join(name)
@@ -190,8 +187,8 @@ fn a_converted_ros1_log_reads_like_a_ros2_one() {
 #[test]
 fn bad_compressed_frames_are_counted_failures_naming_the_format() {
     use graspcaps::log::{
+        rig::writer::{TrialWriter, WriterOptions},
         ros::{self, CompressedImage, Header},
-        writer::{TrialWriter, WriterOptions},
     };
     // A rig log whose compressed frames are JPEG (which cannot hold 16-bit depth) or empty.
     let dir = tempfile::tempdir().unwrap();
@@ -204,7 +201,7 @@ fn bad_compressed_frames_are_counted_failures_naming_the_format() {
         ("16UC1; compressedDepth", vec![], "0 bytes of data"),
     ] {
         let path = dir.path().join("bad.mcap");
-        let msg = ros::encode(&CompressedImage {
+        let msg = ros::cdr::encode(&CompressedImage {
             header: Header::default(),
             format: format.into(),
             data: &data,

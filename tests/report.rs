@@ -1,23 +1,20 @@
 //! Reports: every figure equals what the statistics module computes from the labels, the files
 //! say the same thing, and the command compares two models and survives bad input.
 
-use std::{collections::BTreeMap, path::PathBuf, process::Command};
+use crate::common::{bin, root};
+use std::collections::BTreeMap;
 
 use graspcaps::{
+    classes::CLASSES,
     grasp::ChosenGrasp,
+    labels::{
+        journal::{Label, Verdict},
+        summary::{self as stats, Row, Source},
+    },
     log::{Outcome, ReadOptions, TrialLog},
     replay::{AttemptReplay, Replay},
     report::{self, LogInput, ModelEntry, ModelInput, Tolerance, render},
-    review::{
-        journal::{Label, Verdict},
-        stats::{self, Row, Source},
-    },
-    sim::objects::CLASSES,
 };
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
 
 fn open(name: &str) -> TrialLog {
     TrialLog::open(&root().join("trials").join(name), &ReadOptions::default()).unwrap()
@@ -232,7 +229,7 @@ fn every_figure_equals_the_statistics_module() {
             .count();
         assert_eq!(
             m.success_when_agreeing,
-            stats::Rate::of(ok as u32, counted as u32)
+            graspcaps::stats::Rate::of(ok as u32, counted as u32)
         );
     }
     // Model a gets the even attempts right wherever the true class is known and not relabelled.
@@ -305,10 +302,6 @@ fn every_figure_equals_the_statistics_module() {
     );
     assert!(html.contains(&html_escape::encode_text(&render::rate(&s.overall)).into_owned()));
     assert!(!html.contains("<script") && !html.contains("src=\"http"));
-}
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_graspcaps"))
 }
 
 #[test]

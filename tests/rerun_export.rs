@@ -1,8 +1,8 @@
 //! The Rerun export (cargo feature `rerun`): every entity of every attempt is written, to memory,
 //! to an .rrd file through the command, and a bad viewer address is a clear error.
-#![cfg(feature = "rerun")]
 
-use std::{path::PathBuf, process::Command};
+use crate::common::root;
+use std::process::Command;
 
 use graspcaps::{
     grasp::ChosenGrasp,
@@ -10,10 +10,6 @@ use graspcaps::{
     replay::{AttemptReplay, Replay},
     rerun_export::{self, ENTITIES},
 };
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
 
 /// A replay that grasps at each executed grasp, with a small fitness-coloured cloud.
 fn replay_of(log: &TrialLog) -> Replay {

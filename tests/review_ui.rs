@@ -4,11 +4,11 @@
 use std::path::PathBuf;
 
 use graspcaps::{
+    labels::journal::{self, Verdict},
     log::{ReadOptions, TrialLog},
     replay::AttemptReplay,
     review::{
         app::{Action, App, Screen},
-        journal::{self, Verdict},
         ui,
     },
 };
@@ -36,7 +36,7 @@ fn app() -> (App, tempfile::TempDir) {
 
 /// A fixed prediction, so snapshots do not depend on the shipped model's weights.
 fn fake_predictions(app: &mut App) {
-    let classes = graspcaps::sim::objects::CLASSES;
+    let classes = graspcaps::classes::CLASSES;
     for (i, r) in app.rows.clone().into_iter().enumerate() {
         let class = classes[i % classes.len()].to_string();
         let points: Vec<[f32; 3]> = (0..200)

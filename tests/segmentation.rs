@@ -6,9 +6,10 @@
 use std::path::PathBuf;
 
 use graspcaps::{
-    grasp::{Segmentation, Settings},
+    grasp::{CANDIDATE_SEGMENTS, Settings},
     log::{ReadOptions, TrialLog},
     model::Model,
+    perception::Segmentation,
     replay,
 };
 
@@ -130,12 +131,12 @@ fn without_an_executed_grasp_the_best_scoring_segment_is_taken() {
             1,
         )
         .unwrap();
-        assert!(!t.candidates.is_empty() && t.candidates.len() <= replay::CANDIDATES);
+        assert!(!t.candidates.is_empty() && t.candidates.len() <= CANDIDATE_SEGMENTS);
         several += (t.candidates.len() > 1) as usize;
         let mut rng =
             <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(1 ^ a.attempt as u64);
         // Judged as replay judges: on the scene, with the depth frame's hidden space.
-        let view = graspcaps::grasp::observed::DepthView::of_frame(
+        let view = graspcaps::perception::DepthView::of_frame(
             depth,
             a.intrinsics.as_ref().unwrap(),
             &a.camera_pose.unwrap(),

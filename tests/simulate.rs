@@ -3,13 +3,13 @@
 use std::io::Cursor;
 
 use graspcaps::{
-    log::writer::WriterOptions,
-    log::{Outcome, ReadOptions, SegmentedBy, TrialLog},
+    grasp::planner::AnnealingPlanner,
+    log::{Outcome, ReadOptions, SegmentedBy, TrialLog, rig::writer::WriterOptions},
     sim::{
         camera::Camera,
         objects::builtin_catalog,
         scene::Scenario,
-        trial::{self, AnnealingPlanner, TrialSpec},
+        trial::{self, TrialSpec},
     },
 };
 
@@ -166,7 +166,7 @@ fn pile_rounds_end_as_clutter_removal_trials_do() {
 
 #[test]
 fn simulated_logs_carry_an_instance_image_per_depth_frame() {
-    use graspcaps::log::{ros, writer::INSTANCES_TOPIC};
+    use graspcaps::log::{rig::writer::INSTANCES_TOPIC, ros};
     let (bytes, results) = simulate(Scenario::Pile, 2, 5);
     let (log, _file) = read(&bytes);
     let mut frames = 0;
@@ -175,7 +175,7 @@ fn simulated_logs_carry_an_instance_image_per_depth_frame() {
         if m.channel.topic != INSTANCES_TOPIC {
             continue;
         }
-        let img: ros::Image = ros::decode(&m.data).unwrap();
+        let img: ros::Image = ros::cdr::decode(&m.data).unwrap();
         assert_eq!(
             (img.width, img.height, img.encoding.as_str()),
             (640, 480, "16UC1")

@@ -31,8 +31,8 @@ pub struct DatasetArgs {
     pile_share: f64,
     /// How pile views are cut into segments: `auto` as replay cuts a pile attempt (`surface`);
     /// the shipped model's dataset was cut with `convex` (models/README.md).
-    #[arg(long, value_enum, default_value_t = graspcaps::grasp::Segmentation::Auto)]
-    pile_segmentation: graspcaps::grasp::Segmentation,
+    #[arg(long, value_enum, default_value_t = graspcaps::perception::Segmentation::Auto)]
+    pile_segmentation: graspcaps::perception::Segmentation,
     /// Share of the pile views that are a piece of the object rather than most of it: any
     /// segment mostly the object's (a small piece of a mug cut off where its surface folds
     /// inwards), drawn uniformly, as replay meets it when the grasp touched that piece. 0 keeps
@@ -57,7 +57,7 @@ pub struct DatasetArgs {
 }
 
 #[allow(clippy::too_many_arguments)]
-pub fn run(args: DatasetArgs) -> Result<(), String> {
+pub fn run(args: DatasetArgs) -> anyhow::Result<()> {
     let DatasetArgs {
         out,
         seed,
@@ -75,7 +75,7 @@ pub fn run(args: DatasetArgs) -> Result<(), String> {
     } = args;
     for (flag, share) in [("--pile-share", pile_share), ("--pile-pieces", pile_pieces)] {
         if !(0.0..=1.0).contains(&share) {
-            return Err(format!("{flag} {share}: expected a share from 0 to 1"));
+            anyhow::bail!("{flag} {share}: expected a share from 0 to 1");
         }
     }
     use graspcaps::dataset::{self, Shard};
@@ -106,7 +106,7 @@ pub fn run(args: DatasetArgs) -> Result<(), String> {
         ..defaults
     };
     let shard = shard.unwrap_or(Shard::WHOLE);
-    let total = (0..per_class * graspcaps::sim::objects::CLASSES.len())
+    let total = (0..per_class * graspcaps::classes::CLASSES.len())
         .filter(|i| shard.holds(*i))
         .count();
     let bar = views_bar(total);

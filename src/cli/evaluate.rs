@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use graspcaps::grasp::Segmentation;
+use graspcaps::perception::Segmentation;
 
 use super::*;
 
@@ -38,7 +38,7 @@ pub struct EvaluateArgs {
     pub segmentation: Segmentation,
 }
 
-pub fn run(args: EvaluateArgs) -> Result<(), String> {
+pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
     let EvaluateArgs {
         model: models,
         seed,
@@ -55,7 +55,7 @@ pub fn run(args: EvaluateArgs) -> Result<(), String> {
     };
     let models = paths
         .iter()
-        .map(|p| graspcaps::model::Model::load(p).map_err(|e| e.to_string()))
+        .map(|p| graspcaps::model::Model::load(p))
         .collect::<Result<Vec<_>, _>>()?;
     let refs: Vec<&graspcaps::model::Model> = models.iter().collect();
     let objects = objects(None)?;
@@ -78,7 +78,7 @@ pub fn run(args: EvaluateArgs) -> Result<(), String> {
         if json {
             return print_json(&c);
         }
-        print!("{}", c.text());
+        out!("{}", c.text());
         return Ok(());
     }
     let bar = views_bar(views);
@@ -96,6 +96,6 @@ pub fn run(args: EvaluateArgs) -> Result<(), String> {
     if json {
         return print_json(&e);
     }
-    print!("{}", e.text());
+    out!("{}", e.text());
     Ok(())
 }

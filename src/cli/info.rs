@@ -4,6 +4,8 @@ use std::path::PathBuf;
 
 use super::*;
 
+/// Prints what each log holds; `Ok(false)` when a log could not be opened (each named on
+/// stderr), an error when the topic map or the paths are wrong.
 pub fn run(
     logs: Vec<PathBuf>,
     topics: Option<PathBuf>,
@@ -11,48 +13,30 @@ pub fn run(
     fast: bool,
     linear: bool,
     no_cache: bool,
-) -> ExitCode {
-    let topics = match topics.map(|p| TopicMap::load(&p)).transpose() {
-        Ok(t) => t.unwrap_or_default(),
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(2);
-        }
-    };
-    let files = match expand(&logs) {
-        Ok(f) => f,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(2);
-        }
-    };
+) -> anyhow::Result<bool> {
     let options = ReadOptions {
-        topics,
+        topics: load_topics(topics)?,
         validate_all: !fast,
         force_linear: linear,
         index: !no_cache,
         ..Default::default()
     };
-    let mut failed = false;
-    for f in files {
+    let mut opened_all = true;
+    for f in expand(&logs)? {
         match TrialLog::open(&f, &options) {
             Ok(log) => {
                 let info = Info::of(&log);
                 if json {
-                    println!("{}", info.to_json());
+                    outln!("{}", info.to_json());
                 } else {
-                    print!("{}", info.to_text());
+                    out!("{}", info.to_text());
                 }
             }
             Err(e) => {
                 eprintln!("error: {e}");
-                failed = true;
+                opened_all = false;
             }
         }
     }
-    if failed {
-        ExitCode::FAILURE
-    } else {
-        ExitCode::SUCCESS
-    }
+    Ok(opened_all)
 }

@@ -1,5 +1,26 @@
 //! The body of each command: one file per command, each a `run` taking the command's
 //! arguments; `main.rs` holds the command tree. The helpers below are shared by several commands.
+//!
+//! Errors are `anyhow` here and only here: each library layer has its own error type, and a
+//! command reports whichever one ended it ([`finish`]). Output goes through [`out!`] and
+//! [`outln!`], which hand a failed write back to the command: a reader that stopped early
+//! (`graspcaps replay LOG --json | head -c 100`) ends the command quietly, with status 0.
+
+/// `print!` that returns a failed write (a closed pipe) from the calling function.
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        write!(std::io::stdout().lock(), $($arg)*)?
+    }};
+}
+
+/// `println!` that returns a failed write (a closed pipe) from the calling function.
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout().lock(), $($arg)*)?
+    }};
+}
 
 pub mod dataset;
 pub mod evaluate;
@@ -17,13 +38,13 @@ use graspcaps::{
 };
 
 /// Expands directories into the `*.mcap` files they hold (sorted).
-pub fn expand(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
-    graspcaps::log::bag::expand(paths)
+pub fn expand(paths: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
+    Ok(graspcaps::log::file::bag::expand(paths)?)
 }
 
 pub fn objects(
     catalog: Option<&std::path::Path>,
-) -> Result<Vec<std::sync::Arc<graspcaps::sim::objects::ObjectModel>>, String> {
+) -> anyhow::Result<Vec<std::sync::Arc<graspcaps::sim::objects::ObjectModel>>> {
     let mut objects = graspcaps::sim::objects::builtin_catalog();
     if let Some(c) = catalog {
         objects.extend(graspcaps::sim::objects::load_catalog(c)?);
@@ -59,7 +80,7 @@ pub fn default_model() -> PathBuf {
         return here;
     }
     let name = format!("graspcaps-{}.onnx", &MODEL_SHA256[..16]);
-    let mut dirs = graspcaps::cache_dirs();
+    let mut dirs = graspcaps::cache::dirs();
     dirs.push(std::env::temp_dir().join("graspcaps"));
     for dir in dirs {
         let path = dir.join(&name);
@@ -90,27 +111,42 @@ pub fn baseline_model() -> PathBuf {
     }
 }
 
-pub fn load_topics(topics: Option<PathBuf>) -> Result<TopicMap, String> {
+pub fn load_topics(topics: Option<PathBuf>) -> anyhow::Result<TopicMap> {
     Ok(topics
         .map(|p| TopicMap::load(&p))
-        .transpose()
-        .map_err(|e| e.to_string())?
+        .transpose()?
         .unwrap_or_default())
 }
 
 /// Prints `value` as pretty JSON on stdout (`--json`).
-pub fn print_json(value: &impl serde::Serialize) -> Result<(), String> {
-    println!(
-        "{}",
-        serde_json::to_string_pretty(value).map_err(|e| e.to_string())?
-    );
+pub fn print_json(value: &impl serde::Serialize) -> anyhow::Result<()> {
+    outln!("{}", serde_json::to_string_pretty(value)?);
     Ok(())
 }
 
-/// Exit status of a command: failure with its message on stderr.
-pub fn finish(result: Result<(), String>) -> ExitCode {
+/// Writes `bytes` to stdout (a text made whole first, such as a completion script).
+pub fn print_bytes(bytes: &[u8]) -> anyhow::Result<()> {
+    use std::io::Write as _;
+    let mut stdout = std::io::stdout().lock();
+    stdout.write_all(bytes)?;
+    stdout.flush()?;
+    Ok(())
+}
+
+/// Whether `e` is a write to a reader that has gone (a closed pipe).
+pub fn reader_gone(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
+}
+
+/// Exit status of a command: failure with its message on stderr; success, silent, when what
+/// ended it was a reader that stopped early.
+pub fn finish(result: anyhow::Result<()>) -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if reader_gone(&e) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::FAILURE

@@ -13,7 +13,7 @@ pub type RerunSink = ();
 pub fn rerun_sink(
     file: Option<PathBuf>,
     connect: Option<String>,
-) -> Result<Option<RerunSink>, String> {
+) -> anyhow::Result<Option<RerunSink>> {
     #[cfg(feature = "rerun")]
     {
         use graspcaps::rerun_export::Sink;
@@ -22,7 +22,9 @@ pub fn rerun_sink(
     #[cfg(not(feature = "rerun"))]
     match (file, connect) {
         (None, None) => Ok(None),
-        _ => Err("this graspcaps was built without Rerun support; rebuild with `cargo build --release --features rerun`".into()),
+        _ => anyhow::bail!(
+            "this graspcaps was built without Rerun support; rebuild with `cargo build --release --features rerun`"
+        ),
     }
 }
 
@@ -32,19 +34,19 @@ pub fn run(
     model: Option<PathBuf>,
     json: bool,
     permutations: usize,
-    segmentation: graspcaps::grasp::Segmentation,
+    segmentation: graspcaps::perception::Segmentation,
     no_cache: bool,
     topics: Option<PathBuf>,
     rerun: Option<RerunSink>,
-) -> Result<(), String> {
+) -> anyhow::Result<()> {
     use graspcaps::{grasp::Settings, model::Model, replay};
     let options = ReadOptions {
         topics: load_topics(topics)?,
         index: !no_cache,
         ..Default::default()
     };
-    let log = TrialLog::open(&log, &options).map_err(|e| e.to_string())?;
-    let model = Model::load(&model.unwrap_or_else(default_model)).map_err(|e| e.to_string())?;
+    let log = TrialLog::open(&log, &options)?;
+    let model = Model::load(&model.unwrap_or_else(default_model))?;
     let settings = Settings {
         permutations,
         segmentation,
@@ -96,13 +98,13 @@ pub fn run(
                 })
             })
             .collect();
-        println!(
+        outln!(
             "{}",
             serde_json::json!({"model": r.model, "model_sha256": r.model_sha256, "attempts": attempts})
         );
         return Ok(());
     }
-    println!(
+    outln!(
         "{} with {} ({} {}, held-out accuracy {})",
         log.path().display(),
         r.model,
@@ -130,14 +132,14 @@ pub fn run(
             .filter(|(_, n)| *n > 0)
             .map(|(c, n)| format!("{c} {n}"))
             .collect();
-        print!(
+        out!(
             "  attempt {:>3}  true {truth:<20} predicted {:<20} votes [{}]",
             a.attempt,
             a.predicted_class.as_deref().unwrap_or("-"),
             votes.join(", ")
         );
         match &a.grasp {
-            Some(g) => print!(
+            Some(g) => out!(
                 "  grasp ({:.3}, {:.3}, {:.3}) m q ({:.3}, {:.3}, {:.3}, {:.3}) width {:.3} m quality {:.2}{}",
                 g.position[0],
                 g.position[1],
@@ -154,12 +156,12 @@ pub fn run(
                     String::new()
                 }
             ),
-            None => print!("  no grasp"),
+            None => out!("  no grasp"),
         }
         if let Some(p) = &a.problem {
-            print!("  ({p})");
+            out!("  ({p})");
         }
-        println!("  {:.0} ms", a.ms);
+        outln!("  {:.0} ms", a.ms);
     }
     Ok(())
 }

@@ -13,7 +13,7 @@ pub fn run(
     no_model: bool,
     permutations: usize,
     topics: Option<PathBuf>,
-) -> Result<(), String> {
+) -> anyhow::Result<()> {
     use graspcaps::{grasp::Settings, report};
     let options = ReadOptions {
         topics: load_topics(topics)?,
@@ -49,15 +49,15 @@ pub fn run(
         eprintln!("warning: not opened, listed in the report: {}", n.error);
     }
     for path in report::gather::write(&r, &out, &formats)? {
-        println!("wrote {}", path.display());
+        outln!("wrote {}", path.display());
     }
-    println!(
+    outln!(
         "{} attempts; grasp success {}",
         r.attempts.len(),
         report::render::rate(&r.success.overall.rate)
     );
     for m in &r.per_model {
-        println!(
+        outln!(
             "  {}: classification {}",
             m.model,
             report::render::rate(&m.accuracy)

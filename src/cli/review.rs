@@ -10,7 +10,7 @@ pub fn run(
     no_model: bool,
     topics: Option<PathBuf>,
     follow: bool,
-) -> Result<(), String> {
+) -> anyhow::Result<()> {
     let logs = if logs.is_empty() {
         let here = PathBuf::from("trials");
         vec![if here.is_dir() {
@@ -30,8 +30,7 @@ pub fn run(
     let mut followers = Vec::new();
     if follow {
         for (i, p) in logs.iter().enumerate() {
-            let (f, log) =
-                graspcaps::log::follow::Follower::open(p, &options).map_err(|e| e.to_string())?;
+            let (f, log) = graspcaps::log::follow::Follower::open(p, &options)?;
             opened.push(log);
             followers.push((i, f));
         }
@@ -44,12 +43,18 @@ pub fn run(
         Some(graspcaps::review::loader::spawn(expand(&logs)?, options))
     };
     if !std::io::IsTerminal::is_terminal(&std::io::stdout()) {
-        return Err("review needs a terminal (stdout is not a TTY)".into());
+        anyhow::bail!("review needs a terminal (stdout is not a TTY)");
     }
     let model = if no_model {
         None
     } else {
         Some(model.unwrap_or_else(default_model))
     };
-    graspcaps::review::run(opened, loader, model, followers, Vec::new())
+    Ok(graspcaps::review::run(
+        opened,
+        loader,
+        model,
+        followers,
+        Vec::new(),
+    )?)
 }

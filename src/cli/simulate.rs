@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use graspcaps::grasp::Segmentation;
+use graspcaps::perception::Segmentation;
 
 use super::*;
 
@@ -44,7 +44,7 @@ pub struct SimulateArgs {
     pub segmentation: Segmentation,
 }
 
-pub fn run(args: SimulateArgs) -> Result<(), String> {
+pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     let SimulateArgs {
         scenario,
         attempts,
@@ -57,7 +57,10 @@ pub fn run(args: SimulateArgs) -> Result<(), String> {
         rounds,
         segmentation,
     } = args;
-    use graspcaps::sim::trial::{self, AnnealingPlanner, ModelPlanner, Planner};
+    use graspcaps::{
+        grasp::planner::{AnnealingPlanner, ModelPlanner, Planner},
+        sim::trial,
+    };
     let spec = trial::TrialSpec {
         scenario,
         attempts,
@@ -68,7 +71,7 @@ pub fn run(args: SimulateArgs) -> Result<(), String> {
         segmentation,
     };
     let model = model
-        .map(|m| graspcaps::model::Model::load(&m).map_err(|e| e.to_string()))
+        .map(|m| graspcaps::model::Model::load(&m))
         .transpose()?;
     let mut planner: Box<dyn Planner> = match &model {
         Some(model) => Box::new(ModelPlanner {
@@ -78,7 +81,7 @@ pub fn run(args: SimulateArgs) -> Result<(), String> {
         None => Box::new(AnnealingPlanner::default()),
     };
     let file = std::fs::File::create(&out)
-        .map_err(|e| format!("{}: cannot create: {e}", out.display()))?;
+        .map_err(|e| anyhow::anyhow!("{}: cannot create: {e}", out.display()))?;
     let start = std::time::Instant::now();
     let (_, results) = trial::run(std::io::BufWriter::new(file), &spec, planner.as_mut())?;
     let ok = results
@@ -89,7 +92,7 @@ pub fn run(args: SimulateArgs) -> Result<(), String> {
     let rounds = trial::rounds(&results);
     let (round_success, cleared) = trial::clutter_summary(&rounds);
     if json {
-        let rate = graspcaps::review::stats::Rate::of(ok as u32, results.len() as u32);
+        let rate = graspcaps::stats::Rate::of(ok as u32, results.len() as u32);
         let attempts: Vec<serde_json::Value> = results
             .iter()
             .map(|r| {
@@ -122,7 +125,7 @@ pub fn run(args: SimulateArgs) -> Result<(), String> {
         return print_json(&summary);
     }
     for r in &results {
-        println!(
+        outln!(
             "attempt {:>3}  {:<20} {:<10} {:<8} {}{}",
             r.attempt,
             r.class,
@@ -134,7 +137,7 @@ pub fn run(args: SimulateArgs) -> Result<(), String> {
         );
     }
     for r in &rounds {
-        println!(
+        outln!(
             "round {:>3}  {} attempts, {} of {} objects cleared, {}",
             r.round,
             r.attempts,
@@ -144,7 +147,7 @@ pub fn run(args: SimulateArgs) -> Result<(), String> {
         );
     }
     if let (Some(s), Some(c)) = (round_success.rate, cleared.rate) {
-        println!(
+        outln!(
             "finished rounds: grasp success {:.0}% of {}, {:.0}% of {} objects cleared",
             100.0 * s,
             round_success.attempts,
@@ -152,7 +155,7 @@ pub fn run(args: SimulateArgs) -> Result<(), String> {
             cleared.attempts
         );
     }
-    println!(
+    outln!(
         "{}: {} {} attempts with the {} planner, {ok} succeeded ({:.0}%), in {seconds:.1} s",
         out.display(),
         results.len(),

@@ -94,7 +94,7 @@ pub fn anneal(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{grasp::candidates, perception::cloud::Plane, sim::gripper::Gripper};
+    use crate::{grasp::candidates, grasp::gripper::Gripper, perception::cloud::Plane};
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 

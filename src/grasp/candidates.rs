@@ -18,7 +18,7 @@
 use parry3d::math::{Rotation, Vector};
 use rand::Rng;
 
-use crate::sim::gripper::Gripper;
+use super::gripper::Gripper;
 
 /// Clearance a side between the cloud's extent and a centred candidate's fingers (metres).
 pub const CENTRED_MARGIN: f32 = 0.01;

@@ -6,25 +6,41 @@
 //! ([`planner::ranking`]; the best few also annealed on the scene) put back in metres in the base
 //! and camera frames ([`select`]).
 //!
-//! Submodules: [`observed`] (grasps on the observed scene: placement and the predicted
-//! execution test), [`candidates`] and [`annealing`] (grasp synthesis on a cloud) and
-//! [`planner`] (the planner without a network that combines them).
+//! Submodules: [`gripper`] (the gripper's geometry, the grasp, the pads' friction),
+//! [`observed`] (grasps on the observed scene: placement and the predicted execution test),
+//! [`candidates`] and [`annealing`] (grasp synthesis on a cloud) and [`planner`] (the
+//! [`planner::Planner`] trait, what a planner is shown, the network as planner and the annealing
+//! planner without a network).
 
 pub mod annealing;
 pub mod candidates;
+pub mod gripper;
 pub mod observed;
 pub mod planner;
 
 use nalgebra::{Isometry3, Point3};
-use parry3d::math::{Rotation, Vector};
 use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
 
 use crate::{
+    geom,
     model::{Model, ModelError, Prediction},
-    perception::{cloud::Plane, prepare},
-    sim::gripper::Gripper,
+    perception::{PerceptionError, Segmentation, cloud::Plane, prepare},
 };
+use gripper::Gripper;
+
+/// Why the network gave no prediction for an object cloud.
+#[derive(Debug, thiserror::Error)]
+pub enum GraspError {
+    #[error(transparent)]
+    Perception(#[from] PerceptionError),
+    #[error(transparent)]
+    Model(#[from] ModelError),
+}
+
+/// Segments of a frame the target is chosen among when nothing says which object to grasp (a
+/// replay without an executed grasp, the simulator's pile planner): the largest.
+pub const CANDIDATE_SEGMENTS: usize = 3;
 
 /// Selection settings.
 #[derive(Debug, Clone, Copy)]
@@ -51,82 +67,6 @@ pub struct Settings {
 
 /// The stream [`select`] anneals from.
 const REFINE_SEED: u64 = 7;
-
-/// How replay finds the objects above the table ([`crate::perception`]); also the
-/// `--segmentation` of `replay`, `simulate` and `evaluate` (each variant's doc is its help).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
-pub enum Segmentation {
-    /// By the attempt's scenario: `surface` for a pile, `voxel` for an isolated object or when
-    /// the log does not say (docs/perception.md has the figures).
-    #[default]
-    Auto,
-    /// 1 cm voxels connected through their 26 neighbours (touching objects merge; a single
-    /// object stays whole).
-    Voxel,
-    /// Locally convex patches (`perception::segment::convex`): touching objects come apart,
-    /// curved ones (mugs, bowls) may split.
-    Convex,
-    /// Surfaces on the depth image's pixel grid (`perception::segment::surface`): cut at depth
-    /// edges and concave folds between pixels, joined again where a seam is convex.
-    Surface,
-}
-
-/// Segments smaller than this (points) are not taken for an object.
-pub const MIN_OBJECT_POINTS: usize = 40;
-
-impl Segmentation {
-    /// The segmentation for an attempt of `scenario` (the log's `attempt_start`): [`Auto`]
-    /// becomes [`Surface`] for `pile` and [`Voxel`] otherwise; the others stay as they are.
-    ///
-    /// [`Auto`]: Segmentation::Auto
-    /// [`Surface`]: Segmentation::Surface
-    /// [`Voxel`]: Segmentation::Voxel
-    pub fn for_scenario(self, scenario: Option<&str>) -> Segmentation {
-        match (self, scenario) {
-            (Segmentation::Auto, Some("pile")) => Segmentation::Surface,
-            (Segmentation::Auto, _) => Segmentation::Voxel,
-            (s, _) => s,
-        }
-    }
-
-    /// The objects among `cloud.points[above]` (the points standing on the table), seen from
-    /// `eye` (the camera's position, same frame), largest first, each a list of point indices.
-    /// [`Segmentation::Auto`] splits as `Voxel` (the scenario unknown; see [`Self::for_scenario`]).
-    pub fn split(
-        self,
-        cloud: &crate::perception::cloud::Cloud,
-        above: &[usize],
-        eye: [f32; 3],
-    ) -> Vec<Vec<usize>> {
-        use crate::perception::{cloud, segment};
-        let points = &cloud.points;
-        match self {
-            Segmentation::Auto | Segmentation::Voxel => {
-                cloud::segment(points, above, 0.01, MIN_OBJECT_POINTS)
-            }
-            Segmentation::Convex => segment::convex(
-                points,
-                above,
-                eye,
-                &segment::ConvexSettings {
-                    min_points: MIN_OBJECT_POINTS,
-                    ..Default::default()
-                },
-            ),
-            Segmentation::Surface => segment::surface(
-                points,
-                &cloud.pixels,
-                above,
-                eye,
-                cloud.stride,
-                &segment::SurfaceSettings {
-                    min_points: MIN_OBJECT_POINTS,
-                    ..Default::default()
-                },
-            ),
-        }
-    }
-}
 
 impl Default for Settings {
     fn default() -> Self {
@@ -242,7 +182,7 @@ pub fn predict(
     table: Option<&Plane>,
     settings: &Settings,
     rng: &mut impl Rng,
-) -> Result<Predicted, String> {
+) -> Result<Predicted, GraspError> {
     let classes = model.meta.classes.len();
     let mut prepared = Vec::new();
     for _ in 0..settings.permutations.max(1) {
@@ -255,12 +195,12 @@ pub fn predict(
             .then(|| p.iter().map(|x| prepare::geometry(x, table)).collect());
         model.run_with(&clouds, geometry.as_deref())
     };
-    let mut predictions = run(&prepared).map_err(|e| e.to_string())?;
+    let mut predictions = run(&prepared)?;
     let (mut votes, mut winner) = vote(&predictions, classes);
     let mut extra = 0;
     while winner.is_none() && extra < settings.max_tie_breaks {
         let p = prepare::prepare(object, rng)?;
-        predictions.extend(run(std::slice::from_ref(&p)).map_err(|e| e.to_string())?);
+        predictions.extend(run(std::slice::from_ref(&p))?);
         prepared.push(p);
         (votes, winner) = vote(&predictions, classes);
         extra += 1;
@@ -319,7 +259,7 @@ pub struct Selected {
     pub rank: usize,
     /// Index into [`Predicted::points`].
     pub point: usize,
-    pub rotation: Rotation,
+    pub rotation: parry3d::math::Rotation,
     pub judged: observed::Judged,
 }
 
@@ -342,14 +282,11 @@ pub fn select(
     let mut order: Vec<usize> = (0..predicted.points.len()).collect();
     order.sort_by(|a, b| predicted.fitness[*b].total_cmp(&predicted.fitness[*a]));
     order.truncate(settings.max_candidates);
-    let at = |k: usize| {
-        let p = predicted.points[k];
-        Vector::new(p[0], p[1], p[2])
-    };
+    let at = |k: usize| geom::vector(predicted.points[k]);
     let place = |rank: usize| -> Option<Selected> {
         let k = order[rank];
         let (q, width) = predicted.grasps[k];
-        let rotation = Rotation::from_xyzw(q[0], q[1], q[2], q[3]).normalize();
+        let rotation = geom::rotation(q);
         let width = width.clamp(g.min_opening, g.max_opening);
         let judged = observed.best(at(k), rotation, width)?;
         Some(Selected {
@@ -418,50 +355,27 @@ pub fn select(
         .or_else(|| placed.first().map(|(s, _)| *s))
 }
 
-/// The observed scene of a replay: the target's points, the scene points on a 4 mm grid, and
-/// the table.
+/// Voxel size the scene's points are thinned to as obstacles (metres).
+pub const OBSTACLE_VOXEL: f32 = 0.004;
+
+/// The observed scene grasps are judged on: the target's points, the scene points on an
+/// [`OBSTACLE_VOXEL`] grid, and the table.
 pub fn observed_scene(
     target: &[[f32; 3]],
     scene: &[[f32; 3]],
     table: Option<&Plane>,
 ) -> observed::Observed {
-    let v = |p: &[f32; 3]| Vector::new(p[0], p[1], p[2]);
-    let obstacles = voxel_subsample(scene, 0.004).iter().map(v).collect();
     observed::Observed::new(
         Gripper::default(),
-        target.iter().map(v).collect(),
-        obstacles,
+        geom::vectors(target),
+        geom::vectors(&voxel_subsample(scene, OBSTACLE_VOXEL)),
         table.copied(),
     )
 }
 
-/// Runs the model on an object cloud and chooses a grasp ([`predict`], then [`select`]).
-/// `scene` holds the obstacle points (everything the camera saw above the table, the object
-/// included).
-#[allow(clippy::too_many_arguments)]
-pub fn infer(
-    model: &Model,
-    object: &[[f32; 3]],
-    scene: &[[f32; 3]],
-    table: Option<&Plane>,
-    camera_pose: &Isometry3<f64>,
-    frame: &str,
-    settings: &Settings,
-    rng: &mut impl Rng,
-) -> Result<Inference, String> {
-    infer_on(
-        model,
-        object,
-        &observed_scene(object, scene, table),
-        camera_pose,
-        frame,
-        settings,
-        rng,
-    )
-}
-
-/// [`infer`] with the grasps judged on `observed` (a scene that may know its depth view, as the
-/// simulator's planners see it).
+/// Runs the model on an object cloud (`object`, base frame) and chooses a grasp ([`predict`], then
+/// [`select`]), judged on `observed` (the scene as seen, [`observed_scene`], knowing its depth view
+/// where there is one). `camera_pose` puts the grasp in the camera frame too; `frame` names the base.
 pub fn infer_on(
     model: &Model,
     object: &[[f32; 3]],
@@ -470,16 +384,15 @@ pub fn infer_on(
     frame: &str,
     settings: &Settings,
     rng: &mut impl Rng,
-) -> Result<Inference, String> {
+) -> Result<Inference, GraspError> {
     let predicted = predict(model, object, observed.table.as_ref(), settings, rng)?;
     let selected = select(&predicted, observed, settings);
     let grasp = selected.map(|s| {
-        let t = s.judged.pose.translation;
-        let cam = camera_pose.inverse() * Point3::new(t.x as f64, t.y as f64, t.z as f64);
-        let r = s.rotation;
+        let position = geom::array_f64(s.judged.pose.translation);
+        let cam = camera_pose.inverse() * Point3::from(position);
         ChosenGrasp {
-            position: [t.x as f64, t.y as f64, t.z as f64],
-            orientation_xyzw: [r.x as f64, r.y as f64, r.z as f64, r.w as f64],
+            position,
+            orientation_xyzw: geom::xyzw_f64(s.rotation),
             position_camera: [cam.x, cam.y, cam.z],
             width: s.judged.width as f64,
             quality: predicted.fitness[s.point] as f64,
@@ -541,13 +454,14 @@ pub fn fitness_colour(f: f32) -> [u8; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use parry3d::math::{Rotation, Vector};
 
     #[test]
     fn the_judge_takes_a_fitter_grasp_predicted_to_hold_over_the_first() {
         use observed::tests::{down, seen_box, table};
         let pts = seen_box(Vector::new(0.025, 0.045, 0.04), 0.0);
         let o = observed::Observed::new(Gripper::default(), pts.clone(), pts, table());
-        let q = |r: Rotation| [r.x, r.y, r.z, r.w];
+        let q = geom::xyzw;
         let top = [0.5, 0.0, 0.08];
         let square = down(std::f32::consts::FRAC_PI_2);
         let turned = down(std::f32::consts::FRAC_PI_2 + 0.15);
@@ -597,7 +511,7 @@ mod tests {
         let square = down(std::f32::consts::FRAC_PI_2);
         let turned = down(std::f32::consts::FRAC_PI_2 + 0.1);
         let planned = |p: [f32; 3], rotation: Rotation| {
-            let point = Vector::new(p[0], p[1], p[2]);
+            let point = geom::vector(p);
             let judged = o.best(point, rotation, 0.075).unwrap();
             planner::Planned {
                 point,
@@ -611,7 +525,7 @@ mod tests {
         assert!(fit(&a) > fit(&b), "{a:?} {b:?}");
         let robust = |p: &planner::Planned| planner::robustness(&o, &o.target, p);
         assert!(robust(&a) < robust(&b), "{} {}", robust(&a), robust(&b));
-        let q = |r: Rotation| [r.x, r.y, r.z, r.w];
+        let q = geom::xyzw;
         let predicted = Predicted {
             winner: 0,
             votes: vec![8],

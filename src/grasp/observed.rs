@@ -1,5 +1,5 @@
 //! Grasps judged on what the camera saw: the scene as points (no meshes), the table as a plane,
-//! and the gripper's three boxes of the execution test (`sim::gripper`).
+//! and the gripper's three boxes of the execution test ([`Gripper`]).
 //!
 //! [`Observed::place`] puts a grasp (a surface point, a rotation, an opening) at its deepest
 //! insertion along the approach at which neither the final pose nor the straight approach to it
@@ -22,18 +22,15 @@
 
 use parry3d::math::{Pose, Rotation, Vector};
 
-use crate::{perception::cloud::Plane, sim::gripper::Gripper};
+use super::gripper::{APPROACH_BACK, FRICTION, Gripper, corner};
+use crate::perception::{DepthView, cloud::Plane};
 
-/// How far back the straight approach starts (metres), as in the execution test.
-pub const APPROACH_BACK: f32 = 0.1;
 /// Step of the insertion-depth search (metres).
 pub const DEPTH_STEP: f32 = 0.0025;
 /// Least height of any gripper corner above the table (metres).
 pub const TABLE_CLEARANCE: f32 = 0.002;
 /// Points this close to a finger's stopping point form the surface it meets (metres).
 pub const BAND: f32 = 0.004;
-/// Friction coefficient of the pads (the execution test's).
-pub const FRICTION: f32 = crate::sim::trial::FRICTION;
 /// Margin below the friction cone's half-angle a predicted contact must keep (radians).
 pub const CONE_MARGIN: f32 = 0.05;
 /// A finger must stop at least this far from the centre plane (metres), or it touched nothing.
@@ -59,78 +56,6 @@ pub struct Placement {
     pub held_up: bool,
     /// The free shallower depths, deepest first.
     pub shallower: Vec<Pose>,
-}
-
-/// The depth image the scene was seen in, for telling seen free space from space hidden behind a
-/// surface.
-#[derive(Debug, Clone)]
-pub struct DepthView {
-    /// Metres along the optical axis, NaN where there is no reading; row-major.
-    pub depth: Vec<f32>,
-    pub width: u32,
-    pub height: u32,
-    /// Pixel of `depth[0]` in the full image (for a rendered rectangle).
-    pub origin: (u32, u32),
-    pub fx: f32,
-    pub fy: f32,
-    pub cx: f32,
-    pub cy: f32,
-    /// The camera's optical frame (z forward, x right, y down) in the world.
-    pub camera: Pose,
-}
-
-/// Depth by which a seen surface must lie in front of a point for the point to count as hidden
-/// (metres; the sensor's noise is a few millimetres).
-pub const HIDDEN_MARGIN: f32 = 0.006;
-
-impl DepthView {
-    /// A log's depth frame as a view: its pixels (taken, not copied), the pinhole of its camera
-    /// info, and the optical frame's pose in the world (base <- optical).
-    pub fn of_frame(
-        depth: crate::log::DepthImage,
-        k: &crate::log::Intrinsics,
-        camera: &nalgebra::Isometry3<f64>,
-    ) -> DepthView {
-        let (t, q) = (camera.translation.vector, camera.rotation.quaternion());
-        DepthView {
-            depth: depth.depth_m,
-            width: depth.width,
-            height: depth.height,
-            origin: (0, 0),
-            fx: k.fx as f32,
-            fy: k.fy as f32,
-            cx: k.cx as f32,
-            cy: k.cy as f32,
-            camera: Pose::from_parts(
-                Vector::new(t.x as f32, t.y as f32, t.z as f32),
-                Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32).normalize(),
-            ),
-        }
-    }
-
-    /// Whether the camera saw past `q` (`Some(true)`: the pixel's surface lies behind it), saw a
-    /// surface in front of it (`Some(false)`: `q` is hidden), or cannot tell (`None`: outside
-    /// the image or no reading).
-    pub fn seen_free(&self, q: Vector) -> Option<bool> {
-        let (i, z) = self.pixel(q)?;
-        let d = self.depth[i];
-        d.is_finite().then_some(d > z - HIDDEN_MARGIN)
-    }
-
-    /// The pixel world point `q` falls on, as its index in this view's row-major `width x height`
-    /// grid, and `q`'s depth along the optical axis; `None` behind the camera or outside the view.
-    pub fn pixel(&self, q: Vector) -> Option<(usize, f32)> {
-        let c = self.camera.inverse_transform_point(q);
-        if c.z <= 0.0 {
-            return None;
-        }
-        let u = (self.fx * c.x / c.z + self.cx).round() - self.origin.0 as f32;
-        let v = (self.fy * c.y / c.z + self.cy).round() - self.origin.1 as f32;
-        if u < 0.0 || v < 0.0 || u >= self.width as f32 || v >= self.height as f32 {
-            return None;
-        }
-        Some((v as usize * self.width as usize + u as usize, c.z))
-    }
 }
 
 /// The observed scene a grasp is judged against.
@@ -292,8 +217,7 @@ impl Observed {
                 .iter()
                 .flat_map(|(local, cuboid)| {
                     (0..8).map(move |i| {
-                        let c = local
-                            .transform_point(crate::sim::gripper::corner(cuboid.half_extents, i));
+                        let c = local.transform_point(corner(cuboid.half_extents, i));
                         n.dot(rotation * c)
                     })
                 })

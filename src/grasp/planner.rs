@@ -1,23 +1,113 @@
-//! The planner without a network, on the observed cloud only: candidates on the target's points
+//! Planners: what chooses a grasp for a target from what the camera saw ([`Planner`], shown an
+//! [`Observation`]; only the simulator's execution test sees the true scene), and the two there
+//! are: the network ([`ModelPlanner`]: [`super::infer_on`]) and the annealing planner without a
+//! network ([`AnnealingPlanner`]).
+//!
+//! The annealing planner works on the observed cloud only: candidates on the target's points
 //! ([`super::candidates`]), each placed and judged on the observed scene at its deepest free
 //! depth ([`super::observed`]); the fittest are placed at their fittest depth
 //! ([`Observed::best`]) and the fittest few also annealed ([`super::annealing`]); of these
 //! states, the one whose small perturbations are most often still predicted to hold wins
-//! ([`ranking`]: the [`robustness`] plus half the fitness). It is the simulator's annealing planner and the
-//! reference the models are compared with.
+//! ([`ranking`]: the [`robustness`] plus half the fitness). It is the simulator's default planner
+//! and the reference the models are compared with.
 
 use parry3d::math::{Rotation, Vector};
 use rand::Rng;
+use rand_chacha::ChaCha8Rng;
 
 use super::{
+    Settings,
     annealing::{self, Params},
     candidates::{self, Candidate},
+    gripper::Grasp,
     observed::{Judged, Observed, fitness},
 };
+use crate::{
+    geom,
+    model::Model,
+    perception::{DepthView, cloud::Plane},
+};
 
-/// Planner settings.
+/// What a planner is shown of an attempt: what the camera saw, points and depth (world frame),
+/// and the table they stand on.
+#[derive(Debug, Clone, Copy)]
+pub struct Observation<'a> {
+    /// The target's points.
+    pub target: &'a [Vector],
+    /// Every point seen on an object (the target's included), for collisions.
+    pub scene: &'a [Vector],
+    /// The depth image they came from, if the planner may use it.
+    pub view: Option<&'a DepthView>,
+    /// The table plane.
+    pub table: Plane,
+}
+
+impl Observation<'_> {
+    /// The observed scene grasps are judged on: the points on a 4 mm voxel grid
+    /// ([`super::observed_scene`]), the table, and the depth view when there is one.
+    pub fn observed(&self) -> Observed {
+        let o = super::observed_scene(
+            &geom::arrays(self.target),
+            &geom::arrays(self.scene),
+            Some(&self.table),
+        );
+        match self.view {
+            Some(v) => o.with_view(v.clone()),
+            None => o,
+        }
+    }
+}
+
+/// Chooses a grasp for a target from what the camera saw; only the simulator's execution test
+/// sees the true scene.
+pub trait Planner {
+    fn name(&self) -> String;
+    fn plan(&mut self, seen: &Observation, rng: &mut ChaCha8Rng) -> Option<Grasp>;
+}
+
+/// The network as planner: the target's points through [`super::infer_on`] (vote, smoothing,
+/// placement and judgement on the observed scene, with its depth view, as the annealing planner
+/// judges).
+pub struct ModelPlanner<'a> {
+    pub model: &'a Model,
+    pub settings: Settings,
+}
+
+impl Planner for ModelPlanner<'_> {
+    fn name(&self) -> String {
+        format!(
+            "{} model ({})",
+            self.model.meta.arch,
+            self.model.path().display()
+        )
+    }
+    fn plan(&mut self, seen: &Observation, rng: &mut ChaCha8Rng) -> Option<Grasp> {
+        let inf = super::infer_on(
+            self.model,
+            &geom::arrays(seen.target),
+            &seen.observed(),
+            &nalgebra::Isometry3::identity(),
+            "base_link",
+            &self.settings,
+            rng,
+        )
+        .ok()?;
+        let g = inf.grasp?;
+        let position = geom::vector_f64(g.position);
+        Some(Grasp {
+            point: inf.grasp_point.map_or(position, geom::vector),
+            position,
+            rotation: geom::rotation_f64(g.orientation_xyzw),
+            width: g.width as f32,
+            // Compared across a pile's segments as the annealing planner's are: the judge's.
+            quality: g.judged_score as f32,
+        })
+    }
+}
+
+/// The annealing planner and its settings.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Planner {
+pub struct AnnealingPlanner {
     pub candidates: candidates::Spec,
     pub annealing: Params,
     /// How many of the fittest candidates are annealed.
@@ -26,14 +116,33 @@ pub struct Planner {
     pub rank: usize,
 }
 
-impl Default for Planner {
+impl Default for AnnealingPlanner {
     fn default() -> Self {
-        Planner {
+        AnnealingPlanner {
             candidates: candidates::Spec::default(),
             annealing: Params::default(),
             refine: 4,
             rank: 24,
         }
+    }
+}
+
+impl Planner for AnnealingPlanner {
+    fn name(&self) -> String {
+        "annealing".into()
+    }
+    fn plan(&mut self, seen: &Observation, rng: &mut ChaCha8Rng) -> Option<Grasp> {
+        if seen.target.is_empty() {
+            return None;
+        }
+        let p = self.plan_on(seen.target, &seen.observed(), rng)?;
+        Some(Grasp {
+            point: p.point,
+            position: p.judged.pose.translation,
+            rotation: p.rotation,
+            width: p.judged.width,
+            quality: p.judged.score.clamp(0.0, 1.0),
+        })
     }
 }
 
@@ -46,10 +155,10 @@ pub struct Planned {
     pub judged: Judged,
 }
 
-impl Planner {
+impl AnnealingPlanner {
     /// Plans a grasp on `target` (the target's observed points) in `observed` (the scene as
     /// seen). `None` when no candidate can be placed.
-    pub fn plan(
+    pub fn plan_on(
         &self,
         target: &[Vector],
         observed: &Observed,

@@ -9,7 +9,7 @@
 
 use std::path::{Path, PathBuf};
 
-use super::{LogError, ReadOptions, Scan, TrialLog, container};
+use super::{LogError, ReadOptions, TrialLog, file::container, scan::Scan};
 
 /// A log being followed.
 pub struct Follower {
@@ -64,13 +64,13 @@ impl Follower {
         self.scan.file_channels = vec![self.report.channels.clone()];
         let warnings = self.report.warnings.clone();
         let growing = !self.finished;
-        let mut log = self
-            .scan
-            .build(&self.path, vec![file], warnings, &self.options, growing);
+        let files = vec![file];
+        let found = self.scan.build(&files, warnings, &self.options, growing);
+        let mut log = TrialLog::of(&self.path, files, found, &self.options);
         // Once the recording has ended, what was gathered while following becomes the log's
         // attempt index: opening it next is not a scan.
         if self.finished
-            && let Err(w) = log.store_index(&self.options)
+            && let Some(w) = log.store_index(&self.options)
         {
             log.warnings.push(w);
         }

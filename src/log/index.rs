@@ -2,7 +2,7 @@
 //! warnings), stored next to the log as `LOG.graspcaps-index.json`, or in the cache folder
 //! (`$XDG_CACHE_HOME/graspcaps/index/` or `~/.cache/graspcaps/index/`) when the log's folder
 //! cannot be written. It is used only while the log's files have the size, modification time
-//! (ns) and quick fingerprint (of their first and last 64 KiB, see [`super::quick_fingerprint`])
+//! (ns) and quick fingerprint (of their first and last 64 KiB, see [`crate::log::quick_fingerprint`])
 //! it was made from, and was made with the same reading options; otherwise the log is read afresh
 //! and the index rewritten. The log's full fingerprint, which labels are keyed by, is stored in
 //! the index, so a log opened from it is not hashed again: opening an indexed archive of
@@ -14,7 +14,10 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::{Found, ReadOptions};
+use super::{
+    found::{Found, ReadOptions},
+    types::LogError,
+};
 
 /// Bumped whenever what the index holds, or how a log is read, changes.
 const VERSION: u32 = 2;
@@ -26,7 +29,7 @@ const MAX_ENTRIES: usize = 4;
 pub struct Key {
     /// Per file: length and modification time (ns since the epoch).
     pub files: Vec<(u64, i128)>,
-    /// Each file's [`super::quick_fingerprint`].
+    /// Each file's [`crate::log::quick_fingerprint`].
     pub fingerprint: String,
     pub options: String,
 }
@@ -78,7 +81,7 @@ pub fn places(path: &Path) -> Vec<PathBuf> {
         .unwrap_or_default();
     name.push(".graspcaps-index.json");
     let mut out = vec![path.with_file_name(name)];
-    if let Some(c) = crate::cache_dirs().into_iter().next() {
+    if let Some(c) = crate::cache::dirs().into_iter().next() {
         use sha2::Digest;
         let abs = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
         let h = sha2::Sha256::digest(abs.to_string_lossy().as_bytes());
@@ -90,23 +93,23 @@ pub fn places(path: &Path) -> Vec<PathBuf> {
 
 /// The index of `path` at `place`: entries, or a warning when it is there but broken. An index
 /// far larger than its log is not read.
-fn read(place: &Path, limit: u64) -> Result<Option<IndexFile>, String> {
+fn read(place: &Path, limit: u64) -> Result<Option<IndexFile>, LogError> {
     let Ok(meta) = std::fs::metadata(place) else {
         return Ok(None);
     };
     if !meta.is_file() || meta.len() > limit {
-        return Err(format!(
-            "{}: not a regular file of a plausible size; ignored, the log is read afresh",
-            place.display()
+        return Err(LogError::new(
+            place,
+            "not a regular file of a plausible size; ignored, the log is read afresh",
         ));
     }
-    let text = std::fs::read(place).map_err(|e| format!("{}: {e}", place.display()))?;
+    let text = std::fs::read(place).map_err(|e| LogError::new(place, e.to_string()))?;
     match serde_json::from_slice::<IndexFile>(&text) {
         Ok(f) if f.version == VERSION => Ok(Some(f)),
         Ok(_) => Ok(None),
-        Err(e) => Err(format!(
-            "{}: corrupt attempt index ({e}); rebuilt from the log",
-            place.display()
+        Err(e) => Err(LogError::new(
+            place,
+            format!("corrupt attempt index ({e}); rebuilt from the log"),
         )),
     }
 }
@@ -133,15 +136,15 @@ pub fn load(path: &Path, key: &Key, log_bytes: u64) -> (Option<Found>, Vec<Strin
                 }
             }
             Ok(None) => {}
-            Err(w) => warnings.push(w),
+            Err(w) => warnings.push(w.to_string()),
         }
     }
     (None, warnings)
 }
 
 /// Stores `log` under `key` in the first place that can be written (temporary name, then
-/// renamed); a warning when none can.
-pub fn store(path: &Path, key: &Key, log: &Found, log_bytes: u64) -> Result<(), String> {
+/// renamed); the warning to give when none can.
+pub fn store(path: &Path, key: &Key, log: &Found, log_bytes: u64) -> Option<String> {
     let mut why = Vec::new();
     for place in places(path) {
         let mut entries = match read(&place, log_bytes + (64 << 20)) {
@@ -169,14 +172,14 @@ pub fn store(path: &Path, key: &Key, log: &Found, log_bytes: u64) -> Result<(), 
             .and_then(|_| std::fs::write(&tmp, &text))
             .and_then(|_| std::fs::rename(&tmp, &place));
         match written {
-            Ok(()) => return Ok(()),
+            Ok(()) => return None,
             Err(e) => {
                 let _ = std::fs::remove_file(&tmp);
                 why.push(format!("{}: {e}", place.display()));
             }
         }
     }
-    Err(format!(
+    Some(format!(
         "the attempt index could not be written ({}); the log will be read afresh next time",
         why.join("; ")
     ))

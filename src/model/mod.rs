@@ -1,10 +1,11 @@
 //! The GraspCaps network from Rust: loads an exported ONNX file with `tract-onnx`, reads the
 //! model contract from its metadata, and runs batches of prepared clouds (with each cloud's
 //! segment geometry for a model whose metadata names that second input). The ONNX file is parsed
-//! once; an optimised plan is built per batch size on first use and reused. tract's `TopK` is
-//! and its single-axis max and sum are replaced by faster ops ([`fast`]) unless
-//! [`Options::stock_ops`] asks otherwise,
-//! and matrix products run on a thread pool of [`Options::threads`] (tract's own default is one).
+//! once; an optimised plan is built per batch size on first use and reused. In that plan tract's
+//! `TopK` and its single-axis max and sum are replaced by faster ops ([`fast`]) unless
+//! [`Options::stock_ops`] asks otherwise, and matrix products run on a thread pool of
+//! [`Options::threads`] (tract's own default is one). `docs/model.md` has the measurements behind
+//! the constants below.
 
 pub mod fast;
 
@@ -87,12 +88,29 @@ fn names_entry(
     }
 }
 
-/// A problem with a model file.
-#[derive(Debug, Clone, thiserror::Error)]
-#[error("{}: {problem}", path.display())]
-pub struct ModelError {
-    pub path: PathBuf,
-    pub problem: String,
+/// What went wrong with a model file: which file, at which stage, and what.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ModelError {
+    /// The file cannot be read, is not ONNX, or tract cannot load or plan its graph.
+    #[error("{}: {problem}", path.display())]
+    Load { path: PathBuf, problem: String },
+    /// Its metadata does not carry this graspcaps' contract (`docs/model.md`).
+    #[error("{}: {problem}", path.display())]
+    Contract { path: PathBuf, problem: String },
+    /// A pass failed: the inputs do not fit the model, or tract failed.
+    #[error("{}: {problem}", path.display())]
+    Run { path: PathBuf, problem: String },
+}
+
+impl ModelError {
+    /// The model file.
+    pub fn path(&self) -> &Path {
+        match self {
+            ModelError::Load { path, .. }
+            | ModelError::Contract { path, .. }
+            | ModelError::Run { path, .. } => path,
+        }
+    }
 }
 
 /// The contract and figures stored in the model's metadata.
@@ -147,17 +165,12 @@ pub struct Options {
 }
 
 /// Bytes the largest intermediate tensor of one forward pass may take when `max_batch` is
-/// automatic. Measured on a paper-size export (test-profile build, 2 cores): its k-NN score
-/// matrices take 4 MiB per cloud, and 8 permutations ran in about 500 ms as one pass of 8 against
-/// about 380 ms as two passes of 4 (passes of 2 cost the same as of 4); the shipped `cpu`-preset
-/// model (256 KiB per cloud) stays in one pass.
+/// automatic: a paper-size export's 4 MiB k-NN score matrices per cloud run 8 permutations as two
+/// passes of 4, the shipped `cpu`-preset models' (256 KiB per cloud) as one.
 pub const PASS_BUDGET: usize = 16 << 20;
 
 /// With automatic threads, a pass whose largest intermediate tensor stays under this many bytes
-/// runs on one thread: waking the pool costs more than it saves. Measured with
-/// `examples/infer_loop.rs` (release build, 2 cores): the shipped `cpu`-preset model at batch 1
-/// (256 KiB) took 3.4 ms on one thread against 4.3-4.7 ms on two; at batch 8 (2 MiB) 21.7 ms
-/// against 19.3 ms.
+/// runs on one thread: waking the pool costs more than it saves.
 pub const SMALL_PASS: usize = 1 << 20;
 
 /// mimalloc's `mi_option_purge_delay` (its position in mimalloc.h's `mi_option_e`; the Rust
@@ -167,12 +180,8 @@ const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
 /// For a process whose global allocator is mimalloc: keep freed memory for reuse instead of
 /// handing it back to the OS after mimalloc's default 10 ms, so the large tensors of the next
 /// forward pass land on pages already mapped (no fresh page faults, which the kernel zeroes). Peak
-/// memory is unchanged; it is just not returned while the process runs. Measured with
-/// `examples/infer_loop.rs` (release, 2 cores, builds with and without it, interleaved): a
-/// paper-size batch of 8 took about 590 page faults instead of 2,400-7,800 and 159-165 ms
-/// instead of 163-179 ms; the shipped model at batch 1, 3.06-3.19 ms against 3.15-3.25 ms.
-/// Harmless under another allocator (it sets an option of a
-/// library that is then unused).
+/// memory is unchanged; it is just not returned while the process runs. Harmless under another
+/// allocator (it sets an option of a library that is then unused).
 ///
 /// # Safety
 /// mimalloc's option setters are not thread safe: call this first thing in `main`, before any
@@ -253,9 +262,13 @@ impl Model {
 
     /// [`Model::load`] with plan options.
     pub fn load_with(path: &Path, options: Options) -> Result<Self, ModelError> {
-        let err = |p: String| ModelError {
+        let err = |problem: String| ModelError::Load {
             path: path.to_path_buf(),
-            problem: p,
+            problem,
+        };
+        let contract = |problem: String| ModelError::Contract {
+            path: path.to_path_buf(),
+            problem,
         };
         let bytes = std::fs::read(path).map_err(|e| err(format!("cannot read: {e}")))?;
         let sha256 = {
@@ -276,17 +289,17 @@ impl Model {
             }
         }
         if properties.get("format").map(String::as_str) != Some("graspcaps-model-1") {
-            return Err(err(
+            return Err(contract(
                 "not a graspcaps model: metadata graspcaps.format is not graspcaps-model-1".into(),
             ));
         }
         let classes: Vec<String> = properties
             .get("classes")
             .and_then(|c| serde_json::from_str(c).ok())
-            .ok_or_else(
-                || err("metadata graspcaps.classes is missing or not a JSON list".into()),
-            )?;
-        check_contract(&properties, &classes).map_err(err)?;
+            .ok_or_else(|| {
+                contract("metadata graspcaps.classes is missing or not a JSON list".into())
+            })?;
+        check_contract(&properties, &classes).map_err(contract)?;
         let inputs = parsed
             .input_outlets()
             .map_err(|e| err(format!("ONNX graph has no inputs: {e}")))?
@@ -295,14 +308,14 @@ impl Model {
             1 => false,
             2 => {
                 names_entry(&properties, "geometry", &GEOMETRY).map_err(|found| {
-                    err(format!(
+                    contract(format!(
                         "model contract differs: a second input needs graspcaps.geometry {GEOMETRY:?}, but it is {found}"
                     ))
                 })?;
                 true
             }
             n => {
-                return Err(err(format!(
+                return Err(contract(format!(
                     "model has {n} inputs; this graspcaps feeds points [batch, {POINTS}, 3] and, where the metadata names it, the segment geometry"
                 )));
             }
@@ -356,9 +369,17 @@ impl Model {
         &self.path
     }
 
-    /// An error about this model's file.
+    /// A pass that failed (see [`ModelError::Run`]).
     fn error(&self, problem: String) -> ModelError {
-        ModelError {
+        ModelError::Run {
+            path: self.path.clone(),
+            problem,
+        }
+    }
+
+    /// A plan that tract could not make (see [`ModelError::Load`]).
+    fn load_error(&self, problem: String) -> ModelError {
+        ModelError::Load {
             path: self.path.clone(),
             problem,
         }
@@ -398,16 +419,16 @@ impl Model {
                 }
             })
             .map_err(|e| {
-                self.error(format!(
+                self.load_error(format!(
                     "model does not accept points [{batch}, {POINTS}, 3]: {e:#}"
                 ))
             })?;
         let outputs = typed
             .output_outlets()
-            .map_err(|e| self.error(e.to_string()))?
+            .map_err(|e| self.load_error(e.to_string()))?
             .to_vec();
         if outputs.len() != OUTPUTS.len() {
-            return Err(self.error(format!(
+            return Err(self.load_error(format!(
                 "model has {} outputs, expected {}",
                 outputs.len(),
                 OUTPUTS.len()
@@ -416,7 +437,7 @@ impl Model {
         for (outlet, (name, last)) in outputs.iter().zip(OUTPUTS) {
             let fact = typed
                 .outlet_fact(*outlet)
-                .map_err(|e| self.error(e.to_string()))?;
+                .map_err(|e| self.load_error(e.to_string()))?;
             let shape: Vec<Option<usize>> = fact.shape.iter().map(|d| d.to_usize().ok()).collect();
             let expected: Vec<Option<usize>> = match name {
                 "scores" => vec![Some(batch), Some(self.meta.classes.len())],
@@ -424,14 +445,14 @@ impl Model {
                 _ => vec![Some(batch), Some(POINTS), Some(last)],
             };
             if shape != expected {
-                return Err(self.error(format!(
+                return Err(self.load_error(format!(
                     "output {name} has shape {shape:?}, expected {expected:?}"
                 )));
             }
         }
         let plan = typed
             .into_runnable()
-            .map_err(|e| self.error(e.to_string()))?;
+            .map_err(|e| self.load_error(e.to_string()))?;
         self.plans
             .lock()
             .expect("plan cache")
@@ -508,16 +529,41 @@ impl Model {
         Ok(out)
     }
 
+    /// The multiply-adds of a pass over `batch` clouds as tract's cost model counts them in the
+    /// plan (its matrix products, mostly): the arithmetic a pass cannot do without, for
+    /// `benches/inference.rs`'s floor.
+    pub fn fmas(&self, batch: usize) -> Result<u64, ModelError> {
+        use tract_onnx::tract_core::ops::Cost;
+        let plan = self.plan(batch)?;
+        let model = plan.model();
+        let mut total = 0u64;
+        for node in model.nodes() {
+            let facts = model
+                .node_input_facts(node.id)
+                .map_err(|e| self.load_error(e.to_string()))?;
+            let costs = node
+                .op
+                .cost(&facts)
+                .map_err(|e| self.load_error(e.to_string()))?;
+            for (cost, n) in costs {
+                if matches!(cost, Cost::FMA(_)) {
+                    total += n.to_usize().map_err(|e| self.load_error(e.to_string()))? as u64;
+                }
+            }
+        }
+        Ok(total)
+    }
+
     /// Times every node of the plan for one pass over `clouds`, summed over `runs` passes (after
     /// one untimed pass), slowest first: where a forward pass spends its time, for performance
-    /// work (`examples/profile_ops.rs`). A geometry model is timed with zero geometry (the values
-    /// do not change the work).
+    /// work (`examples/profile_ops.rs`). A geometry model takes each cloud's `geometry`.
     pub fn profile(
         &self,
         clouds: &[Vec<[f32; 3]>],
+        geometry: Option<&[Geometry]>,
         runs: usize,
     ) -> Result<Vec<NodeTime>, ModelError> {
-        let input = self.inputs(clouds, None)?;
+        let input = self.inputs(clouds, geometry)?;
         let plan = self.plan(clouds.len())?;
         let mut times = vec![std::time::Duration::ZERO; plan.model().nodes().len()];
         for run in 0..=runs {
@@ -595,37 +641,6 @@ impl Model {
             })
             .collect())
     }
-}
-
-/// Reads the `points` tensor (`[n, 1024, 3]` f32) of a safetensors file such as the parity
-/// fixtures `export.py` writes, as `n` clouds: the inputs of the inference benchmark and
-/// `examples/infer_loop.rs`.
-pub fn read_clouds(path: &Path) -> anyhow::Result<Vec<Vec<[f32; 3]>>> {
-    use anyhow::Context;
-    let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
-    let st = safetensors::SafeTensors::deserialize(&bytes)
-        .with_context(|| format!("{}: not a safetensors file", path.display()))?;
-    let t = st
-        .tensor("points")
-        .with_context(|| format!("{}: no `points` tensor", path.display()))?;
-    anyhow::ensure!(
-        t.dtype() == safetensors::Dtype::F32
-            && t.shape().len() == 3
-            && t.shape()[1..] == [POINTS, 3],
-        "{}: `points` is {:?} {:?}, expected F32 [n, {POINTS}, 3]",
-        path.display(),
-        t.dtype(),
-        t.shape()
-    );
-    let floats: Vec<f32> = t
-        .data()
-        .chunks_exact(4)
-        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-        .collect();
-    Ok(floats
-        .chunks_exact(POINTS * 3)
-        .map(|c| c.chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect())
-        .collect())
 }
 
 #[cfg(test)]

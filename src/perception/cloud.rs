@@ -7,6 +7,7 @@ use nalgebra::{Isometry3, Point3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use super::PerceptionError;
 use crate::log::{DepthImage, Intrinsics};
 
 /// Points in the base frame with the pixel each came from (every `stride`-th pixel of the
@@ -25,12 +26,12 @@ pub fn depth_to_cloud(
     k: &Intrinsics,
     camera_pose: &Isometry3<f64>,
     stride: u32,
-) -> Result<Cloud, String> {
+) -> Result<Cloud, PerceptionError> {
     if depth.width != k.width || depth.height != k.height {
-        return Err(format!(
-            "depth frame is {}x{} but the camera info says {}x{}",
-            depth.width, depth.height, k.width, k.height
-        ));
+        return Err(PerceptionError::SizeMismatch {
+            depth: (depth.width, depth.height),
+            info: (k.width, k.height),
+        });
     }
     let stride = stride.max(1);
     let mut cloud = Cloud {
@@ -55,7 +56,7 @@ pub fn depth_to_cloud(
         }
     }
     if cloud.points.is_empty() {
-        return Err("the depth frame has no valid readings (all zero or NaN)".into());
+        return Err(PerceptionError::NoReadings);
     }
     Ok(cloud)
 }
@@ -263,10 +264,9 @@ mod tests {
             depth_m: vec![f32::NAN; 4],
         };
         let pose = Isometry3::identity();
-        assert!(
-            depth_to_cloud(&d, &k, &pose, 1)
-                .unwrap_err()
-                .contains("no valid readings")
+        assert_eq!(
+            depth_to_cloud(&d, &k, &pose, 1).unwrap_err(),
+            PerceptionError::NoReadings
         );
         d.depth_m[3] = 1.0;
         let c = depth_to_cloud(&d, &k, &pose, 1).unwrap();

@@ -18,7 +18,7 @@ use nalgebra::{Matrix3, Vector3};
 use rand::{Rng, seq::index::sample};
 use rand_distr::{Distribution, Normal};
 
-use super::cloud::Plane;
+use super::{PerceptionError, cloud::Plane};
 
 /// Points per network input.
 pub const POINTS: usize = 1024;
@@ -100,13 +100,11 @@ pub fn canonical_order(points: &mut [([f32; 3], usize)]) {
 
 /// Applies the whole contract to an object cloud (metres, base frame). Errors on an empty cloud
 /// or one with non-finite points.
-pub fn prepare(points: &[[f32; 3]], rng: &mut impl Rng) -> Result<Prepared, String> {
-    let (centre, scale) = centre_and_scale(points).ok_or_else(|| {
-        if points.is_empty() {
-            "the object cloud is empty".to_string()
-        } else {
-            "the object cloud has NaN or infinite points".to_string()
-        }
+pub fn prepare(points: &[[f32; 3]], rng: &mut impl Rng) -> Result<Prepared, PerceptionError> {
+    let (centre, scale) = centre_and_scale(points).ok_or(if points.is_empty() {
+        PerceptionError::EmptyCloud
+    } else {
+        PerceptionError::NonFiniteCloud
     })?;
     let norm = |p: &[f32; 3]| {
         [
@@ -328,11 +326,10 @@ mod tests {
     #[test]
     fn empty_and_nan_clouds_are_errors() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
-        assert!(prepare(&[], &mut rng).unwrap_err().contains("empty"));
-        assert!(
-            prepare(&[[f32::NAN, 0.0, 0.0]], &mut rng)
-                .unwrap_err()
-                .contains("NaN")
-        );
+        let e = prepare(&[], &mut rng).unwrap_err();
+        assert_eq!(e, PerceptionError::EmptyCloud);
+        assert!(e.to_string().contains("empty"));
+        let e = prepare(&[[f32::NAN, 0.0, 0.0]], &mut rng).unwrap_err();
+        assert!(e.to_string().contains("NaN"), "{e}");
     }
 }

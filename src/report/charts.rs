@@ -10,7 +10,8 @@ use plotters::{
     style::text_anchor::{HPos, Pos, VPos},
 };
 
-use crate::review::stats::{Confusion, Rate};
+use super::ReportError;
+use crate::{labels::summary::Confusion, stats::Rate};
 
 /// One series of a bar chart: a rate per class and its overall rate.
 pub struct Series<'a> {
@@ -29,8 +30,8 @@ const COLOURS: [RGBColor; 6] = [
     RGBColor(86, 180, 233),
 ];
 
-fn err(e: impl std::fmt::Display) -> String {
-    format!("drawing a chart: {e}")
+fn err(e: impl std::fmt::Display) -> ReportError {
+    ReportError::Chart(e.to_string())
 }
 
 type Chart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
@@ -42,7 +43,7 @@ fn slot_labels(
     chart: &Chart,
     names: &[String],
     vertical: bool,
-) -> Result<(), String> {
+) -> Result<(), ReportError> {
     let n = names.len();
     for (i, name) in names.iter().enumerate() {
         let centre = i as f64 + 0.5;
@@ -75,7 +76,7 @@ pub fn rate_bars(
     y_label: &str,
     classes: &[String],
     series: &[Series],
-) -> Result<String, String> {
+) -> Result<String, ReportError> {
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (960, 420)).into_drawing_area();
@@ -172,7 +173,7 @@ pub fn rate_bars(
 
 /// The confusion matrix as a heat map: rows are true classes, columns predicted ones, each cell
 /// shaded by its share of the row and labelled with its count.
-pub fn confusion(title: &str, c: &Confusion) -> Result<String, String> {
+pub fn confusion(title: &str, c: &Confusion) -> Result<String, ReportError> {
     let n = c.classes.len();
     let mut svg = String::new();
     {

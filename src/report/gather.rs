@@ -7,13 +7,15 @@ use std::{
     path::{Path, PathBuf},
 };
 
-use super::{LogInput, ModelEntry, ModelInput, NotOpened, Report, Tolerance, render::Format};
+use super::{
+    LogInput, ModelEntry, ModelInput, NotOpened, Report, ReportError, Tolerance, render::Format,
+};
 use crate::{
     grasp::Settings,
+    labels::journal::{self, Label},
     log::{ReadOptions, TrialLog},
     model::Model,
     replay::{self, Replay},
-    review::journal::{self, Label},
 };
 
 /// Everything a report is built from.
@@ -35,7 +37,7 @@ pub fn gather(
     options: &ReadOptions,
     settings: &Settings,
     progress: &mut dyn FnMut(&str, usize, usize),
-) -> Result<Gathered, String> {
+) -> Result<Gathered, ReportError> {
     // On every core; a log that fails to open is listed in the report, unless none opens.
     let results: Vec<Result<TrialLog, String>> = {
         use rayon::prelude::*;
@@ -56,7 +58,7 @@ pub fn gather(
     }
     if opened.is_empty() && !not_opened.is_empty() {
         let all: Vec<String> = not_opened.iter().map(|n| n.error.clone()).collect();
-        return Err(all.join("\n"));
+        return Err(ReportError::NoLog(all));
     }
     let mut labels = Vec::new();
     let mut journal_warnings = Vec::new();
@@ -69,9 +71,9 @@ pub fn gather(
     let names = super::model_names(&paths);
     let total: usize = opened.iter().map(|l| l.attempts.len()).sum();
     let mut replays = Vec::new();
-    let mut classes = crate::sim::objects::CLASSES.map(String::from).to_vec();
+    let mut classes = crate::classes::CLASSES.map(String::from).to_vec();
     for (i, (path, name)) in models.iter().zip(&names).enumerate() {
-        let model = Model::load(path).map_err(|e| e.to_string())?;
+        let model = Model::load(path)?;
         if i == 0 && !model.meta.classes.is_empty() {
             classes = model.meta.classes.clone();
         }
@@ -132,8 +134,9 @@ impl Gathered {
 
 /// Writes the report in each format into `dir` (created when missing); each file is written to a
 /// temporary name and renamed, so a crash never leaves half a report. Returns the files written.
-pub fn write(r: &Report, dir: &Path, formats: &[Format]) -> Result<Vec<PathBuf>, String> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
+pub fn write(r: &Report, dir: &Path, formats: &[Format]) -> Result<Vec<PathBuf>, ReportError> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| ReportError::file(dir, format!("cannot create: {e}")))?;
     let mut written = Vec::new();
     for f in formats {
         let text = match f {
@@ -144,9 +147,10 @@ pub fn write(r: &Report, dir: &Path, formats: &[Format]) -> Result<Vec<PathBuf>,
         };
         let path = dir.join(f.file_name());
         let tmp = dir.join(format!(".{}.tmp", f.file_name()));
-        std::fs::write(&tmp, text).map_err(|e| format!("{}: cannot write: {e}", tmp.display()))?;
+        std::fs::write(&tmp, text)
+            .map_err(|e| ReportError::file(&tmp, format!("cannot write: {e}")))?;
         std::fs::rename(&tmp, &path)
-            .map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
+            .map_err(|e| ReportError::file(&path, format!("cannot write: {e}")))?;
         written.push(path);
     }
     Ok(written)

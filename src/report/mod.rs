@@ -2,7 +2,7 @@
 //! and one replay per model into a [`Report`] holding every figure (per-class, per-scenario and
 //! overall grasp success and classification accuracy with 95% Wilson intervals, confusion
 //! matrices, the share of pile objects cleared, the per-attempt table); every rate is computed by
-//! [`crate::review::stats`], the same code the review UI shows. [`render`] writes it as Markdown,
+//! [`crate::labels::summary`], the same code the review UI shows. [`render`] writes it as Markdown,
 //! CSV, JSON and a self-contained HTML page whose charts [`charts`] draws with `plotters`.
 //! Reading logs, journals and replays happens in [`gather`]; everything else is pure.
 
@@ -10,20 +10,53 @@ pub mod charts;
 pub mod gather;
 pub mod render;
 
-use std::{collections::BTreeMap, path::Path};
+use std::{
+    collections::BTreeMap,
+    path::{Path, PathBuf},
+};
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use serde::Serialize;
 
 use crate::{
     grasp::ChosenGrasp,
-    log::{Attempt, ExecutedGrasp, Outcome, TrialLog},
-    replay::{AttemptReplay, Replay},
-    review::{
-        journal::Label,
-        stats::{self, Confusion, Rate, Row, Source},
+    labels::{
+        journal::{JournalError, Label},
+        summary::{self as stats, Confusion, Row, Source},
     },
+    log::{Attempt, ExecutedGrasp, Outcome, TrialLog},
+    model::ModelError,
+    replay::{AttemptReplay, Replay},
+    stats::Rate,
 };
+
+/// Why a report could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// No log opened: each one's error, a line each.
+    #[error("{}", .0.join("\n"))]
+    NoLog(Vec<String>),
+    #[error(transparent)]
+    Journal(#[from] JournalError),
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    #[error("drawing a chart: {0}")]
+    Chart(String),
+    #[error("{0}")]
+    Csv(String),
+    /// A file or folder that cannot be written: which, and why.
+    #[error("{}: {problem}", path.display())]
+    File { path: PathBuf, problem: String },
+}
+
+impl ReportError {
+    fn file(path: &Path, problem: String) -> Self {
+        ReportError::File {
+            path: path.to_path_buf(),
+            problem,
+        }
+    }
+}
 
 /// When a replayed grasp counts as the one the robot executed: within this distance of its
 /// position and this angle of its orientation (a parallel gripper's turn by 180 degrees about its

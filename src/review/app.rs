@@ -5,15 +5,15 @@
 
 use std::{collections::BTreeMap, sync::Arc};
 
+use super::loader::Loaded;
 use crate::{
-    log::{Attempt, DepthImage, Outcome, TrialLog, attempts::closings},
-    replay::AttemptReplay,
-    review::{
+    classes::CLASSES,
+    labels::{
         journal::{self, Label, Opened, Verdict},
-        loader::Loaded,
-        stats::{self, Row, Source, Summary},
+        summary::{self as stats, Row, Source, Summary},
     },
-    sim::objects::CLASSES,
+    log::{Attempt, DepthImage, Outcome, TrialLog, rig::attempts::closings},
+    replay::AttemptReplay,
 };
 
 /// Which screen is shown.
@@ -263,12 +263,6 @@ impl App {
         Self::of_states(states, messages)
     }
 
-    /// Adds a log opened after the UI started (an archive loading in the background) at the end;
-    /// the selection stays on its row. Returns its index.
-    pub fn add_log(&mut self, log: Arc<TrialLog>) -> usize {
-        self.add_logs(vec![log]).start
-    }
-
     /// Takes in what the background loader opened: counts each towards [`App::loading`], adds
     /// the logs (one refiltering) and lists the failures among the messages. Returns the added
     /// logs with their indices, and the failures.
@@ -291,7 +285,8 @@ impl App {
         (added, failed)
     }
 
-    /// [`App::add_log`] of several logs at once (one refiltering); returns their indices.
+    /// Adds logs opened after the UI started (an archive loading in the background) at the end,
+    /// with one refiltering; the selection stays on its row. Returns their indices.
     pub fn add_logs(&mut self, logs: Vec<Arc<TrialLog>>) -> std::ops::Range<usize> {
         let first = self.logs.len();
         for log in logs {
@@ -421,6 +416,7 @@ impl App {
             return false;
         };
         if let Err(e) = writer.append(n, &label) {
+            let e = e.to_string();
             self.messages.push(e.clone());
             self.unsaved.push(e.clone());
             state.read_only = Some(e);
@@ -630,8 +626,8 @@ impl App {
     fn export(&mut self) {
         let Some(r) = self.current() else { return };
         let state = &self.logs[r.log];
-        let out = crate::review::export::default_path(state.log.path());
-        match crate::review::export::write(
+        let out = super::export::default_path(state.log.path());
+        match super::export::write(
             state.log.path(),
             &state.labels,
             &state.log.fingerprint,

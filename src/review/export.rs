@@ -7,7 +7,8 @@ use std::{
     path::{Path, PathBuf},
 };
 
-use super::journal::Label;
+use super::ReviewError;
+use crate::labels::journal::Label;
 
 /// `trial.mcap` -> `trial.labelled.mcap`.
 pub fn default_path(log: &Path) -> PathBuf {
@@ -24,8 +25,8 @@ pub fn write(
     labels: &BTreeMap<u32, Label>,
     fingerprint: &str,
     out: &Path,
-) -> Result<usize, String> {
-    let at = |e: String| format!("{}: {e}", log.display());
+) -> Result<usize, ReviewError> {
+    let at = |e: String| ReviewError::file(log, e);
     let bytes = std::fs::read(log).map_err(|e| at(format!("cannot read: {e}")))?;
     // Written under a temporary name and renamed when complete, so a crash or a full disk never
     // leaves half a copy under the final name.
@@ -37,7 +38,7 @@ pub fn write(
         let _ = std::fs::remove_file(&tmp);
         return Err(e);
     }
-    std::fs::rename(&tmp, out).map_err(|e| format!("{}: cannot write: {e}", out.display()))?;
+    std::fs::rename(&tmp, out).map_err(|e| ReviewError::file(out, format!("cannot write: {e}")))?;
     Ok(labels.len())
 }
 
@@ -46,15 +47,15 @@ fn copy_with_labels(
     labels: &BTreeMap<u32, Label>,
     fingerprint: &str,
     out: &Path,
-    at: &dyn Fn(String) -> String,
-) -> Result<(), String> {
-    let file =
-        std::fs::File::create(out).map_err(|e| format!("{}: cannot create: {e}", out.display()))?;
+    at: &dyn Fn(String) -> ReviewError,
+) -> Result<(), ReviewError> {
+    let file = std::fs::File::create(out)
+        .map_err(|e| ReviewError::file(out, format!("cannot create: {e}")))?;
     let mut w = mcap::WriteOptions::new()
         .compression(Some(mcap::Compression::Zstd))
         .profile("ros2")
         .create(std::io::BufWriter::new(file))
-        .map_err(|e| format!("{}: {e}", out.display()))?;
+        .map_err(|e| ReviewError::file(out, e.to_string()))?;
     let stream = mcap::MessageStream::new(bytes).map_err(|e| at(e.to_string()))?;
     for m in stream {
         let m = m.map_err(|e| {
@@ -62,7 +63,8 @@ fn copy_with_labels(
                 "cannot copy (the log is damaged; labels stay in the journal): {e}"
             ))
         })?;
-        w.write(&m).map_err(|e| format!("{}: {e}", out.display()))?;
+        w.write(&m)
+            .map_err(|e| ReviewError::file(out, e.to_string()))?;
     }
     let mut entries = BTreeMap::new();
     entries.insert("source_fingerprint".to_string(), fingerprint.to_string());
@@ -76,8 +78,9 @@ fn copy_with_labels(
         name: "graspcaps.labels".into(),
         metadata: entries,
     })
-    .map_err(|e| format!("{}: {e}", out.display()))?;
-    w.finish().map_err(|e| format!("{}: {e}", out.display()))?;
+    .map_err(|e| ReviewError::file(out, e.to_string()))?;
+    w.finish()
+        .map_err(|e| ReviewError::file(out, e.to_string()))?;
     drop(w);
     Ok(())
 }
@@ -85,7 +88,7 @@ fn copy_with_labels(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{log::synthetic, review::journal::Verdict};
+    use crate::{labels::journal::Verdict, log::rig::synthetic};
 
     #[test]
     fn copy_has_every_message_and_the_labels() {

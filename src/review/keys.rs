@@ -5,10 +5,8 @@ use ratatui::crossterm::event::{
     Event, KeyCode, KeyEvent, KeyEventKind, KeyModifiers, MouseButton, MouseEventKind,
 };
 
-use super::{
-    app::{Action, App, Input, Screen},
-    journal::Verdict,
-};
+use super::app::{Action, App, Input, Screen};
+use crate::labels::journal::Verdict;
 
 /// Every binding outside text entry: (keys, what it does).
 pub const BINDINGS: &[(&str, &str)] = &[

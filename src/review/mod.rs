@@ -1,16 +1,14 @@
 //! `graspcaps review`: the terminal UI in which an operator steps through attempts, sees the
 //! depth frame, the cloud, the predicted grasp and the robot state, labels outcomes and true
 //! classes, and watches the statistics. State ([`app`]) is kept apart from drawing ([`ui`]) and
-//! from input ([`keys`]); labels live in the journal ([`journal`]); inference runs on a
+//! from input ([`keys`]); labels live in the journal ([`crate::labels::journal`]); inference runs on a
 //! background worker ([`worker`]) so the UI never waits for it; an archive's logs are opened in
 //! the background too ([`loader`]), joining the list as they come.
 
 pub mod app;
 pub mod export;
-pub mod journal;
 pub mod keys;
 pub mod loader;
-pub mod stats;
 pub mod ui;
 pub mod worker;
 
@@ -27,6 +25,32 @@ use ratatui::crossterm::{
 
 use crate::log::{TrialLog, follow::Follower};
 
+/// Why a review ended in an error.
+#[derive(Debug, thiserror::Error)]
+pub enum ReviewError {
+    /// No log opened: each one's error, a line each.
+    #[error("{}", .0.join("\n"))]
+    NoLog(Vec<String>),
+    /// The terminal could not be drawn or read.
+    #[error("{0}")]
+    Terminal(#[from] std::io::Error),
+    /// Labels the operator gave that could not be saved: how many, and why.
+    #[error("{count} label(s) were not saved:\n  {}", .why.join("\n  "))]
+    Unsaved { count: usize, why: Vec<String> },
+    /// The labelled copy of a log that could not be written: the file, and why.
+    #[error("{}: {problem}", path.display())]
+    File { path: PathBuf, problem: String },
+}
+
+impl ReviewError {
+    fn file(path: &std::path::Path, problem: impl Into<String>) -> Self {
+        ReviewError::File {
+            path: path.to_path_buf(),
+            problem: problem.into(),
+        }
+    }
+}
+
 /// How often a followed log is looked at.
 const FOLLOW_EVERY: Duration = Duration::from_millis(250);
 
@@ -41,7 +65,7 @@ pub fn run(
     model: Option<PathBuf>,
     mut followers: Vec<(usize, Follower)>,
     mut failed: Vec<String>,
-) -> Result<(), String> {
+) -> Result<(), ReviewError> {
     let logs: Vec<Arc<TrialLog>> = logs.into_iter().map(Arc::new).collect();
     let mut app = app::App::shared(logs.clone());
     app.messages.extend(failed.iter().cloned());
@@ -66,7 +90,7 @@ pub fn run(
     let mut looked = Instant::now();
     let mut terminal = ratatui::init();
     let _ = execute!(std::io::stdout(), EnableMouseCapture);
-    let result = (|| -> Result<(), String> {
+    let result = (|| -> Result<(), ReviewError> {
         let mut geometry = ui::ListGeometry::default();
         while !app.quit {
             if !followers.is_empty() && looked.elapsed() >= FOLLOW_EVERY {
@@ -107,7 +131,7 @@ pub fn run(
                     }
                 }
                 if app.loading.finished() && app.logs.is_empty() && followers.is_empty() {
-                    return Err(failed.join("\n"));
+                    return Err(ReviewError::NoLog(std::mem::take(&mut failed)));
                 }
             }
             if let Some(w) = &worker {
@@ -116,9 +140,7 @@ pub fn run(
             if app.screen == app::Screen::Attempt {
                 app.load_depth();
             }
-            terminal
-                .draw(|f| geometry = ui::draw(f, &app))
-                .map_err(|e| e.to_string())?;
+            terminal.draw(|f| geometry = ui::draw(f, &app))?;
             // Idle, wait for a key (or the next look at a followed log).
             let wait = if !app.loading.finished() {
                 Duration::from_millis(30)
@@ -127,8 +149,8 @@ pub fn run(
             } else {
                 FOLLOW_EVERY.saturating_sub(looked.elapsed())
             };
-            if event::poll(wait).map_err(|e| e.to_string())? {
-                let ev = event::read().map_err(|e| e.to_string())?;
+            if event::poll(wait)? {
+                let ev = event::read()?;
                 if let Some(a) = keys::action(&app, &ev, geometry.top, geometry.offset) {
                     app.apply(a);
                 }
@@ -144,9 +166,8 @@ pub fn run(
     }
     let mut why = app.unsaved.clone();
     why.dedup();
-    Err(format!(
-        "{} label(s) were not saved:\n  {}",
-        app.unsaved.len(),
-        why.join("\n  ")
-    ))
+    Err(ReviewError::Unsaved {
+        count: app.unsaved.len(),
+        why,
+    })
 }

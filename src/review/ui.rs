@@ -20,9 +20,8 @@ use ratatui::{
 use super::{
     app::{App, Input, RowRef, Screen},
     keys::BINDINGS,
-    stats::Rate,
 };
-use crate::{log::DepthImage, sim::gripper::Gripper};
+use crate::{grasp::gripper::Gripper, log::DepthImage, stats::Rate};
 
 /// Where the list's rows start on screen and which entry is first (for mouse clicks).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]

@@ -19,34 +19,10 @@ use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
 
 use super::scene::{Scene, TABLE_CENTRE, TABLE_HALF};
-
-/// Pinhole intrinsics.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Intrinsics {
-    pub width: u32,
-    pub height: u32,
-    pub fx: f32,
-    pub fy: f32,
-    pub cx: f32,
-    pub cy: f32,
-}
-
-impl Intrinsics {
-    /// ASUS Xtion PRO Live depth at VGA (the values OpenNI reports).
-    pub fn xtion() -> Self {
-        Intrinsics {
-            width: 640,
-            height: 480,
-            fx: 570.3422,
-            fy: 570.3422,
-            cx: 319.5,
-            cy: 239.5,
-        }
-    }
-}
+use crate::{log::Intrinsics, perception::DepthView};
 
 /// A camera: intrinsics and the optical frame's pose in the base frame (z forward, x right, y down).
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct Camera {
     pub k: Intrinsics,
     pub pose: Pose,
@@ -74,34 +50,30 @@ impl Camera {
         )
     }
 
+    /// The pinhole `(fx, fy, cx, cy)` in the `f32` the renderer computes in.
+    fn pinhole(&self) -> (f32, f32, f32, f32) {
+        let k = &self.k;
+        (k.fx as f32, k.fy as f32, k.cx as f32, k.cy as f32)
+    }
+
     /// World ray through pixel centre (u, v), and the optical z of its unit direction.
     pub fn ray(&self, u: f32, v: f32) -> (Ray, f32) {
-        let d = Vector::new(
-            (u - self.k.cx) / self.k.fx,
-            (v - self.k.cy) / self.k.fy,
-            1.0,
-        )
-        .normalize();
+        let (fx, fy, cx, cy) = self.pinhole();
+        let d = Vector::new((u - cx) / fx, (v - cy) / fy, 1.0).normalize();
         (Ray::new(self.pose.translation, self.pose.rotation * d), d.z)
     }
 
     /// Projects a world point to pixel coordinates and optical depth.
     pub fn project(&self, p: Vector) -> (f32, f32, f32) {
+        let (fx, fy, cx, cy) = self.pinhole();
         let c = self.pose.inverse_transform_point(p);
-        (
-            self.k.fx * c.x / c.z + self.k.cx,
-            self.k.fy * c.y / c.z + self.k.cy,
-            c.z,
-        )
+        (fx * c.x / c.z + cx, fy * c.y / c.z + cy, c.z)
     }
 
     /// Back-projects pixel (u, v) at optical depth z to a world point.
     pub fn unproject(&self, u: f32, v: f32, z: f32) -> Vector {
-        let c = Vector::new(
-            (u - self.k.cx) / self.k.fx * z,
-            (v - self.k.cy) / self.k.fy * z,
-            z,
-        );
+        let (fx, fy, cx, cy) = self.pinhole();
+        let c = Vector::new((u - cx) / fx * z, (v - cy) / fy * z, z);
         self.pose.transform_point(c)
     }
 }
@@ -302,18 +274,14 @@ pub fn object_rect(
 
 /// A rendered frame as the depth view grasps are judged against (what is hidden behind a seen
 /// surface).
-pub fn depth_view(frame: &Frame, cam: &Camera) -> crate::grasp::observed::DepthView {
-    crate::grasp::observed::DepthView {
-        depth: frame.depth_m.clone(),
-        width: frame.width,
-        height: frame.height,
-        origin: frame.origin,
-        fx: cam.k.fx,
-        fy: cam.k.fy,
-        cx: cam.k.cx,
-        cy: cam.k.cy,
-        camera: cam.pose,
-    }
+pub fn depth_view(frame: &Frame, cam: &Camera) -> DepthView {
+    DepthView::new(
+        frame.depth_m.clone(),
+        (frame.width, frame.height),
+        frame.origin,
+        &cam.k,
+        cam.pose,
+    )
 }
 
 /// World points (and their surface normals) of the pixels that saw `object` and have a reading.

@@ -1,11 +1,38 @@
-//! Simulated trials, so everything runs without a robot: objects of eight shape classes,
-//! isolated and piled scenes, depth rendered by ray casting, a three-box gripper checked with
-//! parry, simulated-annealing grasp synthesis, and a recorder that writes trial logs to the
-//! contract. `docs/simulation.md` documents the choices.
+//! Simulated trials, so everything runs without a robot: objects of eight shape classes
+//! ([`objects`]), isolated and piled scenes ([`scene`]), depth rendered by ray casting
+//! ([`camera`]), the execution test against the true meshes ([`execution`]: the one meaning of
+//! grasp success), perception's view of a rendered frame with the truth kept ([`perceive`]), and
+//! trials planned by a [`crate::grasp::planner::Planner`] and recorded to the log contract
+//! ([`trial`]). `docs/simulation.md` documents the choices.
 
 pub mod camera;
-pub mod gripper;
+pub mod execution;
 pub mod objects;
 pub mod perceive;
 pub mod scene;
 pub mod trial;
+
+use std::path::{Path, PathBuf};
+
+/// What went wrong making or recording a simulated trial.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// A catalogue or mesh file that cannot be read or used: the file, and what.
+    #[error("{}: {problem}", path.display())]
+    File { path: PathBuf, problem: String },
+    /// An object whose mesh cannot be simulated.
+    #[error("object {id}: {problem}")]
+    Object { id: String, problem: String },
+    /// The log could not be written.
+    #[error("writing the log: {0}")]
+    Write(#[from] mcap::McapError),
+}
+
+impl SimError {
+    pub fn file(path: &Path, problem: impl Into<String>) -> Self {
+        SimError::File {
+            path: path.to_path_buf(),
+            problem: problem.into(),
+        }
+    }
+}

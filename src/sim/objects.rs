@@ -13,28 +13,14 @@ use std::{
 
 use parry3d::{
     math::{Pose, Rotation, Vector},
-    shape::{Ball, Cuboid, Cylinder, TriMesh, TriMeshFlags},
+    shape::{Ball, Cuboid, Cylinder, TriMesh, TriMeshBuilderError, TriMeshFlags},
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Deserialize;
 
-/// The shape classes, in the order the model's class capsules use.
-pub const CLASSES: [&str; 8] = [
-    "box",
-    "vertical_cylinder",
-    "horizontal_cylinder",
-    "sphere",
-    "cutlery",
-    "flat",
-    "mug",
-    "bowl",
-];
-
-/// Index of a class name in [`CLASSES`].
-pub fn class_index(name: &str) -> Option<usize> {
-    CLASSES.iter().position(|c| *c == name)
-}
+use super::SimError;
+use crate::classes::{CLASSES, class_index};
 
 /// A triangle mesh as vertex and index buffers.
 #[derive(Debug, Clone, Default)]
@@ -118,12 +104,11 @@ impl Mesh {
     }
 
     /// The parry mesh (with pseudo-normals, so points can be tested for being inside).
-    pub fn to_trimesh(&self) -> Result<TriMesh, String> {
+    pub fn to_trimesh(&self) -> Result<TriMesh, TriMeshBuilderError> {
         let flags = TriMeshFlags::ORIENTED
             | TriMeshFlags::MERGE_DUPLICATE_VERTICES
             | TriMeshFlags::DELETE_DEGENERATE_TRIANGLES;
         TriMesh::with_flags(self.vertices.clone(), self.indices.clone(), flags)
-            .map_err(|e| format!("{e:?}"))
     }
 }
 
@@ -234,11 +219,11 @@ pub struct SolidObject {
 }
 
 impl SolidObject {
-    pub fn new(model: Arc<ObjectModel>) -> Result<Self, String> {
-        let shape = model
-            .mesh
-            .to_trimesh()
-            .map_err(|e| format!("object {}: bad mesh: {e}", model.id))?;
+    pub fn new(model: Arc<ObjectModel>) -> Result<Self, SimError> {
+        let shape = model.mesh.to_trimesh().map_err(|e| SimError::Object {
+            id: model.id.clone(),
+            problem: format!("bad mesh: {e:?}"),
+        })?;
         Ok(SolidObject { model, shape })
     }
 }
@@ -403,8 +388,8 @@ fn one() -> f32 {
 /// ```
 ///
 /// Meshes are re-centred on the z axis and set on z = 0.
-pub fn load_catalog(path: &Path) -> Result<Vec<Arc<ObjectModel>>, String> {
-    let at = |e: String| format!("{}: {e}", path.display());
+pub fn load_catalog(path: &Path) -> Result<Vec<Arc<ObjectModel>>, SimError> {
+    let at = |problem: String| SimError::file(path, problem);
     let text = std::fs::read_to_string(path).map_err(|e| at(format!("cannot read: {e}")))?;
     let file: CatalogFile =
         toml::from_str(&text).map_err(|e| at(format!("invalid catalog: {e}")))?;
@@ -427,7 +412,7 @@ pub fn load_catalog(path: &Path) -> Result<Vec<Arc<ObjectModel>>, String> {
         let (lo, hi) = mesh.bounds();
         let size = hi - lo;
         let in_file =
-            |problem: String| format!("{}: object {}: {problem}", mesh_path.display(), e.id);
+            |problem: String| SimError::file(&mesh_path, format!("object {}: {problem}", e.id));
         if size.min_element() < MIN_EXTENT {
             return Err(in_file(format!(
                 "degenerate mesh: {:.1} x {:.1} x {:.1} mm after scale {} (a flat or tiny object; is the scale right?)",
@@ -465,15 +450,15 @@ pub fn load_catalog(path: &Path) -> Result<Vec<Arc<ObjectModel>>, String> {
             source: mesh_path.display().to_string(),
         });
         SolidObject::new(Arc::clone(&model))
-            .map_err(|err| format!("{}: {err}", mesh_path.display()))?;
+            .map_err(|err| SimError::file(&mesh_path, err.to_string()))?;
         out.push(model);
     }
     Ok(out)
 }
 
 /// Reads an OBJ or STL mesh.
-pub fn load_mesh(path: &Path) -> Result<Mesh, String> {
-    let at = |e: String| format!("{}: {e}", path.display());
+pub fn load_mesh(path: &Path) -> Result<Mesh, SimError> {
+    let at = |problem: String| SimError::file(path, problem);
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
@@ -677,6 +662,7 @@ mod tests {
         assert!(
             load_catalog(&cat)
                 .unwrap_err()
+                .to_string()
                 .contains("unknown class \"teapot\"")
         );
         // Degenerate meshes: a flat one, an open one, and an inside-out one (turned outwards).
@@ -698,14 +684,14 @@ mod tests {
         };
         let e = write_obj("flat.obj", &cuboid(0.05, 0.04, 0.0005)).unwrap_err();
         assert!(
-            e.contains("flat.obj") && e.contains("degenerate mesh"),
+            e.to_string().contains("flat.obj") && e.to_string().contains("degenerate mesh"),
             "{e}"
         );
         let mut open = cuboid(0.05, 0.04, 0.03);
         open.indices.truncate(6);
         let e = write_obj("open.obj", &open).unwrap_err();
         assert!(
-            e.contains("open.obj") && e.contains("not a closed surface"),
+            e.to_string().contains("open.obj") && e.to_string().contains("not a closed surface"),
             "{e}"
         );
         let mut inside_out = cuboid(0.05, 0.04, 0.03);
@@ -718,6 +704,7 @@ mod tests {
         assert!(
             load_mesh(&dir.path().join("bad.stl"))
                 .unwrap_err()
+                .to_string()
                 .contains("bad.stl")
         );
     }

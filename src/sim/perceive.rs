@@ -1,47 +1,45 @@
-//! A rendered frame through the replay's perception, with the truth kept: the cloud of every 2nd
-//! pixel (as `replay` builds it), the table fitted to it, the points above the table, and for
-//! every point the index of the object its pixel hit (-1 for the table). The segmentation
-//! benchmark scores segments against that truth, and the dataset's pile views take the segment
-//! replay would see of their object.
+//! A rendered frame through perception's front end ([`perception::perceive`], as `replay` runs
+//! it), with the truth kept: for every point of the cloud the index of the object its pixel hit
+//! (-1 for the table). The segmentation benchmark scores segments against that truth, the pile
+//! planner finds the object under a grasp, and the dataset's pile views take the segment replay
+//! would see of their object.
 
-use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
-
+use nalgebra::Isometry3;
 use parry3d::math::Vector;
 
 use super::camera::{Camera, Frame};
 use crate::{
-    grasp::{Segmentation, observed::DepthView},
+    geom,
     log::{DepthImage, Intrinsics},
-    perception::cloud,
+    perception::{self, DepthView, Segmentation},
 };
 
-/// The stride `replay` back-projects depth frames with.
-pub const STRIDE: u32 = 2;
-
-/// A frame as perception sees it (module doc).
+/// A frame as perception sees it, with the truth (module doc).
 #[derive(Debug, Clone)]
 pub struct Perceived {
-    /// Base-frame points of every [`STRIDE`]-th pixel with a reading, and their pixels.
-    pub cloud: cloud::Cloud,
-    /// Indices of the points above the fitted table (4 mm, as replay).
-    pub above: Vec<usize>,
-    /// Per point: the object its pixel hit, -1 for the table.
+    /// What perception sees: the cloud, the table, the points above it.
+    pub seen: perception::Perceived,
+    /// Per point of the cloud: the object its pixel hit, -1 for the table.
     pub truth: Vec<i32>,
-    /// The camera's position (base frame).
-    pub eye: [f32; 3],
+}
+
+impl std::ops::Deref for Perceived {
+    type Target = perception::Perceived;
+    fn deref(&self) -> &perception::Perceived {
+        &self.seen
+    }
 }
 
 impl Perceived {
     /// The segments of the points above the table, as replay cuts the frame with
     /// `segmentation`, largest first.
     pub fn segments(&self, segmentation: Segmentation) -> Vec<Vec<usize>> {
-        segmentation.split(&self.cloud, &self.above, self.eye)
+        self.seen.segments(segmentation)
     }
 
     /// Point `i` as a vector.
     pub fn point(&self, i: usize) -> Vector {
-        let p = self.cloud.points[i];
-        Vector::new(p[0], p[1], p[2])
+        geom::vector(self.cloud.points[i])
     }
 
     /// How many of `segment`'s points belong to `object`.
@@ -55,25 +53,7 @@ impl Perceived {
 
 /// The camera as a log records it: intrinsics and the optical frame's pose (base <- optical).
 pub fn log_camera(cam: &Camera) -> (Intrinsics, Isometry3<f64>) {
-    let k = Intrinsics {
-        width: cam.k.width,
-        height: cam.k.height,
-        fx: cam.k.fx as f64,
-        fy: cam.k.fy as f64,
-        cx: cam.k.cx as f64,
-        cy: cam.k.cy as f64,
-        distortion_model: "plumb_bob".into(),
-        d: vec![0.0; 5],
-        frame_id: "camera".into(),
-    };
-    let (t, q) = (cam.pose.translation, cam.pose.rotation);
-    let pose = Isometry3::from_parts(
-        Translation3::new(t.x as f64, t.y as f64, t.z as f64),
-        UnitQuaternion::from_quaternion(Quaternion::new(
-            q.w as f64, q.x as f64, q.y as f64, q.z as f64,
-        )),
-    );
-    (k, pose)
+    (cam.k.clone(), geom::isometry(&cam.pose))
 }
 
 /// Perceives a full rendered frame (`camera::render`); `None` when it has no readings or no
@@ -90,28 +70,21 @@ pub fn perceive(frame: &Frame, cam: &Camera, seed: u64) -> Option<Perceived> {
         depth_m: frame.depth_m.clone(),
     };
     let (k, pose) = log_camera(cam);
-    let c = cloud::depth_to_cloud(&depth, &k, &pose, STRIDE).ok()?;
-    let plane = cloud::fit_table(&c.points, 300, seed)?;
-    let above = cloud::above_table(&c.points, &plane, 0.004);
-    let truth = c
+    let seen = perception::perceive(&depth, &k, &pose, seed).ok()?;
+    let truth = seen
+        .cloud
         .pixels
         .iter()
         .map(|(u, v)| frame.hits[(v * frame.width + u) as usize].map_or(-1, |h| h.object))
         .collect();
-    let t = cam.pose.translation;
-    Some(Perceived {
-        cloud: c,
-        above,
-        truth,
-        eye: [t.x, t.y, t.z],
-    })
+    Some(Perceived { seen, truth })
 }
 
 /// The simulator's instance id (object index + 1, 0 for the table) at the pixel of base-frame
 /// point `p` in the instance-id image `ids` of the frame `view` shows ([`DepthView::pixel`]);
 /// `None` outside the frame.
 pub fn instance_at(p: &[f32; 3], view: &DepthView, ids: &[u16]) -> Option<u16> {
-    view.pixel(Vector::new(p[0], p[1], p[2]))
+    view.pixel(geom::vector(*p))
         .and_then(|(i, _)| ids.get(i).copied())
 }
 
@@ -147,7 +120,7 @@ mod tests {
 
     use super::*;
     use crate::{
-        perception::segment,
+        perception::{cloud, segment},
         sim::{camera, objects::builtin_catalog, scene},
     };
 
@@ -250,7 +223,7 @@ mod tests {
             let segs = f.segments(Segmentation::Surface);
             let mut seen = std::collections::HashSet::new();
             for s in &segs {
-                assert!(s.len() >= crate::grasp::MIN_OBJECT_POINTS);
+                assert!(s.len() >= crate::perception::MIN_OBJECT_POINTS);
                 assert!(s.windows(2).all(|w| w[0] < w[1]));
                 for i in s {
                     assert!(f.above.binary_search(i).is_ok());

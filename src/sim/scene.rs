@@ -10,7 +10,11 @@ use parry3d::math::{Pose, Rotation, Vector};
 use rand::Rng;
 use rapier3d::prelude::{ColliderBuilder, PhysicsWorld, RigidBodyBuilder, RigidBodyHandle};
 
-use super::objects::{ObjectModel, SolidObject};
+use super::{
+    SimError,
+    objects::{ObjectModel, SolidObject},
+};
+use crate::perception::cloud::Plane;
 
 /// Workspace on the table (base frame, metres).
 pub const WORKSPACE_X: (f32, f32) = (0.4, 0.6);
@@ -19,6 +23,14 @@ pub const WORKSPACE_Y: (f32, f32) = (-0.12, 0.12);
 pub const TABLE_HALF: (f32, f32) = (0.6, 0.5);
 /// Centre of the table top.
 pub const TABLE_CENTRE: (f32, f32) = (0.5, 0.0);
+
+/// The table top as a plane: z = 0, known to the simulator's planners.
+pub fn table_plane() -> Plane {
+    Plane {
+        normal: [0.0, 0.0, 1.0],
+        d: 0.0,
+    }
+}
 
 #[derive(
     Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum,
@@ -77,7 +89,7 @@ fn workspace_point(rng: &mut impl Rng) -> (f32, f32) {
 }
 
 /// One object, upright as modelled, at a random position and yaw in the workspace.
-pub fn isolated(model: Arc<ObjectModel>, rng: &mut impl Rng) -> Result<Scene, String> {
+pub fn isolated(model: Arc<ObjectModel>, rng: &mut impl Rng) -> Result<Scene, SimError> {
     let (x, y) = workspace_point(rng);
     let pose = Pose::from_parts(Vector::new(x, y, 0.0), yaw(rng));
     Ok(Scene {
@@ -90,7 +102,7 @@ pub fn isolated(model: Arc<ObjectModel>, rng: &mut impl Rng) -> Result<Scene, St
 
 /// Drops the objects from staggered heights with random rotations onto the table, inside a
 /// small bin of invisible walls, and lets rapier settle them.
-pub fn pile(models: Vec<Arc<ObjectModel>>, rng: &mut impl Rng) -> Result<Scene, String> {
+pub fn pile(models: Vec<Arc<ObjectModel>>, rng: &mut impl Rng) -> Result<Scene, SimError> {
     let mut world = PhysicsWorld::new();
     world.gravity = Vector::new(0.0, 0.0, -9.81);
     let ground = ColliderBuilder::cuboid(TABLE_HALF.0, TABLE_HALF.1, 0.05)
@@ -143,7 +155,10 @@ pub fn pile(models: Vec<Arc<ObjectModel>>, rng: &mut impl Rng) -> Result<Scene, 
             .build();
         let m = &solid.model.mesh;
         let collider = ColliderBuilder::convex_hull(&m.vertices)
-            .ok_or_else(|| format!("object {}: no convex hull", solid.model.id))?
+            .ok_or_else(|| SimError::Object {
+                id: solid.model.id.clone(),
+                problem: "no convex hull".into(),
+            })?
             .density(400.0)
             .friction(0.8)
             .build();

@@ -17,7 +17,24 @@ use std::{
 
 use serde::{Deserialize, Serialize};
 
-use crate::log::Outcome;
+use crate::log::{Outcome, TrialLog};
+
+/// A journal or its lock that cannot be read or written: which file, and what.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{}: {problem}", path.display())]
+pub struct JournalError {
+    pub path: PathBuf,
+    pub problem: String,
+}
+
+impl JournalError {
+    fn at(path: &Path, problem: impl Into<String>) -> Self {
+        JournalError {
+            path: path.to_path_buf(),
+            problem: problem.into(),
+        }
+    }
+}
 
 /// The operator's verdict on an attempt.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -159,31 +176,31 @@ pub fn replay_with(
 
 /// Reads an opened log's journal: the labels of this log, and of its earlier lengths when it
 /// was appended to since ([`Entry::log_len`]).
-pub fn load_log(log: &crate::log::TrialLog) -> Result<Loaded, String> {
+pub fn load_log(log: &TrialLog) -> Result<Loaded, JournalError> {
     read(log.path(), &|text, path| {
         replay_with(text, &log.fingerprint, &|n| log.prefix_fingerprint(n), path)
     })
 }
 
 /// Reads a log's journal (empty when there is none).
-pub fn load(log: &Path, fingerprint: &str) -> Result<Loaded, String> {
+pub fn load(log: &Path, fingerprint: &str) -> Result<Loaded, JournalError> {
     read(log, &|text, path| replay(text, fingerprint, path))
 }
 
-fn read(log: &Path, replay: &dyn Fn(&str, &Path) -> Loaded) -> Result<Loaded, String> {
+fn read(log: &Path, replay: &dyn Fn(&str, &Path) -> Loaded) -> Result<Loaded, JournalError> {
     let path = journal_path(log);
     // Only a regular file is read: a device or a folder in the journal's place (a `/dev/zero`
     // link reads without end) is refused, so the log opens read-only.
     match std::fs::metadata(&path) {
         Ok(m) if !m.is_file() => {
-            return Err(format!("{}: not a regular file", path.display()));
+            return Err(JournalError::at(&path, "not a regular file"));
         }
         _ => {}
     }
     match std::fs::read(&path) {
         Ok(bytes) => Ok(replay(&String::from_utf8_lossy(&bytes), &path)),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Loaded::default()),
-        Err(e) => Err(format!("{}: cannot read: {e}", path.display())),
+        Err(e) => Err(JournalError::at(&path, format!("cannot read: {e}"))),
     }
 }
 
@@ -248,7 +265,7 @@ impl Writer {
         log: &Path,
         fingerprint: &str,
         warnings: &mut Vec<String>,
-    ) -> Result<Opened, String> {
+    ) -> Result<Opened, JournalError> {
         let lock = lock_path(log);
         let me = Holder {
             pid: std::process::id(),
@@ -259,16 +276,16 @@ impl Writer {
             match OpenOptions::new().write(true).create_new(true).open(&lock) {
                 Ok(mut f) => {
                     f.write_all(serde_json::to_string(&me).expect("json").as_bytes())
-                        .map_err(|e| format!("{}: {e}", lock.display()))?;
+                        .map_err(|e| JournalError::at(&lock, e.to_string()))?;
                     f.sync_all()
-                        .map_err(|e| format!("{}: {e}", lock.display()))?;
+                        .map_err(|e| JournalError::at(&lock, e.to_string()))?;
                     let path = journal_path(log);
                     let file = OpenOptions::new()
                         .create(true)
                         .append(true)
                         .open(&path)
                         .map_err(|e| {
-                            format!("{}: cannot open for appending: {e}", path.display())
+                            JournalError::at(&path, format!("cannot open for appending: {e}"))
                         })?;
                     return Ok(Opened::Writable(Writer {
                         file,
@@ -300,10 +317,15 @@ impl Writer {
                         }
                     }
                 }
-                Err(e) => return Err(format!("{}: cannot create the lock: {e}", lock.display())),
+                Err(e) => {
+                    return Err(JournalError::at(
+                        &lock,
+                        format!("cannot create the lock: {e}"),
+                    ));
+                }
             }
         }
-        Err(format!("{}: could not take the lock", lock.display()))
+        Err(JournalError::at(&lock, "could not take the lock"))
     }
 
     /// Labels from now on belong to the log as it now is: its fingerprint, and its file's length
@@ -314,7 +336,7 @@ impl Writer {
     }
 
     /// Appends one label and makes it durable (fsync) before returning.
-    pub fn append(&mut self, attempt: u32, label: &Label) -> Result<(), String> {
+    pub fn append(&mut self, attempt: u32, label: &Label) -> Result<(), JournalError> {
         let entry = Entry {
             log: self.fingerprint.clone(),
             attempt,
@@ -327,7 +349,7 @@ impl Writer {
         self.file
             .write_all(line.as_bytes())
             .and_then(|_| self.file.sync_data())
-            .map_err(|e| format!("{}: the label was not saved: {e}", self.path.display()))
+            .map_err(|e| JournalError::at(&self.path, format!("the label was not saved: {e}")))
     }
 
     pub fn path(&self) -> &Path {

@@ -10,7 +10,7 @@
 
 use std::path::{Component, Path, PathBuf};
 
-use super::LogError;
+use crate::log::types::{DecodeError, LogError};
 
 /// The files of a bag folder and what was noticed finding them.
 #[derive(Debug, Clone, PartialEq)]
@@ -46,21 +46,21 @@ fn numbered_splits(dir: &Path) -> Option<Vec<PathBuf>> {
 
 /// The logs named on the command line: a file, a rosbag2 bag folder (one log), or a folder of
 /// logs (its `.mcap` files and bag folders, in name order).
-pub fn expand(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
+pub fn expand(paths: &[PathBuf]) -> Result<Vec<PathBuf>, LogError> {
     let mut out = Vec::new();
     for p in paths {
         if p.is_dir() && !is_bag(p) {
             let mut found: Vec<PathBuf> = std::fs::read_dir(p)
-                .map_err(|e| format!("{}: cannot list directory: {e}", p.display()))?
+                .map_err(|e| LogError::new(p, format!("cannot list directory: {e}")))?
                 .filter_map(|e| e.ok().map(|e| e.path()))
                 .filter(|f| {
                     (f.is_file() && f.extension().is_some_and(|x| x == "mcap")) || is_bag(f)
                 })
                 .collect();
             if found.is_empty() {
-                return Err(format!(
-                    "{}: no .mcap files or rosbag2 folders in this directory",
-                    p.display()
+                return Err(LogError::new(
+                    p,
+                    "no .mcap files or rosbag2 folders in this directory",
                 ));
             }
             found.sort();
@@ -101,7 +101,7 @@ pub fn files(dir: &Path) -> Result<Bag, LogError> {
         )));
     }
     let text = std::fs::read_to_string(&meta).map_err(|e| err(format!("cannot read: {e}")))?;
-    let listed = relative_file_paths(&text).map_err(err)?;
+    let listed = relative_file_paths(&text).map_err(|e| err(e.to_string()))?;
     let mut warnings = Vec::new();
     let mut files = Vec::new();
     for rel in listed {
@@ -128,35 +128,44 @@ pub fn files(dir: &Path) -> Result<Bag, LogError> {
 }
 
 /// `rosbag2_bagfile_information.relative_file_paths` of a metadata.yaml.
-pub fn relative_file_paths(text: &str) -> Result<Vec<String>, String> {
+pub fn relative_file_paths(text: &str) -> Result<Vec<String>, DecodeError> {
     use yaml_rust2::{Yaml, YamlLoader};
-    let docs = YamlLoader::load_from_str(text).map_err(|e| format!("invalid YAML: {e}"))?;
+    let docs = YamlLoader::load_from_str(text)
+        .map_err(|e| DecodeError::Invalid(format!("invalid YAML: {e}")))?;
     let info = docs
         .first()
         .map(|d| &d["rosbag2_bagfile_information"])
         .filter(|i| !i.is_badvalue())
-        .ok_or("no rosbag2_bagfile_information: not a rosbag2 metadata.yaml")?;
+        .ok_or(DecodeError::Invalid(
+            "no rosbag2_bagfile_information: not a rosbag2 metadata.yaml".into(),
+        ))?;
     let paths = match &info["relative_file_paths"] {
         Yaml::Array(a) => a,
         Yaml::BadValue => {
-            return Err("rosbag2_bagfile_information has no relative_file_paths".into());
+            return Err(DecodeError::Invalid(
+                "rosbag2_bagfile_information has no relative_file_paths".into(),
+            ));
         }
-        other => return Err(format!("relative_file_paths is not a list: {other:?}")),
+        other => {
+            return Err(DecodeError::Invalid(format!(
+                "relative_file_paths is not a list: {other:?}"
+            )));
+        }
     };
     if let Some(fmt) = info["compression_format"].as_str()
         && !fmt.is_empty()
         && info["compression_mode"].as_str() == Some("FILE")
     {
-        return Err(format!(
+        return Err(DecodeError::Invalid(format!(
             "the bag's files are compressed whole ({fmt}, compression_mode FILE): decompress them first (ros2 bag decompress)"
-        ));
+        )));
     }
     paths
         .iter()
         .map(|p| {
-            p.as_str()
-                .map(str::to_string)
-                .ok_or_else(|| format!("relative_file_paths entry {p:?} is not a string"))
+            p.as_str().map(str::to_string).ok_or_else(|| {
+                DecodeError::Invalid(format!("relative_file_paths entry {p:?} is not a string"))
+            })
         })
         .collect()
 }
@@ -172,6 +181,7 @@ mod tests {
         assert!(
             relative_file_paths("foo: 1\n")
                 .unwrap_err()
+                .to_string()
                 .contains("rosbag2")
         );
         assert!(
@@ -183,6 +193,7 @@ mod tests {
         assert!(
             relative_file_paths(zipped)
                 .unwrap_err()
+                .to_string()
                 .contains("decompress")
         );
     }

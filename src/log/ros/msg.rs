@@ -1,13 +1,10 @@
-//! ROS message types that trial logs carry, decoded without a ROS install: from ROS 2 CDR here,
-//! from ROS 1's wire format in [`super::ros1`] ([`decode_wire`] picks by the channel's encoding).
-//!
-//! CDR as ROS 2 writes it: a 4-byte encapsulation header (`00 00` big endian, `00 01` little
-//! endian, then two option bytes), after which primitives are aligned to their own size counted
-//! from the end of that header. Decoding borrows large byte arrays (image and cloud data) from the
-//! message buffer, so validating a log never copies its images.
+//! The ROS message types trial logs carry (the same types whichever wire format they were read
+//! from), their schema names and `ros2msg` definitions, and their checks.
 
-use byteorder::{BigEndian, ByteOrder, LittleEndian};
-use serde::{Deserialize, Serialize, de::DeserializeOwned};
+use serde::{Deserialize, Serialize};
+
+pub use crate::log::types::DecodeError;
+use crate::log::types::Intrinsics;
 
 /// Schema names (ROS 2 style) this module decodes.
 pub mod schema {
@@ -28,89 +25,6 @@ pub mod schema {
             _ => name.into(),
         }
     }
-}
-
-/// The wire formats messages are decoded from, by a channel's message encoding.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub enum Wire {
-    /// ROS 2 CDR (`cdr`).
-    Cdr,
-    /// ROS 1 (`ros1`).
-    Ros1,
-}
-
-impl Wire {
-    pub fn of(message_encoding: &str) -> Option<Wire> {
-        match message_encoding {
-            "cdr" => Some(Wire::Cdr),
-            "ros1" => Some(Wire::Ros1),
-            _ => None,
-        }
-    }
-}
-
-/// Decodes a message of either wire format into `T`.
-pub fn decode_wire<'a, T>(wire: Wire, bytes: &'a [u8]) -> Result<T, DecodeError>
-where
-    T: Deserialize<'a> + super::ros1::Ros1<'a>,
-{
-    match wire {
-        Wire::Cdr => decode(bytes),
-        Wire::Ros1 => super::ros1::decode(bytes),
-    }
-}
-
-/// Why a message could not be decoded or failed validation.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum DecodeError {
-    #[error("CDR payload of {0} bytes is shorter than its 4-byte encapsulation header")]
-    NoHeader(usize),
-    #[error(
-        "unsupported CDR encapsulation 0x{0:02x}{1:02x} (only plain CDR, big or little endian)"
-    )]
-    Encapsulation(u8, u8),
-    #[error("CDR decode failed: {0}")]
-    Cdr(String),
-    #[error("{0}")]
-    Invalid(String),
-}
-
-/// Decodes a ROS 2 CDR message (with its encapsulation header) into `T`.
-pub fn decode<'a, T: Deserialize<'a>>(bytes: &'a [u8]) -> Result<T, DecodeError> {
-    if bytes.len() < 4 {
-        return Err(DecodeError::NoHeader(bytes.len()));
-    }
-    let body = &bytes[4..];
-    let result = match (bytes[0], bytes[1]) {
-        (0x00, 0x00) => cdr_encoding::from_bytes::<T, BigEndian>(body),
-        (0x00, 0x01) => cdr_encoding::from_bytes::<T, LittleEndian>(body),
-        (a, b) => return Err(DecodeError::Encapsulation(a, b)),
-    };
-    result
-        .map(|(value, _)| value)
-        .map_err(|e| DecodeError::Cdr(e.to_string()))
-}
-
-/// Decodes an owned value (no borrowed fields).
-pub fn decode_owned<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
-    decode::<T>(bytes)
-}
-
-/// Encodes a message as little-endian ROS 2 CDR with its encapsulation header.
-pub fn encode<T: Serialize>(value: &T) -> Vec<u8> {
-    encode_with::<T, LittleEndian>(value, [0x00, 0x01, 0x00, 0x00])
-}
-
-/// Encodes a message as big-endian ROS 2 CDR (used to test both byte orders).
-pub fn encode_big_endian<T: Serialize>(value: &T) -> Vec<u8> {
-    encode_with::<T, BigEndian>(value, [0x00, 0x00, 0x00, 0x00])
-}
-
-fn encode_with<T: Serialize, BO: ByteOrder>(value: &T, header: [u8; 4]) -> Vec<u8> {
-    let mut out = header.to_vec();
-    // Serialising plain structs into a Vec cannot fail.
-    cdr_encoding::to_writer::<T, BO, _>(&mut out, value).expect("CDR encoding into a Vec");
-    out
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -234,6 +148,26 @@ pub struct CameraInfo {
 }
 
 impl CameraInfo {
+    /// The info a recorder writes for a pinhole camera with intrinsics `k` (and its distortion
+    /// model and coefficients), in optical frame `frame`: K, the identity R, and P = [K | 0].
+    pub fn pinhole(k: &Intrinsics, frame: &str) -> CameraInfo {
+        let (fx, fy, cx, cy) = (k.fx, k.fy, k.cx, k.cy);
+        CameraInfo {
+            header: Header {
+                stamp: Time::default(),
+                frame_id: frame.into(),
+            },
+            height: k.height,
+            width: k.width,
+            distortion_model: k.distortion_model.clone(),
+            d: k.d.clone(),
+            k: [fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0],
+            r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+            p: [fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0],
+            ..Default::default()
+        }
+    }
+
     /// Checks that the intrinsics are finite and usable (positive focal lengths).
     pub fn validate(&self) -> Result<(), DecodeError> {
         if self.k.iter().chain(&self.d).any(|v| !v.is_finite()) {
@@ -330,6 +264,32 @@ pub struct TransformStamped {
     pub transform: Transform,
 }
 
+impl TransformStamped {
+    /// `child` in `parent` at `t_ns`: translation `xyz` (metres), rotation `xyzw`.
+    pub fn new(parent: &str, child: &str, t_ns: u64, xyz: [f64; 3], xyzw: [f64; 4]) -> Self {
+        TransformStamped {
+            header: Header {
+                stamp: Time::from_ns(t_ns),
+                frame_id: parent.into(),
+            },
+            child_frame_id: child.into(),
+            transform: Transform {
+                translation: Vector3 {
+                    x: xyz[0],
+                    y: xyz[1],
+                    z: xyz[2],
+                },
+                rotation: Quaternion {
+                    x: xyzw[0],
+                    y: xyzw[1],
+                    z: xyzw[2],
+                    w: xyzw[3],
+                },
+            },
+        }
+    }
+}
+
 /// `tf2_msgs/msg/TFMessage`.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct TfMessage {
@@ -419,26 +379,6 @@ impl PointCloud2<'_> {
     }
 }
 
-/// Decodes and validates a message of a known schema, so a log can be checked message by message.
-/// Returns `None` for schemas this module does not know.
-pub fn validate_known(
-    wire: Wire,
-    schema_name: &str,
-    bytes: &[u8],
-) -> Option<Result<(), DecodeError>> {
-    let r = match &*schema::canonical(schema_name) {
-        schema::IMAGE => decode_wire::<Image>(wire, bytes).and_then(|m| m.validate()),
-        schema::CAMERA_INFO => decode_wire::<CameraInfo>(wire, bytes).and_then(|m| m.validate()),
-        schema::JOINT_STATE => decode_wire::<JointState>(wire, bytes).and_then(|m| m.validate()),
-        schema::TF_MESSAGE => decode_wire::<TfMessage>(wire, bytes).and_then(|m| m.validate()),
-        schema::STRING => decode_wire::<StringMsg>(wire, bytes).map(|_| ()),
-        schema::POINT_CLOUD2 => decode_wire::<PointCloud2>(wire, bytes).and_then(|m| m.validate()),
-        schema::COMPRESSED_IMAGE => decode_wire::<CompressedImage>(wire, bytes).map(|_| ()),
-        _ => return None,
-    };
-    Some(r)
-}
-
 /// `ros2msg` schema texts for the messages the recorder writes, with their dependencies, in the
 /// layout `ros2 bag record` uses, so independent readers (e.g. `mcap-ros2-support`) can decode them.
 pub mod definitions {
@@ -493,102 +433,5 @@ pub mod definitions {
     }
     pub fn string() -> String {
         "string data\n".to_string()
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn image(data: &[u8]) -> Image<'_> {
-        Image {
-            header: Header {
-                stamp: Time { sec: 3, nanosec: 7 },
-                frame_id: "cam".into(),
-            },
-            height: 2,
-            width: 3,
-            encoding: "16UC1".into(),
-            is_bigendian: 0,
-            step: 6,
-            data,
-        }
-    }
-
-    #[test]
-    fn image_round_trips_in_both_byte_orders() {
-        let data: Vec<u8> = (0..12).collect();
-        let img = image(&data);
-        for bytes in [encode(&img), encode_big_endian(&img)] {
-            let back: Image = decode(&bytes).unwrap();
-            assert_eq!(back, img);
-            back.validate().unwrap();
-        }
-        // Little endian: header, then u32 sec at offset 4 holds 3.
-        let le = encode(&img);
-        assert_eq!(&le[..8], &[0, 1, 0, 0, 3, 0, 0, 0]);
-        let be = encode_big_endian(&img);
-        assert_eq!(&be[..8], &[0, 0, 0, 0, 0, 0, 0, 3]);
-    }
-
-    #[test]
-    fn alignment_counts_from_after_the_encapsulation_header() {
-        // Vector3 after a header with frame_id "a": stamp (8) + len (4) + "a\0" (2) = 14 -> pad to 16.
-        let t = TransformStamped {
-            header: Header {
-                stamp: Time::default(),
-                frame_id: "a".into(),
-            },
-            child_frame_id: String::new(),
-            transform: Transform::default(),
-        };
-        let bytes = encode(&TfMessage {
-            transforms: vec![t.clone()],
-        });
-        let back: TfMessage = decode(&bytes).unwrap();
-        assert_eq!(back.transforms[0], t);
-    }
-
-    #[test]
-    fn short_image_is_rejected_with_sizes() {
-        let data = [0u8; 5];
-        let err = image(&data).validate().unwrap_err().to_string();
-        assert!(err.contains("5 bytes") && err.contains("12 bytes"), "{err}");
-    }
-
-    #[test]
-    fn unknown_encoding_and_bad_header_are_errors() {
-        let data = [0u8; 12];
-        let mut img = image(&data);
-        img.encoding = "weird".into();
-        assert!(
-            img.validate()
-                .unwrap_err()
-                .to_string()
-                .contains("unknown image encoding")
-        );
-        assert_eq!(decode::<StringMsg>(&[0, 1]), Err(DecodeError::NoHeader(2)));
-        assert!(matches!(
-            decode::<StringMsg>(&[0, 9, 0, 0, 1, 0, 0, 0]),
-            Err(DecodeError::Encapsulation(0, 9))
-        ));
-        // A sequence length that runs past the buffer is an error, not an allocation.
-        assert!(matches!(
-            decode::<StringMsg>(&[0, 1, 0, 0, 0xff, 0xff, 0xff, 0x7f]),
-            Err(DecodeError::Cdr(_))
-        ));
-    }
-
-    #[test]
-    fn camera_info_rejects_nan_intrinsics() {
-        let mut ci = CameraInfo {
-            k: [500.0, 0.0, 320.0, 0.0, 500.0, 240.0, 0.0, 0.0, 1.0],
-            ..Default::default()
-        };
-        ci.validate().unwrap();
-        ci.k[2] = f64::NAN;
-        assert!(ci.validate().is_err());
-        let back: CameraInfo = decode(&encode(&ci)).unwrap();
-        assert!(back.k[2].is_nan());
     }
 }

@@ -4,41 +4,8 @@
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 
-/// A recorded grasp outcome.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, PartialOrd, Ord)]
-#[serde(rename_all = "snake_case")]
-pub enum Outcome {
-    Success,
-    Failure,
-}
-
-impl std::fmt::Display for Outcome {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            Outcome::Success => "success",
-            Outcome::Failure => "failure",
-        })
-    }
-}
-
-/// A ground-truth object of an attempt.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ObjectTruth {
-    pub id: String,
-    /// The class as the object lies (the simulator: `ObjectModel::class_as_placed`).
-    pub class: String,
-    #[serde(flatten)]
-    pub extra: Map<String, Value>,
-}
-
-/// The grasp the robot executed.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ExecutedGrasp {
-    pub frame: String,
-    pub position: [f64; 3],
-    pub orientation_xyzw: [f64; 4],
-    pub width: f64,
-}
+use crate::log::types::DecodeError;
+pub use crate::log::types::{ExecutedGrasp, ObjectTruth, Outcome};
 
 /// One event. Fields the contract does not name are kept in `extra` and otherwise ignored.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -78,17 +45,19 @@ pub enum Parsed {
 }
 
 /// Parses one event from its JSON text.
-pub fn parse(text: &str) -> Result<Parsed, String> {
-    let value: Value = serde_json::from_str(text).map_err(|e| format!("not JSON: {e}"))?;
+pub fn parse(text: &str) -> Result<Parsed, DecodeError> {
+    let value: Value =
+        serde_json::from_str(text).map_err(|e| DecodeError::Invalid(format!("not JSON: {e}")))?;
     let name = value
         .get("event")
         .and_then(Value::as_str)
-        .ok_or_else(|| "JSON object has no string field \"event\"".to_string())?
+        .ok_or_else(|| DecodeError::Invalid("JSON object has no string field \"event\"".into()))?
         .to_string();
     if !matches!(name.as_str(), "attempt_start" | "grasp" | "attempt_end") {
         return Ok(Parsed::Unknown(name));
     }
-    let event: Event = serde_json::from_value(value).map_err(|e| format!("{name} event: {e}"))?;
+    let event: Event = serde_json::from_value(value)
+        .map_err(|e| DecodeError::Invalid(format!("{name} event: {e}")))?;
     if let Event::Grasp { grasp, .. } = &event {
         let finite = grasp
             .position
@@ -96,7 +65,9 @@ pub fn parse(text: &str) -> Result<Parsed, String> {
             .chain(&grasp.orientation_xyzw)
             .all(|v| v.is_finite());
         if !finite || !grasp.width.is_finite() {
-            return Err("grasp event has a non-finite pose or width".into());
+            return Err(DecodeError::Invalid(
+                "grasp event has a non-finite pose or width".into(),
+            ));
         }
     }
     Ok(Parsed::Event(event))
@@ -159,11 +130,17 @@ mod tests {
 
     #[test]
     fn bad_events_say_why() {
-        assert!(parse("{").unwrap_err().contains("not JSON"));
-        assert!(parse(r#"{"attempt":1}"#).unwrap_err().contains("\"event\""));
+        assert!(parse("{").unwrap_err().to_string().contains("not JSON"));
+        assert!(
+            parse(r#"{"attempt":1}"#)
+                .unwrap_err()
+                .to_string()
+                .contains("\"event\"")
+        );
         assert!(
             parse(r#"{"event":"grasp","attempt":1}"#)
                 .unwrap_err()
+                .to_string()
                 .contains("grasp event")
         );
         assert_eq!(

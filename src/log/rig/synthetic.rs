@@ -7,10 +7,10 @@ use std::io::{Seek, Write};
 
 use super::{
     events::{Event, ExecutedGrasp, ObjectTruth, Outcome},
-    ros,
     topics::TopicMap,
     writer::{TrialWriter, WriterOptions},
 };
+use crate::log::{ros, types::Intrinsics};
 
 /// What to put in a synthetic log.
 #[derive(Debug, Clone)]
@@ -82,35 +82,19 @@ pub fn depth_at(u: u32, v: u32, w: u32, h: u32) -> f32 {
     if in_box { 0.7 } else { 0.8 }
 }
 
-fn camera_info(spec: &Spec) -> ros::CameraInfo {
+/// The synthetic camera: the Xtion's focal length scaled to the image's width, the principal
+/// point at the image's centre.
+fn intrinsics(spec: &Spec) -> Intrinsics {
     let (w, h) = (spec.width as f64, spec.height as f64);
-    let f = w * 570.3 / 640.0;
-    ros::CameraInfo {
-        header: ros::Header {
-            stamp: ros::Time::default(),
-            frame_id: "camera_depth_optical_frame".into(),
-        },
-        height: spec.height,
+    let f = w * Intrinsics::xtion().fx / 640.0;
+    Intrinsics {
         width: spec.width,
-        distortion_model: "plumb_bob".into(),
-        d: vec![0.0; 5],
-        k: [f, 0.0, w / 2.0, 0.0, f, h / 2.0, 0.0, 0.0, 1.0],
-        r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-        p: [
-            f,
-            0.0,
-            w / 2.0,
-            0.0,
-            0.0,
-            f,
-            h / 2.0,
-            0.0,
-            0.0,
-            0.0,
-            1.0,
-            0.0,
-        ],
-        ..Default::default()
+        height: spec.height,
+        fx: f,
+        fy: f,
+        cx: w / 2.0,
+        cy: h / 2.0,
+        ..Intrinsics::xtion()
     }
 }
 
@@ -149,29 +133,6 @@ fn image_bytes(spec: &Spec) -> (String, u32, Vec<u8>) {
     }
 }
 
-fn tf(parent: &str, child: &str, t_ns: u64, xyz: [f64; 3], q: [f64; 4]) -> ros::TransformStamped {
-    ros::TransformStamped {
-        header: ros::Header {
-            stamp: ros::Time::from_ns(t_ns),
-            frame_id: parent.into(),
-        },
-        child_frame_id: child.into(),
-        transform: ros::Transform {
-            translation: ros::Vector3 {
-                x: xyz[0],
-                y: xyz[1],
-                z: xyz[2],
-            },
-            rotation: ros::Quaternion {
-                x: q[0],
-                y: q[1],
-                z: q[2],
-                w: q[3],
-            },
-        },
-    }
-}
-
 /// The gripper opening at fraction `f` of an attempt: open 0.08 m, closing at 40 %, holding the
 /// object (0.04 m) until 80 %, then re-opening.
 pub fn gripper_width(f: f64) -> f64 {
@@ -191,10 +152,10 @@ pub fn write<W: Write + Seek>(w: W, spec: &Spec) -> Result<W, mcap::McapError> {
     let mut out = TrialWriter::new(w, &spec.topics, spec.writer, spec.events_json)?;
     let base = spec.topics.frames.base.clone();
     let tool = spec.topics.frames.tool.clone();
-    let ci = camera_info(spec);
+    let ci = ros::CameraInfo::pinhole(&intrinsics(spec), "camera_depth_optical_frame");
     let statics = ros::TfMessage {
         transforms: vec![
-            tf(
+            ros::TransformStamped::new(
                 &base,
                 "camera_link",
                 T0,
@@ -202,7 +163,7 @@ pub fn write<W: Write + Seek>(w: W, spec: &Spec) -> Result<W, mcap::McapError> {
                 [0.0, 0.0, 0.0, 1.0],
             ),
             // Optical frame looks down (-z of the base): 180 degrees about x.
-            tf(
+            ros::TransformStamped::new(
                 "camera_link",
                 "camera_depth_optical_frame",
                 T0,
@@ -275,7 +236,13 @@ pub fn write<W: Write + Seek>(w: W, spec: &Spec) -> Result<W, mcap::McapError> {
             out.tf(
                 t,
                 &ros::TfMessage {
-                    transforms: vec![tf(&base, &tool, t, [0.5, 0.0, z], [1.0, 0.0, 0.0, 0.0])],
+                    transforms: vec![ros::TransformStamped::new(
+                        &base,
+                        &tool,
+                        t,
+                        [0.5, 0.0, z],
+                        [1.0, 0.0, 0.0, 0.0],
+                    )],
                 },
                 false,
             )?;

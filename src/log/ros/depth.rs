@@ -1,7 +1,8 @@
-//! Compressed depth frames (`sensor_msgs/msg/CompressedImage`) as ROS image_transport writes them,
-//! decoded to metres like a raw `Image` ([`DepthImage::from_compressed`]).
+//! Depth frames into metres: a raw `sensor_msgs/msg/Image` (`16UC1` millimetres or `32FC1`
+//! metres, [`DepthImage::from_ros`]) and compressed ones (`sensor_msgs/msg/CompressedImage`) as
+//! ROS image_transport writes them ([`DepthImage::from_compressed`]).
 //!
-//! The `format` string says which:
+//! A compressed frame's `format` string says which:
 //! - `"16UC1; compressedDepth png"`, `"...; compressedDepth rvl"`, or a bare `"16UC1;
 //!   compressedDepth"` (PNG, as Humble and Iron write it): `data` is a 12-byte ConfigHeader
 //!   (int32 format, float32 depthQuantA and depthQuantB, little endian), then a 16-bit greyscale
@@ -16,7 +17,12 @@
 
 use std::io::Cursor;
 
-use super::{DepthImage, ros::CompressedImage};
+use super::msg::{CompressedImage, DecodeError, Image};
+use crate::log::types::DepthImage;
+
+fn invalid(problem: String) -> DecodeError {
+    DecodeError::Invalid(problem)
+}
 
 /// The most pixels a compressed depth frame may claim (4096 x 4096).
 pub const MAX_PIXELS: u64 = 1 << 24;
@@ -43,7 +49,7 @@ pub struct Format {
 }
 
 /// Parses image_transport's `format` string.
-pub fn parse_format(format: &str) -> Result<Format, String> {
+pub fn parse_format(format: &str) -> Result<Format, DecodeError> {
     let (encoding, rest) = match format.split_once(';') {
         Some((e, r)) => (e.trim(), r.trim()),
         // No ';' at all: compressedDepth's decoders take it as PNG.
@@ -55,9 +61,9 @@ pub fn parse_format(format: &str) -> Result<Format, String> {
         ["compressedDepth", "rvl"] => Layout::DepthRvl,
         ["png", "compressed", ..] | ["png"] => Layout::Png,
         _ => {
-            return Err(format!(
+            return Err(invalid(format!(
                 "compressed depth format {format:?} is not supported (expected compressedDepth png/rvl, or png compressed)"
-            ));
+            )));
         }
     };
     let encoding = if encoding.is_empty() {
@@ -68,9 +74,9 @@ pub fn parse_format(format: &str) -> Result<Format, String> {
     match (encoding, layout) {
         ("16UC1" | "mono16", _) | ("32FC1", Layout::DepthPng | Layout::DepthRvl) => {}
         _ => {
-            return Err(format!(
+            return Err(invalid(format!(
                 "compressed depth format {format:?}: encoding {encoding:?} is not a depth encoding this layout holds (16UC1, or 32FC1 in compressedDepth)"
-            ));
+            )));
         }
     }
     Ok(Format {
@@ -80,7 +86,7 @@ pub fn parse_format(format: &str) -> Result<Format, String> {
 }
 
 /// The cheap check made when a log is opened: a supported format and data that can hold it.
-pub fn check(img: &CompressedImage<'_>) -> Result<Format, String> {
+pub fn check(img: &CompressedImage<'_>) -> Result<Format, DecodeError> {
     let f = parse_format(&img.format)?;
     let need = match f.layout {
         Layout::DepthPng => CONFIG_HEADER + PNG_SIGNATURE.len(),
@@ -88,11 +94,11 @@ pub fn check(img: &CompressedImage<'_>) -> Result<Format, String> {
         Layout::Png => PNG_SIGNATURE.len(),
     };
     if img.data.len() < need {
-        return Err(format!(
+        return Err(invalid(format!(
             "compressed depth ({}) has {} bytes of data, fewer than the {need} its format needs",
             img.format,
             img.data.len()
-        ));
+        )));
     }
     Ok(f)
 }
@@ -104,20 +110,20 @@ fn le_u32(b: &[u8]) -> u32 {
     u32::from_le_bytes(b.try_into().expect("4 bytes"))
 }
 
-fn check_size(width: u64, height: u64) -> Result<(), String> {
+fn check_size(width: u64, height: u64) -> Result<(), DecodeError> {
     if width == 0 || height == 0 {
-        return Err(format!("empty depth image ({width} x {height})"));
+        return Err(invalid(format!("empty depth image ({width} x {height})")));
     }
     if width * height > MAX_PIXELS {
-        return Err(format!(
+        return Err(invalid(format!(
             "depth image of {width} x {height} pixels is larger than the {MAX_PIXELS} pixels allowed"
-        ));
+        )));
     }
     Ok(())
 }
 
 /// Decodes a 16-bit greyscale PNG: (width, height, values).
-pub fn decode_png16(data: &[u8]) -> Result<(u32, u32, Vec<u16>), String> {
+pub fn decode_png16(data: &[u8]) -> Result<(u32, u32, Vec<u16>), DecodeError> {
     let mut decoder = png::Decoder::new_with_limits(
         Cursor::new(data),
         png::Limits {
@@ -125,20 +131,22 @@ pub fn decode_png16(data: &[u8]) -> Result<(u32, u32, Vec<u16>), String> {
         },
     );
     decoder.set_transformations(png::Transformations::IDENTITY);
-    let mut reader = decoder.read_info().map_err(|e| format!("PNG: {e}"))?;
+    let mut reader = decoder
+        .read_info()
+        .map_err(|e| invalid(format!("PNG: {e}")))?;
     let info = reader.info();
     let (w, h) = (info.width, info.height);
     if (info.color_type, info.bit_depth) != (png::ColorType::Grayscale, png::BitDepth::Sixteen) {
-        return Err(format!(
+        return Err(invalid(format!(
             "PNG of {w} x {h} is {:?} {:?}-bit; depth needs 16-bit greyscale",
             info.color_type, info.bit_depth as u8
-        ));
+        )));
     }
     check_size(w as u64, h as u64)?;
     let mut buf = vec![0u8; w as usize * h as usize * 2];
     reader
         .next_frame(&mut buf)
-        .map_err(|e| format!("PNG: {e}"))?;
+        .map_err(|e| invalid(format!("PNG: {e}")))?;
     // PNG samples are big endian.
     let values = buf
         .chunks_exact(2)
@@ -163,8 +171,82 @@ pub fn encode_png16(width: u32, height: u32, values: &[u16]) -> Vec<u8> {
 }
 
 impl DepthImage {
+    /// Converts a validated ROS image (`16UC1` millimetres or `32FC1` metres) to metres.
+    /// Everything [`DepthImage::from_ros`] checks, without converting a pixel: a raw image that
+    /// passes always decodes.
+    pub fn check_ros(img: &Image<'_>) -> Result<(), DecodeError> {
+        img.validate()?;
+        let (w, h) = (img.width, img.height);
+        if w == 0 || h == 0 {
+            // Also keeps `chunks_exact` in `from_ros` from a zero step (found by fuzzing).
+            return Err(invalid(format!("empty depth image ({w} x {h})")));
+        }
+        match img.encoding.as_str() {
+            "16UC1" | "mono16" | "32FC1" => Ok(()),
+            other => Err(invalid(format!(
+                "depth encoding {other:?} is not supported (expected 16UC1 or 32FC1)"
+            ))),
+        }
+    }
+
+    pub fn from_ros(img: &Image<'_>, stamp_ns: u64) -> Result<Self, DecodeError> {
+        Self::check_ros(img)?;
+        let (w, h, step) = (img.width as usize, img.height as usize, img.step as usize);
+        let mut depth = Vec::with_capacity(w * h);
+        let big = img.is_bigendian != 0;
+        match img.encoding.as_str() {
+            "16UC1" | "mono16" => {
+                for row in img.data.chunks_exact(step).take(h) {
+                    for px in row[..w * 2].chunks_exact(2) {
+                        let mm = if big {
+                            u16::from_be_bytes([px[0], px[1]])
+                        } else {
+                            u16::from_le_bytes([px[0], px[1]])
+                        };
+                        depth.push(if mm == 0 {
+                            f32::NAN
+                        } else {
+                            mm as f32 / 1000.0
+                        });
+                    }
+                }
+            }
+            "32FC1" => {
+                for row in img.data.chunks_exact(step).take(h) {
+                    for px in row[..w * 4].chunks_exact(4) {
+                        let b = [px[0], px[1], px[2], px[3]];
+                        let m = if big {
+                            f32::from_be_bytes(b)
+                        } else {
+                            f32::from_le_bytes(b)
+                        };
+                        depth.push(if m.is_finite() && m > 0.0 {
+                            m
+                        } else {
+                            f32::NAN
+                        });
+                    }
+                }
+            }
+            other => {
+                return Err(invalid(format!(
+                    "depth encoding {other:?} is not supported (expected 16UC1 or 32FC1)"
+                )));
+            }
+        }
+        Ok(DepthImage {
+            width: img.width,
+            height: img.height,
+            frame_id: img.header.frame_id.clone(),
+            stamp_ns,
+            depth_m: depth,
+        })
+    }
+}
+
+impl DepthImage {
     /// Decodes a compressed depth frame to metres (0 and NaN readings become NaN).
-    pub fn from_compressed(img: &CompressedImage<'_>, stamp_ns: u64) -> Result<Self, String> {
+    pub fn from_compressed(img: &CompressedImage<'_>, stamp_ns: u64) -> Result<Self, DecodeError> {
         let f = check(img)?;
         let d = img.data;
         let (w, h, values) = match f.layout {
@@ -177,10 +259,10 @@ impl DepthImage {
                 // image_transport's own check: RVL packs at best 4 pixels per byte here, so
                 // more than 5 per byte of data is a corrupt size.
                 if w as u64 * h as u64 > d.len() as u64 * 5 {
-                    return Err(format!(
+                    return Err(invalid(format!(
                         "RVL image claims {w} x {h} pixels from {} bytes of data",
                         d.len()
-                    ));
+                    )));
                 }
                 let v = rvl::decode(&body[8..], w as usize * h as usize)?;
                 (w, h, v)
@@ -241,6 +323,8 @@ pub fn with_config_header(quant: (f32, f32), payload: &[u8]) -> Vec<u8> {
 /// previous non-zero one, all as variable-length nibbles (3 bits of value and a continuation bit,
 /// low bits first), eight to a little-endian u32 word with the first in the top bits.
 pub mod rvl {
+    use super::{DecodeError, invalid};
+
     /// Reads nibbles from little-endian u32 words, the first nibble in the top bits.
     struct Nibbles<'a> {
         words: &'a [u8],
@@ -287,23 +371,27 @@ pub mod rvl {
     }
 
     /// Decodes `pixels` values; a stream that runs out or overruns is an error.
-    pub fn decode(stream: &[u8], pixels: usize) -> Result<Vec<u16>, String> {
+    pub fn decode(stream: &[u8], pixels: usize) -> Result<Vec<u16>, DecodeError> {
         let mut nib = Nibbles {
             words: stream,
             word: 0,
             left: 0,
         };
-        let cut = |at: usize| format!("RVL stream ends or breaks off at pixel {at} of {pixels}");
+        let cut = |at: usize| {
+            invalid(format!(
+                "RVL stream ends or breaks off at pixel {at} of {pixels}"
+            ))
+        };
         let mut out = vec![0u16; pixels];
         let (mut at, mut prev) = (0usize, 0u16);
         while at < pixels {
             let zeros = nib.value().ok_or_else(|| cut(at))? as usize;
             let nonzeros = nib.value().ok_or_else(|| cut(at))? as usize;
             if zeros + nonzeros > pixels - at {
-                return Err(format!(
+                return Err(invalid(format!(
                     "RVL run of {} pixels at pixel {at} overruns the {pixels} of the image",
                     zeros + nonzeros
-                ));
+                )));
             }
             at += zeros; // already zero
             for px in &mut out[at..at + nonzeros] {
@@ -424,7 +512,7 @@ mod tests {
             Ok(("16UC1".into(), Layout::Png))
         );
         assert_eq!(p("compressedDepth"), Ok(("16UC1".into(), Layout::DepthPng)));
-        let e = p("16UC1; jpeg compressed mono8").unwrap_err();
+        let e = p("16UC1; jpeg compressed mono8").unwrap_err().to_string();
         assert!(e.contains("jpeg compressed"), "{e}");
         assert!(p("rgb8; compressedDepth").is_err());
         assert!(p("32FC1; png compressed ").is_err());
@@ -444,6 +532,7 @@ mod tests {
         assert!(
             rvl::decode(&s, v.len() - 1)
                 .unwrap_err()
+                .to_string()
                 .contains("overruns")
         );
         assert!(rvl::decode(&[0xff; 16], 10).is_err());
@@ -510,16 +599,20 @@ mod tests {
 
     #[test]
     fn bad_data_is_an_error_naming_the_problem() {
-        let e = DepthImage::from_compressed(&frame("16UC1; compressedDepth", &[]), 0).unwrap_err();
+        let e = DepthImage::from_compressed(&frame("16UC1; compressedDepth", &[]), 0)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("0 bytes of data"), "{e}");
         let mut huge = vec![0u8; 12];
         huge.extend_from_slice(&u32::MAX.to_le_bytes());
         huge.extend_from_slice(&u32::MAX.to_le_bytes());
         let e = DepthImage::from_compressed(&frame("16UC1; compressedDepth rvl", &huge), 0)
-            .unwrap_err();
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("larger than"), "{e}");
         let e = DepthImage::from_compressed(&frame("16UC1; png compressed", &[0x89; 40]), 0)
-            .unwrap_err();
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("PNG"), "{e}");
         // An 8-bit PNG is not depth.
         let mut eight = Vec::new();
@@ -529,8 +622,9 @@ mod tests {
         let mut wr = enc.write_header().unwrap();
         wr.write_image_data(&[1, 2, 3, 4]).unwrap();
         wr.finish().unwrap();
-        let e =
-            DepthImage::from_compressed(&frame("16UC1; png compressed", &eight), 0).unwrap_err();
+        let e = DepthImage::from_compressed(&frame("16UC1; png compressed", &eight), 0)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("16-bit greyscale"), "{e}");
     }
 }

@@ -8,7 +8,8 @@ use std::{
 
 use mcap::{Compression, WriteOptions, records::MessageHeader};
 
-use super::{events::Event, ros, topics::TopicMap};
+use super::{events::Event, topics::TopicMap};
+use crate::log::ros;
 
 /// Where simulated logs put the instance-id image of each depth frame: `16UC1`, the same size
 /// and stamp as the depth frame, 0 where the pixel saw the table or nothing, `k + 1` where it saw
@@ -127,7 +128,7 @@ impl<W: Write + Seek> TrialWriter<W> {
             ros::schema::IMAGE,
             &ros::definitions::image(),
             t_ns,
-            &ros::encode(img),
+            &ros::cdr::encode(img),
         )
     }
 
@@ -138,7 +139,7 @@ impl<W: Write + Seek> TrialWriter<W> {
             ros::schema::IMAGE,
             &ros::definitions::image(),
             t_ns,
-            &ros::encode(img),
+            &ros::cdr::encode(img),
         )
     }
 
@@ -149,7 +150,7 @@ impl<W: Write + Seek> TrialWriter<W> {
             ros::schema::CAMERA_INFO,
             &ros::definitions::camera_info(),
             t_ns,
-            &ros::encode(ci),
+            &ros::cdr::encode(ci),
         )
     }
 
@@ -160,7 +161,7 @@ impl<W: Write + Seek> TrialWriter<W> {
             ros::schema::JOINT_STATE,
             &ros::definitions::joint_state(),
             t_ns,
-            &ros::encode(js),
+            &ros::cdr::encode(js),
         )
     }
 
@@ -176,7 +177,7 @@ impl<W: Write + Seek> TrialWriter<W> {
             ros::schema::TF_MESSAGE,
             &ros::definitions::tf_message(),
             t_ns,
-            &ros::encode(msg),
+            &ros::cdr::encode(msg),
         )
     }
 
@@ -187,7 +188,7 @@ impl<W: Write + Seek> TrialWriter<W> {
             let id = self.channel(&topic, "", "", "", "json")?;
             self.write_on(id, t_ns, json.as_bytes())
         } else {
-            let data = ros::encode(&ros::StringMsg { data: json });
+            let data = ros::cdr::encode(&ros::StringMsg { data: json });
             self.write_raw(
                 &topic,
                 ros::schema::STRING,

@@ -2,28 +2,9 @@
 //! otherwise from the gripper's close/open cycles in the joint states. Pure functions over
 //! time-stamped streams, so every rule here is unit-tested without a file.
 
-use serde::Serialize;
-
-use super::events::{Event, ExecutedGrasp, ObjectTruth, Outcome};
-
-/// How an attempt's boundaries were found.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum SegmentedBy {
-    /// `attempt_start` / `attempt_end` events.
-    Events,
-    /// The gripper width trace (close, then re-open).
-    Gripper,
-}
-
-impl std::fmt::Display for SegmentedBy {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            SegmentedBy::Events => "events",
-            SegmentedBy::Gripper => "gripper",
-        })
-    }
-}
+use super::events::Event;
+pub use crate::log::types::SegmentedBy;
+use crate::log::types::{ExecutedGrasp, ObjectTruth, Outcome};
 
 /// The time span and recorded facts of one attempt, before frames are attached to it.
 #[derive(Debug, Clone, PartialEq)]

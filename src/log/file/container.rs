@@ -28,7 +28,7 @@ use std::{
 use mcap::records::{self, Record, op};
 use memmap2::Mmap;
 
-use super::LogError;
+use crate::log::types::{self, ChannelInfo, DecodeError, Locator, LogError, MessageMeta};
 
 /// Bounds on what a file may make the reader do.
 #[derive(Debug, Clone, Copy)]
@@ -74,42 +74,6 @@ impl std::fmt::Display for ReadMode {
             ReadMode::Linear => "linear scan",
         })
     }
-}
-
-/// A channel as the log declares it, with the number of messages actually found on it.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct ChannelInfo {
-    #[serde(skip)]
-    pub id: u16,
-    pub topic: String,
-    /// Schema name, e.g. `sensor_msgs/msg/Image`; empty when the channel has no schema.
-    pub schema: String,
-    #[serde(skip)]
-    pub schema_encoding: String,
-    pub message_encoding: String,
-    pub message_count: u64,
-}
-
-/// Where a message's bytes are, so it can be fetched again without rescanning.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub enum Locator {
-    /// A message record outside any chunk, at this file offset.
-    Record { offset: u64 },
-    /// The `ordinal`-th message record of the chunk at `chunk_offset`.
-    InChunk { chunk_offset: u64, ordinal: u32 },
-    /// A message at `offset` in the decompressed chunk at `chunk_offset` (from a message index).
-    Indexed { chunk_offset: u64, offset: u64 },
-}
-
-/// A message's identity and timing, without its payload.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub struct MessageMeta {
-    /// Which file of a log made of several (a rosbag2 bag's splits); 0 for a single file.
-    pub file: u16,
-    pub channel: u16,
-    pub log_time: u64,
-    pub publish_time: u64,
-    pub at: Locator,
 }
 
 /// Why a record could not be read: its description, and whether the file merely ends inside
@@ -231,12 +195,12 @@ impl McapFile {
 
     /// The fingerprint of the file's bytes.
     pub fn fingerprint(&self) -> String {
-        super::fingerprint(&self.map)
+        types::fingerprint(&self.map)
     }
 
     /// The quick fingerprint the attempt index checks the file by.
     pub fn quick_fingerprint(&self) -> String {
-        super::quick_fingerprint(&self.map)
+        types::quick_fingerprint(&self.map)
     }
 
     /// Gives the file's pages that were read back to the page cache, so that a log kept open
@@ -255,7 +219,7 @@ impl McapFile {
 
     /// The fingerprint the file had when it was `n` bytes long (`None` when it is shorter).
     pub fn fingerprint_prefix(&self, n: u64) -> Option<String> {
-        (n <= self.len()).then(|| super::fingerprint(&self.map[..n as usize]))
+        (n <= self.len()).then(|| types::fingerprint(&self.map[..n as usize]))
     }
 
     /// The Statistics record, when the file has one.
@@ -456,11 +420,11 @@ impl McapFile {
             Ok(Some((op::CHUNK, body))) => {
                 self.checked_chunk(ci.chunk_start_offset, body, buffers.take())
             }
-            Ok(_) => Err(format!(
+            Ok(_) => Err(DecodeError::Invalid(format!(
                 "chunk index points at byte {} where there is no chunk record; skipped",
                 ci.chunk_start_offset
-            )),
-            Err(e) => Err(e.problem),
+            ))),
+            Err(e) => Err(DecodeError::Invalid(e.problem)),
         };
         Prepared::Chunk {
             offset: ci.chunk_start_offset,
@@ -506,7 +470,7 @@ impl McapFile {
                         report.chunks_read += 1;
                         buffers.give(data);
                     }
-                    Err(problem) => report.warnings.push(problem),
+                    Err(problem) => report.warnings.push(problem.to_string()),
                 }
             }
             Prepared::Record {
@@ -688,7 +652,7 @@ impl McapFile {
         chunk_offset: u64,
         body: &'a [u8],
         buffer: Vec<u8>,
-    ) -> Result<Cow<'a, [u8]>, String> {
+    ) -> Result<Cow<'a, [u8]>, DecodeError> {
         let bad = |e: String| chunk_corrupt(chunk_offset, e);
         let Record::Chunk { header, data } =
             mcap::parse_record(op::CHUNK, body).map_err(|e| bad(e.to_string()))?
@@ -699,7 +663,8 @@ impl McapFile {
             Cow::Borrowed(d) => d,
             Cow::Owned(_) => return Err(bad("chunk data not borrowed".into())),
         };
-        decompress_chunk(&header, data, self.limits.max_chunk_bytes, buffer).map_err(bad)
+        decompress_chunk(&header, data, self.limits.max_chunk_bytes, buffer)
+            .map_err(|e| bad(e.to_string()))
     }
 
     /// The chunk record `body` at `chunk_offset` decompressed, with every record in it checked
@@ -710,7 +675,7 @@ impl McapFile {
         chunk_offset: u64,
         body: &'a [u8],
         buffer: Vec<u8>,
-    ) -> Result<Cow<'a, [u8]>, String> {
+    ) -> Result<Cow<'a, [u8]>, DecodeError> {
         let data = self.chunk_data(chunk_offset, body, buffer)?;
         for r in RecordIter::new(&data) {
             let (at, opcode, body) = r.map_err(|e| chunk_corrupt(chunk_offset, e))?;
@@ -731,7 +696,7 @@ impl McapFile {
         chunk_offset: u64,
         body: &[u8],
         deliver: &mut dyn FnMut(u32, Record<'_>),
-    ) -> Result<(), String> {
+    ) -> Result<(), DecodeError> {
         let data = self.checked_chunk(chunk_offset, body, Vec::new())?;
         deliver_records(&data, deliver);
         Ok(())
@@ -766,7 +731,7 @@ impl McapFile {
                         found = Some(data.into_owned());
                     }
                 })
-                .map_err(|p| self.err(p))?;
+                .map_err(|p| self.err(p.to_string()))?;
                 found.ok_or_else(|| {
                     self.err(format!(
                         "chunk at byte {chunk_offset} has no message #{ordinal}"
@@ -784,7 +749,7 @@ impl McapFile {
                 };
                 let data = self
                     .chunk_data(chunk_offset, body, Vec::new())
-                    .map_err(|p| self.err(p))?;
+                    .map_err(|p| self.err(p.to_string()))?;
                 let missing = || {
                     self.err(format!(
                         "no message at offset {offset} of the chunk at byte {chunk_offset}"
@@ -877,7 +842,7 @@ enum Prepared<'a> {
     Chunk {
         offset: u64,
         warning: Option<String>,
-        records: Result<Cow<'a, [u8]>, String>,
+        records: Result<Cow<'a, [u8]>, DecodeError>,
     },
     /// A record outside chunks, to be parsed and delivered in order.
     Record {
@@ -977,8 +942,10 @@ impl<T> Window<T> {
     }
 }
 
-fn chunk_corrupt(chunk_offset: u64, e: String) -> String {
-    format!("chunk at byte {chunk_offset} is corrupt ({e}); its messages are lost")
+fn chunk_corrupt(chunk_offset: u64, e: impl std::fmt::Display) -> DecodeError {
+    DecodeError::Invalid(format!(
+        "chunk at byte {chunk_offset} is corrupt ({e}); its messages are lost"
+    ))
 }
 
 /// The records of a checked chunk (see [`McapFile::checked_chunk`]), each message with its
@@ -1019,7 +986,7 @@ impl<'a> RecordIter<'a> {
 }
 
 impl<'a> Iterator for RecordIter<'a> {
-    type Item = Result<(usize, u8, &'a [u8]), String>;
+    type Item = Result<(usize, u8, &'a [u8]), DecodeError>;
     fn next(&mut self) -> Option<Self::Item> {
         if self.failed || self.at >= self.data.len() {
             return None;
@@ -1027,20 +994,20 @@ impl<'a> Iterator for RecordIter<'a> {
         let left = self.data.len() - self.at;
         if left < 9 {
             self.failed = true;
-            return Some(Err(format!(
+            return Some(Err(DecodeError::Invalid(format!(
                 "{left} stray bytes at offset {} where a record header needs 9",
                 self.at
-            )));
+            ))));
         }
         let o = self.at;
         let opcode = self.data[o];
         let len = u64::from_le_bytes(self.data[o + 1..o + 9].try_into().expect("8 bytes"));
         if len > (left - 9) as u64 {
             self.failed = true;
-            return Some(Err(format!(
+            return Some(Err(DecodeError::Invalid(format!(
                 "record (opcode 0x{opcode:02x}) at offset {o} claims {len} bytes, only {} remain",
                 left - 9
-            )));
+            ))));
         }
         let body = &self.data[o + 9..o + 9 + len as usize];
         self.at = o + 9 + len as usize;
@@ -1056,12 +1023,12 @@ fn decompress_chunk<'a>(
     data: &'a [u8],
     limit: u64,
     mut buffer: Vec<u8>,
-) -> Result<Cow<'a, [u8]>, String> {
+) -> Result<Cow<'a, [u8]>, DecodeError> {
     let size = header.uncompressed_size;
     if size > limit {
-        return Err(format!(
+        return Err(DecodeError::Invalid(format!(
             "claims {size} bytes uncompressed, over the limit of {limit}"
-        ));
+        )));
     }
     let size = size as usize;
     let out: Cow<'a, [u8]> = match header.compression.as_str() {
@@ -1074,40 +1041,48 @@ fn decompress_chunk<'a>(
             ZSTD.with(|z| {
                 let mut z = z.borrow_mut();
                 if z.is_none() {
-                    *z = Some(zstd::bulk::Decompressor::new().map_err(|e| format!("zstd: {e}"))?);
+                    *z = Some(
+                        zstd::bulk::Decompressor::new()
+                            .map_err(|e| DecodeError::Invalid(format!("zstd: {e}")))?,
+                    );
                 }
                 let z = z.as_mut().expect("made above");
                 z.decompress_to_buffer(data, &mut buffer)
-                    .map_err(|e| format!("zstd: {e}"))
+                    .map_err(|e| DecodeError::Invalid(format!("zstd: {e}")))
             })?;
             Cow::Owned(buffer)
         }
         "lz4" => {
             use std::io::Read;
-            let decoder = lz4::Decoder::new(data).map_err(|e| format!("lz4: {e}"))?;
+            let decoder =
+                lz4::Decoder::new(data).map_err(|e| DecodeError::Invalid(format!("lz4: {e}")))?;
             buffer.clear();
             buffer.reserve(size);
             decoder
                 .take(size as u64 + 1)
                 .read_to_end(&mut buffer)
-                .map_err(|e| format!("lz4: {e}"))?;
+                .map_err(|e| DecodeError::Invalid(format!("lz4: {e}")))?;
             Cow::Owned(buffer)
         }
-        other => return Err(format!("unknown compression {other:?}")),
+        other => {
+            return Err(DecodeError::Invalid(format!(
+                "unknown compression {other:?}"
+            )));
+        }
     };
     if out.len() != size {
-        return Err(format!(
+        return Err(DecodeError::Invalid(format!(
             "decompresses to {} bytes, but claims {size}",
             out.len()
-        ));
+        )));
     }
     if header.uncompressed_crc != 0 {
         let crc = crc32fast::hash(&out);
         if crc != header.uncompressed_crc {
-            return Err(format!(
+            return Err(DecodeError::Invalid(format!(
                 "CRC 0x{crc:08x} of its records, but it claims 0x{:08x}",
                 header.uncompressed_crc
-            ));
+            )));
         }
     }
     Ok(out)

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use super::LogError;
+use crate::log::types::{DecodeError, LogError};
 
 /// The topic map. Every field has the contract's default; a TOML file overrides any subset.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -90,15 +90,6 @@ impl Default for Frames {
 }
 
 impl Gripper {
-    /// The joints the opening is read from.
-    pub fn joint_names(&self) -> Vec<&str> {
-        if self.joints.is_empty() {
-            vec![self.joint.as_str()]
-        } else {
-            self.joints.iter().map(String::as_str).collect()
-        }
-    }
-
     /// The opening in metres from a joint state's names and positions, when it has every joint.
     pub fn opening(&self, names: &[String], positions: &[f64]) -> Option<f64> {
         let position = |j: &str| {
@@ -130,30 +121,36 @@ impl Gripper {
 
 impl TopicMap {
     /// Parses a topic map from TOML text.
-    pub fn from_toml(text: &str) -> Result<Self, String> {
-        let raw: toml::Table = toml::from_str(text).map_err(|e| e.to_string())?;
-        let map: TopicMap = raw.clone().try_into().map_err(|e| e.to_string())?;
+    pub fn from_toml(text: &str) -> Result<Self, DecodeError> {
+        let raw: toml::Table =
+            toml::from_str(text).map_err(|e| DecodeError::Invalid(e.to_string()))?;
+        let map: TopicMap = raw
+            .clone()
+            .try_into()
+            .map_err(|e| DecodeError::Invalid(e.to_string()))?;
         if let Some(g) = raw.get("gripper").and_then(|g| g.as_table())
             && g.contains_key("joint")
             && g.contains_key("joints")
         {
-            return Err("gripper: give either joint (one joint) or joints, not both".into());
+            return Err(DecodeError::Invalid(
+                "gripper: give either joint (one joint) or joints, not both".into(),
+            ));
         }
         let g = &map.gripper;
         if !(g.scale.is_finite() && g.scale != 0.0 && g.offset.is_finite()) {
-            return Err(format!(
+            return Err(DecodeError::Invalid(format!(
                 "gripper.scale must be a non-zero number and gripper.offset a number, not {} and {}",
                 g.scale, g.offset
-            ));
+            )));
         }
         if g.joints.is_empty() && (g.scale != 1.0 || g.offset != 0.0) {
-            return Err("gripper.scale and gripper.offset apply to gripper.joints; with the one-joint form the position is the opening in metres".into());
+            return Err(DecodeError::Invalid("gripper.scale and gripper.offset apply to gripper.joints; with the one-joint form the position is the opening in metres".into()));
         }
         if !(map.gripper.close_delta_m.is_finite() && map.gripper.close_delta_m > 0.0) {
-            return Err(format!(
+            return Err(DecodeError::Invalid(format!(
                 "gripper.close_delta_m must be a positive number, not {}",
                 map.gripper.close_delta_m
-            ));
+            )));
         }
         Ok(map)
     }
@@ -187,12 +184,14 @@ mod tests {
         assert!(
             TopicMap::from_toml("[topics]\ndepht = \"/x\"\n")
                 .unwrap_err()
+                .to_string()
                 .contains("depht")
         );
         assert!(TopicMap::from_toml("[gripper]\nclose_delta_m = -1.0\n").is_err());
         assert!(
             TopicMap::from_toml("[gripper]\njoint = \"a\"\njoints = [\"b\"]\n")
                 .unwrap_err()
+                .to_string()
                 .contains("not both")
         );
         assert!(TopicMap::from_toml("[gripper]\njoints = [\"a\"]\nscale = 0.0\n").is_err());

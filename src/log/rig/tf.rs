@@ -5,7 +5,7 @@ use std::collections::HashMap;
 
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 
-use super::ros::TransformStamped;
+use crate::log::ros::TransformStamped;
 
 #[derive(Debug, Clone, Default)]
 struct Edge {
@@ -39,6 +39,16 @@ pub fn isometry(t: &TransformStamped) -> Isometry3<f64> {
 
 fn strip(frame: &str) -> &str {
     frame.trim_start_matches('/')
+}
+
+/// Two frames in trees of their own: no transform joins them.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("no TF path from {base} to {frame} (their trees end at {} and {})", .roots.0, .roots.1)]
+pub struct NoPath {
+    pub base: String,
+    pub frame: String,
+    /// Where each one's tree ends.
+    pub roots: (String, String),
 }
 
 impl TfBuffer {
@@ -102,14 +112,16 @@ impl TfBuffer {
     }
 
     /// The pose of `frame` in `base` (`base <- frame`) at time `t`.
-    pub fn lookup(&self, base: &str, frame: &str, t: u64) -> Result<Isometry3<f64>, String> {
+    pub fn lookup(&self, base: &str, frame: &str, t: u64) -> Result<Isometry3<f64>, NoPath> {
         debug_assert!(self.sorted || self.edges.is_empty());
         let (root_a, base_pose) = self.to_root(base, t);
         let (root_b, frame_pose) = self.to_root(frame, t);
         if root_a != root_b {
-            return Err(format!(
-                "no TF path from {base} to {frame} (their trees end at {root_a} and {root_b})"
-            ));
+            return Err(NoPath {
+                base: base.into(),
+                frame: frame.into(),
+                roots: (root_a, root_b),
+            });
         }
         Ok(base_pose.inverse() * frame_pose)
     }
@@ -164,6 +176,7 @@ mod tests {
         assert!(
             b.lookup("base_link", "nowhere", 0)
                 .unwrap_err()
+                .to_string()
                 .contains("no TF path")
         );
     }

@@ -1,5 +1,8 @@
-//! The simulated two-finger gripper: three boxes (two fingers and the palm) sized like a Franka
-//! Hand (0.08 m maximum opening, fingers 0.05 m long), and its collision test against a scene.
+//! The two-finger gripper: three boxes (two fingers and the palm) sized like a Franka Hand
+//! (0.08 m maximum opening, fingers 0.05 m long), the grasp it executes, the friction of its pads
+//! and the straight approach to a grasp. The planners, the model's grasp selection, the review UI
+//! and the Rerun export draw and judge grasps with it; the simulator's collision test against
+//! true meshes is `sim::collide`.
 //!
 //! Gripper frame: the origin is the grasp centre, midway between the finger pads and halfway
 //! along them; +z is the approach direction (palm to fingertips); +y is the closing direction
@@ -7,11 +10,15 @@
 
 use parry3d::{
     math::{Pose, Rotation, Vector},
-    query::{self, PointQuery},
     shape::Cuboid,
 };
 
-use super::scene::Scene;
+/// Friction coefficient of the finger pads (Coulomb), the execution test's and the judge's.
+pub const FRICTION: f32 = 0.5;
+
+/// How far back along the approach axis the straight approach to a grasp starts (metres): the
+/// pre-grasp pose, the execution test's approach and the observed-scene placement's.
+pub const APPROACH_BACK: f32 = 0.1;
 
 /// Gripper dimensions (metres).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -151,77 +158,5 @@ impl Gripper {
             Pose::from_translation(Vector::new(0.0, side * (offset + ft / 2.0), 0.0)),
             Cuboid::new(Vector::new(fw / 2.0, ft / 2.0, fd / 2.0)),
         )
-    }
-
-    /// Whether a box at `world` touches object `k` of the scene.
-    pub fn box_touches(scene: &Scene, k: usize, world: &Pose, cuboid: &Cuboid) -> bool {
-        let o = &scene.objects[k];
-        query::intersection_test(world, cuboid, &o.pose, &o.solid.shape)
-            .map_or(true, |r| r.intersecting)
-            || o.solid.shape.contains_point(&o.pose, world.translation)
-    }
-
-    /// Whether the gripper at `pose` with opening `width` touches the table (z < 0) or any object
-    /// in the scene other than those in `ignore`.
-    pub fn collides(&self, scene: &Scene, pose: &Pose, width: f32, ignore: &[usize]) -> bool {
-        for (local, cuboid) in self.boxes(width) {
-            let world = *pose * local;
-            if (0..8).any(|i| world.transform_point(corner(cuboid.half_extents, i)).z < 0.0) {
-                return true;
-            }
-            if (0..scene.objects.len())
-                .any(|k| !ignore.contains(&k) && Self::box_touches(scene, k, &world, &cuboid))
-            {
-                return true;
-            }
-        }
-        false
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::sim::{objects, scene::Placed};
-    use std::sync::Arc;
-
-    fn scene() -> Scene {
-        let model = Arc::new(objects::ObjectModel {
-            id: "b".into(),
-            class: "box".into(),
-            mesh: objects::cuboid(0.05, 0.05, 0.1),
-            source: "t".into(),
-        });
-        Scene {
-            objects: vec![Placed {
-                solid: objects::SolidObject::new(model).unwrap(),
-                pose: Pose::from_translation(Vector::new(0.5, 0.0, 0.0)),
-            }],
-        }
-    }
-
-    #[test]
-    fn top_down_grasp_collides_only_when_too_narrow_or_too_low() {
-        let g = Gripper::default();
-        let s = scene();
-        // Approach straight down: gripper +z = world -z.
-        let down = Rotation::from_rotation_x(std::f32::consts::PI);
-        let at = |z: f32| Pose::from_parts(Vector::new(0.5, 0.0, z), down);
-        assert!(
-            !g.collides(&s, &at(0.08), 0.07, &[]),
-            "open around a 5 cm box"
-        );
-        assert!(
-            g.collides(&s, &at(0.08), 0.03, &[]),
-            "fingers inside the box"
-        );
-        assert!(
-            g.collides(&s, &at(0.01), 0.07, &[]),
-            "fingertips below the table"
-        );
-        assert!(!g.collides(&s, &at(0.08), 0.03, &[0]), "ignored object");
-        // A finger wholly inside the object is caught by the containment test.
-        let inside = Pose::from_parts(Vector::new(0.5, 0.0, 0.05), down);
-        assert!(g.collides(&s, &inside, 0.0, &[]));
     }
 }

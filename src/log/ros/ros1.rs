@@ -1,5 +1,5 @@
 //! ROS 1 messages as `mcap convert` and `mcap-ros1-support` store them (channel message encoding
-//! `ros1`, schema encoding `ros1msg`), read into the same types as the ROS 2 ones ([`super::ros`]).
+//! `ros1`, schema encoding `ros1msg`), read into the same types as the ROS 2 ones ([`super::msg`]).
 //!
 //! The wire format: little endian, no alignment or padding; strings and variable-length arrays
 //! are prefixed by a u32 count (strings without a NUL); fixed arrays have no prefix; `time` is two
@@ -7,7 +7,7 @@
 //! is checked against the bytes left before anything is allocated, and byte arrays (image data)
 //! are borrowed from the message buffer. A writer ([`Writer`]) serves the tests and the fuzz seeds.
 
-use super::ros::{
+use super::msg::{
     CameraInfo, CompressedImage, DecodeError, Header, Image, JointState, PointCloud2, PointField,
     Quaternion, RegionOfInterest, StringMsg, TfMessage, Time, Transform, TransformStamped, Vector3,
 };
@@ -297,11 +297,6 @@ impl Writer {
             .string(&img.encoding)
             .u8(img.is_bigendian)
             .u32(img.step)
-            .bytes(img.data)
-    }
-    pub fn compressed_image(&mut self, img: &CompressedImage<'_>) -> &mut Self {
-        self.header(0, &img.header)
-            .string(&img.format)
             .bytes(img.data)
     }
     pub fn joint_state(&mut self, js: &JointState) -> &mut Self {
