@@ -84,26 +84,42 @@ pub fn run(
     #[cfg(not(feature = "rerun"))]
     let _ = rerun;
     if json {
-        let attempts: Vec<serde_json::Value> = r
-            .attempts
-            .iter()
-            .map(|a| {
-                serde_json::json!({
-                    "attempt": a.attempt,
-                    "predicted_class": a.predicted_class,
-                    "votes": a.votes.iter().map(|(c, n)| (c.clone(), serde_json::json!(n))).collect::<serde_json::Map<_, _>>(),
-                    "grasp": a.grasp,
-                    "problem": a.problem,
-                    "ms": a.ms,
-                })
-            })
-            .collect();
-        outln!(
-            "{}",
-            serde_json::json!({"model": r.model, "model_sha256": r.model_sha256, "attempts": attempts})
-        );
-        return Ok(());
+        print_replay_json(&r)
+    } else {
+        print_replay_text(&log, &model, &r)
     }
+}
+
+/// The replay as one JSON object: the model and every attempt's prediction, grasp and time.
+fn print_replay_json(r: &graspcaps::replay::Replay) -> anyhow::Result<()> {
+    let attempts: Vec<serde_json::Value> = r
+        .attempts
+        .iter()
+        .map(|a| {
+            serde_json::json!({
+                "attempt": a.attempt,
+                "predicted_class": a.predicted_class,
+                "votes": a.votes.iter().map(|(c, n)| (c.clone(), serde_json::json!(n))).collect::<serde_json::Map<_, _>>(),
+                "grasp": a.grasp,
+                "problem": a.problem,
+                "ms": a.ms,
+            })
+        })
+        .collect();
+    outln!(
+        "{}",
+        serde_json::json!({"model": r.model, "model_sha256": r.model_sha256, "attempts": attempts})
+    );
+    Ok(())
+}
+
+/// The replay as text: a line per attempt with the true and predicted class, the votes, the
+/// grasp and the time.
+fn print_replay_text(
+    log: &TrialLog,
+    model: &graspcaps::model::Model,
+    r: &graspcaps::replay::Replay,
+) -> anyhow::Result<()> {
     outln!(
         "{} with {} ({} {}, held-out accuracy {})",
         log.path().display(),

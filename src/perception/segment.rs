@@ -318,143 +318,233 @@ pub fn surface(
     if indices.is_empty() {
         return Vec::new();
     }
-    let stride = stride.max(1);
-    let v3 = |p: &[f32; 3]| Vector3::new(p[0], p[1], p[2]);
-    let cell = |i: usize| ((pixels[i].0 / stride) as i32, (pixels[i].1 / stride) as i32);
-    let (w, h) = indices.iter().fold((0, 0), |(w, h), &i| {
-        let (u, v) = cell(i);
-        (w.max(u + 1), h.max(v + 1))
-    });
-    // Grid cell -> slot in `indices`.
-    let mut grid = vec![u32::MAX; (w as usize) * (h as usize)];
-    for (k, &i) in indices.iter().enumerate() {
-        let (u, v) = cell(i);
-        grid[(v * w + u) as usize] = k as u32;
+    let g = Grid::new(points, pixels, indices, eye, stride, s);
+    // 1. Normals and seeds.
+    let normals = g.normals();
+    let seed = g.seeds(&normals);
+    // 2. Patches of seeds; 3. grown into the rest, and pieces of what none reaches.
+    let mut label = g.patches(&seed);
+    g.grow(&mut label);
+    g.pieces(&mut label);
+    // 4. Seams.
+    if s.merge {
+        g.merge_seams(&mut label);
     }
-    let at = |u: i32, v: i32| -> Option<usize> {
-        if u < 0 || v < 0 || u >= w || v >= h {
+    let mut groups: HashMap<usize, Vec<usize>> = HashMap::new();
+    for (k, l) in label.iter().enumerate() {
+        if let Some(l) = l {
+            groups.entry(*l).or_default().push(indices[k]);
+        }
+    }
+    largest_first(groups, s.min_points)
+}
+
+/// The points [`surface`] cuts, on the depth image's pixel grid: point `k` is `indices[k]`, at
+/// `pos[k]` in cell `cells[k]`; labels are per point slot.
+struct Grid<'a> {
+    s: &'a SurfaceSettings,
+    eye: Vector3<f32>,
+    pos: Vec<Vector3<f32>>,
+    cells: Vec<(i32, i32)>,
+    /// Grid cell -> slot, `u32::MAX` where no point is.
+    grid: Vec<u32>,
+    w: i32,
+    h: i32,
+}
+
+/// A point's label: a patch's root slot, or `len` + slot for a piece nothing reached.
+type Labels = Vec<Option<usize>>;
+
+/// The four neighbours of a cell ahead of it in row-major order (with the other four, looked
+/// at from them, its eight).
+const STEPS: [(i32, i32); 4] = [(1, 0), (0, 1), (1, 1), (1, -1)];
+
+impl<'a> Grid<'a> {
+    fn new(
+        points: &[[f32; 3]],
+        pixels: &[(u32, u32)],
+        indices: &[usize],
+        eye: [f32; 3],
+        stride: u32,
+        s: &'a SurfaceSettings,
+    ) -> Self {
+        let stride = stride.max(1);
+        let v3 = |p: &[f32; 3]| Vector3::new(p[0], p[1], p[2]);
+        let cell = |i: usize| ((pixels[i].0 / stride) as i32, (pixels[i].1 / stride) as i32);
+        let cells: Vec<(i32, i32)> = indices.iter().map(|&i| cell(i)).collect();
+        let (w, h) = cells
+            .iter()
+            .fold((0, 0), |(w, h), &(u, v)| (w.max(u + 1), h.max(v + 1)));
+        let mut grid = vec![u32::MAX; (w as usize) * (h as usize)];
+        for (k, &(u, v)) in cells.iter().enumerate() {
+            grid[(v * w + u) as usize] = k as u32;
+        }
+        Grid {
+            s,
+            eye: v3(&eye),
+            pos: indices.iter().map(|&i| v3(&points[i])).collect(),
+            cells,
+            grid,
+            w,
+            h,
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.pos.len()
+    }
+
+    /// The point in cell `(u, v)`, if any.
+    fn at(&self, u: i32, v: i32) -> Option<usize> {
+        if u < 0 || v < 0 || u >= self.w || v >= self.h {
             return None;
         }
-        let k = grid[(v * w + u) as usize];
+        let k = self.grid[(v * self.w + u) as usize];
         (k != u32::MAX).then_some(k as usize)
-    };
-    let eye = v3(&eye);
-    let pos: Vec<Vector3<f32>> = indices.iter().map(|&i| v3(&points[i])).collect();
-    let cells: Vec<(i32, i32)> = indices.iter().map(|&i| cell(i)).collect();
-    // The points of the grid cells within `r` of point `k`'s (itself included).
-    let around = |k: usize, r: i32| {
-        let (u, v) = cells[k];
+    }
+
+    /// The points of the grid cells within `r` of point `k`'s (itself included).
+    fn around(&self, k: usize, r: i32) -> impl Iterator<Item = usize> + '_ {
+        let (u, v) = self.cells[k];
         (-r..=r)
             .flat_map(move |dv| (-r..=r).map(move |du| (u + du, v + dv)))
-            .filter_map(move |(a, b)| at(a, b))
-    };
-    // Those of them within `radius` of it.
-    let window = |k: usize, r: i32| {
-        let pos = &pos;
-        around(k, r).filter(move |&j| (pos[j] - pos[k]).norm() < s.radius)
-    };
-    // Normals (None: too few neighbours for one).
-    let normals: Vec<Option<Vector3<f32>>> = (0..indices.len())
-        .map(|k| {
-            let near: Vec<Vector3<f32>> = window(k, s.normal_window).map(|j| pos[j]).collect();
-            (near.len() >= 6).then(|| facing(fit_plane(&near).1, eye - pos[k]))
-        })
-        .collect();
-    // A point is a seed point when it has a normal and does not lie on a concave fold.
-    let seed: Vec<bool> = (0..indices.len())
-        .map(|k| {
-            let Some(nk) = normals[k] else { return false };
-            let (mut sum, mut count) = (0.0f32, 0usize);
-            for j in window(k, s.concave_window) {
-                if j == k {
-                    continue;
-                }
-                let Some(nj) = normals[j] else { continue };
-                let d = pos[k] - pos[j];
-                let dist = d.norm();
-                if dist < 1e-6 {
-                    continue;
-                }
-                sum += (nk - nj).dot(&d) / dist;
-                count += 1;
-            }
-            count > 0 && sum / (count as f32) > -s.concave
-        })
-        .collect();
-    let mut parent: Vec<usize> = (0..indices.len()).collect();
-    let steps = [(1, 0), (0, 1), (1, 1), (1, -1)];
-    let linked = |a: usize, b: usize| (pos[a] - pos[b]).norm() < s.jump;
-    for k in 0..indices.len() {
-        if !seed[k] {
-            continue;
-        }
-        let (u, v) = cells[k];
-        for (du, dv) in steps {
-            let Some(j) = at(u + du, v + dv) else {
-                continue;
-            };
-            if seed[j] && linked(k, j) {
-                join(&mut parent, k, j);
-            }
-        }
+            .filter_map(move |(a, b)| self.at(a, b))
     }
-    let mut size = vec![0usize; indices.len()];
-    for (k, _) in seed.iter().enumerate().filter(|(_, s)| **s) {
-        size[root(&mut parent, k)] += 1;
+
+    /// Those of them within `radius` of it.
+    fn window(&self, k: usize, r: i32) -> impl Iterator<Item = usize> + '_ {
+        self.around(k, r)
+            .filter(move |&j| (self.pos[j] - self.pos[k]).norm() < self.s.radius)
     }
-    // Labels: patches big enough; then grown, breadth first, into the rest across no depth edge.
-    let mut label: Vec<Option<usize>> = (0..indices.len())
-        .map(|k| {
+
+    /// Whether neighbouring points `a` and `b` lie on one side of a depth edge.
+    fn linked(&self, a: usize, b: usize) -> bool {
+        (self.pos[a] - self.pos[b]).norm() < self.s.jump
+    }
+
+    /// Each point's normal, turned to the camera (`None`: too few neighbours for one).
+    fn normals(&self) -> Vec<Option<Vector3<f32>>> {
+        (0..self.len())
+            .map(|k| {
+                let near: Vec<Vector3<f32>> = self
+                    .window(k, self.s.normal_window)
+                    .map(|j| self.pos[j])
+                    .collect();
+                (near.len() >= 6).then(|| facing(fit_plane(&near).1, self.eye - self.pos[k]))
+            })
+            .collect()
+    }
+
+    /// Whether each point is a seed: it has a normal and does not lie on a concave fold.
+    fn seeds(&self, normals: &[Option<Vector3<f32>>]) -> Vec<bool> {
+        let pos = &self.pos;
+        (0..self.len())
+            .map(|k| {
+                let Some(nk) = normals[k] else { return false };
+                let (mut sum, mut count) = (0.0f32, 0usize);
+                for j in self.window(k, self.s.concave_window) {
+                    if j == k {
+                        continue;
+                    }
+                    let Some(nj) = normals[j] else { continue };
+                    let d = pos[k] - pos[j];
+                    let dist = d.norm();
+                    if dist < 1e-6 {
+                        continue;
+                    }
+                    sum += (nk - nj).dot(&d) / dist;
+                    count += 1;
+                }
+                count > 0 && sum / (count as f32) > -self.s.concave
+            })
+            .collect()
+    }
+
+    /// Seeds joined to their neighbouring seeds across no depth edge; the labels of the patches
+    /// of at least `min_seed` points, none elsewhere.
+    fn patches(&self, seed: &[bool]) -> Labels {
+        let mut parent: Vec<usize> = (0..self.len()).collect();
+        for k in 0..self.len() {
             if !seed[k] {
-                return None;
+                continue;
             }
-            let r = root(&mut parent, k);
-            (size[r] >= s.min_seed).then_some(r)
-        })
-        .collect();
-    let mut frontier: Vec<usize> = (0..indices.len()).filter(|&k| label[k].is_some()).collect();
-    while !frontier.is_empty() {
-        let mut next = Vec::new();
-        for &k in &frontier {
-            for j in around(k, 1) {
-                if label[j].is_none() && linked(k, j) {
-                    label[j] = label[k];
-                    next.push(j);
+            let (u, v) = self.cells[k];
+            for (du, dv) in STEPS {
+                let Some(j) = self.at(u + du, v + dv) else {
+                    continue;
+                };
+                if seed[j] && self.linked(k, j) {
+                    join(&mut parent, k, j);
                 }
             }
         }
-        frontier = next;
-    }
-    // What no patch reached (a low object of sparse, noisy points): its own pieces.
-    for k in 0..indices.len() {
-        if label[k].is_some() {
-            continue;
+        let mut size = vec![0usize; self.len()];
+        for (k, _) in seed.iter().enumerate().filter(|(_, s)| **s) {
+            size[root(&mut parent, k)] += 1;
         }
-        label[k] = Some(indices.len() + k);
-        let mut stack = vec![k];
-        while let Some(a) = stack.pop() {
-            for j in around(a, 2) {
-                if label[j].is_none() && linked(a, j) {
-                    label[j] = label[k];
-                    stack.push(j);
+        (0..self.len())
+            .map(|k| {
+                if !seed[k] {
+                    return None;
+                }
+                let r = root(&mut parent, k);
+                (size[r] >= self.s.min_seed).then_some(r)
+            })
+            .collect()
+    }
+
+    /// The patches grown, breadth first, into the unlabelled points across no depth edge.
+    fn grow(&self, label: &mut Labels) {
+        let mut frontier: Vec<usize> = (0..self.len()).filter(|&k| label[k].is_some()).collect();
+        while !frontier.is_empty() {
+            let mut next = Vec::new();
+            for &k in &frontier {
+                for j in self.around(k, 1) {
+                    if label[j].is_none() && self.linked(k, j) {
+                        label[j] = label[k];
+                        next.push(j);
+                    }
+                }
+            }
+            frontier = next;
+        }
+    }
+
+    /// What no patch reached (a low object of sparse, noisy points): pieces of their own.
+    fn pieces(&self, label: &mut Labels) {
+        for k in 0..self.len() {
+            if label[k].is_some() {
+                continue;
+            }
+            label[k] = Some(self.len() + k);
+            let mut stack = vec![k];
+            while let Some(a) = stack.pop() {
+                for j in self.around(a, 2) {
+                    if label[j].is_none() && self.linked(a, j) {
+                        label[j] = label[k];
+                        stack.push(j);
+                    }
                 }
             }
         }
     }
-    // Neighbouring patches whose sides along the seam between them meet without a concave fold
-    // (fitted over `seam_window` cells, wider than a point's normal) are one surface.
-    if s.merge {
+
+    /// Neighbouring segments whose sides along the seam between them meet without a concave
+    /// fold (fitted over `seam_window` cells, wider than a point's normal), or smoothly, are one
+    /// surface: joined, longest seam first.
+    fn merge_seams(&self, label: &mut Labels) {
+        let s = self.s;
         let mut seams: HashMap<Pair, Seam> = HashMap::new();
-        for k in 0..indices.len() {
-            let (u, v) = cells[k];
-            for (du, dv) in steps {
-                let Some(j) = at(u + du, v + dv) else {
+        for k in 0..self.len() {
+            let (u, v) = self.cells[k];
+            for (du, dv) in STEPS {
+                let Some(j) = self.at(u + du, v + dv) else {
                     continue;
                 };
                 let (Some(a), Some(b)) = (label[k], label[j]) else {
                     continue;
                 };
-                if a == b || !linked(k, j) {
+                if a == b || !self.linked(k, j) {
                     continue;
                 }
                 let (key, x, y) = if a < b {
@@ -470,7 +560,7 @@ pub fn surface(
         let side = |edge: &[usize], l: usize| -> Option<(Vector3<f32>, Vector3<f32>)> {
             let mut near: Vec<usize> = edge
                 .iter()
-                .flat_map(|&k| window(k, s.seam_window))
+                .flat_map(|&k| self.window(k, s.seam_window))
                 .filter(|&j| label[j] == Some(l))
                 .collect();
             near.sort_unstable();
@@ -478,16 +568,15 @@ pub fn surface(
             if near.len() < 8 {
                 return None;
             }
-            let near: Vec<Vector3<f32>> = near.iter().map(|&j| pos[j]).collect();
+            let near: Vec<Vector3<f32>> = near.iter().map(|&j| self.pos[j]).collect();
             let (mean, n) = fit_plane(&near);
-            Some((mean, facing(n, eye - mean)))
+            Some((mean, facing(n, self.eye - mean)))
         };
         let mut pairs: Vec<(Pair, Seam)> = seams.into_iter().collect();
         pairs.sort_by(|a, b| b.1.0.len().cmp(&a.1.0.len()).then(a.0.cmp(&b.0)));
-        // Labels are point slots (patches) or `indices.len()` + slot (pieces nothing reached).
-        let mut merged: Vec<usize> = (0..2 * indices.len()).collect();
+        // Labels are point slots (patches) or `len` + slot (pieces nothing reached).
+        let mut merged: Vec<usize> = (0..2 * self.len()).collect();
         let smooth = s.seam_smooth_deg.to_radians().cos();
-        let tolerance = s.seam_concave;
         for ((a, b), (ea, eb)) in pairs {
             if ea.len() < s.seam_min {
                 continue;
@@ -500,7 +589,7 @@ pub fn surface(
             if dist < 1e-6 {
                 continue;
             }
-            let convex = (na - nb).dot(&(d / dist)) > -tolerance;
+            let convex = (na - nb).dot(&(d / dist)) > -s.seam_concave;
             if convex || na.dot(&nb) >= smooth {
                 join(&mut merged, a, b);
             }
@@ -509,13 +598,6 @@ pub fn surface(
             *l = root(&mut merged, *l);
         }
     }
-    let mut groups: HashMap<usize, Vec<usize>> = HashMap::new();
-    for (k, l) in label.iter().enumerate() {
-        if let Some(l) = l {
-            groups.entry(*l).or_default().push(indices[k]);
-        }
-    }
-    largest_first(groups, s.min_points)
 }
 
 /// How a segmentation compares with the truth.

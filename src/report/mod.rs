@@ -432,27 +432,7 @@ pub fn build(
                     .replays
                     .get(li)
                     .and_then(|r| r.attempts.iter().find(|x| x.attempt == a.attempt));
-                let grasp = p.and_then(|p| p.grasp.clone());
-                predictions.push(AttemptPrediction {
-                    model: m.entry.name.clone(),
-                    predicted_class: p.and_then(|p| p.predicted_class.clone()),
-                    votes: p.map(|p| p.votes.clone()).unwrap_or_default(),
-                    agrees: match (&grasp, &a.executed_grasp) {
-                        (Some(g), Some(e)) => agrees(g, e, &tol),
-                        _ => None,
-                    },
-                    grasp,
-                    problem: match p {
-                        Some(p) => p.problem.clone(),
-                        None => Some("not replayed".into()),
-                    },
-                    ms: p.map(|p| p.ms),
-                    segment: p.filter(|p| p.scene_points > 0).map(|p| SegmentSize {
-                        points: p.segment_points,
-                        scene_points: p.scene_points,
-                        segments: p.segments,
-                    }),
-                });
+                predictions.push(prediction(&m.entry.name, a, p, &tol));
                 model_rows[mi].push(Row {
                     predicted_class: p.and_then(|p| p.predicted_class.clone()),
                     ..row.clone()
@@ -495,50 +475,10 @@ pub fn build(
         .iter()
         .enumerate()
         .map(|(mi, m)| {
-            let mrows = &model_rows[mi];
-            let s = stats::summarise(mrows, classes);
-            let mut per_scenario = BTreeMap::new();
-            let mut per_scenario_class = BTreeMap::new();
-            for sc in s.per_scenario.keys() {
-                let subset: Vec<Row> = mrows
-                    .iter()
-                    .filter(|r| key(&r.scenario) == sc)
-                    .cloned()
-                    .collect();
-                let sub = stats::summarise(&subset, classes);
-                per_scenario.insert(sc.clone(), sub.confusion.accuracy);
-                per_scenario_class.insert(sc.clone(), sub.class_accuracy);
-            }
             let entries: Vec<&AttemptPrediction> =
                 attempts.iter().map(|a| &a.predictions[mi]).collect();
             let replayed: Vec<&AttemptReplay> = model_preds[mi].iter().flatten().copied().collect();
-            let found = replayed.iter().filter(|p| p.grasp.is_some()).count() as u32;
-            let compared = entries.iter().filter(|e| e.agrees.is_some()).count() as u32;
-            let agreeing: Vec<Row> = entries
-                .iter()
-                .zip(mrows)
-                .filter(|(e, _)| e.agrees == Some(true))
-                .map(|(_, r)| r.clone())
-                .collect();
-            let agree_summary = stats::summarise(&agreeing, classes);
-            ModelFigures {
-                model: m.entry.name.clone(),
-                accuracy: s.confusion.accuracy,
-                accuracy_per_class: s.class_accuracy.clone(),
-                accuracy_per_scenario: per_scenario,
-                accuracy_per_scenario_class: per_scenario_class,
-                confusion: s.confusion.clone(),
-                grasps_found: Rate::of(found, replayed.len() as u32),
-                agreement: Rate::of(agreeing.len() as u32, compared),
-                success_when_agreeing: agree_summary.overall,
-                success_when_agreeing_per_class: agree_summary.per_class,
-                mean_quality: mean(
-                    replayed
-                        .iter()
-                        .filter_map(|p| p.grasp.as_ref().map(|g| g.quality)),
-                ),
-                mean_ms: mean(replayed.iter().map(|p| p.ms)),
-            }
+            model_figures(&m.entry.name, &model_rows[mi], &entries, &replayed, classes)
         })
         .collect();
     let piled: u32 = runs.iter().map(|r| r.objects).sum();
@@ -559,6 +499,87 @@ pub fn build(
         per_model,
         attempts,
         not_opened: Vec::new(),
+    }
+}
+
+/// What model `model` said of attempt `a` (its replay `p`, `None` when it was not replayed).
+fn prediction(
+    model: &str,
+    a: &Attempt,
+    p: Option<&AttemptReplay>,
+    tol: &Tolerance,
+) -> AttemptPrediction {
+    let grasp = p.and_then(|p| p.grasp.clone());
+    AttemptPrediction {
+        model: model.to_string(),
+        predicted_class: p.and_then(|p| p.predicted_class.clone()),
+        votes: p.map(|p| p.votes.clone()).unwrap_or_default(),
+        agrees: match (&grasp, &a.executed_grasp) {
+            (Some(g), Some(e)) => agrees(g, e, tol),
+            _ => None,
+        },
+        grasp,
+        problem: match p {
+            Some(p) => p.problem.clone(),
+            None => Some("not replayed".into()),
+        },
+        ms: p.map(|p| p.ms),
+        segment: p.filter(|p| p.scene_points > 0).map(|p| SegmentSize {
+            points: p.segment_points,
+            scene_points: p.scene_points,
+            segments: p.segments,
+        }),
+    }
+}
+
+/// One model's figures from its statistics rows `mrows`, its prediction of each attempt
+/// (`entries`, in the same order) and the replays it has (`replayed`).
+fn model_figures(
+    model: &str,
+    mrows: &[Row],
+    entries: &[&AttemptPrediction],
+    replayed: &[&AttemptReplay],
+    classes: &[String],
+) -> ModelFigures {
+    let s = stats::summarise(mrows, classes);
+    let mut per_scenario = BTreeMap::new();
+    let mut per_scenario_class = BTreeMap::new();
+    for sc in s.per_scenario.keys() {
+        let subset: Vec<Row> = mrows
+            .iter()
+            .filter(|r| key(&r.scenario) == sc)
+            .cloned()
+            .collect();
+        let sub = stats::summarise(&subset, classes);
+        per_scenario.insert(sc.clone(), sub.confusion.accuracy);
+        per_scenario_class.insert(sc.clone(), sub.class_accuracy);
+    }
+    let found = replayed.iter().filter(|p| p.grasp.is_some()).count() as u32;
+    let compared = entries.iter().filter(|e| e.agrees.is_some()).count() as u32;
+    let agreeing: Vec<Row> = entries
+        .iter()
+        .zip(mrows)
+        .filter(|(e, _)| e.agrees == Some(true))
+        .map(|(_, r)| r.clone())
+        .collect();
+    let agree_summary = stats::summarise(&agreeing, classes);
+    ModelFigures {
+        model: model.to_string(),
+        accuracy: s.confusion.accuracy,
+        accuracy_per_class: s.class_accuracy.clone(),
+        accuracy_per_scenario: per_scenario,
+        accuracy_per_scenario_class: per_scenario_class,
+        confusion: s.confusion.clone(),
+        grasps_found: Rate::of(found, replayed.len() as u32),
+        agreement: Rate::of(agreeing.len() as u32, compared),
+        success_when_agreeing: agree_summary.overall,
+        success_when_agreeing_per_class: agree_summary.per_class,
+        mean_quality: mean(
+            replayed
+                .iter()
+                .filter_map(|p| p.grasp.as_ref().map(|g| g.quality)),
+        ),
+        mean_ms: mean(replayed.iter().map(|p| p.ms)),
     }
 }
 

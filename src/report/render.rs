@@ -90,10 +90,28 @@ fn s(v: impl Into<String>) -> String {
 
 /// The report's sections, shared by Markdown and HTML.
 pub fn sections(r: &Report) -> Vec<Section> {
-    let mut out = Vec::new();
+    let mut out = vec![overview(r), grasp_success(r), piles(r)];
+    if !r.per_model.is_empty() {
+        out.push(classification(r));
+        out.push(replayed_grasps(r));
+        out.extend(confusion_matrices(r));
+    }
+    out.push(attempts(r));
+    out
+}
+
+/// A table header: `first`, then one column per model.
+fn model_header(r: &Report, first: &str) -> Vec<String> {
+    std::iter::once(s(first))
+        .chain(r.per_model.iter().map(|m| m.model.clone()))
+        .collect()
+}
+
+/// The logs, where the outcomes come from, the overall figures.
+fn overview(r: &Report) -> Section {
     let total: usize = r.logs.iter().map(|l| l.attempts).sum();
     let by = |k: &str| r.outcome_sources.get(k).copied().unwrap_or(0);
-    out.push(Section {
+    Section {
         title: s("Overview"),
         text: vec![
             format!(
@@ -132,15 +150,28 @@ pub fn sections(r: &Report) -> Vec<Section> {
                         l.path.clone(),
                         l.attempts.to_string(),
                         l.labelled.to_string(),
-                        if l.warnings.is_empty() { s("-") } else { l.warnings.join("; ") },
+                        if l.warnings.is_empty() {
+                            s("-")
+                        } else {
+                            l.warnings.join("; ")
+                        },
                     ]
                 })
                 .chain(r.not_opened.iter().map(|n| {
-                    vec![n.path.clone(), s("-"), s("-"), format!("not opened: {}", n.error)]
+                    vec![
+                        n.path.clone(),
+                        s("-"),
+                        s("-"),
+                        format!("not opened: {}", n.error),
+                    ]
                 }))
                 .collect(),
         }],
-    });
+    }
+}
+
+/// Grasp success per scenario and class.
+fn grasp_success(r: &Report) -> Section {
     let mut success = Table {
         header: ["scenario", "class", "grasp success", "outcomes from"]
             .map(s)
@@ -167,15 +198,19 @@ pub fn sections(r: &Report) -> Vec<Section> {
     success
         .rows
         .push(vec![s("all"), s("all"), rate(&o.rate), sources(o)]);
-    out.push(Section {
+    Section {
         title: s("Grasp success"),
         text: vec![s(
             "Outcomes of the executed grasps: the operator's label where there is one, else the outcome recorded in the log. Intervals are 95% Wilson score intervals.",
         )],
         charts: vec![Chart::Success],
         tables: vec![success],
-    });
-    out.push(Section {
+    }
+}
+
+/// The piles and how much of each was cleared.
+fn piles(r: &Report) -> Section {
+    Section {
         title: s("Piles"),
         text: vec![
             s("A pile is a run of consecutive pile attempts whose objects are each a subset of the previous attempt's; each success removes one object."),
@@ -207,146 +242,158 @@ pub fn sections(r: &Report) -> Vec<Section> {
                 })
                 .collect(),
         }],
-    });
-    if !r.per_model.is_empty() {
-        let names: Vec<String> = r.per_model.iter().map(|m| m.model.clone()).collect();
-        let header = |first: &str| {
-            std::iter::once(s(first))
-                .chain(names.iter().cloned())
-                .collect::<Vec<_>>()
-        };
-        let mut classes: Vec<String> = r.classes.clone();
-        classes.retain(|c| {
-            r.per_model
-                .iter()
-                .any(|m| m.accuracy_per_class.contains_key(c))
-        });
-        let cell = |r: Option<&Rate>| r.map_or(s("-"), rate);
-        let mut acc = Table {
-            header: [s("scenario")]
-                .into_iter()
-                .chain(header("true class"))
-                .collect(),
-            rows: vec![],
-        };
-        let scenarios: std::collections::BTreeSet<&String> = r
-            .per_model
+    }
+}
+
+/// Each model's classification accuracy per scenario and class.
+fn classification(r: &Report) -> Section {
+    let header = |first: &str| model_header(r, first);
+    let mut classes: Vec<String> = r.classes.clone();
+    classes.retain(|c| {
+        r.per_model
             .iter()
-            .flat_map(|m| m.accuracy_per_scenario.keys())
-            .collect();
-        for sc in &scenarios {
-            for c in &classes {
-                let cells: Vec<String> = r
-                    .per_model
-                    .iter()
-                    .map(|m| {
-                        cell(
-                            m.accuracy_per_scenario_class
-                                .get(*sc)
-                                .and_then(|x| x.get(c)),
-                        )
-                    })
-                    .collect();
-                if cells.iter().any(|x| x != "-") {
-                    acc.rows.push(
-                        [(*sc).clone(), c.clone()]
-                            .into_iter()
-                            .chain(cells)
-                            .collect(),
-                    );
-                }
-            }
-            acc.rows.push(
-                [(*sc).clone(), s("all")]
-                    .into_iter()
-                    .chain(
-                        r.per_model
-                            .iter()
-                            .map(|m| cell(m.accuracy_per_scenario.get(*sc))),
-                    )
-                    .collect(),
-            );
-        }
+            .any(|m| m.accuracy_per_class.contains_key(c))
+    });
+    let cell = |r: Option<&Rate>| r.map_or(s("-"), rate);
+    let mut acc = Table {
+        header: [s("scenario")]
+            .into_iter()
+            .chain(header("true class"))
+            .collect(),
+        rows: vec![],
+    };
+    let scenarios: std::collections::BTreeSet<&String> = r
+        .per_model
+        .iter()
+        .flat_map(|m| m.accuracy_per_scenario.keys())
+        .collect();
+    for sc in &scenarios {
         for c in &classes {
-            acc.rows.push(
-                [s("all"), c.clone()]
-                    .into_iter()
-                    .chain(
-                        r.per_model
-                            .iter()
-                            .map(|m| cell(m.accuracy_per_class.get(c))),
+            let cells: Vec<String> = r
+                .per_model
+                .iter()
+                .map(|m| {
+                    cell(
+                        m.accuracy_per_scenario_class
+                            .get(*sc)
+                            .and_then(|x| x.get(c)),
                     )
-                    .collect(),
-            );
+                })
+                .collect();
+            if cells.iter().any(|x| x != "-") {
+                acc.rows.push(
+                    [(*sc).clone(), c.clone()]
+                        .into_iter()
+                        .chain(cells)
+                        .collect(),
+                );
+            }
         }
         acc.rows.push(
-            [s("all"), s("all")]
+            [(*sc).clone(), s("all")]
                 .into_iter()
-                .chain(r.per_model.iter().map(|m| rate(&m.accuracy)))
+                .chain(
+                    r.per_model
+                        .iter()
+                        .map(|m| cell(m.accuracy_per_scenario.get(*sc))),
+                )
                 .collect(),
         );
-        out.push(Section {
-            title: s("Classification"),
-            text: vec![s("Predicted class (majority vote over the permutations) against the true class: the operator's, else the grasped object's class recorded in the log.")],
-            charts: vec![Chart::Accuracy],
-            tables: vec![acc],
-        });
-        let mut grasps = Table {
-            header: [
-                "model",
-                "grasp found",
-                "agrees with executed",
-                "success when agreeing",
-                "mean quality",
-                "mean time per attempt",
-            ]
-            .map(s)
-            .to_vec(),
-            rows: vec![],
-        };
-        for m in &r.per_model {
-            grasps.rows.push(vec![
-                m.model.clone(),
-                rate(&m.grasps_found),
-                rate(&m.agreement),
-                rate(&m.success_when_agreeing),
-                m.mean_quality.map_or(s("-"), |q| format!("{q:.3}")),
-                m.mean_ms.map_or(s("-"), |t| format!("{t:.0} ms")),
-            ]);
-        }
-        let mut per_class = Table {
-            header: header("class"),
-            rows: vec![],
-        };
-        let agreeing: std::collections::BTreeSet<&String> = r
-            .per_model
-            .iter()
-            .flat_map(|m| m.success_when_agreeing_per_class.keys())
-            .collect();
-        for c in agreeing {
-            per_class.rows.push(
-                std::iter::once(c.clone())
-                    .chain(r.per_model.iter().map(|m| {
-                        m.success_when_agreeing_per_class
-                            .get(c)
-                            .map_or(s("-"), rate)
-                    }))
-                    .collect(),
-            );
-        }
-        out.push(Section {
-            title: s("Replayed grasps"),
-            text: vec![format!(
-                "A replay cannot execute a grasp. A model is credited with an attempt's outcome only where its chosen grasp agrees with the executed one: within {:.0} mm and {:.0} degrees (a half turn about the approach axis is the same grasp), in the same frame.",
-                r.tolerance.position_m * 1e3,
-                r.tolerance.rotation_deg
-            )],
-            charts: vec![],
-            tables: vec![grasps, per_class],
-        });
-        for (i, m) in r.per_model.iter().enumerate() {
+    }
+    for c in &classes {
+        acc.rows.push(
+            [s("all"), c.clone()]
+                .into_iter()
+                .chain(
+                    r.per_model
+                        .iter()
+                        .map(|m| cell(m.accuracy_per_class.get(c))),
+                )
+                .collect(),
+        );
+    }
+    acc.rows.push(
+        [s("all"), s("all")]
+            .into_iter()
+            .chain(r.per_model.iter().map(|m| rate(&m.accuracy)))
+            .collect(),
+    );
+    Section {
+        title: s("Classification"),
+        text: vec![s(
+            "Predicted class (majority vote over the permutations) against the true class: the operator's, else the grasped object's class recorded in the log.",
+        )],
+        charts: vec![Chart::Accuracy],
+        tables: vec![acc],
+    }
+}
+
+/// Each model's grasps against the executed ones.
+fn replayed_grasps(r: &Report) -> Section {
+    let header = |first: &str| model_header(r, first);
+    let mut grasps = Table {
+        header: [
+            "model",
+            "grasp found",
+            "agrees with executed",
+            "success when agreeing",
+            "mean quality",
+            "mean time per attempt",
+        ]
+        .map(s)
+        .to_vec(),
+        rows: vec![],
+    };
+    for m in &r.per_model {
+        grasps.rows.push(vec![
+            m.model.clone(),
+            rate(&m.grasps_found),
+            rate(&m.agreement),
+            rate(&m.success_when_agreeing),
+            m.mean_quality.map_or(s("-"), |q| format!("{q:.3}")),
+            m.mean_ms.map_or(s("-"), |t| format!("{t:.0} ms")),
+        ]);
+    }
+    let mut per_class = Table {
+        header: header("class"),
+        rows: vec![],
+    };
+    let agreeing: std::collections::BTreeSet<&String> = r
+        .per_model
+        .iter()
+        .flat_map(|m| m.success_when_agreeing_per_class.keys())
+        .collect();
+    for c in agreeing {
+        per_class.rows.push(
+            std::iter::once(c.clone())
+                .chain(r.per_model.iter().map(|m| {
+                    m.success_when_agreeing_per_class
+                        .get(c)
+                        .map_or(s("-"), rate)
+                }))
+                .collect(),
+        );
+    }
+    Section {
+        title: s("Replayed grasps"),
+        text: vec![format!(
+            "A replay cannot execute a grasp. A model is credited with an attempt's outcome only where its chosen grasp agrees with the executed one: within {:.0} mm and {:.0} degrees (a half turn about the approach axis is the same grasp), in the same frame.",
+            r.tolerance.position_m * 1e3,
+            r.tolerance.rotation_deg
+        )],
+        charts: vec![],
+        tables: vec![grasps, per_class],
+    }
+}
+
+/// Each model's confusion matrix.
+fn confusion_matrices(r: &Report) -> Vec<Section> {
+    r.per_model
+        .iter()
+        .enumerate()
+        .map(|(i, m)| {
             let c = &m.confusion;
-            out.push(Section {
+            Section {
                 title: format!("Confusion matrix: {}", m.model),
                 text: vec![format!(
                     "Rows: true class; columns: predicted class. Accuracy {}.",
@@ -368,9 +415,13 @@ pub fn sections(r: &Report) -> Vec<Section> {
                         })
                         .collect(),
                 }],
-            });
-        }
-    }
+            }
+        })
+        .collect()
+}
+
+/// The per-attempt table.
+fn attempts(r: &Report) -> Section {
     let mut header: Vec<String> = ["log", "attempt", "scenario", "true class", "outcome"]
         .map(s)
         .to_vec();
@@ -421,15 +472,14 @@ pub fn sections(r: &Report) -> Vec<Section> {
             row
         })
         .collect();
-    out.push(Section {
+    Section {
         title: s("Attempts"),
         text: vec![s(
             "Sources: operator = the operator's label; recorded = the log's own record.",
         )],
         charts: vec![],
         tables: vec![Table { header, rows }],
-    });
-    out
+    }
 }
 
 fn md_cell(v: &str) -> String {

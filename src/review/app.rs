@@ -486,15 +486,7 @@ impl App {
             Quit => self.quit = true,
             Next => self.move_to(self.selected + 1),
             Previous => self.move_to(self.selected.saturating_sub(1)),
-            NextUnlabelled => {
-                let n = self.visible.len();
-                if let Some(k) = (1..=n)
-                    .map(|d| (self.selected + d) % n.max(1))
-                    .find(|k| self.label(self.rows[self.visible[*k]]).verdict.is_none())
-                {
-                    self.selected = k;
-                }
-            }
+            NextUnlabelled => self.next_unlabelled(),
             Select(i) => self.move_to(i),
             Open => self.screen = Screen::Attempt,
             Back => {
@@ -519,95 +511,29 @@ impl App {
                     self.edit(|l| l.verdict = Some(v));
                 }
             }
-            StartClass => {
-                if let Some(r) = self.current() {
-                    let classes = self.all_classes();
-                    let at = self
-                        .true_class(r)
-                        .and_then(|c| classes.iter().position(|x| *x == c))
-                        .unwrap_or(0);
-                    self.input = Input::Class(at);
-                }
-            }
+            StartClass => self.start_class(),
             StartNote => {
                 if let Some(r) = self.current() {
                     self.input = Input::Note(self.label(r).note.unwrap_or_default());
                 }
             }
-            InputChar(c) => match &mut self.input {
-                Input::Note(s) => s.push(c),
-                Input::Class(_) => {
-                    if let Some(d) = c
-                        .to_digit(10)
-                        .filter(|d| (1..=self.all_classes().len() as u32).contains(d))
-                    {
-                        self.input = Input::Class(d as usize - 1);
-                        self.apply(InputConfirm);
-                    }
-                }
-                Input::None => {}
-            },
+            InputChar(c) => self.input_char(c),
             InputBackspace => {
                 if let Input::Note(s) = &mut self.input {
                     s.pop();
                 }
             }
-            InputUp | InputDown => {
-                let n = self.all_classes().len();
-                if let Input::Class(i) = &mut self.input {
-                    *i = if action == InputUp {
-                        (*i + n - 1) % n
-                    } else {
-                        (*i + 1) % n
-                    };
-                }
-            }
-            InputConfirm => match std::mem::replace(&mut self.input, Input::None) {
-                Input::Note(s) => {
-                    let note = s.trim().to_string();
-                    self.edit(|l| l.note = (!note.is_empty()).then_some(note));
-                }
-                Input::Class(i) => {
-                    let class = self.all_classes()[i].clone();
-                    self.edit(|l| l.true_class = Some(class));
-                }
-                Input::None => {}
-            },
+            InputUp => self.step_class(false),
+            InputDown => self.step_class(true),
+            InputConfirm => self.confirm_input(),
             InputCancel => self.input = Input::None,
-            Undo => {
-                if let Some((r, label)) = self.undo.pop() {
-                    let now = self.label(r);
-                    if self.set_label(r, label, false) {
-                        self.redo.push((r, now));
-                    }
-                    self.refilter();
-                }
-            }
-            Redo => {
-                if let Some((r, label)) = self.redo.pop() {
-                    let now = self.label(r);
-                    if self.set_label(r, label, false) {
-                        self.undo.push((r, now));
-                    }
-                    self.refilter();
-                }
-            }
+            Undo => self.step_history(true),
+            Redo => self.step_history(false),
             CycleOutcomeFilter => {
                 self.filter.outcome = self.filter.outcome.next();
                 self.refilter();
             }
-            CycleClassFilter => {
-                let classes = self.all_classes();
-                self.filter.class = match &self.filter.class {
-                    None => classes.first().cloned(),
-                    Some(c) => classes
-                        .iter()
-                        .position(|x| x == c)
-                        .and_then(|i| classes.get(i + 1))
-                        .cloned(),
-                };
-                self.refilter();
-            }
+            CycleClassFilter => self.cycle_class_filter(),
             CycleScenarioFilter => {
                 self.filter.scenario = match self.filter.scenario.as_deref() {
                     None => Some("isolated".into()),
@@ -620,6 +546,96 @@ impl App {
             Export => self.export(),
             Resize => {}
         }
+    }
+
+    /// Selects the next visible row without a verdict, wrapping round.
+    fn next_unlabelled(&mut self) {
+        let n = self.visible.len();
+        if let Some(k) = (1..=n)
+            .map(|d| (self.selected + d) % n.max(1))
+            .find(|k| self.label(self.rows[self.visible[*k]]).verdict.is_none())
+        {
+            self.selected = k;
+        }
+    }
+
+    /// Opens the class picker on the selected attempt's true class.
+    fn start_class(&mut self) {
+        if let Some(r) = self.current() {
+            let classes = self.all_classes();
+            let at = self
+                .true_class(r)
+                .and_then(|c| classes.iter().position(|x| *x == c))
+                .unwrap_or(0);
+            self.input = Input::Class(at);
+        }
+    }
+
+    /// A character typed into the note, or a class's number in the picker (which picks it).
+    fn input_char(&mut self, c: char) {
+        match &mut self.input {
+            Input::Note(s) => s.push(c),
+            Input::Class(_) => {
+                if let Some(d) = c
+                    .to_digit(10)
+                    .filter(|d| (1..=self.all_classes().len() as u32).contains(d))
+                {
+                    self.input = Input::Class(d as usize - 1);
+                    self.confirm_input();
+                }
+            }
+            Input::None => {}
+        }
+    }
+
+    /// Moves the class picker one class down (`down`) or up, wrapping round.
+    fn step_class(&mut self, down: bool) {
+        let n = self.all_classes().len();
+        if let Input::Class(i) = &mut self.input {
+            *i = if down { (*i + 1) % n } else { (*i + n - 1) % n };
+        }
+    }
+
+    /// Takes the note or the picked class as the selected attempt's.
+    fn confirm_input(&mut self) {
+        match std::mem::replace(&mut self.input, Input::None) {
+            Input::Note(s) => {
+                let note = s.trim().to_string();
+                self.edit(|l| l.note = (!note.is_empty()).then_some(note));
+            }
+            Input::Class(i) => {
+                let class = self.all_classes()[i].clone();
+                self.edit(|l| l.true_class = Some(class));
+            }
+            Input::None => {}
+        }
+    }
+
+    /// Undoes the last change (`undo`) or redoes the last undone one: the label goes back
+    /// (journaled like any change) and the one it replaces onto the other stack.
+    fn step_history(&mut self, undo: bool) {
+        let from = if undo { &mut self.undo } else { &mut self.redo };
+        if let Some((r, label)) = from.pop() {
+            let now = self.label(r);
+            if self.set_label(r, label, false) {
+                if undo { &mut self.redo } else { &mut self.undo }.push((r, now));
+            }
+            self.refilter();
+        }
+    }
+
+    /// Filters the list by the next class (after the last, none).
+    fn cycle_class_filter(&mut self) {
+        let classes = self.all_classes();
+        self.filter.class = match &self.filter.class {
+            None => classes.first().cloned(),
+            Some(c) => classes
+                .iter()
+                .position(|x| x == c)
+                .and_then(|i| classes.get(i + 1))
+                .cloned(),
+        };
+        self.refilter();
     }
 
     /// Writes the labels of the selected row's log into a copy of its MCAP (a metadata record).

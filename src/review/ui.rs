@@ -21,7 +21,12 @@ use super::{
     app::{App, Input, RowRef, Screen},
     keys::BINDINGS,
 };
-use crate::{grasp::gripper::Gripper, log::DepthImage, stats::Rate};
+use crate::{
+    grasp::gripper::Gripper,
+    log::{Attempt, DepthImage},
+    replay::AttemptReplay,
+    stats::Rate,
+};
 
 /// Where the list's rows start on screen and which entry is first (for mouse clicks).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -266,11 +271,11 @@ pub fn heat(v: f32) -> Color {
 
 /// A depth frame drawn with half-block cells: each cell shows two pixels (upper as foreground
 /// of '▀', lower as background), near in warm colours, far in cool ones, no reading black.
-pub struct DepthView<'a> {
+pub struct DepthFrame<'a> {
     pub depth: &'a DepthImage,
 }
 
-impl Widget for DepthView<'_> {
+impl Widget for DepthFrame<'_> {
     fn render(self, area: Rect, buf: &mut Buffer) {
         let d = self.depth;
         if area.width == 0 || area.height == 0 || d.width == 0 || d.height == 0 {
@@ -421,19 +426,34 @@ fn draw_attempt(f: &mut Frame, app: &App, area: Rect) {
         Layout::vertical([Constraint::Percentage(55), Constraint::Percentage(45)]).areas(right);
     let [top_area, side_area] =
         Layout::horizontal([Constraint::Percentage(50), Constraint::Percentage(50)]).areas(views);
+    draw_depth(f, app, r, depth_area);
+    draw_gripper_trace(f, a, trace_area);
+    draw_views(f, app.prediction(r), top_area, side_area);
+    f.render_widget(
+        Paragraph::new(attempt_numbers(app, r))
+            .block(Block::bordered().title("Numbers"))
+            .wrap(Wrap { trim: true }),
+        numbers,
+    );
+}
 
+/// The attempt's depth frame (loading, or why it cannot be shown).
+fn draw_depth(f: &mut Frame, app: &App, r: RowRef, area: Rect) {
+    let a = app.attempt(r);
     let block = Block::bordered().title(format!("Depth {} #{}", file_name(app, r), a.attempt));
-    let inner = block.inner(depth_area);
-    f.render_widget(block, depth_area);
+    let inner = block.inner(area);
+    f.render_widget(block, area);
     match app.depth.as_ref().filter(|(at, _)| *at == r) {
-        Some((_, Ok(d))) => f.render_widget(DepthView { depth: d }, inner),
+        Some((_, Ok(d))) => f.render_widget(DepthFrame { depth: d }, inner),
         Some((_, Err(e))) => {
             f.render_widget(Paragraph::new(e.clone()).wrap(Wrap { trim: true }), inner)
         }
         None => f.render_widget(Paragraph::new("loading..."), inner),
     }
+}
 
-    // Gripper width over the attempt, grasp time marked.
+/// The gripper's opening over the attempt, the grasp time marked.
+fn draw_gripper_trace(f: &mut Frame, a: &Attempt, area: Rect) {
     let t0 = a.start_ns;
     let trace: Vec<(f64, f64)> = a
         .gripper_trace
@@ -475,9 +495,12 @@ fn draw_attempt(f: &mut Frame, app: &App, area: Rect) {
                 .bounds([0.0, w_max])
                 .labels(["0".to_string(), format!("{w_max:.0}")]),
         );
-    f.render_widget(chart, trace_area);
+    f.render_widget(chart, area);
+}
 
-    let pred = app.prediction(r);
+/// The predicted cloud (fitness as colour, the scene around it grey) and the chosen grasp's
+/// outline, from above and from the side.
+fn draw_views(f: &mut Frame, pred: Option<&AttemptReplay>, top_area: Rect, side_area: Rect) {
     let (points, fitness, scene): (&[[f32; 3]], &[f32], &[[f32; 3]]) =
         pred.map_or((&[], &[], &[]), |p| (&p.points, &p.fitness, &p.scene));
     let edges = pred
@@ -492,7 +515,13 @@ fn draw_attempt(f: &mut Frame, app: &App, area: Rect) {
         projection("Side", points, fitness, scene, &edges, (0, 2)),
         side_area,
     );
+}
 
+/// The attempt's numbers: scenario, classes, outcomes, the prediction and its grasp, the
+/// executed grasp, joints and the note.
+fn attempt_numbers(app: &App, r: RowRef) -> Vec<Line<'static>> {
+    let a = app.attempt(r);
+    let pred = app.prediction(r);
     let label = app.label(r);
     let mut lines = vec![
         Line::from(format!(
@@ -583,12 +612,7 @@ fn draw_attempt(f: &mut Frame, app: &App, area: Rect) {
     if let Some(n) = &label.note {
         lines.push(Line::from(format!("note: {n}")));
     }
-    f.render_widget(
-        Paragraph::new(lines)
-            .block(Block::bordered().title("Numbers"))
-            .wrap(Wrap { trim: true }),
-        numbers,
-    );
+    lines
 }
 
 fn draw_stats(f: &mut Frame, app: &App, area: Rect) {
