@@ -217,7 +217,8 @@ fn bench(c: &mut Criterion) {
         }),
     );
     if let Some(out) = std::env::var_os("GRASPCAPS_BENCH_JSON") {
-        figures.insert("model".into(), path.display().to_string().into());
+        let shown = path.strip_prefix(root()).unwrap_or(&path);
+        figures.insert("model".into(), shown.display().to_string().into());
         let text = serde_json::to_string_pretty(&figures).unwrap();
         std::fs::write(&out, text + "\n").unwrap();
     }

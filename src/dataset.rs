@@ -1080,28 +1080,13 @@ mod tests {
         };
         let mug = cat.iter().position(|o| o.class == "mug").unwrap();
         for index in [5, 6] {
-            let a = sample(
-                &cat,
-                SamplePlan {
-                    object: mug,
-                    label: 6,
-                    test: false,
-                },
-                &labelled,
-                index,
-            )
-            .unwrap();
-            let b = sample(
-                &cat,
-                SamplePlan {
-                    object: mug,
-                    label: 6,
-                    test: false,
-                },
-                &bare,
-                index,
-            )
-            .unwrap();
+            let plan = SamplePlan {
+                object: mug,
+                label: 6,
+                test: false,
+            };
+            let a = sample(&cat, plan, &labelled, index).unwrap();
+            let b = sample(&cat, plan, &bare, index).unwrap();
             assert!(a.pile && b.pile);
             assert_eq!((a.points, a.label, a.pile), (b.points, b.label, b.pile));
             assert!(!a.executed.is_empty(), "with labels, grasps are executed");
@@ -1128,18 +1113,12 @@ mod tests {
             pile_share: 0.0,
             ..small()
         };
-        let bx = cat.iter().position(|o| o.class == "box").unwrap();
-        let s = sample(
-            &cat,
-            SamplePlan {
-                object: bx,
-                label: 0,
-                test: false,
-            },
-            &spec,
-            3,
-        )
-        .unwrap();
+        let bx = SamplePlan {
+            object: cat.iter().position(|o| o.class == "box").unwrap(),
+            label: 0,
+            test: false,
+        };
+        let s = sample(&cat, bx, &spec, 3).unwrap();
         assert_eq!(
             (
                 s.points.len(),
@@ -1180,17 +1159,7 @@ mod tests {
             s.executed.iter().any(|l| l.perturbed),
             "hard negatives tried"
         );
-        let again = sample(
-            &cat,
-            SamplePlan {
-                object: bx,
-                label: 0,
-                test: false,
-            },
-            &spec,
-            3,
-        )
-        .unwrap();
+        let again = sample(&cat, bx, &spec, 3).unwrap();
         assert_eq!(s.points, again.points);
         assert_eq!(s.quality, again.quality);
         assert_eq!(s.executed, again.executed);

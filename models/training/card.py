@@ -6,9 +6,11 @@ metrics train.py recorded, `graspcaps evaluate --json` and `graspcaps simulate -
         --cost logs/cost-paper.json logs/cost-cpu.json --models ../graspcaps.onnx ../baseline.onnx \
         --dataset logs/dataset-stats.json logs/dataset.log --evaluate logs/evaluate.json \
         [--ablation logs/graspcaps-paper-loss-metrics.json logs/evaluate-paper-loss.json] \
-        --clutter logs/evaluate-piles.json --simulate logs/simulate-*.json > ../README.md
+        --clutter logs/evaluate-piles.json --simulate logs/simulate-*.json \
+        [--inference logs/bench-inference.json] > ../README.md
 
-The cost files come from cost.py; the models' metadata gives the check of their inference form.
+The cost files come from cost.py; the models' metadata gives the check of their inference form;
+the inference speed comes from `benches/inference.rs` (GRASPCAPS_BENCH_JSON).
 """
 
 import argparse
@@ -16,14 +18,13 @@ import json
 import re
 import sys
 
-import net
-import train
+import presets
 
 
 def table(conf):
-    head = "| true \\ predicted | " + " | ".join(c[:6] for c in net.CLASSES) + " |"
-    sep = "|---" * (len(net.CLASSES) + 1) + "|"
-    rows = [f"| {net.CLASSES[i]} | " + " | ".join(str(v) for v in row) + " |" for i, row in enumerate(conf)]
+    head = "| true \\ predicted | " + " | ".join(c[:6] for c in presets.CLASSES) + " |"
+    sep = "|---" * (len(presets.CLASSES) + 1) + "|"
+    rows = [f"| {presets.CLASSES[i]} | " + " | ".join(str(v) for v in row) + " |" for i, row in enumerate(conf)]
     return "\n".join([head, sep] + rows)
 
 
@@ -156,6 +157,8 @@ def main(argv):
     ap = argparse.ArgumentParser()
     ap.add_argument("metrics", nargs="+")
     ap.add_argument("--cost", nargs="*", default=[])
+    ap.add_argument("--inference", help="the JSON `benches/inference.rs` writes (GRASPCAPS_BENCH_JSON): tract against "
+                    "onnxruntime and against its floor")
     ap.add_argument("--models", nargs="*", default=[])
     ap.add_argument("--dataset", nargs=2, metavar=("STATS", "LOG"), help="dataset_stats.py's JSON, the dataset command's output")
     ap.add_argument("--evaluate", help="`graspcaps evaluate --json` of the shipped models")
@@ -187,6 +190,7 @@ def main(argv):
     evaluation = json.load(open(args.evaluate)) if args.evaluate else None
     ablation = (json.load(open(args.ablation[0])), json.load(open(args.ablation[1]))) if args.ablation else None
     simulations = [json.load(open(p)) for p in args.simulate]
+    speed = json.load(open(args.inference)) if args.inference else None
     out = []
     w = out.append
     w("# The shipped models\n")
@@ -227,7 +231,7 @@ def main(argv):
             w(f"| {c['class']} | {c['views']} | {c['views_with_a_hold']} | {c['held']:,} / {c['executed']:,} | "
               f"{100 * c['points_with_quality']:.0f}% | {c['mean_quality']:.3f} |")
         w("")
-    others = sorted(set().union(*(files(chains[r["arch"]], train.SCHEDULE["cpu"][2]) for r in runs)) - {FIRST_DATA})
+    others = sorted(set().union(*(files(chains[r["arch"]], presets.SCHEDULE["cpu"][2]) for r in runs)) - {FIRST_DATA})
     if others:
         w("Later runs of a chain (below) trained on other files of the same seed and object split (the same training and")
         w("held-out objects), as the dataset command reported them:\n")
@@ -241,11 +245,11 @@ def main(argv):
               f"cut as replay cuts a pile; {what}; {float(secs) / 60:.1f} min on {th} threads.")
         w("")
     w("## Preset and training\n")
-    d1, d2, lr = train.SCHEDULE["cpu"]
+    d1, d2, lr = presets.SCHEDULE["cpu"]
     # The schedule every model started with: a continued run's is that of the run it continued.
     base = chains[r0["arch"]][0]
     e1, e2 = epochs(base, "classify"), epochs(base, "grasp")
-    p = net.PRESETS["cpu"]
+    p = presets.PRESETS["cpu"]
     w("Trained here on two CPU cores with the `cpu` preset; the `paper` preset (the paper's widths, k = 20,")
     w(f"300 + 200 epochs, lr 1e-5) is what `train.py` picks on a GPU. The `cpu` preset: k = {p['k']}, the k-NN graphs")
     w(f"built on every {p['feature_stride']}th point of the canonical order (256 points), EdgeConv widths {p['edge']},")
@@ -274,7 +278,7 @@ def main(argv):
           f"{c['step_seconds']:.2f} s ({c['threads']} threads) | {epoch_min:.0f} min |")
     paper = next((c for c in costs if c["preset"] == "paper"), None)
     if paper:
-        e1p, e2p, _ = train.SCHEDULE["paper"]
+        e1p, e2p, _ = presets.SCHEDULE["paper"]
         hours = paper["step_seconds"] * (r0["train_samples"] // paper["batch"]) * (e1p + e2p) / 3600
         w(f"\n  The paper's {e1p} + {e2p} epochs would take about {hours:.0f} hours here (grasping steps, with the")
         w("  trunk frozen, cost less than this estimate assumes), so the paper preset waits for a GPU.")
@@ -311,6 +315,33 @@ def main(argv):
             w("Forward pass FLOPs per sample, training form against inference form: " + "; ".join(
                 f"{c['preset']} {c['forward_gflop']:.2f} against {c['inference_gflop']:.2f} GFLOP" for c in inference) + ".")
         w("")
+    if speed:
+        w("## Inference speed\n")
+        fl = speed["floor"]
+        w(f"`cargo bench --bench inference` (release build, {fl['threads']} threads, the parity fixture's views with every input")
+        w("each model takes), with `GRASPCAPS_PYTHON` set to a Python with onnxruntime (`models/training/requirements.txt`,")
+        w("`time_onnxruntime.py`: two intra-op threads, median of 20 passes); tract's figures are the bench's own first pass")
+        w("(mean of 10), in the same run. Goals: tract at most half of onnxruntime's time, and the batch-8 pass at most")
+        w("twice its floor.\n")
+        w("| model | batch | tract (ms) | onnxruntime (ms) | tract / onnxruntime | stock tract ops, one thread (ms) |")
+        w("|---|---|---|---|---|---|")
+        for b in ("1", "8"):
+            f = speed[f"batch_{b}"]
+            for name in ("graspcaps", "baseline"):
+                ort = f.get(f"{name}_onnxruntime_ms")
+                ratio = f"{f[name + '_ms'] / ort:.2f}" if ort else "-"
+                stock = f"{f['stock_ms']:.1f}" if name == "graspcaps" else "-"
+                w(f"| {name} | {b} | {f[name + '_ms']:.2f} | {f'{ort:.2f}' if ort else '-'} | {ratio} | {stock} |")
+        w("")
+        w(f"The floor of a batch-{fl['batch']} GraspCaps pass: the {fl['fmas'] / 1e6:.1f} M multiply-adds tract's cost model counts in")
+        w(f"its plan (`Model::fmas`, mostly the matrix products) at the {fl['matmul_fmas_per_s'] / 1e9:.1f} G multiply-adds/s tract reaches")
+        w(f"on a 512 x 512 product on this machine, measured in the same run: {fl['floor_ms']:.2f} ms, against the pass's")
+        w(f"{fl['pass_ms']:.2f} ms, {fl['pass_ms'] / fl['floor_ms']:.1f}x the floor.")
+        ratios = [speed[f"batch_{b}"]["graspcaps_ms"] / speed[f"batch_{b}"]["graspcaps_onnxruntime_ms"]
+                  for b in ("1", "8") if speed[f"batch_{b}"].get("graspcaps_onnxruntime_ms")]
+        met = lambda ok: "met" if ok else "not met"
+        w(f"Against the goals: tract / onnxruntime at most 0.5, {met(bool(ratios) and max(ratios) <= 0.5)}; the pass at most twice its "
+          f"floor, {met(fl['pass_ms'] <= 2 * fl['floor_ms'])}.\n")
     w("## Held-out results\n")
     w("Label agreement (train.py's per-epoch figure, cheap): at the point the network rates best, some")
     w("passing grasp of the dataset labels the point, within 30 degrees (up to the half turn) and 1 cm of the")
@@ -374,7 +405,7 @@ def main(argv):
             w(f"only {c['b'].split('/')[-1]} {c['only_b']}, neither {c['neither']}; {p_text(c['p_value'])}.\n")
         w("| class | " + " | ".join(m["model"].split("/")[-1] for m in e["models"]) + " | annealing planner |")
         w("|---" * (len(e["models"]) + 2) + "|")
-        for i, name in enumerate(net.CLASSES):
+        for i, name in enumerate(presets.CLASSES):
             cells = [pct(m["per_class"][i]) for m in e["models"]] + [pct(e["planner_per_class"][i])]
             w(f"| {name} | " + " | ".join(cells) + " |")
         w("")
@@ -498,11 +529,14 @@ def main(argv):
         w("cp ckpt-paper/graspcaps-metrics.json logs/graspcaps-paper-loss-metrics.json")
         w("../../.venv/bin/python export.py --checkpoint ckpt-paper/graspcaps.pt --data ../../data.safetensors --out paper-loss.onnx --fixture paper-loss-parity.safetensors")
         w("(cd ../.. && cargo run --release -- evaluate --model models/training/paper-loss.onnx --views 256 --json) > logs/evaluate-paper-loss.json")
+    if speed:
+        w("(cd ../.. && GRASPCAPS_PYTHON=$PWD/.venv/bin/python GRASPCAPS_BENCH_JSON=models/training/logs/bench-inference.json cargo bench --bench inference) 2> logs/bench-inference.txt")
     w("../../.venv/bin/python card.py logs/graspcaps-metrics.json logs/baseline-metrics.json --cost logs/cost-paper.json logs/cost-cpu.json --models ../graspcaps.onnx ../baseline.onnx --dataset logs/dataset-stats.json logs/dataset.log --evaluate logs/evaluate.json"
       + (" --ablation logs/graspcaps-paper-loss-metrics.json logs/evaluate-paper-loss.json" if ablation else "")
       + (" --clutter logs/evaluate-piles.json" if args.clutter else "") + " --simulate logs/simulate-*.json"
       + (" --first " + " ".join(f"logs/{p_.split('/')[-1]}" for p_ in args.first) if args.first else "") + cut
-      + (" --heldout " + " ".join(f"logs/{p_.split('/')[-1]}" for p_ in args.heldout) if heldout else "") + " > ../README.md")
+      + (" --heldout " + " ".join(f"logs/{p_.split('/')[-1]}" for p_ in args.heldout) if heldout else "")
+      + (" --inference logs/bench-inference.json" if speed else "") + " > ../README.md")
     w("```")
     w("")
     w("`train.py` runs unchanged under `torchrun --nproc-per-node N` (DDP); `check_ddp.sh` compares two")

@@ -16,20 +16,7 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-CLASSES = ["box", "vertical_cylinder", "horizontal_cylinder", "sphere", "cutlery", "flat", "mug", "bowl"]
-POINTS = 1024
-MAX_OPENING = 0.08
-# The segment geometry a geometry network takes, in this order (segment_geometry; docs/model.md).
-GEOMETRY = ["top_m", "bottom_m", "height_m", "spread_major_m", "spread_minor_m", "log_scale"]
-
-# Presets: "paper" is the paper's network; "cpu" is the documented reduction that trains on two
-# CPU cores in this project's time budget (models/README.md).
-PRESETS = {
-    "paper": dict(k=20, feature_stride=1, edge=(64, 64, 128, 256), emb=1024, caps_fc=256, primary=(16, 4), digit=30, head=(512, 1024)),
-    # feature_stride 4: the k-NN graphs are built on every 4th point of the canonical order (256
-    # points); the heads still answer for all 1024.
-    "cpu": dict(k=16, feature_stride=4, edge=(32, 32, 64, 128), emb=256, caps_fc=128, primary=(16, 4), digit=16, head=(256, 512)),
-}
+from presets import CLASSES, GEOMETRY, MAX_OPENING, POINTS, PRESETS  # noqa: E402  (torch-free, for card.py)
 
 
 def segment_geometry(metres, normal=(0.0, 0.0, 1.0), offset=0.0):

@@ -53,7 +53,7 @@ DATASET_FORMAT = "graspcaps-dataset-2"
 M_PLUS, M_MINUS, LAMBDA = 0.9, 0.1, 0.5
 
 # Epochs per phase for each preset (classification, grasping), and the learning rate.
-SCHEDULE = {"paper": (300, 200, 1e-5), "cpu": (4, 8, 1e-3)}
+from presets import SCHEDULE  # noqa: E402
 # Test samples evaluated after each epoch (all of them after the last).
 EVAL_EVERY_EPOCH = 320
 

@@ -13,6 +13,8 @@ use parry3d::{
     shape::Cuboid,
 };
 
+use crate::geom;
+
 /// Friction coefficient of the finger pads (Coulomb), the execution test's and the judge's.
 pub const FRICTION: f32 = 0.5;
 
@@ -74,12 +76,7 @@ impl Grasp {
     }
     /// Quaternion as `[x, y, z, w]`.
     pub fn xyzw(&self) -> [f32; 4] {
-        [
-            self.rotation.x,
-            self.rotation.y,
-            self.rotation.z,
-            self.rotation.w,
-        ]
+        geom::xyzw(self.rotation)
     }
 }
 
@@ -102,17 +99,14 @@ pub struct WorldBox {
 
 impl WorldBox {
     pub fn centre(&self) -> [f32; 3] {
-        let t = self.pose.translation;
-        [t.x, t.y, t.z]
+        geom::array(self.pose.translation)
     }
     pub fn xyzw(&self) -> [f32; 4] {
-        let r = self.pose.rotation;
-        [r.x, r.y, r.z, r.w]
+        geom::xyzw(self.pose.rotation)
     }
     /// Corner `i` (see [`corner`]) in the world.
     pub fn corner(&self, i: usize) -> [f32; 3] {
-        let p = self.pose.transform_point(corner(self.half_extents, i));
-        [p.x, p.y, p.z]
+        geom::array(self.pose.transform_point(corner(self.half_extents, i)))
     }
 }
 
@@ -120,16 +114,7 @@ impl Gripper {
     /// The three boxes (left finger, right finger, palm) of a grasp at `position` (metres) and
     /// orientation `xyzw` with opening `width`, in the grasp's frame.
     pub fn world_boxes(&self, position: [f64; 3], xyzw: [f64; 4], width: f64) -> [WorldBox; 3] {
-        let pose = Pose::from_parts(
-            Vector::new(position[0] as f32, position[1] as f32, position[2] as f32),
-            Rotation::from_xyzw(
-                xyzw[0] as f32,
-                xyzw[1] as f32,
-                xyzw[2] as f32,
-                xyzw[3] as f32,
-            )
-            .normalize(),
-        );
+        let pose = Pose::from_parts(geom::vector_f64(position), geom::rotation_f64(xyzw));
         self.boxes(width as f32).map(|(local, cuboid)| WorldBox {
             pose: pose * local,
             half_extents: cuboid.half_extents,

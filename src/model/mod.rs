@@ -41,50 +41,53 @@ const CONTRACT: [(&str, &str, &str); 4] = [
     ("width_unit", "m", "reads widths in metres (m)"),
 ];
 
-/// Checks a model's metadata against [`CONTRACT`], its output names and its classes.
-fn check_contract(properties: &HashMap<String, String>, classes: &[String]) -> Result<(), String> {
+/// Checks a model's metadata against [`CONTRACT`], its output names and its classes; `contract`
+/// makes the error of what differs.
+fn check_contract(
+    properties: &HashMap<String, String>,
+    classes: &[String],
+    contract: impl Fn(String) -> ModelError,
+) -> Result<(), ModelError> {
     for (key, start, what) in CONTRACT {
         match properties.get(key) {
             Some(v) if v.starts_with(start) && (key != "width_unit" || v == start) => {}
             Some(v) => {
-                return Err(format!(
+                return Err(contract(format!(
                     "model contract differs: graspcaps.{key} is \"{v}\", but this graspcaps {what}"
-                ));
+                )));
             }
             None => {
-                return Err(format!(
+                return Err(contract(format!(
                     "model contract incomplete: no graspcaps.{key} in the metadata (this graspcaps {what})"
-                ));
+                )));
             }
         }
     }
     let names: Vec<&str> = OUTPUTS.iter().map(|(n, _)| *n).collect();
-    names_entry(properties, "outputs", &names).map_err(|found| {
-        format!("model contract differs: graspcaps.outputs is {found}, but this graspcaps reads {names:?}")
-    })?;
+    if let Some(found) = names_differ(properties, "outputs", &names) {
+        return Err(contract(format!(
+            "model contract differs: graspcaps.outputs is {found}, but this graspcaps reads {names:?}"
+        )));
+    }
     let mut seen = std::collections::HashSet::new();
     if classes.is_empty() || classes.iter().any(|c| c.is_empty() || !seen.insert(c)) {
-        return Err(format!(
+        return Err(contract(format!(
             "model contract differs: graspcaps.classes {classes:?} must be distinct, non-empty names"
-        ));
+        )));
     }
     Ok(())
 }
 
-/// Checks that metadata entry `key` is the JSON list `names`; else the entry as found ("missing"
+/// `None` when metadata entry `key` is the JSON list `names`; else the entry as found ("missing"
 /// when there is none), for the caller's error.
-fn names_entry(
-    properties: &HashMap<String, String>,
-    key: &str,
-    names: &[&str],
-) -> Result<(), String> {
+fn names_differ(properties: &HashMap<String, String>, key: &str, names: &[&str]) -> Option<String> {
     let found: Option<Vec<String>> = properties
         .get(key)
         .and_then(|v| serde_json::from_str(v).ok());
     if found.is_some_and(|f| f.iter().map(String::as_str).eq(names.iter().copied())) {
-        Ok(())
+        None
     } else {
-        Err(properties.get(key).map_or("missing".into(), |v| v.clone()))
+        Some(properties.get(key).map_or("missing".into(), |v| v.clone()))
     }
 }
 
@@ -299,7 +302,7 @@ impl Model {
             .ok_or_else(|| {
                 contract("metadata graspcaps.classes is missing or not a JSON list".into())
             })?;
-        check_contract(&properties, &classes).map_err(contract)?;
+        check_contract(&properties, &classes, contract)?;
         let inputs = parsed
             .input_outlets()
             .map_err(|e| err(format!("ONNX graph has no inputs: {e}")))?
@@ -307,11 +310,11 @@ impl Model {
         let geometry = match inputs {
             1 => false,
             2 => {
-                names_entry(&properties, "geometry", &GEOMETRY).map_err(|found| {
-                    contract(format!(
+                if let Some(found) = names_differ(&properties, "geometry", &GEOMETRY) {
+                    return Err(contract(format!(
                         "model contract differs: a second input needs graspcaps.geometry {GEOMETRY:?}, but it is {found}"
-                    ))
-                })?;
+                    )));
+                }
                 true
             }
             n => {

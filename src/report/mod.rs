@@ -15,10 +15,11 @@ use std::{
     path::{Path, PathBuf},
 };
 
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use nalgebra::{UnitQuaternion, Vector3};
 use serde::Serialize;
 
 use crate::{
+    geom,
     grasp::ChosenGrasp,
     labels::{
         journal::{JournalError, Label},
@@ -245,7 +246,7 @@ pub struct ModelInput<'a> {
 /// The angle between two orientations (radians), the same up to a turn by 180 degrees about the
 /// gripper's approach axis (+z).
 pub fn grasp_angle(a: [f64; 4], b: [f64; 4]) -> f64 {
-    let q = |v: [f64; 4]| UnitQuaternion::from_quaternion(Quaternion::new(v[3], v[0], v[1], v[2]));
+    let q = geom::unit_quaternion;
     let (qa, qb) = (q(a), q(b));
     let flip = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI);
     qa.angle_to(&qb).min(qa.angle_to(&(qb * flip)))

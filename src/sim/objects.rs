@@ -20,7 +20,10 @@ use rand_chacha::ChaCha8Rng;
 use serde::Deserialize;
 
 use super::SimError;
-use crate::classes::{CLASSES, class_index};
+use crate::{
+    classes::{CLASSES, class_index},
+    geom,
+};
 
 /// A triangle mesh as vertex and index buffers.
 #[derive(Debug, Clone, Default)]
@@ -482,7 +485,7 @@ pub fn load_mesh(path: &Path) -> Result<Mesh, SimError> {
                         .mesh
                         .positions
                         .chunks_exact(3)
-                        .map(|p| Vector::new(p[0], p[1], p[2]))
+                        .map(|p| geom::vector([p[0], p[1], p[2]]))
                         .collect(),
                     indices: m
                         .mesh

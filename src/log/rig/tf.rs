@@ -3,9 +3,9 @@
 
 use std::collections::HashMap;
 
-use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+use nalgebra::{Isometry3, Translation3};
 
-use crate::log::ros::TransformStamped;
+use crate::{geom, log::ros::TransformStamped};
 
 #[derive(Debug, Clone, Default)]
 struct Edge {
@@ -24,16 +24,10 @@ pub struct TfBuffer {
 
 /// Converts a ROS transform to an isometry (parent <- child).
 pub fn isometry(t: &TransformStamped) -> Isometry3<f64> {
-    let tr = &t.transform;
-    let q = UnitQuaternion::from_quaternion(Quaternion::new(
-        tr.rotation.w,
-        tr.rotation.x,
-        tr.rotation.y,
-        tr.rotation.z,
-    ));
+    let (tr, q) = (&t.transform.translation, &t.transform.rotation);
     Isometry3::from_parts(
-        Translation3::new(tr.translation.x, tr.translation.y, tr.translation.z),
-        q,
+        Translation3::new(tr.x, tr.y, tr.z),
+        geom::unit_quaternion([q.x, q.y, q.z, q.w]),
     )
 }
 
