@@ -9,23 +9,12 @@
 
 use std::{
     hint::black_box,
-    io::Cursor,
     path::Path,
     time::{Duration, Instant},
 };
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use graspcaps::{
-    grasp::{Settings, planner::AnnealingPlanner},
-    log::{ReadOptions, TrialLog, rig::writer::WriterOptions},
-    model::Model,
-    replay,
-    sim::{
-        objects::builtin_catalog,
-        scene::Scenario,
-        trial::{self, TrialSpec},
-    },
-};
+use graspcaps::{grasp::Settings, model::Model, replay};
 
 mod common;
 
@@ -37,25 +26,10 @@ fn env(name: &str, default: u64) -> u64 {
 }
 
 fn bench(c: &mut Criterion) {
-    let spec = TrialSpec {
-        scenario: Scenario::Pile,
-        attempts: env("GRASPCAPS_BENCH_ATTEMPTS", common::size(6, 2)) as u32,
-        seed: env("GRASPCAPS_BENCH_SEED", 11),
-        objects: builtin_catalog(),
-        chunk_size: WriterOptions::default().chunk_size,
-        rounds: None,
-        segmentation: Default::default(),
-    };
-    let (log, _) = trial::run(
-        Cursor::new(Vec::new()),
-        &spec,
-        &mut AnnealingPlanner::default(),
-    )
-    .unwrap();
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("pile.mcap");
-    std::fs::write(&path, log.into_inner()).unwrap();
-    let log = TrialLog::open(&path, &ReadOptions::default()).unwrap();
+    let (_dir, log) = common::simulated_pile(
+        env("GRASPCAPS_BENCH_ATTEMPTS", common::size(6, 2)) as u32,
+        env("GRASPCAPS_BENCH_SEED", 11),
+    );
     let models = ["graspcaps", "baseline"].map(|name| {
         let file = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("models/{name}.onnx"));
         (name, Model::load(&file).unwrap())

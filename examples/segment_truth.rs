@@ -68,8 +68,16 @@ fn main() -> anyhow::Result<()> {
                 .for_scenario(a.scenario.as_deref()),
             ..Settings::default()
         };
-        let t = replay::target(&depth, k, &pose, a.executed_grasp.as_ref(), &settings, 1)
-            .map_err(|e| anyhow::anyhow!("{path}: attempt {}: {e}", a.attempt))?;
+        let t = replay::target(
+            &depth,
+            k,
+            &pose,
+            a.executed_grasp.as_ref(),
+            &replay::cell(&log, a),
+            &settings,
+            1,
+        )
+        .map_err(|e| anyhow::anyhow!("{path}: attempt {}: {e}", a.attempt))?;
         let segment = &t.candidates[0];
         let view = DepthView::of_frame(depth, k, &pose);
         let grasped = match (copies.as_slice(), a.executed_grasp.as_ref()) {

@@ -10,12 +10,13 @@
 use std::path::Path;
 
 /// The targets, by the names `fuzz/run` and `tests/data/hostile/` use.
-pub const TARGETS: [&str; 10] = [
+pub const TARGETS: [&str; 11] = [
     "container",
     "cdr",
     "depth",
     "events",
     "topics",
+    "urdf",
     "journal",
     "catalog",
     "mesh",
@@ -31,6 +32,7 @@ pub fn run(name: &str, data: &[u8], scratch: &Path) {
         "depth" => depth(data),
         "events" => events(data),
         "topics" => topics(data),
+        "urdf" => urdf(data),
         "journal" => journal(data),
         "catalog" => catalog(data, scratch),
         "mesh" => mesh(data, scratch),
@@ -137,6 +139,13 @@ pub fn events(data: &[u8]) {
 pub fn topics(data: &[u8]) {
     if let Ok(text) = std::str::from_utf8(data) {
         let _ = crate::log::TopicMap::from_toml(text);
+    }
+}
+
+/// A robot's URDF (`[robot] urdf`): its links' radii.
+pub fn urdf(data: &[u8]) {
+    if let Ok(text) = std::str::from_utf8(data) {
+        let _ = crate::log::rig::urdf::radii(text);
     }
 }
 

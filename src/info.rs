@@ -1,9 +1,23 @@
 //! `graspcaps info`: what a log holds (channels, time span, attempts, warnings), as a value that
-//! renders to text for people and JSON for scripts. Pure: built from an opened [`TrialLog`].
+//! renders to text for people and JSON for scripts; and the work cell replay will use (the
+//! workspace: the topic map's, else the table's extent in the first attempt's frame; the robot's
+//! links). Built from an opened [`TrialLog`].
 
 use serde::Serialize;
 
-use crate::log::{ChannelInfo, Outcome, ReadMode, SegmentedBy, TrialLog};
+use crate::{
+    log::{ChannelInfo, Outcome, ReadMode, SegmentedBy, TrialLog, rig::topics::Workspace},
+    perception,
+};
+
+/// The workspace replay bounds targets by, and where it comes from.
+#[derive(Debug, Clone, Serialize)]
+pub struct WorkspaceInfo {
+    pub min: [f64; 3],
+    pub max: [f64; 3],
+    /// `topic map`, or `default: the table's extent in attempt N's frame`.
+    pub source: String,
+}
 
 #[derive(Debug, Clone, Serialize)]
 pub struct AttemptRow {
@@ -30,6 +44,36 @@ pub struct Info {
     pub channels: Vec<ChannelInfo>,
     pub attempts: Vec<AttemptRow>,
     pub warnings: Vec<String>,
+    /// The workspace (none where the log has no frame a table could be found in).
+    pub workspace: Option<WorkspaceInfo>,
+    /// The robot's links in the TF tree at the first attempt (the topic map's `[robot]`).
+    pub robot_links: Vec<String>,
+}
+
+/// The topic map's workspace, else the table's extent in the first attempt whose frame shows a
+/// table.
+fn workspace(log: &TrialLog) -> Option<WorkspaceInfo> {
+    let from = |w: Workspace, source: String| WorkspaceInfo {
+        min: w.min,
+        max: w.max,
+        source,
+    };
+    if let Some(w) = log.topics.workspace {
+        return Some(from(w, "topic map".into()));
+    }
+    log.attempts.iter().find_map(|a| {
+        let depth = log.depth_image(a).ok()?;
+        let seen = perception::perceive(&depth, a.intrinsics.as_ref()?, a.camera_pose.as_ref()?, 1)
+            .ok()?;
+        let w = seen.workspace?;
+        Some(from(
+            w,
+            format!(
+                "default: the table's extent in attempt {}'s frame",
+                a.attempt
+            ),
+        ))
+    })
 }
 
 impl Info {
@@ -60,6 +104,12 @@ impl Info {
                 })
                 .collect(),
             warnings: log.warnings.clone(),
+            workspace: workspace(log),
+            robot_links: log
+                .attempts
+                .first()
+                .map(|a| a.robot.iter().map(|l| l.name.clone()).collect())
+                .unwrap_or_default(),
         }
     }
 
@@ -144,6 +194,29 @@ impl Info {
             None => {
                 let _ = writeln!(s, "  attempts: none (no events and no gripper trace)");
             }
+        }
+        match &self.workspace {
+            Some(w) => {
+                let f = |v: &[f64; 3]| format!("[{:.3}, {:.3}, {:.3}]", v[0], v[1], v[2]);
+                let _ = writeln!(
+                    s,
+                    "  workspace: min {} max {} m ({})",
+                    f(&w.min),
+                    f(&w.max),
+                    w.source
+                );
+            }
+            None => {
+                let _ = writeln!(s, "  workspace: none (no frame shows a table)");
+            }
+        }
+        if !self.robot_links.is_empty() {
+            let _ = writeln!(
+                s,
+                "  robot: {} links taken out of the frames ({})",
+                self.robot_links.len(),
+                self.robot_links.join(", ")
+            );
         }
         if self.warnings.is_empty() {
             let _ = writeln!(s, "  warnings: none");

@@ -8,15 +8,16 @@
 //!    [`geom`] (the vector and pose vocabulary and its conversions);
 //! 2. [`log`]: trial logs (MCAP, ROS 2 CDR or ROS 1) to grasp attempts, and contract logs written;
 //! 3. [`perception`]: a depth frame to the objects on the table and the network's input;
-//!    [`labels`]: the operator's label journal and what labels come to; [`info`]: what a log
-//!    holds;
-//! 4. [`model`]: the network, run with tract;
+//!    [`labels`]: the operator's label journal and what labels come to;
+//! 4. [`model`]: the network, run with tract; [`info`]: what a log holds, and the work cell
+//!    perception sees in it;
 //! 5. [`grasp`]: the network's outputs to one grasp, the gripper, the observed-scene judge, the
 //!    planners;
 //! 6. [`replay`] (a log's attempts through perception and the network) and [`sim`] (simulated
 //!    trials and the execution test);
 //! 7. [`review`] (the terminal UI), [`report`] (success reports), [`dataset`] (the training
-//!    set) and `rerun_export` (feature `rerun`);
+//!    set), [`real_frames`] (the real-frame benchmark: replays scored against people's masks)
+//!    and `rerun_export` (feature `rerun`);
 //! 8. [`evaluate`] (simulated success of the models on held-out views);
 //! 9. [`hostile`] (every parser a file reaches, for the fuzzers); the command line is the binary.
 
@@ -27,10 +28,10 @@ pub mod stats;
 
 pub mod log;
 
-pub mod info;
 pub mod labels;
 pub mod perception;
 
+pub mod info;
 pub mod model;
 
 pub mod grasp;
@@ -39,6 +40,7 @@ pub mod replay;
 pub mod sim;
 
 pub mod dataset;
+pub mod real_frames;
 pub mod report;
 #[cfg(feature = "rerun")]
 pub mod rerun_export;

@@ -20,9 +20,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::{
     grasp::{self, CANDIDATE_SEGMENTS, ChosenGrasp, GraspError, Settings},
+    log::rig::topics::Workspace,
     log::{Attempt, DepthImage, ExecutedGrasp, Intrinsics, LogError, TrialLog},
     model::Model,
-    perception::{self, DepthView, PerceptionError, Segmentation, cloud},
+    perception::{self, Cell, DepthView, PerceptionError, Segmentation, cloud},
 };
 
 /// Why an attempt could not be replayed (the text `replay` and the review UI show).
@@ -67,6 +68,16 @@ pub struct AttemptReplay {
     /// Segments perception found above the table.
     #[serde(default)]
     pub segments: usize,
+    /// The points taken out as the robot's own body (at most [`SCENE_POINTS`], every n-th), for
+    /// display.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub robot: Vec<[f32; 3]>,
+    /// What could be the target: the topic map's workspace, else the table's extent.
+    #[serde(default)]
+    pub workspace: Option<Workspace>,
+    /// What perception had to assume (no table found: the workspace's floor taken for it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub warning: Option<String>,
 }
 
 /// Scene points an attempt's replay keeps for display ([`AttemptReplay::scene`]).
@@ -106,10 +117,12 @@ pub fn cache_path(log: &Path) -> PathBuf {
 /// executed grasp, the best-scoring of the largest segments; v4: the scene around the segment;
 /// v5: the fittest of the candidates predicted to hold, not the first, judged with the depth
 /// frame's hidden space; v6: ranked as the annealing planner ranks, segments compared by the
-/// judged score; v7: the best ranked also annealed, `refine` of them).
+/// judged score; v7: the best ranked also annealed, `refine` of them; v8: the sensor's table
+/// cut, flying pixels out, holes bridged, a point budget, the robot's body out, targets in the
+/// workspace).
 fn settings_key(s: &Settings, seed: u64) -> String {
     format!(
-        "perm{}-tie{}-sigma{}-cand{}-judge{}-refine{}{}-seed{seed}-v7",
+        "perm{}-tie{}-sigma{}-cand{}-judge{}-refine{}{}-seed{seed}-v8",
         s.permutations,
         s.max_tie_breaks,
         s.smoothing_sigma,
@@ -133,26 +146,44 @@ pub struct Target {
     /// The segment nearest the executed grasp; without one, the [`CANDIDATE_SEGMENTS`] largest, largest
     /// first (the replay takes the one whose grasp scores best).
     pub candidates: Vec<Vec<[f32; 3]>>,
+    /// The depth-frame pixel of each candidate's points, in the same order.
+    pub candidate_pixels: Vec<Vec<(u32, u32)>>,
+    /// Every how many pixels, in both directions, perception took a point.
+    pub stride: u32,
     pub scene: Vec<[f32; 3]>,
+    /// The points taken out as the robot's body.
+    pub robot: Vec<[f32; 3]>,
+    /// What could be a target.
+    pub workspace: Option<Workspace>,
+    /// What perception had to assume.
+    pub warning: Option<String>,
     pub plane: cloud::Plane,
     /// Segments found above the table.
     pub segments: usize,
 }
 
-/// Perception of one depth frame ([`perception::perceive`]), the objects on the table
-/// (`settings.segmentation`), and the candidate targets among them: the one nearest `executed`
-/// (the grasp the robot went for), else the largest few. An error says what was missing:
-/// readings, the table, or an object big enough.
+/// Perception of one depth frame in its work cell ([`perception::perceive_in`]: the robot's
+/// points out, the workspace), the objects on the table (`settings.segmentation`), and the
+/// candidate targets among those in the workspace: the one nearest `executed` (the grasp the
+/// robot went for; among all segments when none is in the workspace), else the largest few. An
+/// error says what was missing: readings, the table, or an object big enough (in the workspace).
 pub fn target(
     depth: &DepthImage,
     k: &Intrinsics,
     pose: &Isometry3<f64>,
     executed: Option<&ExecutedGrasp>,
+    cell: &Cell,
     settings: &Settings,
     seed: u64,
 ) -> Result<Target, PerceptionError> {
-    let seen = perception::perceive(depth, k, pose, seed)?;
+    let seen = perception::perceive_in(depth, k, pose, seed, cell)?;
     let clusters = seen.objects(settings.segmentation)?;
+    // Targets: in the workspace and of a graspable size; those the frame's border cuts only when
+    // no other is.
+    let mut inside: Vec<&Vec<usize>> = clusters.iter().filter(|c| seen.may_be_target(c)).collect();
+    if inside.iter().any(|c| !seen.at_border(c)) {
+        inside.retain(|c| !seen.at_border(c));
+    }
     let chosen: Vec<&Vec<usize>> = match executed {
         Some(g) => {
             let d = |cl: &Vec<usize>| {
@@ -165,21 +196,47 @@ pub fn target(
                     })
                     .fold(f64::MAX, f64::min)
             };
+            let pool: Vec<&Vec<usize>> = if inside.is_empty() {
+                clusters.iter().collect()
+            } else {
+                inside
+            };
             vec![
-                clusters
+                *pool
                     .iter()
                     .min_by(|x, y| d(x).total_cmp(&d(y)))
                     .expect("non-empty"),
             ]
         }
-        None => clusters.iter().take(CANDIDATE_SEGMENTS).collect(),
+        None if inside.is_empty() => {
+            return Err(PerceptionError::NoObjectInWorkspace {
+                segments: clusters.len(),
+            });
+        }
+        None => inside.into_iter().take(CANDIDATE_SEGMENTS).collect(),
     };
     Ok(Target {
         candidates: chosen.iter().map(|cl| seen.points(cl)).collect(),
+        candidate_pixels: chosen
+            .iter()
+            .map(|cl| cl.iter().map(|i| seen.cloud.pixels[*i]).collect())
+            .collect(),
+        stride: seen.cloud.stride,
         scene: seen.points(&seen.above),
+        robot: seen.points(&seen.robot),
+        workspace: seen.workspace,
+        warning: seen.warning.clone(),
         plane: seen.table,
         segments: clusters.len(),
     })
+}
+
+/// The work cell of attempt `a` of `log`: the topic map's workspace, the robot's links.
+pub fn cell(log: &TrialLog, a: &Attempt) -> Cell {
+    Cell {
+        workspace: log.topics.workspace,
+        robot: a.robot.clone(),
+    }
 }
 
 /// Replays one attempt (`settings.segmentation` resolved for the attempt's scenario).
@@ -190,6 +247,30 @@ pub fn attempt(
     settings: &Settings,
     seed: u64,
 ) -> AttemptReplay {
+    attempt_on(log, a, a.executed_grasp.as_ref(), model, settings, seed).replay
+}
+
+/// An attempt's replay with the depth-frame pixels of the segment it classified.
+#[derive(Debug, Clone, Default)]
+pub struct Replayed {
+    pub replay: AttemptReplay,
+    /// The pixels of the classified segment's points (every [`Replayed::stride`]-th pixel of the
+    /// frame has a point where it has a reading); empty when the attempt has no prediction.
+    pub segment_pixels: Vec<(u32, u32)>,
+    pub stride: u32,
+}
+
+/// Replays attempt `a` as [`attempt`] does, but taking `executed` for the grasp the robot went
+/// for (`None`: as a log without a grasp event, the best-scoring of the largest segments), and
+/// keeps the classified segment's pixels.
+pub fn attempt_on(
+    log: &TrialLog,
+    a: &Attempt,
+    executed: Option<&ExecutedGrasp>,
+    model: &Model,
+    settings: &Settings,
+    seed: u64,
+) -> Replayed {
     let start = Instant::now();
     let settings = &Settings {
         segmentation: settings.segmentation.for_scenario(a.scenario.as_deref()),
@@ -199,18 +280,19 @@ pub fn attempt(
         attempt: a.attempt,
         ..Default::default()
     };
+    let mut chosen = 0;
     let result = (|| -> Result<(grasp::Inference, Target), ReplayError> {
         let depth = log.depth_image(a)?;
         let k = a.intrinsics.as_ref().ok_or(ReplayError::NoCameraInfo)?;
         let pose = a.camera_pose.ok_or(ReplayError::NoCameraPose)?;
-        let t = target(&depth, k, &pose, a.executed_grasp.as_ref(), settings, seed)?;
+        let t = target(&depth, k, &pose, executed, &cell(log, a), settings, seed)?;
         let frame = log.topics.frames.base.clone();
         let view = DepthView::of_frame(depth, k, &pose);
         // Each candidate through the network, with the same draws; the first whose best grasp
         // is predicted to hold with the highest judged score wins (one candidate when the log says
         // which object the robot went for).
         let mut best: Option<grasp::Inference> = None;
-        for object in &t.candidates {
+        for (c, object) in t.candidates.iter().enumerate() {
             let mut rng = ChaCha8Rng::seed_from_u64(seed ^ a.attempt as u64);
             let observed =
                 grasp::observed_scene(object, &t.scene, Some(&t.plane)).with_view(view.clone());
@@ -224,16 +306,22 @@ pub fn attempt(
             });
             if better {
                 best = Some(inf);
+                chosen = c;
             }
         }
         best.map(|b| (b, t)).ok_or(ReplayError::NoCandidate)
     })();
+    let mut pixels = (Vec::new(), 0);
     match result {
-        Ok((inf, t)) => {
+        Ok((inf, mut t)) => {
+            pixels = (std::mem::take(&mut t.candidate_pixels[chosen]), t.stride);
             out.scene = thin(&t.scene, SCENE_POINTS);
             out.scene_points = t.scene.len();
             out.segment_points = inf.points.len();
             out.segments = t.segments;
+            out.robot = thin(&t.robot, SCENE_POINTS);
+            out.workspace = t.workspace;
+            out.warning = t.warning.clone();
             out.predicted_class = Some(inf.predicted_class);
             out.votes = inf.votes;
             out.grasp = inf.grasp;
@@ -244,7 +332,11 @@ pub fn attempt(
         Err(e) => out.problem = Some(e.to_string()),
     }
     out.ms = start.elapsed().as_secs_f64() * 1e3;
-    out
+    Replayed {
+        replay: out,
+        segment_pixels: pixels.0,
+        stride: pixels.1,
+    }
 }
 
 /// How many replays (models and settings) a log's cache keeps.
@@ -379,7 +471,15 @@ mod tests {
     }
 
     fn problem(d: &DepthImage) -> String {
-        match target(d, &k(), &pose(), None, &Settings::default(), 1) {
+        match target(
+            d,
+            &k(),
+            &pose(),
+            None,
+            &Cell::default(),
+            &Settings::default(),
+            1,
+        ) {
             Ok(t) => panic!("found {} candidate objects", t.candidates.len()),
             Err(e) => e.to_string(),
         }
@@ -394,7 +494,16 @@ mod tests {
                 0.8
             }
         });
-        let t = target(&d, &k(), &pose(), None, &Settings::default(), 1).unwrap();
+        let t = target(
+            &d,
+            &k(),
+            &pose(),
+            None,
+            &Cell::default(),
+            &Settings::default(),
+            1,
+        )
+        .unwrap();
         assert_eq!(t.candidates.len(), 1);
         assert_eq!(t.candidates[0].len(), 10 * 8);
         assert!(t.candidates[0].iter().all(|p| (p[2] - 0.1).abs() < 1e-4));
@@ -428,5 +537,92 @@ mod tests {
             "{e}"
         );
         assert!(e.contains("largest piece has 1"), "{e}");
+    }
+
+    #[test]
+    fn the_robot_is_taken_out_and_the_workspace_bounds_the_target() {
+        use crate::log::{RobotLink, rig::topics::Workspace};
+        // Two boxes on the table: one at the image's centre, one to the left (-x in the base
+        // frame: the camera looks straight down, so u grows with x).
+        let d = frame(|u, v| {
+            if ((36..52).contains(&u) || (6..22).contains(&u)) && (16..32).contains(&v) {
+                0.7
+            } else {
+                0.8
+            }
+        });
+        let at = |cell: &Cell| target(&d, &k(), &pose(), None, cell, &Settings::default(), 1);
+        let both = at(&Cell::default()).unwrap();
+        assert_eq!(both.candidates.len(), 2);
+        assert!(both.robot.is_empty());
+        // A link of the robot over the left box: its points are the robot's, not a target.
+        let left_x = both
+            .candidates
+            .iter()
+            .map(|c| c[0][0])
+            .fold(f32::MAX, f32::min) as f64;
+        let link = RobotLink {
+            name: "wrist".into(),
+            position: [left_x, 0.0, 0.1],
+            parent: None,
+            radius: 0.03,
+        };
+        let t = at(&Cell {
+            robot: vec![link],
+            ..Default::default()
+        })
+        .unwrap();
+        assert_eq!(t.candidates.len(), 1);
+        assert!(!t.robot.is_empty());
+        assert!(t.candidates[0].iter().all(|p| p[0] > 0.0));
+        // A workspace around the right box only.
+        let w = Workspace {
+            min: [0.0, -0.2, -0.01],
+            max: [0.2, 0.2, 0.3],
+        };
+        let t = at(&Cell {
+            workspace: Some(w),
+            ..Default::default()
+        })
+        .unwrap();
+        assert_eq!(t.candidates.len(), 1);
+        assert_eq!(t.workspace, Some(w));
+        // A workspace with nothing in it.
+        let empty = Workspace {
+            min: [2.0, 2.0, 0.0],
+            max: [3.0, 3.0, 0.3],
+        };
+        let e = at(&Cell {
+            workspace: Some(empty),
+            ..Default::default()
+        })
+        .err()
+        .unwrap()
+        .to_string();
+        assert!(
+            e.starts_with("no object in the workspace: 2 segments"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn without_a_table_the_workspace_floor_is_taken_and_said() {
+        use crate::log::rig::topics::Workspace;
+        // A slope 60 degrees from level, no table; a workspace whose floor is below it all.
+        let wall = frame(|u, _| 0.6 + 0.002 * u as f32);
+        let w = Workspace {
+            min: [-1.0, -1.0, -2.0],
+            max: [1.0, 1.0, 1.0],
+        };
+        let cell = Cell {
+            workspace: Some(w),
+            ..Default::default()
+        };
+        let t = target(&wall, &k(), &pose(), None, &cell, &Settings::default(), 1).unwrap();
+        let why = t.warning.unwrap();
+        assert!(
+            why.starts_with("no table plane found") && why.contains("workspace's floor"),
+            "{why}"
+        );
     }
 }

@@ -1,7 +1,9 @@
 //! Replays in the Rerun viewer (cargo feature `rerun`): `graspcaps replay LOG --rerun FILE.rrd`
 //! or `--rerun-connect ADDR`. Per attempt, on the `attempt` sequence timeline and the `log_time`
 //! timeline (the log's own times): the camera (pose and pinhole) with its depth image, the scene
-//! cloud, the object cloud coloured by smoothed fitness, the chosen grasp and the executed grasp
+//! cloud, the object cloud coloured by smoothed fitness, the points perception took out as the
+//! robot's body (magenta) and the workspace that bounded the target (a yellow box), the chosen
+//! grasp and the executed grasp
 //! as the gripper's three boxes, the tool pose at the grasp, and the gripper-width and joint
 //! series. Entities live in the base frame (`world`); [`ENTITIES`] lists them.
 
@@ -41,11 +43,13 @@ pub enum Sink {
 }
 
 /// The entities an export writes (per attempt; `plots/joints/NAME` once per joint).
-pub const ENTITIES: [&str; 10] = [
+pub const ENTITIES: [&str; 12] = [
     "world/camera",
     "world/camera/depth",
     "world/scene",
     "world/object",
+    "world/robot",
+    "world/workspace",
     "world/grasp/chosen",
     "world/grasp/executed",
     "world/tool",
@@ -218,6 +222,29 @@ pub fn export(
                             }))
                             .with_radii([0.002]),
                     )?;
+                }
+                if p.robot.is_empty() {
+                    w.log("world/robot", &rerun::Clear::flat())?;
+                } else {
+                    w.log(
+                        "world/robot",
+                        &rerun::Points3D::new(p.robot.iter().copied())
+                            .with_colors([rerun::Color::from_rgb(220, 40, 220)])
+                            .with_radii([0.002]),
+                    )?;
+                }
+                match &p.workspace {
+                    Some(ws) => {
+                        let centre = [0, 1, 2].map(|k| ((ws.min[k] + ws.max[k]) / 2.0) as f32);
+                        let half = [0, 1, 2].map(|k| ((ws.max[k] - ws.min[k]) / 2.0) as f32);
+                        w.log(
+                            "world/workspace",
+                            &rerun::Boxes3D::from_centers_and_half_sizes([centre], [half])
+                                .with_colors([rerun::Color::from_rgb(230, 200, 40)])
+                                .with_labels(["workspace"]),
+                        )?
+                    }
+                    None => w.log("world/workspace", &rerun::Clear::flat())?,
                 }
                 match &p.grasp {
                     Some(g) => w.log(

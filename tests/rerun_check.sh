@@ -12,8 +12,9 @@ work="$(mktemp -d)"
 server=""
 trap '[ -n "$server" ] && kill -TERM -- "-$server" 2> /dev/null; rm -rf "$work"' EXIT
 cp trials/pile.mcap "$work/"
-entities=(attempts world/camera world/camera/depth world/scene world/object world/grasp/chosen
-  world/grasp/executed world/tool plots/gripper_width plots/joints/)
+entities=(attempts world/camera world/camera/depth world/scene world/object world/robot
+  world/workspace world/grasp/chosen world/grasp/executed world/tool plots/gripper_width
+  plots/joints/)
 passed=0
 failed=0
 check() { # name, file, "stream" for a streamed save (rerun writes no footer to those)

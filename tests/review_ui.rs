@@ -87,6 +87,7 @@ fn fake_predictions(app: &mut App) {
                 scene_points: scene.len(),
                 segments: 3,
                 scene,
+                ..Default::default()
             },
         );
     }
@@ -423,4 +424,70 @@ fn the_scene_around_the_classified_segment_is_drawn_in_grey() {
         with_scene > without,
         "{with_scene} grey cells with the scene, {without} without"
     );
+}
+
+#[test]
+fn the_attempt_view_marks_the_segment_the_robot_and_the_workspace() {
+    use graspcaps::log::rig::topics::Workspace;
+    use ratatui::style::Color;
+    let (mut app, _dir) = app();
+    fake_predictions(&mut app);
+    app.apply(Action::Next);
+    app.apply(Action::Open);
+    app.load_depth();
+    // Half-cells of the depth frame (the left half of the screen) in each colour.
+    let coloured = |app: &mut App| {
+        let mut t = Terminal::new(TestBackend::new(120, 36)).unwrap();
+        t.draw(|f| {
+            ui::draw(f, app);
+        })
+        .unwrap();
+        let buf = t.backend().buffer().clone();
+        let count = |colour: Color| {
+            (2..20u16)
+                .flat_map(|y| (1..59u16).map(move |x| (x, y)))
+                .map(|(x, y)| {
+                    let c = &buf[(x, y)];
+                    (c.fg == colour) as usize + (c.bg == colour) as usize
+                })
+                .sum::<usize>()
+        };
+        let text = format!("{}", t.backend());
+        (
+            count(Color::White),
+            count(Color::Magenta),
+            count(Color::Yellow),
+            text,
+        )
+    };
+    let r = app.current().unwrap();
+    let mut p = app.prediction(r).unwrap().clone();
+    p.robot.clear();
+    p.workspace = None;
+    app.predicted(r.log, r.attempt, p.clone());
+    let (segment, robot, workspace, text) = coloured(&mut app);
+    assert!(segment > 0, "the segment is marked");
+    assert_eq!((robot, workspace), (0, 0));
+    assert!(
+        !text.contains("robot:") && !text.contains("workspace"),
+        "{text}"
+    );
+    p.robot = (0..100)
+        .map(|k| [0.3 + 0.002 * k as f32, 0.1, 0.05])
+        .collect();
+    p.workspace = Some(Workspace {
+        min: [0.3, -0.2, 0.0],
+        max: [0.7, 0.2, 0.3],
+    });
+    app.predicted(r.log, r.attempt, p);
+    let (_, robot, workspace, text) = coloured(&mut app);
+    assert!(
+        robot > 0 && workspace > 0,
+        "robot {robot}, workspace {workspace}"
+    );
+    assert!(
+        text.contains("robot: 100 points taken out (magenta)"),
+        "{text}"
+    );
+    assert!(text.contains("workspace (yellow) x 0.30..0.70"), "{text}");
 }

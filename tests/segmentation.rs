@@ -127,6 +127,7 @@ fn without_an_executed_grasp_the_best_scoring_segment_is_taken() {
             a.intrinsics.as_ref().unwrap(),
             &a.camera_pose.unwrap(),
             None,
+            &replay::cell(&log, a),
             &settings,
             1,
         )

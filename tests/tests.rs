@@ -14,6 +14,7 @@ mod memory;
 mod model;
 mod pipes;
 mod reader;
+mod real_frames;
 mod real_rigs;
 mod report;
 #[cfg(feature = "rerun")]

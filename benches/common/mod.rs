@@ -14,3 +14,39 @@ pub fn measuring() -> bool {
 pub fn size<T>(full: T, quick: T) -> T {
     if measuring() { full } else { quick }
 }
+
+/// A simulated pile log of `attempts` attempts of the annealing planner (seed `seed`), as
+/// `graspcaps simulate --scenario pile` writes it, opened from a temporary folder (kept alive by
+/// the returned guard).
+#[allow(dead_code)]
+pub fn simulated_pile(attempts: u32, seed: u64) -> (tempfile::TempDir, graspcaps::log::TrialLog) {
+    use graspcaps::{
+        grasp::planner::AnnealingPlanner,
+        log::{ReadOptions, TrialLog, rig::writer::WriterOptions},
+        sim::{
+            objects::builtin_catalog,
+            scene::Scenario,
+            trial::{self, TrialSpec},
+        },
+    };
+    let spec = TrialSpec {
+        scenario: Scenario::Pile,
+        attempts,
+        seed,
+        objects: builtin_catalog(),
+        chunk_size: WriterOptions::default().chunk_size,
+        rounds: None,
+        segmentation: Default::default(),
+    };
+    let (log, _) = trial::run(
+        std::io::Cursor::new(Vec::new()),
+        &spec,
+        &mut AnnealingPlanner::default(),
+    )
+    .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("pile.mcap");
+    std::fs::write(&path, log.into_inner()).unwrap();
+    let log = TrialLog::open(&path, &ReadOptions::default()).unwrap();
+    (dir, log)
+}

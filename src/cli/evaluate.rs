@@ -36,6 +36,12 @@ pub struct EvaluateArgs {
     /// is `surface` here).
     #[arg(long, value_enum, default_value_t = Segmentation::default())]
     pub segmentation: Segmentation,
+    /// Real-frame mode: instead of simulated views, replay every log of this folder (one attempt
+    /// per marked object, as tests/data/real-frames/ holds them) and score it against the masks
+    /// beside the logs (NAME.mask.png): per object the class and whether the segment is the
+    /// whole object, per frame the target chosen without a grasp event, the time per attempt.
+    #[arg(long, value_name = "DIR", conflicts_with = "piles")]
+    pub real: Option<PathBuf>,
 }
 
 pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
@@ -47,6 +53,7 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
         json,
         piles,
         segmentation,
+        real,
     } = args;
     let paths = if models.is_empty() {
         vec![default_model(), baseline_model()]
@@ -69,6 +76,24 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
         segmentation,
         ..Default::default()
     };
+    if let Some(dir) = real {
+        let names: Vec<String> = paths
+            .iter()
+            .map(|p| {
+                p.file_stem()
+                    .map_or_else(|| p.display().to_string(), |s| s.to_string_lossy().into())
+            })
+            .collect();
+        let bar = attempts_counter();
+        let r = graspcaps::real_frames::evaluate(&dir, &refs, &names, &settings, 1, &|| bar.inc(1));
+        bar.finish_and_clear();
+        let r = r?;
+        if json {
+            return print_json(&r);
+        }
+        out!("{}", r.text());
+        return Ok(());
+    }
     if let Some(rounds) = piles {
         let bar = views_bar(refs.len() + 1);
         let c =

@@ -62,6 +62,16 @@ pub fn views_bar(n: usize) -> indicatif::ProgressBar {
     )
 }
 
+/// A counter of replayed attempts whose total is not known beforehand, on stderr.
+pub fn attempts_counter() -> indicatif::ProgressBar {
+    indicatif::ProgressBar::new_spinner().with_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} {spinner} {pos} attempts replayed",
+        )
+        .expect("template"),
+    )
+}
+
 /// The default model, embedded in the binary so that an installed `graspcaps` works from any
 /// folder; its SHA-256 is in `--version`.
 static EMBEDDED_MODEL: &[u8] = include_bytes!(concat!(

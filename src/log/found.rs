@@ -11,7 +11,8 @@ use super::{
     file::container::Limits,
     rig::topics::TopicMap,
     types::{
-        ChannelInfo, ExecutedGrasp, Intrinsics, MessageMeta, ObjectTruth, Outcome, SegmentedBy,
+        ChannelInfo, ExecutedGrasp, Intrinsics, MessageMeta, ObjectTruth, Outcome, RobotLink,
+        SegmentedBy,
     },
 };
 
@@ -49,6 +50,10 @@ pub struct Attempt {
     /// Tool frame in the base frame at the grasp time.
     #[serde(with = "pose")]
     pub tool_pose: Option<Isometry3<f64>>,
+    /// The robot's links at the depth frame's time (the topic map's `[robot]`), empty where the
+    /// TF tree has none of them.
+    #[serde(default)]
+    pub robot: Vec<RobotLink>,
     pub executed_grasp: Option<ExecutedGrasp>,
     /// Gripper opening (metres) over the attempt.
     pub gripper_trace: Vec<(u64, f64)>,

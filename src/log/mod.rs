@@ -34,7 +34,7 @@ pub use found::{Attempt, Found, ReadOptions};
 pub use rig::topics::TopicMap;
 pub use types::{
     ChannelInfo, DecodeError, DepthImage, ExecutedGrasp, Intrinsics, LogError, MessageMeta,
-    ObjectTruth, Outcome, SegmentedBy, fingerprint, quick_fingerprint,
+    ObjectTruth, Outcome, RobotLink, SegmentedBy, fingerprint, quick_fingerprint,
 };
 
 /// An opened trial log: its channels, attempts and what went wrong reading it ([`Found`], which

@@ -10,7 +10,7 @@ use super::{
     index,
     rig::{
         attempts::{self, SegmentedBy},
-        events, tf,
+        events, robot, tf,
         topics::{self, TopicMap},
     },
     ros::{self, depth},
@@ -288,6 +288,17 @@ impl Scan {
             ));
         }
         let frames = &options.topics.frames;
+        let camera_frame = self
+            .camera_infos
+            .first()
+            .map(|(_, ci)| ci.header.frame_id.clone());
+        let (links, link_warnings) = robot::links(
+            &self.tf,
+            frames,
+            &options.topics.robot,
+            camera_frame.as_deref(),
+        );
+        warnings.extend(link_warnings);
         let attempts = windows
             .into_iter()
             .map(|w| {
@@ -303,6 +314,8 @@ impl Scan {
                     &mut warnings,
                 );
                 a.in_progress = growing && open_ended;
+                let at = a.depth_time_ns.or(a.grasp_ns).unwrap_or(a.end_ns);
+                a.robot = robot::at(&self.tf, &frames.base, &links, at);
                 a
             })
             .collect();
@@ -502,6 +515,7 @@ fn resolve(
         intrinsics,
         camera_pose,
         tool_pose,
+        robot: Vec::new(),
         executed_grasp: w.grasp,
         gripper_trace,
         joints_at_grasp,

@@ -181,6 +181,17 @@ pub struct ObjectTruth {
     pub extra: Map<String, Value>,
 }
 
+/// A link of the robot at the depth frame's time (from the TF tree): where its frame is in the
+/// base frame, the link before it on the robot (`parent`, an index into the same list), and the
+/// radius around it and the line to its parent that is the robot's body.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RobotLink {
+    pub name: String,
+    pub position: [f64; 3],
+    pub parent: Option<usize>,
+    pub radius: f64,
+}
+
 /// The grasp the robot executed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ExecutedGrasp {

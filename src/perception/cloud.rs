@@ -17,6 +17,8 @@ pub struct Cloud {
     pub points: Vec<[f32; 3]>,
     pub pixels: Vec<(u32, u32)>,
     pub stride: u32,
+    /// The camera's focal length (pixels; the smaller of fx and fy), 0 where unknown.
+    pub focal: f32,
 }
 
 /// Back-projects every `stride`-th pixel with a reading (pinhole, no undistortion) and moves it
@@ -36,6 +38,7 @@ pub fn depth_to_cloud(
     let stride = stride.max(1);
     let mut cloud = Cloud {
         stride,
+        focal: k.fx.min(k.fy) as f32,
         ..Cloud::default()
     };
     for v in (0..depth.height).step_by(stride as usize) {

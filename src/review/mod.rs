@@ -1,7 +1,7 @@
 //! `graspcaps review`: the terminal UI in which an operator steps through attempts, sees the
 //! depth frame, the cloud, the predicted grasp and the robot state, labels outcomes and true
-//! classes, and watches the statistics. State ([`app`]) is kept apart from drawing ([`ui`]) and
-//! from input ([`keys`]); labels live in the journal ([`crate::labels::journal`]); inference runs on a
+//! classes, and watches the statistics. State ([`app`]) is kept apart from drawing ([`ui`], with
+//! what it marks on the depth frame computed apart, [`marks`]) and from input ([`keys`]); labels live in the journal ([`crate::labels::journal`]); inference runs on a
 //! background worker ([`worker`]) so the UI never waits for it; an archive's logs are opened in
 //! the background too ([`loader`]), joining the list as they come.
 
@@ -9,6 +9,7 @@ pub mod app;
 pub mod export;
 pub mod keys;
 pub mod loader;
+pub mod marks;
 pub mod ui;
 pub mod worker;
 

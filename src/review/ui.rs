@@ -20,6 +20,7 @@ use ratatui::{
 use super::{
     app::{App, Input, RowRef, Screen},
     keys::BINDINGS,
+    marks::{DepthMarks, depth_marks, workspace_edges},
 };
 use crate::{
     grasp::gripper::Gripper,
@@ -270,9 +271,34 @@ pub fn heat(v: f32) -> Color {
 }
 
 /// A depth frame drawn with half-block cells: each cell shows two pixels (upper as foreground
-/// of '▀', lower as background), near in warm colours, far in cool ones, no reading black.
+/// of '▀', lower as background), near in warm colours, far in cool ones, no reading black; with
+/// `marks`, the half-cells holding the workspace box's edges in yellow, the classified segment's
+/// pixels in white and the robot's in magenta.
 pub struct DepthFrame<'a> {
     pub depth: &'a DepthImage,
+    pub marks: Option<&'a DepthMarks>,
+}
+
+/// The colour of each marked half-cell of an `area` showing a `width` x `height` frame.
+fn marked_cells(
+    marks: &DepthMarks,
+    (width, height): (u32, u32),
+    area: Rect,
+) -> std::collections::HashMap<(u16, u32), Color> {
+    let mut out = std::collections::HashMap::new();
+    let layers = [
+        (&marks.workspace, Color::Yellow),
+        (&marks.segment, Color::White),
+        (&marks.robot, Color::Magenta),
+    ];
+    for (pixels, colour) in layers {
+        for &(u, v) in pixels {
+            let x = (u as u64 * area.width as u64 / width.max(1) as u64) as u16;
+            let y = (v as u64 * area.height as u64 * 2 / height.max(1) as u64) as u32;
+            out.insert((x, y), colour);
+        }
+    }
+    out
 }
 
 impl Widget for DepthFrame<'_> {
@@ -290,7 +316,14 @@ impl Widget for DepthFrame<'_> {
         let lo = valid.iter().cloned().fold(f32::MAX, f32::min);
         let hi = valid.iter().cloned().fold(f32::MIN, f32::max);
         let span = (hi - lo).max(1e-3);
+        let marked = self
+            .marks
+            .map(|m| marked_cells(m, (d.width, d.height), area))
+            .unwrap_or_default();
         let px = |x: u16, y: u32| -> Color {
+            if let Some(c) = marked.get(&(x, y)) {
+                return *c;
+            }
             let u = (x as u32 * d.width / area.width as u32).min(d.width - 1);
             let v = (y * d.height / (area.height as u32 * 2)).min(d.height - 1);
             let z = d.depth_m[(v * d.width + u) as usize];
@@ -327,17 +360,28 @@ pub fn gripper_edges(position: [f64; 3], xyzw: [f64; 4], width: f64) -> Vec<([f3
     edges
 }
 
-/// One projection of the classified segment (coloured by fitness), the gripper's outline, and
-/// in grey the scene points around the segment (the view is framed on the segment, so its
-/// neighbours show where segmentation cut).
+/// What the two views of an attempt draw: the segment with its fitness, the scene around it, the
+/// robot's points, the gripper's and the workspace's edges.
+struct Scene3d<'a> {
+    points: &'a [[f32; 3]],
+    fitness: &'a [f32],
+    scene: &'a [[f32; 3]],
+    robot: &'a [[f32; 3]],
+    edges: Vec<([f32; 3], [f32; 3])>,
+    box_edges: Vec<([f32; 3], [f32; 3])>,
+}
+
+/// One projection of the classified segment (coloured by fitness), the gripper's outline, in
+/// grey the scene points around the segment (the view is framed on the segment, so its
+/// neighbours show where segmentation cut), in magenta the points taken out as the robot's and
+/// in yellow the workspace box's edges.
 fn projection(
     title: &str,
-    points: &[[f32; 3]],
-    fitness: &[f32],
-    scene: &[[f32; 3]],
-    edges: &[([f32; 3], [f32; 3])],
+    view: &Scene3d,
     axes: (usize, usize),
 ) -> Canvas<'static, impl Fn(&mut ratatui::widgets::canvas::Context<'_>)> {
+    let (points, fitness, scene, robot) = (view.points, view.fitness, view.scene, view.robot);
+    let (edges, box_edges) = (&view.edges[..], &view.box_edges[..]);
     let (a, b) = axes;
     let all: Vec<[f32; 3]> = points
         .iter()
@@ -374,10 +418,18 @@ fn projection(
                 .collect()
         })
         .collect();
-    let lines: Vec<(f64, f64, f64, f64)> = edges
+    let near_robot: Vec<(f64, f64)> = robot
         .iter()
-        .map(|(p, q)| (p[a] as f64, p[b] as f64, q[a] as f64, q[b] as f64))
+        .filter(|p| inside(p))
+        .map(|p| (p[a] as f64, p[b] as f64))
         .collect();
+    let flat = |e: &[([f32; 3], [f32; 3])]| -> Vec<(f64, f64, f64, f64)> {
+        e.iter()
+            .map(|(p, q)| (p[a] as f64, p[b] as f64, q[a] as f64, q[b] as f64))
+            .collect()
+    };
+    let lines = flat(edges);
+    let box_lines = flat(box_edges);
     let names = ["x", "y", "z"];
     Canvas::default()
         .block(Block::bordered().title(format!("{title} ({}-{})", names[a], names[b])))
@@ -385,9 +437,22 @@ fn projection(
         .x_bounds([lo_a - pad, hi_a + pad])
         .y_bounds([lo_b - pad, hi_b + pad])
         .paint(move |ctx| {
+            for (x1, y1, x2, y2) in &box_lines {
+                ctx.draw(&CLine {
+                    x1: *x1,
+                    y1: *y1,
+                    x2: *x2,
+                    y2: *y2,
+                    color: Color::Yellow,
+                });
+            }
             ctx.draw(&Points {
                 coords: &around,
                 color: Color::DarkGray,
+            });
+            ctx.draw(&Points {
+                coords: &near_robot,
+                color: Color::Magenta,
             });
             for (k, pts) in buckets.iter().enumerate() {
                 let [r, g, b] = crate::grasp::fitness_colour((k as f32 + 0.5) / 5.0);
@@ -444,7 +509,22 @@ fn draw_depth(f: &mut Frame, app: &App, r: RowRef, area: Rect) {
     let inner = block.inner(area);
     f.render_widget(block, area);
     match app.depth.as_ref().filter(|(at, _)| *at == r) {
-        Some((_, Ok(d))) => f.render_widget(DepthFrame { depth: d }, inner),
+        Some((_, Ok(d))) => {
+            let marks = app.prediction(r).and_then(|p| {
+                Some(depth_marks(
+                    a.intrinsics.as_ref()?,
+                    a.camera_pose.as_ref()?,
+                    p,
+                ))
+            });
+            f.render_widget(
+                DepthFrame {
+                    depth: d,
+                    marks: marks.as_ref(),
+                },
+                inner,
+            )
+        }
         Some((_, Err(e))) => {
             f.render_widget(Paragraph::new(e.clone()).wrap(Wrap { trim: true }), inner)
         }
@@ -503,18 +583,25 @@ fn draw_gripper_trace(f: &mut Frame, a: &Attempt, area: Rect) {
 fn draw_views(f: &mut Frame, pred: Option<&AttemptReplay>, top_area: Rect, side_area: Rect) {
     let (points, fitness, scene): (&[[f32; 3]], &[f32], &[[f32; 3]]) =
         pred.map_or((&[], &[], &[]), |p| (&p.points, &p.fitness, &p.scene));
+    let robot: &[[f32; 3]] = pred.map_or(&[], |p| &p.robot);
+    let box_edges = pred
+        .and_then(|p| p.workspace.as_ref())
+        .map(workspace_edges)
+        .unwrap_or_default();
     let edges = pred
         .and_then(|p| p.grasp.as_ref())
         .map(|g| gripper_edges(g.position, g.orientation_xyzw, g.width))
         .unwrap_or_default();
-    f.render_widget(
-        projection("Top", points, fitness, scene, &edges, (0, 1)),
-        top_area,
-    );
-    f.render_widget(
-        projection("Side", points, fitness, scene, &edges, (0, 2)),
-        side_area,
-    );
+    let view = Scene3d {
+        points,
+        fitness,
+        scene,
+        robot,
+        edges,
+        box_edges,
+    };
+    f.render_widget(projection("Top", &view, (0, 1)), top_area);
+    f.render_widget(projection("Side", &view, (0, 2)), side_area);
 }
 
 /// The attempt's numbers: scenario, classes, outcomes, the prediction and its grasp, the
@@ -559,6 +646,24 @@ fn attempt_numbers(app: &App, r: RowRef) -> Vec<Line<'static>> {
                     "segment {} of {} points, {} segments (rest grey)",
                     p.segment_points, p.scene_points, p.segments
                 )));
+            }
+            if !p.robot.is_empty() {
+                lines.push(Line::from(format!(
+                    "robot: {} points taken out (magenta)",
+                    p.robot.len()
+                )));
+            }
+            if let Some(w) = &p.workspace {
+                lines.push(Line::from(format!(
+                    "workspace (yellow) x {:.2}..{:.2} y {:.2}..{:.2} z {:.2}..{:.2} m",
+                    w.min[0], w.max[0], w.min[1], w.max[1], w.min[2], w.max[2]
+                )));
+            }
+            if let Some(w) = &p.warning {
+                lines.push(Line::styled(
+                    format!("warning: {w}"),
+                    Style::new().fg(Color::Yellow),
+                ));
             }
             match &p.grasp {
                 Some(g) => {

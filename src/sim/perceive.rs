@@ -259,6 +259,7 @@ mod tests {
             points: vec![[0.0, 0.0, 0.1], [0.003, 0.0, 0.1], [0.0, 0.003, 0.1]],
             pixels: vec![(10, 10), (12, 10), (10, 12)],
             stride: 2,
+            ..Default::default()
         };
         assert!(
             Segmentation::Surface

@@ -72,6 +72,48 @@ impl TfBuffer {
         self.edges.keys().map(String::as_str)
     }
 
+    /// Whether `frame` is in the tree (as a child or as a parent).
+    pub fn knows(&self, frame: &str) -> bool {
+        let f = strip(frame);
+        self.edges.contains_key(f) || self.edges.values().any(|e| e.parent == f)
+    }
+
+    /// `frame` and the frames above it up to its tree's root, `frame` first.
+    pub fn ancestors(&self, frame: &str) -> Vec<String> {
+        let mut out = vec![strip(frame).to_string()];
+        while out.len() < 64 {
+            match self.edges.get(out.last().expect("non-empty")) {
+                Some(e) if !out.contains(&e.parent) => out.push(e.parent.clone()),
+                _ => break,
+            }
+        }
+        out
+    }
+
+    /// The frames below `frame` (its children, theirs, ...), by name.
+    pub fn descendants(&self, frame: &str) -> Vec<String> {
+        let mut out: Vec<String> = Vec::new();
+        let mut next = vec![strip(frame).to_string()];
+        while let Some(f) = next.pop() {
+            let mut children: Vec<&String> = self
+                .edges
+                .iter()
+                .filter(|(child, e)| e.parent == f && !out.contains(child))
+                .map(|(child, _)| child)
+                .collect();
+            children.sort();
+            for c in children {
+                out.push(c.clone());
+                next.push(c.clone());
+            }
+            if out.len() > 4096 {
+                break;
+            }
+        }
+        out.sort();
+        out
+    }
+
     fn sample(edge: &Edge, t: u64) -> Isometry3<f64> {
         let s = &edge.samples;
         let i = s.partition_point(|x| x.0 <= t);
@@ -173,6 +215,21 @@ mod tests {
                 .to_string()
                 .contains("no TF path")
         );
+    }
+
+    #[test]
+    fn ancestors_and_descendants_walk_the_tree() {
+        let mut b = TfBuffer::default();
+        b.insert(0, &tf("base_link", "shoulder", 0.1, 0.0, 1.0), true);
+        b.insert(0, &tf("shoulder", "tool0", 0.1, 0.0, 1.0), true);
+        b.insert(0, &tf("tool0", "finger_l", 0.0, 0.0, 1.0), true);
+        b.insert(0, &tf("tool0", "finger_r", 0.0, 0.0, 1.0), true);
+        b.insert(0, &tf("base_link", "camera", 0.0, 0.0, 1.0), true);
+        b.finish();
+        assert_eq!(b.ancestors("tool0"), ["tool0", "shoulder", "base_link"]);
+        assert_eq!(b.descendants("tool0"), ["finger_l", "finger_r"]);
+        assert!(b.knows("base_link") && b.knows("finger_r") && !b.knows("elbow"));
+        assert_eq!(b.ancestors("elbow"), ["elbow"]);
     }
 
     #[test]

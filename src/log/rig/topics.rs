@@ -14,6 +14,72 @@ pub struct TopicMap {
     pub topics: Topics,
     pub gripper: Gripper,
     pub frames: Frames,
+    /// What can be a target (`[workspace]`); without it, the table's extent in each frame.
+    pub workspace: Option<Workspace>,
+    pub robot: Robot,
+}
+
+/// A box in the base frame (metres) that bounds what can be a target: a segment is one only when
+/// most of it lies inside.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Workspace {
+    pub min: [f64; 3],
+    pub max: [f64; 3],
+}
+
+impl Workspace {
+    pub fn contains(&self, p: [f64; 3]) -> bool {
+        (0..3).all(|k| p[k] >= self.min[k] && p[k] <= self.max[k])
+    }
+}
+
+/// The robot's own body, removed from what the camera sees before segmentation: every point
+/// within `radius` (or the link's own in `radii`) of a link frame's origin or of the line from it
+/// to the previous link's. Links are the TF frames on the path from the base frame to the tool
+/// frame and every frame below the tool (fingers), unless `links` names them. A URDF (`urdf`,
+/// relative to the topic map's folder) gives the radii of the links it sizes
+/// ([`super::urdf`]); `radii` overrides those, `radius` is the rest's.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Robot {
+    /// The link frames; empty: the base-to-tool chain and the frames below the tool.
+    pub links: Vec<String>,
+    /// Metres around each link.
+    pub radius: f64,
+    /// Per-link radii (metres), overriding `radius`.
+    pub radii: std::collections::BTreeMap<String, f64>,
+    /// Leave the robot's points in.
+    pub keep: bool,
+    /// The robot's URDF, whose link geometry sizes the links.
+    pub urdf: Option<std::path::PathBuf>,
+    /// What [`TopicMap::load`] read from `urdf`.
+    #[serde(skip)]
+    pub urdf_radii: Option<super::urdf::UrdfRadii>,
+}
+
+impl Robot {
+    /// A link's radius: the topic map's own for it, else the URDF's, else `radius`.
+    pub fn radius_of(&self, link: &str) -> f64 {
+        self.radii
+            .get(link)
+            .or_else(|| self.urdf_radii.as_ref().and_then(|u| u.radii.get(link)))
+            .copied()
+            .unwrap_or(self.radius)
+    }
+}
+
+impl Default for Robot {
+    fn default() -> Self {
+        Robot {
+            links: Vec::new(),
+            radius: 0.06,
+            radii: Default::default(),
+            keep: false,
+            urdf: None,
+            urdf_radii: None,
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -146,6 +212,24 @@ impl TopicMap {
         if g.joints.is_empty() && (g.scale != 1.0 || g.offset != 0.0) {
             return Err(DecodeError::Invalid("gripper.scale and gripper.offset apply to gripper.joints; with the one-joint form the position is the opening in metres".into()));
         }
+        if let Some(w) = &map.workspace {
+            let finite = w.min.iter().chain(&w.max).all(|v| v.is_finite());
+            if !finite || (0..3).any(|k| w.min[k] >= w.max[k]) {
+                return Err(DecodeError::Invalid(format!(
+                    "workspace: min {:?} must be below max {:?} on every axis (metres, base frame): this box is empty or inverted",
+                    w.min, w.max
+                )));
+            }
+        }
+        let r = &map.robot;
+        if let Some((name, bad)) = std::iter::once(("radius", r.radius))
+            .chain(r.radii.iter().map(|(k, v)| (k.as_str(), *v)))
+            .find(|(_, v)| !(v.is_finite() && *v >= 0.0 && *v <= 1.0))
+        {
+            return Err(DecodeError::Invalid(format!(
+                "robot: {name} = {bad} is not a radius (metres, 0 to 1)"
+            )));
+        }
         if !(map.gripper.close_delta_m.is_finite() && map.gripper.close_delta_m > 0.0) {
             return Err(DecodeError::Invalid(format!(
                 "gripper.close_delta_m must be a positive number, not {}",
@@ -159,13 +243,64 @@ impl TopicMap {
     pub fn load(path: &Path) -> Result<Self, LogError> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| LogError::new(path, format!("cannot read topic map: {e}")))?;
-        Self::from_toml(&text).map_err(|e| LogError::new(path, format!("invalid topic map: {e}")))
+        let mut map = Self::from_toml(&text)
+            .map_err(|e| LogError::new(path, format!("invalid topic map: {e}")))?;
+        if let Some(urdf) = &map.robot.urdf {
+            let urdf = path.parent().unwrap_or(Path::new(".")).join(urdf);
+            let text = std::fs::read_to_string(&urdf).map_err(|e| {
+                LogError::new(
+                    &urdf,
+                    format!(
+                        "cannot read the URDF ({}: [robot] urdf): {e}",
+                        path.display()
+                    ),
+                )
+            })?;
+            let radii = super::urdf::radii(&text).map_err(|e| {
+                LogError::new(
+                    &urdf,
+                    format!("invalid URDF ({}: [robot] urdf): {e}", path.display()),
+                )
+            })?;
+            map.robot.urdf_radii = Some(radii);
+        }
+        Ok(map)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_urdf_is_read_beside_the_topic_map_and_a_broken_one_is_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let map = dir.path().join("rig.toml");
+        std::fs::write(&map, "[robot]\nurdf = \"arm.urdf\"\n").unwrap();
+        let e = TopicMap::load(&map).unwrap_err().to_string();
+        assert!(
+            e.contains("arm.urdf") && e.contains("cannot read the URDF"),
+            "{e}"
+        );
+        std::fs::write(
+            dir.path().join("arm.urdf"),
+            "<robot><link name=\"forearm\"><collision><geometry><sphere radius=\"0.05\"/>",
+        )
+        .unwrap();
+        let e = TopicMap::load(&map).unwrap_err().to_string();
+        assert!(
+            e.contains("arm.urdf") && e.contains("invalid URDF") && e.contains("not XML"),
+            "{e}"
+        );
+        std::fs::write(
+            dir.path().join("arm.urdf"),
+            "<robot><link name=\"forearm\"><collision><geometry><sphere radius=\"0.05\"/></geometry></collision></link></robot>",
+        )
+        .unwrap();
+        let m = TopicMap::load(&map).unwrap();
+        assert_eq!(m.robot.radius_of("forearm"), 0.05);
+        assert_eq!(m.robot.radius_of("elbow"), m.robot.radius);
+    }
 
     #[test]
     fn partial_toml_overrides_only_what_it_names() {
@@ -196,6 +331,34 @@ mod tests {
         );
         assert!(TopicMap::from_toml("[gripper]\njoints = [\"a\"]\nscale = 0.0\n").is_err());
         assert!(TopicMap::from_toml("[gripper]\nscale = 2.0\n").is_err());
+    }
+
+    #[test]
+    fn a_workspace_must_be_a_box_and_radii_lengths() {
+        let m =
+            TopicMap::from_toml("[workspace]\nmin = [0.2, -0.4, -0.02]\nmax = [0.9, 0.4, 0.4]\n")
+                .unwrap();
+        let w = m.workspace.unwrap();
+        assert!(w.contains([0.5, 0.0, 0.1]) && !w.contains([1.0, 0.0, 0.1]));
+        for bad in [
+            "[workspace]\nmin = [0.9, -0.4, 0.0]\nmax = [0.2, 0.4, 0.4]\n",
+            "[workspace]\nmin = [0.2, 0.0, 0.0]\nmax = [0.9, 0.0, 0.4]\n",
+        ] {
+            let e = TopicMap::from_toml(bad).unwrap_err().to_string();
+            assert!(e.contains("empty or inverted"), "{e}");
+        }
+        assert!(
+            TopicMap::from_toml("[workspace]\nmin = [0.0, 0.0]\nmax = [1.0, 1.0, 1.0]\n").is_err()
+        );
+        assert!(TopicMap::from_toml("[workspace]\nmin = [0.0, 0.0, 0.0]\n").is_err());
+        let r = TopicMap::from_toml("[robot]\nradius = 0.05\nradii = { wrist_3_link = 0.04 }\n")
+            .unwrap()
+            .robot;
+        assert_eq!((r.radius, r.radii["wrist_3_link"]), (0.05, 0.04));
+        let e = TopicMap::from_toml("[robot]\nradii = { forearm = -1.0 }\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("forearm"), "{e}");
     }
 
     #[test]

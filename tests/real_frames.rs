@@ -1,0 +1,165 @@
+//! The real-frame benchmark on two of its frames (`tests/data/real-frames/`): a glossy white
+//! bowl alone at 640x480, whose near rim gives no depth, and three painted bottles lying on a
+//! table at 1280x720, two of them touching. The whole benchmark is `graspcaps evaluate --real
+//! tests/data/real-frames` (and `cargo bench --bench real_frames`); its figures are in
+//! `docs/perception.md`.
+
+use std::path::{Path, PathBuf};
+
+use graspcaps::{grasp::Settings, model::Model, real_frames};
+
+use crate::common::{bin, root};
+
+const FRAMES: [&str; 2] = ["6dof-graspnet-white_mug", "cleargrasp-000000153"];
+
+fn data() -> PathBuf {
+    root().join("tests/data/real-frames")
+}
+
+/// A folder with `frames`' logs and masks.
+fn folder(frames: &[&str]) -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    for f in frames {
+        for ext in ["mcap", "mask.png"] {
+            std::fs::copy(
+                data().join(format!("{f}.{ext}")),
+                dir.path().join(format!("{f}.{ext}")),
+            )
+            .unwrap();
+        }
+    }
+    dir
+}
+
+fn evaluate(dir: &Path) -> Result<real_frames::RealEvaluation, real_frames::RealError> {
+    let model = Model::load(&root().join("models/graspcaps.onnx")).unwrap();
+    real_frames::evaluate(
+        dir,
+        &[&model],
+        &["graspcaps".into()],
+        &Settings::default(),
+        1,
+        &|| {},
+    )
+}
+
+#[test]
+fn real_frames_are_cut_whole_named_and_targeted() {
+    let dir = folder(&FRAMES);
+    let e = evaluate(dir.path()).unwrap();
+    assert_eq!(e.frames, 2);
+    assert_eq!(e.objects.len(), 4);
+    // The bowl stays one object across its rim's hole, and is named a bowl.
+    let bowl = &e.objects[0];
+    assert_eq!(
+        (bowl.frame.as_str(), bowl.class.as_str()),
+        (FRAMES[0], "bowl")
+    );
+    assert!(bowl.segment.whole, "{:?}", bowl.segment);
+    assert_eq!(bowl.models[0].predicted.as_deref(), Some("bowl"));
+    // The bottles: each segment against its own mask; the one lying apart is whole.
+    let apart = e
+        .objects
+        .iter()
+        .find(|o| o.name == "square bottle, lying apart")
+        .unwrap();
+    assert!(apart.segment.whole, "{:?}", apart.segment);
+    for o in &e.objects {
+        assert!(o.segment.recall > 0.8, "{}: {:?}", o.name, o.segment);
+        assert!(
+            o.models[0].ms > 0.0 && o.models[0].problem.is_none(),
+            "{o:?}"
+        );
+    }
+    // Without a grasp event, replay's own target is one of the marked objects in each frame.
+    assert_eq!(e.targets.len(), 2);
+    for t in &e.targets {
+        assert!(t.models[0].ok, "{}: {:?}", t.frame, t.models[0]);
+    }
+    // The figures count what the table lists.
+    let s = &e.summary[0];
+    assert_eq!(s.isolated_named.attempts, 1);
+    assert_eq!(s.clutter_named.attempts, 3);
+    assert_eq!(s.targets_on_objects.successes, 2);
+    assert_eq!(e.isolated_whole.successes, 1);
+    let sizes: Vec<(u32, u32)> = s.timing.iter().map(|t| (t.width, t.height)).collect();
+    assert_eq!(sizes, [(640, 480), (1280, 720)]);
+    let text = e.text();
+    assert!(
+        text.contains("white bowl") && text.contains("time per attempt 1280x720"),
+        "{text}"
+    );
+}
+
+#[test]
+fn the_command_scores_a_folder_and_says_what_is_wrong_with_one() {
+    let dir = folder(&FRAMES[..1]);
+    let out = bin()
+        .args(["evaluate", "--real"])
+        .arg(dir.path())
+        .args(["--model", "models/graspcaps.onnx", "--json"])
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(json["objects"][0]["class"], "bowl");
+    assert_eq!(json["summary"][0]["model"], "graspcaps");
+    let fail = |dir: &Path| {
+        let out = bin()
+            .args(["evaluate", "--real"])
+            .arg(dir)
+            .args(["--model", "models/graspcaps.onnx"])
+            .current_dir(root())
+            .output()
+            .unwrap();
+        assert!(!out.status.success());
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    // A mask cut off mid-write names the file.
+    let mask = dir.path().join(format!("{}.mask.png", FRAMES[0]));
+    let bytes = std::fs::read(&mask).unwrap();
+    std::fs::write(&mask, &bytes[..bytes.len() / 2]).unwrap();
+    let e = fail(dir.path());
+    assert!(
+        e.contains("mask.png") && e.contains("cut off or damaged"),
+        "{e}"
+    );
+    // A missing mask, and a folder without logs.
+    std::fs::remove_file(&mask).unwrap();
+    let e = fail(dir.path());
+    assert!(e.contains("mask.png"), "{e}");
+    let empty = tempfile::tempdir().unwrap();
+    let e = fail(empty.path());
+    assert!(e.contains("no .mcap logs"), "{e}");
+}
+
+#[test]
+fn a_mask_of_another_size_or_kind_is_refused() {
+    let dir = folder(&FRAMES[..1]);
+    let mask = dir.path().join(format!("{}.mask.png", FRAMES[0]));
+    let write = |w: u32, h: u32, colour: png::ColorType| {
+        let f = std::fs::File::create(&mask).unwrap();
+        let mut enc = png::Encoder::new(f, w, h);
+        enc.set_color(colour);
+        enc.set_depth(png::BitDepth::Eight);
+        let n = (w * h) as usize * if colour == png::ColorType::Rgb { 3 } else { 1 };
+        enc.write_header()
+            .unwrap()
+            .write_image_data(&vec![0; n])
+            .unwrap();
+    };
+    write(320, 240, png::ColorType::Grayscale);
+    let e = evaluate(dir.path()).unwrap_err().to_string();
+    assert!(
+        e.contains("the mask is 320x240 but attempt 1's depth frame is 640x480"),
+        "{e}"
+    );
+    write(640, 480, png::ColorType::Rgb);
+    let e = evaluate(dir.path()).unwrap_err().to_string();
+    assert!(e.contains("8-bit greyscale"), "{e}");
+}
