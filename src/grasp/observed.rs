@@ -64,8 +64,9 @@ pub struct Observed {
     pub gripper: Gripper,
     /// The target's points at full resolution, world frame (what the fingers close on).
     pub target: Vec<Vector>,
-    /// Every point seen above the table (the target included), thinned, world frame.
-    pub obstacles: Vec<Vector>,
+    /// Every point seen above the table (the target included), thinned, world frame, found by
+    /// where it stands on the table ([`Columns`]).
+    obstacles: Columns,
     /// The table plane (height 0 on it, positive above), if one is known.
     pub table: Option<Plane>,
     /// The depth image, if known: fingers in space hidden behind a seen surface are counted
@@ -135,6 +136,7 @@ impl Observed {
         obstacles: Vec<Vector>,
         table: Option<Plane>,
     ) -> Self {
+        let obstacles = Columns::new(obstacles, table.as_ref());
         Observed {
             gripper,
             target,
@@ -142,6 +144,11 @@ impl Observed {
             table,
             view: None,
         }
+    }
+
+    /// Every point seen above the table, as given to [`Observed::new`].
+    pub fn obstacles(&self) -> &[Vector] {
+        &self.obstacles.points
     }
 
     /// The same scene, seen in `view`.
@@ -201,6 +208,18 @@ impl Observed {
     /// [`Observed::place`], with whether a seen point (not the table or the finger length) kept
     /// the gripper from going deeper.
     pub fn placement(&self, point: Vector, rotation: Rotation, width: f32) -> Option<Placement> {
+        self.placement_among(point, rotation, width, false)
+    }
+
+    /// [`Observed::placement`] visiting the points whose columns can reach the sweep, or, with
+    /// `every`, every obstacle point (the same answer, the tests' check of [`Columns`]).
+    fn placement_among(
+        &self,
+        point: Vector,
+        rotation: Rotation,
+        width: f32,
+        every: bool,
+    ) -> Option<Placement> {
         let g = &self.gripper;
         let approach = rotation * Vector::Z;
         let steps = (g.finger_depth / DEPTH_STEP).round() as usize;
@@ -238,7 +257,16 @@ impl Observed {
             }
             None => (Vector::ZERO, None),
         };
-        for q in &self.obstacles {
+        // Only the columns standing inside the box the swept gripper spans can meet it.
+        let reach = self
+            .obstacles
+            .reach(point, rotation, &boxes, depth(steps), depth(0));
+        let among: Box<dyn Iterator<Item = &Vector>> = if every {
+            Box::new(self.obstacles.points.iter())
+        } else {
+            Box::new(self.obstacles.within(reach))
+        };
+        for q in among {
             let l = inv * (*q - point);
             let height = floor.map_or(0.0, |(n, d)| (n.dot(*q) - d).max(0.0));
             for (local, cuboid) in &boxes {
@@ -502,6 +530,186 @@ pub fn plane_slant(band: &[&Vector]) -> f32 {
     (b * b + c * c).sqrt().atan() as f32
 }
 
+/// Side of the cells [`Columns`] sorts points into (metres).
+pub const COLUMN_CELL: f32 = 0.02;
+/// The most cells [`Columns`] makes (a scene spread wider gets larger cells).
+const MAX_CELLS: usize = 1 << 20;
+
+/// The obstacle points sorted into square cells of where they stand on the table (their
+/// coordinates across the table's normal; any two axes square to the world's z without a table),
+/// so that a grasp's placement visits only the points whose column (the point and what is hidden
+/// below it, down along the normal) can enter the box the gripper sweeps, not the whole scene.
+#[derive(Debug, Clone)]
+struct Columns {
+    points: Vec<Vector>,
+    /// Across the table (e1, e2) and up its normal (n), with the plane's offset.
+    axes: [Vector; 3],
+    /// The table plane's offset along n (none without a table: no column below a point).
+    offset: Option<f32>,
+    cell: f32,
+    /// Lowest cell coordinates and the number of cells along e1 and e2.
+    origin: [i64; 2],
+    dims: [usize; 2],
+    /// Point indices by cell (cell c holds `order[start[c]..start[c + 1]]`).
+    start: Vec<u32>,
+    order: Vec<u32>,
+}
+
+/// What a swept gripper can reach: coordinates along e1 and e2, and its lowest height above the
+/// table (none without one).
+#[derive(Debug, Clone, Copy)]
+struct Reach {
+    min: [f32; 2],
+    max: [f32; 2],
+    floor: Option<f32>,
+}
+
+impl Columns {
+    fn new(points: Vec<Vector>, table: Option<&Plane>) -> Self {
+        let (n, offset) = match table {
+            Some(p) => (
+                Vector::new(p.normal[0], p.normal[1], p.normal[2]),
+                Some(p.d),
+            ),
+            None => (Vector::Z, None),
+        };
+        let e1 = n.any_orthonormal_vector();
+        let axes = [e1, n.cross(e1), n];
+        let coords: Vec<[f32; 2]> = points
+            .iter()
+            .map(|q| [axes[0].dot(*q), axes[1].dot(*q)])
+            .collect();
+        let finite = coords
+            .iter()
+            .filter(|c| c[0].is_finite() && c[1].is_finite());
+        let (mut lo, mut hi) = ([f32::MAX; 2], [f32::MIN; 2]);
+        for c in finite {
+            for i in 0..2 {
+                lo[i] = lo[i].min(c[i]);
+                hi[i] = hi[i].max(c[i]);
+            }
+        }
+        let mut cell = COLUMN_CELL;
+        let span = |i: usize| if hi[i] >= lo[i] { hi[i] - lo[i] } else { 0.0 };
+        while ((span(0) / cell) as usize + 1).saturating_mul((span(1) / cell) as usize + 1)
+            > MAX_CELLS
+        {
+            cell *= 2.0;
+        }
+        let origin = [0, 1].map(|i| {
+            if hi[i] >= lo[i] {
+                (lo[i] / cell).floor() as i64
+            } else {
+                0
+            }
+        });
+        let dims = [0, 1].map(|i| {
+            if hi[i] >= lo[i] {
+                ((hi[i] / cell).floor() as i64 - origin[i] + 1) as usize
+            } else {
+                0
+            }
+        });
+        let index = |c: &[f32; 2]| -> Option<usize> {
+            let k = [0, 1].map(|i| (c[i] / cell).floor() as i64 - origin[i]);
+            (c[0].is_finite()
+                && c[1].is_finite()
+                && (0..2).all(|i| k[i] >= 0 && (k[i] as usize) < dims[i]))
+            .then(|| k[1] as usize * dims[0] + k[0] as usize)
+        };
+        let cells = dims[0] * dims[1];
+        let mut start = vec![0u32; cells + 1];
+        let keys: Vec<Option<usize>> = coords.iter().map(index).collect();
+        for k in keys.iter().flatten() {
+            start[k + 1] += 1;
+        }
+        for c in 0..cells {
+            start[c + 1] += start[c];
+        }
+        let mut next = start.clone();
+        let mut order = vec![0u32; start[cells] as usize];
+        for (i, k) in keys.iter().enumerate() {
+            if let Some(k) = k {
+                order[next[*k] as usize] = i as u32;
+                next[*k] += 1;
+            }
+        }
+        Columns {
+            points,
+            axes,
+            offset,
+            cell,
+            origin,
+            dims,
+            start,
+            order,
+        }
+    }
+
+    /// The box (across the table, and the lowest height) that the gripper's `boxes` sweep when
+    /// its origin runs along the approach from `lowest - APPROACH_BACK` to `highest` past
+    /// `point` (the sweep of a box is the hull of the box at its two ends), 1 mm to spare.
+    fn reach(
+        &self,
+        point: Vector,
+        rotation: Rotation,
+        boxes: &[(Pose, parry3d::shape::Cuboid); 3],
+        lowest: f32,
+        highest: f32,
+    ) -> Reach {
+        let (mut min, mut max, mut floor) = ([f32::MAX; 2], [f32::MIN; 2], f32::MAX);
+        for along in [lowest - APPROACH_BACK, highest] {
+            for (local, cuboid) in boxes {
+                for i in 0..8 {
+                    let c = local.transform_point(corner(cuboid.half_extents, i));
+                    let w = point + rotation * (c + Vector::Z * along);
+                    for a in 0..2 {
+                        let x = self.axes[a].dot(w);
+                        min[a] = min[a].min(x);
+                        max[a] = max[a].max(x);
+                    }
+                    floor = floor.min(self.axes[2].dot(w));
+                }
+            }
+        }
+        const SPARE: f32 = 0.001;
+        Reach {
+            min: min.map(|m| m - SPARE),
+            max: max.map(|m| m + SPARE),
+            floor: self.offset.map(|d| floor - d - SPARE),
+        }
+    }
+
+    /// The points whose column can enter `reach`: standing inside it across the table, their top
+    /// not below its floor (a column runs from its point down to the table, or is the point
+    /// alone below the table or without one). The rest cannot touch the sweep.
+    fn within(&self, reach: Reach) -> impl Iterator<Item = &Vector> + '_ {
+        let range = |i: usize| {
+            let lo = ((reach.min[i] / self.cell).floor() as i64 - self.origin[i]).max(0);
+            let hi = ((reach.max[i] / self.cell).floor() as i64 - self.origin[i])
+                .min(self.dims[i] as i64 - 1);
+            lo..=hi
+        };
+        let (r0, r1) = (range(0), range(1));
+        r1.flat_map(move |k1| {
+            let r0 = r0.clone();
+            r0.flat_map(move |k0| {
+                let c = k1 as usize * self.dims[0] + k0 as usize;
+                self.order[self.start[c] as usize..self.start[c + 1] as usize].iter()
+            })
+        })
+        .map(|i| &self.points[*i as usize])
+        .filter(move |q| {
+            let u = [self.axes[0].dot(**q), self.axes[1].dot(**q)];
+            (0..2).all(|a| u[a] >= reach.min[a] && u[a] <= reach.max[a])
+                && reach
+                    .floor
+                    .zip(self.offset)
+                    .is_none_or(|(floor, d)| self.axes[2].dot(**q) - d >= floor)
+        })
+    }
+}
+
 #[cfg(test)]
 pub(super) mod tests {
     use super::*;
@@ -594,6 +802,53 @@ pub(super) mod tests {
         let j = o.judge_at(pose, 0.08);
         assert!(!j.pass);
         assert!(j.contacts.iter().any(|c| c.is_none()), "{j:?}");
+    }
+
+    #[test]
+    fn placement_among_the_nearby_columns_is_placement_among_every_point() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        // A tilted table, a level one and none; a scene wider than the gripper's reach, with
+        // points below the table too, and grasps from every direction.
+        let tilted = Vector::new(0.2, -0.1, 1.0).normalize();
+        let tables = [
+            Some(Plane {
+                normal: [tilted.x, tilted.y, tilted.z],
+                d: 0.03,
+            }),
+            table(),
+            None,
+        ];
+        let mut blocked = 0;
+        for table in tables {
+            let points: Vec<Vector> = (0..3000)
+                .map(|_| {
+                    Vector::new(
+                        rng.random_range(-0.5..0.5),
+                        rng.random_range(-0.5..0.5),
+                        rng.random_range(-0.02..0.3),
+                    )
+                })
+                .collect();
+            let o = Observed::new(Gripper::default(), points.clone(), points.clone(), table);
+            for _ in 0..300 {
+                let point = points[rng.random_range(0..points.len())];
+                let axis = Vector::new(
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                )
+                .normalize_or(Vector::X);
+                let rotation = Rotation::from_axis_angle(axis, rng.random_range(0.0..6.3));
+                let width = rng.random_range(0.0..0.08);
+                let grid = o.placement_among(point, rotation, width, false);
+                let every = o.placement_among(point, rotation, width, true);
+                blocked += every.as_ref().is_none_or(|p| p.held_up) as usize;
+                assert_eq!(grid, every, "{point:?} {rotation:?} {width}");
+            }
+        }
+        // The scenes do hold the gripper up or keep it out (the check is not vacuous).
+        assert!(blocked > 100, "{blocked}");
     }
 
     #[test]
