@@ -30,6 +30,9 @@ use crate::{
 /// Share of the mask in the segment, and of the segment in the mask, for a segment to be the
 /// whole object and nothing else.
 pub const WHOLE: f64 = 0.8;
+/// Share of the segment in the mask for a right name to be the object's own
+/// ([`ModelSummary::clutter_named_own`]).
+pub const OWN_SEGMENT: f64 = 0.5;
 /// Share of a target's pixels that must lie on some marked object for it to be one.
 pub const ON_OBJECT: f64 = 0.5;
 /// The largest mask a benchmark reads (pixels a side).
@@ -229,6 +232,9 @@ pub struct ModelSummary {
     pub model: String,
     pub isolated_named: Rate,
     pub clutter_named: Rate,
+    /// Clutter objects named right by a segment that is mostly that object (at least
+    /// [`OWN_SEGMENT`] of it in the mask): a right name on a neighbour's segment does not count.
+    pub clutter_named_own: Rate,
     pub targets_on_objects: Rate,
     pub timing: Vec<Timing>,
 }
@@ -394,6 +400,9 @@ pub fn evaluate(
             model: name.clone(),
             isolated_named: count(&|o| isolated(o) && o.has_class(), &|o| o.models[m].right),
             clutter_named: count(&|o| !isolated(o) && o.has_class(), &|o| o.models[m].right),
+            clutter_named_own: count(&|o| !isolated(o) && o.has_class(), &|o| {
+                o.models[m].right && o.segment.precision >= OWN_SEGMENT
+            }),
             targets_on_objects: Rate::of(
                 targets.iter().filter(|t| t.models[m].ok).count() as u32,
                 targets.len() as u32,
@@ -532,7 +541,8 @@ impl RealEvaluation {
         }
         let _ = writeln!(s, "\nSummary");
         let row = |s: &mut String, indent: usize, label: &str, r: &Rate, after: &str| {
-            let _ = writeln!(s, "{:indent$}{label:<34}{}{after}", "", rate(r));
+            let w = 36usize.saturating_sub(indent);
+            let _ = writeln!(s, "{:indent$}{label:<w$}{}{after}", "", rate(r));
         };
         row(
             &mut s,
@@ -562,6 +572,13 @@ impl RealEvaluation {
                 4,
                 "clutter objects named right",
                 &m.clutter_named,
+                "",
+            );
+            row(
+                &mut s,
+                6,
+                "on a segment mostly theirs",
+                &m.clutter_named_own,
                 "",
             );
             row(

@@ -178,10 +178,10 @@ pub fn target(
 ) -> Result<Target, PerceptionError> {
     let seen = perception::perceive_in(depth, k, pose, seed, cell)?;
     let clusters = seen.objects(settings.segmentation)?;
-    // Targets: in the workspace and of a graspable size; those the frame's border cuts only when
-    // no other is.
+    // Targets: in the workspace and of a graspable size; when replay must guess, those the
+    // frame's border cuts only when no other is (an executed grasp says which it was).
     let mut inside: Vec<&Vec<usize>> = clusters.iter().filter(|c| seen.may_be_target(c)).collect();
-    if inside.iter().any(|c| !seen.at_border(c)) {
+    if executed.is_none() && inside.iter().any(|c| !seen.at_border(c)) {
         inside.retain(|c| !seen.at_border(c));
     }
     let chosen: Vec<&Vec<usize>> = match executed {
@@ -537,6 +537,54 @@ mod tests {
             "{e}"
         );
         assert!(e.contains("largest piece has 1"), "{e}");
+    }
+
+    #[test]
+    fn an_executed_grasp_picks_its_object_at_the_frame_border_a_guess_does_not() {
+        // A box in the middle and one the frame's left border cuts.
+        let d = frame(|u, v| {
+            if ((30..46).contains(&u) || u < 12) && (16..32).contains(&v) {
+                0.7
+            } else {
+                0.8
+            }
+        });
+        let at = |executed: Option<&ExecutedGrasp>| {
+            target(
+                &d,
+                &k(),
+                &pose(),
+                executed,
+                &Cell::default(),
+                &Settings::default(),
+                1,
+            )
+            .unwrap()
+        };
+        let guessed = at(None);
+        assert_eq!(guessed.candidates.len(), 1);
+        let xs = |c: &[[f32; 3]]| {
+            c.iter()
+                .map(|p| p[0])
+                .fold((f32::MAX, f32::MIN), |(a, b), x| (a.min(x), b.max(x)))
+        };
+        let (middle_min, _) = xs(&guessed.candidates[0]);
+        assert!(middle_min > -0.01, "{middle_min}");
+        // The robot went for the border's box: that is the target.
+        let left = guessed.scene.iter().map(|p| p[0]).fold(f32::MAX, f32::min);
+        let grasp = ExecutedGrasp {
+            frame: "base_link".into(),
+            position: [left as f64 + 0.005, 0.0, 0.1],
+            orientation_xyzw: [0.0, 0.0, 0.0, 1.0],
+            width: 0.05,
+        };
+        let executed = at(Some(&grasp));
+        assert_eq!(executed.candidates.len(), 1);
+        assert!(
+            executed.candidates[0].iter().all(|p| p[0] < 0.0),
+            "{:?}",
+            executed.candidates[0][0]
+        );
     }
 
     #[test]

@@ -80,6 +80,20 @@ fn real_frames_are_cut_whole_named_and_targeted() {
     let s = &e.summary[0];
     assert_eq!(s.isolated_named.attempts, 1);
     assert_eq!(s.clutter_named.attempts, 3);
+    // A right name counts as the object's own only on a segment mostly in its mask.
+    let clutter = || e.objects.iter().filter(|o| o.frame == FRAMES[1]);
+    let right = |o: &&real_frames::ObjectScore| o.models[0].right;
+    assert_eq!(
+        s.clutter_named.successes as usize,
+        clutter().filter(right).count()
+    );
+    assert_eq!(
+        s.clutter_named_own.successes as usize,
+        clutter()
+            .filter(right)
+            .filter(|o| o.segment.precision >= real_frames::OWN_SEGMENT)
+            .count()
+    );
     assert_eq!(s.targets_on_objects.successes, 2);
     assert_eq!(e.isolated_whole.successes, 1);
     let sizes: Vec<(u32, u32)> = s.timing.iter().map(|t| (t.width, t.height)).collect();
