@@ -48,8 +48,9 @@ fn bench(c: &mut Criterion) {
     let time = |log: &TrialLog, a: &graspcaps::log::Attempt| {
         let t = Instant::now();
         let r = replay::attempt(log, a, &model, &settings, 1);
+        // Perceived and classified (a grasp may not be found: that is a replay's answer too).
         assert!(
-            r.problem.is_none(),
+            r.predicted_class.is_some(),
             "attempt {}: {:?}",
             a.attempt,
             r.problem

@@ -307,7 +307,7 @@ pub fn select(
                 rotation: s.rotation,
                 judged: s.judged,
             };
-            planner::ranking(observed, &observed.target, &planned)
+            planner::ranking(observed, observed.target(), &planned)
         })
     };
     // Every candidate placed, judged and ranked on all cores, in order of smoothed quality.
@@ -523,7 +523,7 @@ mod tests {
         assert!(a.judged.pass && b.judged.pass, "{a:?} {b:?}");
         let fit = |p: &planner::Planned| observed::fitness(&p.judged);
         assert!(fit(&a) > fit(&b), "{a:?} {b:?}");
-        let robust = |p: &planner::Planned| planner::robustness(&o, &o.target, p);
+        let robust = |p: &planner::Planned| planner::robustness(&o, o.target(), p);
         assert!(robust(&a) < robust(&b), "{} {}", robust(&a), robust(&b));
         let q = geom::xyzw;
         let predicted = Predicted {

@@ -62,8 +62,10 @@ pub struct Placement {
 #[derive(Debug, Clone)]
 pub struct Observed {
     pub gripper: Gripper,
-    /// The target's points at full resolution, world frame (what the fingers close on).
-    pub target: Vec<Vector>,
+    /// The target's points at full resolution, world frame (what the fingers close on), found
+    /// by where they are ([`Cubes`]).
+    target: Vec<Vector>,
+    target_cubes: Cubes,
     /// Every point seen above the table (the target included), thinned, world frame, found by
     /// where it stands on the table ([`Columns`]).
     obstacles: Columns,
@@ -137,13 +139,20 @@ impl Observed {
         table: Option<Plane>,
     ) -> Self {
         let obstacles = Columns::new(obstacles, table.as_ref());
+        let target_cubes = Cubes::new(&target);
         Observed {
             gripper,
             target,
+            target_cubes,
             obstacles,
             table,
             view: None,
         }
+    }
+
+    /// The target's points, as given to [`Observed::new`].
+    pub fn target(&self) -> &[Vector] {
+        &self.target
     }
 
     /// Every point seen above the table, as given to [`Observed::new`].
@@ -379,6 +388,13 @@ impl Observed {
     /// going deeper and that meets it only within [`TIP_BAND`] of its tip is taken to slip: it
     /// rests on a surface that widens below it (the upper half of a sphere or a lying cylinder).
     pub fn judge_placed(&self, placement: &Placement, width: f32) -> Judged {
+        self.judge_placed_among(placement, width, false)
+    }
+
+    /// [`Observed::judge_placed`] visiting the target's points in the cubes around the region
+    /// between the fingers, or, with `every`, all of them (the same answer: the same points in
+    /// the same order; the tests' check of [`Cubes`]).
+    fn judge_placed_among(&self, placement: &Placement, width: f32, every: bool) -> Judged {
         let pose = placement.pose;
         let g = &self.gripper;
         let inv = pose.inverse();
@@ -387,10 +403,21 @@ impl Observed {
             g.finger_depth / 2.0 - PAD_EDGE,
             width / 2.0,
         );
-        let between: Vec<Vector> = self
-            .target
+        let near: Vec<u32> = if every {
+            (0..self.target.len() as u32).collect()
+        } else {
+            let h = Vector::new(hx, hw, hz);
+            let corners = (0..8).map(|i| pose.transform_point(corner(h, i)));
+            let (lo, hi) = corners.fold(
+                (Vector::splat(f32::MAX), Vector::splat(f32::MIN)),
+                |(lo, hi), c| (lo.min(c), hi.max(c)),
+            );
+            self.target_cubes
+                .within(lo - Vector::splat(0.001), hi + Vector::splat(0.001))
+        };
+        let between: Vec<Vector> = near
             .iter()
-            .map(|q| inv.transform_point(*q))
+            .map(|i| inv.transform_point(self.target[*i as usize]))
             .filter(|l| l.x.abs() <= hx && l.z.abs() <= hz && l.y.abs() < hw)
             .collect();
         let contact = |side: f32| -> Option<Contact> {
@@ -710,6 +737,106 @@ impl Columns {
     }
 }
 
+/// Side of the cubes [`Cubes`] sorts the target's points into (metres).
+pub const TARGET_CELL: f32 = 0.01;
+
+/// Point indices sorted into cubes of [`TARGET_CELL`] (larger for a target spread wider than
+/// [`MAX_CELLS`] of them), so that judging a grasp visits only the points near its fingers.
+#[derive(Debug, Clone)]
+struct Cubes {
+    cell: f32,
+    origin: [i64; 3],
+    dims: [usize; 3],
+    /// Cube c holds `order[start[c]..start[c + 1]]`, ascending.
+    start: Vec<u32>,
+    order: Vec<u32>,
+}
+
+impl Cubes {
+    fn new(points: &[Vector]) -> Self {
+        let finite = |p: &Vector| p.is_finite();
+        let (lo, hi) = points.iter().filter(|p| finite(p)).fold(
+            (Vector::splat(f32::MAX), Vector::splat(f32::MIN)),
+            |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+        );
+        let any = lo.x <= hi.x;
+        let mut cell = TARGET_CELL;
+        let count = |cell: f32| -> [usize; 3] {
+            if !any {
+                return [0; 3];
+            }
+            [0, 1, 2].map(|a| ((hi[a] / cell).floor() - (lo[a] / cell).floor()) as usize + 1)
+        };
+        while count(cell).iter().fold(1usize, |n, d| n.saturating_mul(*d)) > MAX_CELLS {
+            cell *= 2.0;
+        }
+        let dims = count(cell);
+        let origin = [0, 1, 2].map(|a| {
+            if any {
+                (lo[a] / cell).floor() as i64
+            } else {
+                0
+            }
+        });
+        let key = |p: &Vector| -> Option<usize> {
+            if !finite(p) {
+                return None;
+            }
+            let k = [0, 1, 2].map(|a| (p[a] / cell).floor() as i64 - origin[a]);
+            (0..3)
+                .all(|a| k[a] >= 0 && (k[a] as usize) < dims[a])
+                .then(|| (k[2] as usize * dims[1] + k[1] as usize) * dims[0] + k[0] as usize)
+        };
+        let cells = dims[0] * dims[1] * dims[2];
+        let keys: Vec<Option<usize>> = points.iter().map(key).collect();
+        let mut start = vec![0u32; cells + 1];
+        for k in keys.iter().flatten() {
+            start[k + 1] += 1;
+        }
+        for c in 0..cells {
+            start[c + 1] += start[c];
+        }
+        let mut next = start.clone();
+        let mut order = vec![0u32; start[cells] as usize];
+        for (i, k) in keys.iter().enumerate() {
+            if let Some(k) = k {
+                order[next[*k] as usize] = i as u32;
+                next[*k] += 1;
+            }
+        }
+        Cubes {
+            cell,
+            origin,
+            dims,
+            start,
+            order,
+        }
+    }
+
+    /// The indices of the points in the cubes that meet the box `lo`..`hi`, ascending.
+    fn within(&self, lo: Vector, hi: Vector) -> Vec<u32> {
+        let range = |a: usize| {
+            let from = ((lo[a] / self.cell).floor() as i64 - self.origin[a]).max(0);
+            let to =
+                ((hi[a] / self.cell).floor() as i64 - self.origin[a]).min(self.dims[a] as i64 - 1);
+            from..=to
+        };
+        let mut out = Vec::new();
+        for k2 in range(2) {
+            for k1 in range(1) {
+                for k0 in range(0) {
+                    let c = (k2 as usize * self.dims[1] + k1 as usize) * self.dims[0] + k0 as usize;
+                    out.extend_from_slice(
+                        &self.order[self.start[c] as usize..self.start[c + 1] as usize],
+                    );
+                }
+            }
+        }
+        out.sort_unstable();
+        out
+    }
+}
+
 #[cfg(test)]
 pub(super) mod tests {
     use super::*;
@@ -819,7 +946,7 @@ pub(super) mod tests {
             table(),
             None,
         ];
-        let mut blocked = 0;
+        let (mut blocked, mut judged_contacts) = (0, 0);
         for table in tables {
             let points: Vec<Vector> = (0..3000)
                 .map(|_| {
@@ -830,9 +957,16 @@ pub(super) mod tests {
                     )
                 })
                 .collect();
-            let o = Observed::new(Gripper::default(), points.clone(), points.clone(), table);
-            for _ in 0..300 {
-                let point = points[rng.random_range(0..points.len())];
+            // The target a box's seen faces; the obstacles it and the scattered points.
+            let target = seen_box(Vector::new(0.03, 0.04, 0.05), rng.random_range(0.0..3.0));
+            let obstacles: Vec<Vector> = target.iter().chain(&points).copied().collect();
+            let o = Observed::new(Gripper::default(), target.clone(), obstacles, table);
+            for k in 0..300 {
+                let point = if k % 2 == 0 {
+                    target[rng.random_range(0..target.len())]
+                } else {
+                    points[rng.random_range(0..points.len())]
+                };
                 let axis = Vector::new(
                     rng.random_range(-1.0..1.0),
                     rng.random_range(-1.0..1.0),
@@ -845,10 +979,31 @@ pub(super) mod tests {
                 let every = o.placement_among(point, rotation, width, true);
                 blocked += every.as_ref().is_none_or(|p| p.held_up) as usize;
                 assert_eq!(grid, every, "{point:?} {rotation:?} {width}");
+                // And judged on the target's points near the fingers as on all of them, at
+                // the placement and at the grasp point itself.
+                let poses = every
+                    .iter()
+                    .map(|p| p.pose)
+                    .chain([Pose::from_parts(point, rotation)]);
+                for pose in poses {
+                    let p = Placement {
+                        pose,
+                        held_up: false,
+                        shallower: Vec::new(),
+                    };
+                    let (near, all) = (
+                        o.judge_placed_among(&p, width, false),
+                        o.judge_placed_among(&p, width, true),
+                    );
+                    judged_contacts += all.contacts.iter().flatten().count();
+                    assert_eq!(near, all, "{pose:?} {width}");
+                }
             }
         }
-        // The scenes do hold the gripper up or keep it out (the check is not vacuous).
+        // The scenes do hold the gripper up or keep it out, and fingers do meet points (the
+        // checks are not vacuous).
         assert!(blocked > 100, "{blocked}");
+        assert!(judged_contacts > 100, "{judged_contacts}");
     }
 
     #[test]
