@@ -47,7 +47,14 @@ pub struct Info {
     /// The workspace (none where the log has no frame a table could be found in).
     pub workspace: Option<WorkspaceInfo>,
     /// The robot's links in the TF tree at the first attempt (the topic map's `[robot]`).
-    pub robot_links: Vec<String>,
+    pub robot_links: Vec<LinkInfo>,
+}
+
+/// A robot link taken out of the frames: its TF frame and the radius of body around it.
+#[derive(Debug, Clone, Serialize)]
+pub struct LinkInfo {
+    pub name: String,
+    pub radius_m: f64,
 }
 
 /// The topic map's workspace, else the table's extent in the first attempt whose frame shows a
@@ -108,7 +115,15 @@ impl Info {
             robot_links: log
                 .attempts
                 .first()
-                .map(|a| a.robot.iter().map(|l| l.name.clone()).collect())
+                .map(|a| {
+                    a.robot
+                        .iter()
+                        .map(|l| LinkInfo {
+                            name: l.name.clone(),
+                            radius_m: l.radius,
+                        })
+                        .collect()
+                })
                 .unwrap_or_default(),
         }
     }
@@ -215,7 +230,11 @@ impl Info {
                 s,
                 "  robot: {} links taken out of the frames ({})",
                 self.robot_links.len(),
-                self.robot_links.join(", ")
+                self.robot_links
+                    .iter()
+                    .map(|l| format!("{} {:.3} m", l.name, l.radius_m))
+                    .collect::<Vec<_>>()
+                    .join(", ")
             );
         }
         if self.warnings.is_empty() {

@@ -99,3 +99,72 @@ fn replay_to_rerun_without_the_feature_says_how_to_get_it() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--features rerun"));
 }
+
+#[test]
+fn a_urdf_sizes_the_robot_links_info_lists_and_a_broken_one_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = dir.path().join("rig.toml");
+    std::fs::write(
+        &map,
+        "[robot]\nurdf = \"arm.urdf\"\nradii = { tool0 = 0.03 }\n",
+    )
+    .unwrap();
+    let urdf = dir.path().join("arm.urdf");
+    std::fs::write(
+        &urdf,
+        "<robot name=\"arm\"><link name=\"base_link\"><collision><geometry>\
+         <box size=\"0.3 0.2 0.1\"/></geometry></collision></link></robot>",
+    )
+    .unwrap();
+    let trial = format!("{}/trials/isolated.mcap", env!("CARGO_MANIFEST_DIR"));
+    let out = bin()
+        .args(["info", "--json", "--topics"])
+        .arg(&map)
+        .arg(&trial)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let radius = |name: &str| {
+        v["robot_links"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|l| l["name"] == name)
+            .unwrap_or_else(|| panic!("{name}: {}", v["robot_links"]))["radius_m"]
+            .as_f64()
+            .unwrap()
+    };
+    // The box's two smaller sides, 0.1 and 0.2: half their diagonal.
+    assert!((radius("base_link") - 0.05f64.hypot(0.1)).abs() < 1e-9);
+    assert_eq!(radius("tool0"), 0.03);
+    let text = bin()
+        .args(["info", "--topics"])
+        .arg(&map)
+        .arg(&trial)
+        .output()
+        .unwrap();
+    let text = String::from_utf8(text.stdout).unwrap();
+    assert!(
+        text.contains("tool0 0.030 m") && text.contains("base_link 0.112 m"),
+        "{text}"
+    );
+    // A URDF cut off mid-write: an error naming it.
+    std::fs::write(&urdf, "<robot name=\"arm\"><link name=\"base_link\">").unwrap();
+    let out = bin()
+        .args(["info", "--topics"])
+        .arg(&map)
+        .arg(&trial)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("arm.urdf") && err.contains("invalid URDF"),
+        "{err}"
+    );
+}
