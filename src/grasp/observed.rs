@@ -412,8 +412,11 @@ impl Observed {
                 (Vector::splat(f32::MAX), Vector::splat(f32::MIN)),
                 |(lo, hi), c| (lo.min(c), hi.max(c)),
             );
-            self.target_cubes
-                .within(lo - Vector::splat(0.001), hi + Vector::splat(0.001))
+            self.target_cubes.within(
+                lo - Vector::splat(0.001),
+                hi + Vector::splat(0.001),
+                self.target.len(),
+            )
         };
         let between: Vec<Vector> = near
             .iter()
@@ -813,26 +816,36 @@ impl Cubes {
         }
     }
 
-    /// The indices of the points in the cubes that meet the box `lo`..`hi`, ascending.
-    fn within(&self, lo: Vector, hi: Vector) -> Vec<u32> {
+    /// The indices of the points in the cubes that meet the box `lo`..`hi`, ascending (marked
+    /// in a bitmap over all `n` points and read back in order: no sort).
+    fn within(&self, lo: Vector, hi: Vector, n: usize) -> Vec<u32> {
         let range = |a: usize| {
             let from = ((lo[a] / self.cell).floor() as i64 - self.origin[a]).max(0);
             let to =
                 ((hi[a] / self.cell).floor() as i64 - self.origin[a]).min(self.dims[a] as i64 - 1);
             from..=to
         };
-        let mut out = Vec::new();
+        let mut marked = vec![0u64; n.div_ceil(64)];
+        let mut count = 0;
         for k2 in range(2) {
             for k1 in range(1) {
                 for k0 in range(0) {
                     let c = (k2 as usize * self.dims[1] + k1 as usize) * self.dims[0] + k0 as usize;
-                    out.extend_from_slice(
-                        &self.order[self.start[c] as usize..self.start[c + 1] as usize],
-                    );
+                    for i in &self.order[self.start[c] as usize..self.start[c + 1] as usize] {
+                        marked[*i as usize / 64] |= 1 << (*i % 64);
+                        count += 1;
+                    }
                 }
             }
         }
-        out.sort_unstable();
+        let mut out = Vec::with_capacity(count);
+        for (w, bits) in marked.iter().enumerate() {
+            let mut b = *bits;
+            while b != 0 {
+                out.push((w * 64) as u32 + b.trailing_zeros());
+                b &= b - 1;
+            }
+        }
         out
     }
 }
