@@ -580,9 +580,11 @@ struct Columns {
     /// Lowest cell coordinates and the number of cells along e1 and e2.
     origin: [i64; 2],
     dims: [usize; 2],
-    /// Point indices by cell (cell c holds `order[start[c]..start[c + 1]]`).
+    /// The points by cell, with their coordinates along e1 and e2 and their height above the
+    /// table (0 without one): cell c holds `sorted[start[c]..start[c + 1]]`, and the cells of a
+    /// row along e1 follow each other.
     start: Vec<u32>,
-    order: Vec<u32>,
+    sorted: Vec<(Vector, [f32; 3])>,
 }
 
 /// What a swept gripper can reach: coordinates along e1 and e2, and its lowest height above the
@@ -664,6 +666,14 @@ impl Columns {
                 next[*k] += 1;
             }
         }
+        let sorted = order
+            .iter()
+            .map(|i| {
+                let (q, c) = (points[*i as usize], coords[*i as usize]);
+                let h = offset.map_or(0.0, |d| axes[2].dot(q) - d);
+                (q, [c[0], c[1], h])
+            })
+            .collect();
         Columns {
             points,
             axes,
@@ -672,7 +682,7 @@ impl Columns {
             origin,
             dims,
             start,
-            order,
+            sorted,
         }
     }
 
@@ -718,25 +728,28 @@ impl Columns {
             let lo = ((reach.min[i] / self.cell).floor() as i64 - self.origin[i]).max(0);
             let hi = ((reach.max[i] / self.cell).floor() as i64 - self.origin[i])
                 .min(self.dims[i] as i64 - 1);
-            lo..=hi
+            (lo, hi)
         };
-        let (r0, r1) = (range(0), range(1));
-        r1.flat_map(move |k1| {
-            let r0 = r0.clone();
-            r0.flat_map(move |k0| {
-                let c = k1 as usize * self.dims[0] + k0 as usize;
-                self.order[self.start[c] as usize..self.start[c + 1] as usize].iter()
+        let ((lo0, hi0), (lo1, hi1)) = (range(0), range(1));
+        // One run of `sorted` per row along e1: its cells lo0..=hi0 follow each other.
+        (lo1..=hi1)
+            .filter(move |_| lo0 <= hi0)
+            .flat_map(move |k1| {
+                let row = k1 as usize * self.dims[0];
+                let (a, b) = (
+                    self.start[row + lo0 as usize],
+                    self.start[row + hi0 as usize + 1],
+                );
+                self.sorted[a as usize..b as usize].iter()
             })
-        })
-        .map(|i| &self.points[*i as usize])
-        .filter(move |q| {
-            let u = [self.axes[0].dot(**q), self.axes[1].dot(**q)];
-            (0..2).all(|a| u[a] >= reach.min[a] && u[a] <= reach.max[a])
-                && reach
-                    .floor
-                    .zip(self.offset)
-                    .is_none_or(|(floor, d)| self.axes[2].dot(**q) - d >= floor)
-        })
+            .filter(move |(_, c)| {
+                c[0] >= reach.min[0]
+                    && c[0] <= reach.max[0]
+                    && c[1] >= reach.min[1]
+                    && c[1] <= reach.max[1]
+                    && reach.floor.is_none_or(|floor| c[2] >= floor)
+            })
+            .map(|(q, _)| q)
     }
 }
 
