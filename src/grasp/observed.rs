@@ -649,23 +649,8 @@ impl Columns {
                 && (0..2).all(|i| k[i] >= 0 && (k[i] as usize) < dims[i]))
             .then(|| k[1] as usize * dims[0] + k[0] as usize)
         };
-        let cells = dims[0] * dims[1];
-        let mut start = vec![0u32; cells + 1];
         let keys: Vec<Option<usize>> = coords.iter().map(index).collect();
-        for k in keys.iter().flatten() {
-            start[k + 1] += 1;
-        }
-        for c in 0..cells {
-            start[c + 1] += start[c];
-        }
-        let mut next = start.clone();
-        let mut order = vec![0u32; start[cells] as usize];
-        for (i, k) in keys.iter().enumerate() {
-            if let Some(k) = k {
-                order[next[*k] as usize] = i as u32;
-                next[*k] += 1;
-            }
-        }
+        let (start, order) = bucket(&keys, dims[0] * dims[1]);
         let sorted = order
             .iter()
             .map(|i| {
@@ -753,6 +738,27 @@ impl Columns {
     }
 }
 
+/// Point indices sorted by cell (a counting sort): `keys[i]` is point i's cell among `cells`
+/// (none: left out); cell c holds `order[start[c]..start[c + 1]]`, ascending.
+fn bucket(keys: &[Option<usize>], cells: usize) -> (Vec<u32>, Vec<u32>) {
+    let mut start = vec![0u32; cells + 1];
+    for k in keys.iter().flatten() {
+        start[k + 1] += 1;
+    }
+    for c in 0..cells {
+        start[c + 1] += start[c];
+    }
+    let mut next = start.clone();
+    let mut order = vec![0u32; start[cells] as usize];
+    for (i, k) in keys.iter().enumerate() {
+        if let Some(k) = k {
+            order[next[*k] as usize] = i as u32;
+            next[*k] += 1;
+        }
+    }
+    (start, order)
+}
+
 /// Side of the cubes [`Cubes`] sorts the target's points into (metres).
 pub const TARGET_CELL: f32 = 0.01;
 
@@ -803,23 +809,8 @@ impl Cubes {
                 .all(|a| k[a] >= 0 && (k[a] as usize) < dims[a])
                 .then(|| (k[2] as usize * dims[1] + k[1] as usize) * dims[0] + k[0] as usize)
         };
-        let cells = dims[0] * dims[1] * dims[2];
         let keys: Vec<Option<usize>> = points.iter().map(key).collect();
-        let mut start = vec![0u32; cells + 1];
-        for k in keys.iter().flatten() {
-            start[k + 1] += 1;
-        }
-        for c in 0..cells {
-            start[c + 1] += start[c];
-        }
-        let mut next = start.clone();
-        let mut order = vec![0u32; start[cells] as usize];
-        for (i, k) in keys.iter().enumerate() {
-            if let Some(k) = k {
-                order[next[*k] as usize] = i as u32;
-                next[*k] += 1;
-            }
-        }
+        let (start, order) = bucket(&keys, dims[0] * dims[1] * dims[2]);
         Cubes {
             cell,
             origin,
