@@ -58,6 +58,7 @@ impl Planner for Highest {
 fn simulated(dir: &Path, attempts: u32) -> PathBuf {
     let path = dir.join("zstd.mcap");
     let spec = trial::TrialSpec {
+        grip_n: graspcaps::grasp::gripper::DEFAULT_FORCE_N,
         scenario: Scenario::Isolated,
         attempts,
         seed: 3,

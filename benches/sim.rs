@@ -11,8 +11,9 @@ use graspcaps::{
     dataset,
     grasp::{
         candidates,
-        gripper::{Grasp, Gripper},
+        gripper::{FRICTION, Grasp, Gripper},
         planner::{AnnealingPlanner, Observation},
+        wrench,
     },
     sim::{
         camera::{self, Camera},
@@ -50,6 +51,7 @@ fn bench(c: &mut Criterion) {
         scene: &pts,
         view: Some(&view),
         table: scene::table_plane(),
+        grip_n: graspcaps::grasp::gripper::DEFAULT_FORCE_N,
     }
     .observed();
     let gripper = Gripper::default();
@@ -84,6 +86,34 @@ fn bench(c: &mut Criterion) {
             black_box(execution::execute(&gripper, &iso, 0, &placed[k]))
         })
     });
+    // The execution test's linear program alone, on the patches of the grasps that reach it.
+    let patched: Vec<_> = placed
+        .iter()
+        .filter_map(|p| {
+            let e = execution::execute(&gripper, &iso, 0, p);
+            e.grip_n?;
+            let half = e.contact_width / 2.0;
+            let patches = execution::pad_patches(&gripper, &iso, 0, p, [half, half]);
+            (!patches.is_empty()).then_some((patches, p.closing()))
+        })
+        .collect();
+    let centre = iso.objects[0].centre();
+    if !patched.is_empty() {
+        g.bench_function("wrench_lp", |b| {
+            let mut k = 0usize;
+            b.iter(|| {
+                k = (k + 1) % patched.len();
+                let (patches, closing) = &patched[k];
+                black_box(wrench::grip_needed(
+                    patches,
+                    [*closing, -*closing],
+                    centre,
+                    parry3d::math::Vector::new(0.0, 0.0, -1.0),
+                    FRICTION,
+                ))
+            })
+        });
+    }
     g.sample_size(10);
     let planner = AnnealingPlanner::default();
     g.bench_function("planner", |b| {

@@ -427,6 +427,7 @@ pub fn observed(view: &View) -> Observed {
         scene: &view.scene_points,
         view: Some(&view.depth),
         table: scene::table_plane(),
+        grip_n: crate::grasp::gripper::DEFAULT_FORCE_N,
     }
     .observed()
 }

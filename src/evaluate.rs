@@ -19,6 +19,10 @@
 //! annealing planner, built from the held-out objects only; it reports grasp success and percent
 //! cleared.
 //!
+//! With `physics` (`evaluate --physics`), every chosen grasp that reaches the execution test's
+//! wrench stage is also lifted and shaken in rapier ([`lift::lift_and_shake`]), and the two
+//! verdicts are compared per class ([`Agreement`]).
+//!
 //! Rates come with 95% Wilson intervals; the first two models are compared on the same views by
 //! an exact McNemar test.
 
@@ -42,6 +46,7 @@ use crate::{
     model::Model,
     sim::{
         SimError, execution,
+        lift::{self, Shapes},
         objects::ObjectModel,
         scene::{Scenario, Scene},
         trial,
@@ -97,6 +102,69 @@ pub struct ViewResult {
     pub planner: Option<bool>,
     /// Some candidate of the dataset's generator passes.
     pub oracle: bool,
+    /// With `physics`: the chosen grasps that reached the wrench stage, both verdicts.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub physics: Vec<PhysicsCheck>,
+}
+
+/// One grasp judged by the execution test and by the lift and shake.
+#[derive(Debug, Clone, Serialize)]
+pub struct PhysicsCheck {
+    /// Whose grasp: a model's path or `annealing planner`.
+    pub by: String,
+    /// The execution test (quasi-static) held it.
+    pub quasi_static: bool,
+    /// The lift and shake held it.
+    pub dynamic: bool,
+    /// How far the object moved in the hand while shaken (metres).
+    pub moved_m: f32,
+}
+
+/// How often the two tests agree on one class's grasps.
+#[derive(Debug, Clone, Serialize)]
+pub struct Agreement {
+    pub class: String,
+    pub grasps: u32,
+    pub both_held: u32,
+    pub only_quasi_static: u32,
+    pub only_dynamic: u32,
+    pub neither: u32,
+    /// Share of grasps with the same verdict, with its 95% Wilson interval.
+    pub agreement: Rate,
+}
+
+/// [`Agreement`] per class (classes with no checked grasp left out), then over all of them
+/// (class `all`).
+pub fn agreement(views: &[ViewResult]) -> Vec<Agreement> {
+    let of = |class: Option<&str>| {
+        let checks: Vec<&PhysicsCheck> = views
+            .iter()
+            .filter(|v| class.is_none_or(|c| v.class == c))
+            .flat_map(|v| &v.physics)
+            .collect();
+        let count = |q: bool, d: bool| {
+            checks
+                .iter()
+                .filter(|c| c.quasi_static == q && c.dynamic == d)
+                .count() as u32
+        };
+        let (both, neither) = (count(true, true), count(false, false));
+        Agreement {
+            class: class.unwrap_or("all").into(),
+            grasps: checks.len() as u32,
+            both_held: both,
+            only_quasi_static: count(true, false),
+            only_dynamic: count(false, true),
+            neither,
+            agreement: Rate::of(both + neither, checks.len() as u32),
+        }
+    };
+    CLASSES
+        .iter()
+        .map(|c| of(Some(c)))
+        .filter(|a| a.grasps > 0)
+        .chain(std::iter::once(of(None)))
+        .collect()
 }
 
 /// One model over the views.
@@ -154,6 +222,9 @@ pub struct Evaluation {
     pub comparison: Option<Comparison>,
     /// The same figures per scenario (those with views).
     pub scenarios: Vec<ScenarioSummary>,
+    /// With `physics`: how often the execution test and the lift and shake agree, per class.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub physics: Vec<Agreement>,
 }
 
 /// `count` held-out sample indices of a dataset plan, evenly spaced over its test split.
@@ -165,16 +236,44 @@ pub fn held_out(plan: &[SamplePlan], count: usize) -> Vec<usize> {
         .collect()
 }
 
-/// Executes a grasp given by its pose on the true scene.
-fn held(observed: &Observed, truth: &Scene, target: usize, j: &grasp::observed::Judged) -> bool {
-    let g = Grasp {
+/// The grasp of a judged pose.
+fn grasp_at(j: &grasp::observed::Judged) -> Grasp {
+    Grasp {
         point: j.pose.translation,
         position: j.pose.translation,
         rotation: j.pose.rotation,
         width: j.width,
         quality: 0.0,
-    };
-    execution::execute(&observed.gripper, truth, target, &g).outcome == Outcome::Success
+    }
+}
+
+/// Executes a grasp given by its pose on the true scene.
+fn held(observed: &Observed, truth: &Scene, target: usize, j: &grasp::observed::Judged) -> bool {
+    execution::execute(&observed.gripper, truth, target, &grasp_at(j)).outcome == Outcome::Success
+}
+
+/// With `shapes`, the grasp executed and, when it reached the wrench stage (its patches were
+/// weighed), also lifted and shaken.
+fn physics_check(
+    by: &str,
+    observed: &Observed,
+    truth: &Scene,
+    target: usize,
+    j: &grasp::observed::Judged,
+    shapes: &Shapes,
+) -> Option<PhysicsCheck> {
+    let g = grasp_at(j);
+    let e = execution::execute(&observed.gripper, truth, target, &g);
+    let weighed = e.grip_n.is_some() || e.reason.starts_with("no grip");
+    weighed.then(|| {
+        let shaken = lift::lift_and_shake(&observed.gripper, truth, target, &g, shapes);
+        PhysicsCheck {
+            by: by.into(),
+            quasi_static: e.outcome == Outcome::Success,
+            dynamic: shaken.held,
+            moved_m: shaken.moved_m,
+        }
+    })
 }
 
 /// Whether any of the dataset's candidates for `view` passes.
@@ -195,6 +294,7 @@ fn view(
     plan: SamplePlan,
     settings: &grasp::Settings,
     planner: &AnnealingPlanner,
+    shapes: Option<&Shapes>,
 ) -> Result<ViewResult, EvaluateError> {
     let mut rng = dataset::sample_rng(spec, sample);
     let v = dataset::sample_view(objects, spec, sample, plan, &mut rng)
@@ -206,9 +306,16 @@ fn view(
         ChaCha8Rng::seed_from_u64(spec.seed ^ 0xe7a1 ^ ((sample as u64) << 20) ^ (k << 48))
     };
     let mut results = Vec::new();
+    let mut physics = Vec::new();
     for model in models {
         let predicted = grasp::predict(model, &points, None, settings, &mut stream(0))?;
         let judged = grasp::select(&predicted, &observed, settings);
+        if let (Some(shapes), Some(s)) = (shapes, judged) {
+            let by = model.path().display().to_string();
+            physics.extend(physics_check(
+                &by, &observed, &v.scene, v.target, &s.judged, shapes,
+            ));
+        }
         let paper = grasp::select(
             &predicted,
             &observed,
@@ -231,6 +338,16 @@ fn view(
         });
     }
     let planned = planner.plan_on(&v.points, &observed, &mut stream(1));
+    if let (Some(shapes), Some(p)) = (shapes, &planned) {
+        physics.extend(physics_check(
+            "annealing planner",
+            &observed,
+            &v.scene,
+            v.target,
+            &p.judged,
+            shapes,
+        ));
+    }
     Ok(ViewResult {
         sample,
         class: v.class().to_string(),
@@ -238,6 +355,7 @@ fn view(
         models: results,
         planner: planned.map(|p| held(&observed, &v.scene, v.target, &p.judged)),
         oracle: oracle(spec, &v, &observed, &mut stream(2)),
+        physics,
     })
 }
 
@@ -344,6 +462,11 @@ pub fn summarise(seed: u64, views: Vec<ViewResult>, names: &[String]) -> Evaluat
         oracle: rate(views.iter().map(|v| v.oracle)),
         models,
         comparison,
+        physics: if views.iter().any(|v| !v.physics.is_empty()) {
+            agreement(&views)
+        } else {
+            Vec::new()
+        },
         views,
     }
 }
@@ -359,6 +482,7 @@ pub fn evaluate(
     count: usize,
     settings: &grasp::Settings,
     planner: &AnnealingPlanner,
+    physics: bool,
     progress: &dyn Fn(),
 ) -> Result<Evaluation, EvaluateError> {
     if count == 0 {
@@ -369,10 +493,21 @@ pub fn evaluate(
     if samples.is_empty() {
         return Err(EvaluateError::NoHeldOutViews);
     }
+    // Convex decompositions, computed once per object.
+    let shapes = physics.then(Shapes::default);
     let views = samples
         .iter()
         .map(|s| {
-            let v = view(models, objects, spec, *s, plan[*s], settings, planner);
+            let v = view(
+                models,
+                objects,
+                spec,
+                *s,
+                plan[*s],
+                settings,
+                planner,
+                shapes.as_ref(),
+            );
             progress();
             v
         })
@@ -455,6 +590,25 @@ impl Evaluation {
                 c.a, c.b, c.both, c.only_a, c.only_b, c.neither, c.p_value
             );
         }
+        if !self.physics.is_empty() {
+            s += "  execution test (quasi-static) against lift and shake (rapier), the chosen grasps that reached the wrench stage:\n";
+            s += &format!(
+                "  {:<20} {:>6} {:>6} {:>10} {:>10} {:>7}  agreement\n",
+                "class", "grasps", "both", "only q-s", "only shake", "neither"
+            );
+            for a in &self.physics {
+                s += &format!(
+                    "  {:<20} {:>6} {:>6} {:>10} {:>10} {:>7}  {}\n",
+                    a.class,
+                    a.grasps,
+                    a.both_held,
+                    a.only_quasi_static,
+                    a.only_dynamic,
+                    a.neither,
+                    pct(&a.agreement)
+                );
+            }
+        }
         s
     }
 }
@@ -486,9 +640,26 @@ mod tests {
                 ],
                 planner: Some(i % 2 == 0),
                 oracle: i != 9,
+                // Two checked grasps a view: the tests agree on the first always, on the
+                // second in the first four views.
+                physics: (0..2)
+                    .map(|k| PhysicsCheck {
+                        by: "a".into(),
+                        quasi_static: i % 2 == 0,
+                        dynamic: (i % 2 == 0) == (k == 0 || i < 4),
+                        moved_m: 0.0,
+                    })
+                    .collect(),
             })
             .collect();
         let e = summarise(1, views, &["a".into(), "b".into()]);
+        let all = e.physics.last().unwrap();
+        assert_eq!(e.physics.len(), 2, "box and all");
+        assert_eq!((all.class.as_str(), all.grasps), ("all", 20));
+        assert_eq!(all.agreement.successes, 14);
+        // Views 4-9: the second grasp disagrees; held by the quasi-static test in 4, 6 and 8.
+        assert_eq!((all.only_quasi_static, all.only_dynamic), (3, 3));
+        assert_eq!(all.both_held + all.neither, 14);
         assert_eq!(e.models[0].success.successes, 8);
         assert_eq!(e.models[1].success.successes, 3);
         assert_eq!(e.models[1].class_accuracy, 0.5);
@@ -635,6 +806,7 @@ pub fn clutter(
         return Err(EvaluateError::NoHeldOutObjects);
     }
     let trial_spec = trial::TrialSpec {
+        grip_n: crate::grasp::gripper::DEFAULT_FORCE_N,
         scenario: Scenario::Pile,
         // A round takes at most 2 attempts per object and 2 more to end.
         attempts: rounds * (2 * trial::PILE_SIZE as u32 + 2),

@@ -294,8 +294,9 @@ pub fn attempt_on(
         let mut best: Option<grasp::Inference> = None;
         for (c, object) in t.candidates.iter().enumerate() {
             let mut rng = ChaCha8Rng::seed_from_u64(seed ^ a.attempt as u64);
-            let observed =
-                grasp::observed_scene(object, &t.scene, Some(&t.plane)).with_view(view.clone());
+            let observed = grasp::observed_scene(object, &t.scene, Some(&t.plane))
+                .with_view(view.clone())
+                .with_grip(log.topics.gripper.force_n as f32);
             let inf = grasp::infer_on(model, object, &observed, &pose, &frame, settings, &mut rng)?;
             let rank =
                 |i: &grasp::Inference| i.grasp.as_ref().map(|g| (g.predicted_hold, g.judged_score));

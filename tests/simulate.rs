@@ -24,6 +24,7 @@ fn simulate_rounds(
     seed: u64,
 ) -> (Vec<u8>, Vec<trial::AttemptResult>) {
     let spec = TrialSpec {
+        grip_n: graspcaps::grasp::gripper::DEFAULT_FORCE_N,
         scenario,
         attempts,
         seed,

@@ -42,6 +42,10 @@ pub struct EvaluateArgs {
     /// whole object, per frame the target chosen without a grasp event, the time per attempt.
     #[arg(long, value_name = "DIR", conflicts_with = "piles")]
     pub real: Option<PathBuf>,
+    /// Also lift and shake every chosen grasp in rapier (as ACRONYM and VGN judge grasps) and
+    /// report how often that and the execution test agree, per class (views mode only).
+    #[arg(long, conflicts_with_all = ["piles", "real"])]
+    pub physics: bool,
 }
 
 pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
@@ -54,6 +58,7 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
         piles,
         segmentation,
         real,
+        physics,
     } = args;
     let paths = if models.is_empty() {
         vec![default_model(), baseline_model()]
@@ -114,6 +119,7 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
         views,
         &settings,
         &Default::default(),
+        physics,
         &|| bar.inc(1),
     );
     bar.finish_and_clear();

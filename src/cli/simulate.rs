@@ -42,6 +42,23 @@ pub struct SimulateArgs {
     /// (as `replay --segmentation`; `auto` is `surface` here).
     #[arg(long, value_enum, default_value_t = Segmentation::default())]
     pub segmentation: Segmentation,
+    /// The gripper's grip in newtons: the execution test lifts the object's weight (times 1.5
+    /// for the lift's acceleration) with at most this squeeze, and the planners judge grasps so
+    /// (the Franka Hand's rated continuous force by default).
+    #[arg(long, default_value_t = graspcaps::grasp::gripper::DEFAULT_FORCE_N, value_parser = positive_newtons)]
+    pub grip_force: f32,
+}
+
+/// A grip force: a positive, finite number of newtons.
+fn positive_newtons(s: &str) -> Result<f32, String> {
+    let v: f32 = s.parse().map_err(|e| format!("{e}"))?;
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(format!(
+            "a grip must be a positive number of newtons, not {s}"
+        ))
+    }
 }
 
 pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
@@ -56,6 +73,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         chunk_size,
         rounds,
         segmentation,
+        grip_force,
     } = args;
     use graspcaps::{
         grasp::planner::{AnnealingPlanner, ModelPlanner, Planner},
@@ -69,6 +87,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         chunk_size,
         rounds,
         segmentation,
+        grip_n: grip_force,
     };
     let model = model
         .map(|m| graspcaps::model::Model::load(&m))

@@ -22,7 +22,10 @@ pub const FRICTION: f32 = 0.5;
 /// pre-grasp pose, the execution test's approach and the observed-scene placement's.
 pub const APPROACH_BACK: f32 = 0.1;
 
-/// Gripper dimensions (metres).
+/// The gripper's rated grip (newtons): the Franka Hand's continuous grasping force.
+pub const DEFAULT_FORCE_N: f32 = 70.0;
+
+/// Gripper dimensions (metres) and grip.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Gripper {
     pub max_opening: f32,
@@ -35,6 +38,9 @@ pub struct Gripper {
     pub finger_thickness: f32,
     /// Palm half extents (x, y, z).
     pub palm_half: Vector,
+    /// The grip the fingers squeeze with (newtons): the Franka Hand's rated continuous force,
+    /// 70 N, by default (`[gripper] force_n` in a topic map; `simulate --grip-force`).
+    pub force_n: f32,
 }
 
 impl Default for Gripper {
@@ -46,6 +52,7 @@ impl Default for Gripper {
             finger_width: 0.02,
             finger_thickness: 0.012,
             palm_half: Vector::new(0.03, 0.1, 0.02),
+            force_n: DEFAULT_FORCE_N,
         }
     }
 }

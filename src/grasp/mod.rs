@@ -17,6 +17,7 @@ pub mod candidates;
 pub mod gripper;
 pub mod observed;
 pub mod planner;
+pub mod wrench;
 
 use nalgebra::{Isometry3, Point3};
 use rand::{Rng, SeedableRng};
@@ -386,7 +387,12 @@ pub fn infer_on(
     rng: &mut impl Rng,
 ) -> Result<Inference, GraspError> {
     let predicted = predict(model, object, observed.table.as_ref(), settings, rng)?;
-    let selected = select(&predicted, observed, settings);
+    // The target weighed as the class the network named (its bulk density).
+    let weighed = match model.meta.classes.get(predicted.winner) {
+        Some(class) => &observed.clone().weighed_as(class),
+        None => observed,
+    };
+    let selected = select(&predicted, weighed, settings);
     let grasp = selected.map(|s| {
         let position = geom::array_f64(s.judged.pose.translation);
         let cam = camera_pose.inverse() * Point3::from(position);
@@ -509,7 +515,7 @@ mod tests {
         // across its middle second.
         let (end, middle) = ([0.5, 0.045, 0.08], [0.5, 0.0, 0.08]);
         let square = down(std::f32::consts::FRAC_PI_2);
-        let turned = down(std::f32::consts::FRAC_PI_2 + 0.1);
+        let turned = down(std::f32::consts::FRAC_PI_2 + 0.03);
         let planned = |p: [f32; 3], rotation: Rotation| {
             let point = geom::vector(p);
             let judged = o.best(point, rotation, 0.075).unwrap();
@@ -549,8 +555,10 @@ mod tests {
     fn annealing_the_best_ranked_turns_a_skewed_grasp_square() {
         use observed::tests::down;
         let o = box_seen_from_both_sides();
-        // The network's only grasp is turned 0.3 rad off square across the box.
-        let turned = down(std::f32::consts::FRAC_PI_2 + 0.3);
+        // The network's only grasp is turned 0.04 rad off square across the box (turned much
+        // more, the pads meet the faces along opposite edges and the box would twist out of
+        // them: predicted to fail, it is not refined).
+        let turned = down(std::f32::consts::FRAC_PI_2 + 0.04);
         let predicted = Predicted {
             winner: 0,
             votes: vec![8],
@@ -567,7 +575,7 @@ mod tests {
         assert!(as_is.judged.pass, "{as_is:?}");
         let f = |s: &Selected| observed::fitness(&s.judged);
         assert!(
-            f(&refined) > f(&as_is) + 0.05,
+            f(&refined) > f(&as_is) + 0.01,
             "{} {}",
             f(&refined),
             f(&as_is)

@@ -22,8 +22,56 @@
 
 use parry3d::math::{Pose, Rotation, Vector};
 
-use super::gripper::{APPROACH_BACK, FRICTION, Gripper, corner};
-use crate::perception::{DepthView, cloud::Plane};
+use super::{
+    gripper::{APPROACH_BACK, FRICTION, Gripper, corner},
+    wrench::{self, GRAVITY, LIFT_FACTOR, PATCH_DEPTH, PadContact},
+};
+use crate::{
+    classes::{BULK_DENSITY, BULK_DENSITY_ANY, class_index},
+    perception::{DepthView, cloud::Plane},
+};
+
+/// The friction coefficient the judge's wrench test assumes: below the pads' ([`FRICTION`]),
+/// since a surface's slant fitted to noisy points errs towards facing the pad (a lying cylinder
+/// seen from above looks less curved than it is).
+pub const JUDGE_FRICTION: f32 = 0.35;
+
+/// Points of each pad's seen contact band the judge's wrench test uses
+/// ([`wrench::patch_extremes`]).
+pub const BAND_POINTS: usize = 5;
+
+/// The centre and the box on the table of a target's seen points ([`Observed::centre`]): across
+/// the table the middle of their extent, up from it half their highest point's height; the box's
+/// volume is that extent times that height (world axes across the table). Without a table, the
+/// lowest point stands for it.
+fn extent(target: &[Vector], table: Option<&Plane>) -> (Vector, f32) {
+    if target.is_empty() {
+        return (Vector::ZERO, 0.0);
+    }
+    let (normal, d) = match table {
+        Some(p) => (Vector::from(p.normal).normalize_or(Vector::Z), p.d),
+        None => (
+            Vector::Z,
+            target.iter().map(|p| p.z).fold(f32::MAX, f32::min),
+        ),
+    };
+    let (lo, hi) = target.iter().fold(
+        (Vector::splat(f32::MAX), Vector::splat(f32::MIN)),
+        |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+    );
+    let top = target
+        .iter()
+        .map(|p| p.dot(normal) - d)
+        .fold(0.0f32, f32::max);
+    let middle = (lo + hi) / 2.0;
+    // The middle moved along the table's normal to half the top's height.
+    let centre = middle - normal * (middle.dot(normal) - d - top / 2.0);
+    let across = hi - lo;
+    // The extent across the table: the box's sides other than the one nearest the normal.
+    let k = normal.abs().max_position();
+    let sides: Vec<f32> = (0..3).filter(|i| *i != k).map(|i| across[i]).collect();
+    (centre, sides[0] * sides[1] * top)
+}
 
 /// Step of the insertion-depth search (metres).
 pub const DEPTH_STEP: f32 = 0.0025;
@@ -74,6 +122,15 @@ pub struct Observed {
     /// The depth image, if known: fingers in space hidden behind a seen surface are counted
     /// ([`Judged::hidden`]).
     pub view: Option<DepthView>,
+    /// The target's estimated centre of mass (world): the middle of its seen points across the
+    /// table, half its seen height above the table.
+    pub centre: Vector,
+    /// The target's estimated weight (newtons): its box on the table (the seen points' extent
+    /// across the table times their height) times a bulk density ([`BULK_DENSITY_ANY`], or the
+    /// class's: [`Observed::weighed_as`]).
+    pub weight_n: f32,
+    /// The target's box on the table (cubic metres).
+    volume: f32,
 }
 
 /// What a finger is predicted to meet.
@@ -102,8 +159,11 @@ pub struct Judged {
     pub hidden: f32,
     /// The smaller of the two contacts' margins inside the friction cone, as a share of the
     /// cone's half-angle, each scaled down when its surface shows fewer than [`FULL_SUPPORT`]
-    /// points (1 = well-seen surfaces face the pads squarely; <= 0 = predicted to slip or to
-    /// close on nothing).
+    /// points, and at most 1 - the grip the lift needs over the gripper's
+    /// ([`Observed::grip_needed`]): 1 = well-seen surfaces face the pads squarely and the weight
+    /// is light. At most 0 when predicted to fail, ranked by how near it comes to holding:
+    /// -0.25 to 0 needs more grip than the gripper has, -0.4 to -0.3 cannot balance the weight,
+    /// -1 to -0.5 outside the friction cone, -1 closes on nothing.
     pub score: f32,
     pub reason: &'static str,
 }
@@ -140,6 +200,7 @@ impl Observed {
     ) -> Self {
         let obstacles = Columns::new(obstacles, table.as_ref());
         let target_cubes = Cubes::new(&target);
+        let (centre, volume) = extent(&target, table.as_ref());
         Observed {
             gripper,
             target,
@@ -147,7 +208,68 @@ impl Observed {
             obstacles,
             table,
             view: None,
+            centre,
+            weight_n: volume * BULK_DENSITY_ANY * GRAVITY,
+            volume,
         }
+    }
+
+    /// The same scene, the gripper squeezing with `force_n` newtons ([`Gripper::force_n`]).
+    pub fn with_grip(mut self, force_n: f32) -> Self {
+        self.gripper.force_n = force_n;
+        self
+    }
+
+    /// The same scene, the target weighed as an object of `class` ([`BULK_DENSITY`]; unknown
+    /// classes keep [`BULK_DENSITY_ANY`]).
+    pub fn weighed_as(mut self, class: &str) -> Self {
+        if let Some(i) = class_index(class) {
+            self.weight_n = self.volume * BULK_DENSITY[i] * GRAVITY;
+        }
+        self
+    }
+
+    /// The grip (newtons) the seen contact bands (gripper-frame points of each pad, left and
+    /// right) need to lift the target's estimated weight at its estimated centre, times
+    /// [`LIFT_FACTOR`] ([`wrench::grip_needed`]): each band thinned to [`BAND_POINTS`], every
+    /// point pushed along the normal of the plane fitted to its band ([`plane_fit`]). `None` when
+    /// no grip holds it.
+    pub fn grip_needed(&self, pose: &Pose, bands: [&[Vector]; 2]) -> Option<f32> {
+        let mut contacts = Vec::new();
+        for (i, (side, band)) in [-1.0f32, 1.0].into_iter().zip(bands).enumerate() {
+            if band.is_empty() {
+                return None;
+            }
+            let refs: Vec<&Vector> = band.iter().collect();
+            let (b, c) = plane_fit(&refs);
+            // The pad on `side` pushes towards -side along y; the surface's normal tilts by
+            // the fitted slopes.
+            let inward = pose.rotation * (Vector::new(b, -1.0, c) * side).normalize();
+            // The fitted surface touches the pad where it comes within PATCH_DEPTH of the pad's
+            // nearest reach (a surface tilted against the pad touches it along one edge).
+            let reach: Vec<f32> = band.iter().map(|l| side * (b * l.x + c * l.z)).collect();
+            let top = reach.iter().copied().fold(f32::MIN, f32::max);
+            let patch: Vec<usize> = (0..band.len())
+                .filter(|k| reach[*k] >= top - PATCH_DEPTH)
+                .collect();
+            let coords: Vec<(f32, f32)> = patch.iter().map(|k| (band[*k].x, band[*k].z)).collect();
+            for k in wrench::patch_extremes(&coords, BAND_POINTS) {
+                contacts.push(PadContact {
+                    pad: i,
+                    point: pose.transform_point(band[patch[k]]),
+                    normal: inward,
+                });
+            }
+        }
+        let closing = pose.rotation * Vector::Y;
+        let per_newton = wrench::grip_needed(
+            &contacts,
+            [closing, -closing],
+            self.centre,
+            Vector::new(0.0, 0.0, -1.0),
+            JUDGE_FRICTION,
+        )?;
+        Some(per_newton * self.weight_n.max(1e-3) * LIFT_FACTOR)
     }
 
     /// The target's points, as given to [`Observed::new`].
@@ -423,7 +545,7 @@ impl Observed {
             .map(|i| inv.transform_point(self.target[*i as usize]))
             .filter(|l| l.x.abs() <= hx && l.z.abs() <= hz && l.y.abs() < hw)
             .collect();
-        let contact = |side: f32| -> Option<Contact> {
+        let contact = |side: f32| -> Option<(Contact, Vec<Vector>)> {
             // The finger on `side` stops at the point nearest it; fewer than MIN_SUPPORT points
             // near that one are noise, not a surface.
             let nearest = between.iter().map(|l| side * l.y).fold(f32::MIN, f32::max);
@@ -442,17 +564,21 @@ impl Observed {
                 .max_by(|a, b| (side * a.y).total_cmp(&(side * b.y)))
                 .map_or(0.0, |l| l.x);
             let at_tip = band.iter().all(|l| l.z >= hz - TIP_BAND);
-            Some(Contact {
-                offset: nearest,
-                angle: if placement.held_up && at_tip {
-                    std::f32::consts::FRAC_PI_2
-                } else {
-                    facing_angle(&band, extreme)
+            Some((
+                Contact {
+                    offset: nearest,
+                    angle: if placement.held_up && at_tip {
+                        std::f32::consts::FRAC_PI_2
+                    } else {
+                        facing_angle(&band, extreme)
+                    },
+                    support: band.len(),
                 },
-                support: band.len(),
-            })
+                band.into_iter().copied().collect(),
+            ))
         };
-        let contacts = [contact(-1.0), contact(1.0)];
+        let found = [contact(-1.0), contact(1.0)];
+        let contacts = [0, 1].map(|i| found[i].as_ref().map(|c| c.0));
         let cone = cone_angle();
         let (score, reason) = match contacts {
             [None, None] => (-1.0, "closes on nothing seen"),
@@ -464,14 +590,28 @@ impl Observed {
                     if m > 0.0 { m * support } else { m }
                 };
                 let m = margin(a).min(margin(b));
-                (
-                    m,
-                    if m > 0.0 {
-                        "predicted to hold"
-                    } else {
-                        "a surface is outside the friction cone"
-                    },
-                )
+                // Failures rank by how near they come to holding, so that a search (the
+                // annealing planner) climbs from outside the cone, through contacts that cannot
+                // balance the weight, to those that need less grip than the gripper has.
+                if m <= 0.0 {
+                    (0.5 * m - 0.5, "a surface is outside the friction cone")
+                } else {
+                    let bands = [0, 1].map(|i| found[i].as_ref().map_or(&[][..], |c| &c.1[..]));
+                    match self.grip_needed(&pose, bands) {
+                        None => (
+                            0.1 * m - 0.4,
+                            "predicted to twist out (the contacts do not oppose)",
+                        ),
+                        Some(grip) if grip > self.gripper.force_n => (
+                            -0.25 * (grip / self.gripper.force_n - 1.0).min(1.0),
+                            "predicted to slip under its weight",
+                        ),
+                        Some(grip) => (
+                            m.min(1.0 - grip / self.gripper.force_n),
+                            "predicted to hold",
+                        ),
+                    }
+                }
             }
         };
         Judged {
@@ -533,10 +673,17 @@ pub fn facing_angle(band: &[&Vector], extreme_x: f32) -> f32 {
 /// fitted to `band` (gripper-frame points) by ridge least squares: a band that is one row of
 /// points (a top face's edge) is taken as a wall straight along the approach below it.
 pub fn plane_slant(band: &[&Vector]) -> f32 {
-    let n = band.len() as f64;
-    if n == 0.0 {
+    if band.is_empty() {
         return std::f32::consts::FRAC_PI_2;
     }
+    let (b, c) = plane_fit(band);
+    (b * b + c * c).sqrt().atan()
+}
+
+/// The slopes `(b, c)` of the plane `y = a + b x + c z` fitted to `band` (gripper-frame points,
+/// at least one) by the ridge least squares of [`plane_slant`].
+pub fn plane_fit(band: &[&Vector]) -> (f32, f32) {
+    let n = band.len() as f64;
     let mean = band.iter().fold(Vector::ZERO, |s, l| s + **l) / n as f32;
     let (mut sxx, mut szz, mut sxz, mut sxy, mut szy) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
     for l in band {
@@ -557,7 +704,7 @@ pub fn plane_slant(band: &[&Vector]) -> f32 {
     let det = a11 * a22 - a12 * a12;
     let b = (a22 * sxy - a12 * szy) / det;
     let c = (a11 * szy - a12 * sxy) / det;
-    (b * b + c * c).sqrt().atan() as f32
+    (b as f32, c as f32)
 }
 
 /// Side of the cells [`Columns`] sorts points into (metres).
@@ -921,6 +1068,71 @@ pub(super) mod tests {
         // Across the 9 cm side the fingers do not fit around the box at any depth above it.
         let wide = o.judge(top, down(0.0), 0.08);
         assert!(wide.is_none_or(|j| j.pose.translation.z > 0.08), "{wide:?}");
+    }
+
+    #[test]
+    fn the_judge_weighs_the_target_and_a_weak_grip_lets_it_slip() {
+        let pts = seen_box(Vector::new(0.025, 0.045, 0.04), 0.0);
+        let o = Observed::new(Gripper::default(), pts.clone(), pts, table());
+        // Its box on the table: 5 x 9 cm (the seen extent) by 8 cm high, centre half way up.
+        let volume = 0.05 * 0.09 * 0.08;
+        assert!((o.weight_n - volume * BULK_DENSITY_ANY * GRAVITY).abs() < 0.03 * o.weight_n);
+        assert!(
+            (o.centre - Vector::new(0.5, 0.0, 0.04)).length() < 0.002,
+            "{:?}",
+            o.centre
+        );
+        let top = Vector::new(0.5, 0.0, 0.08);
+        let grasp = |o: &Observed| {
+            o.best(top, down(std::f32::consts::FRAC_PI_2), 0.075)
+                .unwrap()
+        };
+        let strong = grasp(&o);
+        assert!(strong.pass, "{strong:?}");
+        let bands = bands_of(&o, &strong);
+        let needed = o
+            .grip_needed(&strong.pose, [&bands[0], &bands[1]])
+            .expect("the two faces oppose");
+        // Two pads' friction at the judge's mu carry 1.5 times the weight.
+        let least = LIFT_FACTOR * o.weight_n / (2.0 * JUDGE_FRICTION);
+        assert!(
+            needed >= 0.999 * least && needed < 3.0 * least,
+            "{needed} against {least}"
+        );
+        let weak = o.clone().with_grip(needed * 0.5);
+        let j = grasp(&weak);
+        assert!(
+            !j.pass && j.reason == "predicted to slip under its weight",
+            "{j:?}"
+        );
+        // Weighed as cutlery (steel), the same box needs ten times the grip.
+        let steel = o.clone().weighed_as("cutlery");
+        assert!(steel.weight_n > 9.0 * o.weight_n);
+    }
+
+    /// The target's points between the pads of a judged grasp, per pad, as the judge takes them
+    /// (gripper frame, within BAND of each pad's stop).
+    fn bands_of(o: &Observed, j: &Judged) -> [Vec<Vector>; 2] {
+        let inv = j.pose.inverse();
+        let g = &o.gripper;
+        let local: Vec<Vector> = o
+            .target()
+            .iter()
+            .map(|p| inv.transform_point(*p))
+            .filter(|l| {
+                l.x.abs() <= g.finger_width / 2.0
+                    && l.z.abs() <= g.finger_depth / 2.0 - PAD_EDGE
+                    && l.y.abs() < j.width / 2.0
+            })
+            .collect();
+        [-1.0f32, 1.0].map(|side| {
+            let nearest = local.iter().map(|l| side * l.y).fold(f32::MIN, f32::max);
+            local
+                .iter()
+                .copied()
+                .filter(|l| side * l.y >= nearest - BAND)
+                .collect()
+        })
     }
 
     #[test]

@@ -40,6 +40,8 @@ pub struct Observation<'a> {
     pub view: Option<&'a DepthView>,
     /// The table plane.
     pub table: Plane,
+    /// The gripper's grip (newtons, [`super::gripper::Gripper::force_n`]).
+    pub grip_n: f32,
 }
 
 impl Observation<'_> {
@@ -50,7 +52,8 @@ impl Observation<'_> {
             &geom::arrays(self.target),
             &geom::arrays(self.scene),
             Some(&self.table),
-        );
+        )
+        .with_grip(self.grip_n);
         match self.view {
             Some(v) => o.with_view(v.clone()),
             None => o,

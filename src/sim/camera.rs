@@ -324,12 +324,12 @@ mod tests {
     use std::sync::Arc;
 
     fn box_scene(x: f32, y: f32) -> Scene {
-        let model = Arc::new(objects::ObjectModel {
-            id: "b".into(),
-            class: "box".into(),
-            mesh: objects::cuboid(0.08, 0.08, 0.1),
-            source: "test".into(),
-        });
+        let model = Arc::new(objects::ObjectModel::new(
+            "b".into(),
+            "box".into(),
+            objects::cuboid(0.08, 0.08, 0.1),
+            "test".into(),
+        ));
         Scene {
             objects: vec![scene::Placed {
                 solid: objects::SolidObject::new(model).unwrap(),

@@ -1,13 +1,18 @@
 //! The execution test: the one meaning of grasp success in the simulator, the dataset's labels,
-//! `evaluate` and the model card (`docs/simulation.md`). Only this module sees the true meshes
-//! a grasp meets; planners see what the camera saw (`grasp::observed`).
+//! `evaluate` and the model card (`docs/simulation.md#the-execution-test`). Only this module sees
+//! the true meshes a grasp meets; planners see what the camera saw (`grasp::observed`).
 //!
 //! (1) The approach from [`APPROACH_BACK`] back along the approach axis to the grasp pose is
 //! free of collision with the table and every object ([`approach_clear`]); (2) each finger closes
 //! from the planned opening until it touches the target (the object is pushed to the centre); a
-//! finger that reaches the centre plane touched nothing; (3) both pads touch, and for each pad the
-//! object's surface within 3 mm of it has a normal inside a friction cone of mu = [`FRICTION`]
-//! about the closing axis: then the object is held through the lift ([`execute`]).
+//! finger that reaches the centre plane touched nothing, and a finger whose sweep meets another
+//! object pushes into it and fails; (3) each pad touches the target on a patch: the surface its
+//! rays meet within [`PATCH_DEPTH`] of the nearest hit ([`pad_patches`]); (4) the grip those
+//! patches need to hold the object's weight times [`LIFT_FACTOR`] at its centre of mass, with
+//! Coulomb friction cones and soft-finger torsion at each patch point ([`wrench::grip_needed`]),
+//! is within the gripper's rated force ([`Gripper::force_n`]): then the object is held through
+//! the lift ([`execute`]). The execution's `capacity` says how many times its weight the grasp
+//! holds at the rated force.
 
 use parry3d::{
     math::{Pose, Vector},
@@ -17,11 +22,14 @@ use parry3d::{
 
 use super::scene::Scene;
 use crate::{
-    grasp::gripper::{APPROACH_BACK, FRICTION, Grasp, Gripper, corner},
+    grasp::{
+        gripper::{APPROACH_BACK, FRICTION, Grasp, Gripper, corner},
+        wrench::{self, GRAVITY, LIFT_FACTOR, PATCH_DEPTH, PadContact},
+    },
     log::Outcome,
 };
 
-/// Rays of the friction test per finger pad: across its width, along its length.
+/// Rays of a pad's contact patch ([`pad_patches`]): across its width, along its length.
 pub const PAD_RAYS: (usize, usize) = (5, 21);
 
 /// Whether a box at `world` touches object `k` of the scene.
@@ -56,6 +64,12 @@ pub struct Execution {
     /// Opening when the fingers stopped (metres).
     pub contact_width: f32,
     pub reason: &'static str,
+    /// How many times the object's weight the pads' patches hold at the gripper's rated force
+    /// (held when at least [`LIFT_FACTOR`]); 0 when the grasp failed before the patches were
+    /// tested or no grip holds the object.
+    pub capacity: f32,
+    /// The grip the lift needs (newtons: the weight times [`LIFT_FACTOR`]), when some grip holds.
+    pub grip_n: Option<f32>,
 }
 
 /// Whether the straight approach from [`APPROACH_BACK`] back along the approach axis to the grasp
@@ -72,6 +86,75 @@ pub fn approach_clear(g: &Gripper, scene: &Scene, grasp: &Grasp) -> bool {
     })
 }
 
+/// Points of a pad's patch the wrench test uses ([`wrench::patch_extremes`]): its four corners
+/// and the point nearest its middle. The corners bound the torques a flat patch resists; on a
+/// curved one, the points between them differ a little in normal, which this leaves out (a
+/// patch of 9 points needed about twice the time and held the same grasps in `simulate`).
+pub const PATCH_POINTS: usize = 5;
+
+/// The contact patches of the pads stopped `offsets` from the centre plane (left, right), on
+/// object `target`: for each pad, rays along the closing axis from a grid over the pad
+/// ([`PAD_RAYS`]) that meet the object facing the pad, within [`PATCH_DEPTH`] of the nearest such
+/// hit, thinned to [`PATCH_POINTS`]. The normal is the surface's inward one: the direction the pad
+/// pushes.
+pub fn pad_patches(
+    g: &Gripper,
+    scene: &Scene,
+    target: usize,
+    grasp: &Grasp,
+    offsets: [f32; 2],
+) -> Vec<PadContact> {
+    let o = &scene.objects[target];
+    let pose = grasp.pose();
+    let closing = grasp.closing();
+    let x_axis = grasp.rotation * Vector::X;
+    let approach = grasp.approach();
+    let (across, along) = PAD_RAYS;
+    let mut out = Vec::new();
+    for (i, side) in [-1.0f32, 1.0].into_iter().enumerate() {
+        // (distance along the ray, across, along, point, inward normal)
+        let mut hits: Vec<(f32, f32, f32, Vector, Vector)> = Vec::new();
+        for u in 0..across {
+            for v in 0..along {
+                let fu = (u as f32 / (across - 1) as f32 - 0.5) * 0.9 * g.finger_width;
+                let fv = (v as f32 / (along - 1) as f32 - 0.5) * 0.96 * g.finger_depth;
+                let start = pose.translation
+                    + closing * (side * (offsets[i] + 0.002))
+                    + x_axis * fu
+                    + approach * fv;
+                let ray = Ray::new(start, closing * -side);
+                if let Some(hit) = o
+                    .solid
+                    .shape
+                    .cast_ray_and_get_normal(&o.pose, &ray, 0.005, true)
+                    && hit.normal.dot(closing * side) > 1e-3
+                {
+                    let inward = -hit.normal.normalize();
+                    hits.push((
+                        hit.time_of_impact,
+                        fu,
+                        fv,
+                        ray.point_at(hit.time_of_impact),
+                        inward,
+                    ));
+                }
+            }
+        }
+        let Some(nearest) = hits.iter().map(|h| h.0).reduce(f32::min) else {
+            continue;
+        };
+        hits.retain(|h| h.0 <= nearest + PATCH_DEPTH);
+        let coords: Vec<(f32, f32)> = hits.iter().map(|h| (h.1, h.2)).collect();
+        let keep = wrench::patch_extremes(&coords, PATCH_POINTS);
+        out.extend(keep.into_iter().map(|k| PadContact {
+            pad: i,
+            point: hits[k].3,
+            normal: hits[k].4,
+        }));
+    }
+    out
+}
+
 /// Executes a grasp on `target` in `scene` (see the module doc for the test).
 pub fn execute(g: &Gripper, scene: &Scene, target: usize, grasp: &Grasp) -> Execution {
     let pose = grasp.pose();
@@ -79,6 +162,8 @@ pub fn execute(g: &Gripper, scene: &Scene, target: usize, grasp: &Grasp) -> Exec
         outcome: Outcome::Failure,
         contact_width,
         reason,
+        capacity: 0.0,
+        grip_n: None,
     };
     if !approach_clear(g, scene, grasp) {
         return fail(grasp.width, "approach collides");
@@ -108,45 +193,50 @@ pub fn execute(g: &Gripper, scene: &Scene, target: usize, grasp: &Grasp) -> Exec
     if offsets.iter().any(|a| *a <= 0.0) {
         return fail(contact, "one finger does not touch the object");
     }
-    // Friction test: rays along the closing axis from a dense grid over each finger pad (every
-    // 2.5 mm along it, 5 across) find the object's surface within 3 mm of the stopped pad; one
-    // such contact per pad must have its normal inside the friction cone.
-    let o = &scene.objects[target];
-    let closing = grasp.closing();
-    let x_axis = grasp.rotation * Vector::X;
-    let approach = grasp.approach();
-    let cos_cone = 1.0 / (1.0 + FRICTION * FRICTION).sqrt();
-    let (across, along) = PAD_RAYS;
+    // The fingers' sweeps, from the opening to where they stopped, against every other object.
     for (i, side) in [-1.0f32, 1.0].into_iter().enumerate() {
-        let mut inside_cone = false;
-        'pad: for u in 0..across {
-            for v in 0..along {
-                let fu = u as f32 / (across - 1) as f32 - 0.5;
-                let fv = v as f32 / (along - 1) as f32 - 0.5;
-                let pad = pose.translation
-                    + closing * (side * (offsets[i] + 0.002))
-                    + x_axis * (fu * 0.9 * g.finger_width)
-                    + approach * (fv * 0.96 * g.finger_depth);
-                let ray = Ray::new(pad, closing * -side);
-                if let Some(hit) = o
-                    .solid
-                    .shape
-                    .cast_ray_and_get_normal(&o.pose, &ray, 0.005, true)
-                    && hit.normal.dot(closing).abs() >= cos_cone
-                {
-                    inside_cone = true;
-                    break 'pad;
-                }
-            }
-        }
-        if !inside_cone {
-            return fail(contact, "contact outside the friction cone");
+        let (open, stop) = (grasp.width / 2.0, offsets[i]);
+        let (local, cuboid) = g.finger(side, (open + stop) / 2.0);
+        let swept = Cuboid::new(cuboid.half_extents + Vector::new(0.0, (open - stop) / 2.0, 0.0));
+        let world = pose * local;
+        if (0..scene.objects.len()).any(|k| k != target && box_touches(scene, k, &world, &swept)) {
+            return fail(contact, "a finger closes on another object");
         }
     }
+    // The pads' patches against the object's weight at its centre of mass.
+    let patches = pad_patches(g, scene, target, grasp, offsets);
+    let o = &scene.objects[target];
+    let weight = o.solid.model.mass() * GRAVITY;
+    let centre = o.pose.transform_point(o.solid.model.centre_of_mass());
+    let closing = grasp.closing();
+    let Some(per_newton) = wrench::grip_needed(
+        &patches,
+        [closing, -closing],
+        centre,
+        Vector::new(0.0, 0.0, -1.0),
+        FRICTION,
+    ) else {
+        return fail(
+            contact,
+            "no grip holds the object (the contacts do not oppose)",
+        );
+    };
+    let grip = per_newton * weight * LIFT_FACTOR;
+    let capacity = g.force_n / (per_newton * weight).max(f32::MIN_POSITIVE);
     Execution {
-        outcome: Outcome::Success,
+        outcome: if grip <= g.force_n {
+            Outcome::Success
+        } else {
+            Outcome::Failure
+        },
         contact_width: contact,
-        reason: "held",
+        reason: if grip <= g.force_n {
+            "held"
+        } else {
+            "slips: the lift needs more grip than the gripper has"
+        },
+        capacity,
+        grip_n: Some(grip),
     }
 }
 
@@ -158,12 +248,12 @@ mod tests {
     use std::sync::Arc;
 
     fn scene() -> Scene {
-        let model = Arc::new(objects::ObjectModel {
-            id: "b".into(),
-            class: "box".into(),
-            mesh: objects::cuboid(0.05, 0.05, 0.1),
-            source: "t".into(),
-        });
+        let model = Arc::new(objects::ObjectModel::new(
+            "b".into(),
+            "box".into(),
+            objects::cuboid(0.05, 0.05, 0.1),
+            "t".into(),
+        ));
         Scene {
             objects: vec![Placed {
                 solid: objects::SolidObject::new(model).unwrap(),
@@ -195,5 +285,156 @@ mod tests {
         // A finger wholly inside the object is caught by the containment test.
         let inside = Pose::from_parts(Vector::new(0.5, 0.0, 0.05), down);
         assert!(collides(&g, &s, &inside, 0.0, &[]));
+    }
+
+    fn placed(mesh: objects::Mesh, class: &str, density: f32, at: Vector) -> Placed {
+        let mut model = objects::ObjectModel::new("o".into(), class.into(), mesh, "t".into());
+        model.density = density;
+        Placed {
+            solid: objects::SolidObject::new(Arc::new(model)).unwrap(),
+            pose: Pose::from_translation(at),
+        }
+    }
+
+    /// A top-down grasp at `(x, y, z)` closing along world y, opening `width`.
+    fn top_down(x: f32, y: f32, z: f32, width: f32) -> Grasp {
+        Grasp {
+            point: Vector::new(x, y, z),
+            position: Vector::new(x, y, z),
+            rotation: Rotation::from_rotation_x(std::f32::consts::PI),
+            width,
+            quality: 1.0,
+        }
+    }
+
+    #[test]
+    fn a_box_holds_until_it_is_too_heavy_for_the_grip() {
+        let g = Gripper::default();
+        let grasp = top_down(0.5, 0.0, 0.08, 0.07);
+        let light = Scene {
+            objects: vec![placed(
+                objects::cuboid(0.05, 0.05, 0.1),
+                "box",
+                400.0,
+                Vector::new(0.5, 0.0, 0.0),
+            )],
+        };
+        let e = execute(&g, &light, 0, &grasp);
+        assert_eq!(e.outcome, Outcome::Success, "{e:?}");
+        // 0.1 kg on two square pads: the lift needs about 1.5 x 0.98 N / (2 mu) of grip.
+        let weight = 0.1 * GRAVITY;
+        let grip = e.grip_n.unwrap();
+        let exact = LIFT_FACTOR * weight / (2.0 * crate::grasp::gripper::FRICTION);
+        assert!(
+            grip >= 0.999 * exact && grip <= exact / (std::f32::consts::PI / 8.0).cos(),
+            "{grip} against {exact}"
+        );
+        assert!((e.capacity - g.force_n / (grip / LIFT_FACTOR)).abs() < 1e-3 * e.capacity);
+        // The same box a hundred times denser (10 kg) slips out of a 70 N grip.
+        let heavy = Scene {
+            objects: vec![placed(
+                objects::cuboid(0.05, 0.05, 0.1),
+                "box",
+                40_000.0,
+                Vector::new(0.5, 0.0, 0.0),
+            )],
+        };
+        let e = execute(&g, &heavy, 0, &grasp);
+        assert_eq!(e.outcome, Outcome::Failure, "{e:?}");
+        assert!(e.capacity < LIFT_FACTOR && e.capacity > 0.0, "{e:?}");
+        assert!(e.reason.starts_with("slips"), "{}", e.reason);
+        // A gripper of 200 N holds it.
+        let strong = Gripper {
+            force_n: 200.0,
+            ..g
+        };
+        assert_eq!(
+            execute(&strong, &heavy, 0, &grasp).outcome,
+            Outcome::Success
+        );
+    }
+
+    #[test]
+    fn a_lying_cylinder_held_far_from_its_middle_needs_more_grip() {
+        let g = Gripper::default();
+        // A can 20 cm long lying along x, radius 3 cm, at 800 kg/m^3 (0.45 kg).
+        let (r, l) = (0.03, 0.2);
+        let lying = Pose::from_parts(
+            Vector::new(0.0, 0.0, r),
+            Rotation::from_rotation_y(std::f32::consts::FRAC_PI_2),
+        ) * Pose::from_translation(Vector::new(0.0, 0.0, -l / 2.0));
+        let mesh = objects::cylinder(r, l).transformed(&lying);
+        let scene = Scene {
+            objects: vec![placed(
+                mesh,
+                "horizontal_cylinder",
+                800.0,
+                Vector::new(0.5, 0.0, 0.0),
+            )],
+        };
+        let at = |x: f32| execute(&g, &scene, 0, &top_down(0.5 + x, 0.0, 0.05, 0.075));
+        let (middle, end) = (at(0.0), at(0.08));
+        assert_eq!(middle.outcome, Outcome::Success, "{middle:?}");
+        assert!(
+            end.capacity < middle.capacity / 3.0,
+            "{} at the end, {} in the middle",
+            end.capacity,
+            middle.capacity
+        );
+    }
+
+    #[test]
+    fn a_finger_closing_through_a_neighbour_fails() {
+        let g = Gripper::default();
+        let target = placed(
+            objects::cuboid(0.05, 0.05, 0.05),
+            "box",
+            400.0,
+            Vector::new(0.5, 0.0, 0.0),
+        );
+        // A 1 cm slab between the right finger's open position (y from 0.0375) and the box's
+        // face (y = 0.025).
+        let slab = placed(
+            objects::cuboid(0.05, 0.009, 0.03),
+            "box",
+            400.0,
+            Vector::new(0.5, 0.031, 0.0),
+        );
+        let grasp = top_down(0.5, 0.0, 0.04, 0.075);
+        let alone = Scene {
+            objects: vec![target],
+        };
+        let e = execute(&g, &alone, 0, &grasp);
+        assert_eq!(e.outcome, Outcome::Success, "{e:?}");
+        let mut objects = alone.objects;
+        objects.push(slab);
+        let crowded = Scene { objects };
+        assert!(
+            approach_clear(&g, &crowded, &grasp),
+            "the slab is clear of the open fingers"
+        );
+        let e = execute(&g, &crowded, 0, &grasp);
+        assert_eq!(e.outcome, Outcome::Failure);
+        assert_eq!(e.reason, "a finger closes on another object");
+    }
+
+    #[test]
+    fn mass_and_centre_of_mass_come_from_the_mesh() {
+        let m = objects::ObjectModel::new(
+            "b".into(),
+            "box".into(),
+            objects::cuboid(0.1, 0.2, 0.3),
+            "t".into(),
+        );
+        assert!((m.mass() - 0.006 * 400.0).abs() < 1e-4, "{}", m.mass());
+        let c = m.centre_of_mass();
+        assert!((c - Vector::new(0.0, 0.0, 0.15)).length() < 1e-5, "{c:?}");
+        // A mug's centre of mass leans towards its handle.
+        let mug = objects::builtin_catalog()
+            .into_iter()
+            .find(|o| o.class == "mug")
+            .unwrap();
+        assert!(mug.centre_of_mass().x > 0.0);
+        assert!(mug.mass() > 0.1 && mug.mass() < 0.6, "{}", mug.mass());
     }
 }

@@ -1,12 +1,13 @@
 //! Simulated trials, so everything runs without a robot: objects of eight shape classes
 //! ([`objects`]), isolated and piled scenes ([`scene`]), depth rendered by ray casting
 //! ([`camera`]), the execution test against the true meshes ([`execution`]: the one meaning of
-//! grasp success), perception's view of a rendered frame with the truth kept ([`perceive`]), and
+//! grasp success; [`lift`] lifts and shakes a grasp in rapier to check it), perception's view of a rendered frame with the truth kept ([`perceive`]), and
 //! trials planned by a [`crate::grasp::planner::Planner`] and recorded to the log contract
 //! ([`trial`]). `docs/simulation.md` documents the choices.
 
 pub mod camera;
 pub mod execution;
+pub mod lift;
 pub mod objects;
 pub mod perceive;
 pub mod scene;

@@ -84,6 +84,25 @@ impl Mesh {
             .sum()
     }
 
+    /// The centre of the enclosed volume (object frame; the centre of mass at uniform density),
+    /// from the signed tetrahedra the triangles make with the origin. `None` when the mesh
+    /// encloses no volume.
+    pub fn centroid(&self) -> Option<Vector> {
+        let (mut v, mut m) = (0.0f64, [0.0f64; 3]);
+        for t in &self.indices {
+            let [a, b, c] = t.map(|i| {
+                let p = self.vertices[i as usize];
+                nalgebra::Vector3::new(p.x as f64, p.y as f64, p.z as f64)
+            });
+            let dv = a.dot(&b.cross(&c)) / 6.0;
+            let s = (a + b + c) * (dv / 4.0);
+            v += dv;
+            m = [m[0] + s.x, m[1] + s.y, m[2] + s.z];
+        }
+        (v.abs() > 1e-12)
+            .then(|| Vector::new((m[0] / v) as f32, (m[1] / v) as f32, (m[2] / v) as f32))
+    }
+
     /// Edges that belong to one triangle only (0 for a closed surface), vertices matched by
     /// position to the micrometre (OBJ and STL files repeat vertices).
     pub fn open_edges(&self) -> usize {
@@ -183,9 +202,38 @@ pub struct ObjectModel {
     pub mesh: Mesh,
     /// Where it came from: `builtin` or the mesh file.
     pub source: String,
+    /// Density of its material (kg/m^3): the class's ([`crate::classes::DENSITY`]) or the
+    /// catalogue's.
+    pub density: f32,
 }
 
 impl ObjectModel {
+    /// An object of `class` at the class's default density.
+    pub fn new(id: String, class: String, mesh: Mesh, source: String) -> Self {
+        let density = crate::classes::density(&class).unwrap_or(1000.0);
+        ObjectModel {
+            id,
+            class,
+            mesh,
+            source,
+            density,
+        }
+    }
+
+    /// Mass (kg): the mesh's volume times the density.
+    pub fn mass(&self) -> f32 {
+        self.mesh.signed_volume().abs() * self.density
+    }
+
+    /// Centre of mass in the object's frame (uniform density; the bounds' centre for a mesh that
+    /// encloses nothing).
+    pub fn centre_of_mass(&self) -> Vector {
+        self.mesh.centroid().unwrap_or_else(|| {
+            let (lo, hi) = self.mesh.bounds();
+            (lo + hi) / 2.0
+        })
+    }
+
     /// The class an observer names the object by when it lies at `rotation` (its frame in the
     /// world): its catalogue class, except for the two cylinder classes, which say how a cylinder
     /// lies, as in the paper (a standing cylinder is grasped from the side, a lying one from
@@ -347,12 +395,12 @@ pub fn builtin_catalog() -> Vec<Arc<ObjectModel>> {
     let mut out = Vec::new();
     for (class, n) in CLASSES.iter().zip(PER_CLASS) {
         for k in 0..n {
-            out.push(Arc::new(ObjectModel {
-                id: format!("{class}_{:02}", k + 1),
-                class: class.to_string(),
-                mesh: procedural(class, &mut rng),
-                source: "builtin".into(),
-            }));
+            out.push(Arc::new(ObjectModel::new(
+                format!("{class}_{:02}", k + 1),
+                class.to_string(),
+                procedural(class, &mut rng),
+                "builtin".into(),
+            )));
         }
     }
     out
@@ -374,6 +422,10 @@ struct CatalogEntry {
     /// Multiplies the mesh's coordinates (e.g. 0.001 for millimetre meshes).
     #[serde(default = "one")]
     scale: f32,
+    /// Density of the material (kg/m^3); the class's default when neither this nor `mass` is given.
+    density: Option<f32>,
+    /// Mass of the object (kg), instead of a density.
+    mass: Option<f32>,
 }
 
 fn one() -> f32 {
@@ -388,6 +440,8 @@ fn one() -> f32 {
 /// class = "mug"          # one of the eight classes
 /// mesh = "meshes/mug.stl" # OBJ or STL, relative to the catalog file
 /// scale = 0.001          # optional
+/// density = 2400.0       # optional, kg/m^3 (the class's default otherwise; see classes::DENSITY)
+/// mass = 0.35            # optional, kg, instead of a density
 /// ```
 ///
 /// Meshes are re-centred on the z axis and set on z = 0.
@@ -405,6 +459,23 @@ pub fn load_catalog(path: &Path) -> Result<Vec<Arc<ObjectModel>>, SimError> {
                 e.id,
                 e.class,
                 CLASSES.join(", ")
+            )));
+        }
+        let positive = |v: Option<f32>| v.is_none_or(|v| v.is_finite() && v > 0.0);
+        if e.density.is_some() && e.mass.is_some() {
+            return Err(at(format!(
+                "object {}: give density or mass, not both",
+                e.id
+            )));
+        }
+        if !positive(e.density) || !positive(e.mass) {
+            let (what, v) = match e.density {
+                Some(d) if !positive(Some(d)) => ("density", d),
+                _ => ("mass", e.mass.unwrap_or(f32::NAN)),
+            };
+            return Err(at(format!(
+                "object {}: {what} must be a positive number, not {v}",
+                e.id
             )));
         }
         let mesh_path = dir.join(&e.mesh);
@@ -446,12 +517,20 @@ pub fn load_catalog(path: &Path) -> Result<Vec<Arc<ObjectModel>>, SimError> {
         }
         let shift = Vector::new(-(lo.x + hi.x) / 2.0, -(lo.y + hi.y) / 2.0, -lo.z);
         let mesh = mesh.transformed(&Pose::from_translation(shift));
-        let model = Arc::new(ObjectModel {
-            id: e.id.clone(),
-            class: e.class.clone(),
+        let mut model = ObjectModel::new(
+            e.id.clone(),
+            e.class.clone(),
             mesh,
-            source: mesh_path.display().to_string(),
-        });
+            mesh_path.display().to_string(),
+        );
+        if let Some(d) = e.density {
+            model.density = d;
+        }
+        if let Some(m) = e.mass {
+            // The volume is at least MIN_VOLUME (checked above).
+            model.density = m / model.mesh.signed_volume().abs();
+        }
+        let model = Arc::new(model);
         SolidObject::new(Arc::clone(&model))
             .map_err(|err| SimError::file(&mesh_path, err.to_string()))?;
         out.push(model);
@@ -710,5 +789,90 @@ mod tests {
                 .to_string()
                 .contains("bad.stl")
         );
+    }
+
+    #[test]
+    fn catalogue_objects_weigh_by_density_or_mass_and_bad_values_name_the_entry() {
+        let dir = tempfile::tempdir().unwrap();
+        let m = cuboid(0.05, 0.04, 0.1);
+        let mut obj = String::new();
+        for v in &m.vertices {
+            obj.push_str(&format!("v {} {} {}\n", v.x, v.y, v.z));
+        }
+        for t in &m.indices {
+            obj.push_str(&format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1));
+        }
+        std::fs::write(dir.path().join("b.obj"), obj).unwrap();
+        let cat = dir.path().join("catalog.toml");
+        let load = |extra: &str| {
+            std::fs::write(
+                &cat,
+                format!("[[object]]\nid = \"tea\"\nclass = \"box\"\nmesh = \"b.obj\"\n{extra}"),
+            )
+            .unwrap();
+            load_catalog(&cat)
+        };
+        let volume = 0.05 * 0.04 * 0.1;
+        let default = load("").unwrap();
+        assert!((default[0].mass() - volume * crate::classes::DENSITY[0]).abs() < 1e-4);
+        let dense = load("density = 1000.0\n").unwrap();
+        assert!(
+            (dense[0].mass() - volume * 1000.0).abs() < 1e-4,
+            "{}",
+            dense[0].mass()
+        );
+        let weighed = load("mass = 0.3\n").unwrap();
+        assert!(
+            (weighed[0].mass() - 0.3).abs() < 1e-4,
+            "{}",
+            weighed[0].mass()
+        );
+        for (extra, says) in [
+            (
+                "density = 0.0\n",
+                "density must be a positive number, not 0",
+            ),
+            (
+                "density = -2.0\n",
+                "density must be a positive number, not -2",
+            ),
+            (
+                "density = nan\n",
+                "density must be a positive number, not NaN",
+            ),
+            ("mass = 0.0\n", "mass must be a positive number, not 0"),
+            (
+                "mass = 1.0\ndensity = 5.0\n",
+                "give density or mass, not both",
+            ),
+        ] {
+            let e = load(extra).unwrap_err().to_string();
+            assert!(
+                e.contains("catalog.toml") && e.contains("object tea") && e.contains(says),
+                "{extra}: {e}"
+            );
+        }
+    }
+
+    #[test]
+    fn bulk_densities_match_the_builtin_catalogue() {
+        // The observed-scene judge weighs objects by crate::classes::BULK_DENSITY: mass over
+        // the bounding box's volume of the built-in objects of each class.
+        let cat = builtin_catalog();
+        for (k, class) in CLASSES.iter().enumerate() {
+            let (mut m, mut v) = (0.0, 0.0);
+            for o in cat.iter().filter(|o| o.class == *class) {
+                let (lo, hi) = o.mesh.bounds();
+                let s = hi - lo;
+                m += o.mass();
+                v += s.x * s.y * s.z;
+            }
+            let bulk = m / v;
+            let table = crate::classes::BULK_DENSITY[k];
+            assert!(
+                (bulk - table).abs() < 0.05 * table,
+                "{class}: {bulk:.0} kg/m^3 against {table}"
+            );
+        }
     }
 }

@@ -74,6 +74,9 @@ pub struct TrialSpec {
     pub rounds: Option<u32>,
     /// Piles: how perception cuts the frame into the segments the planner chooses from.
     pub segmentation: Segmentation,
+    /// The gripper's grip (newtons): what the execution test and the planners' judge hold the
+    /// object's weight with ([`Gripper::force_n`]).
+    pub grip_n: f32,
 }
 
 impl TrialSpec {
@@ -185,6 +188,7 @@ fn plan_in_pile(
                 scene: &scene_points,
                 view: Some(view),
                 table: scene::table_plane(),
+                grip_n: spec.grip_n,
             },
             rng,
         );
@@ -212,6 +216,7 @@ fn plan_isolated(
     target: usize,
     planner: &mut dyn Planner,
     view: &DepthView,
+    grip_n: f32,
     rng: &mut ChaCha8Rng,
 ) -> Option<Grasp> {
     let (points, _) = camera::object_points(frame, cam, target);
@@ -222,6 +227,7 @@ fn plan_isolated(
             scene: &seen,
             view: Some(view),
             table: scene::table_plane(),
+            grip_n,
         },
         rng,
     )
@@ -280,7 +286,10 @@ impl<W: Write + Seek> Recorder<W> {
             out,
             info: ros::CameraInfo::pinhole(&cam.k, OPTICAL_FRAME),
             topics,
-            gripper: Gripper::default(),
+            gripper: Gripper {
+                force_n: spec.grip_n,
+                ..Gripper::default()
+            },
             home: Pose::from_parts(
                 Vector::new(0.3, 0.0, 0.45),
                 Rotation::from_rotation_x(std::f32::consts::PI),
@@ -508,7 +517,8 @@ pub fn run<W: Write + Seek>(
             }
         } else {
             let target = most_seen(&scene, &frame);
-            let planned = plan_isolated(&frame, &cam, target, planner, &view, &mut rng);
+            let planned =
+                plan_isolated(&frame, &cam, target, planner, &view, spec.grip_n, &mut rng);
             (planned, target)
         };
         let execution = planned.map(|g| execute(&rec.gripper, &scene, target, &g));

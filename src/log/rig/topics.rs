@@ -110,6 +110,9 @@ pub struct Gripper {
     /// Width change (metres) that counts as the gripper closing or re-opening when attempts are
     /// split from the gripper trace.
     pub close_delta_m: f64,
+    /// The grip the gripper squeezes with (newtons; the Franka Hand's rated 70 N by default): what
+    /// replay's judge assumes a grasp must hold its target's weight with.
+    pub force_n: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -142,6 +145,7 @@ impl Default for Gripper {
             scale: 1.0,
             offset: 0.0,
             close_delta_m: 0.005,
+            force_n: 70.0,
         }
     }
 }
@@ -228,6 +232,12 @@ impl TopicMap {
         {
             return Err(DecodeError::Invalid(format!(
                 "robot: {name} = {bad} is not a radius (metres, 0 to 1)"
+            )));
+        }
+        if !(map.gripper.force_n.is_finite() && map.gripper.force_n > 0.0) {
+            return Err(DecodeError::Invalid(format!(
+                "gripper.force_n must be a positive number of newtons (the grip), not {}",
+                map.gripper.force_n
             )));
         }
         if !(map.gripper.close_delta_m.is_finite() && map.gripper.close_delta_m > 0.0) {
@@ -323,6 +333,17 @@ mod tests {
                 .contains("depht")
         );
         assert!(TopicMap::from_toml("[gripper]\nclose_delta_m = -1.0\n").is_err());
+        for bad in ["0.0", "-5.0", "nan"] {
+            let e = TopicMap::from_toml(&format!("[gripper]\nforce_n = {bad}\n")).unwrap_err();
+            assert!(e.to_string().contains("gripper.force_n"), "{e}");
+        }
+        assert_eq!(
+            TopicMap::from_toml("[gripper]\nforce_n = 140.0\n")
+                .unwrap()
+                .gripper
+                .force_n,
+            140.0
+        );
         assert!(
             TopicMap::from_toml("[gripper]\njoint = \"a\"\njoints = [\"b\"]\n")
                 .unwrap_err()
