@@ -92,8 +92,9 @@ impl DatasetError {
     }
 }
 
-/// The file format this module writes and reads.
-pub const FORMAT: &str = "graspcaps-dataset-2";
+/// The file format this module writes and reads: 3 since the execution test weighs the object
+/// (mass, grip and wrench, `docs/simulation.md`); format 2's labels are the geometric test's.
+pub const FORMAT: &str = "graspcaps-dataset-3";
 /// Passing grasps kept per view (the most robust first).
 pub const GRASPS_PER_VIEW: usize = 64;
 /// An executed grasp labels the points within this distance of its surface point (metres).
@@ -704,11 +705,13 @@ fn metadata(objects: &[Arc<ObjectModel>], spec: &Spec, shard: Shard) -> HashMap<
     put("grasps_per_view", GRASPS_PER_VIEW.to_string());
     put("assoc_radius_m", ASSOC_RADIUS.to_string());
     put("target_sigma_m", TARGET_SIGMA.to_string());
-    // Named as when format 2 was defined (the test now lives in `sim::execution`), so files
-    // regenerate byte for byte.
     put(
         "success",
-        "sim::trial::execute (docs/simulation.md)".to_string(),
+        format!(
+            "sim::execution::execute: mass, grip {} N, lift factor {} (docs/simulation.md)",
+            crate::grasp::gripper::DEFAULT_FORCE_N,
+            crate::grasp::wrench::LIFT_FACTOR
+        ),
     );
     put("point_order", "morton-10bit-xyz".to_string());
     put(
@@ -1425,10 +1428,11 @@ mod tests {
         let meta = header.metadata().clone().unwrap();
         check_format(&meta).unwrap();
         let mut old = meta.clone();
-        old.insert("format".into(), "graspcaps-dataset-1".into());
+        // Format 2: labels by the geometric test, before mass and grip.
+        old.insert("format".into(), "graspcaps-dataset-2".into());
         let e = check_format(&old).unwrap_err().to_string();
         assert!(
-            e.contains("graspcaps-dataset-1") && e.contains(FORMAT),
+            e.contains("graspcaps-dataset-2") && e.contains("graspcaps-dataset-3"),
             "{e}"
         );
     }
