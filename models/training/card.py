@@ -343,6 +343,11 @@ def main(argv):
         w(f"Against the goals: tract / onnxruntime at most 0.5, {met(bool(ratios) and max(ratios) <= 0.5)}; the pass at most twice its "
           f"floor, {met(fl['pass_ms'] <= 2 * fl['floor_ms'])}.\n")
     w("## Held-out results\n")
+    w("The execution-test figures below were measured with the test as it was when these models were trained:")
+    w("geometric, with no mass or grip (dataset format 2). Since December 2026 the test weighs the object and")
+    w("limits the grip (dataset format 3); the same `simulate` and `evaluate` commands under the new test, with")
+    w("these models, are in `docs/simulation.md#what-physics-changed`. The models have not been retrained on the")
+    w("new labels.\n")
     w("Label agreement (train.py's per-epoch figure, cheap): at the point the network rates best, some")
     w("passing grasp of the dataset labels the point, within 30 degrees (up to the half turn) and 1 cm of the")
     w("predicted rotation and width. What matters is the execution test, below.\n")
