@@ -247,33 +247,31 @@ fn grasp_at(j: &grasp::observed::Judged) -> Grasp {
     }
 }
 
-/// Executes a grasp given by its pose on the true scene.
-fn held(observed: &Observed, truth: &Scene, target: usize, j: &grasp::observed::Judged) -> bool {
-    execution::execute(&observed.gripper, truth, target, &grasp_at(j)).outcome == Outcome::Success
-}
-
-/// With `shapes`, the grasp executed and, when it reached the wrench stage (its patches were
-/// weighed), also lifted and shaken.
-fn physics_check(
-    by: &str,
+/// Executes a grasp given by its pose on the true scene: whether it held and, with `shapes` and
+/// when it reached the wrench stage ([`execution::Execution::weighed`]), the same grasp lifted
+/// and shaken (pushed onto `physics`, named `by`).
+fn held(
     observed: &Observed,
     truth: &Scene,
     target: usize,
     j: &grasp::observed::Judged,
-    shapes: &Shapes,
-) -> Option<PhysicsCheck> {
+    shapes: Option<(&Shapes, &str, &mut Vec<PhysicsCheck>)>,
+) -> bool {
     let g = grasp_at(j);
     let e = execution::execute(&observed.gripper, truth, target, &g);
-    let weighed = e.grip_n.is_some() || e.reason.starts_with("no grip");
-    weighed.then(|| {
+    let held = e.outcome == Outcome::Success;
+    if let Some((shapes, by, physics)) = shapes
+        && e.weighed()
+    {
         let shaken = lift::lift_and_shake(&observed.gripper, truth, target, &g, shapes);
-        PhysicsCheck {
+        physics.push(PhysicsCheck {
             by: by.into(),
-            quasi_static: e.outcome == Outcome::Success,
+            quasi_static: held,
             dynamic: shaken.held,
             moved_m: shaken.moved_m,
-        }
-    })
+        });
+    }
+    held
 }
 
 /// Whether any of the dataset's candidates for `view` passes.
@@ -310,12 +308,11 @@ fn view(
     for model in models {
         let predicted = grasp::predict(model, &points, None, settings, &mut stream(0))?;
         let judged = grasp::select(&predicted, &observed, settings);
-        if let (Some(shapes), Some(s)) = (shapes, judged) {
-            let by = model.path().display().to_string();
-            physics.extend(physics_check(
-                &by, &observed, &v.scene, v.target, &s.judged, shapes,
-            ));
-        }
+        let by = model.path().display().to_string();
+        let judged_held = judged.map(|s| {
+            let check = shapes.map(|shapes| (shapes, by.as_str(), &mut physics));
+            held(&observed, &v.scene, v.target, &s.judged, check)
+        });
         let paper = grasp::select(
             &predicted,
             &observed,
@@ -331,29 +328,24 @@ fn view(
                 .get(predicted.winner)
                 .cloned()
                 .unwrap_or_default(),
-            held: judged.map(|s| held(&observed, &v.scene, v.target, &s.judged)),
+            held: judged_held,
             predicted_hold: judged.is_some_and(|s| s.judged.pass),
             quality: judged.map(|s| predicted.fitness[s.point]),
-            paper_held: paper.map(|s| held(&observed, &v.scene, v.target, &s.judged)),
+            paper_held: paper.map(|s| held(&observed, &v.scene, v.target, &s.judged, None)),
         });
     }
-    let planned = planner.plan_on(&v.points, &observed, &mut stream(1));
-    if let (Some(shapes), Some(p)) = (shapes, &planned) {
-        physics.extend(physics_check(
-            "annealing planner",
-            &observed,
-            &v.scene,
-            v.target,
-            &p.judged,
-            shapes,
-        ));
-    }
+    let planned = planner
+        .plan_on(&v.points, &observed, &mut stream(1))
+        .map(|p| {
+            let check = shapes.map(|shapes| (shapes, "annealing planner", &mut physics));
+            held(&observed, &v.scene, v.target, &p.judged, check)
+        });
     Ok(ViewResult {
         sample,
         class: v.class().to_string(),
         pile: v.pile,
         models: results,
-        planner: planned.map(|p| held(&observed, &v.scene, v.target, &p.judged)),
+        planner: planned,
         oracle: oracle(spec, &v, &observed, &mut stream(2)),
         physics,
     })

@@ -13,6 +13,14 @@
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use parry3d::math::{Pose, Rotation, Vector};
 
+/// Axis-aligned bounds (min, max) of points; (`f32::MAX`, `f32::MIN`) on every axis for none.
+pub fn bounds(points: impl IntoIterator<Item = Vector>) -> (Vector, Vector) {
+    points.into_iter().fold(
+        (Vector::splat(f32::MAX), Vector::splat(f32::MIN)),
+        |(lo, hi), p| (lo.min(p), hi.max(p)),
+    )
+}
+
 /// A point as a parry vector.
 pub fn vector(p: [f32; 3]) -> Vector {
     Vector::new(p[0], p[1], p[2])

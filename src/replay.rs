@@ -297,7 +297,7 @@ pub fn attempt_on(
             let observed = grasp::observed_scene(object, &t.scene, Some(&t.plane))
                 .with_view(view.clone())
                 .with_grip(log.topics.gripper.force_n as f32);
-            let inf = grasp::infer_on(model, object, &observed, &pose, &frame, settings, &mut rng)?;
+            let inf = grasp::infer_on(model, object, observed, &pose, &frame, settings, &mut rng)?;
             let rank =
                 |i: &grasp::Inference| i.grasp.as_ref().map(|g| (g.predicted_hold, g.judged_score));
             let better = best.as_ref().is_none_or(|b| match (rank(&inf), rank(b)) {

@@ -147,7 +147,7 @@ fn without_an_executed_grasp_the_best_scoring_segment_is_taken() {
         let largest = graspcaps::grasp::infer_on(
             &model,
             &t.candidates[0],
-            &observed,
+            observed,
             &a.camera_pose.unwrap(),
             &log.topics.frames.base,
             &settings,

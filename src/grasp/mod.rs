@@ -376,11 +376,12 @@ pub fn observed_scene(
 
 /// Runs the model on an object cloud (`object`, base frame) and chooses a grasp ([`predict`], then
 /// [`select`]), judged on `observed` (the scene as seen, [`observed_scene`], knowing its depth view
-/// where there is one). `camera_pose` puts the grasp in the camera frame too; `frame` names the base.
+/// where there is one; taken, so that its target can be weighed as the class the network names
+/// without a copy of the scene). `camera_pose` puts the grasp in the camera frame too; `frame` names the base.
 pub fn infer_on(
     model: &Model,
     object: &[[f32; 3]],
-    observed: &observed::Observed,
+    observed: observed::Observed,
     camera_pose: &Isometry3<f64>,
     frame: &str,
     settings: &Settings,
@@ -388,11 +389,11 @@ pub fn infer_on(
 ) -> Result<Inference, GraspError> {
     let predicted = predict(model, object, observed.table.as_ref(), settings, rng)?;
     // The target weighed as the class the network named (its bulk density).
-    let weighed = match model.meta.classes.get(predicted.winner) {
-        Some(class) => &observed.clone().weighed_as(class),
+    let observed = match model.meta.classes.get(predicted.winner) {
+        Some(class) => observed.weighed_as(class),
         None => observed,
     };
-    let selected = select(&predicted, weighed, settings);
+    let selected = select(&predicted, &observed, settings);
     let grasp = selected.map(|s| {
         let position = geom::array_f64(s.judged.pose.translation);
         let cam = camera_pose.inverse() * Point3::from(position);

@@ -28,6 +28,7 @@ use super::{
 };
 use crate::{
     classes::{BULK_DENSITY, BULK_DENSITY_ANY, class_index},
+    geom,
     perception::{DepthView, cloud::Plane},
 };
 
@@ -55,10 +56,7 @@ fn extent(target: &[Vector], table: Option<&Plane>) -> (Vector, f32) {
             target.iter().map(|p| p.z).fold(f32::MAX, f32::min),
         ),
     };
-    let (lo, hi) = target.iter().fold(
-        (Vector::splat(f32::MAX), Vector::splat(f32::MIN)),
-        |(lo, hi), p| (lo.min(*p), hi.max(*p)),
-    );
+    let (lo, hi) = geom::bounds(target.iter().copied());
     let top = target
         .iter()
         .map(|p| p.dot(normal) - d)
@@ -125,12 +123,12 @@ pub struct Observed {
     /// The target's estimated centre of mass (world): the middle of its seen points across the
     /// table, half its seen height above the table.
     pub centre: Vector,
-    /// The target's estimated weight (newtons): its box on the table (the seen points' extent
-    /// across the table times their height) times a bulk density ([`BULK_DENSITY_ANY`], or the
-    /// class's: [`Observed::weighed_as`]).
-    pub weight_n: f32,
-    /// The target's box on the table (cubic metres).
+    /// The target's box on the table (cubic metres): the seen points' extent across the table
+    /// times their height.
     volume: f32,
+    /// The bulk density it is weighed by (kg/m^3): [`BULK_DENSITY_ANY`], or the class's
+    /// ([`Observed::weighed_as`]).
+    bulk_density: f32,
 }
 
 /// What a finger is predicted to meet.
@@ -209,8 +207,8 @@ impl Observed {
             table,
             view: None,
             centre,
-            weight_n: volume * BULK_DENSITY_ANY * GRAVITY,
             volume,
+            bulk_density: BULK_DENSITY_ANY,
         }
     }
 
@@ -224,9 +222,14 @@ impl Observed {
     /// classes keep [`BULK_DENSITY_ANY`]).
     pub fn weighed_as(mut self, class: &str) -> Self {
         if let Some(i) = class_index(class) {
-            self.weight_n = self.volume * BULK_DENSITY[i] * GRAVITY;
+            self.bulk_density = BULK_DENSITY[i];
         }
         self
+    }
+
+    /// The target's estimated weight (newtons): its box on the table times its bulk density.
+    pub fn weight_n(&self) -> f32 {
+        self.volume * self.bulk_density * GRAVITY
     }
 
     /// The grip (newtons) the seen contact bands (gripper-frame points of each pad, left and
@@ -269,7 +272,7 @@ impl Observed {
             Vector::new(0.0, 0.0, -1.0),
             JUDGE_FRICTION,
         )?;
-        Some(per_newton * self.weight_n.max(1e-3) * LIFT_FACTOR)
+        Some(per_newton * self.weight_n().max(1e-3) * LIFT_FACTOR)
     }
 
     /// The target's points, as given to [`Observed::new`].
@@ -529,11 +532,7 @@ impl Observed {
             (0..self.target.len() as u32).collect()
         } else {
             let h = Vector::new(hx, hw, hz);
-            let corners = (0..8).map(|i| pose.transform_point(corner(h, i)));
-            let (lo, hi) = corners.fold(
-                (Vector::splat(f32::MAX), Vector::splat(f32::MIN)),
-                |(lo, hi), c| (lo.min(c), hi.max(c)),
-            );
+            let (lo, hi) = geom::bounds((0..8).map(|i| pose.transform_point(corner(h, i))));
             self.target_cubes.within(
                 lo - Vector::splat(0.001),
                 hi + Vector::splat(0.001),
@@ -924,10 +923,7 @@ struct Cubes {
 impl Cubes {
     fn new(points: &[Vector]) -> Self {
         let finite = |p: &Vector| p.is_finite();
-        let (lo, hi) = points.iter().filter(|p| finite(p)).fold(
-            (Vector::splat(f32::MAX), Vector::splat(f32::MIN)),
-            |(lo, hi), p| (lo.min(*p), hi.max(*p)),
-        );
+        let (lo, hi) = geom::bounds(points.iter().copied().filter(finite));
         let any = lo.x <= hi.x;
         let mut cell = TARGET_CELL;
         let count = |cell: f32| -> [usize; 3] {
@@ -1076,7 +1072,7 @@ pub(super) mod tests {
         let o = Observed::new(Gripper::default(), pts.clone(), pts, table());
         // Its box on the table: 5 x 9 cm (the seen extent) by 8 cm high, centre half way up.
         let volume = 0.05 * 0.09 * 0.08;
-        assert!((o.weight_n - volume * BULK_DENSITY_ANY * GRAVITY).abs() < 0.03 * o.weight_n);
+        assert!((o.weight_n() - volume * BULK_DENSITY_ANY * GRAVITY).abs() < 0.03 * o.weight_n());
         assert!(
             (o.centre - Vector::new(0.5, 0.0, 0.04)).length() < 0.002,
             "{:?}",
@@ -1094,7 +1090,7 @@ pub(super) mod tests {
             .grip_needed(&strong.pose, [&bands[0], &bands[1]])
             .expect("the two faces oppose");
         // Two pads' friction at the judge's mu carry 1.5 times the weight.
-        let least = LIFT_FACTOR * o.weight_n / (2.0 * JUDGE_FRICTION);
+        let least = LIFT_FACTOR * o.weight_n() / (2.0 * JUDGE_FRICTION);
         assert!(
             needed >= 0.999 * least && needed < 3.0 * least,
             "{needed} against {least}"
@@ -1107,7 +1103,7 @@ pub(super) mod tests {
         );
         // Weighed as cutlery (steel), the same box needs ten times the grip.
         let steel = o.clone().weighed_as("cutlery");
-        assert!(steel.weight_n > 9.0 * o.weight_n);
+        assert!(steel.weight_n() > 9.0 * o.weight_n());
     }
 
     /// The target's points between the pads of a judged grasp, per pad, as the judge takes them

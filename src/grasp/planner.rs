@@ -88,7 +88,7 @@ impl Planner for ModelPlanner<'_> {
         let inf = super::infer_on(
             self.model,
             &geom::arrays(seen.target),
-            &seen.observed(),
+            seen.observed(),
             &nalgebra::Isometry3::identity(),
             "base_link",
             &self.settings,

@@ -1,13 +1,14 @@
 //! Whether two finger pads can hold an object against a load: the quasi-static wrench test of the
-//! execution test (`sim::execution`) and its parameters (`docs/simulation.md#physics`).
+//! execution test (`sim::execution`) and of the observed-scene judge (`grasp::observed`), and
+//! its parameters (`docs/simulation.md`, the execution test).
 //!
 //! Each pad touches the object at a few points ([`PadContact`]: a point and the direction the
 //! pad pushes there, the surface's inward normal). At each point the pad's force lies in the
-//! Coulomb cone of [`FRICTION`] about that normal, linearised as a pyramid of [`CONE_EDGES`]
-//! edges inscribed in it (so the test never holds more than the cone would), plus a torsion
-//! about the normal of at most [`TORSION_ARM`] times the normal force (soft-finger contact). The
-//! forces must balance the load (a force at the centre of mass: the weight times the lift's
-//! factor). The gripper squeezes with one motor: its grip is the mean of the two pads' pushes
+//! Coulomb cone about that normal (mu = [`FRICTION`] for the execution test, less for the
+//! judge), linearised as a pyramid of [`CONE_EDGES`] edges inscribed in it (so the test never
+//! holds more than the cone would); each pad adds a torsion about its closing axis of at most
+//! [`TORSION_ARM`] times its normal force (soft-finger contact). The forces must balance the
+//! load (a force at the centre of mass: the weight times the lift's factor). The gripper squeezes with one motor: its grip is the mean of the two pads' pushes
 //! along their closing directions, each at least zero. [`grip_needed`] solves the linear
 //! program for the least grip that holds the load (`microlp`, a pure-Rust simplex solver); the
 //! grasp holds when that grip is within the gripper's rated force ([`Gripper::force_n`]).
@@ -112,7 +113,7 @@ pub fn grip_needed(
     }
     let unit = load / magnitude as f32;
     let mut lp = Problem::new(OptimizationDirection::Minimize);
-    // The grip: the mean of the pads' pushes, at least each one's half.
+    // The grip, minimised: at least the mean of the pads' pushes (the last constraint).
     let grip = lp.add_var(1.0, (0.0, f64::INFINITY));
     let mut rows: [Vec<(microlp::Variable, f64)>; 6] = Default::default();
     let mut pads: [Vec<(microlp::Variable, f64)>; 2] = Default::default();
@@ -169,8 +170,8 @@ pub fn grip_needed(
         let rhs = if i < 3 { -unit[i] as f64 } else { 0.0 };
         lp.add_constraint(row.as_slice(), ComparisonOp::Eq, rhs);
     }
-    // Each pad pushes along its closing direction, by at most twice the grip (the pair's mean
-    // is the grip).
+    // Each pad pushes along its closing direction (at least zero), and the pair's mean is at
+    // most the grip.
     for terms in &pads {
         lp.add_constraint(terms.as_slice(), ComparisonOp::Ge, 0.0);
     }

@@ -72,6 +72,17 @@ pub struct Execution {
     pub grip_n: Option<f32>,
 }
 
+/// The reason of a grasp whose patches no grip can make hold the object's weight.
+pub const NO_GRIP: &str = "no grip holds the object (the contacts do not oppose)";
+
+impl Execution {
+    /// Whether the grasp reached the wrench stage: its patches were weighed (it held, slipped,
+    /// or no grip holds it).
+    pub fn weighed(&self) -> bool {
+        self.grip_n.is_some() || self.reason == NO_GRIP
+    }
+}
+
 /// Whether the straight approach from [`APPROACH_BACK`] back along the approach axis to the grasp
 /// pose is free of collision with the table and every object.
 pub fn approach_clear(g: &Gripper, scene: &Scene, grasp: &Grasp) -> bool {
@@ -206,8 +217,8 @@ pub fn execute(g: &Gripper, scene: &Scene, target: usize, grasp: &Grasp) -> Exec
     // The pads' patches against the object's weight at its centre of mass.
     let patches = pad_patches(g, scene, target, grasp, offsets);
     let o = &scene.objects[target];
-    let weight = o.solid.model.mass() * GRAVITY;
-    let centre = o.pose.transform_point(o.solid.model.centre_of_mass());
+    let weight = o.solid.mass * GRAVITY;
+    let centre = o.pose.transform_point(o.solid.centre_of_mass);
     let closing = grasp.closing();
     let Some(per_newton) = wrench::grip_needed(
         &patches,
@@ -216,26 +227,23 @@ pub fn execute(g: &Gripper, scene: &Scene, target: usize, grasp: &Grasp) -> Exec
         Vector::new(0.0, 0.0, -1.0),
         FRICTION,
     ) else {
-        return fail(
-            contact,
-            "no grip holds the object (the contacts do not oppose)",
-        );
+        return fail(contact, NO_GRIP);
     };
     let grip = per_newton * weight * LIFT_FACTOR;
-    let capacity = g.force_n / (per_newton * weight).max(f32::MIN_POSITIVE);
+    let held = grip <= g.force_n;
     Execution {
-        outcome: if grip <= g.force_n {
+        outcome: if held {
             Outcome::Success
         } else {
             Outcome::Failure
         },
         contact_width: contact,
-        reason: if grip <= g.force_n {
+        reason: if held {
             "held"
         } else {
             "slips: the lift needs more grip than the gripper has"
         },
-        capacity,
+        capacity: g.force_n / (per_newton * weight).max(f32::MIN_POSITIVE),
         grip_n: Some(grip),
     }
 }

@@ -110,7 +110,7 @@ pub fn lift_and_shake(
             .ccd_enabled(true)
             .build(),
         ColliderBuilder::new(shapes.of(model))
-            .mass(model.mass())
+            .mass(o.solid.mass)
             .friction(FRICTION)
             .build(),
     );
@@ -146,7 +146,7 @@ pub fn lift_and_shake(
     let steps = |s: f32| (s * RATE_HZ).round() as usize;
     let in_hand = |world: &PhysicsWorld| {
         let hand_pose = *world.bodies[hand].position();
-        let centre = *world.bodies[object.0].position() * model.centre_of_mass();
+        let centre = *world.bodies[object.0].position() * o.solid.centre_of_mass;
         hand_pose.inverse() * centre
     };
     let step_to = |world: &mut PhysicsWorld, pose: Pose| {

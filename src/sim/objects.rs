@@ -60,13 +60,7 @@ impl Mesh {
 
     /// Axis-aligned bounds (min, max).
     pub fn bounds(&self) -> (Vector, Vector) {
-        let mut lo = Vector::splat(f32::MAX);
-        let mut hi = Vector::splat(f32::MIN);
-        for v in &self.vertices {
-            lo = lo.min(*v);
-            hi = hi.max(*v);
-        }
-        (lo, hi)
+        geom::bounds(self.vertices.iter().copied())
     }
 
     /// Signed volume (positive when triangles face outward).
@@ -267,6 +261,10 @@ impl ObjectModel {
 pub struct SolidObject {
     pub model: Arc<ObjectModel>,
     pub shape: TriMesh,
+    /// The model's mass (kg) and centre of mass (object frame), computed once: the execution
+    /// test weighs every grasp that reaches its wrench stage.
+    pub mass: f32,
+    pub centre_of_mass: Vector,
 }
 
 impl SolidObject {
@@ -275,7 +273,13 @@ impl SolidObject {
             id: model.id.clone(),
             problem: format!("bad mesh: {e:?}"),
         })?;
-        Ok(SolidObject { model, shape })
+        let (mass, centre_of_mass) = (model.mass(), model.centre_of_mass());
+        Ok(SolidObject {
+            model,
+            shape,
+            mass,
+            centre_of_mass,
+        })
     }
 }
 
@@ -461,18 +465,17 @@ pub fn load_catalog(path: &Path) -> Result<Vec<Arc<ObjectModel>>, SimError> {
                 CLASSES.join(", ")
             )));
         }
-        let positive = |v: Option<f32>| v.is_none_or(|v| v.is_finite() && v > 0.0);
         if e.density.is_some() && e.mass.is_some() {
             return Err(at(format!(
                 "object {}: give density or mass, not both",
                 e.id
             )));
         }
-        if !positive(e.density) || !positive(e.mass) {
-            let (what, v) = match e.density {
-                Some(d) if !positive(Some(d)) => ("density", d),
-                _ => ("mass", e.mass.unwrap_or(f32::NAN)),
-            };
+        let given = [("density", e.density), ("mass", e.mass)];
+        if let Some((what, v)) = given.into_iter().find_map(|(what, v)| {
+            v.filter(|v| !(v.is_finite() && *v > 0.0))
+                .map(|v| (what, v))
+        }) {
             return Err(at(format!(
                 "object {}: {what} must be a positive number, not {v}",
                 e.id
