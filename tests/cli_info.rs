@@ -1,6 +1,6 @@
 //! `graspcaps info` as a user runs it: text, `--json`, and errors with exit codes.
 
-use crate::common::bin;
+use crate::common::{bin, json};
 use std::io::Write;
 
 use graspcaps::log::rig::synthetic::{self, Spec};
@@ -14,13 +14,7 @@ fn json_has_the_documented_shape() {
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("trial.mcap");
     std::fs::write(&log, synthetic::to_vec(&Spec::default())).unwrap();
-    let out = bin().args(["info", "--json"]).arg(&log).output().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = json(bin().args(["info", "--json"]).arg(&log));
     let channels = v["channels"].as_array().unwrap();
     let depth = channels
         .iter()
@@ -91,7 +85,7 @@ fn bad_input_fails_with_the_file_named() {
 #[cfg(not(feature = "rerun"))]
 #[test]
 fn replay_to_rerun_without_the_feature_says_how_to_get_it() {
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_graspcaps"))
+    let out = bin()
         .args(["replay", "trials/isolated.mcap", "--rerun", "x.rrd"])
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .output()
@@ -117,18 +111,12 @@ fn a_urdf_sizes_the_robot_links_info_lists_and_a_broken_one_is_named() {
     )
     .unwrap();
     let trial = format!("{}/trials/isolated.mcap", env!("CARGO_MANIFEST_DIR"));
-    let out = bin()
-        .args(["info", "--json", "--topics"])
-        .arg(&map)
-        .arg(&trial)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let v = json(
+        bin()
+            .args(["info", "--json", "--topics"])
+            .arg(&map)
+            .arg(&trial),
     );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let radius = |name: &str| {
         v["robot_links"]
             .as_array()

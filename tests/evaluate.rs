@@ -1,20 +1,14 @@
 //! `graspcaps evaluate`: simulated grasp success on held-out dataset views, through the binary.
 
-use std::process::Command;
+use crate::common::{bin, json};
 
 #[test]
 fn evaluate_scores_every_view_and_its_rates_follow_from_them() {
-    let out = Command::new(env!("CARGO_BIN_EXE_graspcaps"))
-        .args(["evaluate", "--views", "3", "--permutations", "2", "--json"])
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let e = json(
+        bin()
+            .args(["evaluate", "--views", "3", "--permutations", "2", "--json"])
+            .current_dir(env!("CARGO_MANIFEST_DIR")),
     );
-    let e: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let views = e["views"].as_array().unwrap();
     assert_eq!(views.len(), 3);
     let classes = graspcaps::classes::CLASSES;
@@ -67,7 +61,7 @@ fn evaluate_names_a_broken_model() {
     let dir = tempfile::tempdir().unwrap();
     let bad = dir.path().join("broken.onnx");
     std::fs::write(&bad, b"not a model").unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_graspcaps"))
+    let out = bin()
         .args(["evaluate", "--views", "1", "--model"])
         .arg(&bad)
         .output()

@@ -2,7 +2,7 @@
 //! the index; any change to the log, a corrupt index or one that cannot be written beside the
 //! log are detected, and the log is read afresh.
 
-use std::{path::Path, process::Command};
+use std::path::Path;
 
 use graspcaps::log::{
     ReadOptions, TrialLog, index,
@@ -141,7 +141,7 @@ fn an_index_that_cannot_be_written_beside_the_log_goes_to_the_cache_folder() {
     std::fs::create_dir(dir.path().join("trial.mcap.graspcaps-index.json")).unwrap();
     let cache = dir.path().join("cache");
     let info = |cache: &Path| {
-        Command::new(env!("CARGO_BIN_EXE_graspcaps"))
+        crate::common::bin()
             .args(["info", "--json"])
             .arg(&log)
             .env("XDG_CACHE_HOME", cache)

@@ -1,7 +1,7 @@
 //! The installed binary (issue 16, installable): it works from any folder with the model it
 //! embeds, says which model in `--version`, and prints shell completions and its manual page.
 
-use crate::common::{bin, root};
+use crate::common::{bin, json, root};
 
 use sha2::{Digest, Sha256};
 
@@ -32,18 +32,12 @@ fn replay_works_from_a_folder_without_models() {
         work.join("isolated.mcap"),
     )
     .unwrap();
-    let out = bin()
-        .args(["replay", "--json", "--no-cache", "isolated.mcap"])
-        .current_dir(&work)
-        .env("XDG_CACHE_HOME", &cache)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let replay = json(
+        bin()
+            .args(["replay", "--json", "--no-cache", "isolated.mcap"])
+            .current_dir(&work)
+            .env("XDG_CACHE_HOME", &cache),
     );
-    let replay: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(replay["attempts"].as_array().unwrap().len(), 10);
     // The embedded model, written once to the cache folder under its SHA-256.
     let sha = model_sha();

@@ -212,7 +212,7 @@ fn info_and_replay_of_crafted_logs() {
     for (path, size) in crafted_logs(dir.path()) {
         let name = path.file_name().unwrap().to_string_lossy().to_string();
         for args in [vec!["info", "--json"], vec!["replay", "--json"]] {
-            let out = Command::new(env!("CARGO_BIN_EXE_graspcaps"))
+            let out = crate::common::bin()
                 .args(&args)
                 .arg(&path)
                 .current_dir(root())
@@ -286,7 +286,7 @@ fn review_of_crafted_logs() {
                 )
             }
         };
-        let mut cmd = Command::new(env!("CARGO_BIN_EXE_graspcaps"));
+        let mut cmd = crate::common::bin();
         cmd.arg("review")
             .arg(&path)
             .current_dir(root())

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use graspcaps::{grasp::Settings, model::Model, real_frames};
 
-use crate::common::{bin, root};
+use crate::common::{bin, json, root};
 
 const FRAMES: [&str; 2] = ["6dof-graspnet-white_mug", "cleargrasp-000000153"];
 
@@ -108,19 +108,13 @@ fn real_frames_are_cut_whole_named_and_targeted() {
 #[test]
 fn the_command_scores_a_folder_and_says_what_is_wrong_with_one() {
     let dir = folder(&FRAMES[..1]);
-    let out = bin()
-        .args(["evaluate", "--real"])
-        .arg(dir.path())
-        .args(["--model", "models/graspcaps.onnx", "--json"])
-        .current_dir(root())
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let json = json(
+        bin()
+            .args(["evaluate", "--real"])
+            .arg(dir.path())
+            .args(["--model", "models/graspcaps.onnx", "--json"])
+            .current_dir(root()),
     );
-    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(json["objects"][0]["class"], "bowl");
     assert_eq!(json["summary"][0]["model"], "graspcaps");
     let fail = |dir: &Path| {

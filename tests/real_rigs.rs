@@ -3,7 +3,7 @@
 //! own): read with only the shipped topic map, each gives the attempts, depth frames and gripper
 //! trace of the rig, the depth equal to its source to the millimetre.
 
-use crate::common::root;
+use crate::common::{json, root};
 use std::path::{Path, PathBuf};
 
 use graspcaps::log::{ReadOptions, SegmentedBy, TopicMap, TrialLog};
@@ -281,18 +281,12 @@ fn a_split_rosbag2_folder_is_one_log() {
 #[test]
 fn info_takes_a_bag_folder() {
     let bag = data(BAG);
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_graspcaps"))
-        .args(["info", "--json", "--topics"])
-        .arg(root().join("topics/realsense-franka.toml"))
-        .arg(&bag)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let info = json(
+        crate::common::bin()
+            .args(["info", "--json", "--topics"])
+            .arg(root().join("topics/realsense-franka.toml"))
+            .arg(&bag),
     );
-    let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(info["attempts"].as_array().unwrap().len(), 2);
     assert_eq!(info["file"].as_str().unwrap(), bag.display().to_string());
 }

@@ -2,7 +2,6 @@
 //! to an .rrd file through the command, and a bad viewer address is a clear error.
 
 use crate::common::root;
-use std::process::Command;
 
 use graspcaps::{
     grasp::ChosenGrasp,
@@ -72,7 +71,7 @@ fn the_command_writes_an_rrd_file_and_refuses_a_bad_address() {
     let log = dir.path().join("isolated.mcap");
     std::fs::copy(root().join("trials/isolated.mcap"), &log).unwrap();
     let rrd = dir.path().join("replay.rrd");
-    let run = Command::new(env!("CARGO_BIN_EXE_graspcaps"))
+    let run = crate::common::bin()
         .arg("replay")
         .arg(&log)
         .arg("--rerun")
@@ -91,7 +90,7 @@ fn the_command_writes_an_rrd_file_and_refuses_a_bad_address() {
         bytes.len()
     );
 
-    let run = Command::new(env!("CARGO_BIN_EXE_graspcaps"))
+    let run = crate::common::bin()
         .arg("replay")
         .arg(&log)
         .args(["--rerun-connect", "not-an-address"])
