@@ -12,6 +12,7 @@ use graspcaps::{
     grasp::{
         candidates,
         gripper::{FRICTION, Grasp, Gripper},
+        observed,
         planner::{AnnealingPlanner, Observation},
         wrench,
     },
@@ -114,6 +115,53 @@ fn bench(c: &mut Criterion) {
             })
         });
     }
+    // The depth search as the planners run it (weighing only the depths that could be the
+    // fittest) against weighing every depth, over the same candidates in the same run.
+    let full = |c: &candidates::Candidate| {
+        observed
+            .judge_depths(pts[c.point], c.rotation, c.width, observed::DEPTH_SEARCH)
+            .into_iter()
+            .reduce(|b, d| {
+                if observed::fitness(&d) > observed::fitness(&b) {
+                    d
+                } else {
+                    b
+                }
+            })
+    };
+    let lazy = |c: &candidates::Candidate| observed.best(pts[c.point], c.rotation, c.width);
+    for (name, f) in [
+        (
+            "best_depth_weighing_every_depth",
+            &full as &dyn Fn(&candidates::Candidate) -> _,
+        ),
+        ("best_depth", &lazy),
+    ] {
+        g.bench_function(name, |b| {
+            let mut k = 0usize;
+            b.iter(|| {
+                k = (k + 1) % cands.len();
+                black_box(f(&cands[k]))
+            })
+        });
+    }
+    let timed = |f: &dyn Fn(&candidates::Candidate) -> Option<observed::Judged>| {
+        let t = Instant::now();
+        let same: Vec<_> = cands.iter().map(f).collect();
+        (t.elapsed().as_secs_f64(), same)
+    };
+    let (t_full, a) = timed(&full);
+    let (t_lazy, b) = timed(&lazy);
+    assert_eq!(
+        a, b,
+        "the lazy depth search must give the full one's answer"
+    );
+    eprintln!(
+        "grasps: best depth of {} candidates in {:.1} ms, {:.2}x the time of weighing every depth",
+        cands.len(),
+        t_lazy * 1e3,
+        t_lazy / t_full
+    );
     g.sample_size(10);
     let planner = AnnealingPlanner::default();
     g.bench_function("planner", |b| {

@@ -233,7 +233,8 @@ def main():
                     "classification phase left) with fresh grasp heads; for loss ablations")
     ap.add_argument("--classify-from", metavar="CKPT", help="continue the classification phase from this checkpoint "
                     "(its whole network and its classification epochs; a fresh optimiser at --lr) up to the CLASSIFY "
-                    "epochs of --epochs, then the grasping phase, its grasp heads as the start")
+                    "epochs of --epochs, then the grasping phase, its grasp heads as the start; with CLASSIFY its own "
+                    "classification epochs, only the grasping phase runs (new labels for the same trunk)")
     ap.add_argument("--lr", type=float, default=None, help="learning rate (default: the preset's)")
     ap.add_argument("--geometry", action="store_true", help="GraspCaps that also takes the segment geometry (module doc)")
     args = ap.parse_args()
@@ -314,7 +315,7 @@ def main():
         else:
             model.load_state_dict(ck["model"])
         history = [h for h in ck["state"]["history"] if h["phase"] == "classify"]
-        if len(history) >= e1:
+        if len(history) > e1:
             raise SystemExit(f"{args.classify_from} has {len(history)} classification epochs; --epochs asks for {e1}")
         state = {"epoch": len(history), "history": history, "classify_from": args.classify_from, "geometry": geometry}
         if ck["state"].get("frozen_batch_norm"):

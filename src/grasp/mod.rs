@@ -13,6 +13,7 @@
 //! planner without a network).
 
 pub mod annealing;
+pub mod bounded;
 pub mod candidates;
 pub mod gripper;
 pub mod observed;
@@ -20,6 +21,7 @@ pub mod planner;
 pub mod wrench;
 
 use nalgebra::{Isometry3, Point3};
+use parry3d::math::Rotation;
 use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
 
@@ -260,7 +262,7 @@ pub struct Selected {
     pub rank: usize,
     /// Index into [`Predicted::points`].
     pub point: usize,
-    pub rotation: parry3d::math::Rotation,
+    pub rotation: Rotation,
     pub judged: observed::Judged,
 }
 
@@ -284,22 +286,32 @@ pub fn select(
     order.sort_by(|a, b| predicted.fitness[*b].total_cmp(&predicted.fitness[*a]));
     order.truncate(settings.max_candidates);
     let at = |k: usize| geom::vector(predicted.points[k]);
-    let place = |rank: usize| -> Option<Selected> {
+    // A candidate placed at its free depths and judged short of weighing: where it could land,
+    // and the most its fitness can be.
+    let unweigh = |rank: usize| {
         let k = order[rank];
         let (q, width) = predicted.grasps[k];
         let rotation = geom::rotation(q);
         let width = width.clamp(g.min_opening, g.max_opening);
-        let judged = observed.best(at(k), rotation, width)?;
-        Some(Selected {
-            rank,
-            point: k,
-            rotation,
+        let depths = observed.unweighed_depths(at(k), rotation, width, observed::DEPTH_SEARCH);
+        (!depths.is_empty()).then_some((rank, rotation, depths))
+    };
+    let finish = |(rank, rotation, depths): &(usize, Rotation, Vec<observed::Unweighed>)| {
+        observed.best_of(depths).map(|judged| Selected {
+            rank: *rank,
+            point: order[*rank],
+            rotation: *rotation,
             judged,
         })
     };
     if !settings.judge {
-        return (0..order.len()).find_map(place);
+        return (0..order.len()).find_map(|rank| finish(&unweigh(rank)?));
     }
+    // Every candidate, on all cores, in order of smoothed quality.
+    let unweighed: Vec<(usize, Rotation, Vec<observed::Unweighed>)> = (0..order.len())
+        .into_par_iter()
+        .filter_map(unweigh)
+        .collect();
     // A grasp's rank when it is predicted to hold with a positive fitness.
     let ranking = |s: &Selected| {
         (s.judged.pass && observed::fitness(&s.judged) > 0.0).then(|| {
@@ -311,18 +323,35 @@ pub fn select(
             planner::ranking(observed, observed.target(), &planned)
         })
     };
-    // Every candidate placed, judged and ranked on all cores, in order of smoothed quality.
-    let placed: Vec<(Selected, Option<f32>)> = (0..order.len())
-        .into_par_iter()
-        .filter_map(|rank| place(rank).map(|s| (s, ranking(&s))))
-        .collect();
-    // The ranked, best first (a stable sort: ties to the better smoothed quality, so the choice
-    // does not depend on the threads).
-    let mut pool: Vec<(f32, Selected)> = placed
+    // The best ranked, as a stable sort of all by rank (best first, ties to the better smoothed
+    // quality) would order them, so the choice does not depend on the threads; weighed and
+    // ranked only where the fitness before weighing leaves a chance ([`bounded::top_k`]: the
+    // robustness is at most 1, weighing only lowers the fitness).
+    let bounds: Vec<f32> = unweighed
         .iter()
-        .filter_map(|(s, r)| r.map(|r| (r, *s)))
+        .map(|(_, _, depths)| {
+            let most = depths
+                .iter()
+                .map(|u| observed::fitness(&u.judged))
+                .fold(f32::MIN, f32::max);
+            if most > 0.0 {
+                1.0 + 0.5 * most
+            } else {
+                f32::MIN
+            }
+        })
         .collect();
-    pool.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let chunk = 2 * rayon::current_num_threads();
+    let pool: Vec<(f32, Selected)> = bounded::top_k(&bounds, settings.refine.max(1), chunk, |i| {
+        if bounds[i] == f32::MIN {
+            return None;
+        }
+        let s = finish(&unweighed[i])?;
+        ranking(&s).map(|r| (r, s))
+    })
+    .into_iter()
+    .map(|(_, r, s)| (r, s))
+    .collect();
     let mut fittest = pool.first().copied();
     // The best ranked also annealed on the observed scene, as the annealing planner refines its
     // fittest; from a fixed stream, so the choice is a function of its inputs.
@@ -353,7 +382,7 @@ pub fn select(
     }
     fittest
         .map(|(_, s)| s)
-        .or_else(|| placed.first().map(|(s, _)| *s))
+        .or_else(|| unweighed.first().and_then(finish))
 }
 
 /// Voxel size the scene's points are thinned to as obstacles (metres).

@@ -23,6 +23,7 @@
 use parry3d::math::{Pose, Rotation, Vector};
 
 use super::{
+    bounded,
     gripper::{APPROACH_BACK, FRICTION, Gripper, corner},
     wrench::{self, GRAVITY, LIFT_FACTOR, PATCH_DEPTH, PadContact},
 };
@@ -164,6 +165,19 @@ pub struct Judged {
     /// -1 to -0.5 outside the friction cone, -1 closes on nothing.
     pub score: f32,
     pub reason: &'static str,
+}
+
+/// A grasp judged up to the wrench test ([`Observed::judge_unweighed`]), which
+/// [`Observed::weigh`] runs: its [`Judged`] as it stands scores the grasp as if its grip held
+/// the weight (the cone margin), the most the wrench test leaves it, so [`fitness`] of it bounds
+/// the finished grasp's; where the grasp already failed, it is the finished judgement.
+#[derive(Debug, Clone)]
+pub struct Unweighed {
+    pub judged: Judged,
+    /// The cone margin.
+    margin: f32,
+    /// Each pad's contact band (gripper frame) where the wrench test is still to run.
+    bands: Option<[Vec<Vector>; 2]>,
 }
 
 /// The friction cone's half-angle.
@@ -460,11 +474,23 @@ impl Observed {
 
     /// The grasp at its fittest free depth ([`fitness`]) from the deepest to [`DEPTH_SEARCH`]
     /// above it (the deeper on a tie); `None` when it cannot be placed. The one placement rule
-    /// of planners, the model's grasp selection and the dataset's labels.
+    /// of planners, the model's grasp selection and the dataset's labels. Only the depths that
+    /// could still be the fittest are weighed ([`bounded::top_k`]).
     pub fn best(&self, point: Vector, rotation: Rotation, width: f32) -> Option<Judged> {
-        self.judge_depths(point, rotation, width, DEPTH_SEARCH)
-            .into_iter()
-            .reduce(|b, d| if fitness(&d) > fitness(&b) { d } else { b })
+        self.best_of(&self.unweighed_depths(point, rotation, width, DEPTH_SEARCH))
+    }
+
+    /// The fittest of `depths` ([`Observed::unweighed_depths`]) once weighed, the first on a
+    /// tie, weighing only those whose fitness before weighing could still beat it
+    /// ([`bounded::top_k`]). `None` when there are none.
+    pub fn best_of(&self, depths: &[Unweighed]) -> Option<Judged> {
+        let bounds: Vec<f32> = depths.iter().map(|u| fitness(&u.judged)).collect();
+        bounded::top_k(&bounds, 1, 1, |i| {
+            let j = self.weigh(depths[i].clone());
+            Some((fitness(&j), j))
+        })
+        .pop()
+        .map(|(_, _, j)| j)
     }
 
     /// The grasp judged at its deepest free depth and at every free depth up to `up` metres
@@ -476,11 +502,25 @@ impl Observed {
         width: f32,
         up: f32,
     ) -> Vec<Judged> {
+        self.unweighed_depths(point, rotation, width, up)
+            .into_iter()
+            .map(|u| self.weigh(u))
+            .collect()
+    }
+
+    /// [`Observed::judge_depths`] up to the wrench test.
+    pub fn unweighed_depths(
+        &self,
+        point: Vector,
+        rotation: Rotation,
+        width: f32,
+        up: f32,
+    ) -> Vec<Unweighed> {
         let Some(p) = self.placement(point, rotation, width) else {
             return Vec::new();
         };
         let deepest = p.pose.translation;
-        let mut out = vec![self.judge_placed(&p, width)];
+        let mut out = vec![self.judge_unweighed(&p, width)];
         for pose in &p.shallower {
             if (pose.translation - deepest).length() > up + 1e-6 {
                 break;
@@ -492,7 +532,7 @@ impl Observed {
                 held_up: true,
                 shallower: Vec::new(),
             };
-            out.push(self.judge_placed(&held, width));
+            out.push(self.judge_unweighed(&held, width));
         }
         out
     }
@@ -513,13 +553,53 @@ impl Observed {
     /// going deeper and that meets it only within [`TIP_BAND`] of its tip is taken to slip: it
     /// rests on a surface that widens below it (the upper half of a sphere or a lying cylinder).
     pub fn judge_placed(&self, placement: &Placement, width: f32) -> Judged {
-        self.judge_placed_among(placement, width, false)
+        self.weigh(self.unweighed(placement, width, false))
     }
 
-    /// [`Observed::judge_placed`] visiting the target's points in the cubes around the region
+    /// [`Observed::judge_placed`] up to the wrench test ([`Unweighed`]).
+    pub fn judge_unweighed(&self, placement: &Placement, width: f32) -> Unweighed {
+        self.unweighed(placement, width, false)
+    }
+
+    /// Finishes a judgement with the wrench test: whether the grip holds the target's
+    /// estimated weight ([`Observed::grip_needed`]).
+    pub fn weigh(&self, u: Unweighed) -> Judged {
+        let Unweighed {
+            mut judged,
+            bands,
+            margin,
+        } = u;
+        let Some(bands) = bands else {
+            return judged;
+        };
+        let m = margin;
+        // Failures rank by how near they come to holding, so that a search (the annealing
+        // planner) climbs from outside the cone, through contacts that cannot balance the
+        // weight, to those that need less grip than the gripper has.
+        let (score, reason) = match self.grip_needed(&judged.pose, [&bands[0], &bands[1]]) {
+            None => (
+                0.1 * m - 0.4,
+                "predicted to twist out (the contacts do not oppose)",
+            ),
+            Some(grip) if grip > self.gripper.force_n => (
+                -0.25 * (grip / self.gripper.force_n - 1.0).min(1.0),
+                "predicted to slip under its weight",
+            ),
+            Some(grip) => (
+                m.min(1.0 - grip / self.gripper.force_n),
+                "predicted to hold",
+            ),
+        };
+        judged.score = score;
+        judged.reason = reason;
+        judged.pass = score > 0.0;
+        judged
+    }
+
+    /// [`Observed::judge_unweighed`] visiting the target's points in the cubes around the region
     /// between the fingers, or, with `every`, all of them (the same answer: the same points in
     /// the same order; the tests' check of [`Cubes`]).
-    fn judge_placed_among(&self, placement: &Placement, width: f32, every: bool) -> Judged {
+    fn unweighed(&self, placement: &Placement, width: f32, every: bool) -> Unweighed {
         let pose = placement.pose;
         let g = &self.gripper;
         let inv = pose.inverse();
@@ -579,6 +659,7 @@ impl Observed {
         let found = [contact(-1.0), contact(1.0)];
         let contacts = [0, 1].map(|i| found[i].as_ref().map(|c| c.0));
         let cone = cone_angle();
+        let mut bands = None;
         let (score, reason) = match contacts {
             [None, None] => (-1.0, "closes on nothing seen"),
             [None, _] | [_, None] => (-1.0, "one finger meets nothing seen"),
@@ -589,38 +670,29 @@ impl Observed {
                     if m > 0.0 { m * support } else { m }
                 };
                 let m = margin(a).min(margin(b));
-                // Failures rank by how near they come to holding, so that a search (the
-                // annealing planner) climbs from outside the cone, through contacts that cannot
-                // balance the weight, to those that need less grip than the gripper has.
                 if m <= 0.0 {
                     (0.5 * m - 0.5, "a surface is outside the friction cone")
                 } else {
-                    let bands = [0, 1].map(|i| found[i].as_ref().map_or(&[][..], |c| &c.1[..]));
-                    match self.grip_needed(&pose, bands) {
-                        None => (
-                            0.1 * m - 0.4,
-                            "predicted to twist out (the contacts do not oppose)",
-                        ),
-                        Some(grip) if grip > self.gripper.force_n => (
-                            -0.25 * (grip / self.gripper.force_n - 1.0).min(1.0),
-                            "predicted to slip under its weight",
-                        ),
-                        Some(grip) => (
-                            m.min(1.0 - grip / self.gripper.force_n),
-                            "predicted to hold",
-                        ),
-                    }
+                    // Inside the cone: the wrench test decides ([`Observed::weigh`]); until
+                    // then the score is the margin, the most it can be.
+                    let [l, r] = found;
+                    bands = Some([l, r].map(|c| c.map_or_else(Vec::new, |c| c.1)));
+                    (m, "predicted to hold")
                 }
             }
         };
-        Judged {
-            pose,
-            width,
-            contacts,
-            pass: score > 0.0,
-            hidden: self.hidden(&pose, width, contacts.map(|c| c.map(|c| c.offset))),
-            score,
-            reason,
+        Unweighed {
+            judged: Judged {
+                pose,
+                width,
+                contacts,
+                pass: score > 0.0,
+                hidden: self.hidden(&pose, width, contacts.map(|c| c.map(|c| c.offset))),
+                score,
+                reason,
+            },
+            margin: score,
+            bands,
         }
     }
 }
@@ -1217,8 +1289,8 @@ pub(super) mod tests {
                         shallower: Vec::new(),
                     };
                     let (near, all) = (
-                        o.judge_placed_among(&p, width, false),
-                        o.judge_placed_among(&p, width, true),
+                        o.weigh(o.unweighed(&p, width, false)),
+                        o.weigh(o.unweighed(&p, width, true)),
                     );
                     judged_contacts += all.contacts.iter().flatten().count();
                     assert_eq!(near, all, "{pose:?} {width}");
@@ -1229,6 +1301,59 @@ pub(super) mod tests {
         // checks are not vacuous).
         assert!(blocked > 100, "{blocked}");
         assert!(judged_contacts > 100, "{judged_contacts}");
+    }
+
+    #[test]
+    fn best_weighs_only_what_could_win_and_gives_the_full_answer() {
+        use rand::{Rng, SeedableRng};
+        // Boxes light and heavy (a dense one makes the wrench test fail grasps the cone
+        // passes), grasped from above and tilted: the lazy search picks the depth the full one
+        // does, the same judgement.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let (mut several, mut weighed_down) = (0, 0);
+        for (half, class) in [
+            (Vector::new(0.03, 0.02, 0.04), "box"),
+            (Vector::new(0.05, 0.03, 0.02), "bowl"),
+            (Vector::new(0.02, 0.02, 0.06), "cutlery"),
+        ] {
+            let target = seen_box(half, rng.random_range(0.0..3.0));
+            let o = Observed::new(Gripper::default(), target.clone(), target.clone(), table())
+                .weighed_as(class);
+            for _ in 0..150 {
+                let point = target[rng.random_range(0..target.len())];
+                let tilt = Rotation::from_axis_angle(
+                    Vector::new(
+                        rng.random_range(-1.0..1.0),
+                        rng.random_range(-1.0..1.0),
+                        0.0,
+                    )
+                    .normalize_or(Vector::X),
+                    rng.random_range(0.0..0.6),
+                );
+                let rotation = tilt * down(rng.random_range(0.0..3.2));
+                let width = rng.random_range(0.03..0.08);
+                let all = o.judge_depths(point, rotation, width, DEPTH_SEARCH);
+                let full = all
+                    .iter()
+                    .copied()
+                    .reduce(|b, d| if fitness(&d) > fitness(&b) { d } else { b });
+                assert_eq!(
+                    o.best(point, rotation, width),
+                    full,
+                    "{point:?} {rotation:?}"
+                );
+                several += (all.len() > 1) as usize;
+                let unweighed = o.unweighed_depths(point, rotation, width, DEPTH_SEARCH);
+                weighed_down += unweighed
+                    .iter()
+                    .zip(&all)
+                    .filter(|(u, j)| u.judged.pass && !j.pass)
+                    .count();
+            }
+        }
+        // Not vacuous: depths to choose from, and grasps the wrench test turns down.
+        assert!(several > 50, "{several}");
+        assert!(weighed_down > 10, "{weighed_down}");
     }
 
     #[test]

@@ -18,9 +18,10 @@ use rand_chacha::ChaCha8Rng;
 use super::{
     Settings,
     annealing::{self, Params},
+    bounded,
     candidates::{self, Candidate},
     gripper::Grasp,
-    observed::{Judged, Observed, fitness},
+    observed::{Judged, Observed, Unweighed, fitness},
 };
 use crate::{
     geom,
@@ -168,15 +169,25 @@ impl AnnealingPlanner {
         rng: &mut impl Rng,
     ) -> Option<Planned> {
         let cands = candidates::generate(&observed.gripper, target, &self.candidates, rng);
-        let mut judged: Vec<(Candidate, Judged)> = cands
+        // Each candidate judged at its deepest, and the fittest few weighed and ordered as if
+        // all were ([`bounded::top_k`]: the others could not be among them).
+        let unweighed: Vec<(Candidate, Unweighed)> = cands
             .into_iter()
             .filter_map(|c| {
-                observed
-                    .judge(target[c.point], c.rotation, c.width)
-                    .map(|j| (c, j))
+                let p = observed.placement(target[c.point], c.rotation, c.width)?;
+                Some((c, observed.judge_unweighed(&p, c.width)))
             })
             .collect();
-        judged.sort_by(|a, b| fitness(&b.1).total_cmp(&fitness(&a.1)));
+        let bounds: Vec<f32> = unweighed.iter().map(|(_, u)| fitness(&u.judged)).collect();
+        let judged: Vec<(Candidate, Judged)> =
+            bounded::top_k(&bounds, self.rank.max(1).max(self.refine), 1, |i| {
+                let (c, u) = &unweighed[i];
+                let j = observed.weigh(u.clone());
+                Some((fitness(&j), (*c, j)))
+            })
+            .into_iter()
+            .map(|(_, _, cj)| cj)
+            .collect();
         // The fittest (judged at their deepest), each at its fittest depth.
         let mut states: Vec<Planned> = judged
             .iter()
@@ -201,11 +212,20 @@ impl AnnealingPlanner {
                 });
             }
         }
-        states
-            .into_iter()
-            .map(|p| (ranking(observed, target, &p), p))
-            .max_by(|a, b| a.0.total_cmp(&b.0))
-            .map(|(_, p)| p)
+        // The best ranked, the last of equals (as `max_by` takes it): ranked only where its
+        // fitness leaves it a chance (robustness is at most 1).
+        let n = states.len();
+        let bounds: Vec<f32> = states
+            .iter()
+            .rev()
+            .map(|p| 1.0 + 0.5 * fitness(&p.judged))
+            .collect();
+        bounded::top_k(&bounds, 1, 1, |i| {
+            let p = states[n - 1 - i];
+            Some((ranking(observed, target, &p), p))
+        })
+        .pop()
+        .map(|(_, _, p)| p)
     }
 }
 
