@@ -198,3 +198,109 @@ fn simulated_logs_carry_an_instance_image_per_depth_frame() {
     }
     assert_eq!(frames, results.len());
 }
+
+/// A closed box mesh (OBJ, millimetres) and a catalogue naming it, in `dir`.
+fn box_catalog(dir: &std::path::Path, entries: &str) -> std::path::PathBuf {
+    let (x, y, z) = (60.0f32, 40.0, 90.0);
+    let mut obj = String::new();
+    for i in 0..8 {
+        let sx = if i & 1 == 0 { -x / 2.0 } else { x / 2.0 };
+        let sy = if i & 2 == 0 { -y / 2.0 } else { y / 2.0 };
+        let sz = if i & 4 == 0 { 0.0 } else { z };
+        obj.push_str(&format!("v {sx} {sy} {sz}\n"));
+    }
+    // Two triangles per face, wound outwards.
+    for [a, b, c, d] in [
+        [1, 3, 4, 2],
+        [5, 6, 8, 7],
+        [1, 2, 6, 5],
+        [3, 7, 8, 4],
+        [1, 5, 7, 3],
+        [2, 4, 8, 6],
+    ] {
+        obj.push_str(&format!("f {a} {b} {c}\nf {a} {c} {d}\n"));
+    }
+    std::fs::write(dir.join("tea.obj"), obj).unwrap();
+    let cat = dir.join("catalog.toml");
+    std::fs::write(&cat, entries).unwrap();
+    cat
+}
+
+#[test]
+fn simulate_only_catalog_draws_only_the_users_objects() {
+    use crate::common::{bin, json};
+    let dir = tempfile::tempdir().unwrap();
+    let cat = box_catalog(
+        dir.path(),
+        "[[object]]\nid = \"tea-box\"\nclass = \"box\"\nmesh = \"tea.obj\"\nscale = 0.001\n",
+    );
+    let run = |only: bool| {
+        let mut cmd = bin();
+        cmd.args([
+            "simulate",
+            "--scenario",
+            "pile",
+            "--attempts",
+            "3",
+            "--json",
+            "--out",
+        ])
+        .arg(dir.path().join("t.mcap"))
+        .arg("--catalog")
+        .arg(&cat);
+        if only {
+            cmd.arg("--only-catalog");
+        }
+        json(&mut cmd)
+    };
+    let ids = |v: &serde_json::Value| -> Vec<String> {
+        v["attempts"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|a| a["object_id"].as_str().unwrap().to_string())
+            .collect()
+    };
+    let only = ids(&run(true));
+    assert!(!only.is_empty());
+    assert!(only.iter().all(|id| id == "tea-box"), "{only:?}");
+    // Without the flag the catalogue is added to the built-in objects.
+    let mixed = ids(&run(false));
+    assert!(mixed.iter().any(|id| id != "tea-box"), "{mixed:?}");
+
+    // An empty catalogue has nothing to draw; the flag needs a catalogue.
+    let empty = dir.path().join("empty.toml");
+    std::fs::write(&empty, "").unwrap();
+    let out = bin()
+        .args([
+            "simulate",
+            "--scenario",
+            "isolated",
+            "--only-catalog",
+            "--out",
+        ])
+        .arg(dir.path().join("e.mcap"))
+        .arg("--catalog")
+        .arg(&empty)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("empty.toml") && err.contains("no objects"),
+        "{err}"
+    );
+    let out = bin()
+        .args([
+            "simulate",
+            "--scenario",
+            "isolated",
+            "--only-catalog",
+            "--out",
+        ])
+        .arg(dir.path().join("e.mcap"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--catalog"));
+}

@@ -52,6 +52,20 @@ pub fn objects(
     Ok(objects)
 }
 
+/// The objects of a user catalogue alone (`simulate --only-catalog`): a lab's own objects.
+pub fn catalog_only(
+    catalog: &std::path::Path,
+) -> anyhow::Result<Vec<std::sync::Arc<graspcaps::sim::objects::ObjectModel>>> {
+    let objects = graspcaps::sim::objects::load_catalog(catalog)?;
+    if objects.is_empty() {
+        anyhow::bail!(
+            "{}: --only-catalog: the catalog has no objects to draw",
+            catalog.display()
+        );
+    }
+    Ok(objects)
+}
+
 /// A progress bar over `n` views, on stderr.
 pub fn views_bar(n: usize) -> indicatif::ProgressBar {
     indicatif::ProgressBar::new(n as u64).with_style(

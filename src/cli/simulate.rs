@@ -24,6 +24,9 @@ pub struct SimulateArgs {
     /// Extra objects (TOML catalog of OBJ/STL meshes) added to the built-in ones.
     #[arg(long)]
     pub catalog: Option<PathBuf>,
+    /// Draw only the catalog's objects, none of the built-in ones (a lab's own objects).
+    #[arg(long, requires = "catalog")]
+    pub only_catalog: bool,
     /// Plan grasps with this ONNX model instead of the annealing planner.
     #[arg(long)]
     pub model: Option<PathBuf>,
@@ -68,6 +71,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         seed,
         out,
         catalog,
+        only_catalog,
         model,
         json,
         chunk_size,
@@ -83,7 +87,10 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         scenario,
         attempts,
         seed,
-        objects: objects(catalog.as_deref())?,
+        objects: match (&catalog, only_catalog) {
+            (Some(c), true) => catalog_only(c)?,
+            _ => objects(catalog.as_deref())?,
+        },
         chunk_size,
         rounds,
         segmentation,

@@ -413,7 +413,7 @@ pub fn builtin_catalog() -> Vec<Arc<ObjectModel>> {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct CatalogFile {
-    #[serde(rename = "object")]
+    #[serde(rename = "object", default)]
     objects: Vec<CatalogEntry>,
 }
 
