@@ -653,11 +653,11 @@ fn safetensors_error(e: impl std::fmt::Display) -> DatasetError {
     DatasetError::Safetensors(e.to_string())
 }
 
-fn f32_bytes<'a>(v: impl Iterator<Item = &'a f32>) -> Vec<u8> {
+pub(crate) fn f32_bytes<'a>(v: impl Iterator<Item = &'a f32>) -> Vec<u8> {
     v.flat_map(|x| x.to_le_bytes()).collect()
 }
 
-fn i64_bytes(v: impl Iterator<Item = i64>) -> Vec<u8> {
+pub(crate) fn i64_bytes(v: impl Iterator<Item = i64>) -> Vec<u8> {
     v.flat_map(|x| x.to_le_bytes()).collect()
 }
 
@@ -730,7 +730,7 @@ fn metadata(objects: &[Arc<ObjectModel>], spec: &Spec, shard: Shard) -> HashMap<
 }
 
 /// The tensors of `samples` (in the order given) as named byte buffers, with their shapes.
-fn tensors(
+pub(crate) fn tensors(
     samples: &[&Sample],
     indices: &[usize],
 ) -> Vec<(&'static str, Dtype, Vec<usize>, Vec<u8>)> {
@@ -847,7 +847,7 @@ fn tensors(
 
 /// Serialises named tensors and metadata as safetensors bytes with the metadata's keys sorted,
 /// so equal contents give equal files (the crate writes them in hash order).
-fn serialize(
+pub(crate) fn serialize(
     tensors: &[(&'static str, Dtype, Vec<usize>, Vec<u8>)],
     meta: HashMap<String, String>,
 ) -> Result<Vec<u8>, DatasetError> {
@@ -881,7 +881,7 @@ fn serialize(
     Ok(bytes)
 }
 
-fn write_bytes(path: &Path, bytes: &[u8]) -> Result<(), DatasetError> {
+pub(crate) fn write_bytes(path: &Path, bytes: &[u8]) -> Result<(), DatasetError> {
     let tmp = path.with_extension("safetensors.tmp");
     std::fs::write(&tmp, bytes)
         .and_then(|_| std::fs::rename(&tmp, path))

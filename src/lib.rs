@@ -18,7 +18,8 @@
 //! 7. [`review`] (the terminal UI), [`report`] (success reports), [`dataset`] (the training
 //!    set), [`real_frames`] (the real-frame benchmark: replays scored against people's masks)
 //!    and `rerun_export` (feature `rerun`);
-//! 8. [`evaluate`] (simulated success of the models on held-out views);
+//! 8. [`evaluate`] (simulated success of the models on held-out views) and [`training`] (a lab's
+//!    labelled trials as a fine-tuning set);
 //! 9. [`hostile`] (every parser a file reaches, for the fuzzers); the command line is the binary.
 
 pub mod cache;
@@ -47,5 +48,6 @@ pub mod rerun_export;
 pub mod review;
 
 pub mod evaluate;
+pub mod training;
 
 pub mod hostile;

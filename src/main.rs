@@ -158,6 +158,10 @@ enum Command {
     /// Generate the grasp dataset the model is trained on: views of the catalog's objects with
     /// per-point grasp labels from the execution test (docs/dataset.md).
     Dataset(cli::dataset::DatasetArgs),
+    /// Export the labelled attempts of trial logs as a fine-tuning set: each attempt's segment cut
+    /// and prepared as replay does, its true class, its executed grasp and outcome (the operator's
+    /// label, else the log's record); whole logs held out (docs/dataset.md).
+    ExportTraining(cli::export_training::ExportTrainingArgs),
     /// Print a shell completion script, e.g. `graspcaps completions bash >
     /// ~/.local/share/bash-completion/completions/graspcaps`.
     Completions {
@@ -225,6 +229,7 @@ fn main() -> ExitCode {
         Command::Simulate(args) => finish(cli::simulate::run(args)),
         Command::Evaluate(args) => finish(cli::evaluate::run(args)),
         Command::Dataset(args) => finish(cli::dataset::run(args)),
+        Command::ExportTraining(args) => finish(cli::export_training::run(args)),
         Command::Info {
             logs,
             topics,

@@ -25,6 +25,7 @@ const LAYERS: &[(&str, u32)] = &[
     ("real_frames", 6),
     ("rerun_export", 6),
     ("evaluate", 7),
+    ("training", 7),
     ("hostile", 8),
 ];
 

@@ -22,3 +22,4 @@ mod rerun_export;
 mod review_ui;
 mod segmentation;
 mod simulate;
+mod training;

@@ -50,6 +50,9 @@ BETA = 0.0005  # reconstruction weight
 ALPHA = 0.001  # width weight of the paper's loss (squared width error in millimetres)
 SET_WIDTH = 0.003  # width weight of the set loss (absolute width error in millimetres)
 DATASET_FORMAT = "graspcaps-dataset-3"
+# A lab's labelled attempts (`graspcaps export-training`): the same layout, plus each view's outcome,
+# its geometry (against the table perception found) and its executed grasp (docs/dataset.md).
+ATTEMPTS_FORMAT = "graspcaps-attempts-1"
 M_PLUS, M_MINUS, LAMBDA = 0.9, 0.1, 0.5
 
 # Epochs per phase for each preset (classification, grasping), and the learning rate.
@@ -143,9 +146,9 @@ def grasp_hits(quat, quality, width, sets, grasps):
 def load(path):
     with safe_open(path, "np") as f:
         meta = f.metadata() or {}
-    if meta.get("format") != DATASET_FORMAT:
-        raise SystemExit(f"{path}: dataset format {meta.get('format')!r}, but train.py reads {DATASET_FORMAT}; "
-                         "regenerate it with `graspcaps dataset`")
+    if meta.get("format") not in (DATASET_FORMAT, ATTEMPTS_FORMAT):
+        raise SystemExit(f"{path}: dataset format {meta.get('format')!r}, but train.py reads {DATASET_FORMAT} "
+                         f"(`graspcaps dataset`) and {ATTEMPTS_FORMAT} (`graspcaps export-training`); regenerate it")
     d = load_file(path)
     tensors = {k: torch.from_numpy(v.copy()) for k, v in d.items()}
     return tensors, meta
@@ -161,7 +164,11 @@ def subset(t, mask):
 
 
 def with_geometry(data):
-    """Adds each view's segment geometry (metres: the points scaled back and moved to their centre)."""
+    """Adds each view's segment geometry (metres: the points scaled back and moved to their centre),
+    unless the file has it (an export of real attempts: measured against the table perception found,
+    not the simulator's z = 0)."""
+    if "geometry" in data:
+        return data
     metres = data["points"].double() * data["scale"].double()[:, None, None] + data["centre"].double()[:, None, :]
     data["geometry"] = torch.cat([net.segment_geometry(metres[i : i + 4096]) for i in range(0, len(metres), 4096)]).float()
     return data

@@ -24,6 +24,7 @@ macro_rules! outln {
 
 pub mod dataset;
 pub mod evaluate;
+pub mod export_training;
 pub mod info;
 pub mod replay;
 pub mod report;
