@@ -4,8 +4,10 @@
 simulate-*.json: `graspcaps simulate --json` runs (isolated: seeds 1-4, 30 attempts each; piles: seeds
 1-3 for the models, 11-13 for the annealing planner, 40 attempts each) with the execution test of
 December 2026 (mass, grip, wrench); evaluate-physics.json: `graspcaps evaluate --views 256 --physics
---json`. The figures before come from models/training/logs/simulate-*.json (the same commands with the
-geometric test). Prints markdown.
+--json`; both with the models trained on the geometric test's labels. The figures before come from
+geometric/simulate-*.json (the same commands with the geometric test, the model card's logs until the
+models were retrained); those of the models retrained on the weighed test's labels (dataset format 3)
+from models/training/logs/ (the card's logs: simulate-*.json, evaluate.json). Prints markdown.
 """
 import glob
 import json
@@ -15,7 +17,8 @@ import sys
 from collections import Counter
 
 here = os.path.dirname(os.path.abspath(__file__))
-before_dir = os.path.join(here, "..", "..", "models", "training", "logs")
+before_dir = os.path.join(here, "geometric")
+retrained_dir = os.path.join(here, "..", "..", "models", "training", "logs")
 
 
 def wilson(k, n, z=1.96):
@@ -54,18 +57,20 @@ rows = [
     ("pile", "baseline model", "simulate-pile-baseline-*.json"),
     ("pile", "graspcaps model", "simulate-pile-graspcaps-*.json"),
 ]
-print("| scenario | planner | geometric test (before) | with mass and grip (now) |")
-print("|---|---|---|---|")
+print("| scenario | planner | geometric test (before) | with mass and grip | with mass and grip, models retrained on its labels |")
+print("|---|---|---|---|---|")
 why = Counter()
 for scenario, planner, pattern in rows:
     b = totals(before_dir, pattern)
     a = totals(here, pattern)
+    r = totals(retrained_dir, pattern)
     if a[1] == 0:
         continue
     why += a[2]
-    print(f"| {scenario} | {planner} | {pct(b[0], b[1]) if b[1] else '-'} | {pct(a[0], a[1])} |")
+    retrained = "(the same planner)" if planner == "annealing" else (pct(r[0], r[1]) if r[1] else "-")
+    print(f"| {scenario} | {planner} | {pct(b[0], b[1]) if b[1] else '-'} | {pct(a[0], a[1])} | {retrained} |")
 print()
-print("Why the attempts above failed now, all planners together:")
+print("Why the attempts with mass and grip failed (models trained on the geometric labels), all planners together:")
 print()
 print("| reason | attempts |")
 print("|---|---|")
@@ -85,10 +90,13 @@ if os.path.exists(path):
         print(f"| {a['class']} | {a['grasps']} | {a['both_held']} | {a['only_quasi_static']} | "
               f"{a['only_dynamic']} | {a['neither']} | {pct(r['successes'], r['attempts'])} |")
     print()
-    print("| grasps by (views) | success by the execution test |")
-    print("|---|---|")
+    retrained = os.path.join(retrained_dir, "evaluate.json")
+    r = json.load(open(retrained)) if os.path.exists(retrained) else None
+    print("| grasps by (views) | success by the execution test | models retrained on its labels |")
+    print("|---|---|---|")
     for m in d["models"]:
         s = m["success"]
-        print(f"| {m['model']} | {pct(s['successes'], s['attempts'])} |")
+        n = next((x["success"] for x in (r or {}).get("models", []) if x["model"] == m["model"]), None)
+        print(f"| {m['model']} | {pct(s['successes'], s['attempts'])} | {pct(n['successes'], n['attempts']) if n else '-'} |")
     s = d["planner"]
-    print(f"| annealing planner | {pct(s['successes'], s['attempts'])} |")
+    print(f"| annealing planner | {pct(s['successes'], s['attempts'])} | (the same planner) |")

@@ -59,7 +59,10 @@ DATASETS = {
     "views-posed.safetensors": ("--no-labels --seed 1 --per-class 1500 --pile-share 0.8", "logs/dataset-views-posed.log"),
     "views-pieces.safetensors": ("--no-labels --seed 1 --per-class 1500 --pile-share 0.8 --pile-pieces 0.5",
                                  "logs/dataset-views-pieces.log"),
+    "data-physics.safetensors": ("--seed 1", "logs/dataset-physics.log"),
 }
+# Files labelled by the execution test with mass and grip (dataset format 3).
+WEIGHED = {"data-physics.safetensors"}
 
 
 def added(chain):
@@ -152,6 +155,60 @@ def chain_commands(chain, arch, lr0):
         d = here
     return out, d
 
+
+
+def ablation_section(w, evaluation, simulations, clutter):
+    """GraspCaps against its ablation (the paper's claim) on every figure above that has both, and what
+    the card can say of why, computed from the same logs."""
+    def rate(k, n):
+        return f"{100 * k / max(n, 1):.1f}% ({k}/{n})"
+    rows = []
+    by = {m["model"].split("/")[-1]: m["success"] for m in evaluation["models"]}
+    if "graspcaps.onnx" in by and "baseline.onnx" in by:
+        g, b = by["graspcaps.onnx"], by["baseline.onnx"]
+        rows.append(("held-out views (`evaluate`)", g["successes"], g["attempts"], b["successes"], b["attempts"]))
+    if clutter:
+        cp = {p_["planner"].split("/")[-1]: p_["grasp_success"] for p_ in clutter["planners"]}
+        if "graspcaps.onnx" in cp and "baseline.onnx" in cp:
+            g, b = cp["graspcaps.onnx"], cp["baseline.onnx"]
+            rows.append(("clearing piles, grasps (`evaluate --piles`)", g["successes"], g["attempts"], b["successes"], b["attempts"]))
+    for scenario in ("isolated", "pile"):
+        tot = {}
+        for s_ in simulations:
+            if s_["scenario"] != scenario:
+                continue
+            name = s_["planner"].split(" (")[0]
+            k, n = tot.get(name, (0, 0))
+            tot[name] = (k + s_["success"]["successes"], n + s_["success"]["attempts"])
+        if "graspcaps model" in tot and "baseline model" in tot:
+            (gk, gn), (bk, bn) = tot["graspcaps model"], tot["baseline model"]
+            rows.append((f"simulated trials, {scenario} (`simulate`)", gk, gn, bk, bn))
+    if not rows:
+        return
+    w("### GraspCaps against its ablation\n")
+    w("The paper's claim is that the capsule layer makes grasps that hold more often than the same network without")
+    w("it. Here, from the figures above:\n")
+    w("| figure | graspcaps.onnx | baseline.onnx |")
+    w("|---|---|---|")
+    for name, gk, gn, bk, bn in rows:
+        w(f"| {name} | {rate(gk, gn)} | {rate(bk, bn)} |")
+    w("")
+    c = evaluation.get("comparison") or {}
+    wins = sum(1 for _, gk, gn, bk, bn in rows if gk / max(gn, 1) >= bk / max(bn, 1))
+    paired = (f" On the paired held-out views GraspCaps alone held {c['only_a']} and the baseline alone {c['only_b']}"
+              f" (exact McNemar {p_text(c['p_value'])}).") if c.get("a", "").endswith("graspcaps.onnx") else ""
+    if wins == len(rows):
+        w(f"GraspCaps is at least the baseline's on every one.{paired}\n")
+    else:
+        w(f"GraspCaps is at least the baseline's on {wins} of {len(rows)}: the claim is not reproduced here.{paired}")
+        planner = evaluation.get("planner")
+        why = ("Why, untested: both networks are the `cpu` preset trained a few dozen epochs on two cores, not the"
+               " paper's; and every planner here ends its choice with the same judge on the observed cloud")
+        if planner:
+            why += (f", with which the annealing planner, which has no network, holds {rate(planner['successes'], planner['attempts'])}"
+                    " of the held-out views, about the networks' level, while some candidate holds in "
+                    f"{rate(evaluation['oracle']['successes'], evaluation['oracle']['attempts'])} (the oracle)")
+        w(why + ".\n")
 
 def main(argv):
     ap = argparse.ArgumentParser()
@@ -265,7 +322,10 @@ def main(argv):
           " start (a grasping phase keeps the trunk frozen); the figures below are the last one's:\n")
         for line in describe(chains[r["arch"]], lr):
             w(line)
-        w("\nThe other models were not continued, so they trained for fewer epochs.\n" if len(runs) > 1 else "")
+        w("")
+    single = [r["arch"] for r in runs if not r.get("classify_from")]
+    if single and len(runs) > 1:
+        w(f"{' and '.join(single)} {'was' if len(single) == 1 else 'were'} trained in one run, so for fewer epochs.\n")
     w("Deviations from the paper, and why:\n")
     w("- widths, k, the strided k-NN and the epochs: what each preset costs, measured by `cost.py` on this")
     w("  machine (FLOPs counted by `torch.utils.flop_counter`, matrix products only; steps timed with the")
@@ -343,11 +403,17 @@ def main(argv):
         w(f"Against the goals: tract / onnxruntime at most 0.5, {met(bool(ratios) and max(ratios) <= 0.5)}; the pass at most twice its "
           f"floor, {met(fl['pass_ms'] <= 2 * fl['floor_ms'])}.\n")
     w("## Held-out results\n")
-    w("The execution-test figures below were measured with the test as it was when these models were trained:")
-    w("geometric, with no mass or grip (dataset format 2). Since December 2026 the test weighs the object and")
-    w("limits the grip (dataset format 3); the same `simulate` and `evaluate` commands under the new test, with")
-    w("these models, are in `docs/simulation.md#what-physics-changed`. The models have not been retrained on the")
-    w("new labels.\n")
+    if all((r["history"][-1].get("data") or FIRST_DATA) in WEIGHED for r in runs):
+        w("Both models' grasp heads last trained on labels of the execution test as it is now (dataset format 3:")
+        w("the object weighed, the grip at most the gripper's rated force; `docs/simulation.md`), and the")
+        w("execution-test figures below are that test's. What the change of test did to the models trained on the")
+        w("geometric test's labels is in `docs/simulation.md#what-physics-changed`.\n")
+    else:
+        w("The execution-test figures below were measured with the test as it was when these models were trained:")
+        w("geometric, with no mass or grip (dataset format 2). Since December 2026 the test weighs the object and")
+        w("limits the grip (dataset format 3); the same `simulate` and `evaluate` commands under the new test, with")
+        w("these models, are in `docs/simulation.md#what-physics-changed`. The models have not been retrained on the")
+        w("new labels.\n")
     w("Label agreement (train.py's per-epoch figure, cheap): at the point the network rates best, some")
     w("passing grasp of the dataset labels the point, within 30 degrees (up to the half turn) and 1 cm of the")
     w("predicted rotation and width. What matters is the execution test, below.\n")
@@ -466,6 +532,8 @@ def main(argv):
             seeds = ", ".join(str(r["seed"]) for r in runs_)
             w(f"| {scenario} | {planner} | {seeds} | {n} | {100 * p_:.1f}% [{100 * max(centre - half, 0):.1f}, {100 * min(centre + half, 1):.1f}] |")
         w("")
+    if evaluation and simulations:
+        ablation_section(w, evaluation, simulations, json.load(open(args.clutter)) if args.clutter else None)
     for r in runs:
         w(f"### {r['arch']}: confusion matrix (held-out views)\n")
         w(table(r["final"]["confusion"]))
@@ -510,7 +578,8 @@ def main(argv):
         w(f"../../.venv/bin/python heldout.py {last.get(h['arch'], 'ckpt')}/{h['arch']}.pt ../../{h.get('data', 'data-surface.safetensors')} > logs/{p_.split('/')[-1]}")
     w("../../.venv/bin/python cost.py --preset paper --json logs/cost-paper.json")
     w("../../.venv/bin/python cost.py --preset cpu --json logs/cost-cpu.json")
-    w("(cd ../.. && cargo run --release -- evaluate --views 256 --json) > logs/evaluate.json")
+    physics = " --physics" if evaluation and evaluation.get("physics") else ""
+    w(f"(cd ../.. && cargo run --release -- evaluate --views 256{physics} --json) > logs/evaluate.json")
     w("(cd ../.. && cargo run --release -- evaluate --piles 40 --json) > logs/evaluate-piles.json")
     w("(cd ../.. && cargo run --release -- evaluate --piles 40 --segmentation voxel --json) > logs/evaluate-piles-voxel.json  # docs/perception.md")
     w("(cd ../.. && cargo run --release -- evaluate --piles 40 --segmentation convex --json) > logs/evaluate-piles-convex.json  # docs/perception.md")
