@@ -349,6 +349,46 @@ fn the_command_compares_two_models_and_keeps_a_torn_journal_s_labels() {
         .map(|m| m["model"].as_str().unwrap())
         .collect();
     assert_eq!(names, ["graspcaps", "baseline"]);
+    // The two models' classes paired on the same attempts, counted from the attempts' own
+    // predictions, with the McNemar test of the discordant counts; shown in the Markdown too.
+    let mut counts = [0u64; 4];
+    for a in json["attempts"].as_array().unwrap() {
+        let Some(truth) = a["true_class"].as_str() else {
+            continue;
+        };
+        let right = |i: usize| {
+            a["predictions"][i]["predicted_class"]
+                .as_str()
+                .map(|p| p == truth)
+        };
+        if let (Some(x), Some(y)) = (right(0), right(1)) {
+            counts[match (x, y) {
+                (true, true) => 0,
+                (true, false) => 1,
+                (false, true) => 2,
+                (false, false) => 3,
+            }] += 1;
+        }
+    }
+    let paired = &json["paired_classification"][0];
+    assert_eq!(
+        [
+            &paired["both_right"],
+            &paired["only_a"],
+            &paired["only_b"],
+            &paired["neither"]
+        ]
+        .map(|v| v.as_u64().unwrap()),
+        counts
+    );
+    assert!(counts.iter().sum::<u64>() > 0);
+    let p = graspcaps::stats::mcnemar(counts[1] as u32, counts[2] as u32);
+    assert!((paired["p_value"].as_f64().unwrap() - p).abs() < 1e-12);
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        md.contains("McNemar p") && md.contains(&format!("{p:.3}")),
+        "{md}"
+    );
     assert_eq!(json["outcome_sources"]["operator"], 1);
     assert_eq!(json["attempts"][0]["outcome"], "failure");
     let warnings = json["logs"][0]["warnings"].to_string();

@@ -217,9 +217,65 @@ pub struct Report {
     pub success: Success,
     pub piles: Piles,
     pub per_model: Vec<ModelFigures>,
+    /// Each later model's classification paired with the first's on the same attempts.
+    pub paired_classification: Vec<PairedClassification>,
     pub attempts: Vec<AttemptEntry>,
     /// Logs that could not be opened: listed, their attempts not counted.
     pub not_opened: Vec<NotOpened>,
+}
+
+/// Two models' classes on the attempts both classified that have a true class: how often each was
+/// right where the other was not, and the exact McNemar test of those counts (a model against one
+/// fine-tuned from it, on held-out logs).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PairedClassification {
+    pub a: String,
+    pub b: String,
+    pub both_right: u32,
+    pub only_a: u32,
+    pub only_b: u32,
+    pub neither: u32,
+    pub p_value: f64,
+}
+
+/// The classification of every later model paired with the first's ([`PairedClassification`]);
+/// `models` names them in the order of each attempt's predictions.
+pub fn paired_classification(
+    models: &[String],
+    attempts: &[AttemptEntry],
+) -> Vec<PairedClassification> {
+    (1..models.len())
+        .map(|j| {
+            let mut c = [0u32; 4];
+            for a in attempts {
+                let Some(truth) = &a.true_class else { continue };
+                // Predictions are in the models' order (two may share a name).
+                let right = |i: usize| {
+                    a.predictions
+                        .get(i)
+                        .and_then(|p| p.predicted_class.as_ref())
+                        .map(|p| p == truth)
+                };
+                if let (Some(x), Some(y)) = (right(0), right(j)) {
+                    c[match (x, y) {
+                        (true, true) => 0,
+                        (true, false) => 1,
+                        (false, true) => 2,
+                        (false, false) => 3,
+                    }] += 1;
+                }
+            }
+            PairedClassification {
+                a: models[0].clone(),
+                b: models[j].clone(),
+                both_right: c[0],
+                only_a: c[1],
+                only_b: c[2],
+                neither: c[3],
+                p_value: crate::stats::mcnemar(c[1], c[2]),
+            }
+        })
+        .collect()
 }
 
 /// A log the report could not open, and why.
@@ -472,7 +528,7 @@ pub fn build(
         });
     }
     let summary = stats::summarise(&rows, classes);
-    let per_model = models
+    let per_model: Vec<ModelFigures> = models
         .iter()
         .enumerate()
         .map(|(mi, m)| {
@@ -497,6 +553,13 @@ pub fn build(
             cleared: Rate::of(cleared, piled),
             attempts_without_objects: without_objects,
         },
+        paired_classification: paired_classification(
+            &per_model
+                .iter()
+                .map(|m| m.model.clone())
+                .collect::<Vec<_>>(),
+            &attempts,
+        ),
         per_model,
         attempts,
         not_opened: Vec::new(),

@@ -318,13 +318,48 @@ fn classification(r: &Report) -> Section {
             .chain(r.per_model.iter().map(|m| rate(&m.accuracy)))
             .collect(),
     );
+    let mut tables = vec![acc];
+    let mut text = vec![s(
+        "Predicted class (majority vote over the permutations) against the true class: the operator's, else the grasped object's class recorded in the log.",
+    )];
+    if !r.paired_classification.is_empty() {
+        text.push(s(
+            "Each later model paired with the first on the attempts both classified: right where the other was wrong, and the exact two-sided McNemar test of those counts.",
+        ));
+        tables.push(Table {
+            header: [
+                "model A",
+                "model B",
+                "both right",
+                "only A",
+                "only B",
+                "neither",
+                "McNemar p",
+            ]
+            .map(s)
+            .to_vec(),
+            rows: r
+                .paired_classification
+                .iter()
+                .map(|p| {
+                    vec![
+                        p.a.clone(),
+                        p.b.clone(),
+                        p.both_right.to_string(),
+                        p.only_a.to_string(),
+                        p.only_b.to_string(),
+                        p.neither.to_string(),
+                        format!("{:.3}", p.p_value),
+                    ]
+                })
+                .collect(),
+        });
+    }
     Section {
         title: s("Classification"),
-        text: vec![s(
-            "Predicted class (majority vote over the permutations) against the true class: the operator's, else the grasped object's class recorded in the log.",
-        )],
+        text,
         charts: vec![Chart::Accuracy],
-        tables: vec![acc],
+        tables,
     }
 }
 
