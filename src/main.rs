@@ -63,9 +63,10 @@ enum Command {
         /// Trial logs: MCAP files, rosbag2 bag folders, or folders of them (default: the sample
         /// trials in trials/).
         logs: Vec<PathBuf>,
-        /// The ONNX model for predictions (default: the bundled models/graspcaps.onnx).
+        /// The ONNX model for predictions (default: the bundled models/graspcaps.onnx); given twice
+        /// or more, each replays the attempts and `m` switches which one's predictions are shown.
         #[arg(long)]
-        model: Option<PathBuf>,
+        model: Vec<PathBuf>,
         /// Review without running the network.
         #[arg(long)]
         no_model: bool,

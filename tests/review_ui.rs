@@ -491,3 +491,75 @@ fn the_attempt_view_marks_the_segment_the_robot_and_the_workspace() {
     );
     assert!(text.contains("workspace (yellow) x 0.30..0.70"), "{text}");
 }
+
+#[test]
+fn two_models_predictions_are_kept_apart_and_m_switches_between_them() {
+    let (mut app, dir) = app();
+    let r = app.rows[0];
+    let replay = |class: &str| AttemptReplay {
+        attempt: app.attempt(r).attempt,
+        predicted_class: Some(class.to_string()),
+        ..Default::default()
+    };
+    let (first, second) = (replay("mug"), replay("bowl"));
+    app.model_loaded(0, "models/graspcaps.onnx (graspcaps cpu)".into());
+    app.model_loaded(1, "tuned/graspcaps.onnx (graspcaps cpu)".into());
+    app.predicted_by(0, r.log, r.attempt, first);
+    app.predicted_by(1, r.log, r.attempt, second);
+    let class = |app: &App| app.prediction(r).and_then(|p| p.predicted_class.clone());
+    assert_eq!(class(&app).as_deref(), Some("mug"));
+    let header = |app: &mut App| render(app, 160, 10).lines().next().unwrap().to_string();
+    assert!(header(&mut app).contains("model 1/2: models/graspcaps.onnx"));
+    // m shows the second model's prediction of the same attempt, labels and selection kept.
+    app.apply(Action::Mark(Verdict::Failure));
+    let key = |c| {
+        graspcaps::review::keys::action(
+            &app,
+            &ratatui::crossterm::event::Event::Key(ratatui::crossterm::event::KeyEvent::new(
+                ratatui::crossterm::event::KeyCode::Char(c),
+                ratatui::crossterm::event::KeyModifiers::NONE,
+            )),
+            0,
+            0,
+        )
+    };
+    let m = key('m').expect("m is bound");
+    app.apply(m);
+    assert_eq!(class(&app).as_deref(), Some("bowl"));
+    assert_eq!(app.models.shown, 1);
+    assert!(header(&mut app).contains("model 2/2: tuned/graspcaps.onnx"));
+    assert_eq!(app.current(), Some(r));
+    assert_eq!(app.label(r).verdict, Some(Verdict::Failure));
+    // A prediction arriving for the hidden model waits for it; m again goes back.
+    let r2 = app.rows[1];
+    app.predicted_by(
+        0,
+        r2.log,
+        r2.attempt,
+        AttemptReplay {
+            predicted_class: Some("box".into()),
+            ..Default::default()
+        },
+    );
+    assert!(app.prediction(r2).is_none());
+    app.apply(Action::NextModel);
+    assert_eq!(class(&app).as_deref(), Some("mug"));
+    assert_eq!(
+        app.prediction(r2)
+            .and_then(|p| p.predicted_class.clone())
+            .as_deref(),
+        Some("box")
+    );
+    // One model: m does nothing, and the header names no model.
+    let (mut one, dir2) = app_with_one_model();
+    one.apply(Action::NextModel);
+    assert_eq!(one.models.shown, 0);
+    assert!(!header(&mut one).contains("model 1/"));
+    drop((dir, dir2));
+}
+
+fn app_with_one_model() -> (App, tempfile::TempDir) {
+    let (mut app, dir) = app();
+    app.model_loaded(0, "models/graspcaps.onnx (graspcaps cpu)".into());
+    (app, dir)
+}

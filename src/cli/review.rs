@@ -6,7 +6,7 @@ use super::*;
 
 pub fn run(
     logs: Vec<PathBuf>,
-    model: Option<PathBuf>,
+    models: Vec<PathBuf>,
     no_model: bool,
     topics: Option<PathBuf>,
     follow: bool,
@@ -45,15 +45,17 @@ pub fn run(
     if !std::io::IsTerminal::is_terminal(&std::io::stdout()) {
         anyhow::bail!("review needs a terminal (stdout is not a TTY)");
     }
-    let model = if no_model {
-        None
+    let models = if no_model {
+        Vec::new()
+    } else if models.is_empty() {
+        vec![default_model()]
     } else {
-        Some(model.unwrap_or_else(default_model))
+        models
     };
     Ok(graspcaps::review::run(
         opened,
         loader,
-        model,
+        models,
         followers,
         Vec::new(),
     )?)

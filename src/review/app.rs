@@ -98,6 +98,7 @@ pub enum Action {
     ToggleHelp,
     AcceptSuggestion,
     Export,
+    NextModel,
     Resize,
 }
 
@@ -132,8 +133,19 @@ pub struct RowRef {
 pub struct Progress {
     pub done: usize,
     pub total: usize,
+    /// The model whose predictions are shown.
     pub model: Option<String>,
     pub error: Option<String>,
+}
+
+/// The models predictions come from (`review --model A --model B`): their names as they load, and
+/// which one's predictions [`App::predictions`] holds; the others' wait in `stashed` until
+/// [`App::next_model`] shows them.
+#[derive(Debug, Clone, Default)]
+pub struct Models {
+    pub names: Vec<Option<String>>,
+    pub shown: usize,
+    stashed: Vec<BTreeMap<(usize, usize), AttemptReplay>>,
 }
 
 /// Logs still being opened in the background (an archive's first review indexes them).
@@ -163,6 +175,7 @@ pub struct App {
     pub help: bool,
     pub quit: bool,
     pub progress: Progress,
+    pub models: Models,
     pub messages: Vec<String>,
     /// Why each label the operator set was refused (not saved), for the exit status.
     pub unsaved: Vec<String>,
@@ -315,6 +328,7 @@ impl App {
             help: false,
             quit: false,
             progress: Progress::default(),
+            models: Models::default(),
             messages,
             unsaved: Vec::new(),
             undo: Vec::new(),
@@ -484,6 +498,7 @@ impl App {
         use Action::*;
         match action {
             Quit => self.quit = true,
+            NextModel => self.next_model(),
             Next => self.move_to(self.selected + 1),
             Previous => self.move_to(self.selected.saturating_sub(1)),
             NextUnlabelled => self.next_unlabelled(),
@@ -683,13 +698,58 @@ impl App {
     /// [`DISPLAY_POINTS`] of it (every n-th point, with its fitness), and of the scene around
     /// it [`DISPLAY_SCENE_POINTS`]: an archive's 10,000 predictions would otherwise hold
     /// hundreds of MB of clouds.
-    pub fn predicted(&mut self, log: usize, attempt: usize, mut p: AttemptReplay) {
+    pub fn predicted(&mut self, log: usize, attempt: usize, p: AttemptReplay) {
+        self.predicted_by(self.models.shown, log, attempt, p);
+    }
+
+    /// [`App::predicted`] by model `model` (its index among the `--model`s): shown at once when it
+    /// is the shown model, else kept for [`App::next_model`].
+    pub fn predicted_by(&mut self, model: usize, log: usize, attempt: usize, mut p: AttemptReplay) {
         if p.fitness.len() == p.points.len() {
             p.points = crate::replay::thin(&p.points, DISPLAY_POINTS);
             p.fitness = crate::replay::thin(&p.fitness, DISPLAY_POINTS);
         }
         p.scene = crate::replay::thin(&p.scene, DISPLAY_SCENE_POINTS);
-        self.predictions.insert((log, attempt), p);
+        if model == self.models.shown {
+            self.predictions.insert((log, attempt), p);
+            self.progress.done = self.predictions.len();
+        } else {
+            let m = &mut self.models;
+            if m.stashed.len() <= model {
+                m.stashed.resize_with(model + 1, BTreeMap::new);
+            }
+            m.stashed[model].insert((log, attempt), p);
+        }
+    }
+
+    /// Model `model` has loaded, as `name`.
+    pub fn model_loaded(&mut self, model: usize, name: String) {
+        let m = &mut self.models;
+        if m.names.len() <= model {
+            m.names.resize(model + 1, None);
+        }
+        m.names[model] = Some(name.clone());
+        if model == m.shown {
+            self.progress.model = Some(name);
+        }
+    }
+
+    /// Shows the next model's predictions (of those that have loaded, in `--model` order); the
+    /// labels, the selection and the filters stay. Nothing happens with one model.
+    pub fn next_model(&mut self) {
+        let n = self.models.names.len();
+        if n < 2 {
+            return;
+        }
+        let m = &mut self.models;
+        if m.stashed.len() < n {
+            m.stashed.resize_with(n, BTreeMap::new);
+        }
+        let shown = m.shown;
+        std::mem::swap(&mut self.predictions, &mut m.stashed[shown]);
+        m.shown = (shown + 1) % n;
+        std::mem::swap(&mut self.predictions, &mut m.stashed[m.shown]);
+        self.progress.model = m.names[m.shown].clone();
         self.progress.done = self.predictions.len();
     }
 

@@ -29,6 +29,7 @@ pub const BINDINGS: &[(&str, &str)] = &[
     ("C", "filter by true class"),
     ("S", "filter by scenario"),
     ("E", "export labels into a copy of the log"),
+    ("m", "next model's predictions (--model A --model B)"),
     ("?", "help"),
     ("q", "quit"),
     ("mouse", "click a row to select, wheel to move"),
@@ -105,6 +106,7 @@ fn key(app: &App, k: &KeyEvent) -> Option<Action> {
         KeyCode::Char('C') => CycleClassFilter,
         KeyCode::Char('S') => CycleScenarioFilter,
         KeyCode::Char('E') => Export,
+        KeyCode::Char('m') => NextModel,
         KeyCode::Char('?') => ToggleHelp,
         _ => return None,
     })

@@ -56,14 +56,15 @@ impl ReviewError {
 const FOLLOW_EVERY: Duration = Duration::from_millis(250);
 
 /// Runs the UI until the operator quits. `logs` are shown at once; `loader`'s logs join the list
-/// as they are opened, with a progress line. `model: None` runs without inference. `followers`
+/// as they are opened, with a progress line. `models` are replayed in turn (`m` switches which
+/// one's predictions are shown); none runs without inference. `followers`
 /// holds, for each log followed while it is recorded, its index and its [`Follower`]; `failed`
 /// says which logs could not be opened (shown among the messages). When no log opens at all,
 /// the UI ends with their errors.
 pub fn run(
     logs: Vec<TrialLog>,
     loader: Option<loader::Loader>,
-    model: Option<PathBuf>,
+    models: Vec<PathBuf>,
     mut followers: Vec<(usize, Follower)>,
     mut failed: Vec<String>,
 ) -> Result<(), ReviewError> {
@@ -81,10 +82,8 @@ pub fn run(
     };
     // No worker (and no model in memory) until there is something to replay.
     let wanted = |app: &app::App, following: bool| !app.rows.is_empty() || following;
-    let mut worker = model
-        .as_ref()
-        .filter(|_| wanted(&app, !followers.is_empty()))
-        .map(|m| worker::spawn(logs, m.clone()));
+    let mut worker = (!models.is_empty() && wanted(&app, !followers.is_empty()))
+        .then(|| worker::spawn(logs, models.clone()));
     if worker.is_some() {
         app.progress.total = finished(&app);
     }
@@ -119,10 +118,8 @@ pub fn run(
                 let (added, errors) = app.add_loaded(l.ready());
                 failed.extend(errors);
                 if !added.is_empty() {
-                    if worker.is_none()
-                        && let Some(m) = model.as_ref().filter(|_| wanted(&app, false))
-                    {
-                        worker = Some(worker::spawn(Vec::new(), m.clone()));
+                    if worker.is_none() && !models.is_empty() && wanted(&app, false) {
+                        worker = Some(worker::spawn(Vec::new(), models.clone()));
                     }
                     if let Some(w) = &worker {
                         for (i, log) in added {

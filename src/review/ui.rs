@@ -89,6 +89,13 @@ fn draw_header(f: &mut Frame, app: &App, area: Rect) {
         (None, t) if p.done >= t => format!("inference: {t}/{t} done"),
         (None, t) => format!("inference: {}/{t} running", p.done),
     };
+    // Which model's predictions are shown, when there is more than one (m switches).
+    let inference = match (&p.model, app.models.names.len()) {
+        (Some(name), n) if n > 1 => {
+            format!("{inference}  model {}/{n}: {name}", app.models.shown + 1)
+        }
+        _ => inference,
+    };
     let loading = if app.loading.finished() {
         String::new()
     } else {

@@ -1,5 +1,5 @@
-//! Background inference for the review UI: one thread that loads the model once and replays the
-//! logs' attempts in order (the logs the UI opened, shared, not opened a second time) (taking a log's cache when it matches, writing it when done), sending
+//! Background inference for the review UI: one thread that loads the models once and replays the
+//! logs' attempts in order, with each model in turn (the logs the UI opened, shared, not opened a second time) (taking a log's cache when it matches, writing it when done), sending
 //! each result over a channel that the UI drains between frames.
 
 use std::{
@@ -20,8 +20,10 @@ use crate::{
 };
 
 pub enum Message {
-    Model(String),
+    /// Model `0` (its index among the models) loaded, as `1`.
+    Model(usize, String),
     Done {
+        model: usize,
         log: usize,
         attempt: usize,
         replay: Box<AttemptReplay>,
@@ -41,58 +43,71 @@ struct Job {
     attempts: Vec<usize>,
 }
 
-/// Starts the worker on every finished attempt of `logs`; [`Worker::submit`] adds more.
-pub fn spawn(logs: Vec<Arc<TrialLog>>, model: PathBuf) -> Worker {
+/// Starts the worker on every finished attempt of `logs`, replayed with each of `models` (the
+/// first's predictions shown first); [`Worker::submit`] adds more.
+pub fn spawn(logs: Vec<Arc<TrialLog>>, models: Vec<PathBuf>) -> Worker {
     let (tx, rx) = mpsc::channel();
     let (jobs, queue) = mpsc::channel::<Job>();
     thread::spawn(move || {
-        let model = match Model::load(&model) {
-            Ok(m) => m,
-            Err(e) => {
-                let _ = tx.send(Message::Failed(e.to_string()));
-                return;
+        let mut loaded = Vec::new();
+        for (mi, path) in models.iter().enumerate() {
+            match Model::load(path) {
+                Ok(model) => {
+                    let _ = tx.send(Message::Model(
+                        mi,
+                        format!(
+                            "{} ({} {})",
+                            model.path().display(),
+                            model.meta.arch,
+                            model.meta.preset
+                        ),
+                    ));
+                    loaded.push(model);
+                }
+                Err(e) => {
+                    let _ = tx.send(Message::Failed(e.to_string()));
+                    return;
+                }
             }
-        };
-        let _ = tx.send(Message::Model(format!(
-            "{} ({} {})",
-            model.path().display(),
-            model.meta.arch,
-            model.meta.preset
-        )));
+        }
         let settings = Settings::default();
         // Ends when the UI drops its sender (it quit).
         for job in queue {
             let (li, log) = (job.log_index, &job.log);
             let whole = job.attempts.len() == log.attempts.len()
                 && log.attempts.iter().all(|a| !a.in_progress);
-            if whole && let Some(r) = replay::cached(log, &model, &settings, 1) {
-                for (ai, a) in r.attempts.into_iter().enumerate() {
-                    let done = Message::Done {
+            for (mi, model) in loaded.iter().enumerate() {
+                if whole && let Some(r) = replay::cached(log, model, &settings, 1) {
+                    for (ai, a) in r.attempts.into_iter().enumerate() {
+                        let done = Message::Done {
+                            model: mi,
+                            log: li,
+                            attempt: ai,
+                            replay: Box::new(a),
+                        };
+                        if tx.send(done).is_err() {
+                            return;
+                        }
+                    }
+                    continue;
+                }
+                let mut done = Vec::new();
+                for &ai in &job.attempts {
+                    let r = replay::attempt(log, &log.attempts[ai], model, &settings, 1);
+                    done.push(r.clone());
+                    let msg = Message::Done {
+                        model: mi,
                         log: li,
                         attempt: ai,
-                        replay: Box::new(a),
+                        replay: Box::new(r),
                     };
-                    if tx.send(done).is_err() {
+                    if tx.send(msg).is_err() {
                         return;
                     }
                 }
-                continue;
-            }
-            let mut done = Vec::new();
-            for &ai in &job.attempts {
-                let r = replay::attempt(log, &log.attempts[ai], &model, &settings, 1);
-                done.push(r.clone());
-                let msg = Message::Done {
-                    log: li,
-                    attempt: ai,
-                    replay: Box::new(r),
-                };
-                if tx.send(msg).is_err() {
-                    return;
+                if whole {
+                    replay::store(log, model, &settings, 1, done);
                 }
-            }
-            if whole {
-                replay::store(log, &model, &settings, 1, done);
             }
         }
     });
@@ -127,12 +142,13 @@ impl Worker {
     pub fn drain(&self, app: &mut App) {
         while let Ok(m) = self.rx.try_recv() {
             match m {
-                Message::Model(name) => app.progress.model = Some(name),
+                Message::Model(i, name) => app.model_loaded(i, name),
                 Message::Done {
+                    model,
                     log,
                     attempt,
                     replay,
-                } => app.predicted(log, attempt, *replay),
+                } => app.predicted_by(model, log, attempt, *replay),
                 Message::Failed(e) => {
                     app.progress.error = Some("failed (see message)".into());
                     app.messages.push(e);
