@@ -219,7 +219,8 @@ pub fn object_split(objects: &[Arc<ObjectModel>], train_share: f64, seed: u64) -
     test
 }
 
-fn xyzw(r: Rotation) -> [f32; 4] {
+/// A rotation as the dataset stores it: `[x, y, z, w]` with `w >= 0`.
+pub(crate) fn xyzw(r: Rotation) -> [f32; 4] {
     let q = geom::xyzw(r);
     if q[3] < 0.0 { q.map(|v| -v) } else { q }
 }
@@ -666,7 +667,6 @@ fn metadata(objects: &[Arc<ObjectModel>], spec: &Spec, shard: Shard) -> HashMap<
     let mut meta = HashMap::new();
     let mut put = |k: &str, v: String| meta.insert(k.to_string(), v);
     put("format", FORMAT.to_string());
-    put("classes", serde_json::to_string(&CLASSES).expect("json"));
     put(
         "objects",
         serde_json::to_string(&objects.iter().map(|o| &o.id).collect::<Vec<_>>()).expect("json"),
@@ -703,8 +703,6 @@ fn metadata(objects: &[Arc<ObjectModel>], spec: &Spec, shard: Shard) -> HashMap<
         ),
     );
     put("grasps_per_view", GRASPS_PER_VIEW.to_string());
-    put("assoc_radius_m", ASSOC_RADIUS.to_string());
-    put("target_sigma_m", TARGET_SIGMA.to_string());
     put(
         "success",
         format!(
@@ -713,6 +711,21 @@ fn metadata(objects: &[Arc<ObjectModel>], spec: &Spec, shard: Shard) -> HashMap<
             crate::grasp::wrench::LIFT_FACTOR
         ),
     );
+    if shard != Shard::WHOLE {
+        put("shard", format!("{}/{}", shard.index, shard.count));
+    }
+    views_metadata(&mut meta);
+    meta
+}
+
+/// The metadata every file of views shares, a dataset's and an export of a lab's attempts
+/// (`training`): the classes, how the points are ordered and normalised, how grasps and their
+/// quality targets are stored.
+pub(crate) fn views_metadata(meta: &mut HashMap<String, String>) {
+    let mut put = |k: &str, v: String| meta.insert(k.to_string(), v);
+    put("classes", serde_json::to_string(&CLASSES).expect("json"));
+    put("assoc_radius_m", ASSOC_RADIUS.to_string());
+    put("target_sigma_m", TARGET_SIGMA.to_string());
     put("point_order", "morton-10bit-xyz".to_string());
     put(
         "normalisation",
@@ -723,10 +736,6 @@ fn metadata(objects: &[Arc<ObjectModel>], spec: &Spec, shard: Shard) -> HashMap<
         "x,y,z,w (w >= 0), gripper frame in base frame".to_string(),
     );
     put("width_unit", "m".to_string());
-    if shard != Shard::WHOLE {
-        put("shard", format!("{}/{}", shard.index, shard.count));
-    }
-    meta
 }
 
 /// The tensors of `samples` (in the order given) as named byte buffers, with their shapes.

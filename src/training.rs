@@ -17,8 +17,7 @@ use std::{
     path::Path,
 };
 
-use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
-use parry3d::math::Vector;
+use parry3d::math::{Pose, Vector};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -107,11 +106,9 @@ pub fn holdout(fingerprints: &[&str], share: f64) -> Vec<bool> {
 /// The index of the point of `points` (base frame) the approach of a grasp at `pose` meets: of
 /// the points within [`ASSOC_RADIUS`] of the approach line (the gripper's z axis through its
 /// origin), the first along it; else the point nearest the origin.
-pub fn approach_point(points: &[Vector], pose: &Isometry3<f64>) -> Option<usize> {
-    let t = pose.translation.vector;
-    let origin = Vector::new(t.x as f32, t.y as f32, t.z as f32);
-    let axis = pose.rotation * Vector3::z();
-    let axis = Vector::new(axis.x as f32, axis.y as f32, axis.z as f32);
+pub fn approach_point(points: &[Vector], pose: &Pose) -> Option<usize> {
+    let origin = pose.translation;
+    let axis = pose.rotation * Vector::Z;
     let along = |p: &Vector| (*p - origin).dot(axis);
     let off = |p: &Vector| ((*p - origin) - axis * along(p)).length();
     points
@@ -219,16 +216,11 @@ fn export_attempt(
         .iter()
         .map(|i| geom::vector(segment[*i]))
         .collect();
-    let q = executed.orientation_xyzw;
-    let rotation =
-        UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[3], q[0], q[1], q[2]));
-    let grasp_pose = Isometry3::from_parts(Point3::from(executed.position).coords.into(), rotation);
+    let rotation = geom::rotation_f64(executed.orientation_xyzw);
+    let grasp_pose = Pose::from_parts(geom::vector_f64(executed.position), rotation);
     let point = approach_point(&sampled, &grasp_pose)
         .ok_or_else(|| "the segment has no points".to_string())?;
-    // Quaternion with w >= 0, as the dataset stores it.
-    let r = rotation.into_inner();
-    let sign = if r.w < 0.0 { -1.0 } else { 1.0 };
-    let quaternion = [r.i, r.j, r.k, r.w].map(|c| (c * sign) as f32);
+    let quaternion = dataset::xyzw(rotation);
     let width = executed.width as f32;
     let pass = outcome == Outcome::Success;
     let labelled = Labelled {
@@ -372,13 +364,10 @@ pub fn write(path: &Path, views: &[View], logs: &[String], seed: u64) -> Result<
     let mut meta = HashMap::new();
     let mut put = |k: &str, v: String| meta.insert(k.to_string(), v);
     put("format", FORMAT.to_string());
-    put("classes", serde_json::to_string(&CLASSES).expect("json"));
     // The split is by log: the `object` tensor indexes the logs.
     put("objects", serde_json::to_string(logs).expect("json"));
     put("seed", seed.to_string());
     put("labels", "executed".to_string());
-    put("assoc_radius_m", ASSOC_RADIUS.to_string());
-    put("target_sigma_m", dataset::TARGET_SIGMA.to_string());
     put(
         "success",
         "the outcome of the attempt: the operator's label, else the log's record (labelled_by)"
@@ -388,16 +377,7 @@ pub fn write(path: &Path, views: &[View], logs: &[String], seed: u64) -> Result<
         "segmentation",
         "replay::target with the executed grasp (the segment replay classifies)".to_string(),
     );
-    put("point_order", "morton-10bit-xyz".to_string());
-    put(
-        "normalisation",
-        "centre (mean x, mean y, mid z) in base frame, divide by max |coord|".to_string(),
-    );
-    put(
-        "quaternion_order",
-        "x,y,z,w (w >= 0), gripper frame in base frame".to_string(),
-    );
-    put("width_unit", "m".to_string());
+    dataset::views_metadata(&mut meta);
     let bytes = dataset::serialize(&tensors, meta)?;
     dataset::write_bytes(path, &bytes)?;
     Ok(())
@@ -406,6 +386,7 @@ pub fn write(path: &Path, views: &[View], logs: &[String], seed: u64) -> Result<
 #[cfg(test)]
 mod tests {
     use super::*;
+    use parry3d::math::Rotation;
 
     #[test]
     fn holdout_is_by_log_stable_and_takes_its_share() {
@@ -437,16 +418,11 @@ mod tests {
             Vector::new(0.03, 0.0, 0.1),
         ];
         // Gripper z points down (rotated half a turn about x), origin 10 cm up.
-        let pose = Isometry3::new(
-            Vector3::new(0.0, 0.0, 0.1),
-            Vector3::new(std::f64::consts::PI, 0.0, 0.0),
-        );
+        let down = Rotation::from_rotation_x(std::f32::consts::PI);
+        let pose = Pose::from_parts(Vector::new(0.0, 0.0, 0.1), down);
         assert_eq!(approach_point(&points, &pose), Some(1));
         // Nothing near the line: the nearest to the origin.
-        let far = Isometry3::new(
-            Vector3::new(0.2, 0.0, 0.1),
-            Vector3::new(std::f64::consts::PI, 0.0, 0.0),
-        );
+        let far = Pose::from_parts(Vector::new(0.2, 0.0, 0.1), down);
         assert_eq!(approach_point(&points, &far), Some(3));
         assert_eq!(approach_point(&[], &pose), None);
     }

@@ -271,36 +271,29 @@ fn simulate_only_catalog_draws_only_the_users_objects() {
     // An empty catalogue has nothing to draw; the flag needs a catalogue.
     let empty = dir.path().join("empty.toml");
     std::fs::write(&empty, "").unwrap();
-    let out = bin()
-        .args([
+    let only = |catalog: Option<&std::path::Path>| {
+        let mut cmd = bin();
+        cmd.args([
             "simulate",
             "--scenario",
             "isolated",
             "--only-catalog",
             "--out",
         ])
-        .arg(dir.path().join("e.mcap"))
-        .arg("--catalog")
-        .arg(&empty)
-        .output()
-        .unwrap();
+        .arg(dir.path().join("e.mcap"));
+        if let Some(c) = catalog {
+            cmd.arg("--catalog").arg(c);
+        }
+        cmd.output().unwrap()
+    };
+    let out = only(Some(&empty));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success());
     assert!(
         err.contains("empty.toml") && err.contains("no objects"),
         "{err}"
     );
-    let out = bin()
-        .args([
-            "simulate",
-            "--scenario",
-            "isolated",
-            "--only-catalog",
-            "--out",
-        ])
-        .arg(dir.path().join("e.mcap"))
-        .output()
-        .unwrap();
+    let out = only(None);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--catalog"));
 }

@@ -133,8 +133,6 @@ pub struct RowRef {
 pub struct Progress {
     pub done: usize,
     pub total: usize,
-    /// The model whose predictions are shown.
-    pub model: Option<String>,
     pub error: Option<String>,
 }
 
@@ -728,10 +726,12 @@ impl App {
         if m.names.len() <= model {
             m.names.resize(model + 1, None);
         }
-        m.names[model] = Some(name.clone());
-        if model == m.shown {
-            self.progress.model = Some(name);
-        }
+        m.names[model] = Some(name);
+    }
+
+    /// The name of the model whose predictions are shown, once it has loaded.
+    pub fn shown_model(&self) -> Option<&str> {
+        self.models.names.get(self.models.shown)?.as_deref()
     }
 
     /// Shows the next model's predictions (of those that have loaded, in `--model` order); the
@@ -749,7 +749,6 @@ impl App {
         std::mem::swap(&mut self.predictions, &mut m.stashed[shown]);
         m.shown = (shown + 1) % n;
         std::mem::swap(&mut self.predictions, &mut m.stashed[m.shown]);
-        self.progress.model = m.names[m.shown].clone();
         self.progress.done = self.predictions.len();
     }
 

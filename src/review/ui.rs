@@ -90,7 +90,7 @@ fn draw_header(f: &mut Frame, app: &App, area: Rect) {
         (None, t) => format!("inference: {}/{t} running", p.done),
     };
     // Which model's predictions are shown, when there is more than one (m switches).
-    let inference = match (&p.model, app.models.names.len()) {
+    let inference = match (app.shown_model(), app.models.names.len()) {
         (Some(name), n) if n > 1 => {
             format!("{inference}  model {}/{n}: {name}", app.models.shown + 1)
         }

@@ -77,15 +77,19 @@ pub fn spawn(logs: Vec<Arc<TrialLog>>, models: Vec<PathBuf>) -> Worker {
             let whole = job.attempts.len() == log.attempts.len()
                 && log.attempts.iter().all(|a| !a.in_progress);
             for (mi, model) in loaded.iter().enumerate() {
+                // False once the UI has quit.
+                let send = |ai: usize, r: AttemptReplay| {
+                    tx.send(Message::Done {
+                        model: mi,
+                        log: li,
+                        attempt: ai,
+                        replay: Box::new(r),
+                    })
+                    .is_ok()
+                };
                 if whole && let Some(r) = replay::cached(log, model, &settings, 1) {
                     for (ai, a) in r.attempts.into_iter().enumerate() {
-                        let done = Message::Done {
-                            model: mi,
-                            log: li,
-                            attempt: ai,
-                            replay: Box::new(a),
-                        };
-                        if tx.send(done).is_err() {
+                        if !send(ai, a) {
                             return;
                         }
                     }
@@ -95,13 +99,7 @@ pub fn spawn(logs: Vec<Arc<TrialLog>>, models: Vec<PathBuf>) -> Worker {
                 for &ai in &job.attempts {
                     let r = replay::attempt(log, &log.attempts[ai], model, &settings, 1);
                     done.push(r.clone());
-                    let msg = Message::Done {
-                        model: mi,
-                        log: li,
-                        attempt: ai,
-                        replay: Box::new(r),
-                    };
-                    if tx.send(msg).is_err() {
+                    if !send(ai, r) {
                         return;
                     }
                 }
