@@ -319,14 +319,15 @@ mod tests {
     fn a_box_holds_until_it_is_too_heavy_for_the_grip() {
         let g = Gripper::default();
         let grasp = top_down(0.5, 0.0, 0.08, 0.07);
-        let light = Scene {
+        let box_of = |density: f32| Scene {
             objects: vec![placed(
                 objects::cuboid(0.05, 0.05, 0.1),
                 "box",
-                400.0,
+                density,
                 Vector::new(0.5, 0.0, 0.0),
             )],
         };
+        let light = box_of(400.0);
         let e = execute(&g, &light, 0, &grasp);
         assert_eq!(e.outcome, Outcome::Success, "{e:?}");
         // 0.1 kg on two square pads: the lift needs about 1.5 x 0.98 N / (2 mu) of grip.
@@ -339,14 +340,7 @@ mod tests {
         );
         assert!((e.capacity - g.force_n / (grip / LIFT_FACTOR)).abs() < 1e-3 * e.capacity);
         // The same box a hundred times denser (10 kg) slips out of a 70 N grip.
-        let heavy = Scene {
-            objects: vec![placed(
-                objects::cuboid(0.05, 0.05, 0.1),
-                "box",
-                40_000.0,
-                Vector::new(0.5, 0.0, 0.0),
-            )],
-        };
+        let heavy = box_of(40_000.0);
         let e = execute(&g, &heavy, 0, &grasp);
         assert_eq!(e.outcome, Outcome::Failure, "{e:?}");
         assert!(e.capacity < LIFT_FACTOR && e.capacity > 0.0, "{e:?}");
