@@ -59,6 +59,7 @@ fn simulated(dir: &Path, attempts: u32) -> PathBuf {
     let path = dir.join("zstd.mcap");
     let spec = trial::TrialSpec {
         grip_n: graspcaps::grasp::gripper::DEFAULT_FORCE_N,
+        camera: graspcaps::sim::sensor::CameraChoice::Rig,
         scenario: Scenario::Isolated,
         attempts,
         seed: 3,

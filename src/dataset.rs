@@ -43,7 +43,9 @@ use crate::{
         camera::{self, Camera},
         execution,
         objects::ObjectModel,
-        scene, trial,
+        scene,
+        sensor::CameraChoice,
+        trial,
     },
 };
 
@@ -131,6 +133,9 @@ pub struct Spec {
     /// Whether grasps are executed for each view's labels. Without (`--no-labels`) the file holds
     /// the views and their classes only: a classification set, made in a fraction of the time.
     pub labels: bool,
+    /// The camera each view is rendered with (`--camera`): drawn per view from the rig
+    /// distribution, or the fixed `xtion-rig` every file before 2026-12-17 had.
+    pub camera: CameraChoice,
 }
 
 impl Spec {
@@ -157,6 +162,7 @@ impl Default for Spec {
             pile_segmentation: Segmentation::Auto,
             pile_pieces: 0.0,
             labels: true,
+            camera: CameraChoice::Any,
         }
     }
 }
@@ -303,10 +309,11 @@ pub fn is_pile(spec: &Spec, index: usize) -> bool {
 /// fewer than 30 of its points (the sample then tries again from where the stream is).
 fn render_view(
     object: &Arc<ObjectModel>,
+    camera: &CameraChoice,
     rng: &mut ChaCha8Rng,
 ) -> Result<Option<View>, DatasetError> {
-    let cam = Camera::rig();
     let s = scene::isolated(Arc::clone(object), rng)?;
+    let cam = Camera::choose(camera, s.objects[0].pose.translation, rng);
     let rect = camera::object_rect(&s, &cam, 0, 4);
     let frame = camera::render_rect(&s, &cam, rect, Some(rng.random()));
     let (points, _) = camera::object_points(&frame, &cam, 0);
@@ -333,15 +340,18 @@ fn render_pile_view(
     object: usize,
     neighbours: &[usize],
     (cut, pieces): (Segmentation, f64),
+    camera: &CameraChoice,
     rng: &mut ChaCha8Rng,
 ) -> Result<Option<View>, DatasetError> {
-    let cam = Camera::rig();
     let mut models: Vec<Arc<ObjectModel>> = (1..trial::PILE_SIZE)
         .map(|_| Arc::clone(&objects[neighbours[rng.random_range(0..neighbours.len())]]))
         .collect();
     let target = rng.random_range(0..trial::PILE_SIZE);
     models.insert(target, Arc::clone(&objects[object]));
     let s = scene::pile(models, rng)?;
+    let centre =
+        s.objects.iter().map(|o| o.pose.translation).sum::<Vector>() / s.objects.len() as f32;
+    let cam = Camera::choose(camera, Vector::new(centre.x, centre.y, 0.0), rng);
     let frame = camera::render(&s, &cam, Some(rng.random()));
     let Some(seen) = crate::sim::perceive::perceive(&frame, &cam, rng.random()) else {
         return Ok(None);
@@ -383,9 +393,13 @@ fn render_pile_view(
 pub const VIEW_TRIES: usize = 10;
 
 /// The first of up to [`VIEW_TRIES`] renders ([`render_view`]) that sees enough of `object`.
-pub fn first_view(object: &Arc<ObjectModel>, rng: &mut ChaCha8Rng) -> Result<View, DatasetError> {
+pub fn first_view(
+    object: &Arc<ObjectModel>,
+    camera: &CameraChoice,
+    rng: &mut ChaCha8Rng,
+) -> Result<View, DatasetError> {
     for _ in 0..VIEW_TRIES {
-        if let Some(v) = render_view(object, rng)? {
+        if let Some(v) = render_view(object, camera, rng)? {
             return Ok(v);
         }
     }
@@ -413,13 +427,14 @@ pub fn sample_view(
                 object,
                 &neighbours,
                 (spec.pile_cut(), spec.pile_pieces),
+                &spec.camera,
                 rng,
             )? {
                 return Ok(v);
             }
         }
     }
-    first_view(&objects[object], rng)
+    first_view(&objects[object], &spec.camera, rng)
 }
 
 /// The observed scene of a view: its points on the 4 mm grid the replay uses, and the table.
@@ -703,6 +718,10 @@ fn metadata(objects: &[Arc<ObjectModel>], spec: &Spec, shard: Shard) -> HashMap<
         ),
     );
     put("grasps_per_view", GRASPS_PER_VIEW.to_string());
+    if spec.camera != CameraChoice::Rig {
+        // Only when not the fixed rig, so a file written with it is byte for byte what it was.
+        put("camera", spec.camera.name());
+    }
     put(
         "success",
         format!(
@@ -1049,8 +1068,52 @@ mod tests {
                 ..candidates::Spec::default()
             },
             perturbations: 2,
+            // The tests below were written for views of the one fixed camera.
+            camera: CameraChoice::Rig,
             ..Spec::default()
         }
+    }
+
+    #[test]
+    fn views_from_any_camera_lie_on_their_object_and_come_from_many_rigs() {
+        let cat = crate::sim::families::ObjectSet::Extended.objects();
+        let spec = Spec {
+            camera: CameraChoice::Any,
+            pile_share: 0.0,
+            labels: false,
+            ..small()
+        };
+        let mut sizes = std::collections::BTreeSet::new();
+        for index in 0..12 {
+            let object = (index * 17) % cat.len();
+            let plan = SamplePlan {
+                object,
+                label: crate::classes::class_index(&cat[object].class).unwrap(),
+                test: false,
+            };
+            let mut rng = sample_rng(&spec, index);
+            let v = sample_view(&cat, &spec, index, plan, &mut rng).unwrap();
+            sizes.insert(v.depth.fx.round() as i32);
+            assert!(v.points.len() >= 30, "{}", cat[object].id);
+            // Every point within 3 cm of the object's bounds (flying pixels stay near the edge).
+            let o = &v.scene.objects[v.target];
+            let (lo, hi) = o.solid.model.mesh.bounds();
+            let near = v
+                .points
+                .iter()
+                .filter(|p| {
+                    let q = o.pose.inverse_transform_point(**p);
+                    (q - q.clamp(lo, hi)).length() < 0.03
+                })
+                .count();
+            assert!(
+                near * 100 >= v.points.len() * 97,
+                "{}: {near} of {}",
+                cat[object].id,
+                v.points.len()
+            );
+        }
+        assert!(sizes.len() >= 3, "focal lengths {sizes:?}");
     }
 
     #[test]

@@ -778,17 +778,14 @@ pub fn clutter(
     models: &[&Model],
     objects: &[Arc<ObjectModel>],
     rounds: u32,
-    seed: u64,
+    spec: &Spec,
     settings: &grasp::Settings,
     progress: &dyn Fn(),
 ) -> Result<Clutter, EvaluateError> {
     if rounds == 0 {
         return Err(EvaluateError::NoRounds);
     }
-    let spec = Spec {
-        seed,
-        ..Spec::default()
-    };
+    let seed = spec.seed;
     let split = dataset::object_split(objects, spec.train_share, seed);
     let held_out: Vec<Arc<ObjectModel>> = (0..objects.len())
         .filter(|i| split[*i])
@@ -807,6 +804,7 @@ pub fn clutter(
         chunk_size: WriterOptions::default().chunk_size,
         rounds: Some(rounds),
         segmentation: settings.segmentation,
+        camera: spec.camera.clone(),
     };
     let run = |name: String, planner: &mut dyn Planner| {
         let start = std::time::Instant::now();
@@ -888,7 +886,11 @@ mod clutter_tests {
     #[test]
     fn pile_rounds_for_the_annealing_planner_use_held_out_objects() {
         let objects = crate::sim::objects::builtin_catalog();
-        let c = clutter(&[], &objects, 1, 1, &Default::default(), &|| {}).unwrap();
+        let rig = Spec {
+            camera: crate::sim::sensor::CameraChoice::Rig,
+            ..Spec::default()
+        };
+        let c = clutter(&[], &objects, 1, &rig, &Default::default(), &|| {}).unwrap();
         assert_eq!(c.planners.len(), 1);
         let p = &c.planners[0];
         assert_eq!(p.rounds.len(), 1);
@@ -898,6 +900,6 @@ mod clutter_tests {
         let split = dataset::object_split(&objects, 0.7, 1);
         assert_eq!(c.objects, split.iter().filter(|t| **t).count());
         assert!(c.text().contains("percent cleared"));
-        assert!(clutter(&[], &objects, 0, 1, &Default::default(), &|| {}).is_err());
+        assert!(clutter(&[], &objects, 0, &rig, &Default::default(), &|| {}).is_err());
     }
 }

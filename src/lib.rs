@@ -18,8 +18,9 @@
 //! 7. [`review`] (the terminal UI), [`report`] (success reports), [`dataset`] (the training
 //!    set), [`real_frames`] (the real-frame benchmark: replays scored against people's masks)
 //!    and `rerun_export` (feature `rerun`);
-//! 8. [`evaluate`] (simulated success of the models on held-out views) and [`training`] (a lab's
-//!    labelled trials as a fine-tuning set);
+//! 8. [`evaluate`] (simulated success of the models on held-out views), [`training`] (a lab's
+//!    labelled trials as a fine-tuning set) and [`sensor_compare`] (rendered depth against the
+//!    real frames);
 //! 9. [`hostile`] (every parser a file reaches, for the fuzzers); the command line is the binary.
 
 pub mod cache;
@@ -46,6 +47,7 @@ pub mod report;
 #[cfg(feature = "rerun")]
 pub mod rerun_export;
 pub mod review;
+pub mod sensor_compare;
 
 pub mod evaluate;
 pub mod training;

@@ -26,6 +26,7 @@ const LAYERS: &[(&str, u32)] = &[
     ("rerun_export", 6),
     ("evaluate", 7),
     ("training", 7),
+    ("sensor_compare", 7),
     ("hostile", 8),
 ];
 

@@ -25,6 +25,7 @@ fn simulate_rounds(
 ) -> (Vec<u8>, Vec<trial::AttemptResult>) {
     let spec = TrialSpec {
         grip_n: graspcaps::grasp::gripper::DEFAULT_FORCE_N,
+        camera: graspcaps::sim::sensor::CameraChoice::Rig,
         scenario,
         attempts,
         seed,

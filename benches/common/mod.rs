@@ -31,6 +31,7 @@ pub fn simulated_pile(attempts: u32, seed: u64) -> (tempfile::TempDir, graspcaps
     };
     let spec = TrialSpec {
         grip_n: graspcaps::grasp::gripper::DEFAULT_FORCE_N,
+        camera: graspcaps::sim::sensor::CameraChoice::Rig,
         scenario: Scenario::Pile,
         attempts,
         seed,

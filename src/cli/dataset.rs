@@ -47,6 +47,11 @@ pub struct DatasetArgs {
     /// Extra objects (TOML catalog of OBJ/STL meshes) added to the built-in ones.
     #[arg(long)]
     catalog: Option<PathBuf>,
+    /// The simulator's objects: `extended` (the 90 built-in objects and the training families,
+    /// 226), `builtin` (the 90 of every file before 2026-12-17), or `held-out` (the families
+    /// kept out of training, for a test set of its own).
+    #[arg(long, value_enum, default_value = "extended")]
+    objects: graspcaps::sim::families::ObjectSet,
     /// Write only shard K of N (the samples whose index is K modulo N), e.g. 0/4, for array
     /// jobs; `--merge` joins the shards into the one-run file.
     #[arg(long, value_parser = graspcaps::dataset::Shard::parse, conflicts_with = "merge")]
@@ -54,6 +59,12 @@ pub struct DatasetArgs {
     /// Merge these shard files (every K of one N) into --out instead of generating.
     #[arg(long, num_args = 1..)]
     merge: Vec<PathBuf>,
+    /// The camera of every view: `any` (per view, a named sensor at a pose from the rig
+    /// distribution: 0.3-1.1 m from the object, 0-70 degrees from the table's normal), a
+    /// sensor's name (as `simulate --camera`; its pose drawn per view), a TOML file, or
+    /// `xtion-rig` (the fixed camera of every file before 2026-12-17).
+    #[arg(long, default_value = "any", value_parser = super::simulate::camera_choice)]
+    camera: graspcaps::sim::sensor::CameraChoice,
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -70,8 +81,10 @@ pub fn run(args: DatasetArgs) -> anyhow::Result<()> {
         pile_pieces,
         no_labels,
         catalog,
+        objects: object_set,
         shard,
         merge,
+        camera,
     } = args;
     for (flag, share) in [("--pile-share", pile_share), ("--pile-pieces", pile_pieces)] {
         if !(0.0..=1.0).contains(&share) {
@@ -88,7 +101,7 @@ pub fn run(args: DatasetArgs) -> anyhow::Result<()> {
         );
         return Ok(());
     }
-    let objects = objects(catalog.as_deref())?;
+    let objects = objects(object_set, catalog.as_deref())?;
     let defaults = dataset::Spec::default();
     let spec = dataset::Spec {
         samples_per_class: per_class,
@@ -103,6 +116,7 @@ pub fn run(args: DatasetArgs) -> anyhow::Result<()> {
         pile_segmentation,
         pile_pieces,
         labels: !no_labels,
+        camera,
         ..defaults
     };
     let shard = shard.unwrap_or(Shard::WHOLE);

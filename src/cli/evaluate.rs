@@ -46,6 +46,20 @@ pub struct EvaluateArgs {
     /// report how often that and the execution test agree, per class (views mode only).
     #[arg(long, conflicts_with_all = ["piles", "real"])]
     pub physics: bool,
+    /// Sensor mode: compare the real frames of every log of this folder with renders of a
+    /// stand-in scene by the same camera, legacy and sensor model (holes at objects and on the
+    /// table, the table's noise by range, mixed pixels at edges; src/sensor_compare.rs).
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["piles", "real", "physics"])]
+    pub sensors: Option<PathBuf>,
+    /// The camera of the views and piles (as `dataset --camera`): `any` draws a sensor and a
+    /// pose per view; `xtion-rig` is the fixed camera of the figures before 2026-12-17.
+    #[arg(long, default_value = "any", value_parser = super::simulate::camera_choice)]
+    pub camera: graspcaps::sim::sensor::CameraChoice,
+    /// The objects of the views and piles: `builtin` (the dataset's held-out split of the 90),
+    /// `extended` (its held-out split of the 226), or `held-out` (every object of the families
+    /// no model trains on: the figure for a user's own objects).
+    #[arg(long, value_enum, default_value = "builtin")]
+    pub objects: graspcaps::sim::families::ObjectSet,
 }
 
 pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
@@ -59,7 +73,18 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
         segmentation,
         real,
         physics,
+        camera,
+        objects: object_set,
+        sensors,
     } = args;
+    if let Some(dir) = sensors {
+        let frames = graspcaps::sensor_compare::compare(&dir, seed)?;
+        if json {
+            return print_json(&frames);
+        }
+        out!("{}", graspcaps::sensor_compare::text(&frames));
+        return Ok(());
+    }
     let paths = if models.is_empty() {
         vec![default_model(), baseline_model()]
     } else {
@@ -70,10 +95,17 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
         .map(|p| graspcaps::model::Model::load(p))
         .collect::<Result<Vec<_>, _>>()?;
     let refs: Vec<&graspcaps::model::Model> = models.iter().collect();
-    let objects = objects(None)?;
+    let objects = objects(object_set, None)?;
     let spec = graspcaps::dataset::Spec {
         seed,
         pile_segmentation: segmentation,
+        camera: camera.clone(),
+        // The held-out families are all unseen: every object is in the test split.
+        train_share: if object_set == graspcaps::sim::families::ObjectSet::HeldOut {
+            0.0
+        } else {
+            graspcaps::dataset::Spec::default().train_share
+        },
         ..Default::default()
     };
     let settings = graspcaps::grasp::Settings {
@@ -102,7 +134,7 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
     if let Some(rounds) = piles {
         let bar = views_bar(refs.len() + 1);
         let c =
-            graspcaps::evaluate::clutter(&refs, &objects, rounds, seed, &settings, &|| bar.inc(1));
+            graspcaps::evaluate::clutter(&refs, &objects, rounds, &spec, &settings, &|| bar.inc(1));
         bar.finish_and_clear();
         let c = c?;
         if json {
@@ -111,6 +143,11 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
         out!("{}", c.text());
         return Ok(());
     }
+    eprintln!(
+        "views: camera {}, objects {}",
+        camera.name(),
+        object_set.name()
+    );
     let bar = views_bar(views);
     let e = graspcaps::evaluate::evaluate(
         &refs,

@@ -43,10 +43,12 @@ pub fn expand(paths: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
     Ok(graspcaps::log::file::bag::expand(paths)?)
 }
 
+/// The objects of `set` (`--objects`) with a user catalogue's added.
 pub fn objects(
+    set: graspcaps::sim::families::ObjectSet,
     catalog: Option<&std::path::Path>,
 ) -> anyhow::Result<Vec<std::sync::Arc<graspcaps::sim::objects::ObjectModel>>> {
-    let mut objects = graspcaps::sim::objects::builtin_catalog();
+    let mut objects = set.objects();
     if let Some(c) = catalog {
         objects.extend(graspcaps::sim::objects::load_catalog(c)?);
     }

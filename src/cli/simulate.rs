@@ -24,6 +24,11 @@ pub struct SimulateArgs {
     /// Extra objects (TOML catalog of OBJ/STL meshes) added to the built-in ones.
     #[arg(long)]
     pub catalog: Option<PathBuf>,
+    /// The simulator's own objects to draw from: `builtin` (the 90 every log before 2026-12-17
+    /// drew), `extended` (with the training families: 226), or `held-out` (the families no
+    /// model trains on: 64).
+    #[arg(long, value_enum, default_value = "builtin")]
+    pub objects: graspcaps::sim::families::ObjectSet,
     /// Draw only the catalog's objects, none of the built-in ones (a lab's own objects).
     #[arg(long, requires = "catalog")]
     pub only_catalog: bool,
@@ -50,6 +55,18 @@ pub struct SimulateArgs {
     /// (the Franka Hand's rated continuous force by default).
     #[arg(long, default_value_t = graspcaps::grasp::gripper::DEFAULT_FORCE_N, value_parser = positive_newtons)]
     pub grip_force: f32,
+    /// The camera: `xtion-rig` (the fixed Xtion every log before 2026-12-17 had), `any` (a
+    /// named sensor drawn from the seed), a sensor's name (primesense, d435-640, d435-1280,
+    /// d435-aligned-640, d435-aligned-1280, d415-640, d415-1280, azure-kinect-nfov; its pose
+    /// drawn from the seed), or a TOML file with intrinsics and a pose (docs/simulation.md).
+    /// One camera for the whole trial, as a rig has.
+    #[arg(long, default_value = "xtion-rig", value_parser = camera_choice)]
+    pub camera: graspcaps::sim::sensor::CameraChoice,
+}
+
+/// `--camera`: a camera choice, or an error naming the file or the unknown name.
+pub(crate) fn camera_choice(s: &str) -> Result<graspcaps::sim::sensor::CameraChoice, String> {
+    graspcaps::sim::sensor::CameraChoice::parse(s).map_err(|e| e.to_string())
 }
 
 /// A grip force: a positive, finite number of newtons.
@@ -71,6 +88,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         seed,
         out,
         catalog,
+        objects: object_set,
         only_catalog,
         model,
         json,
@@ -78,6 +96,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         rounds,
         segmentation,
         grip_force,
+        camera,
     } = args;
     use graspcaps::{
         grasp::planner::{AnnealingPlanner, ModelPlanner, Planner},
@@ -89,12 +108,13 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         seed,
         objects: match (&catalog, only_catalog) {
             (Some(c), true) => catalog_only(c)?,
-            _ => objects(catalog.as_deref())?,
+            _ => objects(object_set, catalog.as_deref())?,
         },
         chunk_size,
         rounds,
         segmentation,
         grip_n: grip_force,
+        camera,
     };
     let model = model
         .map(|m| graspcaps::model::Model::load(&m))

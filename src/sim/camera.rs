@@ -1,13 +1,18 @@
-//! The simulated depth camera: ASUS Xtion-like pinhole intrinsics at 640x480, looking at the
-//! table from above and in front, rendering depth by ray casting against the scene's meshes
-//! (parry's BVH over each triangle mesh) with a sensor noise model.
+//! The simulated depth camera: a [`Sensor`] (intrinsics, range, how it measures depth) at a
+//! pose in the base frame, rendering depth by ray casting against the scene's meshes (parry's BVH
+//! over each triangle mesh) and then imitating what that sensor does to depth.
 //!
-//! Noise model (documented in `docs/simulation.md`):
-//! - axial Gaussian noise with sigma(z) = 1.2 mm + 1.9 mm x (z - 0.4 m)^2 / m^2 (the Kinect-class
-//!   model of Nguyen, Izadi and Lovell, 2012), then quantised to millimetres;
-//! - no reading where the ray meets the surface at a grazing angle (|cos| < 0.2, about 78 degrees);
-//! - no reading, with probability 0.6, at depth edges (a 4-neighbour differs by more than 2 cm);
-//! - no reading beyond 3.5 m or nearer than 0.35 m (the Xtion's range).
+//! Two renders (documented in `docs/simulation.md`):
+//! - the legacy render of the `xtion-rig` camera ([`Principle::Legacy`], the only one before
+//!   2026-12-17, kept byte for byte so old logs regenerate): axial Gaussian noise with
+//!   sigma(z) = 1.2 mm + 1.9 mm x (z - 0.4 m)^2 / m^2 (Nguyen, Izadi and Lovell, 2012), then
+//!   millimetres; no reading at grazing angles (|cos| < 0.2), with probability 0.6 at depth
+//!   edges (a 4-neighbour more than 2 cm away), or outside 0.35 to 3.5 m;
+//! - the sensor render of every other camera ([`sensor_depth`]): the sensor's range and noise,
+//!   no reading where its second viewpoint (projector or second stereo camera) is occluded, each
+//!   object's [`Material`] drawn per scene (dark and glossy surfaces lose depth in patches),
+//!   edge effects by principle (dropout, foreground fattening, flying pixels), and the sensor's
+//!   quantisation.
 
 use parry3d::{
     math::{Pose, Vector},
@@ -18,30 +23,40 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
 
-use super::scene::{Scene, TABLE_CENTRE, TABLE_HALF};
+use super::{
+    scene::{Scene, TABLE_CENTRE, TABLE_HALF},
+    sensor::{CameraChoice, Material, Principle, RigDistribution, SENSORS, Sensor},
+};
 use crate::{log::Intrinsics, perception::DepthView};
 
-/// A camera: intrinsics and the optical frame's pose in the base frame (z forward, x right, y down).
+/// A camera: a sensor and the optical frame's pose in the base frame (z forward, x right, y down).
 #[derive(Debug, Clone)]
 pub struct Camera {
-    pub k: Intrinsics,
+    pub sensor: Sensor,
     pub pose: Pose,
 }
 
 impl Camera {
-    /// Optical frame at `eye` looking at `target`, image x to the right of the view.
+    /// The legacy Xtion's optical frame at `eye` looking at `target`, image x to the right of
+    /// the view (`eye` not straight above `target`).
     pub fn looking_at(k: Intrinsics, eye: Vector, target: Vector) -> Self {
-        let z = (target - eye).normalize();
-        let x = z.cross(Vector::Z).normalize();
-        let y = z.cross(x);
-        let rot = parry3d::math::Rotation::from_mat3(&parry3d::math::Matrix::from_cols(x, y, z));
-        Camera {
+        let sensor = Sensor {
             k,
-            pose: Pose::from_parts(eye, rot),
-        }
+            ..Sensor::xtion_legacy()
+        };
+        Self::with_sensor(sensor, eye, target)
     }
 
-    /// The rig's camera: 0.75 m above the table near the robot, looking at the workspace.
+    /// `sensor` at `eye` looking at `target`, image up towards the world's up (`eye` not
+    /// straight above `target`).
+    pub fn with_sensor(sensor: Sensor, eye: Vector, target: Vector) -> Self {
+        let pose = super::sensor::look_at_pose(eye, target, Vector::Z, 0.0)
+            .expect("a view that is not vertical");
+        Camera { sensor, pose }
+    }
+
+    /// The rig's camera (`xtion-rig`): 0.75 m above the table near the robot, looking at the
+    /// workspace, with the legacy render.
     pub fn rig() -> Self {
         Self::looking_at(
             Intrinsics::xtion(),
@@ -50,9 +65,33 @@ impl Camera {
         )
     }
 
+    /// The camera `choice` gives for a scene whose objects stand about `target`: the rig's as
+    /// it is (drawing nothing), else a sensor at a pose from the rig distribution (or the file's).
+    pub fn choose(choice: &CameraChoice, target: Vector, rng: &mut impl Rng) -> Self {
+        let rig = RigDistribution::default();
+        match choice {
+            CameraChoice::Rig => Self::rig(),
+            CameraChoice::Any => {
+                let sensor = Sensor::named(SENSORS[rng.random_range(0..SENSORS.len())])
+                    .expect("a named sensor");
+                let pose = rig.draw(&sensor, target, rng);
+                Camera { sensor, pose }
+            }
+            CameraChoice::Sensor { sensor, pose } => Camera {
+                pose: pose.unwrap_or_else(|| rig.draw(sensor, target, rng)),
+                sensor: sensor.clone(),
+            },
+        }
+    }
+
+    /// The depth image's pinhole.
+    pub fn k(&self) -> &Intrinsics {
+        &self.sensor.k
+    }
+
     /// The pinhole `(fx, fy, cx, cy)` in the `f32` the renderer computes in.
     fn pinhole(&self) -> (f32, f32, f32, f32) {
-        let k = &self.k;
+        let k = self.k();
         (k.fx as f32, k.fy as f32, k.cx as f32, k.cy as f32)
     }
 
@@ -185,6 +224,18 @@ pub fn render_rect(
         })
         .collect();
     let exact: Vec<f32> = hits.iter().map(|h| h.map_or(f32::NAN, |h| h.z)).collect();
+    if let Some(seed) = noise_seed
+        && cam.sensor.principle != Principle::Legacy
+    {
+        let (depth_m, hits) = sensor_depth(scene, cam, (u0, v0, w, h), hits, &exact, seed);
+        return Frame {
+            width: w,
+            height: h,
+            origin: (u0, v0),
+            depth_m,
+            hits,
+        };
+    }
     let depth_m = match noise_seed {
         None => exact,
         Some(seed) => (0..h)
@@ -235,9 +286,199 @@ pub fn render_rect(
     }
 }
 
+/// Depth edges: the 4-neighbours more than 2 cm away (or without a hit) make a pixel an edge.
+const EDGE_M: f32 = 0.02;
+/// No reading where the ray meets the surface more obliquely than this cosine (about 78 degrees).
+const GRAZING_COS: f32 = 0.2;
+/// Side of the surface patches a material loses depth in (metres).
+const PATCH_M: f32 = 0.006;
+
+/// A uniform number in [0, 1) for a surface patch, the same for every pixel that sees it.
+fn patch_uniform(seed: u64, object: i32, p: Vector) -> f32 {
+    let cell = (p / PATCH_M).floor();
+    let mut x = seed
+        ^ (object as i64 as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)
+        ^ (cell.x as i64 as u64).wrapping_mul(0xbf58_476d_1ce4_e5b9)
+        ^ (cell.y as i64 as u64).wrapping_mul(0x94d0_49bb_1331_11eb)
+        ^ (cell.z as i64 as u64).wrapping_mul(0x2545_f491_4f6c_dd1d);
+    // splitmix64's finaliser.
+    x = (x ^ (x >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    x = (x ^ (x >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    x ^= x >> 31;
+    (x >> 40) as f32 / (1u64 << 24) as f32
+}
+
+/// Whether the straight line from `from` to `p` passes through an object before `p` (the
+/// projector's shadow, or what the second stereo camera cannot see).
+fn occluded(scene: &Scene, from: Vector, p: Vector) -> bool {
+    let d = p - from;
+    let len = d.length();
+    if len < 1e-4 {
+        return false;
+    }
+    let ray = Ray::new(from, d / len);
+    let limit = len - 0.002;
+    scene
+        .objects
+        .iter()
+        .any(|o| o.solid.shape.intersects_ray(&o.pose, &ray, limit))
+}
+
+/// The material of each of the scene's objects in the sensor render with noise seed `seed`: the
+/// catalogue's where it fixes one, else drawn (a draw per object either way, so fixing one
+/// object's material leaves the others' as they were).
+pub fn materials(scene: &Scene, seed: u64) -> Vec<Material> {
+    let mut draw = ChaCha8Rng::seed_from_u64(seed ^ 0x6d61_7465_7269_616c);
+    scene
+        .objects
+        .iter()
+        .map(|o| {
+            let drawn = Material::draw(&mut draw);
+            o.model().material.unwrap_or(drawn)
+        })
+        .collect()
+}
+
+/// The sensor render (module doc): depth for every pixel of the rectangle from the exact hits,
+/// and the hits as the sensor reports them (a fattened pixel takes the foreground's hit).
+fn sensor_depth(
+    scene: &Scene,
+    cam: &Camera,
+    (u0, v0, w, h): (u32, u32, u32, u32),
+    mut hits: Vec<Option<Hit>>,
+    exact: &[f32],
+    seed: u64,
+) -> (Vec<f32>, Vec<Option<Hit>>) {
+    let sensor = &cam.sensor;
+    let materials = materials(scene, seed);
+    let second = sensor
+        .second_viewpoint()
+        .map(|o| cam.pose.transform_point(o));
+    let (near, far) = sensor.range_m;
+    let hits_ref = &hits;
+    let materials = &materials;
+    // Per pixel: the depth, and the pixel whose hit it reports when not its own.
+    let out: Vec<(f32, Option<usize>)> = (0..h)
+        .into_par_iter()
+        .flat_map_iter(|row| {
+            let mut rng = ChaCha8Rng::seed_from_u64(
+                seed ^ (row as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15),
+            );
+            (0..w)
+                .map(|col| {
+                    let i = (row * w + col) as usize;
+                    let Some(hit) = hits_ref[i] else {
+                        return (f32::NAN, None);
+                    };
+                    let z = exact[i];
+                    if !(near..=far).contains(&z) || hit.cos.abs() < GRAZING_COS {
+                        return (f32::NAN, None);
+                    }
+                    let p = cam.unproject((u0 + col) as f32, (v0 + row) as f32, z);
+                    if second.is_some_and(|o| occluded(scene, o, p)) {
+                        return (f32::NAN, None);
+                    }
+                    let material =
+                        usize::try_from(hit.object).map_or(Material::Matte, |o| materials[o]);
+                    let loss = material.loss(z, hit.cos);
+                    if loss > 0.0 && patch_uniform(seed, hit.object, p) < loss {
+                        return (f32::NAN, None);
+                    }
+                    // Whether any 4-neighbour makes this an edge, and the nearest 4-neighbour
+                    // if it is the edge's foreground.
+                    let at = |dr: i64, dc: i64| {
+                        let (r, c) = (row as i64 + dr, col as i64 + dc);
+                        (r >= 0 && c >= 0 && r < h as i64 && c < w as i64)
+                            .then(|| (r as u32 * w + c as u32) as usize)
+                    };
+                    let edge = [(0, -1), (0, 1), (-1, 0), (1, 0)].iter().any(|&(dr, dc)| {
+                        at(dr, dc)
+                            .is_some_and(|j| !exact[j].is_finite() || (exact[j] - z).abs() > EDGE_M)
+                    });
+                    let mut sigma = sensor.sigma(z);
+                    let mut reported = z;
+                    let mut adopt = None;
+                    if edge {
+                        let front = [(0, -1), (0, 1), (-1, 0), (1, 0)]
+                            .iter()
+                            .filter_map(|&(dr, dc)| at(dr, dc))
+                            .filter(|&j| exact[j].is_finite() && z - exact[j] > EDGE_M)
+                            .min_by(|&a, &b| exact[a].total_cmp(&exact[b]));
+                        let u: f32 = rng.random_range(0.0..1.0);
+                        match sensor.principle {
+                            Principle::StructuredLight { .. } | Principle::Legacy => {
+                                if u < 0.5 {
+                                    return (f32::NAN, None);
+                                }
+                            }
+                            Principle::ActiveStereo { .. } => {
+                                if u < 0.25 {
+                                    return (f32::NAN, None);
+                                }
+                                if u < 0.6
+                                    && let Some(j) = front
+                                {
+                                    reported = exact[j];
+                                    sigma = sensor.sigma(reported);
+                                    adopt = Some(j);
+                                }
+                            }
+                            Principle::TimeOfFlight { .. } => {
+                                if u < 0.15 {
+                                    return (f32::NAN, None);
+                                }
+                                // A mixed pixel: somewhere between the two surfaces.
+                                let other = [(0, -1), (0, 1), (-1, 0), (1, 0)]
+                                    .iter()
+                                    .filter_map(|&(dr, dc)| at(dr, dc))
+                                    .filter(|&j| exact[j].is_finite())
+                                    .max_by(|&a, &b| {
+                                        (exact[a] - z).abs().total_cmp(&(exact[b] - z).abs())
+                                    });
+                                if u < 0.55
+                                    && let Some(j) = other
+                                {
+                                    let t: f32 = rng.random_range(0.2..0.8);
+                                    reported = z + t * (exact[j] - z);
+                                }
+                            }
+                        }
+                    }
+                    if matches!(sensor.principle, Principle::TimeOfFlight { .. })
+                        && material == Material::Dark
+                    {
+                        // A weak echo: noisier rather than lost.
+                        sigma *= 3.0;
+                    }
+                    let noisy = reported
+                        + Normal::new(0.0, sigma)
+                            .expect("positive sigma")
+                            .sample(&mut rng);
+                    (sensor.quantise(noisy), adopt)
+                })
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    let depth = out.iter().map(|o| o.0).collect();
+    for (i, (_, adopt)) in out.iter().enumerate() {
+        if let Some(j) = adopt {
+            hits[i] = hits[*j].map(|hit| Hit {
+                z: exact[*j],
+                ..hit
+            });
+        }
+    }
+    (depth, hits)
+}
+
 /// Renders the full image.
 pub fn render(scene: &Scene, cam: &Camera, noise_seed: Option<u64>) -> Frame {
-    render_rect(scene, cam, (0, 0, cam.k.width, cam.k.height), noise_seed)
+    render_rect(
+        scene,
+        cam,
+        (0, 0, cam.k().width, cam.k().height),
+        noise_seed,
+    )
 }
 
 /// The image rectangle (clamped) covering an object's bounds, with a margin in pixels.
@@ -262,8 +503,8 @@ pub fn object_rect(
         umax = umax.max(u);
         vmax = vmax.max(v);
     }
-    let clamp_u = |x: f32| (x.max(0.0) as u32).min(cam.k.width);
-    let clamp_v = |x: f32| (x.max(0.0) as u32).min(cam.k.height);
+    let clamp_u = |x: f32| (x.max(0.0) as u32).min(cam.k().width);
+    let clamp_v = |x: f32| (x.max(0.0) as u32).min(cam.k().height);
     let (u0, v0) = (clamp_u(umin - margin as f32), clamp_v(vmin - margin as f32));
     let (u1, v1) = (
         clamp_u(umax + margin as f32 + 1.0),
@@ -279,7 +520,7 @@ pub fn depth_view(frame: &Frame, cam: &Camera) -> DepthView {
         frame.depth_m.clone(),
         (frame.width, frame.height),
         frame.origin,
-        &cam.k,
+        cam.k(),
         cam.pose,
     )
 }
@@ -406,5 +647,200 @@ mod tests {
                 "{p:?}"
             );
         }
+    }
+}
+
+#[cfg(test)]
+mod sensor_tests {
+    use super::*;
+    use crate::sim::{objects, scene};
+    use std::sync::Arc;
+
+    fn box_at(x: f32) -> Scene {
+        let model = Arc::new(objects::ObjectModel::new(
+            "b".into(),
+            "box".into(),
+            objects::cuboid(0.06, 0.08, 0.12),
+            "test".into(),
+        ));
+        Scene {
+            objects: vec![scene::Placed {
+                solid: objects::SolidObject::new(model).unwrap(),
+                pose: Pose::from_translation(Vector::new(x, 0.0, 0.0)),
+            }],
+        }
+    }
+
+    /// A camera 0.75 m above (0.5, 0, 0) looking nearly straight down, image x along -y.
+    fn above(name: &str) -> Camera {
+        Camera::with_sensor(
+            Sensor::named(name).unwrap(),
+            Vector::new(0.499, 0.0, 0.75),
+            Vector::new(0.5, 0.0, 0.0),
+        )
+    }
+
+    /// A seed whose scene has `m` as the box's material.
+    fn seed_with(s: &Scene, m: Material) -> u64 {
+        (1..).find(|seed| materials(s, *seed)[0] == m).unwrap()
+    }
+
+    fn box_pixels(f: &Frame) -> (usize, usize) {
+        let all: Vec<usize> = (0..f.hits.len())
+            .filter(|i| f.hits[*i].is_some_and(|h| h.object == 0))
+            .collect();
+        let seen = all.iter().filter(|i| f.depth_m[**i].is_finite()).count();
+        (all.len(), seen)
+    }
+
+    #[test]
+    fn a_stereo_camera_loses_the_table_on_the_side_its_second_camera_cannot_see() {
+        let s = box_at(0.5);
+        for (name, shadowed) in [
+            ("d435-640", true),
+            ("primesense", true),
+            ("azure-kinect-nfov", false),
+        ] {
+            let cam = above(name);
+            let seed = seed_with(&s, Material::Matte);
+            let f = render(&s, &cam, Some(seed));
+            // Holes on the table beside the box, left and right of it along the image rows.
+            let (w, h) = (f.width as usize, f.height as usize);
+            let (mut left, mut right) = (0, 0);
+            for row in 0..h {
+                let cols: Vec<usize> = (0..w)
+                    .filter(|c| f.hits[row * w + c].is_some_and(|hit| hit.object == 0))
+                    .collect();
+                let (Some(&c0), Some(&c1)) = (cols.first(), cols.last()) else {
+                    continue;
+                };
+                let hole = |c: usize| {
+                    f.hits[row * w + c].is_some_and(|hit| hit.object == -1)
+                        && f.depth_m[row * w + c].is_nan()
+                };
+                left += (c0.saturating_sub(30)..c0).filter(|c| hole(*c)).count();
+                right += (c1 + 1..(c1 + 31).min(w)).filter(|c| hole(*c)).count();
+            }
+            if shadowed {
+                assert!(
+                    left > 10 * right.max(10),
+                    "{name}: {left} left, {right} right"
+                );
+            } else {
+                assert!(
+                    left < 3 * right.max(30),
+                    "{name}: {left} left, {right} right"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn dark_and_glossy_objects_lose_depth_in_patches_and_matte_ones_do_not() {
+        let s = box_at(0.5);
+        let cam = above("d415-640");
+        let share = |m: Material| {
+            let (all, seen) = box_pixels(&render(&s, &cam, Some(seed_with(&s, m))));
+            1.0 - seen as f64 / all as f64
+        };
+        let (matte, dark, glossy) = (
+            share(Material::Matte),
+            share(Material::Dark),
+            share(Material::Glossy),
+        );
+        assert!(matte < 0.1, "matte {matte}");
+        assert!(dark > matte + 0.15, "dark {dark} matte {matte}");
+        // Seen from above, the box's top faces the camera: a glossy top saturates.
+        assert!(glossy > matte + 0.3, "glossy {glossy} matte {matte}");
+    }
+
+    #[test]
+    fn sensor_noise_follows_its_model_and_the_same_seed_renders_the_same_frame() {
+        let s = box_at(0.5);
+        for name in ["d435-640", "d415-1280", "azure-kinect-nfov", "primesense"] {
+            let cam = above(name);
+            let seed = seed_with(&s, Material::Matte);
+            let exact = render(&s, &cam, None);
+            let noisy = render(&s, &cam, Some(seed));
+            let w = exact.width as usize;
+            let on_top = |i: usize| {
+                exact
+                    .hits
+                    .get(i)
+                    .copied()
+                    .flatten()
+                    .is_some_and(|h| h.object == 0 && h.normal.z > 0.99)
+            };
+            // The top face away from its edges (where edge effects, not noise, decide).
+            let top: Vec<f32> = (w + 1..exact.hits.len() - w - 1)
+                .filter(|i| {
+                    [*i - w - 1, *i - w + 1, *i + w - 1, *i + w + 1, *i]
+                        .iter()
+                        .all(|j| on_top(*j))
+                        && noisy.depth_m[*i].is_finite()
+                        && noisy.hits[*i].is_some_and(|h| h.object == 0)
+                })
+                .map(|i| noisy.depth_m[i] - exact.depth_m[i])
+                .collect();
+            assert!(top.len() > 1000, "{name}: {}", top.len());
+            let mean = top.iter().sum::<f32>() / top.len() as f32;
+            let sd =
+                (top.iter().map(|d| (d - mean).powi(2)).sum::<f32>() / top.len() as f32).sqrt();
+            // The sensor's sigma with its rounding to millimetres (or the disparity grid).
+            let sigma = cam.sensor.sigma(0.63);
+            let rounding = if name == "primesense" { 0.0016 } else { 0.001 } / 12f32.sqrt();
+            let expected = (sigma * sigma + rounding * rounding).sqrt();
+            assert!(mean.abs() < 0.0006, "{name}: mean {mean}");
+            assert!(
+                (sd - expected).abs() < 0.5 * expected,
+                "{name}: sd {sd} expected {expected}"
+            );
+            let again = render(&s, &cam, Some(seed));
+            assert!(
+                noisy
+                    .depth_m
+                    .iter()
+                    .zip(&again.depth_m)
+                    .all(|(a, b)| a == b || (a.is_nan() && b.is_nan()))
+            );
+            assert_eq!(noisy.hits, again.hits);
+        }
+    }
+
+    #[test]
+    fn edges_fatten_on_a_stereo_camera_and_fly_on_a_time_of_flight_one() {
+        let s = box_at(0.5);
+        let (top, table) = (0.63, 0.75);
+        // Stereo: the box's silhouette grows (table pixels report the box's depth and hit).
+        let cam = above("d435-aligned-640");
+        let seed = seed_with(&s, Material::Matte);
+        let exact = box_pixels(&render(&s, &cam, None)).0;
+        let fattened = box_pixels(&render(&s, &cam, Some(seed))).0;
+        assert!(fattened > exact + 20, "{fattened} vs {exact}");
+        // Time of flight: readings between the box's top and the table, far from both.
+        let cam = above("azure-kinect-nfov");
+        let f = render(&s, &cam, Some(seed));
+        let flying = f
+            .depth_m
+            .iter()
+            .filter(|z| z.is_finite() && **z > top + 0.02 && **z < table - 0.02)
+            .count();
+        assert!(flying > 20, "{flying}");
+        // The legacy render has neither.
+        let legacy = render(
+            &s,
+            &Camera::looking_at(
+                Intrinsics::xtion(),
+                Vector::new(0.499, 0.0, 0.75),
+                Vector::new(0.5, 0.0, 0.0),
+            ),
+            Some(seed),
+        );
+        let flying = legacy
+            .depth_m
+            .iter()
+            .filter(|z| z.is_finite() && **z > top + 0.02 && **z < table - 0.02)
+            .count();
+        assert_eq!(flying, 0);
     }
 }

@@ -7,10 +7,12 @@
 
 pub mod camera;
 pub mod execution;
+pub mod families;
 pub mod lift;
 pub mod objects;
 pub mod perceive;
 pub mod scene;
+pub mod sensor;
 pub mod trial;
 
 use std::path::{Path, PathBuf};

@@ -199,6 +199,9 @@ pub struct ObjectModel {
     /// Density of its material (kg/m^3): the class's ([`crate::classes::DENSITY`]) or the
     /// catalogue's.
     pub density: f32,
+    /// Its optical material when the catalogue fixes one; else drawn per scene
+    /// ([`super::camera::materials`]).
+    pub material: Option<super::sensor::Material>,
 }
 
 impl ObjectModel {
@@ -211,6 +214,7 @@ impl ObjectModel {
             mesh,
             source,
             density,
+            material: None,
         }
     }
 
@@ -386,6 +390,9 @@ fn procedural(class: &str, rng: &mut impl Rng) -> Mesh {
 
 /// Smallest extent of a catalog object along any axis (metres).
 pub const MIN_EXTENT: f32 = 0.002;
+/// Largest extent of a catalog object along any axis (metres): a mesh in millimetres by mistake
+/// is a thousand times larger.
+pub const MAX_EXTENT: f32 = 1.0;
 /// Smallest volume a catalog object's mesh must enclose (cubic metres; 0.1 cm^3).
 pub const MIN_VOLUME: f32 = 1e-7;
 
@@ -430,6 +437,8 @@ struct CatalogEntry {
     density: Option<f32>,
     /// Mass of the object (kg), instead of a density.
     mass: Option<f32>,
+    /// Its optical material (matte, dark or glossy), drawn per scene when not given.
+    material: Option<super::sensor::Material>,
 }
 
 fn one() -> f32 {
@@ -446,6 +455,7 @@ fn one() -> f32 {
 /// scale = 0.001          # optional
 /// density = 2400.0       # optional, kg/m^3 (the class's default otherwise; see classes::DENSITY)
 /// mass = 0.35            # optional, kg, instead of a density
+/// material = "glossy"    # optional: matte, dark or glossy (drawn per scene otherwise)
 /// ```
 ///
 /// Meshes are re-centred on the z axis and set on z = 0.
@@ -499,6 +509,12 @@ pub fn load_catalog(path: &Path) -> Result<Vec<Arc<ObjectModel>>, SimError> {
                 e.scale
             )));
         }
+        if size.max_element() > MAX_EXTENT {
+            return Err(in_file(format!(
+                "mesh of {:.2} x {:.2} x {:.2} m after scale {}: larger than a metre, no object a gripper takes (is it in millimetres? scale = 0.001)",
+                size.x, size.y, size.z, e.scale
+            )));
+        }
         let open = mesh.open_edges();
         if open > 0 {
             return Err(in_file(format!(
@@ -529,6 +545,7 @@ pub fn load_catalog(path: &Path) -> Result<Vec<Arc<ObjectModel>>, SimError> {
         if let Some(d) = e.density {
             model.density = d;
         }
+        model.material = e.material;
         if let Some(m) = e.mass {
             // The volume is at least MIN_VOLUME (checked above).
             model.density = m / model.mesh.signed_volume().abs();
@@ -785,6 +802,25 @@ mod tests {
         }
         let o = write_obj("inside_out.obj", &inside_out).unwrap();
         assert!(o[0].mesh.signed_volume() > 0.0);
+        // A mug in millimetres given without its scale.
+        let e = write_obj("mm.obj", &cuboid(50.0, 40.0, 30.0))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("mm.obj")
+                && e.contains("larger than a metre")
+                && e.contains("scale = 0.001"),
+            "{e}"
+        );
+        // A material: fixed by the entry, or an error naming the file for an unknown one.
+        std::fs::write(&cat, "[[object]]\nid = \"g\"\nclass = \"box\"\nmesh = \"b.stl\"\nscale = 0.001\nmaterial = \"glossy\"\n").unwrap();
+        assert_eq!(
+            load_catalog(&cat).unwrap()[0].material,
+            Some(super::super::sensor::Material::Glossy)
+        );
+        std::fs::write(&cat, "[[object]]\nid = \"g\"\nclass = \"box\"\nmesh = \"b.stl\"\nscale = 0.001\nmaterial = \"shiny\"\n").unwrap();
+        let e = load_catalog(&cat).unwrap_err().to_string();
+        assert!(e.contains("catalog.toml") && e.contains("shiny"), "{e}");
         std::fs::write(dir.path().join("bad.stl"), b"solid x\nfacet normal").unwrap();
         assert!(
             load_mesh(&dir.path().join("bad.stl"))

@@ -53,13 +53,13 @@ impl Perceived {
 
 /// The camera as a log records it: intrinsics and the optical frame's pose (base <- optical).
 pub fn log_camera(cam: &Camera) -> (Intrinsics, Isometry3<f64>) {
-    (cam.k.clone(), geom::isometry(&cam.pose))
+    (cam.k().clone(), geom::isometry(&cam.pose))
 }
 
 /// Perceives a full rendered frame (`camera::render`); `None` when it has no readings or no
 /// table plane is found (`seed` drives the plane fit, as replay's attempt seed does).
 pub fn perceive(frame: &Frame, cam: &Camera, seed: u64) -> Option<Perceived> {
-    if frame.origin != (0, 0) || frame.width != cam.k.width || frame.height != cam.k.height {
+    if frame.origin != (0, 0) || frame.width != cam.k().width || frame.height != cam.k().height {
         return None;
     }
     let depth = DepthImage {

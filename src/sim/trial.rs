@@ -36,7 +36,8 @@ use super::{
     camera::{self, Camera, Frame},
     execution::{Execution, execute},
     objects::ObjectModel,
-    scene::{self, Scenario, Scene},
+    scene::{self, Scenario, Scene, WORKSPACE_X, WORKSPACE_Y},
+    sensor::CameraChoice,
 };
 use crate::{
     geom,
@@ -77,6 +78,9 @@ pub struct TrialSpec {
     /// The gripper's grip (newtons): what the execution test and the planners' judge hold the
     /// object's weight with ([`Gripper::force_n`]).
     pub grip_n: f32,
+    /// The trial's camera (`--camera`): one rig for the whole trial, drawn from the seed when
+    /// not fixed ([`Camera::choose`] looking at the workspace's centre).
+    pub camera: CameraChoice,
 }
 
 impl TrialSpec {
@@ -284,7 +288,7 @@ impl<W: Write + Seek> Recorder<W> {
         )?;
         Ok(Recorder {
             out,
-            info: ros::CameraInfo::pinhole(&cam.k, OPTICAL_FRAME),
+            info: ros::CameraInfo::pinhole(cam.k(), OPTICAL_FRAME),
             topics,
             gripper: Gripper {
                 force_n: spec.grip_n,
@@ -484,7 +488,16 @@ pub fn run<W: Write + Seek>(
     planner: &mut dyn Planner,
 ) -> Result<(W, Vec<AttemptResult>), SimError> {
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
-    let cam = Camera::rig();
+    // A stream of its own, so the scenes and the noise are those of the seed whatever the camera.
+    let cam = Camera::choose(
+        &spec.camera,
+        Vector::new(
+            (WORKSPACE_X.0 + WORKSPACE_X.1) / 2.0,
+            (WORKSPACE_Y.0 + WORKSPACE_Y.1) / 2.0,
+            0.0,
+        ),
+        &mut ChaCha8Rng::seed_from_u64(spec.seed ^ 0x6361_6d65_7261),
+    );
     let mut rec = Recorder::new(w, spec, &cam)?;
     let pile = spec.scenario == Scenario::Pile;
     let mut round = u32::from(pile);
