@@ -211,9 +211,13 @@ impl Sample {
 /// The deterministic 70/30 split of a catalog's objects, per class: `true` = test.
 pub fn object_split(objects: &[Arc<ObjectModel>], train_share: f64, seed: u64) -> Vec<bool> {
     let mut test = vec![false; objects.len()];
-    for class in CLASSES {
+    // The families' objects are split apart from the rest (the built-in and a catalogue's), so
+    // adding them moves no built-in object between the splits: a model trained on the built-in
+    // split and fine-tuned with the families has still never seen a held-out built-in object.
+    let family = |i: usize| objects[i].source.starts_with("family ");
+    for (class, families) in CLASSES.iter().flat_map(|c| [(*c, false), (*c, true)]) {
         let mut idx: Vec<usize> = (0..objects.len())
-            .filter(|i| objects[*i].class == class)
+            .filter(|i| objects[*i].class == class && family(*i) == families)
             .collect();
         idx.sort_by(|a, b| objects[*a].id.cmp(&objects[*b].id));
         idx.shuffle(&mut ChaCha8Rng::seed_from_u64(seed ^ 0x5111));
@@ -587,14 +591,18 @@ pub fn plan(objects: &[Arc<ObjectModel>], spec: &Spec) -> Result<Vec<SamplePlan>
                 .collect()
         };
         let (train, test) = (of(false), of(true));
-        if train.is_empty() || test.is_empty() {
+        let n_train = ((spec.samples_per_class as f64) * spec.train_share).round() as usize;
+        // A split with samples needs objects (a share of 0 makes every sample a test one, as
+        // `evaluate --objects held-out` does with families no model trained on).
+        if (n_train > 0 && train.is_empty())
+            || (n_train < spec.samples_per_class && test.is_empty())
+        {
             return Err(DatasetError::Split {
                 class,
                 train: train.len(),
                 test: test.len(),
             });
         }
-        let n_train = ((spec.samples_per_class as f64) * spec.train_share).round() as usize;
         for k in 0..spec.samples_per_class {
             let is_test = k >= n_train;
             let pool = if is_test { &test } else { &train };
@@ -1114,6 +1122,41 @@ mod tests {
             );
         }
         assert!(sizes.len() >= 3, "focal lengths {sizes:?}");
+    }
+
+    #[test]
+    fn a_train_share_of_zero_makes_every_sample_a_test_one() {
+        let held = crate::sim::families::ObjectSet::HeldOut.objects();
+        let spec = Spec {
+            samples_per_class: 4,
+            train_share: 0.0,
+            ..Spec::default()
+        };
+        let all = plan(&held, &spec).unwrap();
+        assert_eq!(all.len(), 32);
+        assert!(all.iter().all(|p| p.test));
+        // With a share the families alone cannot meet (no training objects), it is an error.
+        let half = Spec {
+            train_share: 0.5,
+            ..spec
+        };
+        assert!(plan(&held[..8], &half).is_err());
+    }
+
+    #[test]
+    fn the_families_move_no_built_in_object_between_the_splits() {
+        let builtin = builtin_catalog();
+        let extended = crate::sim::families::ObjectSet::Extended.objects();
+        let alone = object_split(&builtin, 0.7, 1);
+        let with = object_split(&extended, 0.7, 1);
+        assert_eq!(&with[..builtin.len()], &alone[..]);
+        // The families are split too, about 30% of each class's held out.
+        let family_test = with[builtin.len()..].iter().filter(|t| **t).count();
+        let families = extended.len() - builtin.len();
+        assert!(
+            (families * 25 / 100..=families * 35 / 100).contains(&family_test),
+            "{family_test} of {families}"
+        );
     }
 
     #[test]

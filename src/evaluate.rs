@@ -214,6 +214,10 @@ pub struct ScenarioSummary {
 #[derive(Debug, Clone, Serialize)]
 pub struct Evaluation {
     pub seed: u64,
+    /// The views' camera (`--camera`) and objects (`--objects`, which the command fills in), as
+    /// the command names them.
+    pub camera: String,
+    pub objects: String,
     pub views: Vec<ViewResult>,
     pub models: Vec<ModelSummary>,
     pub planner: Rate,
@@ -447,6 +451,8 @@ pub fn summarise(seed: u64, views: Vec<ViewResult>, names: &[String]) -> Evaluat
         })
         .collect();
     Evaluation {
+        camera: String::new(),
+        objects: String::new(),
         seed,
         scenarios,
         planner: rate(views.iter().map(|v| v.planner == Some(true))),
@@ -508,7 +514,10 @@ pub fn evaluate(
         .iter()
         .map(|m| m.path().display().to_string())
         .collect();
-    Ok(summarise(spec.seed, views, &names))
+    Ok(Evaluation {
+        camera: spec.camera.name(),
+        ..summarise(spec.seed, views, &names)
+    })
 }
 
 fn pct(r: &Rate) -> String {
@@ -527,9 +536,14 @@ impl Evaluation {
     /// The summary as text.
     pub fn text(&self) -> String {
         let mut s = format!(
-            "{} held-out views of the dataset (seed {}); success = the execution test, 95% Wilson intervals\n",
+            "{} held-out views of the dataset (seed {}{}); success = the execution test, 95% Wilson intervals\n",
             self.views.len(),
-            self.seed
+            self.seed,
+            [("camera", &self.camera), ("objects", &self.objects)]
+                .iter()
+                .filter(|(_, v)| !v.is_empty())
+                .map(|(k, v)| format!(", {k} {v}"))
+                .collect::<String>()
         );
         let row =
             |name: &str, r: &Rate, extra: String| format!("  {name:<44} {}  {extra}\n", pct(r));

@@ -441,7 +441,7 @@ mod tests {
         // An "object" in the middle, with a hole in it, and one hole on the table.
         let object = |i: usize| (i % 40).abs_diff(20) < 3 && (i / 40).abs_diff(15) < 3;
         depth[15 * 40 + 20] = f32::NAN;
-        depth[2 * 40 + 2] = 0.0;
+        depth[8 * 40 + 6] = 0.0;
         let s = stats(&depth, &k, &pose, &object, [0.0, 0.0]);
         assert!(
             s.holes_at_objects > 0.0 && s.holes_at_objects < 0.05,

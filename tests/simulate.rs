@@ -298,3 +298,74 @@ fn simulate_only_catalog_draws_only_the_users_objects() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--catalog"));
 }
+
+#[test]
+fn simulate_records_the_chosen_sensor_and_refuses_a_camera_no_rig_has() {
+    use crate::common::{bin, json};
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("d435.mcap");
+    let run = json(
+        bin()
+            .args([
+                "simulate",
+                "--scenario",
+                "isolated",
+                "--attempts",
+                "2",
+                "--camera",
+                "d435-640",
+                "--objects",
+                "held-out",
+                "--json",
+                "--out",
+            ])
+            .arg(&log),
+    );
+    let ids: Vec<&str> = run["attempts"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a["object_id"].as_str().unwrap())
+        .collect();
+    assert!(
+        ids.iter().all(|id| graspcaps::sim::families::HELD_OUT
+            .iter()
+            .any(|f| id.starts_with(f))),
+        "{ids:?}"
+    );
+    // The log records the sensor's own pinhole and a camera pose from the rig distribution.
+    let opened = graspcaps::log::TrialLog::open(&log, &Default::default()).unwrap();
+    let a = &opened.attempts[0];
+    let k = a.intrinsics.as_ref().unwrap();
+    assert_eq!((k.width, k.height, k.fx), (640, 480, 384.2));
+    let pose = a.camera_pose.unwrap();
+    let height = pose.translation.vector.z;
+    assert!((0.1..=1.11).contains(&height), "{height}");
+    // Every attempt of a trial sees through the same camera.
+    assert!(
+        opened
+            .attempts
+            .iter()
+            .all(|b| b.camera_pose == a.camera_pose)
+    );
+
+    let bad = dir.path().join("rig.toml");
+    std::fs::write(
+        &bad,
+        "[sensor]\nlike = \"d415-640\"\n[pose]\neye = [0.0, 0.0, 0.6]\nlook_at = [0.5, 0.0, 1.0]\n",
+    )
+    .unwrap();
+    let out = bin()
+        .args(["simulate", "--scenario", "isolated", "--camera"])
+        .arg(&bad)
+        .arg("--out")
+        .arg(dir.path().join("x.mcap"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("rig.toml") && err.contains("looks away from the table"),
+        "{err}"
+    );
+}

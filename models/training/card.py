@@ -55,14 +55,17 @@ def epochs(run, phase):
 FIRST_DATA = "data.safetensors"
 # How the chain's other files were written (`graspcaps dataset` options; docs/dataset.md).
 DATASETS = {
-    "data-surface.safetensors": ("--seed 1", "logs/dataset-surface-posed.log"),
-    "views-posed.safetensors": ("--no-labels --seed 1 --per-class 1500 --pile-share 0.8", "logs/dataset-views-posed.log"),
-    "views-pieces.safetensors": ("--no-labels --seed 1 --per-class 1500 --pile-share 0.8 --pile-pieces 0.5",
-                                 "logs/dataset-views-pieces.log"),
-    "data-physics.safetensors": ("--seed 1", "logs/dataset-physics.log"),
+    "data-surface.safetensors": ("--seed 1 --camera xtion-rig --objects builtin", "logs/dataset-surface-posed.log"),
+    "views-posed.safetensors": ("--no-labels --seed 1 --per-class 1500 --pile-share 0.8 --camera xtion-rig --objects builtin",
+                                "logs/dataset-views-posed.log"),
+    "views-pieces.safetensors": ("--no-labels --seed 1 --per-class 1500 --pile-share 0.8 --pile-pieces 0.5 --camera xtion-rig "
+                                 "--objects builtin", "logs/dataset-views-pieces.log"),
+    "data-physics.safetensors": ("--seed 1 --camera xtion-rig --objects builtin", "logs/dataset-physics.log"),
+    # Every view from its own sensor and rig pose, the built-in objects and the training families.
+    "data-rigs.safetensors": ("--seed 1", "logs/dataset-rigs.log"),
 }
 # Files labelled by the execution test with mass and grip (dataset format 3).
-WEIGHED = {"data-physics.safetensors"}
+WEIGHED = {"data-physics.safetensors", "data-rigs.safetensors"}
 
 
 def added(chain):
@@ -226,6 +229,13 @@ def main(argv):
                     "continued (its grasping epochs count in the training time)")
     ap.add_argument("--pile-segmentation", help="the dataset's `graspcaps dataset --pile-segmentation` when it is not the "
                     "default (its pile views cut another way than replay now cuts a pile)")
+    ap.add_argument("--views-on", nargs="*", default=[], help="`graspcaps evaluate --json` of the shipped (and earlier) "
+                    "models with other --camera and --objects (e.g. the held-out object families)")
+    ap.add_argument("--real", help="`graspcaps evaluate --real DIR --json` of the shipped (and earlier) models")
+    ap.add_argument("--dataset-flags", help="the `graspcaps dataset` flags of --dataset's file (default: `--seed 1` and "
+                    "--pile-segmentation's)")
+    ap.add_argument("--dataset-file", default=FIRST_DATA, help="the file --dataset describes")
+    ap.add_argument("--before-commit", help="the commit whose models are the `*-before` ones of --views-on and --real")
     ap.add_argument("--heldout", nargs="*", default=[], help="heldout.py's figures of the shipped checkpoints on "
                     "another dataset's held-out views (e.g. one cut as replay now cuts a pile)")
     args = ap.parse_args(argv)
@@ -270,14 +280,19 @@ def main(argv):
         held = 100 * stats["held"] / max(stats["executed"], 1)
         per = sorted({c["views"] for c in stats["classes"]})
         per = f"{per[0]} per class" if len(per) == 1 else f"{per[0]} to {per[-1]} per class"
-        w(f"`graspcaps dataset --seed 1{cut}` (`docs/dataset.md`): {stats['views']:,} views, {per}, each labelled by")
+        flags = args.dataset_flags or f"--seed 1{cut}"
+        w(f"`graspcaps dataset {flags}` (`docs/dataset.md`): {stats['views']:,} views, {per}, each labelled by")
         w(f"the execution test: {stats['executed']:,} candidate grasps placed as the replay places them and executed on the")
         w(f"true scene, {stats['held']:,} of them held ({held:.1f}%).")
         if stats.get("pile_views"):
             w(f"{stats['pile_views']:,} of the views are inside simulated piles of five: the object's segment as the replay's")
             w("perception cuts it out (partly hidden, with its neighbours' stray points), labelled by executions in the pile"
               + (f"; cut with `--pile-segmentation {args.pile_segmentation}`, which is not how replay cuts a pile now"
-                 " (`docs/perception.md`)." if args.pile_segmentation else "."))
+                 " (`docs/perception.md`)." if args.pile_segmentation and not args.dataset_flags else "."))
+        if "xtion-rig" not in flags:
+            w("Each view is seen by its own camera: a sensor drawn from the named ones (RealSense D435 and D415, Azure")
+            w("Kinect, PrimeSense) at a pose from the rig distribution, with that sensor's artefacts (`--camera any`;")
+            w("`docs/simulation.md`), of the 90 built-in objects and the nine training families (`--objects extended`).")
         if dataset_seconds:
             w(f"It took {dataset_seconds[0] / 60:.1f} min on {dataset_seconds[1]} threads here.")
         w(f"Split by object, 70/30: {stats['train_views']} training views of {stats['train_objects']} objects,")
@@ -298,8 +313,10 @@ def main(argv):
                           r"\(([0-9.]+)%\).*?; ([0-9.]+) s on (\d+) threads", open(log).read())
             views, tr, te, piles, ex, held, pc, secs, th = m.groups()
             what = (f"{int(ex):,} grasps executed, {int(held):,} held ({pc}%)" if int(ex) else "no grasps executed (views for classification epochs only)")
+            objects = ("" if "--objects builtin" in opts else
+                       "; the training families' objects added to both sides of the split, the built-in objects split as before")
             w(f"- `{f}` (`graspcaps dataset {opts}`): {int(views):,} views ({tr} training, {te} held-out), {int(piles):,} of them in piles "
-              f"cut as replay cuts a pile; {what}; {float(secs) / 60:.1f} min on {th} threads.")
+              f"cut as replay cuts a pile; {what}; {float(secs) / 60:.1f} min on {th} threads{objects}.")
         w("")
     w("## Preset and training\n")
     d1, d2, lr = presets.SCHEDULE["cpu"]
@@ -480,6 +497,37 @@ def main(argv):
             cells = [pct(m["per_class"][i]) for m in e["models"]] + [pct(e["planner_per_class"][i])]
             w(f"| {name} | " + " | ".join(cells) + " |")
         w("")
+    views_on = [json.load(open(p_)) for p_ in args.views_on]
+    if views_on or args.real:
+        w("### Cameras, unseen objects and real frames\n")
+        w("The same figures on views from other cameras and objects (`graspcaps evaluate --camera C --objects O`;")
+        w("`any`: per view a sensor and rig pose drawn from `docs/simulation.md`'s distribution; `held-out`: the object")
+        w("families no model trains on, every one unseen). A model named `*-before` is the one shipped before this")
+        w("card's training run, evaluated on the same views. Class accuracy by scenario; success of the judged selection:\n")
+        w("| camera | objects | views | model | class accuracy, isolated | class accuracy, piles | success |")
+        w("|---|---|---|---|---|---|---|")
+        for e in views_on:
+            by = {sc["scenario"]: sc for sc in e.get("scenarios", [])}
+            for k, m in enumerate(e["models"]):
+                cell = lambda sc: "-" if sc not in by else f"{100 * by[sc]['class_accuracy'][k]:.1f}% of {by[sc]['views']}"
+                w(f"| {e.get('camera', '?')} | {e.get('objects', '?')} | {len(e['views'])} | {m['model'].split('/')[-1]} | "
+                  f"{cell('isolated')} | {cell('pile')} | {pct(m['success'])} |")
+            c = e.get("comparison")
+            if c:
+                w(f"| | | | paired: only {c['a'].split('/')[-1]} held {c['only_a']}, only {c['b'].split('/')[-1]} "
+                  f"{c['only_b']} ({p_text(c['p_value'])}) | | | |")
+        w("")
+        if args.real:
+            r = json.load(open(args.real))
+            w(f"Real frames (`graspcaps evaluate --real`, {r['frames']} frames of `{r['dir']}`; segments that are the whole")
+            w(f"object: isolated {pct(r['isolated_whole'])}, clutter {pct(r['clutter_whole'])}):\n")
+            w("| model | isolated objects named right | clutter objects named right | ... by their own segment | targets on objects |")
+            w("|---|---|---|---|---|")
+            frac = lambda x: "-" if not x["attempts"] else f"{x['successes']}/{x['attempts']}"
+            for m in r["summary"]:
+                w(f"| {m['model']} | {frac(m['isolated_named'])} | {frac(m['clutter_named'])} | {frac(m['clutter_named_own'])} | "
+                  f"{frac(m['targets_on_objects'])} |")
+            w("")
     if ablation:
         metrics, ev = ablation
         m = ev["models"][0]
@@ -551,9 +599,10 @@ def main(argv):
     w("## Reproduce\n")
     w("```sh")
     w("python3 -m venv .venv && .venv/bin/pip install -r models/training/requirements.txt")
-    w(f"cargo run --release -- dataset --out data.safetensors --seed 1{cut} 2> models/training/logs/dataset.log")
+    w(f"cargo run --release -- dataset --out data.safetensors --seed 1{cut} --camera xtion-rig --objects builtin 2> models/training/logs/dataset.log")
     w("cd models/training")
-    w("../../.venv/bin/python dataset_stats.py ../../data.safetensors --json logs/dataset-stats.json")
+    stats_json = args.dataset[0].split("/")[-1] if args.dataset else "dataset-stats.json"
+    w(f"../../.venv/bin/python dataset_stats.py ../../{args.dataset_file} --json logs/{stats_json}")
     ep = f" --epochs {e1} {e2}" if (e1, e2) != (d1, d2) else ""
     cont = {r["arch"]: r for r in runs if r.get("classify_from")}
     written = set().union(*(files(chains[r["arch"]], lr) for r in runs))
@@ -579,10 +628,20 @@ def main(argv):
     w("../../.venv/bin/python cost.py --preset paper --json logs/cost-paper.json")
     w("../../.venv/bin/python cost.py --preset cpu --json logs/cost-cpu.json")
     physics = " --physics" if evaluation and evaluation.get("physics") else ""
-    w(f"(cd ../.. && cargo run --release -- evaluate --views 256{physics} --json) > logs/evaluate.json")
-    w("(cd ../.. && cargo run --release -- evaluate --piles 40 --json) > logs/evaluate-piles.json")
-    w("(cd ../.. && cargo run --release -- evaluate --piles 40 --segmentation voxel --json) > logs/evaluate-piles-voxel.json  # docs/perception.md")
-    w("(cd ../.. && cargo run --release -- evaluate --piles 40 --segmentation convex --json) > logs/evaluate-piles-convex.json  # docs/perception.md")
+    w(f"(cd ../.. && cargo run --release -- evaluate --views 256{physics} --camera xtion-rig --json) > logs/evaluate.json")
+    w("(cd ../.. && cargo run --release -- evaluate --piles 40 --camera xtion-rig --json) > logs/evaluate-piles.json")
+    w("(cd ../.. && cargo run --release -- evaluate --piles 40 --camera xtion-rig --segmentation voxel --json) > logs/evaluate-piles-voxel.json  # docs/perception.md")
+    w("(cd ../.. && cargo run --release -- evaluate --piles 40 --camera xtion-rig --segmentation convex --json) > logs/evaluate-piles-convex.json  # docs/perception.md")
+    if views_on or args.real:
+        before = args.before_commit or "HEAD~1"
+        w(f"git show {before}:models/graspcaps.onnx > ../../graspcaps-before.onnx")
+        w(f"git show {before}:models/baseline.onnx > ../../baseline-before.onnx")
+        four = "--model models/graspcaps.onnx --model models/baseline.onnx --model graspcaps-before.onnx --model baseline-before.onnx"
+        for e, p_ in zip(views_on, args.views_on):
+            w(f"(cd ../.. && cargo run --release -- evaluate --views {len(e['views'])} --camera {e.get('camera')} --objects "
+              f"{e.get('objects')} {four} --json) > logs/{p_.split('/')[-1]}")
+        if args.real:
+            w(f"(cd ../.. && cargo run --release -- evaluate --real tests/data/real-frames {four} --json) > logs/{args.real.split('/')[-1]}")
     for arch in ("graspcaps", "baseline"):
         w(f"cp {last[arch]}/{arch}-metrics.json logs/")
     for p_, r in first_runs:

@@ -48,7 +48,7 @@ pub struct DatasetArgs {
     #[arg(long)]
     catalog: Option<PathBuf>,
     /// The simulator's objects: `extended` (the 90 built-in objects and the training families,
-    /// 226), `builtin` (the 90 of every file before 2026-12-17), or `held-out` (the families
+    /// 162), `builtin` (the 90 of every file before 2026-12-17), or `held-out` (the families
     /// kept out of training, for a test set of its own).
     #[arg(long, value_enum, default_value = "extended")]
     objects: graspcaps::sim::families::ObjectSet,

@@ -56,7 +56,7 @@ pub struct EvaluateArgs {
     #[arg(long, default_value = "any", value_parser = super::simulate::camera_choice)]
     pub camera: graspcaps::sim::sensor::CameraChoice,
     /// The objects of the views and piles: `builtin` (the dataset's held-out split of the 90),
-    /// `extended` (its held-out split of the 226), or `held-out` (every object of the families
+    /// `extended` (its held-out split of the 162), or `held-out` (every object of the families
     /// no model trains on: the figure for a user's own objects).
     #[arg(long, value_enum, default_value = "builtin")]
     pub objects: graspcaps::sim::families::ObjectSet,
@@ -143,11 +143,6 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
         out!("{}", c.text());
         return Ok(());
     }
-    eprintln!(
-        "views: camera {}, objects {}",
-        camera.name(),
-        object_set.name()
-    );
     let bar = views_bar(views);
     let e = graspcaps::evaluate::evaluate(
         &refs,
@@ -160,7 +155,10 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
         &|| bar.inc(1),
     );
     bar.finish_and_clear();
-    let e = e?;
+    let e = graspcaps::evaluate::Evaluation {
+        objects: object_set.name().into(),
+        ..e?
+    };
     if json {
         return print_json(&e);
     }

@@ -25,7 +25,7 @@ pub struct SimulateArgs {
     #[arg(long)]
     pub catalog: Option<PathBuf>,
     /// The simulator's own objects to draw from: `builtin` (the 90 every log before 2026-12-17
-    /// drew), `extended` (with the training families: 226), or `held-out` (the families no
+    /// drew), `extended` (with the training families: 162), or `held-out` (the families no
     /// model trains on: 64).
     #[arg(long, value_enum, default_value = "builtin")]
     pub objects: graspcaps::sim::families::ObjectSet,

@@ -1,8 +1,8 @@
 //! Object families beyond the 90 built-in objects: for each class, procedural families of other
 //! proportions and parts (squat cans, bottles with shoulders and caps, handle-less tumblers,
-//! cubes and cartons, knives and forks, coasters and trays, mugs with round or low handles, deep
-//! and shallow bowls), each object drawn from its family's ranges with a fixed seed so ids name
-//! the same shapes everywhere.
+//! cubes and cartons, knives and forks, coasters and trays, mugs with round handles or flared
+//! bodies, deep and shallow bowls), each object drawn from its family's ranges with a fixed
+//! seed so ids name the same shapes everywhere.
 //!
 //! One family per class is **held out** ([`HELD_OUT`]): never in a training set, drawn only by
 //! `--objects held-out`, so its class accuracy predicts how the model meets a user's own objects.
@@ -306,7 +306,7 @@ pub fn family_catalog(held_out: bool) -> Vec<Arc<ObjectModel>> {
 pub enum ObjectSet {
     /// The 90 built-in objects, the only ones before 2026-12-17.
     Builtin,
-    /// The built-in objects and the training families (226 in all): what models train on.
+    /// The built-in objects and the training families (162 in all): what models train on.
     Extended,
     /// The held-out families only (64 objects): never trained on.
     HeldOut,
