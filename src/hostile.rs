@@ -10,7 +10,7 @@
 use std::path::Path;
 
 /// The targets, by the names `fuzz/run` and `tests/data/hostile/` use.
-pub const TARGETS: [&str; 11] = [
+pub const TARGETS: [&str; 12] = [
     "container",
     "cdr",
     "depth",
@@ -22,6 +22,7 @@ pub const TARGETS: [&str; 11] = [
     "mesh",
     "cache",
     "index",
+    "camera",
 ];
 
 /// Runs target `name` on `data`, with `scratch` an existing folder for its files.
@@ -38,6 +39,7 @@ pub fn run(name: &str, data: &[u8], scratch: &Path) {
         "mesh" => mesh(data, scratch),
         "cache" => cache(data),
         "index" => index(data, scratch),
+        "camera" => camera(data, scratch),
         other => panic!("no fuzz target {other:?}"),
     }
 }
@@ -165,6 +167,32 @@ pub fn catalog(data: &[u8], scratch: &Path) {
     let cat = scratch.join("catalog.toml");
     std::fs::write(&cat, data).expect("scratch file");
     let _ = crate::sim::objects::load_catalog(&cat);
+}
+
+/// A camera TOML file (`--camera FILE.toml`): the sensor and the pose it gives, and a frame of
+/// a small scene rendered with it when it parses (intrinsics and pose are what the renderer
+/// trusts).
+pub fn camera(data: &[u8], scratch: &Path) {
+    let path = scratch.join("camera.toml");
+    std::fs::write(&path, data).expect("scratch file");
+    if let Ok(crate::sim::sensor::CameraChoice::Sensor { sensor, pose }) =
+        crate::sim::sensor::CameraChoice::from_file(&path)
+    {
+        // Only the image's corners and centre: a 4096-pixel side is allowed and slow to render.
+        let cam = crate::sim::camera::Camera {
+            pose: pose.unwrap_or_default(),
+            sensor,
+        };
+        let scene = crate::sim::scene::Scene { objects: vec![] };
+        let k = cam.k().clone();
+        for (u, v) in [
+            (0, 0),
+            (k.width / 2, k.height / 2),
+            (k.width - 1, k.height - 1),
+        ] {
+            let _ = crate::sim::camera::render_rect(&scene, &cam, (u, v, 1, 1), Some(1));
+        }
+    }
 }
 
 /// Catalog meshes: the same bytes as an STL and as an OBJ, each loaded as a catalog object.
