@@ -96,6 +96,63 @@ fn same_seed_same_log_other_seed_other_log() {
     assert!(a != c);
 }
 
+/// A planner that finds nothing and draws no random numbers.
+struct Nothing;
+
+impl graspcaps::grasp::planner::Planner for Nothing {
+    fn name(&self) -> String {
+        "nothing".into()
+    }
+    fn plan(
+        &mut self,
+        _: &graspcaps::grasp::planner::Observation,
+        _: &mut rand_chacha::ChaCha8Rng,
+    ) -> Option<graspcaps::grasp::gripper::Grasp> {
+        None
+    }
+}
+
+/// Alone on the table, every planner meets the same objects in the same depth frames, whatever
+/// it drew from the random stream: two planners' attempts pair one to one.
+#[test]
+fn isolated_attempts_pair_across_planners() {
+    let spec = TrialSpec {
+        grip_n: graspcaps::grasp::gripper::DEFAULT_FORCE_N,
+        camera: graspcaps::sim::sensor::CameraChoice::Rig,
+        scenario: Scenario::Isolated,
+        attempts: 4,
+        seed: 5,
+        objects: builtin_catalog(),
+        chunk_size: WriterOptions::default().chunk_size,
+        rounds: None,
+        segmentation: Default::default(),
+    };
+    let (annealing, planned) = simulate(Scenario::Isolated, 4, 5);
+    let (w, nothing) = trial::run(Cursor::new(Vec::new()), &spec, &mut Nothing).unwrap();
+    assert!(
+        planned.iter().any(|a| a.quality.is_some()),
+        "the annealing planner plans"
+    );
+    assert!(nothing.iter().all(|a| a.quality.is_none()));
+    let ids =
+        |r: &[trial::AttemptResult]| r.iter().map(|a| a.object_id.clone()).collect::<Vec<_>>();
+    assert_eq!(ids(&planned), ids(&nothing));
+    let (a, _fa) = read(&annealing);
+    let bytes = w.into_inner();
+    let (b, _fb) = read(&bytes);
+    for (x, y) in a.attempts.iter().zip(&b.attempts) {
+        let bits = |d: graspcaps::log::DepthImage| {
+            d.depth_m.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+        };
+        assert_eq!(
+            bits(a.depth_image(x).unwrap()),
+            bits(b.depth_image(y).unwrap()),
+            "attempt {}: the same frame",
+            x.attempt
+        );
+    }
+}
+
 #[test]
 fn piles_hold_five_objects_and_lose_the_picked_ones() {
     let (bytes, results) = simulate(Scenario::Pile, 4, 2);

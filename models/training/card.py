@@ -14,11 +14,29 @@ the inference speed comes from `benches/inference.rs` (GRASPCAPS_BENCH_JSON).
 """
 
 import argparse
+import glob
 import json
 import re
+import shlex
 import sys
 
 import presets
+
+
+def this_command():
+    """The arguments card.py was run with, as a shell line: the card's own regenerating command
+    (the simulate outputs folded back into their glob when they are all of logs/simulate-*.json)."""
+    argv, out, simulate = sys.argv[1:], [], []
+    for a in argv:
+        if re.fullmatch(r"(.*/)?logs/simulate-[^/]*\.json", a):
+            simulate.append(a)
+            continue
+        out.append(a)
+    folded = sorted(glob.glob("logs/simulate-*.json"))
+    if simulate:
+        at = out.index("--simulate") + 1
+        out[at:at] = ["logs/simulate-*.json"] if sorted(simulate) == folded else simulate
+    return " ".join(a if a == "logs/simulate-*.json" else shlex.quote(a) for a in out)
 
 
 def table(conf):
@@ -200,6 +218,7 @@ def ablation_section(w, evaluation, simulations, clutter):
     wins = sum(1 for _, gk, gn, bk, bn in rows if gk / max(gn, 1) >= bk / max(bn, 1))
     paired = (f" On the paired held-out views GraspCaps alone held {c['only_a']} and the baseline alone {c['only_b']}"
               f" (exact McNemar {p_text(c['p_value'])}).") if c.get("a", "").endswith("graspcaps.onnx") else ""
+    paired += simulate_pairs(simulations)
     if wins == len(rows):
         w(f"GraspCaps is at least the baseline's on every one.{paired}\n")
     else:
@@ -212,6 +231,32 @@ def ablation_section(w, evaluation, simulations, clutter):
                     " of the held-out views, about the networks' level, while some candidate holds in "
                     f"{rate(evaluation['oracle']['successes'], evaluation['oracle']['attempts'])} (the oracle)")
         w(why + ".\n")
+
+def simulate_pairs(simulations):
+    """The isolated simulated attempts of GraspCaps and the baseline paired by seed and attempt
+    (each attempt's scene and frame come from them alone; a pair whose objects differ, from a log
+    of another binary, is left out), as a sentence with the exact McNemar test; empty without
+    both."""
+    runs = {}
+    for s_ in simulations:
+        if s_["scenario"] == "isolated":
+            runs[(s_["planner"].split(" (")[0], s_["seed"])] = s_["attempts"]
+    b = c = n = 0
+    for (name, seed), attempts in runs.items():
+        other = runs.get(("baseline model", seed))
+        if name != "graspcaps model" or other is None:
+            continue
+        for x, y in zip(attempts, other):
+            if x["object_id"] != y["object_id"]:
+                continue
+            n += 1
+            gx, by = x["outcome"] == "success", y["outcome"] == "success"
+            b, c = b + (gx and not by), c + (by and not gx)
+    if not n:
+        return ""
+    return (f" On the {n} paired isolated simulated attempts GraspCaps alone held {b} and the baseline alone {c}"
+            f" (exact McNemar {p_text(mcnemar(b, c))}).")
+
 
 def main(argv):
     ap = argparse.ArgumentParser()
@@ -664,12 +709,7 @@ def main(argv):
         w("(cd ../.. && cargo run --release -- evaluate --model models/training/paper-loss.onnx --views 256 --json) > logs/evaluate-paper-loss.json")
     if speed:
         w("(cd ../.. && GRASPCAPS_PYTHON=$PWD/.venv/bin/python GRASPCAPS_BENCH_JSON=models/training/logs/bench-inference.json cargo bench --bench inference) 2> logs/bench-inference.txt")
-    w("../../.venv/bin/python card.py logs/graspcaps-metrics.json logs/baseline-metrics.json --cost logs/cost-paper.json logs/cost-cpu.json --models ../graspcaps.onnx ../baseline.onnx --dataset logs/dataset-stats.json logs/dataset.log --evaluate logs/evaluate.json"
-      + (" --ablation logs/graspcaps-paper-loss-metrics.json logs/evaluate-paper-loss.json" if ablation else "")
-      + (" --clutter logs/evaluate-piles.json" if args.clutter else "") + " --simulate logs/simulate-*.json"
-      + (" --first " + " ".join(f"logs/{p_.split('/')[-1]}" for p_ in args.first) if args.first else "") + cut
-      + (" --heldout " + " ".join(f"logs/{p_.split('/')[-1]}" for p_ in args.heldout) if heldout else "")
-      + (" --inference logs/bench-inference.json" if speed else "") + " > ../README.md")
+    w(f"../../.venv/bin/python card.py {this_command()} > ../README.md")
     w("```")
     w("")
     w("`train.py` runs unchanged under `torchrun --nproc-per-node N` (DDP); `check_ddp.sh` compares two")

@@ -15,7 +15,10 @@
 //! Piles are cleared in rounds, as VGN's clutter-removal trials: [`PILE_SIZE`] objects dropped,
 //! picked objects removed, and the round ends when the pile is cleared, the planner finds no
 //! grasp, or two attempts in a row failed; the next round drops a new pile, from a stream of its
-//! own (`seed` and round), so every planner starts each round from the same pile.
+//! own (`seed` and round), so every planner starts each round from the same pile. Alone on the
+//! table, each attempt's scene and its depth noise come from a stream of their own (`seed` and
+//! attempt), so every planner meets the same objects in the same frames and two planners'
+//! attempts pair one to one (a paired test of their success).
 //!
 //! An attempt's time line ([`ATTEMPT_NS`]): the camera frame at 0.2 s; the tool moves from home
 //! to the pre-grasp pose ([`APPROACH_BACK`] behind the grasp) by 0.6 s and to the grasp by 1.0 s;
@@ -166,6 +169,12 @@ const OPTICAL_FRAME: &str = "camera_depth_optical_frame";
 /// The stream pile round `round` drops its pile from.
 fn round_rng(seed: u64, round: u32) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(seed ^ 0x70_11e0 ^ ((round as u64) << 40))
+}
+
+/// The stream isolated attempt `attempt` draws its scene (`part` 0) and its depth noise (`part`
+/// 1) from: the seed's, whatever a planner drew before it.
+fn attempt_rng(seed: u64, attempt: u32, part: u64) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(seed ^ 0x150_1a7e ^ ((attempt as u64) << 32) ^ (part << 56))
 }
 
 /// The pile planner's choice (module doc): the grasp of highest quality over the largest
@@ -504,7 +513,7 @@ pub fn run<W: Write + Seek>(
     let mut scene = if pile {
         new_scene(spec, &mut round_rng(spec.seed, round))?
     } else {
-        new_scene(spec, &mut rng)?
+        new_scene(spec, &mut attempt_rng(spec.seed, 1, 0))?
     };
     let mut results: Vec<AttemptResult> = Vec::new();
     let mut failures_in_a_row = 0;
@@ -519,7 +528,12 @@ pub fn run<W: Write + Seek>(
         }
         let t0 = T0 + (n as u64 - 1) * ATTEMPT_NS;
         rec.start(t0, n, spec, &scene)?;
-        let frame = camera::render(&scene, &cam, Some(rng.random()));
+        let noise = if pile {
+            rng.random()
+        } else {
+            attempt_rng(spec.seed, n, 1).random()
+        };
+        let frame = camera::render(&scene, &cam, Some(noise));
         rec.frame(t0 + 200 * MS, &frame)?;
         let view = camera::depth_view(&frame, &cam);
         let (planned, target) = if pile {
@@ -563,7 +577,7 @@ pub fn run<W: Write + Seek>(
                     None
                 };
             }
-            Scenario::Isolated => scene = new_scene(spec, &mut rng)?,
+            Scenario::Isolated => scene = new_scene(spec, &mut attempt_rng(spec.seed, n + 1, 0))?,
         }
         results.push(AttemptResult {
             attempt: n,
