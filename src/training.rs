@@ -276,7 +276,8 @@ pub struct Summary {
     pub recorded: usize,
     pub held_out_logs: Vec<String>,
     pub skipped: Vec<Skipped>,
-    /// Skipped attempts per reason.
+    /// Skipped attempts per kind of reason ([`reason_kind`]: the reason's headline, without the
+    /// figures that follow its colon); each attempt's full reason is in `skipped`.
     pub skipped_by_reason: BTreeMap<String, usize>,
 }
 
@@ -307,9 +308,18 @@ pub fn summarise(views: &[View], skipped: &[Skipped], logs: &[String], test: &[b
         }
     }
     for k in skipped {
-        *s.skipped_by_reason.entry(k.reason.clone()).or_default() += 1;
+        *s.skipped_by_reason
+            .entry(reason_kind(&k.reason).to_string())
+            .or_default() += 1;
     }
     s
+}
+
+/// The kind of a skip's reason: its headline, before the first colon ("no object above the
+/// table: 61 points stand on it, ..." is "no object above the table"), so that attempts skipped
+/// for one cause count together.
+pub fn reason_kind(reason: &str) -> &str {
+    reason.split(':').next().unwrap_or(reason).trim()
 }
 
 /// Writes `views` to `path` ([`FORMAT`]; `logs` are the export's logs by index, `seed` the
@@ -387,6 +397,27 @@ pub fn write(path: &Path, views: &[View], logs: &[String], seed: u64) -> Result<
 mod tests {
     use super::*;
     use parry3d::math::Rotation;
+
+    #[test]
+    fn skips_count_together_by_the_kind_of_reason() {
+        let skip = |attempt, reason: &str| Skipped {
+            log: "a.mcap".into(),
+            attempt,
+            reason: reason.into(),
+        };
+        let skipped = [
+            skip(1, "no object above the table: 61 points stand on it"),
+            skip(2, "no object above the table: 44 points stand on it"),
+            skip(3, "no outcome (not labelled, none recorded, or skipped)"),
+        ];
+        let s = summarise(&[], &skipped, &["a.mcap".into()], &[false]);
+        assert_eq!(s.skipped.len(), 3);
+        assert_eq!(s.skipped_by_reason["no object above the table"], 2);
+        assert_eq!(
+            s.skipped_by_reason["no outcome (not labelled, none recorded, or skipped)"],
+            1
+        );
+    }
 
     #[test]
     fn holdout_is_by_log_stable_and_takes_its_share() {

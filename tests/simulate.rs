@@ -426,3 +426,21 @@ fn simulate_records_the_chosen_sensor_and_refuses_a_camera_no_rig_has() {
         "{err}"
     );
 }
+
+/// The stand-in lab's catalogue (models/training/lab, the fine-tuning measurement's objects)
+/// loads: eight closed meshes, one per class, each a graspable size.
+#[test]
+fn the_lab_catalogue_loads_one_object_per_class() {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("models/training/lab/lab.toml");
+    let objects = graspcaps::sim::objects::load_catalog(&path).unwrap();
+    assert_eq!(objects.len(), 8);
+    let classes: std::collections::BTreeSet<String> =
+        objects.iter().map(|o| o.class.to_string()).collect();
+    assert_eq!(classes.len(), 8, "{classes:?}");
+    for o in &objects {
+        assert_eq!(o.mesh.open_edges(), 0, "{}", o.id);
+        let (lo, hi) = o.mesh.bounds();
+        assert!((hi - lo).max_element() < 0.45, "{}: {:?}", o.id, hi - lo);
+    }
+}
