@@ -153,6 +153,11 @@ def main():
     model.eval()
     data = load_file(args.data)
     test = np.where(data["split"] == 1)[0]
+    if len(test) == 0:
+        # A file with no held-out views (export-training --holdout 0): check on the training ones.
+        test = np.arange(len(data["split"]))
+    if len(test) == 0:
+        raise SystemExit(f"{args.data}: no views to check the export on")
     checked = test[: args.check_views]
     geometry = None
     if model.geometry:
