@@ -23,7 +23,15 @@ fn simulate_rounds(
     rounds: Option<u32>,
     seed: u64,
 ) -> (Vec<u8>, Vec<trial::AttemptResult>) {
-    let spec = TrialSpec {
+    simulate_with(
+        &spec(scenario, attempts, rounds, seed),
+        &mut AnnealingPlanner::default(),
+    )
+}
+
+/// The tests' trial: the built-in objects through the fixed rig.
+fn spec(scenario: Scenario, attempts: u32, rounds: Option<u32>, seed: u64) -> TrialSpec {
+    TrialSpec {
         grip_n: graspcaps::grasp::gripper::DEFAULT_FORCE_N,
         camera: graspcaps::sim::sensor::CameraChoice::Rig,
         scenario,
@@ -33,13 +41,14 @@ fn simulate_rounds(
         chunk_size: WriterOptions::default().chunk_size,
         rounds,
         segmentation: Default::default(),
-    };
-    let (w, results) = trial::run(
-        Cursor::new(Vec::new()),
-        &spec,
-        &mut AnnealingPlanner::default(),
-    )
-    .unwrap();
+    }
+}
+
+fn simulate_with(
+    spec: &TrialSpec,
+    planner: &mut dyn graspcaps::grasp::planner::Planner,
+) -> (Vec<u8>, Vec<trial::AttemptResult>) {
+    let (w, results) = trial::run(Cursor::new(Vec::new()), spec, planner).unwrap();
     (w.into_inner(), results)
 }
 
@@ -116,19 +125,8 @@ impl graspcaps::grasp::planner::Planner for Nothing {
 /// it drew from the random stream: two planners' attempts pair one to one.
 #[test]
 fn isolated_attempts_pair_across_planners() {
-    let spec = TrialSpec {
-        grip_n: graspcaps::grasp::gripper::DEFAULT_FORCE_N,
-        camera: graspcaps::sim::sensor::CameraChoice::Rig,
-        scenario: Scenario::Isolated,
-        attempts: 4,
-        seed: 5,
-        objects: builtin_catalog(),
-        chunk_size: WriterOptions::default().chunk_size,
-        rounds: None,
-        segmentation: Default::default(),
-    };
     let (annealing, planned) = simulate(Scenario::Isolated, 4, 5);
-    let (w, nothing) = trial::run(Cursor::new(Vec::new()), &spec, &mut Nothing).unwrap();
+    let (bytes, nothing) = simulate_with(&spec(Scenario::Isolated, 4, None, 5), &mut Nothing);
     assert!(
         planned.iter().any(|a| a.quality.is_some()),
         "the annealing planner plans"
@@ -138,7 +136,6 @@ fn isolated_attempts_pair_across_planners() {
         |r: &[trial::AttemptResult]| r.iter().map(|a| a.object_id.clone()).collect::<Vec<_>>();
     assert_eq!(ids(&planned), ids(&nothing));
     let (a, _fa) = read(&annealing);
-    let bytes = w.into_inner();
     let (b, _fb) = read(&bytes);
     for (x, y) in a.attempts.iter().zip(&b.attempts) {
         let bits = |d: graspcaps::log::DepthImage| {

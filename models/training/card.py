@@ -232,6 +232,21 @@ def ablation_section(w, evaluation, simulations, clutter):
                     f"{rate(evaluation['oracle']['successes'], evaluation['oracle']['attempts'])} (the oracle)")
         w(why + ".\n")
 
+def paired_outcomes(xs, ys):
+    """Two runs' `simulate --json` attempts of one seed paired by index, where both met the same
+    object: (pairs, held in both, held only in xs, held only in ys, left out for another
+    object)."""
+    n = both = only_x = only_y = other = 0
+    for x, y in zip(xs, ys):
+        if x["object_id"] != y["object_id"]:
+            other += 1
+            continue
+        n += 1
+        hx, hy = x["outcome"] == "success", y["outcome"] == "success"
+        both, only_x, only_y = both + (hx and hy), only_x + (hx and not hy), only_y + (hy and not hx)
+    return n, both, only_x, only_y, other
+
+
 def simulate_pairs(simulations):
     """The isolated simulated attempts of GraspCaps and the baseline paired by seed and attempt
     (each attempt's scene and frame come from them alone; a pair whose objects differ, from a log
@@ -246,12 +261,8 @@ def simulate_pairs(simulations):
         other = runs.get(("baseline model", seed))
         if name != "graspcaps model" or other is None:
             continue
-        for x, y in zip(attempts, other):
-            if x["object_id"] != y["object_id"]:
-                continue
-            n += 1
-            gx, by = x["outcome"] == "success", y["outcome"] == "success"
-            b, c = b + (gx and not by), c + (by and not gx)
+        k, _, only_g, only_b, _ = paired_outcomes(attempts, other)
+        n, b, c = n + k, b + only_g, c + only_b
     if not n:
         return ""
     return (f" On the {n} paired isolated simulated attempts GraspCaps alone held {b} and the baseline alone {c}"

@@ -152,10 +152,10 @@ def main():
     model.load_state_dict(ck["model"])
     model.eval()
     data = load_file(args.data)
-    test = np.where(data["split"] == 1)[0]
+    test, which = np.where(data["split"] == 1)[0], "held-out"
     if len(test) == 0:
         # A file with no held-out views (export-training --holdout 0): check on the training ones.
-        test = np.arange(len(data["split"]))
+        test, which = np.arange(len(data["split"])), "training"
     if len(test) == 0:
         raise SystemExit(f"{args.data}: no views to check the export on")
     checked = test[: args.check_views]
@@ -168,7 +168,7 @@ def main():
         return None if geometry is None else geometry[rows]
 
     factored_diff = factored_difference(model, data["points"][checked], geo(slice(0, len(checked))))
-    print(f"factored vs trained network (float64, {len(checked)} held-out views): max abs difference {factored_diff:.2e}")
+    print(f"factored vs trained network (float64, {len(checked)} {which} views): max abs difference {factored_diff:.2e}")
     assert factored_diff < 1e-9, factored_diff
     wrapped = Exported(model).eval()
 

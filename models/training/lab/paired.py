@@ -11,19 +11,11 @@ change the next scene, and such pairs are counted and dropped). REPORT_JSON: `re
 metrics: the original dataset's held-out views before and after).
 """
 import json
-import math
 import os
 import sys
 
-
-def exact_mcnemar(b, c):
-    """Two-sided exact McNemar p (binomial on the discordant pairs)."""
-    n = b + c
-    if n == 0:
-        return 1.0
-    k = min(b, c)
-    p = sum(math.comb(n, i) for i in range(k + 1)) / 2 ** n
-    return min(1.0, 2 * p)
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from card import mcnemar, paired_outcomes  # noqa: E402
 
 
 def attempts(path):
@@ -34,26 +26,19 @@ def attempts(path):
 
 def main():
     before_dir, after_dir, report_path, tuned = sys.argv[1:5]
-    pairs, dropped = [], 0
+    n = both = only_before = only_after = dropped = 0
     for name in sorted(os.listdir(after_dir)):
         if not name.endswith(".json"):
             continue
         a, b = attempts(os.path.join(before_dir, name)), attempts(os.path.join(after_dir, name))
-        for x, y in zip(a, b):
-            if x["object_id"] != y["object_id"]:
-                dropped += 1
-                continue
-            pairs.append((x["outcome"] == "success", y["outcome"] == "success"))
-    n = len(pairs)
-    both = sum(1 for x, y in pairs if x and y)
-    only_before = sum(1 for x, y in pairs if x and not y)
-    only_after = sum(1 for x, y in pairs if y and not x)
+        k, w, x, y, other = paired_outcomes(a, b)
+        n, both, only_before, only_after, dropped = n + k, both + w, only_before + x, only_after + y, dropped + other
     print("Lab objects (models/training/lab/lab.toml), held-out logs; computed by paired.py")
     print()
     if n:
         print(f"execution success, simulated, paired attempts: shipped {100 * (both + only_before) / n:.1f}% -> "
               f"tuned {100 * (both + only_after) / n:.1f}% of {n} (only shipped {only_before}, only tuned "
-              f"{only_after}, exact McNemar p = {exact_mcnemar(only_before, only_after):.3g}; "
+              f"{only_after}, exact McNemar p = {mcnemar(only_before, only_after):.3g}; "
               f"{dropped} attempts unpaired: another object)")
     with open(report_path) as f:
         report = json.load(f)
