@@ -291,13 +291,35 @@ pub fn attempt_on(
         // Each candidate through the network, with the same draws; the first whose best grasp
         // is predicted to hold with the highest judged score wins (one candidate when the log says
         // which object the robot went for).
-        let mut best: Option<grasp::Inference> = None;
-        for (c, object) in t.candidates.iter().enumerate() {
+        // The candidates are independent (each draws from its own stream): through the network
+        // one after the other (it runs on all cores), their grasps chosen on all cores, then
+        // compared in order, as one after the other would be.
+        let mut predicted = Vec::with_capacity(t.candidates.len());
+        for object in &t.candidates {
             let mut rng = ChaCha8Rng::seed_from_u64(seed ^ a.attempt as u64);
-            let observed = grasp::observed_scene(object, &t.scene, Some(&t.plane))
-                .with_view(view.clone())
-                .with_grip(log.topics.gripper.force_n as f32);
-            let inf = grasp::infer_on(model, object, observed, &pose, &frame, settings, &mut rng)?;
+            predicted.push(grasp::predict(
+                model,
+                object,
+                Some(&t.plane),
+                settings,
+                &mut rng,
+            )?);
+        }
+        let inferences: Vec<grasp::Inference> = {
+            use rayon::prelude::*;
+            t.candidates
+                .par_iter()
+                .zip(predicted)
+                .map(|(object, p)| {
+                    let observed = grasp::observed_scene(object, &t.scene, Some(&t.plane))
+                        .with_view(view.clone())
+                        .with_grip(log.topics.gripper.force_n as f32);
+                    grasp::choose(model, p, observed, &pose, &frame, settings)
+                })
+                .collect()
+        };
+        let mut best: Option<grasp::Inference> = None;
+        for (c, inf) in inferences.into_iter().enumerate() {
             let rank =
                 |i: &grasp::Inference| i.grasp.as_ref().map(|g| (g.predicted_hold, g.judged_score));
             let better = best.as_ref().is_none_or(|b| match (rank(&inf), rank(b)) {

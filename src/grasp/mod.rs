@@ -417,6 +417,27 @@ pub fn infer_on(
     rng: &mut impl Rng,
 ) -> Result<Inference, GraspError> {
     let predicted = predict(model, object, observed.table.as_ref(), settings, rng)?;
+    Ok(choose(
+        model,
+        predicted,
+        observed,
+        camera_pose,
+        frame,
+        settings,
+    ))
+}
+
+/// [`infer_on`] after the network: the grasp chosen from what it said ([`select`]) on `observed`,
+/// and the whole answer. Apart from [`predict`] so that callers may choose for several objects on
+/// all cores while the network (which runs on all cores itself) runs one at a time.
+pub fn choose(
+    model: &Model,
+    predicted: Predicted,
+    observed: observed::Observed,
+    camera_pose: &Isometry3<f64>,
+    frame: &str,
+    settings: &Settings,
+) -> Inference {
     // The target weighed as the class the network named (its bulk density).
     let observed = match model.meta.classes.get(predicted.winner) {
         Some(class) => observed.weighed_as(class),
@@ -445,7 +466,7 @@ pub fn infer_on(
         )
     });
     let classes = &model.meta.classes;
-    Ok(Inference {
+    Inference {
         predicted_class: classes.get(predicted.winner).cloned().unwrap_or_default(),
         votes: classes.iter().cloned().zip(predicted.votes).collect(),
         grasp_point: selected.map(|s| predicted.points[s.point]),
@@ -453,7 +474,7 @@ pub fn infer_on(
         fitness: predicted.fitness,
         grasp,
         no_grasp,
-    })
+    }
 }
 
 /// One point per occupied voxel (the first seen).

@@ -375,6 +375,7 @@ impl Observed {
         // blocked[k]: depth k is forbidden; by_points[k]: by a seen point.
         let mut blocked = vec![false; steps + 1];
         let mut by_points = vec![false; steps + 1];
+        let depths: Vec<f32> = (0..=steps).map(depth).collect();
         let boxes = g.boxes(width);
         if let Some(plane) = &self.table {
             let n = Vector::new(plane.normal[0], plane.normal[1], plane.normal[2]);
@@ -405,19 +406,20 @@ impl Observed {
             }
             None => (Vector::ZERO, None),
         };
-        // Only the columns standing inside the box the swept gripper spans can meet it.
-        let reach = self
-            .obstacles
-            .reach(point, rotation, &boxes, depth(steps), depth(0));
-        let among: Box<dyn Iterator<Item = &Vector>> = if every {
-            Box::new(self.obstacles.points.iter())
-        } else {
-            Box::new(self.obstacles.within(reach))
-        };
-        for q in among {
-            let l = inv * (*q - point);
-            let height = floor.map_or(0.0, |(n, d)| (n.dot(*q) - d).max(0.0));
-            for (local, cuboid) in &boxes {
+        // Only the columns standing inside the box one swept part spans can meet that part.
+        for part in boxes.chunks(1) {
+            let reach = self
+                .obstacles
+                .reach(point, rotation, part, depth(steps), depth(0));
+            let among: Box<dyn Iterator<Item = &Vector>> = if every {
+                Box::new(self.obstacles.points.iter())
+            } else {
+                Box::new(self.obstacles.within(reach))
+            };
+            for q in among {
+                let l = inv * (*q - point);
+                let height = floor.map_or(0.0, |(n, d)| (n.dot(*q) - d).max(0.0));
+                let (local, cuboid) = &part[0];
                 let (c, h) = (local.translation, cuboid.half_extents);
                 // The part s in [s0, s1] of the column l + s down (s in [0, height]) inside the
                 // box's x and y extents.
@@ -443,11 +445,11 @@ impl Observed {
                     za.min(zb) - c.z - h.z,
                     za.max(zb) - c.z + h.z + APPROACH_BACK,
                 );
-                for (k, b) in by_points.iter_mut().enumerate() {
-                    let d = depth(k);
-                    if d >= lo && d <= hi {
-                        *b = true;
-                    }
+                // The depths fall with k: those in [lo, hi] are one run.
+                let from = depths.partition_point(|d| *d > hi);
+                let to = depths.partition_point(|d| *d >= lo);
+                if from < to {
+                    by_points[from..to].fill(true);
                 }
             }
         }
@@ -613,10 +615,12 @@ impl Observed {
         } else {
             let h = Vector::new(hx, hw, hz);
             let (lo, hi) = geom::bounds((0..8).map(|i| pose.transform_point(corner(h, i))));
+            let slack = Vector::splat(0.001);
             self.target_cubes.within(
-                lo - Vector::splat(0.001),
-                hi + Vector::splat(0.001),
+                lo - slack,
+                hi + slack,
                 self.target.len(),
+                Some((&pose, h + slack)),
             )
         };
         let between: Vec<Vector> = near
@@ -896,7 +900,7 @@ impl Columns {
         &self,
         point: Vector,
         rotation: Rotation,
-        boxes: &[(Pose, parry3d::shape::Cuboid); 3],
+        boxes: &[(Pose, parry3d::shape::Cuboid)],
         lowest: f32,
         highest: f32,
     ) -> Reach {
@@ -1036,8 +1040,38 @@ impl Cubes {
     }
 
     /// The indices of the points in the cubes that meet the box `lo`..`hi`, ascending (marked
-    /// in a bitmap over all `n` points and read back in order: no sort).
-    fn within(&self, lo: Vector, hi: Vector, n: usize) -> Vec<u32> {
+    /// in a bitmap over all `n` points and read back in order: no sort). With `oriented` (a pose
+    /// and half-extents), only the cubes that may meet that box turned and placed by the pose
+    /// (a cube whose centre lies farther from it along one of its axes than the half-extent and
+    /// the cube's half-diagonal holds no point inside it).
+    fn within(
+        &self,
+        lo: Vector,
+        hi: Vector,
+        n: usize,
+        oriented: Option<(&Pose, Vector)>,
+    ) -> Vec<u32> {
+        let reach = oriented.map(|(pose, half)| {
+            let axes = [Vector::X, Vector::Y, Vector::Z].map(|a| pose.rotation * a);
+            // sqrt(3) / 2, rounded up.
+            let spare = self.cell * 0.867;
+            (
+                axes,
+                pose.translation,
+                [half.x, half.y, half.z].map(|h| h + spare),
+            )
+        });
+        let outside = |k: [i64; 3]| {
+            reach.as_ref().is_some_and(|(axes, t, half)| {
+                let c = Vector::new(
+                    (k[0] + self.origin[0]) as f32 + 0.5,
+                    (k[1] + self.origin[1]) as f32 + 0.5,
+                    (k[2] + self.origin[2]) as f32 + 0.5,
+                ) * self.cell
+                    - *t;
+                (0..3).any(|a| axes[a].dot(c).abs() > half[a])
+            })
+        };
         let range = |a: usize| {
             let from = ((lo[a] / self.cell).floor() as i64 - self.origin[a]).max(0);
             let to =
@@ -1049,6 +1083,9 @@ impl Cubes {
         for k2 in range(2) {
             for k1 in range(1) {
                 for k0 in range(0) {
+                    if outside([k0, k1, k2]) {
+                        continue;
+                    }
                     let c = (k2 as usize * self.dims[1] + k1 as usize) * self.dims[0] + k0 as usize;
                     for i in &self.order[self.start[c] as usize..self.start[c + 1] as usize] {
                         marked[*i as usize / 64] |= 1 << (*i % 64);
