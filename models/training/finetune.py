@@ -1,7 +1,7 @@
 """Fine-tune a shipped model on a lab's own labelled attempts (`graspcaps export-training`).
 
     python finetune.py --data attempts.safetensors --from ../graspcaps.onnx --out DIR \
-        [--replay ../../data-physics.safetensors] [--epochs 3] [--lr 0.00025]
+        [--replay ../../data-physics.safetensors] [--epochs 3] [--lr 0.000125]
 
 Starts from an exported model (its weights rebuilt as from_onnx.py does, checked against
 onnxruntime on the attempts' own views) or a train.py checkpoint, and trains the whole network a
@@ -113,7 +113,7 @@ def main():
     ap.add_argument("--replay", help="the original dataset (format 3): its training views mixed into every batch")
     ap.add_argument("--replay-share", type=float, default=0.5)
     ap.add_argument("--epochs", type=int, default=3)
-    ap.add_argument("--lr", type=float, default=0.00025)
+    ap.add_argument("--lr", type=float, default=0.000125)
     ap.add_argument("--batch", type=int, default=16)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=None)

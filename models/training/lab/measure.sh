@@ -16,8 +16,8 @@
 # and a Python with models/training/requirements.txt (PYTHON, default python3). Environment:
 # SEEDS (simulated logs, default 16), ATTEMPTS (per log, default 30), HOLDOUT (share of the logs
 # held out, default 0.4), EPOCHS (default 4), REPLAY_PER_CLASS (dataset views per class for the
-# replay set, default 100), REPLAY_SHARE (of every batch, default 0.75), CAMERA (default
-# d435-640: one rig, as a lab has).
+# replay set, default 100), REPLAY_SHARE (of every batch, default 0.75), LR (default 0.000125, finetune.py's),
+# CAMERA (default d435-640: one rig, as a lab has).
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 root="$(cd "$here/../../.." && pwd)"
@@ -29,6 +29,7 @@ bin="${GRASPCAPS:-${CARGO_TARGET_DIR:-$root/target}/release/graspcaps}"
 py="${PYTHON:-python3}"
 seeds="${SEEDS:-16}" attempts="${ATTEMPTS:-30}" holdout="${HOLDOUT:-0.4}" epochs="${EPOCHS:-4}"
 per_class="${REPLAY_PER_CLASS:-100}" share="${REPLAY_SHARE:-0.75}" camera="${CAMERA:-d435-640}"
+lr="${LR:-0.000125}"
 shipped="$root/models/graspcaps.onnx"
 timed() { # label, command...: runs it, appends "label seconds" to timings.txt
   local label="$1" t0
@@ -63,7 +64,7 @@ fi
 
 rm -rf "$work/tuned"
 (cd "$root/models/training" && timed finetune "$py" finetune.py --data "$work/lab.safetensors" \
-  --from "$shipped" --out "$work/tuned" --replay "$work/replay.safetensors" --replay-share "$share" --epochs "$epochs") \
+  --from "$shipped" --out "$work/tuned" --replay "$work/replay.safetensors" --replay-share "$share" --epochs "$epochs" --lr "$lr") \
   > "$logs/finetune.log" 2>&1
 cp "$work/tuned/README.md" "$logs/finetune-card.md"
 cp "$work/tuned/"*metrics*.json "$logs/" 2> /dev/null || true
