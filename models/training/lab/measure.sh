@@ -14,10 +14,11 @@
 # WORK: a scratch folder (logs, exported set, replay dataset, the tuned model). LOGS: where the
 # figures go (default models/training/logs/lab). Needs the release binary (cargo build --release)
 # and a Python with models/training/requirements.txt (PYTHON, default python3). Environment:
-# SEEDS (simulated logs, default 16), ATTEMPTS (per log, default 30), HOLDOUT (share of the logs
-# held out, default 0.4), EPOCHS (default 4), REPLAY_PER_CLASS (dataset views per class for the
-# replay set, default 100), REPLAY_SHARE (of every batch, default 0.75), LR (default 0.000125, finetune.py's),
-# CAMERA (default d435-640: one rig, as a lab has).
+# SEEDS (simulated logs, default 16), FIRST_SEED (the first log's seed, default 1), ATTEMPTS (per
+# log, default 30), HOLDOUT (share of the logs held out, default 0.4), EPOCHS (default 4),
+# REPLAY_PER_CLASS (dataset views per class for the replay set, default 100), REPLAY_SHARE (of
+# every batch, default 0.75), LR (default 0.000125, finetune.py's), CAMERA (default d435-640: one
+# rig, as a lab has).
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 root="$(cd "$here/../../.." && pwd)"
@@ -29,7 +30,7 @@ bin="${GRASPCAPS:-${CARGO_TARGET_DIR:-$root/target}/release/graspcaps}"
 py="${PYTHON:-python3}"
 seeds="${SEEDS:-16}" attempts="${ATTEMPTS:-30}" holdout="${HOLDOUT:-0.4}" epochs="${EPOCHS:-4}"
 per_class="${REPLAY_PER_CLASS:-100}" share="${REPLAY_SHARE:-0.75}" camera="${CAMERA:-d435-640}"
-lr="${LR:-0.000125}"
+lr="${LR:-0.000125}" first="${FIRST_SEED:-1}"
 shipped="$root/models/graspcaps.onnx"
 timed() { # label, command...: runs it, appends "label seconds" to timings.txt
   local label="$1" t0
@@ -47,7 +48,7 @@ sim() { # seed, model, folder
     --attempts "$attempts" --seed "$1" --model "$2" --out "$3/lab-$1.mcap" --json > "$3/lab-$1.json"
 }
 simulate_all() { # the lab's trials (kept when WORK has them from an earlier run)
-  for s in $(seq 1 "$seeds"); do
+  for s in $(seq "$first" $((first + seeds - 1))); do
     [ -f "$work/trials/lab-$s.json" ] || sim "$s" "$shipped" "$work/trials"
   done
 }
