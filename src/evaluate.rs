@@ -287,17 +287,31 @@ fn oracle(spec: &Spec, view: &dataset::View, observed: &Observed, rng: &mut ChaC
     })
 }
 
+/// What [`evaluate`] scores and how: the models, the catalogue and dataset spec the held-out views
+/// come from, the grasp settings, and the annealing planner the models are compared with.
+#[derive(Clone, Copy)]
+pub struct Setup<'a> {
+    pub models: &'a [&'a Model],
+    pub objects: &'a [Arc<ObjectModel>],
+    pub spec: &'a Spec,
+    pub settings: &'a grasp::Settings,
+    pub planner: &'a AnnealingPlanner,
+}
+
 /// Scores one view (see the module doc).
 fn view(
-    models: &[&Model],
-    objects: &[Arc<ObjectModel>],
-    spec: &Spec,
+    setup: &Setup,
     sample: usize,
     plan: SamplePlan,
-    settings: &grasp::Settings,
-    planner: &AnnealingPlanner,
     shapes: Option<&Shapes>,
 ) -> Result<ViewResult, EvaluateError> {
+    let Setup {
+        models,
+        objects,
+        spec,
+        settings,
+        planner,
+    } = *setup;
     let mut rng = dataset::sample_rng(spec, sample);
     let v = dataset::sample_view(objects, spec, sample, plan, &mut rng)
         .map_err(|source| EvaluateError::Sample { sample, source })?;
@@ -469,24 +483,21 @@ pub fn summarise(seed: u64, views: Vec<ViewResult>, names: &[String]) -> Evaluat
     }
 }
 
-/// Evaluates `models` on `count` held-out views of `spec`, one view at a time: the network's
-/// passes and the renderer use the cores themselves, and a pass must not run inside another
-/// pool's job (tract keeps matrix-product scratch space per thread, and a thread waiting on
-/// tract's pool would pick up the next view's pass). `progress` is called after each view.
+/// Evaluates the setup's models on `count` held-out views of its spec, one view at a time: the
+/// network's passes and the renderer use the cores themselves, and a pass must not run inside
+/// another pool's job (tract keeps matrix-product scratch space per thread, and a thread waiting
+/// on tract's pool would pick up the next view's pass). `progress` is called after each view.
 pub fn evaluate(
-    models: &[&Model],
-    objects: &[Arc<ObjectModel>],
-    spec: &Spec,
+    setup: &Setup,
     count: usize,
-    settings: &grasp::Settings,
-    planner: &AnnealingPlanner,
     physics: bool,
     progress: &dyn Fn(),
 ) -> Result<Evaluation, EvaluateError> {
+    let (models, spec) = (setup.models, setup.spec);
     if count == 0 {
         return Err(EvaluateError::NoViews);
     }
-    let plan = dataset::plan(objects, spec)?;
+    let plan = dataset::plan(setup.objects, spec)?;
     let samples = held_out(&plan, count);
     if samples.is_empty() {
         return Err(EvaluateError::NoHeldOutViews);
@@ -496,16 +507,7 @@ pub fn evaluate(
     let views = samples
         .iter()
         .map(|s| {
-            let v = view(
-                models,
-                objects,
-                spec,
-                *s,
-                plan[*s],
-                settings,
-                planner,
-                shapes.as_ref(),
-            );
+            let v = view(setup, *s, plan[*s], shapes.as_ref());
             progress();
             v
         })

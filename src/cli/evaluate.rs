@@ -144,16 +144,15 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
         return Ok(());
     }
     let bar = views_bar(views);
-    let e = graspcaps::evaluate::evaluate(
-        &refs,
-        &objects,
-        &spec,
-        views,
-        &settings,
-        &Default::default(),
-        physics,
-        &|| bar.inc(1),
-    );
+    let planner = Default::default();
+    let setup = graspcaps::evaluate::Setup {
+        models: &refs,
+        objects: &objects,
+        spec: &spec,
+        settings: &settings,
+        planner: &planner,
+    };
+    let e = graspcaps::evaluate::evaluate(&setup, views, physics, &|| bar.inc(1));
     bar.finish_and_clear();
     let e = graspcaps::evaluate::Evaluation {
         objects: object_set.name().into(),
