@@ -288,12 +288,10 @@ pub fn attempt_on(
         let t = target(&depth, k, &pose, executed, &cell(log, a), settings, seed)?;
         let frame = log.topics.frames.base.clone();
         let view = DepthView::of_frame(depth, k, &pose);
-        // Each candidate through the network, with the same draws; the first whose best grasp
-        // is predicted to hold with the highest judged score wins (one candidate when the log says
-        // which object the robot went for).
-        // The candidates are independent (each draws from its own stream): through the network
-        // one after the other (it runs on all cores), their grasps chosen on all cores, then
-        // compared in order, as one after the other would be.
+        // Each candidate through the network with the same draws, one after the other (the
+        // network runs on all cores itself), then their grasps chosen on all cores; the first
+        // whose best grasp is predicted to hold with the highest judged score wins (one candidate
+        // when the log says which object the robot went for).
         let mut predicted = Vec::with_capacity(t.candidates.len());
         for object in &t.candidates {
             let mut rng = ChaCha8Rng::seed_from_u64(seed ^ a.attempt as u64);

@@ -407,10 +407,14 @@ impl Observed {
             None => (Vector::ZERO, None),
         };
         // Only the columns standing inside the box one swept part spans can meet that part.
-        for part in boxes.chunks(1) {
-            let reach = self
-                .obstacles
-                .reach(point, rotation, part, depth(steps), depth(0));
+        for part in &boxes {
+            let reach = self.obstacles.reach(
+                point,
+                rotation,
+                std::slice::from_ref(part),
+                depth(steps),
+                depth(0),
+            );
             let among: Box<dyn Iterator<Item = &Vector>> = if every {
                 Box::new(self.obstacles.points.iter())
             } else {
@@ -419,7 +423,7 @@ impl Observed {
             for q in among {
                 let l = inv * (*q - point);
                 let height = floor.map_or(0.0, |(n, d)| (n.dot(*q) - d).max(0.0));
-                let (local, cuboid) = &part[0];
+                let (local, cuboid) = part;
                 let (c, h) = (local.translation, cuboid.half_extents);
                 // The part s in [s0, s1] of the column l + s down (s in [0, height]) inside the
                 // box's x and y extents.
@@ -613,15 +617,9 @@ impl Observed {
         let near: Vec<u32> = if every {
             (0..self.target.len() as u32).collect()
         } else {
-            let h = Vector::new(hx, hw, hz);
-            let (lo, hi) = geom::bounds((0..8).map(|i| pose.transform_point(corner(h, i))));
             let slack = Vector::splat(0.001);
-            self.target_cubes.within(
-                lo - slack,
-                hi + slack,
-                self.target.len(),
-                Some((&pose, h + slack)),
-            )
+            self.target_cubes
+                .within(&pose, Vector::new(hx, hw, hz) + slack, self.target.len())
         };
         let between: Vec<Vector> = near
             .iter()
@@ -1039,38 +1037,25 @@ impl Cubes {
         }
     }
 
-    /// The indices of the points in the cubes that meet the box `lo`..`hi`, ascending (marked
-    /// in a bitmap over all `n` points and read back in order: no sort). With `oriented` (a pose
-    /// and half-extents), only the cubes that may meet that box turned and placed by the pose
-    /// (a cube whose centre lies farther from it along one of its axes than the half-extent and
-    /// the cube's half-diagonal holds no point inside it).
-    fn within(
-        &self,
-        lo: Vector,
-        hi: Vector,
-        n: usize,
-        oriented: Option<(&Pose, Vector)>,
-    ) -> Vec<u32> {
-        let reach = oriented.map(|(pose, half)| {
-            let axes = [Vector::X, Vector::Y, Vector::Z].map(|a| pose.rotation * a);
-            // sqrt(3) / 2, rounded up.
-            let spare = self.cell * 0.867;
-            (
-                axes,
-                pose.translation,
-                [half.x, half.y, half.z].map(|h| h + spare),
-            )
-        });
+    /// The indices of the points in the cubes that may meet the box of half-extents `half`
+    /// turned and placed by `pose`, ascending (marked in a bitmap over all `n` points and read
+    /// back in order: no sort): the cubes of the box's axis-aligned bounds whose centre lies no
+    /// farther from it along any of its axes than the half-extent and the cube's half-diagonal
+    /// (one farther holds no point inside it).
+    fn within(&self, pose: &Pose, half: Vector, n: usize) -> Vec<u32> {
+        let (lo, hi) = geom::bounds((0..8).map(|i| pose.transform_point(corner(half, i))));
+        let axes = [Vector::X, Vector::Y, Vector::Z].map(|a| pose.rotation * a);
+        // sqrt(3) / 2, rounded up.
+        let spare = self.cell * 0.867;
+        let reach = [half.x, half.y, half.z].map(|h| h + spare);
         let outside = |k: [i64; 3]| {
-            reach.as_ref().is_some_and(|(axes, t, half)| {
-                let c = Vector::new(
-                    (k[0] + self.origin[0]) as f32 + 0.5,
-                    (k[1] + self.origin[1]) as f32 + 0.5,
-                    (k[2] + self.origin[2]) as f32 + 0.5,
-                ) * self.cell
-                    - *t;
-                (0..3).any(|a| axes[a].dot(c).abs() > half[a])
-            })
+            let c = Vector::new(
+                (k[0] + self.origin[0]) as f32 + 0.5,
+                (k[1] + self.origin[1]) as f32 + 0.5,
+                (k[2] + self.origin[2]) as f32 + 0.5,
+            ) * self.cell
+                - pose.translation;
+            (0..3).any(|a| axes[a].dot(c).abs() > reach[a])
         };
         let range = |a: usize| {
             let from = ((lo[a] / self.cell).floor() as i64 - self.origin[a]).max(0);

@@ -25,11 +25,18 @@ def fail(message):
     raise SystemExit(f"check_loop.py: {message}")
 
 
-def load(path):
+def read(path):
     try:
         with open(path) as f:
-            return json.load(f)
-    except (OSError, ValueError) as e:
+            return f.read()
+    except OSError as e:
+        fail(f"{path}: {e}")
+
+
+def load(path):
+    try:
+        return json.loads(read(path))
+    except ValueError as e:
         fail(f"{path}: {e}")
 
 
@@ -45,7 +52,7 @@ def main():
     metrics = load(os.path.join(work, "tuned", "graspcaps-metrics.json"))["finetune"]
     if metrics["attempts"] != training:
         fail(f"finetune.py trained on {metrics['attempts']} attempts, export-training wrote {training}")
-    card = open(os.path.join(work, "tuned", "README.md")).read()
+    card = read(os.path.join(work, "tuned", "README.md"))
     if "fine-tuned from" not in card:
         fail("the tuned model's card has no fine-tuning section")
     report = load(os.path.join(logs, "report-held-out", "report.json"))
