@@ -43,7 +43,10 @@ import train
 def start(path, data):
     """The network and its train.py state from an exported model or a checkpoint."""
     if path.endswith(".onnx"):
-        m = onnx.load(path)
+        try:
+            m = onnx.load(path)
+        except Exception as e:  # onnx raises protobuf's DecodeError, or OSError
+            raise SystemExit(f"{path}: not a readable ONNX model ({type(e).__name__}: {e})") from None
         meta = {p.key: p.value for p in m.metadata_props}
         if meta.get("graspcaps.format") != "graspcaps-model-1":
             raise SystemExit(f"{path}: not a graspcaps model (format {meta.get('graspcaps.format')!r})")
@@ -58,8 +61,11 @@ def start(path, data):
         state = {"epoch": int(meta["graspcaps.epochs"]), "history": [], "arch": arch, "preset": preset,
                  "geometry": geometry, "frozen_batch_norm": True}
         return model, state
-    ck = torch.load(path, map_location="cpu", weights_only=False)
-    state = ck["state"]
+    try:
+        ck = torch.load(path, map_location="cpu", weights_only=False)
+        state = ck["state"]
+    except Exception as e:  # not a pickle, cut off, or not train.py's checkpoint
+        raise SystemExit(f"{path}: not a train.py checkpoint or an .onnx model ({type(e).__name__}: {e})") from None
     model = net.build(state["arch"], state["preset"], state.get("geometry", False))
     model.load_state_dict(ck["model"])
     return model, dict(state)
@@ -135,7 +141,6 @@ def main():
     out_onnx = os.path.join(args.out, f"{arch}.onnx")
     if os.path.exists(out_onnx) and os.path.samefile(out_onnx, args.source):
         raise SystemExit(f"{args.out}: would write over {args.source}, the model it starts from; choose another --out")
-    os.makedirs(args.out, exist_ok=True)
 
     train_set = train.subset(data, data["split"] == 0)
     test_set = train.subset(data, data["split"] == 1)
@@ -143,13 +148,19 @@ def main():
         raise SystemExit(f"{args.data}: no training attempts (every log is held out)")
     replay_train = replay_test = None
     if args.replay:
-        r, _ = train.load(args.replay)
+        r, replay_meta = train.load(args.replay)
+        if replay_meta.get("format") != train.DATASET_FORMAT:
+            raise SystemExit(f"{args.replay}: format {replay_meta.get('format')!r}; --replay takes the original "
+                             f"dataset, format {train.DATASET_FORMAT} (`graspcaps dataset`)")
+        if json.loads(replay_meta["classes"]) != net.CLASSES:
+            raise SystemExit(f"{args.replay}: its classes {replay_meta['classes']} are not the model's {net.CLASSES}")
         if model.geometry:
             r = train.with_geometry(r)
         keep = ("points", "label", "scale", "quality", "grasps", "grasp_point", "geometry", "pile", "split")
         r = {k: v for k, v in r.items() if k in keep}
         replay_train = train.subset(r, r["split"] == 0)
         replay_test = train.subset(r, r["split"] == 1)
+    os.makedirs(args.out, exist_ok=True)
 
     def figures():
         out = {}

@@ -144,12 +144,18 @@ def grasp_hits(quat, quality, width, sets, grasps):
 
 
 def load(path):
-    with safe_open(path, "np") as f:
-        meta = f.metadata() or {}
+    try:
+        with safe_open(path, "np") as f:
+            meta = f.metadata() or {}
+    except Exception as e:  # safetensors raises its own error types for a damaged header
+        raise SystemExit(f"{path}: not a readable dataset file: cut off or damaged (safetensors: {e})") from None
     if meta.get("format") not in (DATASET_FORMAT, ATTEMPTS_FORMAT):
         raise SystemExit(f"{path}: dataset format {meta.get('format')!r}, but train.py reads {DATASET_FORMAT} "
                          f"(`graspcaps dataset`) and {ATTEMPTS_FORMAT} (`graspcaps export-training`); regenerate it")
-    d = load_file(path)
+    try:
+        d = load_file(path)
+    except Exception as e:  # a header that promises more bytes than the file holds
+        raise SystemExit(f"{path}: its tensors cannot be read (safetensors: {e}); the file may be cut off") from None
     tensors = {k: torch.from_numpy(v.copy()) for k, v in d.items()}
     return tensors, meta
 

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Issue 32's loop as a test (tests/run runs it): measure.sh on a small case, then check_loop.py
-# checks every step's promise. Six lab logs of twenty attempts (two held out), two epochs with a small
-# replay set; a few minutes on 2 cores.
+# checks every step's promise, and check_errors.py that finetune.py refuses bad input on that run's
+# files. Six lab logs of twenty attempts (two held out), two epochs with a small replay set; a few
+# minutes on 2 cores.
 #
 #   models/training/lab/loop_test.sh BIN PYTHON WORK
 #
@@ -16,3 +17,4 @@ GRASPCAPS="$bin" PYTHON="$py" SEEDS=6 ATTEMPTS=20 HOLDOUT=0.34 EPOCHS=2 REPLAY_P
   "$here/measure.sh" "$work/run" "$work/logs" > "$work/measure.log" 2>&1 \
   || { tail -40 "$work/measure.log"; echo "loop_test.sh: measure.sh failed (log: $work/measure.log)"; exit 1; }
 "$py" "$here/check_loop.py" "$work/run" "$work/logs"
+"$py" "$here/check_errors.py" "$work/run"
