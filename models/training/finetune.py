@@ -19,7 +19,8 @@ forgotten:
 Writes DIR/ARCH.pt, DIR/ARCH.onnx (export.py: the contract in its metadata, which `graspcaps`
 checks at load) and DIR/README.md: what it was fine-tuned on and the held-out figures before and
 after (class accuracy on the held-out logs' attempts and, with --replay, on the original dataset's
-held-out views). Never writes over the model it started from.
+held-out views). Never writes over the model it started from. Trains on a GPU when torch sees one
+(`--device` chooses), else on the CPU's cores.
 """
 
 import argparse
@@ -123,7 +124,9 @@ def main():
     ap.add_argument("--batch", type=int, default=16)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=None)
+    ap.add_argument("--device", default=None, help="torch device (default: cuda when a GPU is there, else cpu)")
     args = ap.parse_args()
+    device = torch.device(args.device or ("cuda" if torch.cuda.is_available() else "cpu"))
     if args.threads:
         torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
@@ -161,6 +164,11 @@ def main():
         replay_train = train.subset(r, r["split"] == 0)
         replay_test = train.subset(r, r["split"] == 1)
     os.makedirs(args.out, exist_ok=True)
+    # On a GPU when one is there: the network and every set (small: a few hundred attempts and the
+    # replay views) moved once; the checks against the ONNX above ran on the CPU.
+    model = model.to(device)
+    to = lambda d: None if d is None else {k: v.to(device) for k, v in d.items()}
+    train_set, test_set, replay_train, replay_test = map(to, (train_set, test_set, replay_train, replay_test))
 
     def figures():
         out = {}
@@ -182,7 +190,7 @@ def main():
             for m in model.modules():
                 if isinstance(m, (torch.nn.BatchNorm1d, torch.nn.BatchNorm2d)):
                     m.eval()
-        perm = torch.from_numpy(rng.permutation(n))
+        perm = torch.from_numpy(rng.permutation(n)).to(device)
         total, steps = 0.0, 0
         for i in range(0, n, own):
             idx = perm[i : i + own]
@@ -192,7 +200,7 @@ def main():
             loss = train.class_loss(arch, scores, b["label"]) + train.BETA * F.mse_loss(recon, b["points"])
             loss = loss + attempt_loss(quat, quality, width, b, radius)
             if replay_train is not None:
-                ridx = torch.from_numpy(rng.choice(replay_train["label"].shape[0], args.batch - own))
+                ridx = torch.from_numpy(rng.choice(replay_train["label"].shape[0], args.batch - own)).to(device)
                 rb = take(replay_train, ridx)
                 rs, rr, rq, rqual, rw = model(rb["points"], rb["label"], rb["geometry"] if model.geometry else None)
                 sets = train.point_sets(rb["points"], rb["scale"], rb["grasp_point"], radius)
@@ -202,7 +210,8 @@ def main():
             loss.backward()
             opt.step()
             total, steps = total + loss.item(), steps + 1
-        print(f"epoch {epoch + 1}/{args.epochs}: loss {total / max(steps, 1):.4f}, {time.time() - t0:.0f} s", flush=True)
+        print(f"epoch {epoch + 1}/{args.epochs} on {device}: loss {total / max(steps, 1):.4f}, {time.time() - t0:.0f} s",
+              flush=True)
         state["history"].append({"epoch": state["epoch"] + 1, "phase": "finetune", "loss": total / max(steps, 1),
                                  "lr": args.lr, "data": os.path.basename(args.data)})
         state["epoch"] += 1
@@ -211,9 +220,10 @@ def main():
     state.update({"final": final, "train_samples": n, "finetuned_from": os.path.basename(args.source),
                   "finetune": {"data": os.path.basename(args.data), "attempts": n, "replay": args.replay and os.path.basename(args.replay),
                                "replay_share": args.replay_share, "epochs": args.epochs, "seconds": time.time() - t0,
+                               "device": str(device),
                                "before": before, "after": after}})
     ckpt = os.path.join(args.out, f"{arch}.pt")
-    torch.save({"model": model.state_dict(), "opt": None, "state": state}, ckpt)
+    torch.save({"model": {k: v.cpu() for k, v in model.state_dict().items()}, "opt": None, "state": state}, ckpt)
     here = os.path.dirname(os.path.abspath(__file__))
     subprocess.run([sys.executable, os.path.join(here, "export.py"), "--checkpoint", ckpt, "--data", args.data,
                     "--out", out_onnx, "--fixture", os.path.join(args.out, f"{arch}-parity.safetensors")], check=True)
@@ -230,7 +240,7 @@ def card(args, state, path):
     lines = [f"# {state['arch']} fine-tuned from `{state['finetuned_from']}`\n",
              f"`finetune.py`: {ft['epochs']} epochs on {ft['attempts']} training attempts of `{ft['data']}`"
              + (f", each batch {100 * ft['replay_share']:.0f}% views of `{ft['replay']}`" if ft["replay"] else "")
-             + f", lr {args.lr}; {ft['seconds'] / 60:.1f} min.\n",
+             + f", lr {args.lr}; {ft['seconds'] / 60:.1f} min on {ft.get('device', 'cpu')}.\n",
              "| held-out | class accuracy before | after |", "|---|---|---|"]
     for key, name in (("attempts", "attempts of the held-out logs"), ("replay", "original dataset's held-out views")):
         if key in ft["before"]:
