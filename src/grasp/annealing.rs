@@ -28,6 +28,9 @@ pub struct Params {
     pub width_step: f32,
     /// Largest allowed upward component of the approach direction (sine of the elevation).
     pub max_upward: f32,
+    /// Depths of a state judged and weighed at once ([`Observed::best_on`]): more than 1 uses
+    /// the cores a lone chain leaves idle, with the same answer.
+    pub at_once: usize,
 }
 
 impl Default for Params {
@@ -38,6 +41,7 @@ impl Default for Params {
             rotation_step: 0.25,
             width_step: 0.008,
             max_upward: 0.2,
+            at_once: 1,
         }
     }
 }
@@ -59,7 +63,8 @@ pub fn anneal(
     rng: &mut impl Rng,
 ) -> Option<(Rotation, Judged)> {
     let g = &observed.gripper;
-    let mut state = (rotation, width, observed.best(point, rotation, width));
+    let best_at = |r: Rotation, w: f32| observed.best_on(point, r, w, params.at_once);
+    let mut state = (rotation, width, best_at(rotation, width));
     let mut best = state.2.map(|j| (rotation, j));
     let width_noise = Normal::new(0.0f32, params.width_step.max(1e-5)).expect("positive sigma");
     let value = |j: &Option<Judged>| j.as_ref().map_or(f32::MIN, fitness);
@@ -71,7 +76,7 @@ pub fn anneal(
             continue;
         }
         let cand_w = (state.1 + width_noise.sample(rng)).clamp(g.min_opening, g.max_opening);
-        let judged = observed.best(point, cand, cand_w);
+        let judged = best_at(cand, cand_w);
         if state.2.is_some() && judged.is_none() {
             continue;
         }

@@ -356,7 +356,11 @@ pub fn select(
     // The best ranked also annealed on the observed scene, as the annealing planner refines its
     // fittest; from a fixed stream, so the choice is a function of its inputs.
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(REFINE_SEED);
-    let params = annealing::Params::default();
+    // One chain at a time, so its depths are weighed on all cores.
+    let params = annealing::Params {
+        at_once: rayon::current_num_threads(),
+        ..annealing::Params::default()
+    };
     for (_, s) in pool.iter().take(settings.refine) {
         let annealed = annealing::anneal(
             observed,

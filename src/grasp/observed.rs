@@ -483,15 +483,34 @@ impl Observed {
     /// of planners, the model's grasp selection and the dataset's labels. Only the depths that
     /// could still be the fittest are weighed ([`bounded::top_k`]).
     pub fn best(&self, point: Vector, rotation: Rotation, width: f32) -> Option<Judged> {
-        self.best_of(&self.unweighed_depths(point, rotation, width, DEPTH_SEARCH))
+        self.best_on(point, rotation, width, 1)
+    }
+
+    /// [`Observed::best`], the depths judged and weighed `at_once` at a time on all cores when
+    /// `at_once` > 1: the same answer, sooner where the cores would otherwise wait (one chain of
+    /// annealing), for a few more linear programs (a depth weighed beside the one that wins).
+    pub fn best_on(
+        &self,
+        point: Vector,
+        rotation: Rotation,
+        width: f32,
+        at_once: usize,
+    ) -> Option<Judged> {
+        let depths = self.unweighed_depths_on(point, rotation, width, DEPTH_SEARCH, at_once > 1);
+        self.best_of_on(&depths, at_once)
     }
 
     /// The fittest of `depths` ([`Observed::unweighed_depths`]) once weighed, the first on a
     /// tie, weighing only those whose fitness before weighing could still beat it
     /// ([`bounded::top_k`]). `None` when there are none.
     pub fn best_of(&self, depths: &[Unweighed]) -> Option<Judged> {
+        self.best_of_on(depths, 1)
+    }
+
+    /// [`Observed::best_of`], weighing `at_once` depths at a time (on all cores when more than 1).
+    fn best_of_on(&self, depths: &[Unweighed], at_once: usize) -> Option<Judged> {
         let bounds: Vec<f32> = depths.iter().map(|u| fitness(&u.judged)).collect();
-        bounded::top_k(&bounds, 1, 1, |i| {
+        bounded::top_k(&bounds, 1, at_once, |i| {
             let j = self.weigh(depths[i].clone());
             Some((fitness(&j), j))
         })
@@ -522,25 +541,104 @@ impl Observed {
         width: f32,
         up: f32,
     ) -> Vec<Unweighed> {
+        self.unweighed_depths_on(point, rotation, width, up, false)
+    }
+
+    /// [`Observed::unweighed_depths`], the depths judged on all cores with `parallel`.
+    fn unweighed_depths_on(
+        &self,
+        point: Vector,
+        rotation: Rotation,
+        width: f32,
+        up: f32,
+        parallel: bool,
+    ) -> Vec<Unweighed> {
+        use rayon::prelude::*;
         let Some(p) = self.placement(point, rotation, width) else {
             return Vec::new();
         };
         let deepest = p.pose.translation;
-        let mut out = vec![self.judge_unweighed(&p, width)];
-        for pose in &p.shallower {
-            if (pose.translation - deepest).length() > up + 1e-6 {
-                break;
-            }
-            // What lies below a shallower pad could have been reached: a pad meeting it only
-            // with its tip rests on it, as if held up.
-            let held = Placement {
+        // What lies below a shallower pad could have been reached: a pad meeting it only with
+        // its tip rests on it, as if held up.
+        let shallower: Vec<Placement> = p
+            .shallower
+            .iter()
+            .take_while(|pose| (pose.translation - deepest).length() <= up + 1e-6)
+            .map(|pose| Placement {
                 pose: *pose,
                 held_up: true,
                 shallower: Vec::new(),
-            };
-            out.push(self.judge_unweighed(&held, width));
+            })
+            .collect();
+        let placements: Vec<&Placement> = std::iter::once(&p).chain(&shallower).collect();
+        // The target's points that may lie between the fingers at any of these depths, turned
+        // into the gripper's axes once: the depths share the rotation, so each depth's gripper-frame
+        // points are these moved by its own translation, the very coordinates turning and moving
+        // each point gives (a pose maps a point as rotation * point + translation). The points of
+        // the box spanning every depth, and of a slab a little wider than the fingers across x and
+        // y (the same at every depth), stand in for each depth's cubes ([`Cubes::within`]); each
+        // depth then keeps exactly its own ([`Observed::between`]).
+        let (hx, hz, hw) = self.finger_region(width);
+        let last = placements[placements.len() - 1].pose.translation;
+        let span = (last - deepest).length();
+        let slack = Vector::splat(0.002);
+        let spanning = Pose::from_parts((deepest + last) * 0.5, rotation);
+        let near = self.target_cubes.within(
+            &spanning,
+            Vector::new(hx, hw, hz + span / 2.0) + slack,
+            self.target.len(),
+        );
+        let turn = p.pose.inverse().rotation;
+        let t0 = p.pose.inverse().translation;
+        let turned: Vec<Vector> = near
+            .iter()
+            .map(|i| turn * self.target[*i as usize])
+            .filter(|r| (r.x + t0.x).abs() <= hx + 1e-4 && (r.y + t0.y).abs() < hw + 1e-4)
+            .collect();
+        let judge = |q: &&Placement| {
+            let inv = q.pose.inverse();
+            let between = turned
+                .iter()
+                .map(|r| *r + inv.translation)
+                .filter(|l| within_fingers(*l, hx, hz, hw))
+                .collect();
+            self.unweighed_between(q, width, between)
+        };
+        if parallel {
+            placements.par_iter().map(judge).collect()
+        } else {
+            placements.iter().map(judge).collect()
         }
-        out
+    }
+
+    /// Half the finger region's extents: across the pad (x), along the approach (z, less the pad's
+    /// rounded edge) and half the opening (y).
+    fn finger_region(&self, width: f32) -> (f32, f32, f32) {
+        let g = &self.gripper;
+        (
+            g.finger_width / 2.0,
+            g.finger_depth / 2.0 - PAD_EDGE,
+            width / 2.0,
+        )
+    }
+
+    /// The target's points between the fingers of a grasp at `pose` opened `width` (gripper
+    /// frame), in the order of the target: from the cubes around the finger region, or, with
+    /// `every`, from all of them (the same points: the tests' check of [`Cubes`]).
+    fn between(&self, pose: &Pose, width: f32, every: bool) -> Vec<Vector> {
+        let inv = pose.inverse();
+        let (hx, hz, hw) = self.finger_region(width);
+        let near: Vec<u32> = if every {
+            (0..self.target.len() as u32).collect()
+        } else {
+            let slack = Vector::splat(0.001);
+            self.target_cubes
+                .within(pose, Vector::new(hx, hw, hz) + slack, self.target.len())
+        };
+        near.iter()
+            .map(|i| inv.transform_point(self.target[*i as usize]))
+            .filter(|l| within_fingers(*l, hx, hz, hw))
+            .collect()
     }
 
     /// Predicts the execution test for a grasp already at `pose` (as if nothing held it up).
@@ -606,26 +704,20 @@ impl Observed {
     /// between the fingers, or, with `every`, all of them (the same answer: the same points in
     /// the same order; the tests' check of [`Cubes`]).
     fn unweighed(&self, placement: &Placement, width: f32, every: bool) -> Unweighed {
+        let between = self.between(&placement.pose, width, every);
+        self.unweighed_between(placement, width, between)
+    }
+
+    /// [`Observed::unweighed`] of the target's points `between` the fingers
+    /// ([`Observed::between`]).
+    fn unweighed_between(
+        &self,
+        placement: &Placement,
+        width: f32,
+        between: Vec<Vector>,
+    ) -> Unweighed {
         let pose = placement.pose;
-        let g = &self.gripper;
-        let inv = pose.inverse();
-        let (hx, hz, hw) = (
-            g.finger_width / 2.0,
-            g.finger_depth / 2.0 - PAD_EDGE,
-            width / 2.0,
-        );
-        let near: Vec<u32> = if every {
-            (0..self.target.len() as u32).collect()
-        } else {
-            let slack = Vector::splat(0.001);
-            self.target_cubes
-                .within(&pose, Vector::new(hx, hw, hz) + slack, self.target.len())
-        };
-        let between: Vec<Vector> = near
-            .iter()
-            .map(|i| inv.transform_point(self.target[*i as usize]))
-            .filter(|l| l.x.abs() <= hx && l.z.abs() <= hz && l.y.abs() < hw)
-            .collect();
+        let (_, hz, _) = self.finger_region(width);
         let contact = |side: f32| -> Option<(Contact, Vec<Vector>)> {
             // The finger on `side` stops at the point nearest it; fewer than MIN_SUPPORT points
             // near that one are noise, not a surface.
@@ -697,6 +789,12 @@ impl Observed {
             bands,
         }
     }
+}
+
+/// Whether a gripper-frame point lies in the finger region of half-extents `hx` (across the pad),
+/// `hz` (along the approach) and `hw` (half the opening, open at its ends).
+fn within_fingers(l: Vector, hx: f32, hz: f32, hw: f32) -> bool {
+    l.x.abs() <= hx && l.z.abs() <= hz && l.y.abs() < hw
 }
 
 /// Spreads (metres) below which the band's extent across the pad (x) and along the approach (z)
@@ -1376,6 +1474,68 @@ pub(super) mod tests {
         // Not vacuous: depths to choose from, and grasps the wrench test turns down.
         assert!(several > 50, "{several}");
         assert!(weighed_down > 10, "{weighed_down}");
+    }
+
+    #[test]
+    fn depths_judged_from_one_turn_are_each_depth_judged_on_every_point() {
+        use rand::{Rng, SeedableRng};
+        // Noisy boxes grasped from above and tilted: the depths of a grasp, judged from the
+        // target's points turned once (`unweighed_depths`), are exactly each depth judged on its
+        // own from every point; and weighing them on all cores picks the same grasp.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mut depths = 0;
+        for half in [
+            Vector::new(0.03, 0.02, 0.04),
+            Vector::new(0.02, 0.04, 0.015),
+        ] {
+            let target: Vec<Vector> = seen_box(half, rng.random_range(0.0..3.0))
+                .into_iter()
+                .map(|p| p + Vector::new(0.0, 0.0, rng.random_range(-0.002..0.002)))
+                .collect();
+            let o = Observed::new(Gripper::default(), target.clone(), target.clone(), table());
+            for _ in 0..120 {
+                let point = target[rng.random_range(0..target.len())];
+                let tilt = Rotation::from_axis_angle(
+                    Vector::new(
+                        rng.random_range(-1.0..1.0),
+                        rng.random_range(-1.0..1.0),
+                        0.0,
+                    )
+                    .normalize_or(Vector::X),
+                    rng.random_range(0.0..0.6),
+                );
+                let rotation = tilt * down(rng.random_range(0.0..3.2));
+                let width = rng.random_range(0.03..0.08);
+                let shared = o.unweighed_depths(point, rotation, width, DEPTH_SEARCH);
+                let Some(p) = o.placement(point, rotation, width) else {
+                    assert!(shared.is_empty());
+                    continue;
+                };
+                let mut each = vec![o.unweighed(&p, width, true)];
+                for pose in &p.shallower {
+                    if (pose.translation - p.pose.translation).length() > DEPTH_SEARCH + 1e-6 {
+                        break;
+                    }
+                    let held = Placement {
+                        pose: *pose,
+                        held_up: true,
+                        shallower: Vec::new(),
+                    };
+                    each.push(o.unweighed(&held, width, true));
+                }
+                assert_eq!(shared.len(), each.len());
+                for (a, b) in shared.iter().zip(&each) {
+                    assert_eq!(a.judged, b.judged);
+                    assert_eq!(a.bands, b.bands);
+                }
+                depths += each.len();
+                assert_eq!(
+                    o.best_on(point, rotation, width, 3),
+                    o.best(point, rotation, width)
+                );
+            }
+        }
+        assert!(depths > 300, "{depths}");
     }
 
     #[test]

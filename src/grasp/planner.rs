@@ -240,6 +240,7 @@ pub fn ranking(observed: &Observed, target: &[Vector], p: &Planned) -> f32 {
 /// point found there) that are still predicted to hold: a grasp on the edge of what holds is
 /// likely to fail where the object is not quite as seen.
 pub fn robustness(observed: &Observed, target: &[Vector], p: &Planned) -> f32 {
+    use rayon::prelude::*;
     let approach = p.rotation * Vector::Z;
     let width = p.judged.width;
     let holds = |point: Vector, rotation: Rotation| {
@@ -247,21 +248,28 @@ pub fn robustness(observed: &Observed, target: &[Vector], p: &Planned) -> f32 {
             .judge(point, rotation, width)
             .is_some_and(|j| j.pass)
     };
-    let turned = [-0.12f32, 0.12].map(|turn| {
-        let r = (Rotation::from_axis_angle(approach, turn) * p.rotation).normalize();
-        holds(p.point, r)
-    });
-    let moved = [
-        Vector::new(0.0, 0.004, 0.0),
-        Vector::new(0.0, -0.004, 0.0),
-        Vector::new(0.004, 0.0, 0.0),
-        Vector::new(-0.004, 0.0, 0.0),
-    ]
-    .map(|shift| {
-        let through = p.point + p.rotation * (shift + Vector::new(0.0, 0.0, -0.01));
-        candidates::surface_point(target, through, p.rotation)
-            .is_some_and(|i| holds(target[i], p.rotation))
-    });
-    let all: Vec<bool> = turned.into_iter().chain(moved).collect();
-    all.iter().filter(|h| **h).count() as f32 / all.len() as f32
+    // Turned about the approach, or moved (then onto the surface point found there).
+    let perturbations: [(f32, Vector); 6] = [
+        (-0.12, Vector::ZERO),
+        (0.12, Vector::ZERO),
+        (0.0, Vector::new(0.0, 0.004, 0.0)),
+        (0.0, Vector::new(0.0, -0.004, 0.0)),
+        (0.0, Vector::new(0.004, 0.0, 0.0)),
+        (0.0, Vector::new(-0.004, 0.0, 0.0)),
+    ];
+    // Each judged on its own, on all cores (the planners' ranking of a lone grasp waits on them).
+    let held = perturbations
+        .par_iter()
+        .filter(|(turn, shift)| {
+            if *shift == Vector::ZERO {
+                let r = (Rotation::from_axis_angle(approach, *turn) * p.rotation).normalize();
+                holds(p.point, r)
+            } else {
+                let through = p.point + p.rotation * (*shift + Vector::new(0.0, 0.0, -0.01));
+                candidates::surface_point(target, through, p.rotation)
+                    .is_some_and(|i| holds(target[i], p.rotation))
+            }
+        })
+        .count();
+    held as f32 / perturbations.len() as f32
 }

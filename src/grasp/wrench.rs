@@ -113,10 +113,13 @@ pub fn grip_needed(
     }
     let unit = load / magnitude as f32;
     let mut lp = Problem::new(OptimizationDirection::Minimize);
-    // The grip, minimised: at least the mean of the pads' pushes (the last constraint).
-    let grip = lp.add_var(1.0, (0.0, f64::INFINITY));
+    // The grip, minimised: the mean of the two pads' pushes along their closing directions, each
+    // edge's weight times its share (the pads' pushes, each at least zero, are rows only where an
+    // edge could pull).
+    let closing = closing.map(|d| d.normalize_or_zero());
     let mut rows: [Vec<(microlp::Variable, f64)>; 6] = Default::default();
     let mut pads: [Vec<(microlp::Variable, f64)>; 2] = Default::default();
+    let mut pulls = [false; 2];
     // Per pad, the normal forces' weights (for its torsion bound).
     let mut normal_sums: [Vec<(microlp::Variable, f64)>; 2] = Default::default();
     for c in contacts {
@@ -126,13 +129,14 @@ pub fn grip_needed(
         }
         let (t1, t2) = n.any_orthonormal_pair();
         let arm = c.point - centre;
-        let d = closing[c.pad].normalize_or_zero();
+        let d = closing[c.pad];
         for k in 0..CONE_EDGES {
             let a = k as f32 / CONE_EDGES as f32 * std::f32::consts::TAU;
             // An edge of the inscribed pyramid; its normal component is 1, so the weights sum
             // to the normal force.
             let e = n + (t1 * a.cos() + t2 * a.sin()) * mu;
-            let v = lp.add_var(0.0, (0.0, f64::INFINITY));
+            let push = e.dot(d) as f64;
+            let v = lp.add_var(0.5 * push, (0.0, f64::INFINITY));
             let torque = arm.cross(e) / SCALE;
             for (row, x) in rows
                 .iter_mut()
@@ -140,7 +144,8 @@ pub fn grip_needed(
             {
                 row.push((v, x as f64));
             }
-            pads[c.pad].push((v, e.dot(d) as f64));
+            pads[c.pad].push((v, push));
+            pulls[c.pad] |= push < 0.0;
             normal_sums[c.pad].push((v, -(TORSION_ARM as f64)));
         }
     }
@@ -150,7 +155,7 @@ pub fn grip_needed(
         if sums.is_empty() {
             continue;
         }
-        let axis = closing[pad].normalize_or_zero();
+        let axis = closing[pad];
         for sign in [1.0, -1.0] {
             let t = lp.add_var(0.0, (0.0, f64::INFINITY));
             let torque = axis * (sign / SCALE);
@@ -170,22 +175,18 @@ pub fn grip_needed(
         let rhs = if i < 3 { -unit[i] as f64 } else { 0.0 };
         lp.add_constraint(row.as_slice(), ComparisonOp::Eq, rhs);
     }
-    // Each pad pushes along its closing direction (at least zero), and the pair's mean is at
-    // most the grip.
-    for terms in &pads {
-        lp.add_constraint(terms.as_slice(), ComparisonOp::Ge, 0.0);
+    // Each pad pushes along its closing direction (at least zero): a row only where one of its
+    // edges points against it (else every weight >= 0 keeps it so).
+    for (terms, pulls) in pads.iter().zip(pulls) {
+        if pulls {
+            lp.add_constraint(terms.as_slice(), ComparisonOp::Ge, 0.0);
+        }
     }
-    let mut both: Vec<(microlp::Variable, f64)> = pads.concat();
-    for t in &mut both {
-        t.1 *= 0.5;
-    }
-    both.push((grip, -1.0));
-    lp.add_constraint(both.as_slice(), ComparisonOp::Le, 0.0);
     // A problem this small gains nothing from presolve, which takes most of the time.
     let mut options = microlp::SolveOptions::default();
     options.presolve = false;
     let solution = lp.solve_with(options).ok()?.into_solution().ok()?;
-    let g = solution.var_value(grip) * magnitude;
+    let g = solution.objective() * magnitude;
     g.is_finite().then_some(g as f32)
 }
 
