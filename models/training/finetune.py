@@ -126,7 +126,12 @@ def main():
     ap.add_argument("--threads", type=int, default=None)
     ap.add_argument("--device", default=None, help="torch device (default: cuda when a GPU is there, else cpu)")
     args = ap.parse_args()
-    device = torch.device(args.device or ("cuda" if torch.cuda.is_available() else "cpu"))
+    try:
+        device = torch.device(args.device or ("cuda" if torch.cuda.is_available() else "cpu"))
+    except RuntimeError as e:
+        raise SystemExit(f"--device {args.device}: not a torch device ({e})") from None
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise SystemExit(f"--device {args.device}: torch sees no GPU here; leave --device out to use the CPU")
     if args.threads:
         torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)

@@ -102,6 +102,15 @@ def main():
     refused("a start model without the contract", ["--data", data, "--from", bare, "--out", out], bare,
             "not a graspcaps model")
 
+    refused("a device that is not one", ["--data", data, *common, "--device", "abacus"], "--device abacus",
+            "not a torch device")
+
+    import torch
+
+    if not torch.cuda.is_available():
+        refused("a GPU asked for where torch sees none", ["--data", data, *common, "--device", "cuda"],
+                "--device cuda", "sees no GPU")
+
     own = os.path.join(bad, "own")
     os.makedirs(own)
     start = os.path.join(own, "graspcaps.onnx")
