@@ -588,12 +588,14 @@ impl Observed {
             Vector::new(hx, hw, hz + span / 2.0) + slack,
             self.target.len(),
         );
-        let turn = p.pose.inverse().rotation;
-        let t0 = p.pose.inverse().translation;
+        let inv0 = p.pose.inverse();
         let turned: Vec<Vector> = near
             .iter()
-            .map(|i| turn * self.target[*i as usize])
-            .filter(|r| (r.x + t0.x).abs() <= hx + 1e-4 && (r.y + t0.y).abs() < hw + 1e-4)
+            .map(|i| inv0.rotation * self.target[*i as usize])
+            .filter(|r| {
+                let l = *r + inv0.translation;
+                l.x.abs() <= hx + 1e-4 && l.y.abs() < hw + 1e-4
+            })
             .collect();
         let judge = |q: &&Placement| {
             let inv = q.pose.inverse();
@@ -1423,6 +1425,22 @@ pub(super) mod tests {
         assert!(judged_contacts > 100, "{judged_contacts}");
     }
 
+    /// A grasp at a random point of `target`, from above tilted by up to 0.6 rad, opened 3-8 cm.
+    fn random_grasp(rng: &mut impl rand::Rng, target: &[Vector]) -> (Vector, Rotation, f32) {
+        let point = target[rng.random_range(0..target.len())];
+        let tilt = Rotation::from_axis_angle(
+            Vector::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                0.0,
+            )
+            .normalize_or(Vector::X),
+            rng.random_range(0.0..0.6),
+        );
+        let rotation = tilt * down(rng.random_range(0.0..3.2));
+        (point, rotation, rng.random_range(0.03..0.08))
+    }
+
     #[test]
     fn best_weighs_only_what_could_win_and_gives_the_full_answer() {
         use rand::{Rng, SeedableRng};
@@ -1440,18 +1458,7 @@ pub(super) mod tests {
             let o = Observed::new(Gripper::default(), target.clone(), target.clone(), table())
                 .weighed_as(class);
             for _ in 0..150 {
-                let point = target[rng.random_range(0..target.len())];
-                let tilt = Rotation::from_axis_angle(
-                    Vector::new(
-                        rng.random_range(-1.0..1.0),
-                        rng.random_range(-1.0..1.0),
-                        0.0,
-                    )
-                    .normalize_or(Vector::X),
-                    rng.random_range(0.0..0.6),
-                );
-                let rotation = tilt * down(rng.random_range(0.0..3.2));
-                let width = rng.random_range(0.03..0.08);
+                let (point, rotation, width) = random_grasp(&mut rng, &target);
                 let all = o.judge_depths(point, rotation, width, DEPTH_SEARCH);
                 let full = all
                     .iter()
@@ -1494,18 +1501,7 @@ pub(super) mod tests {
                 .collect();
             let o = Observed::new(Gripper::default(), target.clone(), target.clone(), table());
             for _ in 0..120 {
-                let point = target[rng.random_range(0..target.len())];
-                let tilt = Rotation::from_axis_angle(
-                    Vector::new(
-                        rng.random_range(-1.0..1.0),
-                        rng.random_range(-1.0..1.0),
-                        0.0,
-                    )
-                    .normalize_or(Vector::X),
-                    rng.random_range(0.0..0.6),
-                );
-                let rotation = tilt * down(rng.random_range(0.0..3.2));
-                let width = rng.random_range(0.03..0.08);
+                let (point, rotation, width) = random_grasp(&mut rng, &target);
                 let shared = o.unweighed_depths(point, rotation, width, DEPTH_SEARCH);
                 let Some(p) = o.placement(point, rotation, width) else {
                     assert!(shared.is_empty());

@@ -248,23 +248,28 @@ pub fn robustness(observed: &Observed, target: &[Vector], p: &Planned) -> f32 {
             .judge(point, rotation, width)
             .is_some_and(|j| j.pass)
     };
-    // Turned about the approach, or moved (then onto the surface point found there).
-    let perturbations: [(f32, Vector); 6] = [
-        (-0.12, Vector::ZERO),
-        (0.12, Vector::ZERO),
-        (0.0, Vector::new(0.0, 0.004, 0.0)),
-        (0.0, Vector::new(0.0, -0.004, 0.0)),
-        (0.0, Vector::new(0.004, 0.0, 0.0)),
-        (0.0, Vector::new(-0.004, 0.0, 0.0)),
+    // Turned about the approach by an angle, or moved (then onto the surface point found there).
+    enum Perturbation {
+        Turned(f32),
+        Moved(Vector),
+    }
+    let perturbations = [
+        Perturbation::Turned(-0.12),
+        Perturbation::Turned(0.12),
+        Perturbation::Moved(Vector::new(0.0, 0.004, 0.0)),
+        Perturbation::Moved(Vector::new(0.0, -0.004, 0.0)),
+        Perturbation::Moved(Vector::new(0.004, 0.0, 0.0)),
+        Perturbation::Moved(Vector::new(-0.004, 0.0, 0.0)),
     ];
     // Each judged on its own, on all cores (the planners' ranking of a lone grasp waits on them).
     let held = perturbations
         .par_iter()
-        .filter(|(turn, shift)| {
-            if *shift == Vector::ZERO {
+        .filter(|perturbation| match perturbation {
+            Perturbation::Turned(turn) => {
                 let r = (Rotation::from_axis_angle(approach, *turn) * p.rotation).normalize();
                 holds(p.point, r)
-            } else {
+            }
+            Perturbation::Moved(shift) => {
                 let through = p.point + p.rotation * (*shift + Vector::new(0.0, 0.0, -0.01));
                 candidates::surface_point(target, through, p.rotation)
                     .is_some_and(|i| holds(target[i], p.rotation))
