@@ -241,7 +241,8 @@ pub fn convex(
 }
 
 /// Tuning of [`surface`]. The defaults are the best of a sweep on simulated piles other than
-/// the benchmark's (`benches/segmentation.rs`, `docs/perception.md`).
+/// the benchmark's (`benches/segmentation.rs`, `docs/perception.md`), but for the fold
+/// threshold, [`SurfaceSettings::concave`], which real frames set.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SurfaceSettings {
     /// Half-width (grid cells) of the window a point's normal is fitted over.
@@ -255,7 +256,10 @@ pub struct SurfaceSettings {
     /// edge.
     pub jump: f32,
     /// A point whose mean bend towards its window, `(n_i - n_j) . (p_i - p_j) / |p_i - p_j|`, is
-    /// below minus this lies on a concave fold.
+    /// below minus this lies on a concave fold. 0.04: real surfaces (painted glass, cases,
+    /// fruit) bend more than simulated meshes, and at the simulated piles' best, 0.02, real
+    /// objects fall apart; at 0.04 the simulated piles lose about 1% of their matched objects
+    /// and their class and grasps do not fall (`docs/perception.md`).
     pub concave: f32,
     /// Patches smaller than this (points) do not seed a segment; their points are grown into.
     pub min_seed: usize,
@@ -279,7 +283,7 @@ impl Default for SurfaceSettings {
             concave_window: 2,
             radius: 0.02,
             jump: 0.008,
-            concave: 0.02,
+            concave: 0.04,
             min_seed: 30,
             merge: true,
             seam_window: 3,
