@@ -10,7 +10,8 @@
 //! least [`WHOLE`] of the mask's pixels with a reading are in the segment (recall) and at least
 //! [`WHOLE`] of the segment's pixels are in the mask (precision). Per frame: the target replay
 //! picks when the log says nothing of the grasp (as a log without a `grasp` event), which must
-//! lie on an object a person marked ([`ON_OBJECT`] of its pixels). Per attempt: the time.
+//! lie on an object a person marked ([`ON_OBJECT`] of its pixels). Per attempt: the time. A log
+//! with a topic map beside it (`NAME.topics.toml`) is read with it, as a rig's would be.
 
 use std::{
     collections::BTreeMap,
@@ -21,7 +22,7 @@ use serde::Serialize;
 
 use crate::{
     grasp::Settings,
-    log::{Attempt, LogError, ReadOptions, TrialLog},
+    log::{Attempt, LogError, ReadOptions, TopicMap, TrialLog},
     model::Model,
     replay::{self, Replayed},
     stats::Rate,
@@ -274,6 +275,16 @@ pub fn logs(dir: &Path) -> Result<Vec<(PathBuf, PathBuf)>, RealError> {
     Ok(out)
 }
 
+/// The topic map a rig keeps beside a log (`NAME.topics.toml`, as `--topics` takes it: its
+/// workspace bounds what may be the target); the contract's default where there is none.
+pub fn topics_beside(log: &Path) -> Result<TopicMap, RealError> {
+    let path = log.with_extension("topics.toml");
+    if !path.exists() {
+        return Ok(TopicMap::default());
+    }
+    TopicMap::load(&path).map_err(|source| RealError::Log { path, source })
+}
+
 /// The marked object of attempt `a`: its name, class and fit.
 fn truth(path: &Path, a: &Attempt) -> Result<(String, String, String), RealError> {
     let problem = |problem: &str| RealError::Truth {
@@ -316,7 +327,11 @@ pub fn evaluate(
             path: path.clone(),
             source,
         };
-        let log = TrialLog::open(path, &ReadOptions::default()).map_err(log_error)?;
+        let options = ReadOptions {
+            topics: topics_beside(path)?,
+            ..ReadOptions::default()
+        };
+        let log = TrialLog::open(path, &options).map_err(log_error)?;
         let mask = read_mask(mask_path)?;
         let frame = path
             .file_stem()

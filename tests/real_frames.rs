@@ -171,3 +171,20 @@ fn a_mask_of_another_size_or_kind_is_refused() {
     let e = evaluate(dir.path()).unwrap_err().to_string();
     assert!(e.contains("8-bit greyscale"), "{e}");
 }
+
+#[test]
+fn a_topic_map_beside_a_log_bounds_its_targets_and_a_bad_one_is_named() {
+    // A tote seen by an SR300: its walls stand inside the table's extent, so the rig's map
+    // gives the tote's inside as the workspace, and replay's own target is then an object.
+    let frame = "arc-parallel-jaw-0";
+    let dir = folder(&[frame]);
+    let map = dir.path().join(format!("{frame}.topics.toml"));
+    std::fs::copy(data().join(format!("{frame}.topics.toml")), &map).unwrap();
+    let e = evaluate(dir.path()).unwrap();
+    assert_eq!(e.targets.len(), 1);
+    assert!(e.targets[0].models[0].ok, "{:?}", e.targets[0].models[0]);
+    // An inverted workspace is an error naming the map, not a silent default.
+    std::fs::write(&map, "[workspace]\nmin = [0.7, 0.1, 0.3]\nmax = [0.2, -0.1, 0.0]\n").unwrap();
+    let err = evaluate(dir.path()).unwrap_err().to_string();
+    assert!(err.contains(&format!("{frame}.topics.toml")), "{err}");
+}

@@ -4,15 +4,19 @@ millimetres (0 = no reading) with their intrinsics, from where they were found:
 
 - `6dof-graspnet/NAME` (10 isolated objects, 640x480): the project's shared copy of
   NVlabs/6dof-graspnet's `demo/data/NAME.npy` (MIT; see README.md), already a PNG of millimetres;
+- `arc/parallel-jaw-N` (2 views of one tote, 640x480, an Intel RealSense SR300): andyzeng/arc-robot-vision
+  (Apache-2.0), commit 33c02ba9, `parallel-jaw-grasping/convnet/demo/input-N.depth.png` (16-bit, in
+  units of 0.1 mm: the repository's own loaders divide by 10000) with `camera-N.intrinsics.txt`'s
+  pinhole; the Amazon Robotics Challenge 2017 system's frames of four objects in a tote;
 - `cleargrasp/NNNNNNNNN` (4 cluttered tables, 1280x720, an Intel RealSense D435): Shreeyak/cleargrasp
   (Apache-2.0), commit 0688647e, `data/sample_dataset/real-val/d435/NNNNNNNNN-opaque-depth-img.exr`
   (float32 metres, the frame recorded with the transparent objects swapped for painted, opaque
   copies in the same places) and `NNNNNNNNN-mask.png` (the objects ClearGrasp annotated), with
   `camera_intrinsics.yaml`'s pinhole.
 
-Run once, with the two copies at hand (needs numpy, pypng and OpenEXR):
+Run once, with the three copies at hand (needs numpy, pypng, Pillow and OpenEXR):
 
-    python3 import_sources.py SHARED_REAL_FRAMES CLEARGRASP_CHECKOUT
+    python3 import_sources.py SHARED_REAL_FRAMES CLEARGRASP_CHECKOUT ARC_CHECKOUT
 """
 
 import json
@@ -28,6 +32,8 @@ SIXDOF = ["blue_mug", "cheezit", "cylinder", "green_bowl", "mustard", "pepper", 
           "white_bowl", "white_mug"]
 CLEARGRASP = ["000000080", "000000123", "000000130", "000000153"]
 CLEARGRASP_COMMIT = "0688647e49380139e440bacbe8562132bb2afbd7"
+ARC = [0, 1]
+ARC_COMMIT = "33c02ba97097d7a3109736da47f7ded0fc8f19ff"
 
 
 def write_png16(path, mm):
@@ -36,7 +42,7 @@ def write_png16(path, mm):
         png.Writer(w, h, greyscale=True, bitdepth=16, compression=9).write(f, mm.tolist())
 
 
-def main(shared, cleargrasp):
+def main(shared, cleargrasp, arc):
     out = os.path.join(HERE, "sources")
     for name in SIXDOF:
         src = os.path.join(shared, "6dof-graspnet", name)
@@ -71,7 +77,29 @@ def main(shared, cleargrasp):
                           "licence": "Apache-2.0 (repository LICENSE)",
                           "camera": k["camera_name"]}}
         json.dump(cam, open(os.path.join(dst, "camera.json"), "w"), indent=1)
+    import_arc(arc, out)
+
+
+def import_arc(arc, out):
+    from PIL import Image
+    demo = os.path.join(arc, "parallel-jaw-grasping/convnet/demo")
+    for n in ARC:
+        dst = os.path.join(out, "arc", f"parallel-jaw-{n}")
+        os.makedirs(dst, exist_ok=True)
+        tenths = np.array(Image.open(os.path.join(demo, f"input-{n}.depth.png"))).astype(np.float64)
+        write_png16(os.path.join(dst, "depth.png"), np.round(tenths / 10.0).astype(np.uint16))
+        k = np.loadtxt(os.path.join(demo, f"camera-{n}.intrinsics.txt"))
+        h, w = tenths.shape
+        cam = {"width": w, "height": h, "fx": float(k[0, 0]), "fy": float(k[1, 1]),
+               "cx": float(k[0, 2]), "cy": float(k[1, 2]),
+               "source": {"repo": "andyzeng/arc-robot-vision", "commit": ARC_COMMIT,
+                          "paths": [f"parallel-jaw-grasping/convnet/demo/input-{n}.depth.png",
+                                    f"parallel-jaw-grasping/convnet/demo/camera-{n}.intrinsics.txt"],
+                          "licence": "Apache-2.0 (repository LICENSE; README: 'released under the Apache License v2.0')",
+                          "camera": "Intel RealSense SR300 (the repository's loaders: 'Depth range of Intel RealSense SR300')",
+                          "read_as": "16-bit PNG in units of 0.1 mm (the repository divides by 10000 for metres), rounded to millimetres"}}
+        json.dump(cam, open(os.path.join(dst, "camera.json"), "w"), indent=1)
 
 
 if __name__ == "__main__":
-    main(sys.argv[1], sys.argv[2])
+    main(sys.argv[1], sys.argv[2], sys.argv[3])
