@@ -173,11 +173,14 @@ fn a_mask_of_another_size_or_kind_is_refused() {
 }
 
 #[test]
-fn a_topic_map_beside_a_log_bounds_its_targets_and_a_bad_one_is_named() {
-    // A tote seen by an SR300: its walls stand inside the table's extent, so the rig's map
-    // gives the tote's inside as the workspace, and replay's own target is then an object.
+fn a_bins_walls_are_no_target_and_a_topic_map_beside_a_log_is_read() {
+    // A tote seen by an SR300: its walls stand inside the table's extent, and are no target
+    // (flat and upright, `cell::wall`) even without a workspace ...
     let frame = "arc-parallel-jaw-0";
     let dir = folder(&[frame]);
+    let e = evaluate(dir.path()).unwrap();
+    assert!(e.targets[0].models[0].ok, "{:?}", e.targets[0].models[0]);
+    // ... and the rig's map, which gives the tote's inside as the workspace, is read with the log.
     let map = dir.path().join(format!("{frame}.topics.toml"));
     std::fs::copy(data().join(format!("{frame}.topics.toml")), &map).unwrap();
     let e = evaluate(dir.path()).unwrap();

@@ -4,7 +4,9 @@
 //! The workspace is the topic map's `[workspace]` box; without one, [`default_workspace`]: the
 //! table's extent as the frame shows it (the region its points were seen in, a little wider) and
 //! from just below its top to half a metre above. A segment is a target only when at least
-//! [`INSIDE`] of its points lie inside, and it is no wider than [`MAX_EXTENT`].
+//! [`INSIDE`] of its points lie inside and it has a graspable shape ([`graspable`]): no longer
+//! than [`MAX_LENGTH`] across the table, and not a wall (a bin's side, a board standing at the
+//! table's edge: a flat, upright patch, [`wall`]).
 //!
 //! The robot is its links at the frame's time ([`RobotLink`]: from the log's TF tree): a point
 //! within a link's radius of the link's origin, or of the line from it to the link before it, is
@@ -20,21 +22,91 @@ pub const INSIDE: f64 = 0.5;
 pub const MARGIN: f64 = 0.02;
 /// How high above the table the default workspace reaches (metres).
 pub const HEIGHT: f64 = 0.5;
-/// The widest a target may be across, horizontally (metres): a wall, a box's side or a stretch
-/// of table left standing is wider than anything a gripper picks.
-pub const MAX_EXTENT: f32 = 0.4;
+/// The longest a target may be across the table, along its own longest horizontal axis
+/// (metres): the longest object of the simulator's families is under 0.3 m, and a bin's side, a
+/// box's wall or a stretch of table left standing is longer than anything a gripper picks.
+pub const MAX_LENGTH: f64 = 0.35;
+/// A wall: a patch whose points lie within this (metres, their spread off their best plane) of
+/// an upright plane ...
+pub const WALL_FLATNESS: f64 = 0.005;
+/// ... whose normal is within this of horizontal (its vertical component at most) ...
+pub const WALL_TILT: f64 = 0.25;
+/// ... and that stands at least this tall and reaches at least this far along the table
+/// (metres). A box shows its top as well as a side to a camera above the table, and a standing
+/// cylinder bends; a bin's walls and a board stand flat and upright.
+pub const WALL_HEIGHT: f64 = 0.07;
+pub const WALL_LENGTH: f64 = 0.1;
 
-/// Whether `points` are no wider than [`MAX_EXTENT`] along the base frame's x and y.
-pub fn graspable_size(points: impl Iterator<Item = [f32; 3]>) -> bool {
-    let mut lo = [f32::MAX; 2];
-    let mut hi = [f32::MIN; 2];
-    for p in points {
-        for k in 0..2 {
-            lo[k] = lo[k].min(p[k]);
-            hi[k] = hi[k].max(p[k]);
+/// The shape of a segment that decides whether it can be a target.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Shape {
+    /// Extent along its longest horizontal axis (metres).
+    pub length: f64,
+    /// Extent along z (metres).
+    pub height: f64,
+    /// Spread (standard deviation) off its best plane (metres).
+    pub flatness: f64,
+    /// The vertical component of that plane's normal (0: upright, 1: lying flat).
+    pub normal_z: f64,
+}
+
+/// [`Shape`] of `points` (base frame, z up); none for fewer than 3.
+pub fn shape(points: impl Iterator<Item = [f32; 3]>) -> Option<Shape> {
+    let pts: Vec<[f64; 3]> = points
+        .map(|p| [p[0] as f64, p[1] as f64, p[2] as f64])
+        .collect();
+    if pts.len() < 3 {
+        return None;
+    }
+    let n = pts.len() as f64;
+    let mut c = [0.0; 3];
+    for p in &pts {
+        for k in 0..3 {
+            c[k] += p[k] / n;
         }
     }
-    (0..2).all(|k| hi[k] - lo[k] <= MAX_EXTENT)
+    let mut cov = nalgebra::Matrix3::<f64>::zeros();
+    for p in &pts {
+        let d = nalgebra::Vector3::new(p[0] - c[0], p[1] - c[1], p[2] - c[2]);
+        cov += d * d.transpose() / n;
+    }
+    let eig = nalgebra::SymmetricEigen::new(cov);
+    let (i, _) = eig.eigenvalues.argmin();
+    let normal = eig.eigenvectors.column(i);
+    // The longest horizontal axis: the principal axis of the points' x and y.
+    let horizontal = nalgebra::SymmetricEigen::new(cov.fixed_view::<2, 2>(0, 0).into_owned());
+    let (j, _) = horizontal.eigenvalues.argmax();
+    let axis = horizontal.eigenvectors.column(j);
+    let (mut lo, mut hi) = (f64::MAX, f64::MIN);
+    let (mut zlo, mut zhi) = (f64::MAX, f64::MIN);
+    for p in &pts {
+        let t = (p[0] - c[0]) * axis[0] + (p[1] - c[1]) * axis[1];
+        lo = lo.min(t);
+        hi = hi.max(t);
+        zlo = zlo.min(p[2]);
+        zhi = zhi.max(p[2]);
+    }
+    Some(Shape {
+        length: hi - lo,
+        height: zhi - zlo,
+        flatness: eig.eigenvalues[i].max(0.0).sqrt(),
+        normal_z: normal[2].abs(),
+    })
+}
+
+/// Whether `s` is a wall: flat, upright, tall and long ([`WALL_FLATNESS`], [`WALL_TILT`],
+/// [`WALL_HEIGHT`], [`WALL_LENGTH`]).
+pub fn wall(s: &Shape) -> bool {
+    s.flatness <= WALL_FLATNESS
+        && s.normal_z <= WALL_TILT
+        && s.height >= WALL_HEIGHT
+        && s.length >= WALL_LENGTH
+}
+
+/// Whether `points` have a shape a gripper could take as a target: no longer than
+/// [`MAX_LENGTH`] and not a [`wall`].
+pub fn graspable(points: impl Iterator<Item = [f32; 3]>) -> bool {
+    shape(points).is_some_and(|s| s.length <= MAX_LENGTH && !wall(&s))
 }
 
 /// What perception knows of the cell beyond the frame: the workspace the user set, and the
@@ -166,11 +238,52 @@ mod tests {
                 .chain([[3.0, 0.0, 0.1]])
         ));
         assert!(!inside(&w, std::iter::empty()));
-        assert!(graspable_size(
-            [[0.0, 0.0, 0.0], [0.1, 0.39, 0.5]].into_iter()
+    }
+
+    /// Points on a grid over `f(u, v)` for u, v in [0, 1], with a 1 mm ripple.
+    fn surface(f: impl Fn(f32, f32) -> [f32; 3]) -> Vec<[f32; 3]> {
+        let mut out = Vec::new();
+        for i in 0..=30 {
+            for j in 0..=30 {
+                let (u, v) = (i as f32 / 30.0, j as f32 / 30.0);
+                let mut p = f(u, v);
+                p[2] += 0.001 * ((i * 7 + j * 13) % 5) as f32 / 4.0;
+                out.push(p);
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn walls_and_long_stretches_are_no_target_and_objects_are() {
+        // A bin's side: 30 cm along the table, 10 cm tall, leaning 10 degrees out.
+        let side = surface(|u, v| [0.3 * u, 0.02 * v, 0.1 * v]);
+        let s = shape(side.iter().copied()).unwrap();
+        assert!(wall(&s), "{s:?}");
+        assert!(!graspable(side.into_iter()));
+        // A piece of it, 12 cm long, is a wall too.
+        assert!(!graspable(
+            surface(|u, v| [0.12 * u, 0.0, 0.08 * v]).into_iter()
         ));
-        assert!(!graspable_size(
-            [[0.0, 0.0, 0.0], [0.5, 0.1, 0.0]].into_iter()
+        // A standing can's seen half bends: not flat.
+        let can = surface(|u, v| {
+            let a = std::f32::consts::PI * u;
+            [0.03 * a.cos(), -0.03 * a.sin(), 0.12 * v]
+        });
+        assert!(graspable(can.into_iter()));
+        // A standing box seen with its top: a side 12 x 15 cm and the top 12 x 6 cm.
+        let mut boxed = surface(|u, v| [0.12 * u, 0.0, 0.15 * v]);
+        boxed.extend(surface(|u, v| [0.12 * u, 0.06 * v, 0.15]));
+        assert!(graspable(boxed.into_iter()));
+        // A book lying flat, 25 x 18 cm: flat but not upright.
+        assert!(graspable(
+            surface(|u, v| [0.25 * u, 0.18 * v, 0.03]).into_iter()
         ));
+        // A stretch 40 cm long lying on the table, diagonal to the axes: too long.
+        let stretch = surface(|u, v| [0.28 * u + 0.02 * v, 0.28 * u - 0.02 * v, 0.01 * v]);
+        assert!(shape(stretch.iter().copied()).unwrap().length > MAX_LENGTH);
+        assert!(!graspable(stretch.into_iter()));
+        assert!(shape(std::iter::empty()).is_none());
+        assert!(!graspable(std::iter::empty()));
     }
 }

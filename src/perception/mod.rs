@@ -156,10 +156,10 @@ impl Perceived {
     }
 
     /// Whether a segment may be a target: most of it inside the workspace (any, without one),
-    /// and no wider than a graspable object ([`cell::MAX_EXTENT`]).
+    /// and of a graspable shape ([`cell::graspable`]: not too long, not a wall).
     pub fn may_be_target(&self, segment: &[usize]) -> bool {
         let points = || segment.iter().map(|i| self.cloud.points[*i]);
-        cell::graspable_size(points())
+        cell::graspable(points())
             && self
                 .workspace
                 .as_ref()
