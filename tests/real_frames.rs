@@ -1,7 +1,8 @@
-//! The real-frame benchmark on two of its frames (`tests/data/real-frames/`): a glossy white
-//! bowl alone at 640x480, whose near rim gives no depth, and three painted bottles lying on a
-//! table at 1280x720, two of them touching. The whole benchmark is `graspcaps evaluate --real
-//! tests/data/real-frames` (and `cargo bench --bench real_frames`); its figures are in
+//! The real-frame benchmark on three of its frames (`tests/data/real-frames/`): a glossy white
+//! bowl alone at 640x480, whose near rim gives no depth; three painted bottles lying on a table
+//! at 1280x720, two of them touching; and a tote at 640x480 from an SR300, whose walls must not
+//! be the target, with and without its topic map. The whole benchmark is `graspcaps evaluate
+//! --real tests/data/real-frames` (and `cargo bench --bench real_frames`); its figures are in
 //! `docs/perception.md`.
 
 use std::path::{Path, PathBuf};
@@ -187,7 +188,11 @@ fn a_bins_walls_are_no_target_and_a_topic_map_beside_a_log_is_read() {
     assert_eq!(e.targets.len(), 1);
     assert!(e.targets[0].models[0].ok, "{:?}", e.targets[0].models[0]);
     // An inverted workspace is an error naming the map, not a silent default.
-    std::fs::write(&map, "[workspace]\nmin = [0.7, 0.1, 0.3]\nmax = [0.2, -0.1, 0.0]\n").unwrap();
+    std::fs::write(
+        &map,
+        "[workspace]\nmin = [0.7, 0.1, 0.3]\nmax = [0.2, -0.1, 0.0]\n",
+    )
+    .unwrap();
     let err = evaluate(dir.path()).unwrap_err().to_string();
     assert!(err.contains(&format!("{frame}.topics.toml")), "{err}");
 }
