@@ -122,7 +122,7 @@ pub fn cache_path(log: &Path) -> PathBuf {
 /// workspace; v9: the surfaces' fold threshold 0.04, not 0.02; v10: walls are no target).
 fn settings_key(s: &Settings, seed: u64) -> String {
     format!(
-        "perm{}-tie{}-sigma{}-cand{}-judge{}-refine{}{}-seed{seed}-v10",
+        "perm{}-tie{}-sigma{}-cand{}-judge{}-refine{}{}-seed{seed}-v11",
         s.permutations,
         s.max_tie_breaks,
         s.smoothing_sigma,

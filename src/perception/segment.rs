@@ -242,7 +242,8 @@ pub fn convex(
 
 /// Tuning of [`surface`]. The defaults are the best of a sweep on simulated piles other than
 /// the benchmark's (`benches/segmentation.rs`, `docs/perception.md`), but for the fold
-/// threshold, [`SurfaceSettings::concave`], which real frames set.
+/// threshold, [`SurfaceSettings::concave`], and the wider seam fit,
+/// [`SurfaceSettings::seam_wide`], which real frames set.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SurfaceSettings {
     /// Half-width (grid cells) of the window a point's normal is fitted over.
@@ -271,6 +272,18 @@ pub struct SurfaceSettings {
     pub seam_smooth_deg: f32,
     /// A bend across the seam down to minus this still counts as convex.
     pub seam_concave: f32,
+    /// Upright sides (see `seam_wide_upright`) that meet neither convexly nor smoothly over
+    /// `seam_window` are fitted again over this many cells (within `seam_wide_radius` of the
+    /// seam) and joined when they are smooth there: a groove or a kink across one upright
+    /// surface whose two sides lie in one plane beyond it (a stereo sensor's ripple across a
+    /// standing bottle, a flashlight's groove). 0: not tried.
+    pub seam_wide: i32,
+    pub seam_wide_radius: f32,
+    /// Sides whose normals' vertical part (z up: the base frame) is at most this are upright.
+    /// Flat faces are left to the narrow fit: an object lying on another meets it across
+    /// faces that are parallel a little farther out (a knife on a book, offset by the knife's
+    /// few millimetres), which the wider fit would take for one surface.
+    pub seam_wide_upright: f32,
     /// Seams shorter than this (pixel pairs) are not judged.
     pub seam_min: usize,
     pub min_points: usize,
@@ -289,6 +302,9 @@ impl Default for SurfaceSettings {
             seam_window: 3,
             seam_smooth_deg: 15.0,
             seam_concave: 0.1,
+            seam_wide: 10,
+            seam_wide_radius: 0.04,
+            seam_wide_upright: 0.5,
             seam_min: 3,
             min_points: 40,
         }
@@ -307,7 +323,8 @@ impl Default for SurfaceSettings {
 /// 3. The segments grow, breadth first, into the other points across no depth edge; what none
 ///    reaches makes pieces of its own (a low object of sparse, noisy points).
 /// 4. Neighbouring segments whose sides along the seam meet convexly or smoothly (a flat object
-///    cut by noise, a cylinder's side and top) are joined, longest seam first.
+///    cut by noise, a cylinder's side and top), or smoothly a little farther from the seam (a
+///    groove across one surface), are joined, longest seam first.
 ///
 /// Segments below `min_points` are dropped.
 pub fn surface(
@@ -415,10 +432,15 @@ impl<'a> Grid<'a> {
             .filter_map(move |(a, b)| self.at(a, b))
     }
 
-    /// Those of them within `radius` of it.
+    /// Those of them within [`SurfaceSettings::radius`] of it.
     fn window(&self, k: usize, r: i32) -> impl Iterator<Item = usize> + '_ {
+        self.within(k, r, self.s.radius)
+    }
+
+    /// Those of them within `radius` of it.
+    fn within(&self, k: usize, r: i32, radius: f32) -> impl Iterator<Item = usize> + '_ {
         self.around(k, r)
-            .filter(move |&j| (self.pos[j] - self.pos[k]).norm() < self.s.radius)
+            .filter(move |&j| (self.pos[j] - self.pos[k]).norm() < radius)
     }
 
     /// Whether neighbouring points `a` and `b` lie on one side of a depth edge.
@@ -534,8 +556,8 @@ impl<'a> Grid<'a> {
     }
 
     /// Neighbouring segments whose sides along the seam between them meet without a concave
-    /// fold (fitted over `seam_window` cells, wider than a point's normal), or smoothly, are one
-    /// surface: joined, longest seam first.
+    /// fold (fitted over `seam_window` cells, wider than a point's normal), or smoothly, or
+    /// smoothly when fitted over `seam_wide` cells, are one surface: joined, longest seam first.
     fn merge_seams(&self, label: &mut Labels) {
         let s = self.s;
         let mut seams: HashMap<Pair, Seam> = HashMap::new();
@@ -561,10 +583,12 @@ impl<'a> Grid<'a> {
                 e.1.push(y);
             }
         }
-        let side = |edge: &[usize], l: usize| -> Option<(Vector3<f32>, Vector3<f32>)> {
+        // A side of a seam: the centroid and normal of segment `l`'s points within `cells` grid
+        // cells and `radius` of the seam's points `edge`.
+        let side = |edge: &[usize], l: usize, cells: i32, radius: f32| {
             let mut near: Vec<usize> = edge
                 .iter()
-                .flat_map(|&k| self.window(k, s.seam_window))
+                .flat_map(|&k| self.within(k, cells, radius))
                 .filter(|&j| label[j] == Some(l))
                 .collect();
             near.sort_unstable();
@@ -585,7 +609,8 @@ impl<'a> Grid<'a> {
             if ea.len() < s.seam_min {
                 continue;
             }
-            let (Some((ca, na)), Some((cb, nb))) = (side(&ea, a), side(&eb, b)) else {
+            let (w, r) = (s.seam_window, s.radius);
+            let (Some((ca, na)), Some((cb, nb))) = (side(&ea, a, w, r), side(&eb, b, w, r)) else {
                 continue;
             };
             let d = ca - cb;
@@ -594,7 +619,19 @@ impl<'a> Grid<'a> {
                 continue;
             }
             let convex = (na - nb).dot(&(d / dist)) > -s.seam_concave;
-            if convex || na.dot(&nb) >= smooth {
+            let wide = || {
+                let (w, r) = (s.seam_wide, s.seam_wide_radius);
+                let upright = |n: &Vector3<f32>| n.z.abs() <= s.seam_wide_upright;
+                w > 0
+                    && upright(&na)
+                    && upright(&nb)
+                    && matches!(
+                        (side(&ea, a, w, r), side(&eb, b, w, r)),
+                        (Some((_, wa)), Some((_, wb)))
+                            if upright(&wa) && upright(&wb) && wa.dot(&wb) >= smooth
+                    )
+            };
+            if convex || na.dot(&nb) >= smooth || wide() {
                 join(&mut merged, a, b);
             }
         }
@@ -813,6 +850,85 @@ mod tests {
             let k = cluster_of[&s[0]];
             assert!(s.iter().all(|i| cluster_of[i] == k));
         }
+    }
+
+    /// A surface on a grid of `step` (metres) cells: the point `at(x, y)` in cell `(u, v)`, with
+    /// `(x, y) = (u, v) * step`, wherever it gives one, for `w` x `h` cells.
+    fn grid_surface(
+        w: u32,
+        h: u32,
+        step: f32,
+        at: impl Fn(f32, f32) -> Option<[f32; 3]>,
+    ) -> (Vec<[f32; 3]>, Vec<(u32, u32)>) {
+        let mut points = Vec::new();
+        let mut pixels = Vec::new();
+        for v in 0..h {
+            for u in 0..w {
+                if let Some(p) = at(u as f32 * step, v as f32 * step) {
+                    points.push(p);
+                    pixels.push((u, v));
+                }
+            }
+        }
+        (points, pixels)
+    }
+
+    /// How many segments [`surface`] cuts the points into, seen from `eye`.
+    fn surfaces(
+        (points, pixels): &(Vec<[f32; 3]>, Vec<(u32, u32)>),
+        eye: [f32; 3],
+        s: &SurfaceSettings,
+    ) -> usize {
+        let all: Vec<usize> = (0..points.len()).collect();
+        surface(points, pixels, &all, eye, 1, s).len()
+    }
+
+    /// A V-groove 2.5 mm deep and 1 cm wide across the middle of an 8 cm face.
+    fn groove(t: f32) -> f32 {
+        0.0025 * (1.0 - (t - 0.04).abs() / 0.005).max(0.0)
+    }
+
+    #[test]
+    fn a_groove_across_an_upright_face_is_joined_where_its_sides_lie_in_one_plane() {
+        // A face 10 x 8 cm standing upright, seen from in front, with a groove across it: the
+        // groove's walls fold inwards, so the face falls in two at the groove; a little farther
+        // from the seam both sides are the one plane.
+        let wall = grid_surface(50, 40, 0.002, |x, z| Some([x, 0.04 + groove(z), z]));
+        let eye = [0.05, -0.6, 0.04];
+        let s = SurfaceSettings::default();
+        let narrow = SurfaceSettings { seam_wide: 0, ..s };
+        assert_eq!(surfaces(&wall, eye, &narrow), 2, "the groove cuts the face");
+        assert_eq!(surfaces(&wall, eye, &s), 1);
+    }
+
+    #[test]
+    fn a_groove_across_a_flat_face_is_left_to_the_narrow_fit() {
+        // The same face lying flat, seen from above: flat faces parallel across a fold are as
+        // often a thin object lying on another as one surface, so it stays cut.
+        let top = grid_surface(50, 40, 0.002, |x, y| Some([x, y, 0.03 - groove(y)]));
+        assert_eq!(
+            surfaces(&top, [0.05, 0.04, 0.6], &SurfaceSettings::default()),
+            2
+        );
+    }
+
+    #[test]
+    fn two_balls_touching_stay_apart_with_the_wider_fit() {
+        // Two spheres of 3.2 cm radius 6 cm apart, seen from above: their caps meet in a valley
+        // between steep sides, and beyond it each side bends away from the other.
+        let balls = grid_surface(60, 40, 0.002, |x, y| {
+            let cap = |cx: f32| {
+                let d2 = (x - cx).powi(2) + (y - 0.04).powi(2);
+                (d2 < 0.032f32.powi(2)).then(|| (0.032f32.powi(2) - d2).sqrt())
+            };
+            let z = match (cap(0.03), cap(0.09)) {
+                (Some(a), Some(b)) => Some(a.max(b)),
+                (a, b) => a.or(b),
+            };
+            z.map(|z| [x, y, z])
+        });
+        let s = SurfaceSettings::default();
+        assert_eq!(surfaces(&balls, [0.06, 0.04, 0.6], &s), 2);
     }
 
     #[test]
