@@ -119,7 +119,8 @@ pub fn cache_path(log: &Path) -> PathBuf {
 /// frame's hidden space; v6: ranked as the annealing planner ranks, segments compared by the
 /// judged score; v7: the best ranked also annealed, `refine` of them; v8: the sensor's table
 /// cut, flying pixels out, holes bridged, a point budget, the robot's body out, targets in the
-/// workspace; v9: the surfaces' fold threshold 0.04, not 0.02; v10: walls are no target).
+/// workspace; v9: the surfaces' fold threshold 0.04, not 0.02; v10: walls are no target; v11: seams judged
+/// again over wider sides).
 fn settings_key(s: &Settings, seed: u64) -> String {
     format!(
         "perm{}-tie{}-sigma{}-cand{}-judge{}-refine{}{}-seed{seed}-v11",

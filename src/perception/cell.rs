@@ -52,24 +52,14 @@ pub struct Shape {
 
 /// [`Shape`] of `points` (base frame, z up); none for fewer than 3.
 pub fn shape(points: impl Iterator<Item = [f32; 3]>) -> Option<Shape> {
-    let pts: Vec<[f64; 3]> = points
-        .map(|p| [p[0] as f64, p[1] as f64, p[2] as f64])
+    let pts: Vec<nalgebra::Vector3<f64>> = points
+        .map(|p| nalgebra::Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64))
         .collect();
     if pts.len() < 3 {
         return None;
     }
-    let n = pts.len() as f64;
-    let mut c = [0.0; 3];
-    for p in &pts {
-        for k in 0..3 {
-            c[k] += p[k] / n;
-        }
-    }
-    let mut cov = nalgebra::Matrix3::<f64>::zeros();
-    for p in &pts {
-        let d = nalgebra::Vector3::new(p[0] - c[0], p[1] - c[1], p[2] - c[2]);
-        cov += d * d.transpose() / n;
-    }
+    let (c, scatter) = super::cloud::scatter(&pts);
+    let cov = scatter / pts.len() as f64;
     let eig = nalgebra::SymmetricEigen::new(cov);
     let (i, _) = eig.eigenvalues.argmin();
     let normal = eig.eigenvectors.column(i);

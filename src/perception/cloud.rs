@@ -3,7 +3,7 @@
 
 use std::collections::{HashMap, VecDeque};
 
-use nalgebra::{Isometry3, Point3, Vector3};
+use nalgebra::{Isometry3, Matrix3, Point3, RealField, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -128,12 +128,7 @@ pub fn fit_table(points: &[[f32; 3]], iterations: usize, seed: u64) -> Option<Pl
     if inliers.len() < 3 {
         return Some(plane);
     }
-    let c = inliers.iter().sum::<Vector3<f32>>() / inliers.len() as f32;
-    let cov = inliers
-        .iter()
-        .fold(nalgebra::Matrix3::<f32>::zeros(), |m, p| {
-            m + (p - c) * (p - c).transpose()
-        });
+    let (c, cov) = scatter(&inliers);
     let eig = nalgebra::SymmetricEigen::new(cov);
     let k = eig.eigenvalues.imin();
     let mut n: Vector3<f32> = eig.eigenvectors.column(k).into_owned();
@@ -144,6 +139,18 @@ pub fn fit_table(points: &[[f32; 3]], iterations: usize, seed: u64) -> Option<Pl
         normal: [n.x, n.y, n.z],
         d: n.dot(&c),
     })
+}
+
+/// The centroid of `pts` and their scatter about it (the sum of the offsets' outer products;
+/// divided by the count, their covariance): what every plane and principal axis fitted to
+/// points in perception starts from. The centroid of no points is the origin.
+pub fn scatter<T: RealField + Copy>(pts: &[Vector3<T>]) -> (Vector3<T>, Matrix3<T>) {
+    let mean =
+        pts.iter().sum::<Vector3<T>>() / nalgebra::convert::<f64, T>(pts.len().max(1) as f64);
+    let m = pts.iter().fold(Matrix3::zeros(), |m, p| {
+        m + (p - mean) * (p - mean).transpose()
+    });
+    (mean, m)
 }
 
 /// Indices of the points more than `above` metres over the plane.

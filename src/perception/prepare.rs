@@ -14,7 +14,7 @@
 //! A model that also takes the segment's metric geometry (the normalisation hides it) gets
 //! [`geometry`] of the same prepared points.
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Vector3;
 use rand::{Rng, seq::index::sample};
 use rand_distr::{Distribution, Normal};
 
@@ -185,12 +185,7 @@ pub fn geometry(prep: &Prepared, table: Option<&Plane>) -> [f32; 6] {
         .zip(&heights)
         .map(|(p, h)| p - normal * *h)
         .collect();
-    let mean = on_plane.iter().sum::<Vector3<f64>>() / n;
-    let cov = on_plane
-        .iter()
-        .map(|q| (q - mean) * (q - mean).transpose())
-        .sum::<Matrix3<f64>>()
-        / n;
+    let cov = super::cloud::scatter(&on_plane).1 / n;
     let mut ev: Vec<f64> = cov.symmetric_eigenvalues().iter().copied().collect();
     ev.sort_by(f64::total_cmp);
     let (top, bottom) = heights

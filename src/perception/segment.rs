@@ -20,7 +20,7 @@
 
 use std::collections::HashMap;
 
-use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+use nalgebra::{SymmetricEigen, Vector3};
 
 /// Tuning of [`convex`]. The defaults are the best of a small sweep on `benches/segmentation.rs`
 /// (simulated piles, every 2nd pixel as replay uses): voxel 8 or 10 mm, smoothness 12-25 degrees,
@@ -61,10 +61,7 @@ const MIN_VOXEL_POINTS: usize = 5;
 /// The centroid of `pts` and the normal of the plane through them (the direction of least
 /// spread), of either sign.
 fn fit_plane(pts: &[Vector3<f32>]) -> (Vector3<f32>, Vector3<f32>) {
-    let mean = pts.iter().sum::<Vector3<f32>>() / pts.len().max(1) as f32;
-    let cov = pts.iter().fold(Matrix3::zeros(), |m, p| {
-        m + (p - mean) * (p - mean).transpose()
-    });
+    let (mean, cov) = super::cloud::scatter(pts);
     let e = SymmetricEigen::new(cov);
     (
         mean,
