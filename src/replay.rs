@@ -120,16 +120,19 @@ pub fn cache_path(log: &Path) -> PathBuf {
 /// judged score; v7: the best ranked also annealed, `refine` of them; v8: the sensor's table
 /// cut, flying pixels out, holes bridged, a point budget, the robot's body out, targets in the
 /// workspace; v9: the surfaces' fold threshold 0.04, not 0.02; v10: walls are no target; v11: seams judged
-/// again over wider sides).
+/// again over wider sides; v12: the judge takes a wall seen only as an edge straight down and a
+/// surface curved across the pad as curved, and `pitched` of the network's grasps are also judged
+/// pitched).
 fn settings_key(s: &Settings, seed: u64) -> String {
     format!(
-        "perm{}-tie{}-sigma{}-cand{}-judge{}-refine{}{}-seed{seed}-v11",
+        "perm{}-tie{}-sigma{}-cand{}-judge{}-refine{}-pitched{}{}-seed{seed}-v12",
         s.permutations,
         s.max_tie_breaks,
         s.smoothing_sigma,
         s.max_candidates,
         s.judge,
         s.refine,
+        s.pitched,
         // Voxel unnamed, as before the choice existed, so caches made then still hold; auto
         // names what it cuts piles with, so a cache made when that was convex is not reused.
         match s.segmentation {

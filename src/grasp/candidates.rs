@@ -1,10 +1,12 @@
 //! Candidate grasps on an observed object cloud, for the planner and the dataset's labels.
 //!
-//! Every candidate closes along a horizontal axis (the surfaces a parallel gripper can squeeze on
-//! a table are walls: box sides, cylinder and rim walls, handle and cutlery edges). Per seed point
-//! of the cloud, per yaw of the closing axis over half a turn (the gripper is symmetric under a
-//! half turn about its approach) and per tilt of the approach about the closing axis (0 = straight
-//! down, pi/2 = from the side), up to three candidates:
+//! A candidate closes along a horizontal axis (the surfaces a parallel gripper can squeeze on a
+//! table are walls: box sides, cylinder and rim walls, handle and cutlery edges), or along one
+//! pitched out of the horizontal by [`Spec::pitches`] (a bowl's flared wall, pinched square to
+//! it; the annealing planner's candidates, not the dataset's). Per seed point of the cloud, per
+//! yaw of the closing axis over half a turn (the gripper is symmetric under a half turn about
+//! its approach), per tilt of the approach about the closing axis (0 = straight down, pi/2 =
+//! from the side) and per pitch, up to three candidates:
 //!
 //! - at the seed point itself, fully open;
 //! - centred on what the cloud shows across the closing axis in the slab the fingers sweep on
@@ -43,6 +45,9 @@ pub struct Spec {
     pub yaws: usize,
     /// Tilts of the approach about the closing axis (radians; 0 = straight down).
     pub tilts: Vec<f32>,
+    /// Pitches of the closing axis out of the horizontal, turning the gripper about its x axis
+    /// (radians; 0 = the closing axis horizontal).
+    pub pitches: Vec<f32>,
     /// Largest upward component of an approach (as in annealing).
     pub max_upward: f32,
 }
@@ -53,6 +58,7 @@ impl Default for Spec {
             seeds: 48,
             yaws: 12,
             tilts: vec![0.0, 0.5, -0.5],
+            pitches: vec![0.0],
             max_upward: 0.2,
         }
     }
@@ -66,6 +72,15 @@ pub fn rotation(yaw: f32, tilt: f32) -> Rotation {
         * Rotation::from_rotation_x(std::f32::consts::PI)
         * Rotation::from_rotation_y(tilt))
     .normalize()
+}
+
+/// `rotation` turned by `pitch` about its own x axis, so that its closing axis (gripper y) rises
+/// out of the horizontal by `pitch` and its approach leans the same way; 0 leaves it as it is.
+pub fn pitched(rotation: Rotation, pitch: f32) -> Rotation {
+    if pitch == 0.0 {
+        return rotation;
+    }
+    (rotation * Rotation::from_rotation_x(pitch)).normalize()
 }
 
 /// The first point of `cloud` (least distance along the approach) within [`LINE_RADIUS`] of the
@@ -144,11 +159,13 @@ pub fn generate(g: &Gripper, cloud: &[Vector], spec: &Spec, rng: &mut impl Rng) 
         for k in 0..spec.yaws {
             let yaw = offset + k as f32 * step;
             for &tilt in &spec.tilts {
-                let r = rotation(yaw, tilt);
-                if (r * Vector::Z).z > spec.max_upward {
-                    continue;
+                for &pitch in &spec.pitches {
+                    let r = pitched(rotation(yaw, tilt), pitch);
+                    if (r * Vector::Z).z > spec.max_upward {
+                        continue;
+                    }
+                    at_seed(g, cloud, seed, r, &mut out);
                 }
-                at_seed(g, cloud, seed, r, &mut out);
             }
         }
     }
@@ -174,6 +191,45 @@ mod tests {
                 "same closing axis"
             );
         }
+    }
+
+    #[test]
+    fn pitched_rotations_raise_the_closing_axis_and_lean_the_approach() {
+        for yaw in [0.0f32, 1.1] {
+            let level = rotation(yaw, 0.0);
+            assert_eq!(pitched(level, 0.0), level);
+            for p in [0.3f32, -0.6] {
+                let r = pitched(level, p);
+                let (closing, approach) = (r * Vector::Y, r * Vector::Z);
+                assert!(
+                    (closing.z.abs() - p.abs().sin()).abs() < 1e-5,
+                    "{closing:?}"
+                );
+                assert!(closing.dot(approach).abs() < 1e-5);
+                assert!((approach.z + p.cos()).abs() < 1e-5, "{approach:?}");
+            }
+        }
+        // Each pitch adds the candidates of its rotations.
+        let cloud: Vec<Vector> = (0..200)
+            .map(|i| Vector::new(0.4 + (i % 20) as f32 * 0.002, (i / 20) as f32 * 0.002, 0.03))
+            .collect();
+        let g = Gripper::default();
+        let count = |pitches: Vec<f32>| {
+            let spec = Spec {
+                pitches,
+                ..Spec::default()
+            };
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+            generate(&g, &cloud, &spec, &mut rng)
+        };
+        let (level, more) = (count(vec![0.0]), count(vec![0.0, 0.3, -0.3]));
+        assert!(more.len() > level.len(), "{} {}", more.len(), level.len());
+        assert!(more.iter().any(|c| (c.rotation * Vector::Y).z.abs() > 0.25));
+        assert!(
+            level
+                .iter()
+                .all(|c| (c.rotation * Vector::Y).z.abs() < 1e-5)
+        );
     }
 
     #[test]

@@ -3,8 +3,8 @@
 //! (quality) smoothed over each point's neighbourhood with a Gaussian, then every point's grasp
 //! placed and judged with the gripper model on the scene cloud ([`observed`]) and, of those
 //! predicted to pass the execution test, the one the annealing planner would rank first
-//! ([`planner::ranking`]; the best few also annealed on the scene) put back in metres in the base
-//! and camera frames ([`select`]).
+//! ([`planner::ranking`]; the best smoothed also judged pitched, the best few annealed on the
+//! scene) put back in metres in the base and camera frames ([`select`]).
 //!
 //! Submodules: [`gripper`] (the gripper's geometry, the grasp, the pads' friction),
 //! [`observed`] (grasps on the observed scene: placement and the predicted execution test),
@@ -64,6 +64,10 @@ pub struct Settings {
     /// How many of the best ranked grasps are also annealed on the observed scene
     /// ([`annealing::anneal`], as the annealing planner refines its fittest; [`select`]).
     pub refine: usize,
+    /// How many of the best smoothed points also have their grasp judged pitched, its closing
+    /// axis raised by each of [`planner::PITCHES`] (as the annealing planner's candidates are:
+    /// a bowl's flared wall holds only when pinched square to it; [`select`]).
+    pub pitched: usize,
     /// How replay splits what stands on the table into objects.
     pub segmentation: Segmentation,
 }
@@ -80,6 +84,7 @@ impl Default for Settings {
             max_candidates: 1024,
             judge: true,
             refine: 4,
+            pitched: 64,
             segmentation: Segmentation::default(),
         }
     }
@@ -272,9 +277,11 @@ pub struct Selected {
 /// friction cone, the centring, less the share of the fingers in space hidden from the camera
 /// where `observed` knows its depth view), the one the annealing planner would rank first
 /// ([`planner::ranking`]: how often its small perturbations still hold, plus half its fitness;
-/// with [`Settings::judge`]); the [`Settings::refine`] best ranked are also annealed (rotation and
-/// opening, the surface point kept) and an annealed grasp that ranks higher is taken instead.
-/// Else the first that could be placed.
+/// with [`Settings::judge`]); the grasps of the [`Settings::pitched`] best smoothed points are
+/// also judged with their closing axis pitched ([`planner::PITCHES`]), and the
+/// [`Settings::refine`] best ranked are also annealed (rotation and opening, the surface point
+/// kept) and an annealed grasp that ranks higher is taken instead. Else the first that could be
+/// placed.
 pub fn select(
     predicted: &Predicted,
     observed: &observed::Observed,
@@ -288,14 +295,13 @@ pub fn select(
     let at = |k: usize| geom::vector(predicted.points[k]);
     // A candidate placed at its free depths and judged short of weighing: where it could land,
     // and the most its fitness can be.
-    let unweigh = |rank: usize| {
+    let unweigh = |(rank, rotation): (usize, Rotation)| {
         let k = order[rank];
-        let (q, width) = predicted.grasps[k];
-        let rotation = geom::rotation(q);
-        let width = width.clamp(g.min_opening, g.max_opening);
+        let width = predicted.grasps[k].1.clamp(g.min_opening, g.max_opening);
         let depths = observed.unweighed_depths(at(k), rotation, width, observed::DEPTH_SEARCH);
         (!depths.is_empty()).then_some((rank, rotation, depths))
     };
+    let network = |rank: usize| (rank, geom::rotation(predicted.grasps[order[rank]].0));
     let finish = |(rank, rotation, depths): &(usize, Rotation, Vec<observed::Unweighed>)| {
         observed.best_of(depths).map(|judged| Selected {
             rank: *rank,
@@ -305,13 +311,24 @@ pub fn select(
         })
     };
     if !settings.judge {
-        return (0..order.len()).find_map(|rank| finish(&unweigh(rank)?));
+        return (0..order.len()).find_map(|rank| finish(&unweigh(network(rank))?));
     }
-    // Every candidate, on all cores, in order of smoothed quality.
-    let unweighed: Vec<(usize, Rotation, Vec<observed::Unweighed>)> = (0..order.len())
-        .into_par_iter()
-        .filter_map(unweigh)
+    // Every candidate as the network gave it, then the best smoothed pitched, each judged on
+    // all cores, in that order (ties go to the earlier).
+    let max_upward = annealing::Params::default().max_upward;
+    let tries: Vec<(usize, Rotation)> = (0..order.len())
+        .map(network)
+        .chain((0..order.len().min(settings.pitched)).flat_map(|rank| {
+            let (_, r) = network(rank);
+            planner::PITCHES
+                .iter()
+                .filter(|p| **p != 0.0)
+                .map(move |p| (rank, candidates::pitched(r, *p)))
+                .filter(|(_, r)| (*r * parry3d::math::Vector::Z).z <= max_upward)
+        }))
         .collect();
+    let unweighed: Vec<(usize, Rotation, Vec<observed::Unweighed>)> =
+        tries.into_par_iter().filter_map(unweigh).collect();
     // A grasp's rank when it is predicted to hold with a positive fitness.
     let ranking = |s: &Selected| {
         (s.judged.pass && observed::fitness(&s.judged) > 0.0).then(|| {

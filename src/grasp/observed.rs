@@ -258,22 +258,29 @@ impl Observed {
                 return None;
             }
             let refs: Vec<&Vector> = band.iter().collect();
-            let (b, c) = plane_fit(&refs);
-            // The pad on `side` pushes towards -side along y; the surface's normal tilts by
-            // the fitted slopes.
-            let inward = pose.rotation * (Vector::new(b, -1.0, c) * side).normalize();
+            let prior_c = self.hidden_slope(pose);
+            let (b, c, d) = curved_fit_of(&refs, prior_c);
             // The fitted surface touches the pad where it comes within PATCH_DEPTH of the pad's
-            // nearest reach (a surface tilted against the pad touches it along one edge).
-            let reach: Vec<f32> = band.iter().map(|l| side * (b * l.x + c * l.z)).collect();
+            // nearest reach (a surface tilted against the pad touches it along one edge; one
+            // curved across the pad, along its crest or its two edges).
+            let reach: Vec<f32> = band
+                .iter()
+                .map(|l| side * (b * l.x + c * l.z + d * l.x * l.x))
+                .collect();
             let top = reach.iter().copied().fold(f32::MIN, f32::max);
             let patch: Vec<usize> = (0..band.len())
                 .filter(|k| reach[*k] >= top - PATCH_DEPTH)
                 .collect();
             let coords: Vec<(f32, f32)> = patch.iter().map(|k| (band[*k].x, band[*k].z)).collect();
             for k in wrench::patch_extremes(&coords, BAND_POINTS) {
+                let l = band[patch[k]];
+                // The pad on `side` pushes towards -side along y; the surface's normal there
+                // tilts by the fitted slopes.
+                let inward =
+                    pose.rotation * (Vector::new(b + 2.0 * d * l.x, -1.0, c) * side).normalize();
                 contacts.push(PadContact {
                     pad: i,
-                    point: pose.transform_point(band[patch[k]]),
+                    point: pose.transform_point(l),
                     normal: inward,
                 });
             }
@@ -287,6 +294,22 @@ impl Observed {
             JUDGE_FRICTION,
         )?;
         Some(per_newton * self.weight_n().max(1e-3) * LIFT_FACTOR)
+    }
+
+    /// The slope `c` (along the approach) of the surface a pad at `pose` is taken to meet where
+    /// its band shows no slant ([`plane_fit`]): a wall straight down from the edge seen, along
+    /// the table's normal (what the camera did not see below a seen point is solid). With the
+    /// closing axis level, that wall runs along the approach (0); pitched, it leans against it.
+    /// 0 for an approach within 0.3 of level (the wall would be nearly along the pad), and
+    /// for a lean under 1e-4.
+    pub fn hidden_slope(&self, pose: &Pose) -> f32 {
+        let up = self.table.map_or(Vector::Z, |p| {
+            Vector::from(p.normal).normalize_or(Vector::Z)
+        });
+        let u = pose.rotation.inverse() * up;
+        let c = if u.z.abs() < 0.3 { 0.0 } else { u.y / u.z };
+        // A level closing axis's rounding error is no lean.
+        if c.abs() < 1e-4 { 0.0 } else { c }
     }
 
     /// The target's points, as given to [`Observed::new`].
@@ -719,6 +742,7 @@ impl Observed {
         between: Vec<Vector>,
     ) -> Unweighed {
         let pose = placement.pose;
+        let prior_c = self.hidden_slope(&pose);
         let (_, hz, _) = self.finger_region(width);
         let contact = |side: f32| -> Option<(Contact, Vec<Vector>)> {
             // The finger on `side` stops at the point nearest it; fewer than MIN_SUPPORT points
@@ -745,7 +769,7 @@ impl Observed {
                     angle: if placement.held_up && at_tip {
                         std::f32::consts::FRAC_PI_2
                     } else {
-                        facing_angle(&band, extreme)
+                        facing_angle(&band, extreme, prior_c)
                     },
                     support: band.len(),
                 },
@@ -812,7 +836,7 @@ const FIT_SPREAD_Z: f64 = 0.0015;
 /// half fitted with a plane ([`plane_slant`]): a pad stopping on a corner meets two faces, and
 /// it holds if either faces it (a flat face gives both halves its slant, a rounded surface two
 /// small ones). A half of fewer than 3 points or under 2 mm wide is left out, unless both are.
-pub fn facing_angle(band: &[&Vector], extreme_x: f32) -> f32 {
+pub fn facing_angle(band: &[&Vector], extreme_x: f32, prior_c: f32) -> f32 {
     let half = |left: bool| -> Vec<&Vector> {
         band.iter()
             .copied()
@@ -834,34 +858,38 @@ pub fn facing_angle(band: &[&Vector], extreme_x: f32) -> f32 {
     let halves: Vec<f32> = [half(true), half(false)]
         .iter()
         .filter(|h| usable(h))
-        .map(|h| plane_slant(h))
+        .map(|h| plane_slant(h, prior_c))
         .collect();
     halves
         .into_iter()
         .reduce(f32::min)
-        .unwrap_or_else(|| plane_slant(band))
+        .unwrap_or_else(|| plane_slant(band, prior_c))
 }
 
 /// Angle between the closing axis (gripper y) and the normal of the plane `y = a + b x + c z`
 /// fitted to `band` (gripper-frame points) by ridge least squares: a band that is one row of
 /// points (a top face's edge) is taken as a wall straight along the approach below it.
-pub fn plane_slant(band: &[&Vector]) -> f32 {
+pub fn plane_slant(band: &[&Vector], prior_c: f32) -> f32 {
     if band.is_empty() {
         return std::f32::consts::FRAC_PI_2;
     }
-    let (b, c) = plane_fit(band);
+    let (b, c) = plane_fit(band, prior_c);
     (b * b + c * c).sqrt().atan()
 }
 
 /// The slopes `(b, c)` of the plane `y = a + b x + c z` fitted to `band` (gripper-frame points,
-/// at least one) by the ridge least squares of [`plane_slant`].
-pub fn plane_fit(band: &[&Vector]) -> (f32, f32) {
+/// at least one) by the ridge least squares of [`plane_slant`], the ridge pulling the slopes
+/// towards `(0, prior_c)`: a band too narrow to show its slant is taken as the surface `prior_c`
+/// says ([`Observed::hidden_slope`]: a wall straight down from the edge seen).
+pub fn plane_fit(band: &[&Vector], prior_c: f32) -> (f32, f32) {
     let n = band.len() as f64;
     let mean = band.iter().fold(Vector::ZERO, |s, l| s + **l) / n as f32;
     let (mut sxx, mut szz, mut sxz, mut sxy, mut szy) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
+    let c0 = prior_c as f64;
     for l in band {
         let d = **l - mean;
-        let (x, y, z) = (d.x as f64, d.y as f64, d.z as f64);
+        // Fitted as the residual from the prior's plane, so that the ridge pulls towards it.
+        let (x, y, z) = (d.x as f64, d.y as f64 - c0 * d.z as f64, d.z as f64);
         sxx += x * x;
         szz += z * z;
         sxz += x * z;
@@ -877,7 +905,47 @@ pub fn plane_fit(band: &[&Vector]) -> (f32, f32) {
     let det = a11 * a22 - a12 * a12;
     let b = (a22 * sxy - a12 * szy) / det;
     let c = (a11 * szy - a12 * sxy) / det;
-    (b as f32, c as f32)
+    (b as f32, (c + c0) as f32)
+}
+
+/// Spread (square metres) of `x^2` below which a band says nothing about its curvature across the
+/// pad: [`curved_fit_of`]'s ridge on it.
+const FIT_SPREAD_XX: f64 = 1e-5;
+
+/// The slopes `(b, c)` and curvature `d` of the surface `y = a + b x + c z + d x^2` fitted to
+/// `band` as [`plane_fit`] fits its plane (the same ridges, and one pulling `d` to 0): a wall
+/// curved across the pad (a mug's or a bowl's) meets a flat pad along a line, not all over it.
+pub fn curved_fit_of(band: &[&Vector], prior_c: f32) -> (f32, f32, f32) {
+    let n = band.len() as f64;
+    let mean = band.iter().fold(Vector::ZERO, |s, l| s + **l) / n as f32;
+    let xx_mean = band.iter().map(|l| (l.x as f64).powi(2)).sum::<f64>() / n;
+    let c0 = prior_c as f64;
+    // Normal equations of (b, c, d) on the centred variables, with the ridges on the diagonal.
+    let mut a = [[0.0f64; 3]; 3];
+    let mut r = [0.0f64; 3];
+    for l in band {
+        let v = [
+            (l.x - mean.x) as f64,
+            (l.z - mean.z) as f64,
+            (l.x as f64).powi(2) - xx_mean,
+        ];
+        let y = (l.y - mean.y) as f64 - c0 * (l.z - mean.z) as f64;
+        for i in 0..3 {
+            r[i] += v[i] * y;
+            for j in 0..3 {
+                a[i][j] += v[i] * v[j];
+            }
+        }
+    }
+    a[0][0] += n * FIT_SPREAD_X * FIT_SPREAD_X;
+    a[1][1] += n * FIT_SPREAD_Z * FIT_SPREAD_Z;
+    a[2][2] += n * FIT_SPREAD_XX * FIT_SPREAD_XX;
+    let m = nalgebra::Matrix3::from_fn(|i, j| a[i][j]);
+    let sol = m
+        .cholesky()
+        .map(|ch| ch.solve(&nalgebra::Vector3::new(r[0], r[1], r[2])))
+        .unwrap_or_else(nalgebra::Vector3::zeros);
+    (sol[0] as f32, (sol[1] + c0) as f32, sol[2] as f32)
 }
 
 /// Side of the cells [`Columns`] sorts points into (metres).
@@ -1239,6 +1307,63 @@ pub(super) mod tests {
     }
 
     #[test]
+    fn an_edge_seen_alone_is_a_wall_straight_down_for_a_pitched_grasp() {
+        let o = Observed::new(Gripper::default(), vec![], vec![], table());
+        let at = Vector::new(0.5, 0.0, 0.1);
+        let level = down(0.3);
+        assert_eq!(o.hidden_slope(&Pose::from_parts(at, level)), 0.0);
+        let p = 0.4f32;
+        let r = (level * Rotation::from_rotation_x(p)).normalize();
+        let c = o.hidden_slope(&Pose::from_parts(at, r));
+        // The plane y = c z of the gripper frame holds the world's vertical.
+        let up = r.inverse() * Vector::Z;
+        assert!((up.y - c * up.z).abs() < 1e-5, "{up:?} {c}");
+        assert!((c.abs() - p.tan()).abs() < 1e-4, "{c}");
+        // One row of points across the pad (a top face's edge): level it faces the pad; pitched,
+        // the wall below it leans against the pad by the pitch.
+        let edge: Vec<Vector> = (0..10)
+            .map(|i| Vector::new(i as f32 * 0.002 - 0.01, 0.0, 0.0))
+            .collect();
+        let refs: Vec<&Vector> = edge.iter().collect();
+        assert!(plane_slant(&refs, 0.0) < 0.01);
+        assert!((plane_slant(&refs, c) - p).abs() < 0.02);
+        // A band that shows its slant keeps it whatever the prior.
+        let wall: Vec<Vector> = (0..50)
+            .map(|i| Vector::new((i % 10) as f32 * 0.002 - 0.01, 0.0, (i / 10) as f32 * 0.004))
+            .collect();
+        let refs: Vec<&Vector> = wall.iter().collect();
+        assert!(plane_slant(&refs, c) < 0.05, "{}", plane_slant(&refs, c));
+    }
+
+    #[test]
+    fn a_band_curved_across_the_pad_is_fitted_with_its_curvature() {
+        // A cylinder wall of radius 4 cm (axis along the approach) bulging towards +y, and a flat
+        // one, sampled every 1 mm across the pad and 4 mm along it.
+        let radius = 0.04f32;
+        let band = |curved: bool| -> Vec<Vector> {
+            (0..19)
+                .flat_map(|i| {
+                    let x = i as f32 * 0.001 - 0.009;
+                    let y = if curved {
+                        (radius * radius - x * x).sqrt() - radius
+                    } else {
+                        0.0
+                    };
+                    (0..5).map(move |k| Vector::new(x, y, k as f32 * 0.004))
+                })
+                .collect()
+        };
+        let bulge = band(true);
+        let (b, c, d) = curved_fit_of(&bulge.iter().collect::<Vec<_>>(), 0.0);
+        // The ridge pulls the curvature a little towards flat.
+        assert!((d + 0.5 / radius).abs() < 0.3 * 0.5 / radius, "{d}");
+        assert!(b.abs() < 0.01 && c.abs() < 0.01, "{b} {c}");
+        let flat = band(false);
+        let (_, _, d) = curved_fit_of(&flat.iter().collect::<Vec<_>>(), 0.0);
+        assert!(d.abs() < 0.1, "{d}");
+    }
+
+    #[test]
     fn a_square_top_down_grasp_across_a_box_is_predicted_to_hold() {
         let pts = seen_box(Vector::new(0.025, 0.045, 0.04), 0.0);
         let o = Observed::new(Gripper::default(), pts.clone(), pts, table());
@@ -1578,13 +1703,13 @@ pub(super) mod tests {
             .map(|i| Vector::new(i as f32 * 0.001 - 0.01, 0.0, (i % 5) as f32 * 0.004))
             .collect();
         let refs: Vec<&Vector> = flat.iter().collect();
-        assert!(facing_angle(&refs, 0.0) < 0.01);
+        assert!(facing_angle(&refs, 0.0, 0.0) < 0.01);
         let slanted: Vec<Vector> = flat
             .iter()
             .map(|p| Vector::new(p.x, p.x * 0.577, p.z))
             .collect();
         let refs: Vec<&Vector> = slanted.iter().collect();
-        let a = facing_angle(&refs, -0.01);
+        let a = facing_angle(&refs, -0.01, 0.0);
         assert!((a - std::f32::consts::FRAC_PI_6).abs() < 0.05, "{a}");
         // A corner: two faces at +-50 degrees meeting at x = 0. Neither faces the pad, though
         // one plane through the whole band would.
@@ -1593,8 +1718,8 @@ pub(super) mod tests {
             .map(|p| Vector::new(p.x, -p.x.abs() * 1.19, p.z))
             .collect();
         let refs: Vec<&Vector> = corner.iter().collect();
-        assert!(plane_slant(&refs) < 0.3);
-        let a = facing_angle(&refs, 0.0);
+        assert!(plane_slant(&refs, 0.0) < 0.3);
+        let a = facing_angle(&refs, 0.0, 0.0);
         assert!((a - 0.87).abs() < 0.05, "{a}");
     }
 }

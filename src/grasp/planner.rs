@@ -109,6 +109,10 @@ impl Planner for ModelPlanner<'_> {
     }
 }
 
+/// Pitches of the closing axis the annealing planner's candidates take (radians,
+/// [`candidates::Spec::pitches`]): level, and a bowl's flared wall pinched square to it.
+pub const PITCHES: [f32; 5] = [0.0, 0.3, -0.3, 0.6, -0.6];
+
 /// The annealing planner and its settings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AnnealingPlanner {
@@ -123,7 +127,10 @@ pub struct AnnealingPlanner {
 impl Default for AnnealingPlanner {
     fn default() -> Self {
         AnnealingPlanner {
-            candidates: candidates::Spec::default(),
+            candidates: candidates::Spec {
+                pitches: PITCHES.to_vec(),
+                ..candidates::Spec::default()
+            },
             annealing: Params::default(),
             refine: 4,
             rank: 24,
