@@ -227,8 +227,19 @@ def ablation_section(w, evaluation, simulations, clutter):
         why = ("Why, untested: both networks are the `cpu` preset trained a few dozen epochs on two cores, not the"
                " paper's; and every planner here ends its choice with the same judge on the observed cloud")
         if planner:
+            # Where the planner stands against the networks, from the same views: within the
+            # networks' range (give or take 5 points), or above or below it.
+            shares = [m["success"]["successes"] / max(m["success"]["attempts"], 1) for m in evaluation.get("models", [])]
+            share = planner["successes"] / max(planner["attempts"], 1)
+            if shares and share > max(shares) + 0.05:
+                level = ("above the networks' (its candidates are also pitched out of the level the networks'"
+                         " labels came from, `docs/simulation.md`)")
+            elif shares and share < min(shares) - 0.05:
+                level = "below the networks'"
+            else:
+                level = "about the networks' level"
             why += (f", with which the annealing planner, which has no network, holds {rate(planner['successes'], planner['attempts'])}"
-                    " of the held-out views, about the networks' level, while some candidate holds in "
+                    f" of the held-out views, {level}, while some candidate holds in "
                     f"{rate(evaluation['oracle']['successes'], evaluation['oracle']['attempts'])} (the oracle)")
         w(why + ".\n")
 
