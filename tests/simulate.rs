@@ -441,3 +441,51 @@ fn the_lab_catalogue_loads_one_object_per_class() {
         assert!((hi - lo).max_element() < 0.45, "{}: {:?}", o.id, hi - lo);
     }
 }
+
+#[test]
+fn the_annealing_planner_pinches_a_flared_bowl_wall_square_to_it() {
+    use graspcaps::{
+        dataset,
+        grasp::{
+            candidates,
+            gripper::Grasp,
+            planner::{AnnealingPlanner, PITCHES},
+        },
+        sim::execution,
+    };
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+    // A built-in bowl whose flared wall no level pinch holds (docs/simulation.md, "Pinching a
+    // wall square to it"), seen alone.
+    let objects = builtin_catalog();
+    let bowl = objects.iter().find(|o| o.id == "bowl_09").unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let v = dataset::first_view(bowl, &dataset::Spec::default().camera, &mut rng).unwrap();
+    let observed = dataset::observed(&v);
+    let plan = |pitches: Vec<f32>| {
+        let planner = AnnealingPlanner {
+            candidates: candidates::Spec {
+                pitches,
+                ..candidates::Spec::default()
+            },
+            ..AnnealingPlanner::default()
+        };
+        let p = planner
+            .plan_on(&v.points, &observed, &mut ChaCha8Rng::seed_from_u64(2))
+            .expect("a grasp");
+        let grasp = Grasp {
+            point: p.point,
+            position: p.judged.pose.translation,
+            rotation: p.rotation,
+            width: p.judged.width,
+            quality: 0.0,
+        };
+        let e = execution::execute(&observed.gripper, &v.scene, v.target, &grasp);
+        (e.outcome, grasp.closing().z)
+    };
+    let (pitched, rise) = plan(PITCHES.to_vec());
+    assert_eq!(pitched, Outcome::Success, "closing axis rising {rise}");
+    assert!(rise.abs() > 0.2, "pinched square to the wall: {rise}");
+    let (level, rise) = plan(vec![0.0]);
+    assert_eq!(level, Outcome::Failure, "closing axis rising {rise}");
+}
