@@ -57,11 +57,13 @@ fn oracle(views: usize, only: Option<&str>) -> anyhow::Result<()> {
             let level_holds = level.iter().any(holds);
             let pitched_holds = level_holds
                 || level.iter().any(|c| {
-                    [0.25f32, -0.25, 0.5, -0.5].iter().any(|p| {
-                        let rotation = candidates::pitched(c.rotation, *p);
-                        (rotation * Vector::Z).z <= spec.candidates.max_upward
-                            && holds(&Candidate { rotation, ..*c })
-                    })
+                    let pitches = [0.25f32, -0.25, 0.5, -0.5];
+                    candidates::pitched_within_reach(
+                        c.rotation,
+                        pitches,
+                        spec.candidates.max_upward,
+                    )
+                    .any(|rotation| holds(&Candidate { rotation, ..*c }))
                 });
             let row = table.entry(v.class().to_string()).or_default();
             row[0] += 1;

@@ -83,6 +83,19 @@ pub fn pitched(rotation: Rotation, pitch: f32) -> Rotation {
     (rotation * Rotation::from_rotation_x(pitch)).normalize()
 }
 
+/// `rotation` pitched by each of `pitches` in turn ([`pitched`]), leaving out those whose
+/// approach points up by more than `max_upward` (out of reach).
+pub fn pitched_within_reach(
+    rotation: Rotation,
+    pitches: impl IntoIterator<Item = f32>,
+    max_upward: f32,
+) -> impl Iterator<Item = Rotation> {
+    pitches
+        .into_iter()
+        .map(move |p| pitched(rotation, p))
+        .filter(move |r| (*r * Vector::Z).z <= max_upward)
+}
+
 /// The first point of `cloud` (least distance along the approach) within [`LINE_RADIUS`] of the
 /// approach line through `through`, or `None`.
 pub fn surface_point(cloud: &[Vector], through: Vector, rotation: Rotation) -> Option<usize> {
@@ -159,11 +172,9 @@ pub fn generate(g: &Gripper, cloud: &[Vector], spec: &Spec, rng: &mut impl Rng) 
         for k in 0..spec.yaws {
             let yaw = offset + k as f32 * step;
             for &tilt in &spec.tilts {
-                for &pitch in &spec.pitches {
-                    let r = pitched(rotation(yaw, tilt), pitch);
-                    if (r * Vector::Z).z > spec.max_upward {
-                        continue;
-                    }
+                let turned = rotation(yaw, tilt);
+                for r in pitched_within_reach(turned, spec.pitches.iter().copied(), spec.max_upward)
+                {
                     at_seed(g, cloud, seed, r, &mut out);
                 }
             }

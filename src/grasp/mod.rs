@@ -320,11 +320,8 @@ pub fn select(
         .map(network)
         .chain((0..order.len().min(settings.pitched)).flat_map(|rank| {
             let (_, r) = network(rank);
-            planner::PITCHES
-                .iter()
-                .filter(|p| **p != 0.0)
-                .map(move |p| (rank, candidates::pitched(r, *p)))
-                .filter(|(_, r)| (*r * parry3d::math::Vector::Z).z <= max_upward)
+            let pitches = planner::PITCHES.into_iter().filter(|p| *p != 0.0);
+            candidates::pitched_within_reach(r, pitches, max_upward).map(move |r| (rank, r))
         }))
         .collect();
     let unweighed: Vec<(usize, Rotation, Vec<observed::Unweighed>)> =
