@@ -2,27 +2,36 @@
 //! ACRONYM and VGN judge grasps (`evaluate --physics`, `docs/simulation.md#lift-and-shake`).
 //!
 //! The object floats where it lies (no table, no neighbours: those the execution test's sweep
-//! and approach already judged), with its mass ([`ObjectModel::mass`]) and friction mu = 0.5
-//! ([`FRICTION`]); its collider is its convex hull, or for the classes with hollows or handles
-//! (mugs, bowls, flat objects, cutlery) a convex decomposition of its mesh (V-HACD, computed once
-//! per object and kept in [`Shapes`]). The hand is a kinematic body at the grasp pose; each finger
-//! a dynamic box on a prismatic joint to it, driven closed by a motor of at most the gripper's
-//! rated force ([`Gripper::force_n`]). [`CLOSE_S`] seconds without gravity for the fingers to
-//! close and centre the object, then gravity, a lift of [`LIFT_M`] over [`LIFT_S`] seconds, and
-//! [`SHAKE_S`] seconds of shaking (along the approach and about the closing axis at 2 Hz). Held
-//! when the object's centre then lies within [`HELD_M`] of where it was in the hand after
-//! closing.
+//! and approach already judged), with its mesh's mass, centre of mass and inertia
+//! ([`ObjectModel::density`]) and friction mu = 0.5 ([`FRICTION`]). It collides as the connected
+//! parts of its mesh: a convex part as its hull, a concave one (a mug's or bowl's wall, a plate)
+//! as its own triangles ([`Shapes`], computed once per object). The hand is a kinematic body at
+//! the grasp pose; each finger a dynamic box on a prismatic joint to it, closed at
+//! [`CLOSE_SPEED`] by a motor whose force is capped at the gripper's rated grip
+//! ([`Gripper::force_n`]), so that a pad that meets the object squeezes with that grip.
+//! [`CLOSE_S`] seconds without gravity for the fingers to close and centre the object, then
+//! gravity, a lift of [`LIFT_M`] over [`LIFT_S`] seconds, and [`SHAKE_S`] seconds of shaking
+//! (along the approach and about the closing axis at 2 Hz). Held when the object's centre then
+//! lies within [`HELD_M`] of where it was in the hand after closing.
 
-use std::{collections::HashMap, sync::Mutex};
+use std::{
+    collections::HashMap,
+    sync::{Arc, Mutex},
+};
 
 use parry3d::{
+    mass_properties::MassProperties,
     math::{Pose, Rotation, Vector},
-    shape::SharedShape,
-    transformation::vhacd::VHACDParameters,
+    shape::{SharedShape, TriMeshFlags},
 };
-use rapier3d::prelude::{ColliderBuilder, PhysicsWorld, PrismaticJointBuilder, RigidBodyBuilder};
+use rapier3d::prelude::{
+    ColliderBuilder, MotorModel, PhysicsWorld, PrismaticJointBuilder, RigidBodyBuilder,
+};
 
-use super::{objects::ObjectModel, scene::Scene};
+use super::{
+    objects::{self, ObjectModel},
+    scene::Scene,
+};
 use crate::grasp::gripper::{FRICTION, Grasp, Gripper};
 
 /// Seconds the fingers close, without gravity.
@@ -37,41 +46,54 @@ pub const HELD_M: f32 = 0.03;
 /// Simulation steps per second.
 pub const RATE_HZ: f32 = 480.0;
 
-/// Voxels across an object's longest side for its convex decomposition: V-HACD's default of 64
-/// leaves a 5 mm mug wall or cutlery handle one or two voxels thick.
-pub const VHACD_RESOLUTION: u32 = 128;
+/// A part of an object's mesh is taken as convex, and collides as its convex hull, when the hull
+/// encloses at most this fraction more than the part itself.
+pub const CONVEX_SLACK: f32 = 0.01;
 
-/// The colliders of objects, one per object id, computed when first needed.
+/// How fast each finger closes (m/s); the closing phase gives it time to cross the whole opening.
+pub const CLOSE_SPEED: f32 = 0.2;
+
+/// The colliders of objects, per object id, computed when first needed.
 #[derive(Default)]
 pub struct Shapes {
-    cache: Mutex<HashMap<String, SharedShape>>,
+    cache: Mutex<HashMap<String, Arc<[SharedShape]>>>,
 }
 
 impl Shapes {
-    /// The collider shape of `model` (module doc).
-    pub fn of(&self, model: &ObjectModel) -> SharedShape {
+    /// The collider shapes of `model`, one per connected part of its mesh
+    /// ([`objects::Mesh::parts`]): a convex part's hull (a box, a can, a mug's handle bar, a
+    /// spoon's head), a concave part's own triangles (a mug's or bowl's wall, a plate), so that a
+    /// finger meets the surface the execution test's rays meet.
+    pub fn of(&self, model: &ObjectModel) -> Arc<[SharedShape]> {
         if let Some(s) = self.cache.lock().expect("not poisoned").get(&model.id) {
             return s.clone();
         }
-        let m = &model.mesh;
-        let shape = match model.class.as_str() {
-            "mug" | "bowl" | "flat" | "cutlery" => SharedShape::convex_decomposition_with_params(
-                &m.vertices,
-                &m.indices,
-                &VHACDParameters {
-                    resolution: VHACD_RESOLUTION,
-                    ..Default::default()
-                },
-            ),
-            _ => SharedShape::convex_hull(&m.vertices)
-                .unwrap_or_else(|| SharedShape::convex_decomposition(&m.vertices, &m.indices)),
-        };
+        let shapes: Arc<[SharedShape]> =
+            model.mesh.parts().iter().filter_map(collider_of).collect();
         self.cache
             .lock()
             .expect("not poisoned")
-            .insert(model.id.clone(), shape.clone());
-        shape
+            .insert(model.id.clone(), shapes.clone());
+        shapes
     }
+}
+
+/// A part's collider (see [`Shapes::of`]); `None` for a part with nothing to collide (no area).
+fn collider_of(part: &objects::Mesh) -> Option<SharedShape> {
+    let hull = SharedShape::convex_hull(&part.vertices);
+    let volume = part.signed_volume().abs();
+    if let Some(hull) = &hull
+        && hull.mass_properties(1.0).mass() <= volume * (1.0 + CONVEX_SLACK)
+    {
+        return Some(hull.clone());
+    }
+    SharedShape::trimesh_with_flags(
+        part.vertices.clone(),
+        part.indices.clone(),
+        TriMeshFlags::FIX_INTERNAL_EDGES,
+    )
+    .ok()
+    .or(hull)
 }
 
 /// What the lift and shake did.
@@ -80,6 +102,9 @@ pub struct Shaken {
     pub held: bool,
     /// How far the object's centre moved in the hand from after closing to the end (metres).
     pub moved_m: f32,
+    /// The lesser of the two pads' normal forces on the object after closing (N): the rated
+    /// grip when both pads squeeze it, 0 when one closed on nothing.
+    pub squeeze_n: f32,
 }
 
 /// Lifts and shakes `target` of `scene` held by `grasp` (module doc).
@@ -104,16 +129,32 @@ pub fn lift_and_shake(
         .integration_parameters
         .contact_softness
         .natural_frequency = 300.0;
-    let object = world.insert(
+    // The body's mass, centre of mass and inertia are the whole mesh's; its colliders weigh
+    // nothing (parts overlap, and a wall collides as its surface).
+    let object = world.insert_body(
         RigidBodyBuilder::dynamic()
             .pose(o.pose)
             .ccd_enabled(true)
-            .build(),
-        ColliderBuilder::new(shapes.of(model))
-            .mass(o.solid.mass)
-            .friction(FRICTION)
+            .additional_mass_properties(MassProperties::from_trimesh(
+                model.density,
+                &model.mesh.vertices,
+                &model.mesh.indices,
+            ))
             .build(),
     );
+    let parts: Vec<_> = shapes
+        .of(model)
+        .iter()
+        .map(|shape| {
+            world.insert_collider(
+                ColliderBuilder::new(shape.clone())
+                    .density(0.0)
+                    .friction(FRICTION)
+                    .build(),
+                Some(object),
+            )
+        })
+        .collect();
     let start = grasp.pose();
     let hand = world.insert_body(
         RigidBodyBuilder::kinematic_position_based()
@@ -121,6 +162,7 @@ pub fn lift_and_shake(
             .build(),
     );
     let (fd, fw, ft) = (g.finger_depth, g.finger_width, g.finger_thickness);
+    let mut fingers = Vec::new();
     for side in [-1.0f32, 1.0] {
         let open = grasp.width / 2.0 + ft / 2.0;
         let finger = world.insert(
@@ -137,16 +179,19 @@ pub fn lift_and_shake(
         // along the finger's outward side; the motor drives it closed with at most the grip.
         let joint = PrismaticJointBuilder::new(Vector::Y * side)
             .limits([ft / 2.0, open + 0.001])
-            // A stiff position motor towards fully closed, its force capped at the grip: once
-            // the pad meets the object it squeezes with the full grip.
-            .motor_position(ft / 2.0, 1.0e4, 100.0)
+            // A velocity motor closing at CLOSE_SPEED, its force capped at the grip: once the pad
+            // meets the object the motor cannot reach its speed and squeezes with the full grip,
+            // however thin the object (a position motor's spring would squeeze a thin wall less).
+            .motor_model(MotorModel::ForceBased)
+            .motor_velocity(-CLOSE_SPEED, 1.0e4)
             .motor_max_force(g.force_n);
         world.insert_impulse_joint(hand, finger.0, joint);
+        fingers.push(finger.1);
     }
     let steps = |s: f32| (s * RATE_HZ).round() as usize;
     let in_hand = |world: &PhysicsWorld| {
         let hand_pose = *world.bodies[hand].position();
-        let centre = *world.bodies[object.0].position() * o.solid.centre_of_mass;
+        let centre = *world.bodies[object].position() * o.solid.centre_of_mass;
         hand_pose.inverse() * centre
     };
     let step_to = |world: &mut PhysicsWorld, pose: Pose| {
@@ -157,6 +202,18 @@ pub fn lift_and_shake(
         step_to(&mut world, start);
     }
     let settled = in_hand(&world);
+    // Each pad's normal force on the object now, from the last step's contact impulses.
+    let squeeze_n = fingers
+        .iter()
+        .map(|&f| {
+            parts
+                .iter()
+                .filter_map(|&p| world.contact_pair(p, f))
+                .map(|pair| pair.total_impulse_magnitude())
+                .sum::<f32>()
+                * RATE_HZ
+        })
+        .fold(f32::INFINITY, f32::min);
     world.gravity = Vector::new(0.0, 0.0, -9.81);
     let lift = steps(LIFT_S);
     for k in 1..=lift {
@@ -184,6 +241,7 @@ pub fn lift_and_shake(
     Shaken {
         held: moved.is_finite() && moved < HELD_M,
         moved_m: moved,
+        squeeze_n,
     }
 }
 
@@ -201,6 +259,49 @@ mod tests {
                 solid: objects::SolidObject::new(Arc::new(model)).unwrap(),
                 pose: Pose::from_translation(Vector::new(0.5, 0.0, 0.0)),
             }],
+        }
+    }
+
+    #[test]
+    fn the_pads_squeeze_with_the_rated_grip_however_thin_the_object() {
+        let g = Gripper::default();
+        let shapes = Shapes::default();
+        // Pinched across 5 cm of a box, and across 4 mm of a plate standing on its edge, fully
+        // open either way: a spring towards closed would push the thin one far less.
+        for (across, mesh) in [
+            (0.05, objects::cuboid(0.05, 0.05, 0.1)),
+            (0.004, objects::cuboid(0.05, 0.004, 0.1)),
+        ] {
+            let grasp = Grasp {
+                point: Vector::new(0.5, 0.0, 0.08),
+                position: Vector::new(0.5, 0.0, 0.08),
+                rotation: Rotation::from_rotation_x(std::f32::consts::PI),
+                width: g.max_opening,
+                quality: 1.0,
+            };
+            let shaken = lift_and_shake(&g, &scene_of(mesh, 400.0), 0, &grasp, &shapes);
+            assert!(
+                (shaken.squeeze_n - g.force_n).abs() < 0.1 * g.force_n,
+                "{across} m across: {shaken:?}"
+            );
+            assert!(shaken.held, "{across} m across: {shaken:?}");
+        }
+    }
+
+    #[test]
+    fn a_mug_collides_as_its_wall_and_handle_not_as_their_hull() {
+        let mug = objects::builtin_catalog()
+            .into_iter()
+            .find(|o| o.class == "mug")
+            .unwrap();
+        let shapes = Shapes::default().of(&mug);
+        assert!(shapes.len() > 1, "{}", shapes.len());
+        // A point in the middle of the mug's opening is outside every collider.
+        let (lo, hi) = mug.mesh.bounds();
+        let inside = Vector::new(0.0, 0.0, (lo.z + hi.z) / 2.0);
+        for s in shapes.iter() {
+            let p = s.project_local_point(inside, true);
+            assert!(!p.is_inside, "{:?}", s.shape_type());
         }
     }
 

@@ -100,10 +100,7 @@ impl Mesh {
     /// Edges that belong to one triangle only (0 for a closed surface), vertices matched by
     /// position to the micrometre (OBJ and STL files repeat vertices).
     pub fn open_edges(&self) -> usize {
-        let key = |i: u32| {
-            let v = self.vertices[i as usize];
-            [v.x, v.y, v.z].map(|c| (c * 1e6).round() as i64)
-        };
+        let key = |i: u32| position_key(self.vertices[i as usize]);
         let mut count: std::collections::HashMap<([i64; 3], [i64; 3]), u32> =
             std::collections::HashMap::new();
         for t in &self.indices {
@@ -119,6 +116,49 @@ impl Mesh {
         count.values().filter(|n| **n == 1).count()
     }
 
+    /// The mesh's connected parts: triangles joined where they share a vertex, vertices matched
+    /// by position to the micrometre (a mug's wall and each bar of its handle, a spoon's handle
+    /// and head). Each part keeps only the vertices its triangles use.
+    pub fn parts(&self) -> Vec<Mesh> {
+        let mut parent: Vec<usize> = (0..self.indices.len()).collect();
+        fn root(parent: &mut [usize], mut i: usize) -> usize {
+            while parent[i] != i {
+                parent[i] = parent[parent[i]];
+                i = parent[i];
+            }
+            i
+        }
+        let mut first_at: std::collections::HashMap<[i64; 3], usize> =
+            std::collections::HashMap::new();
+        for (t, tri) in self.indices.iter().enumerate() {
+            for &v in tri {
+                let other = *first_at
+                    .entry(position_key(self.vertices[v as usize]))
+                    .or_insert(t);
+                let (a, b) = (root(&mut parent, t), root(&mut parent, other));
+                parent[a] = b;
+            }
+        }
+        let mut part_of: std::collections::HashMap<usize, usize> = std::collections::HashMap::new();
+        let mut parts: Vec<(Mesh, std::collections::HashMap<u32, u32>)> = Vec::new();
+        for (t, tri) in self.indices.iter().enumerate() {
+            let r = root(&mut parent, t);
+            let k = *part_of.entry(r).or_insert_with(|| {
+                parts.push(Default::default());
+                parts.len() - 1
+            });
+            let (mesh, index) = &mut parts[k];
+            let tri = tri.map(|v| {
+                *index.entry(v).or_insert_with(|| {
+                    mesh.vertices.push(self.vertices[v as usize]);
+                    mesh.vertices.len() as u32 - 1
+                })
+            });
+            mesh.indices.push(tri);
+        }
+        parts.into_iter().map(|(m, _)| m).collect()
+    }
+
     /// The parry mesh (with pseudo-normals, so points can be tested for being inside).
     pub fn to_trimesh(&self) -> Result<TriMesh, TriMeshBuilderError> {
         let flags = TriMeshFlags::ORIENTED
@@ -126,6 +166,11 @@ impl Mesh {
             | TriMeshFlags::DELETE_DEGENERATE_TRIANGLES;
         TriMesh::with_flags(self.vertices.clone(), self.indices.clone(), flags)
     }
+}
+
+/// A vertex's position to the micrometre, for matching the vertices OBJ and STL files repeat.
+fn position_key(v: Vector) -> [i64; 3] {
+    [v.x, v.y, v.z].map(|c| (c * 1e6).round() as i64)
 }
 
 /// A box of full size `x, y, z`, resting on z = 0.
@@ -697,6 +742,39 @@ mod tests {
         }
         // Same ids, same shapes, every time.
         assert_eq!(builtin_catalog()[17].mesh.vertices, cat[17].mesh.vertices);
+    }
+
+    #[test]
+    fn a_mesh_splits_into_its_connected_parts_even_when_its_vertices_repeat() {
+        let a = cuboid(0.02, 0.02, 0.02);
+        let b = cuboid(0.01, 0.01, 0.03).transformed(&Pose::from_translation(Vector::X * 0.05));
+        let parts = a.clone().merge(b.clone()).parts();
+        assert_eq!(parts.len(), 2);
+        for (part, whole) in parts.iter().zip([&a, &b]) {
+            assert_eq!(part.indices.len(), whole.indices.len());
+            assert!((part.signed_volume() - whole.signed_volume()).abs() < 1e-9);
+        }
+        // Every triangle with vertices of its own, as an STL file stores them: still one part.
+        let soup = Mesh {
+            vertices: a
+                .indices
+                .iter()
+                .flat_map(|t| t.map(|i| a.vertices[i as usize]))
+                .collect(),
+            indices: (0..a.indices.len() as u32)
+                .map(|t| [3 * t, 3 * t + 1, 3 * t + 2])
+                .collect(),
+        };
+        assert_eq!(soup.parts().len(), 1);
+        assert!(Mesh::default().parts().is_empty());
+        let mug = builtin_catalog()
+            .into_iter()
+            .find(|o| o.class == "mug")
+            .unwrap();
+        assert!(
+            mug.mesh.parts().len() > 1,
+            "a mug's handle is apart from its wall"
+        );
     }
 
     #[test]
