@@ -94,9 +94,10 @@ impl DatasetError {
     }
 }
 
-/// The file format this module writes and reads: 3 since the execution test weighs the object
-/// (mass, grip and wrench, `docs/simulation.md`); format 2's labels are the geometric test's.
-pub const FORMAT: &str = "graspcaps-dataset-3";
+/// The file format this module writes and reads: 4 since the execution test lets the object turn
+/// in the squeeze (`sim::execution`'s settling); format 3's labels are the weighed test's without
+/// it (mass, grip and wrench, `docs/simulation.md`), format 2's the geometric test's.
+pub const FORMAT: &str = "graspcaps-dataset-4";
 /// Passing grasps kept per view (the most robust first).
 pub const GRASPS_PER_VIEW: usize = 64;
 /// An executed grasp labels the points within this distance of its surface point (metres).
@@ -1543,12 +1544,12 @@ mod tests {
         let meta = header.metadata().clone().unwrap();
         check_format(&meta).unwrap();
         let mut old = meta.clone();
-        // Format 2: labels by the geometric test, before mass and grip.
-        old.insert("format".into(), "graspcaps-dataset-2".into());
-        let e = check_format(&old).unwrap_err().to_string();
-        assert!(
-            e.contains("graspcaps-dataset-2") && e.contains("graspcaps-dataset-3"),
-            "{e}"
-        );
+        // Format 2: labels by the geometric test, before mass and grip; format 3: by the weighed
+        // test before the object could turn in the squeeze.
+        for older in ["graspcaps-dataset-2", "graspcaps-dataset-3"] {
+            old.insert("format".into(), older.into());
+            let e = check_format(&old).unwrap_err().to_string();
+            assert!(e.contains(older) && e.contains(FORMAT), "{e}");
+        }
     }
 }

@@ -11,7 +11,7 @@ Runs unchanged under torchrun for data-parallel training (DDP; gloo on CPU, NCCL
 Each process takes its share of every epoch's batches (the global batch stays --batch); process 0
 evaluates, checkpoints and prints.
 
-The grasp loss (--grasp-loss set, the default) learns the execution-test labels of dataset format 3
+The grasp loss (--grasp-loss set, the default) learns the execution-test labels of dataset format 4
 (docs/dataset.md) without averaging their modes: binary cross-entropy on the per-point quality
 target, and for every point the smallest rotation-plus-width error over the passing grasps whose
 surface point lies within the dataset's association radius (up to the gripper's half turn about its
@@ -49,7 +49,7 @@ import net
 BETA = 0.0005  # reconstruction weight
 ALPHA = 0.001  # width weight of the paper's loss (squared width error in millimetres)
 SET_WIDTH = 0.003  # width weight of the set loss (absolute width error in millimetres)
-DATASET_FORMAT = "graspcaps-dataset-3"
+DATASET_FORMAT = "graspcaps-dataset-4"
 # A lab's labelled attempts (`graspcaps export-training`): the same layout, plus each view's outcome,
 # its geometry (against the table perception found) and its executed grasp (docs/dataset.md).
 ATTEMPTS_FORMAT = "graspcaps-attempts-1"

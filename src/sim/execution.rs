@@ -11,8 +11,11 @@
 //! patches need to hold the object's weight times [`LIFT_FACTOR`] at its centre of mass, with
 //! Coulomb friction cones and soft-finger torsion at each patch point ([`wrench::grip_needed`]),
 //! is within the gripper's rated force ([`Gripper::force_n`]): then the object is held through
-//! the lift ([`execute`]). The execution's `capacity` says how many times its weight the grasp
-//! holds at the rated force.
+//! the lift ([`execute`]). (5) When the patches cannot hold it, the object turns on the table in
+//! the squeeze the way the pads' pushes turn it, until they stop turning it (at most
+//! [`SETTLE_MAX`]), and the patches where it stopped are weighed again ([`settle`]): a mug
+//! pinched a little off radial turns until the pinch is radial. The execution's `capacity` says
+//! how many times its weight the grasp holds at the rated force.
 
 use parry3d::{
     math::{Pose, Vector},
@@ -179,24 +182,7 @@ pub fn execute(g: &Gripper, scene: &Scene, target: usize, grasp: &Grasp) -> Exec
     if !approach_clear(g, scene, grasp) {
         return fail(grasp.width, "approach collides");
     }
-    // Each finger closes until it touches the target (the object is pushed to the centre, or the
-    // gripper complies), in 1 mm steps.
-    let mut offsets = [0.0f32; 2];
-    for (i, side) in [-1.0f32, 1.0].into_iter().enumerate() {
-        let mut a = grasp.width / 2.0;
-        let touches = |a: f32| {
-            let (local, cuboid) = g.finger(side, a);
-            box_touches(scene, target, &(pose * local), &cuboid)
-        };
-        while a > 0.0 && !touches(a) {
-            a -= 0.001;
-        }
-        if a <= 0.0 {
-            offsets[i] = 0.0;
-        } else {
-            offsets[i] = (a + 0.001).min(grasp.width / 2.0);
-        }
-    }
+    let offsets = close_on(g, scene, target, grasp);
     let contact = offsets[0] + offsets[1];
     if offsets.iter().all(|a| *a <= 0.0) {
         return fail(0.0, "closed on nothing");
@@ -214,19 +200,18 @@ pub fn execute(g: &Gripper, scene: &Scene, target: usize, grasp: &Grasp) -> Exec
             return fail(contact, "a finger closes on another object");
         }
     }
-    // The pads' patches against the object's weight at its centre of mass.
-    let patches = pad_patches(g, scene, target, grasp, offsets);
+    // The pads' patches against the object's weight at its centre of mass; when they cannot
+    // hold it, the object turned in the squeeze until they do or it stops turning.
     let o = &scene.objects[target];
     let weight = o.solid.mass * GRAVITY;
-    let centre = o.pose.transform_point(o.solid.centre_of_mass);
-    let closing = grasp.closing();
-    let Some(per_newton) = wrench::grip_needed(
-        &patches,
-        [closing, -closing],
-        centre,
-        Vector::new(0.0, 0.0, -1.0),
-        FRICTION,
-    ) else {
+    let patches = pad_patches(g, scene, target, grasp, offsets);
+    let mut per_newton = weigh(scene, target, grasp, &patches);
+    if per_newton.is_none_or(|p| p * weight * LIFT_FACTOR > g.force_n)
+        && let Some(settled) = settle(g, scene, target, grasp, offsets, &patches)
+    {
+        per_newton = Some(settled);
+    }
+    let Some(per_newton) = per_newton else {
         return fail(contact, NO_GRIP);
     };
     let grip = per_newton * weight * LIFT_FACTOR;
@@ -246,6 +231,172 @@ pub fn execute(g: &Gripper, scene: &Scene, target: usize, grasp: &Grasp) -> Exec
         capacity: g.force_n / (per_newton * weight).max(f32::MIN_POSITIVE),
         grip_n: Some(grip),
     }
+}
+
+/// Each finger closed from the opening until it touches `target` (the object is pushed to the
+/// centre, or the gripper complies), in 1 mm steps: the pads' distances from the centre plane
+/// (left, right), 0 for a finger that reached the centre plane.
+fn close_on(g: &Gripper, scene: &Scene, target: usize, grasp: &Grasp) -> [f32; 2] {
+    close_from(g, scene, target, grasp, [grasp.width / 2.0; 2])
+}
+
+/// [`close_on`], each finger starting at `from` (its distance from the centre plane) where it
+/// does not touch the target there, else from the opening: `settle` starts the fingers a little
+/// outside where they stopped before a small turn.
+fn close_from(
+    g: &Gripper,
+    scene: &Scene,
+    target: usize,
+    grasp: &Grasp,
+    from: [f32; 2],
+) -> [f32; 2] {
+    let pose = grasp.pose();
+    let open = grasp.width / 2.0;
+    let mut offsets = [0.0f32; 2];
+    for (i, side) in [-1.0f32, 1.0].into_iter().enumerate() {
+        let touches = |a: f32| {
+            let (local, cuboid) = g.finger(side, a);
+            box_touches(scene, target, &(pose * local), &cuboid)
+        };
+        let mut a = from[i].min(open);
+        if a < open && touches(a) {
+            a = open;
+        }
+        while a > 0.0 && !touches(a) {
+            a -= 0.001;
+        }
+        offsets[i] = if a <= 0.0 { 0.0 } else { (a + 0.001).min(open) };
+    }
+    offsets
+}
+
+/// The grip per newton of load that the pads' `patches` need to hold the target's weight at its
+/// centre of mass ([`wrench::grip_needed`]); `None` when no grip holds it.
+fn weigh(scene: &Scene, target: usize, grasp: &Grasp, patches: &[PadContact]) -> Option<f32> {
+    let o = &scene.objects[target];
+    let centre = o.pose.transform_point(o.solid.centre_of_mass);
+    let closing = grasp.closing();
+    wrench::grip_needed(
+        patches,
+        [closing, -closing],
+        centre,
+        Vector::new(0.0, 0.0, -1.0),
+        FRICTION,
+    )
+}
+
+/// The torque of the pads' pushes about the vertical through `centre`: each pad pushes with the
+/// same force, shared among its patch points, along their inward normals (per newton of grip).
+pub fn yaw_torque(patches: &[PadContact], centre: Vector) -> f32 {
+    let mut torque = 0.0;
+    for pad in 0..2 {
+        let n = patches.iter().filter(|c| c.pad == pad).count();
+        for c in patches.iter().filter(|c| c.pad == pad) {
+            torque += (c.point - centre).cross(c.normal).z / n as f32;
+        }
+    }
+    torque
+}
+
+/// The most the object turns in the squeeze ([`settle`]), the turn of each step it is first
+/// followed in, and the halvings of the step where the pushes' torque changes sign.
+pub const SETTLE_MAX: f32 = 0.3;
+pub const SETTLE_STEP: f32 = 0.1;
+pub const SETTLE_HALVINGS: usize = 2;
+/// How far outside where a finger stopped it starts closing again after a settling step
+/// (metres): a step moves a pad's contact about a millimetre.
+const SETTLE_SLACK: f32 = 0.004;
+
+/// The object turned on the table about the vertical through the grasp's centre, the way the
+/// pads' pushes turn it, until the pushes stop turning it (their torque about that vertical
+/// changes sign) or it has turned [`SETTLE_MAX`]: a mug pinched a little off radial turns until
+/// the pinch is radial. The object turning is the gripper turning the other way about the same
+/// vertical (the weight, vertical, is the same either way). The turn is followed in steps of
+/// [`SETTLE_STEP`]; where the torque changes sign, the step is halved [`SETTLE_HALVINGS`] times
+/// about the change, and the patches at the two ends of the last half are weighed, the end of
+/// smaller torque first. The grip per newton of load of the first that holds; `None` when
+/// neither does, a finger stops touching, or the pushes do not turn the object.
+pub fn settle(
+    g: &Gripper,
+    scene: &Scene,
+    target: usize,
+    grasp: &Grasp,
+    offsets: [f32; 2],
+    patches: &[PadContact],
+) -> Option<f32> {
+    let direction = yaw_torque(patches, grasp.position).signum();
+    if direction == 0.0 {
+        return None;
+    }
+    // The object turned by `turn` (radians, the way it turns): the turned grasp, its patches and
+    // the torque along the turn, or None when a finger then touches nothing.
+    struct Turned {
+        turn: f32,
+        grasp: Grasp,
+        offsets: [f32; 2],
+        patches: Vec<PadContact>,
+        torque: f32,
+    }
+    let at = |turn: f32, near: [f32; 2]| -> Option<Turned> {
+        let grasp = Grasp {
+            rotation: parry3d::math::Rotation::from_rotation_z(-direction * turn) * grasp.rotation,
+            ..*grasp
+        };
+        let offsets = close_from(g, scene, target, &grasp, near.map(|a| a + SETTLE_SLACK));
+        if offsets.iter().any(|a| *a <= 0.0) {
+            return None;
+        }
+        let patches = pad_patches(g, scene, target, &grasp, offsets);
+        let torque = yaw_torque(&patches, grasp.position) * direction;
+        Some(Turned {
+            turn,
+            grasp,
+            offsets,
+            patches,
+            torque,
+        })
+    };
+    let start = Turned {
+        turn: 0.0,
+        grasp: *grasp,
+        offsets,
+        patches: patches.to_vec(),
+        torque: 1.0,
+    };
+    let (mut before, mut after) = (start, None);
+    let steps = (SETTLE_MAX / SETTLE_STEP).round() as usize;
+    for k in 1..=steps {
+        let t = at(SETTLE_STEP * k as f32, before.offsets)?;
+        if t.torque <= 0.0 {
+            after = Some(t);
+            break;
+        }
+        before = t;
+    }
+    let mut ends = match after {
+        None => vec![before],
+        Some(mut after) => {
+            for _ in 0..SETTLE_HALVINGS {
+                let mid = at((before.turn + after.turn) / 2.0, before.offsets)?;
+                if mid.torque <= 0.0 {
+                    after = mid;
+                } else {
+                    before = mid;
+                }
+            }
+            if before.torque.abs() < after.torque.abs() {
+                vec![before, after]
+            } else {
+                vec![after, before]
+            }
+        }
+    };
+    // The start was weighed already.
+    ends.retain(|t| t.turn > 0.0);
+    let weight = scene.objects[target].solid.mass * GRAVITY;
+    ends.iter()
+        .filter_map(|t| weigh(scene, target, &t.grasp, &t.patches))
+        .find(|p| p * weight * LIFT_FACTOR <= g.force_n)
 }
 
 #[cfg(test)]
@@ -438,5 +589,56 @@ mod tests {
             .unwrap();
         assert!(mug.centre_of_mass().x > 0.0);
         assert!(mug.mass() > 0.1 && mug.mass() < 0.6, "{}", mug.mass());
+    }
+
+    #[test]
+    fn a_mug_pinched_off_radial_turns_in_the_squeeze_until_it_holds() {
+        let g = Gripper::default();
+        let (r, h, t) = (0.04, 0.09, 0.005);
+        let wall = objects::lathe(
+            &[
+                (0.0, 0.0),
+                (r, 0.0),
+                (r, h),
+                (r - t, h),
+                (r - t, t),
+                (0.0, t),
+            ],
+            32,
+        );
+        let at = Vector::new(0.5, 0.0, 0.0);
+        let density = crate::classes::density("mug").unwrap();
+        let scene = Scene {
+            objects: vec![placed(wall, "mug", density, at)],
+        };
+        // A pinch of the wall 2 cm below the rim on the +x side, its closing axis turned `off`
+        // from radial.
+        let pinch = |off: f32| {
+            let position = at + Vector::new(r - t / 2.0, 0.0, h - 0.02 + g.finger_depth / 2.0);
+            Grasp {
+                point: position,
+                position,
+                rotation: crate::grasp::candidates::rotation(
+                    std::f32::consts::FRAC_PI_2 + off,
+                    0.0,
+                ),
+                width: 0.03,
+                quality: 1.0,
+            }
+        };
+        let radial = execute(&g, &scene, 0, &pinch(0.0));
+        assert_eq!(radial.outcome, Outcome::Success, "{radial:?}");
+        for off in [0.1f32, -0.1] {
+            let grasp = pinch(off);
+            // As it was pinched, the flat pad meets the concave inner wall at one edge: no grip
+            // holds it.
+            let patches = pad_patches(&g, &scene, 0, &grasp, close_on(&g, &scene, 0, &grasp));
+            assert_eq!(weigh(&scene, 0, &grasp, &patches), None, "{off}");
+            let e = execute(&g, &scene, 0, &grasp);
+            assert_eq!(e.outcome, Outcome::Success, "{off}: {e:?}");
+        }
+        // Turned further than the object settles: dropped.
+        let far = execute(&g, &scene, 0, &pinch(0.4));
+        assert_eq!(far.outcome, Outcome::Failure, "{far:?}");
     }
 }
