@@ -397,7 +397,7 @@ fn render_pile_view(
 /// How many views a sample may render before it gives up on an object.
 pub const VIEW_TRIES: usize = 10;
 
-/// The first of up to [`VIEW_TRIES`] renders ([`render_view`]) that sees enough of `object`.
+/// The first of up to [`VIEW_TRIES`] renders (`render_view`) that sees enough of `object`.
 pub fn first_view(
     object: &Arc<ObjectModel>,
     camera: &CameraChoice,

@@ -37,7 +37,7 @@ pub struct Info {
     pub end_ns: Option<u64>,
     pub duration_s: Option<f64>,
     pub segmented_by: Option<SegmentedBy>,
-    /// Where depth frames come from (see [`TrialLog::depth_topic`]).
+    /// Where depth frames come from (see [`crate::log::found::Found::depth_topic`]).
     pub depth_topic: Option<String>,
     #[serde(skip)]
     mapped_depth_topic: String,

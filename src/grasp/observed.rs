@@ -948,7 +948,7 @@ pub fn curved_fit_of(band: &[&Vector], prior_c: f32) -> (f32, f32, f32) {
     (sol[0] as f32, (sol[1] + c0) as f32, sol[2] as f32)
 }
 
-/// Side of the cells [`Columns`] sorts points into (metres).
+/// Side of the cells `Columns` sorts points into (metres).
 pub const COLUMN_CELL: f32 = 0.02;
 /// The most cells [`Columns`] makes (a scene spread wider gets larger cells).
 const MAX_CELLS: usize = 1 << 20;
@@ -1147,7 +1147,7 @@ fn bucket(keys: &[Option<usize>], cells: usize) -> (Vec<u32>, Vec<u32>) {
     (start, order)
 }
 
-/// Side of the cubes [`Cubes`] sorts the target's points into (metres).
+/// Side of the cubes `Cubes` sorts the target's points into (metres).
 pub const TARGET_CELL: f32 = 0.01;
 
 /// Point indices sorted into cubes of [`TARGET_CELL`] (larger for a target spread wider than

@@ -25,11 +25,11 @@ pub struct ReadOptions {
     pub validate_all: bool,
     /// Ignore the summary and walk the file linearly.
     pub force_linear: bool,
-    /// Use and keep the attempt index between runs ([`index`]).
+    /// Use and keep the attempt index between runs ([`super::index`]).
     pub index: bool,
 }
 
-/// A grasp attempt resolved from a log (serialised whole in the attempt index, [`index`]).
+/// A grasp attempt resolved from a log (serialised whole in the attempt index, [`super::index`]).
 #[derive(Debug, Clone, Serialize, serde::Deserialize)]
 pub struct Attempt {
     pub attempt: u32,
@@ -89,7 +89,7 @@ mod pose {
     }
 }
 
-/// What opening a log found: all of it but the mapped files, as the attempt index ([`index`])
+/// What opening a log found: all of it but the mapped files, as the attempt index ([`super::index`])
 /// keeps it between runs.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Found {
@@ -105,7 +105,7 @@ pub struct Found {
     /// The topic depth frames were taken from: the map's depth topic, or where that was not
     /// recorded its `/compressedDepth` or `/compressed` sub-topic.
     pub depth_topic: Option<String>,
-    /// Identifies the log's content (see [`fingerprint`]): keys caches, label journals and the
+    /// Identifies the log's content (see [`super::types::fingerprint`]): keys caches, label journals and the
     /// attempt index.
     pub fingerprint: String,
 }

@@ -3,7 +3,7 @@
 //!
 //! This module owns everything between the bytes of a log file and a list of [`Attempt`]s, in
 //! three concerns below the reader itself:
-//! - [`file`]: the files: the MCAP container and rosbag2 bag folders;
+//! - [`mod@file`]: the files: the MCAP container and rosbag2 bag folders;
 //! - [`ros`]: the ROS wire formats (ROS 2 CDR, ROS 1) into one set of message types, and depth
 //!   images (raw or compressed) into metres;
 //! - [`rig`]: the rig's contract: the topic map, the events, transforms, the attempt split, and

@@ -1,6 +1,6 @@
 //! The scan of a log's messages: the time lines attempts are split and resolved from (depth
 //! frames, camera infos, the gripper, joint states, TF, events), gathered file by file
-//! ([`Scan`]) and turned into an opened [`TrialLog`] with its channels, attempts and warnings.
+//! ([`Scan`]) and turned into an opened [`super::TrialLog`] with its channels, attempts and warnings.
 
 use std::{collections::BTreeMap, path::PathBuf};
 
@@ -25,8 +25,8 @@ struct Failures {
 }
 
 /// What a scan of a log's messages has gathered so far: the time lines the attempts are split
-/// and resolved from. [`TrialLog::open`] fills one from every file, then builds the log; a
-/// followed log ([`follow`]) keeps it and feeds it what the recorder appends.
+/// and resolved from. [`super::TrialLog::open`] fills one from every file, then builds the log; a
+/// followed log ([`super::follow`]) keeps it and feeds it what the recorder appends.
 pub struct Scan {
     depth_topics: [String; 3],
     depth_frames: Vec<MessageMeta>,

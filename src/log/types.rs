@@ -111,7 +111,7 @@ fn fingerprint_ends(bytes: &[u8], n: usize) -> String {
     format!("{:x}", h.finalize())[..32].to_string()
 }
 
-/// What the attempt index checks a file by, besides its size and time: [`fingerprint_ends`] of
+/// What the attempt index checks a file by, besides its size and time: `fingerprint_ends` of
 /// its first and last 64 KiB, where an MCAP file keeps its header and its summary (the chunk
 /// indexes, the Statistics, the footer's CRC), cheap enough for archives of thousands of logs.
 pub fn quick_fingerprint(bytes: &[u8]) -> String {

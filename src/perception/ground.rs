@@ -253,7 +253,7 @@ impl Ground {
 
 /// Per point of `cloud` (taken every `cloud.stride`-th pixel of a frame seen with `k`, `depth_m`
 /// its readings): whether it is a flying pixel, its neighbours before and after it along its row
-/// or its column both stepping away in depth, the same way, more than [`EDGE_ON`] times the
+/// or its column both stepping away in depth, the same way, more than `EDGE_ON` times the
 /// lateral step.
 pub fn veils(cloud: &Cloud, k: &Intrinsics, depth_m: &[f32]) -> Vec<bool> {
     let (w, h) = (k.width as i64, k.height as i64);

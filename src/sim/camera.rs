@@ -8,7 +8,7 @@
 //!   sigma(z) = 1.2 mm + 1.9 mm x (z - 0.4 m)^2 / m^2 (Nguyen, Izadi and Lovell, 2012), then
 //!   millimetres; no reading at grazing angles (|cos| < 0.2), with probability 0.6 at depth
 //!   edges (a 4-neighbour more than 2 cm away), or outside 0.35 to 3.5 m;
-//! - the sensor render of every other camera ([`sensor_depth`]): the sensor's range and noise,
+//! - the sensor render of every other camera (`sensor_depth`): the sensor's range and noise,
 //!   no reading where its second viewpoint (projector or second stereo camera) is occluded, each
 //!   object's [`Material`] drawn per scene (dark and glossy surfaces lose depth in patches),
 //!   edge effects by principle (dropout, foreground fattening, flying pixels), and the sensor's

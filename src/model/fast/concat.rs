@@ -13,7 +13,7 @@ use tract_onnx::tract_core::{
 /// that turns the k-NN product `[x, 1] . [2x, -|x|^2]` into a full product and a rank-one one,
 /// and the shared MLP over the four concatenated EdgeConv outputs into four products, each
 /// writing and re-reading the whole `N x N` or `N x 1024` output. Copying the pieces once and
-/// running one product is cheaper, and it is what [`speed_up`] puts before such products.
+/// running one product is cheaper, and it is what [`super::speed_up`] puts before such products.
 #[derive(Debug, Clone, Hash, PartialEq, Eq)]
 pub struct WholeConcat {
     pub axis: usize,

@@ -22,7 +22,7 @@ pub struct SelectTopk {
     pub k: usize,
     pub largest: bool,
     /// Whether each row's k come best first (ONNX's `sorted`). When only an order-blind max
-    /// reads the indices (see [`speed_up`]), they come in no particular order.
+    /// reads the indices (see [`super::speed_up`]), they come in no particular order.
     pub sorted: bool,
 }
 
@@ -196,7 +196,7 @@ fn only_a_max_reads(model: &TypedModel, outlet: OutletId, k: usize) -> TractResu
 }
 
 /// Lets a [`SelectTopk`] skip sorting when its values go unread and only an order-blind max
-/// reads its indices ([`only_a_max_reads`]).
+/// reads its indices (`only_a_max_reads`).
 pub fn unsort_topk_before_max(model: &mut TypedModel) -> TractResult<usize> {
     let mut unsorted = 0;
     for id in 0..model.nodes().len() {
