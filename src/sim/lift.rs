@@ -9,7 +9,9 @@
 //! the grasp pose; each finger a dynamic box on a prismatic joint to it, closed at
 //! [`CLOSE_SPEED`] by a motor whose force is capped at the gripper's rated grip
 //! ([`Gripper::force_n`]), so that a pad that meets the object squeezes with that grip.
-//! [`CLOSE_S`] seconds without gravity for the fingers to close and centre the object, then
+//! [`CLOSE_S`] seconds without gravity for the fingers to close and centre the object (damped
+//! meanwhile, [`CLOSE_DAMPING`], as the table and its weight would hold it), then the fingers
+//! move together as a parallel gripper's do (one locked where it stopped, the other squeezing),
 //! gravity, a lift of [`LIFT_M`] over [`LIFT_S`] seconds, and [`SHAKE_S`] seconds of shaking
 //! (along the approach and about the closing axis at 2 Hz). Held when the object's centre then
 //! lies within [`HELD_M`] of where it was in the hand after closing.
@@ -25,7 +27,7 @@ use parry3d::{
     shape::{SharedShape, TriMeshFlags},
 };
 use rapier3d::prelude::{
-    ColliderBuilder, MotorModel, PhysicsWorld, PrismaticJointBuilder, RigidBodyBuilder,
+    ColliderBuilder, JointAxis, MotorModel, PhysicsWorld, PrismaticJointBuilder, RigidBodyBuilder,
 };
 
 use super::{
@@ -35,7 +37,10 @@ use super::{
 use crate::grasp::gripper::{FRICTION, Grasp, Gripper};
 
 /// Seconds the fingers close, without gravity.
-pub const CLOSE_S: f32 = 0.3;
+pub const CLOSE_S: f32 = 0.5;
+/// The object's linear and angular damping while the fingers close (1/s), for the table's
+/// friction and its weight that keep a real object from flying off the first pad to touch it.
+pub const CLOSE_DAMPING: f32 = 20.0;
 /// The lift: metres, over seconds.
 pub const LIFT_M: f32 = 0.1;
 pub const LIFT_S: f32 = 0.5;
@@ -43,6 +48,9 @@ pub const LIFT_S: f32 = 0.5;
 pub const SHAKE_S: f32 = 1.0;
 /// The object is held when its centre moved less than this in the hand (metres).
 pub const HELD_M: f32 = 0.03;
+/// Solver iterations per step: at 8, rapier's friction let a spoon held 6 cm from its centre
+/// creep round the closing axis during the shake (`docs/simulation.md#lift-and-shake`).
+pub const SOLVER_ITERATIONS: usize = 24;
 /// Simulation steps per second.
 pub const RATE_HZ: f32 = 480.0;
 
@@ -51,7 +59,7 @@ pub const RATE_HZ: f32 = 480.0;
 pub const CONVEX_SLACK: f32 = 0.01;
 
 /// How fast each finger closes (m/s); the closing phase gives it time to cross the whole opening.
-pub const CLOSE_SPEED: f32 = 0.2;
+pub const CLOSE_SPEED: f32 = 0.1;
 
 /// The colliders of objects, per object id, computed when first needed.
 #[derive(Default)]
@@ -122,7 +130,7 @@ pub fn lift_and_shake(
     world.integration_parameters.dt = 1.0 / RATE_HZ;
     // Hand-sized objects: tolerances scaled to 10 cm, and more solver iterations for a squeeze.
     world.integration_parameters.length_unit = 0.1;
-    world.integration_parameters.num_solver_iterations = 8;
+    world.integration_parameters.num_solver_iterations = SOLVER_ITERATIONS;
     // Stiff contacts: at rapier's default 30 Hz a 70 N squeeze on bodies of tens of grams sinks
     // the pads centimetres into the object.
     world
@@ -135,6 +143,8 @@ pub fn lift_and_shake(
         RigidBodyBuilder::dynamic()
             .pose(o.pose)
             .ccd_enabled(true)
+            .linear_damping(CLOSE_DAMPING)
+            .angular_damping(CLOSE_DAMPING)
             .additional_mass_properties(MassProperties::from_trimesh(
                 model.density,
                 &model.mesh.vertices,
@@ -162,7 +172,7 @@ pub fn lift_and_shake(
             .build(),
     );
     let (fd, fw, ft) = (g.finger_depth, g.finger_width, g.finger_thickness);
-    let mut fingers = Vec::new();
+    let (mut fingers, mut joints) = (Vec::new(), Vec::new());
     for side in [-1.0f32, 1.0] {
         let open = grasp.width / 2.0 + ft / 2.0;
         let finger = world.insert(
@@ -185,7 +195,7 @@ pub fn lift_and_shake(
             .motor_model(MotorModel::ForceBased)
             .motor_velocity(-CLOSE_SPEED, 1.0e4)
             .motor_max_force(g.force_n);
-        world.insert_impulse_joint(hand, finger.0, joint);
+        joints.push(world.insert_impulse_joint(hand, finger.0, joint));
         fingers.push(finger.1);
     }
     let steps = |s: f32| (s * RATE_HZ).round() as usize;
@@ -200,6 +210,22 @@ pub fn lift_and_shake(
     };
     for _ in 0..steps(CLOSE_S) {
         step_to(&mut world, start);
+    }
+    // A parallel gripper's fingers move together: once closed, the pair does not slide along
+    // the closing axis in the hand (the arm takes the load along it, as in the execution test).
+    // The first finger is locked where it stopped; the second keeps squeezing with the grip.
+    {
+        let hand_pose = *world.bodies[hand].position();
+        let body = world.colliders[fingers[0]].parent().expect("a finger body");
+        let at = -(hand_pose.inverse() * world.bodies[body].position().translation).y;
+        let joint = world
+            .impulse_joints
+            .get_mut(joints[0], true)
+            .expect("the finger's joint");
+        joint.data.set_limits(JointAxis::LinX, [at, at]);
+        joint.data.set_motor_max_force(JointAxis::LinX, 0.0);
+        world.bodies[object].set_linear_damping(0.0);
+        world.bodies[object].set_angular_damping(0.0);
     }
     let settled = in_hand(&world);
     // Each pad's normal force on the object now, from the last step's contact impulses.
@@ -286,6 +312,26 @@ mod tests {
             );
             assert!(shaken.held, "{across} m across: {shaken:?}");
         }
+    }
+
+    #[test]
+    fn the_fingers_move_together_so_a_held_box_does_not_slide_along_the_closing_axis() {
+        let g = Gripper::default();
+        // The box and the grasp of the test below, both turned 0.8 rad about the world x axis:
+        // the weight then pulls along the closing axis as much as across it.
+        let tilt = Pose::from_rotation(Rotation::from_rotation_x(0.8));
+        let mut scene = scene_of(objects::cuboid(0.05, 0.05, 0.1), 400.0);
+        scene.objects[0].pose = tilt * scene.objects[0].pose;
+        let at = tilt * Vector::new(0.5, 0.0, 0.08);
+        let grasp = Grasp {
+            point: at,
+            position: at,
+            rotation: tilt.rotation * Rotation::from_rotation_x(std::f32::consts::PI),
+            width: g.max_opening,
+            quality: 1.0,
+        };
+        let shaken = lift_and_shake(&g, &scene, 0, &grasp, &Shapes::default());
+        assert!(shaken.held && shaken.moved_m < 0.005, "{shaken:?}");
     }
 
     #[test]
