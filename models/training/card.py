@@ -84,6 +84,8 @@ DATASETS = {
 }
 # Files labelled by the execution test with mass and grip (dataset format 3).
 WEIGHED = {"data-physics.safetensors", "data-rigs.safetensors"}
+# Files labelled by the execution test with the turn in the squeeze (dataset format 4): none yet.
+SETTLED = set()
 
 
 def added(chain):
@@ -487,11 +489,18 @@ def main(argv):
         w(f"Against the goals: tract / onnxruntime at most 0.5, {met(bool(ratios) and max(ratios) <= 0.5)}; the pass at most twice its "
           f"floor, {met(fl['pass_ms'] <= 2 * fl['floor_ms'])}.\n")
     w("## Held-out results\n")
-    if all((r["history"][-1].get("data") or FIRST_DATA) in WEIGHED for r in runs):
-        w("Both models' grasp heads last trained on labels of the execution test as it is now (dataset format 3:")
-        w("the object weighed, the grip at most the gripper's rated force; `docs/simulation.md`), and the")
-        w("execution-test figures below are that test's. What the change of test did to the models trained on the")
-        w("geometric test's labels is in `docs/simulation.md#what-physics-changed`.\n")
+    last_data = [r["history"][-1].get("data") or FIRST_DATA for r in runs]
+    if all(d in SETTLED for d in last_data):
+        w("Both models' grasp heads last trained on labels of the execution test as it is now (dataset format 4:")
+        w("the object weighed, the grip at most the gripper's rated force, the object turning in the squeeze;")
+        w("`docs/simulation.md`), and the execution-test figures below are that test's.\n")
+    elif all(d in WEIGHED for d in last_data):
+        w("Both models' grasp heads last trained on labels of the execution test before an object could turn in the")
+        w("squeeze (dataset format 3: the object weighed, the grip at most the gripper's rated force). The")
+        w("execution-test figures below are those of the test as it is now, in which an object the patches cannot")
+        w("hold turns in the squeeze and is weighed again (format 4, `docs/simulation.md`, step 5 of the execution")
+        w("test); the models have not been retrained on its labels. What the change to the weighed test did to the")
+        w("models trained on the geometric test's labels is in `docs/simulation.md#what-physics-changed`.\n")
     else:
         w("The execution-test figures below were measured with the test as it was when these models were trained:")
         w("geometric, with no mass or grip (dataset format 2). Since December 2026 the test weighs the object and")
@@ -564,6 +573,20 @@ def main(argv):
             cells = [pct(m["per_class"][i]) for m in e["models"]] + [pct(e["planner_per_class"][i])]
             w(f"| {name} | " + " | ".join(cells) + " |")
         w("")
+        if e.get("physics"):
+            ph = e["physics"]
+            below = [a["class"] for a in ph if a["class"] != "all" and a["agreement"]["rate"] < 0.9]
+            w("The execution test (quasi-static) against the same grasps lifted and shaken in rapier (`evaluate --physics`,")
+            w("`docs/simulation.md#lift-and-shake`), every chosen grasp of the models and the annealing planner that")
+            w("reached the wrench stage:\n")
+            w("| class | grasps | both held | only the execution test | only lift and shake | neither | agreement |")
+            w("|---|---|---|---|---|---|---|")
+            for a in ph:
+                w(f"| {a['class']} | {a['grasps']} | {a['both_held']} | {a['only_quasi_static']} | {a['only_dynamic']} | "
+                  f"{a['neither']} | {pct(a['agreement'])} |")
+            w("")
+            w("Against the goal of at least 90% per class: " + ("met." if not below else
+              f"not met for {', '.join(below)}.") + "\n")
     views_on = [json.load(open(p_)) for p_ in args.views_on]
     if views_on or args.real:
         w("### Cameras, unseen objects and real frames\n")
