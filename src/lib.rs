@@ -5,7 +5,7 @@
 //!
 //! 1. below everything, what every layer may use: [`stats`] (rates with Wilson intervals, the
 //!    McNemar test), [`classes`] (the eight shape classes), [`cache`] (the cache folders) and
-//!    [`geom`] (the vector and pose vocabulary and its conversions);
+//!    [`geom`] (the vector and pose vocabulary and its conversions) and [`sets`] (union-find);
 //! 2. [`log`]: trial logs (MCAP, ROS 2 CDR or ROS 1) to grasp attempts, and contract logs written;
 //! 3. [`perception`]: a depth frame to the objects on the table and the network's input;
 //!    [`labels`]: the operator's label journal and what labels come to;
@@ -26,6 +26,7 @@
 pub mod cache;
 pub mod classes;
 pub mod geom;
+pub mod sets;
 pub mod stats;
 
 pub mod log;

@@ -11,6 +11,7 @@ const LAYERS: &[(&str, u32)] = &[
     ("classes", 0),
     ("cache", 0),
     ("geom", 0),
+    ("sets", 0),
     ("log", 1),
     ("perception", 2),
     ("labels", 2),

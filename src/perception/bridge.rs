@@ -8,20 +8,12 @@
 use std::collections::{HashMap, VecDeque};
 
 use super::cloud::Cloud;
+use crate::sets::{join, root};
 
 /// The widest hole bridged (metres across, at the segment's range).
 pub const GAP: f32 = 0.03;
 /// Points either side of a bridged hole are at most this far apart (metres).
 pub const REACH: f32 = 0.035;
-
-/// Union-find root of `i`.
-fn root(parent: &mut [usize], mut i: usize) -> usize {
-    while parent[i] != i {
-        parent[i] = parent[parent[i]];
-        i = parent[i];
-    }
-    i
-}
 
 /// `segments` (point indices of `cloud`) with those a hole separates joined, largest first;
 /// `gapish[i]` marks points that count as no reading (flying pixels), `eye` is the camera's
@@ -106,10 +98,7 @@ pub fn bridge(
     joined.sort_by_key(|j| j.0);
     for ((a, b), d) in joined {
         if d <= REACH {
-            let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
-            if ra != rb {
-                parent[ra.max(rb)] = ra.min(rb);
-            }
+            join(&mut parent, a, b);
         }
     }
     let mut groups: HashMap<usize, Vec<usize>> = HashMap::new();

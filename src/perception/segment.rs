@@ -22,6 +22,8 @@ use std::collections::HashMap;
 
 use nalgebra::{SymmetricEigen, Vector3};
 
+use crate::sets::{join, root};
+
 /// Tuning of [`convex`]. The defaults are the best of a small sweep on `benches/segmentation.rs`
 /// (simulated piles, every 2nd pixel as replay uses): voxel 8 or 10 mm, smoothness 12-25 degrees,
 /// tolerance 8-15 degrees.
@@ -91,23 +93,6 @@ fn largest_first(groups: HashMap<usize, Vec<usize>>, min_points: usize) -> Vec<V
         .collect();
     out.sort_by(|a, b| b.len().cmp(&a.len()).then(a[0].cmp(&b[0])));
     out
-}
-
-/// Union-find root of `i`, halving the path.
-fn root(parent: &mut [usize], mut i: usize) -> usize {
-    while parent[i] != i {
-        parent[i] = parent[parent[i]];
-        i = parent[i];
-    }
-    i
-}
-
-/// Joins the sets of `a` and `b` under the smaller root.
-fn join(parent: &mut [usize], a: usize, b: usize) {
-    let (ra, rb) = (root(parent, a), root(parent, b));
-    if ra != rb {
-        parent[ra.max(rb)] = ra.min(rb);
-    }
 }
 
 /// Segments of `points[indices]`, seen from `eye` (the camera's position, same frame), largest

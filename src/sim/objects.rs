@@ -23,6 +23,7 @@ use super::SimError;
 use crate::{
     classes::{CLASSES, class_index},
     geom,
+    sets::{join, root},
 };
 
 /// A triangle mesh as vertex and index buffers.
@@ -121,13 +122,6 @@ impl Mesh {
     /// and head). Each part keeps only the vertices its triangles use.
     pub fn parts(&self) -> Vec<Mesh> {
         let mut parent: Vec<usize> = (0..self.indices.len()).collect();
-        fn root(parent: &mut [usize], mut i: usize) -> usize {
-            while parent[i] != i {
-                parent[i] = parent[parent[i]];
-                i = parent[i];
-            }
-            i
-        }
         let mut first_at: std::collections::HashMap<[i64; 3], usize> =
             std::collections::HashMap::new();
         for (t, tri) in self.indices.iter().enumerate() {
@@ -135,8 +129,7 @@ impl Mesh {
                 let other = *first_at
                     .entry(position_key(self.vertices[v as usize]))
                     .or_insert(t);
-                let (a, b) = (root(&mut parent, t), root(&mut parent, other));
-                parent[a] = b;
+                join(&mut parent, t, other);
             }
         }
         let mut part_of: std::collections::HashMap<usize, usize> = std::collections::HashMap::new();
