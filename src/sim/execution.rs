@@ -595,17 +595,7 @@ mod tests {
     fn a_mug_pinched_off_radial_turns_in_the_squeeze_until_it_holds() {
         let g = Gripper::default();
         let (r, h, t) = (0.04, 0.09, 0.005);
-        let wall = objects::lathe(
-            &[
-                (0.0, 0.0),
-                (r, 0.0),
-                (r, h),
-                (r - t, h),
-                (r - t, t),
-                (0.0, t),
-            ],
-            32,
-        );
+        let wall = objects::mug_body(r, h, t);
         let at = Vector::new(0.5, 0.0, 0.0);
         let density = crate::classes::density("mug").unwrap();
         let scene = Scene {

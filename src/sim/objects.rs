@@ -226,6 +226,22 @@ pub fn lathe(profile: &[(f32, f32)], segments: u32) -> Mesh {
     m
 }
 
+/// A mug's body without its handle: a cup of outer radius `r`, height `h` and wall and floor
+/// thickness `t`, standing on z = 0.
+pub fn mug_body(r: f32, h: f32, t: f32) -> Mesh {
+    lathe(
+        &[
+            (0.0, 0.0),
+            (r, 0.0),
+            (r, h),
+            (r - t, h),
+            (r - t, t),
+            (0.0, t),
+        ],
+        32,
+    )
+}
+
 /// One built-in or user object.
 #[derive(Debug, Clone)]
 pub struct ObjectModel {
@@ -379,17 +395,7 @@ fn procedural(class: &str, rng: &mut impl Rng) -> Mesh {
         }
         "mug" => {
             let (r, h, t) = (u(0.035, 0.045), u(0.08, 0.11), 0.005);
-            let body = lathe(
-                &[
-                    (0.0, 0.0),
-                    (r, 0.0),
-                    (r, h),
-                    (r - t, h),
-                    (r - t, t),
-                    (0.0, t),
-                ],
-                32,
-            );
+            let body = mug_body(r, h, t);
             let (reach, hh, ht) = (u(0.02, 0.03), h * 0.6, 0.01);
             let bar = |len: f32, x: f32, z: f32, vertical: bool| {
                 let m = if vertical {
