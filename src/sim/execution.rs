@@ -324,7 +324,8 @@ pub fn settle(
     offsets: [f32; 2],
     patches: &[PadContact],
 ) -> Option<f32> {
-    let direction = yaw_torque(patches, grasp.position).signum();
+    let torque = yaw_torque(patches, grasp.position);
+    let direction = torque.signum();
     if direction == 0.0 {
         return None;
     }
@@ -361,7 +362,7 @@ pub fn settle(
         grasp: *grasp,
         offsets,
         patches: patches.to_vec(),
-        torque: 1.0,
+        torque: torque.abs(),
     };
     let (mut before, mut after) = (start, None);
     let steps = (SETTLE_MAX / SETTLE_STEP).round() as usize;

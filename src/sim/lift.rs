@@ -196,7 +196,7 @@ pub fn lift_and_shake(
             .motor_velocity(-CLOSE_SPEED, 1.0e4)
             .motor_max_force(g.force_n);
         joints.push(world.insert_impulse_joint(hand, finger.0, joint));
-        fingers.push(finger.1);
+        fingers.push(finger);
     }
     let steps = |s: f32| (s * RATE_HZ).round() as usize;
     let in_hand = |world: &PhysicsWorld| {
@@ -216,8 +216,8 @@ pub fn lift_and_shake(
     // The first finger is locked where it stopped; the second keeps squeezing with the grip.
     {
         let hand_pose = *world.bodies[hand].position();
-        let body = world.colliders[fingers[0]].parent().expect("a finger body");
-        let at = -(hand_pose.inverse() * world.bodies[body].position().translation).y;
+        // Its joint coordinate: its distance from the centre plane on its side (-y).
+        let at = -(hand_pose.inverse() * world.bodies[fingers[0].0].position().translation).y;
         let joint = world
             .impulse_joints
             .get_mut(joints[0], true)
@@ -231,7 +231,7 @@ pub fn lift_and_shake(
     // Each pad's normal force on the object now, from the last step's contact impulses.
     let squeeze_n = fingers
         .iter()
-        .map(|&f| {
+        .map(|&(_, f)| {
             parts
                 .iter()
                 .filter_map(|&p| world.contact_pair(p, f))
