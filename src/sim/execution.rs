@@ -206,7 +206,7 @@ pub fn execute(g: &Gripper, scene: &Scene, target: usize, grasp: &Grasp) -> Exec
     let weight = o.solid.mass * GRAVITY;
     let patches = pad_patches(g, scene, target, grasp, offsets);
     let mut per_newton = weigh(scene, target, grasp, &patches);
-    if per_newton.is_none_or(|p| p * weight * LIFT_FACTOR > g.force_n)
+    if per_newton.is_none_or(|p| !holds(g, p, weight))
         && let Some(settled) = settle(g, scene, target, grasp, offsets, &patches)
     {
         per_newton = Some(settled);
@@ -214,8 +214,8 @@ pub fn execute(g: &Gripper, scene: &Scene, target: usize, grasp: &Grasp) -> Exec
     let Some(per_newton) = per_newton else {
         return fail(contact, NO_GRIP);
     };
-    let grip = per_newton * weight * LIFT_FACTOR;
-    let held = grip <= g.force_n;
+    let grip = lift_grip(per_newton, weight);
+    let held = holds(g, per_newton, weight);
     Execution {
         outcome: if held {
             Outcome::Success
@@ -397,7 +397,18 @@ pub fn settle(
     let weight = scene.objects[target].solid.mass * GRAVITY;
     ends.iter()
         .filter_map(|t| weigh(scene, target, &t.grasp, &t.patches))
-        .find(|p| p * weight * LIFT_FACTOR <= g.force_n)
+        .find(|p| holds(g, *p, weight))
+}
+
+/// The grip (newtons) the lift needs from patches that need `per_newton` of grip per newton of
+/// load, for an object of `weight` newtons: the weight times [`LIFT_FACTOR`].
+fn lift_grip(per_newton: f32, weight: f32) -> f32 {
+    per_newton * weight * LIFT_FACTOR
+}
+
+/// Whether the gripper's rated force is enough for the lift ([`lift_grip`]).
+fn holds(g: &Gripper, per_newton: f32, weight: f32) -> bool {
+    lift_grip(per_newton, weight) <= g.force_n
 }
 
 #[cfg(test)]
