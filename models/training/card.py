@@ -81,11 +81,13 @@ DATASETS = {
     "data-physics.safetensors": ("--seed 1 --camera xtion-rig --objects builtin", "logs/dataset-physics.log"),
     # Every view from its own sensor and rig pose, the built-in objects and the training families.
     "data-rigs.safetensors": ("--seed 1", "logs/dataset-rigs.log"),
+    # As data-rigs, labelled by the execution test with the turn in the squeeze (format 4).
+    "data-settled.safetensors": ("--seed 1", "logs/dataset-settled.log"),
 }
 # Files labelled by the execution test with mass and grip (dataset format 3).
 WEIGHED = {"data-physics.safetensors", "data-rigs.safetensors"}
-# Files labelled by the execution test with the turn in the squeeze (dataset format 4): none yet.
-SETTLED = set()
+# Files labelled by the execution test with the turn in the squeeze (dataset format 4).
+SETTLED = {"data-settled.safetensors"}
 
 
 def added(chain):
