@@ -7,7 +7,12 @@
 
 use std::path::{Path, PathBuf};
 
-use graspcaps::{grasp::Settings, model::Model, real_frames};
+use graspcaps::{
+    grasp::Settings,
+    log::{ReadOptions, TrialLog},
+    model::Model,
+    real_frames, replay,
+};
 
 use crate::common::{bin, json, root};
 
@@ -104,6 +109,58 @@ fn real_frames_are_cut_whole_named_and_targeted() {
         text.contains("white bowl") && text.contains("time per attempt 1280x720"),
         "{text}"
     );
+}
+
+/// The segment replay classifies for attempt `attempt` of `frame` (its grasp event marks the
+/// object), scored against the frame's mask: perception alone, no network.
+fn segment_of(frame: &str, attempt: u32) -> real_frames::Coverage {
+    let path = data().join(format!("{frame}.mcap"));
+    let options = ReadOptions {
+        topics: real_frames::topics_beside(&path).unwrap(),
+        ..ReadOptions::default()
+    };
+    let log = TrialLog::open(&path, &options).unwrap();
+    let a = log.attempts.iter().find(|a| a.attempt == attempt).unwrap();
+    let depth = log.depth_image(a).unwrap();
+    let settings = Settings::default();
+    let settings = Settings {
+        segmentation: settings.segmentation.for_scenario(a.scenario.as_deref()),
+        ..settings
+    };
+    let t = replay::target(
+        &depth,
+        a.intrinsics.as_ref().unwrap(),
+        &a.camera_pose.unwrap(),
+        a.executed_grasp.as_ref(),
+        &replay::cell(&log, a),
+        &settings,
+        1,
+    )
+    .unwrap();
+    let mask = real_frames::read_mask(&data().join(format!("{frame}.mask.png"))).unwrap();
+    real_frames::coverage(
+        &t.candidate_pixels[0],
+        &mask,
+        attempt as u8,
+        t.stride,
+        |u, v| {
+            let z = depth.depth_m[(v * depth.width + u) as usize];
+            z.is_finite() && z > 0.0
+        },
+    )
+}
+
+#[test]
+fn pieces_of_one_object_are_joined_across_a_hollow_and_a_step() {
+    // A geode whose crystal hollow the surfaces cut off inside it: the hollow lies within the
+    // rest, so it is joined (`SurfaceSettings::enclosed`); before, the grasp event's nearest
+    // segment was the hollow alone, 18% of the geode.
+    let geode = segment_of("cleargrasp-000000123", 7);
+    assert!(geode.whole, "{geode:?}");
+    // A flashlight lying in a tote, cut at the step between its head and body: two elongated
+    // pieces, one continuing the other (`SurfaceSettings::continue_deg`); before, 66% of it.
+    let flashlight = segment_of("arc-parallel-jaw-1", 1);
+    assert!(flashlight.whole, "{flashlight:?}");
 }
 
 #[test]

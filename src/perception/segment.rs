@@ -10,8 +10,9 @@
 //!
 //! [`surface`] works on the depth image's pixel grid instead of voxels: a normal and a bend per
 //! pixel, seeds cut at concave folds and at depth edges between neighbouring pixels, grown into
-//! the folds, and neighbouring segments joined where their seam is convex. It separates more
-//! touching objects than [`convex`] and keeps more thin ones whole (`docs/perception.md`).
+//! the folds, and neighbouring segments joined where their seam is convex, where one long piece
+//! continues another, or where a piece lies inside another. It separates more touching objects
+//! than [`convex`] and keeps more thin ones whole (`docs/perception.md`).
 //!
 //! [`score`] compares segments with per-point object ids (the simulator's ray caster knows which
 //! object every pixel hit): an object is *matched* when some segment overlaps it with IoU >= 0.5,
@@ -268,6 +269,17 @@ pub struct SurfaceSettings {
     pub seam_wide_upright: f32,
     /// Seams shorter than this (pixel pairs) are not judged.
     pub seam_min: usize,
+    /// Two elongated segments (the spread along their long axis at least `continue_elongation`
+    /// times the next) whose long axes, and the line between their centroids, lie within this
+    /// (degrees) of each other continue one long object across a step (a flashlight's head and
+    /// body, a knife's handle and blade): joined whatever the bend at the seam. 0: never.
+    pub continue_deg: f32,
+    pub continue_elongation: f32,
+    /// A segment at least this share of whose neighbouring grid cells (the 8 around each of its
+    /// points, empty cells included) hold one other, larger segment, joined to it across no
+    /// depth edge, lies inside that segment: joined to it (a geode's crystal hollow, a patch of a
+    /// face cut off by a fold of noise). Above 1: never.
+    pub enclosed: f32,
     pub min_points: usize,
 }
 
@@ -288,6 +300,9 @@ impl Default for SurfaceSettings {
             seam_wide_radius: 0.04,
             seam_wide_upright: 0.5,
             seam_min: 3,
+            continue_deg: 20.0,
+            continue_elongation: 2.5,
+            enclosed: 0.5,
             min_points: 40,
         }
     }
@@ -307,6 +322,9 @@ impl Default for SurfaceSettings {
 /// 4. Neighbouring segments whose sides along the seam meet convexly or smoothly (a flat object
 ///    cut by noise, a cylinder's side and top), or smoothly a little farther from the seam (a
 ///    groove across one surface), are joined, longest seam first.
+///
+/// 5. A segment most of whose surroundings on the grid are one larger segment, joined to it
+///    across no depth edge, is joined to it.
 ///
 /// Segments below `min_points` are dropped.
 pub fn surface(
@@ -333,6 +351,8 @@ pub fn surface(
     if s.merge {
         g.merge_seams(&mut label);
     }
+    // 5. Segments inside others.
+    g.join_enclosed(&mut label);
     let mut groups: HashMap<usize, Vec<usize>> = HashMap::new();
     for (k, l) in label.iter().enumerate() {
         if let Some(l) = l {
@@ -582,6 +602,40 @@ impl<'a> Grid<'a> {
             let (mean, n) = fit_plane(&near);
             Some((mean, facing(n, self.eye - mean)))
         };
+        // Each segment's centroid and long axis, where it is elongated.
+        let mut members: HashMap<usize, Vec<Vector3<f32>>> = HashMap::new();
+        if s.continue_deg > 0.0 {
+            for (k, l) in label.iter().enumerate() {
+                if let Some(l) = l {
+                    members.entry(*l).or_default().push(self.pos[k]);
+                }
+            }
+        }
+        let long: HashMap<usize, (Vector3<f32>, Vector3<f32>)> = members
+            .into_iter()
+            .filter_map(|(l, pts)| {
+                let (mean, cov) = super::cloud::scatter(&pts);
+                let e = SymmetricEigen::new(cov);
+                let mut order = [0, 1, 2];
+                order.sort_by(|&a, &b| e.eigenvalues[b].total_cmp(&e.eigenvalues[a]));
+                let (first, second) = (e.eigenvalues[order[0]], e.eigenvalues[order[1]]);
+                let ratio = s.continue_elongation * s.continue_elongation;
+                (second > 0.0 && first >= ratio * second)
+                    .then(|| (l, (mean, e.eigenvectors.column(order[0]).into_owned())))
+            })
+            .collect();
+        let along = s.continue_deg.to_radians().cos();
+        let continues = |a: usize, b: usize| match (long.get(&a), long.get(&b)) {
+            (Some((ma, xa)), Some((mb, xb))) => {
+                let d = ma - mb;
+                let dist = d.norm();
+                dist > 1e-6
+                    && xa.dot(xb).abs() >= along
+                    && (d / dist).dot(xa).abs() >= along
+                    && (d / dist).dot(xb).abs() >= along
+            }
+            _ => false,
+        };
         let mut pairs: Vec<(Pair, Seam)> = seams.into_iter().collect();
         pairs.sort_by(|a, b| b.1.0.len().cmp(&a.1.0.len()).then(a.0.cmp(&b.0)));
         // Labels are point slots (patches) or `len` + slot (pieces nothing reached).
@@ -613,8 +667,64 @@ impl<'a> Grid<'a> {
                             if upright(&wa) && upright(&wb) && wa.dot(&wb) >= smooth
                     )
             };
-            if convex || na.dot(&nb) >= smooth || wide() {
+            if convex || na.dot(&nb) >= smooth || wide() || continues(a, b) {
                 join(&mut merged, a, b);
+            }
+        }
+        for l in label.iter_mut().flatten() {
+            *l = root(&mut merged, *l);
+        }
+    }
+
+    /// Joins each segment that lies inside another ([`SurfaceSettings::enclosed`]), smallest
+    /// first, to the segment around it.
+    fn join_enclosed(&self, label: &mut Labels) {
+        if self.s.enclosed > 1.0 {
+            return;
+        }
+        let mut size: HashMap<usize, usize> = HashMap::new();
+        for l in label.iter().flatten() {
+            *size.entry(*l).or_default() += 1;
+        }
+        // Per segment: its neighbouring cells not its own, and those of each other segment
+        // across no depth edge.
+        let mut around: HashMap<usize, (usize, HashMap<usize, usize>)> = HashMap::new();
+        for k in 0..self.len() {
+            let Some(a) = label[k] else { continue };
+            let (u, v) = self.cells[k];
+            let e = around.entry(a).or_default();
+            for dv in -1..=1 {
+                for du in -1..=1 {
+                    if (du, dv) == (0, 0) {
+                        continue;
+                    }
+                    match self.at(u + du, v + dv) {
+                        Some(j) if label[j] == Some(a) => {}
+                        Some(j) => {
+                            e.0 += 1;
+                            if let Some(b) = label[j].filter(|_| self.linked(k, j)) {
+                                *e.1.entry(b).or_default() += 1;
+                            }
+                        }
+                        None => e.0 += 1,
+                    }
+                }
+            }
+        }
+        let mut order: Vec<usize> = around.keys().copied().collect();
+        order.sort_by_key(|l| (size[l], *l));
+        let mut merged: Vec<usize> = (0..2 * self.len()).collect();
+        for a in order {
+            let (all, by) = &around[&a];
+            let host = by
+                .iter()
+                .filter(|(b, _)| size[b] > size[&a])
+                .max_by_key(|(b, n)| (**n, std::cmp::Reverse(**b)));
+            if let Some((&b, &n)) = host
+                && *all > 0
+                && n as f32 >= self.s.enclosed * *all as f32
+            {
+                join(&mut merged, b, a);
             }
         }
         for l in label.iter_mut().flatten() {
@@ -911,6 +1021,48 @@ mod tests {
         });
         let s = SurfaceSettings::default();
         assert_eq!(surfaces(&balls, [0.06, 0.04, 0.6], &s), 2);
+    }
+
+    /// The top of a cylinder lying along x from `x0`, seen from above: radius 1.2 cm up to
+    /// 10 cm along it, then 1.5 cm up to its end at 18 cm (a flashlight's body and head),
+    /// centred on `y0`.
+    fn flashlight(x: f32, y: f32, x0: f32, y0: f32) -> Option<f32> {
+        let t = x - x0;
+        let r = match t {
+            t if !(0.0..=0.18).contains(&t) => return None,
+            t if t < 0.10 => 0.012,
+            _ => 0.015,
+        };
+        let d = y - y0;
+        (d.abs() < r).then(|| r + (r * r - d * d).sqrt())
+    }
+
+    #[test]
+    fn two_tools_side_by_side_stay_apart() {
+        // Two of them touching along their length: elongated and parallel, but side by side,
+        // not one continuing the other (`SurfaceSettings::continue_deg`).
+        let tools = grid_surface(100, 40, 0.002, |x, y| {
+            let z = match (flashlight(x, y, 0.01, 0.02), flashlight(x, y, 0.01, 0.05)) {
+                (Some(a), Some(b)) => Some(a.max(b)),
+                (a, b) => a.or(b),
+            };
+            z.map(|z| [x, y, z])
+        });
+        let (points, pixels) = &tools;
+        let all: Vec<usize> = (0..points.len()).collect();
+        let segs = surface(
+            points,
+            pixels,
+            &all,
+            [0.1, 0.035, 0.6],
+            1,
+            &Default::default(),
+        );
+        assert_eq!(segs.len(), 2);
+        let side = |seg: &Vec<usize>| {
+            seg.iter().map(|&i| points[i][1]).sum::<f32>() / (seg.len() as f32) < 0.035
+        };
+        assert_ne!(side(&segs[0]), side(&segs[1]), "one tool each");
     }
 
     #[test]
