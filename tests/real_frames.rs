@@ -1,9 +1,10 @@
 //! The real-frame benchmark on three of its frames (`tests/data/real-frames/`): a glossy white
 //! bowl alone at 640x480, whose near rim gives no depth; three painted bottles lying on a table
 //! at 1280x720, two of them touching; and a tote at 640x480 from an SR300, whose walls must not
-//! be the target, with and without its topic map. The whole benchmark is `graspcaps evaluate
-//! --real tests/data/real-frames` (and `cargo bench --bench real_frames`); its figures are in
-//! `docs/perception.md`.
+//! be the target, with and without its topic map; and, by perception alone, two objects that
+//! came apart in pieces (a geode's hollow, a flashlight's head). The whole benchmark is
+//! `graspcaps evaluate --real tests/data/real-frames` (and `cargo bench --bench real_frames`);
+//! its figures are in `docs/perception.md`.
 
 use std::path::{Path, PathBuf};
 
