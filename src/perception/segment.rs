@@ -321,10 +321,10 @@ impl Default for SurfaceSettings {
 ///    reaches makes pieces of its own (a low object of sparse, noisy points).
 /// 4. Neighbouring segments whose sides along the seam meet convexly or smoothly (a flat object
 ///    cut by noise, a cylinder's side and top), or smoothly a little farther from the seam (a
-///    groove across one surface), are joined, longest seam first.
-///
+///    groove across one surface), or of which one long piece continues the other (a
+///    flashlight's head and body), are joined, longest seam first.
 /// 5. A segment most of whose surroundings on the grid are one larger segment, joined to it
-///    across no depth edge, is joined to it.
+///    across no depth edge, is joined to it (a hollow inside its rim).
 ///
 /// Segments below `min_points` are dropped.
 pub fn surface(
