@@ -351,10 +351,7 @@ pub fn evaluate(
                     ),
                 });
             }
-            let reading = |u: u32, v: u32| {
-                let z = depth.depth_m[(v * depth.width + u) as usize];
-                z.is_finite() && z > 0.0
-            };
+            let reading = |u: u32, v: u32| depth.has_reading(u, v);
             let mut segment = None;
             let mut named = Vec::new();
             for model in models {

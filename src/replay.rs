@@ -264,6 +264,14 @@ pub struct Replayed {
     pub stride: u32,
 }
 
+/// `settings` with the segmentation resolved for attempt `a`'s scenario, as replay cuts its frame.
+pub fn for_attempt(settings: &Settings, a: &Attempt) -> Settings {
+    Settings {
+        segmentation: settings.segmentation.for_scenario(a.scenario.as_deref()),
+        ..*settings
+    }
+}
+
 /// Replays attempt `a` as [`attempt`] does, but taking `executed` for the grasp the robot went
 /// for (`None`: as a log without a grasp event, the best-scoring of the largest segments), and
 /// keeps the classified segment's pixels.
@@ -276,10 +284,7 @@ pub fn attempt_on(
     seed: u64,
 ) -> Replayed {
     let start = Instant::now();
-    let settings = &Settings {
-        segmentation: settings.segmentation.for_scenario(a.scenario.as_deref()),
-        ..*settings
-    };
+    let settings = &for_attempt(settings, a);
     let mut out = AttemptReplay {
         attempt: a.attempt,
         ..Default::default()

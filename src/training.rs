@@ -189,10 +189,7 @@ fn export_attempt(
     let pose = a
         .camera_pose
         .ok_or_else(|| replay::ReplayError::NoCameraPose.to_string())?;
-    let settings = Settings {
-        segmentation: settings.segmentation.for_scenario(a.scenario.as_deref()),
-        ..*settings
-    };
+    let settings = replay::for_attempt(settings, a);
     let t = replay::target(
         &depth,
         k,

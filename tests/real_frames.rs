@@ -123,11 +123,7 @@ fn segment_of(frame: &str, attempt: u32) -> real_frames::Coverage {
     let log = TrialLog::open(&path, &options).unwrap();
     let a = log.attempts.iter().find(|a| a.attempt == attempt).unwrap();
     let depth = log.depth_image(a).unwrap();
-    let settings = Settings::default();
-    let settings = Settings {
-        segmentation: settings.segmentation.for_scenario(a.scenario.as_deref()),
-        ..settings
-    };
+    let settings = replay::for_attempt(&Settings::default(), a);
     let t = replay::target(
         &depth,
         a.intrinsics.as_ref().unwrap(),
@@ -144,10 +140,7 @@ fn segment_of(frame: &str, attempt: u32) -> real_frames::Coverage {
         &mask,
         attempt as u8,
         t.stride,
-        |u, v| {
-            let z = depth.depth_m[(v * depth.width + u) as usize];
-            z.is_finite() && z > 0.0
-        },
+        |u, v| depth.has_reading(u, v),
     )
 }
 

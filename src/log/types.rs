@@ -60,6 +60,12 @@ impl DepthImage {
         }
         self.depth_m.iter().filter(|d| d.is_finite()).count() as f64 / self.depth_m.len() as f64
     }
+
+    /// Whether pixel `(u, v)` (inside the frame) has a reading: a finite depth above 0.
+    pub fn has_reading(&self, u: u32, v: u32) -> bool {
+        let z = self.depth_m[(v * self.width + u) as usize];
+        z.is_finite() && z > 0.0
+    }
 }
 
 /// Pinhole intrinsics of the depth camera.
