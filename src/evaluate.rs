@@ -17,7 +17,8 @@
 //! ([`trial::run`] with rounds, as VGN's trials: five objects, attempts until the pile is cleared,
 //! no grasp is found, or two attempts in a row fail), the same piles for each model and the
 //! annealing planner, built from the held-out objects only; it reports grasp success and percent
-//! cleared.
+//! cleared, and pairs the planners on each round's first attempt, the one made on the same pile
+//! ([`first_attempts`]).
 //!
 //! With `physics` (`evaluate --physics`), every chosen grasp that reaches the execution test's
 //! wrench stage is also lifted and shaken in rapier ([`lift::lift_and_shake`]), and the two
@@ -185,7 +186,7 @@ pub struct ModelSummary {
     pub per_class: Vec<Rate>,
 }
 
-/// The paired comparison of two models on the same views.
+/// The paired comparison of two planners on the same views (or the same piles).
 #[derive(Debug, Clone, Serialize)]
 pub struct Comparison {
     pub a: String,
@@ -196,6 +197,30 @@ pub struct Comparison {
     pub neither: u32,
     /// Exact two-sided McNemar p-value.
     pub p_value: f64,
+}
+
+impl Comparison {
+    /// The comparison of `a` and `b` from whether each held, case by case.
+    pub fn of(a: &str, b: &str, pairs: impl IntoIterator<Item = (bool, bool)>) -> Self {
+        let (mut both, mut only_a, mut only_b, mut neither) = (0, 0, 0, 0);
+        for pair in pairs {
+            match pair {
+                (true, true) => both += 1,
+                (true, false) => only_a += 1,
+                (false, true) => only_b += 1,
+                (false, false) => neither += 1,
+            }
+        }
+        Comparison {
+            a: a.to_string(),
+            b: b.to_string(),
+            both,
+            only_a,
+            only_b,
+            neither,
+            p_value: mcnemar(only_a, only_b),
+        }
+    }
 }
 
 /// The figures of one scenario's views.
@@ -420,27 +445,16 @@ pub fn summarise(seed: u64, views: Vec<ViewResult>, names: &[String]) -> Evaluat
         })
         .collect();
     let comparison = (names.len() >= 2).then(|| {
-        let (mut both, mut only_a, mut only_b, mut neither) = (0, 0, 0, 0);
-        for v in &views {
-            match (
-                v.models[0].held == Some(true),
-                v.models[1].held == Some(true),
-            ) {
-                (true, true) => both += 1,
-                (true, false) => only_a += 1,
-                (false, true) => only_b += 1,
-                (false, false) => neither += 1,
-            }
-        }
-        Comparison {
-            a: names[0].clone(),
-            b: names[1].clone(),
-            both,
-            only_a,
-            only_b,
-            neither,
-            p_value: mcnemar(only_a, only_b),
-        }
+        Comparison::of(
+            &names[0],
+            &names[1],
+            views.iter().map(|v| {
+                (
+                    v.models[0].held == Some(true),
+                    v.models[1].held == Some(true),
+                )
+            }),
+        )
     });
     let scenarios = [("isolated", false), ("pile", true)]
         .into_iter()
@@ -756,6 +770,24 @@ pub struct Clutter {
     pub objects: usize,
     pub segmentation: String,
     pub planners: Vec<ClutterResult>,
+    /// Each pair of planners on the first attempts of the rounds both made ([`first_attempts`]).
+    pub first_attempts: Vec<Comparison>,
+}
+
+/// Two planners paired on the first attempt of each round both made: round k starts from the
+/// same pile for both (the objects and their poses; the sensor noise is drawn from each run's
+/// own stream), where later attempts see what each one's earlier grasps left.
+pub fn first_attempts(a: &ClutterResult, b: &ClutterResult) -> Comparison {
+    Comparison::of(
+        &a.planner,
+        &b.planner,
+        a.rounds.iter().filter_map(|ra| {
+            b.rounds
+                .iter()
+                .find(|rb| rb.round == ra.round)
+                .map(|rb| (ra.first_held, rb.first_held))
+        }),
+    )
 }
 
 /// A `Write + Seek` that keeps nothing: the rounds' logs are not needed.
@@ -848,12 +880,17 @@ pub fn clutter(
         "annealing planner".into(),
         &mut AnnealingPlanner::default(),
     )?);
+    let first = (0..planners.len())
+        .flat_map(|i| (i + 1..planners.len()).map(move |j| (i, j)))
+        .map(|(i, j)| first_attempts(&planners[i], &planners[j]))
+        .collect();
     Ok(Clutter {
         seed,
         rounds,
         objects: held_out.len(),
         segmentation: format!("{:?}", trial_spec.cut_with()).to_lowercase(),
         planners,
+        first_attempts: first,
     })
 }
 
@@ -878,6 +915,23 @@ impl Clutter {
                 p.seconds
             );
         }
+        if !self.first_attempts.is_empty() {
+            s += "  paired on each round's first attempt (the same pile), exact McNemar:\n";
+        }
+        for c in &self.first_attempts {
+            let n = c.both + c.only_a + c.only_b + c.neither;
+            s += &format!(
+                "  {} held {} of {}, {} {}; only the first {}, only the second {}; p = {:.3}\n",
+                c.a,
+                c.both + c.only_a,
+                n,
+                c.b,
+                c.both + c.only_b,
+                c.only_a,
+                c.only_b,
+                c.p_value
+            );
+        }
         s
     }
 }
@@ -900,6 +954,43 @@ mod clutter_tests {
     }
 
     #[test]
+    fn planners_are_paired_on_the_first_attempts_of_the_rounds_both_made() {
+        let planner = |name: &str, first: &[(u32, bool)]| ClutterResult {
+            planner: name.into(),
+            rounds: first
+                .iter()
+                .map(|&(round, first_held)| trial::Round {
+                    round,
+                    attempts: 2,
+                    cleared: u32::from(first_held),
+                    objects: trial::PILE_SIZE as u32,
+                    ended: Some("two failures in a row"),
+                    first_held,
+                })
+                .collect(),
+            grasp_success: Rate::of(0, 0),
+            percent_cleared: Rate::of(0, 0),
+            seconds: 0.0,
+        };
+        // Round 4 only `a` made (the attempt limit cut `b` short): left out.
+        let a = planner("a", &[(1, true), (2, true), (3, false), (4, true)]);
+        let b = planner("b", &[(1, true), (2, false), (3, true)]);
+        let c = first_attempts(&a, &b);
+        assert_eq!(
+            (c.both, c.only_a, c.only_b, c.neither),
+            (1, 1, 1, 0),
+            "{c:?}"
+        );
+        assert_eq!((c.a.as_str(), c.b.as_str()), ("a", "b"));
+        assert_eq!(c.p_value, 1.0);
+        let all_a = planner("a", &(1..=8).map(|r| (r, true)).collect::<Vec<_>>());
+        let none_b = planner("b", &(1..=8).map(|r| (r, false)).collect::<Vec<_>>());
+        let c = first_attempts(&all_a, &none_b);
+        assert_eq!((c.only_a, c.only_b), (8, 0));
+        assert!((c.p_value - mcnemar(8, 0)).abs() < 1e-12 && c.p_value < 0.01);
+    }
+
+    #[test]
     fn pile_rounds_for_the_annealing_planner_use_held_out_objects() {
         let objects = crate::sim::objects::builtin_catalog();
         let rig = Spec {
@@ -916,6 +1007,7 @@ mod clutter_tests {
         let split = dataset::object_split(&objects, 0.7, 1);
         assert_eq!(c.objects, split.iter().filter(|t| **t).count());
         assert!(c.text().contains("percent cleared"));
+        assert!(c.first_attempts.is_empty(), "one planner: nothing to pair");
         assert!(clutter(&[], &objects, 0, &rig, &Default::default(), &|| {}).is_err());
     }
 }

@@ -188,6 +188,7 @@ fn pile_rounds_end_as_clutter_removal_trials_do() {
         assert!(of[..of.len() - 1].iter().all(|a| a.round_end.is_none()));
         let ok = |a: &trial::AttemptResult| a.outcome == Outcome::Success;
         assert_eq!(r.cleared, of.iter().filter(|a| ok(a)).count() as u32);
+        assert_eq!(r.first_held, ok(&of[0]));
         match ended {
             "cleared" => assert_eq!(r.cleared, 5),
             "no grasp found" => assert!(of.last().unwrap().quality.is_none()),

@@ -654,6 +654,18 @@ def main(argv):
             w(f"| {p_['planner'].split('/')[-1]} | {p_['grasp_success']['attempts']} | {pct(p_['grasp_success'])} | "
               f"{pct(p_['percent_cleared'])} | {full} of {len(done)} |")
         w("")
+        first = c.get("first_attempts") or []
+        if first:
+            w("A round's later attempts see what the planner's own earlier grasps left, so only each round's first")
+            w("attempt is made on the same pile by every planner (the sensor noise is drawn from each run's own stream).")
+            w("Paired on those:\n")
+            w("| planner | held first | planner | held first | only the first | only the second | exact McNemar |")
+            w("|---|---|---|---|---|---|---|")
+            for f in first:
+                n = f["both"] + f["only_a"] + f["only_b"] + f["neither"]
+                w(f"| {f['a'].split('/')[-1]} | {f['both'] + f['only_a']} of {n} | {f['b'].split('/')[-1]} | "
+                  f"{f['both'] + f['only_b']} of {n} | {f['only_a']} | {f['only_b']} | {p_text(f['p_value'])} |")
+            w("")
     if simulations:
         w("### Simulated trials (`graspcaps simulate`)\n")
         w("Whole attempts: render, perceive, plan, execute on the true scene.\n")

@@ -28,7 +28,8 @@ pub struct EvaluateArgs {
     pub json: bool,
     /// Pile mode: instead of views, run this many simulated clutter-removal rounds per
     /// planner (piles of five held-out objects, until cleared, no grasp found, or two
-    /// failures in a row) and report grasp success and percent cleared.
+    /// failures in a row) and report grasp success and percent cleared, and each pair of
+    /// planners on the rounds' first attempts (the same piles; exact McNemar).
     #[arg(long)]
     pub piles: Option<u32>,
     /// How perception splits a pile's frame into segments: in pile mode those the planners

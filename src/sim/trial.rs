@@ -122,6 +122,9 @@ pub struct Round {
     pub objects: u32,
     /// Why it ended; `None` when the attempt limit cut it short.
     pub ended: Option<&'static str>,
+    /// Whether its first attempt held: round k starts from the same pile for every planner, so
+    /// this is the one attempt of a round that two planners make on the same objects.
+    pub first_held: bool,
 }
 
 /// The pile rounds of a trial's results, in order.
@@ -135,6 +138,7 @@ pub fn rounds(results: &[AttemptResult]) -> Vec<Round> {
                 cleared: 0,
                 objects: PILE_SIZE as u32,
                 ended: None,
+                first_held: r.outcome == Outcome::Success,
             });
         }
         let l = out.last_mut().expect("pushed");
