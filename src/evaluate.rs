@@ -775,8 +775,8 @@ pub struct Clutter {
 }
 
 /// Two planners paired on the first attempt of each round both made: round k starts from the
-/// same pile for both (the objects and their poses; the sensor noise is drawn from each run's
-/// own stream), where later attempts see what each one's earlier grasps left.
+/// same pile, seen in the same frame, for both ([`trial::run`]), where later attempts see what
+/// each one's earlier grasps left.
 pub fn first_attempts(a: &ClutterResult, b: &ClutterResult) -> Comparison {
     Comparison::of(
         &a.planner,

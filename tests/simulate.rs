@@ -150,6 +150,56 @@ fn isolated_attempts_pair_across_planners() {
     }
 }
 
+/// A planner that finds nothing after drawing from the random stream.
+struct Draws;
+
+impl graspcaps::grasp::planner::Planner for Draws {
+    fn name(&self) -> String {
+        "draws".into()
+    }
+    fn plan(
+        &mut self,
+        _: &graspcaps::grasp::planner::Observation,
+        rng: &mut rand_chacha::ChaCha8Rng,
+    ) -> Option<graspcaps::grasp::gripper::Grasp> {
+        for _ in 0..100 {
+            let _: u64 = rand::Rng::random(rng);
+        }
+        None
+    }
+}
+
+/// In piles, every planner's first attempt of a round sees the same frame, whatever it drew in
+/// the rounds before: the one attempt of a round two planners make on the same scene.
+#[test]
+fn each_pile_rounds_first_attempt_pairs_across_planners() {
+    let spec = spec(Scenario::Pile, 3, Some(3), 2);
+    let (a, ra) = simulate_with(&spec, &mut Nothing);
+    let (b, rb) = simulate_with(&spec, &mut Draws);
+    // Neither finds a grasp, so each round is one attempt: attempt k is round k's first.
+    for r in [&ra, &rb] {
+        let rounds: Vec<u32> = r.iter().map(|x| x.round).collect();
+        assert_eq!(rounds, [1, 2, 3]);
+    }
+    let (a, _fa) = read(&a);
+    let (b, _fb) = read(&b);
+    let bits =
+        |d: graspcaps::log::DepthImage| d.depth_m.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    for (x, y) in a.attempts.iter().zip(&b.attempts) {
+        assert_eq!(
+            bits(a.depth_image(x).unwrap()),
+            bits(b.depth_image(y).unwrap()),
+            "round {}: the same frame",
+            x.attempt
+        );
+    }
+    // Rounds differ from each other (the frames are not all alike by accident).
+    assert_ne!(
+        bits(a.depth_image(&a.attempts[0]).unwrap()),
+        bits(a.depth_image(&a.attempts[1]).unwrap())
+    );
+}
+
 #[test]
 fn piles_hold_five_objects_and_lose_the_picked_ones() {
     let (bytes, results) = simulate(Scenario::Pile, 4, 2);

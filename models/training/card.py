@@ -657,7 +657,7 @@ def main(argv):
         first = c.get("first_attempts") or []
         if first:
             w("A round's later attempts see what the planner's own earlier grasps left, so only each round's first")
-            w("attempt is made on the same pile by every planner (the sensor noise is drawn from each run's own stream).")
+            w("attempt is made on the same pile, seen in the same frame, by every planner.")
             w("Paired on those:\n")
             w("| planner | held first | planner | held first | only the first | only the second | exact McNemar |")
             w("|---|---|---|---|---|---|---|")

@@ -15,7 +15,10 @@
 //! Piles are cleared in rounds, as VGN's clutter-removal trials: [`PILE_SIZE`] objects dropped,
 //! picked objects removed, and the round ends when the pile is cleared, the planner finds no
 //! grasp, or two attempts in a row failed; the next round drops a new pile, from a stream of its
-//! own (`seed` and round), so every planner starts each round from the same pile. Alone on the
+//! own (`seed` and round), so every planner starts each round from the same pile, and the round's
+//! attempts draw their depth noise, perception's and the planner's randomness from another
+//! (`seed` and round), so every planner's first attempt of a round sees the same frame: the one
+//! attempt two planners make on the same scene (`evaluate --piles` pairs them). Alone on the
 //! table, each attempt's scene and its depth noise come from a stream of their own (`seed` and
 //! attempt), so every planner meets the same objects in the same frames and two planners'
 //! attempts pair one to one (a paired test of their success).
@@ -173,6 +176,13 @@ const OPTICAL_FRAME: &str = "camera_depth_optical_frame";
 /// The stream pile round `round` drops its pile from.
 fn round_rng(seed: u64, round: u32) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(seed ^ 0x70_11e0 ^ ((round as u64) << 40))
+}
+
+/// The stream pile round `round`'s attempts draw from (the depth noise, perception's and the
+/// planner's draws), from its start: whatever a planner drew in earlier rounds, every planner's
+/// first attempt of the round sees the same frame and perceives it alike.
+fn round_attempts_rng(seed: u64, round: u32) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(seed ^ 0x6e6f_6973_65 ^ ((round as u64) << 40))
 }
 
 /// The stream isolated attempt `attempt` draws its scene (`part` 0) and its depth noise (`part`
@@ -515,6 +525,7 @@ pub fn run<W: Write + Seek>(
     let pile = spec.scenario == Scenario::Pile;
     let mut round = u32::from(pile);
     let mut scene = if pile {
+        rng = round_attempts_rng(spec.seed, round);
         new_scene(spec, &mut round_rng(spec.seed, round))?
     } else {
         new_scene(spec, &mut attempt_rng(spec.seed, 1, 0))?
@@ -527,6 +538,7 @@ pub fn run<W: Write + Seek>(
                 break;
             }
             round += 1;
+            rng = round_attempts_rng(spec.seed, round);
             scene = new_scene(spec, &mut round_rng(spec.seed, round))?;
             failures_in_a_row = 0;
         }
