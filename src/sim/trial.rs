@@ -182,7 +182,7 @@ fn round_rng(seed: u64, round: u32) -> ChaCha8Rng {
 /// planner's draws), from its start: whatever a planner drew in earlier rounds, every planner's
 /// first attempt of the round sees the same frame and perceives it alike.
 fn round_attempts_rng(seed: u64, round: u32) -> ChaCha8Rng {
-    ChaCha8Rng::seed_from_u64(seed ^ 0x6e6f_6973_65 ^ ((round as u64) << 40))
+    ChaCha8Rng::seed_from_u64(seed ^ 0x006e_6f69_7365 ^ ((round as u64) << 40))
 }
 
 /// The stream isolated attempt `attempt` draws its scene (`part` 0) and its depth noise (`part`
