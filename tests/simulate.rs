@@ -137,15 +137,24 @@ fn isolated_attempts_pair_across_planners() {
     assert_eq!(ids(&planned), ids(&nothing));
     let (a, _fa) = read(&annealing);
     let (b, _fb) = read(&bytes);
-    for (x, y) in a.attempts.iter().zip(&b.attempts) {
-        let bits = |d: graspcaps::log::DepthImage| {
-            d.depth_m.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
-        };
+    assert_same_frames(&a, &b);
+}
+
+/// The bits of attempt `k`'s depth frame in `log`.
+fn frame_bits(log: &TrialLog, k: usize) -> Vec<u32> {
+    let d = log.depth_image(&log.attempts[k]).unwrap();
+    d.depth_m.iter().map(|v| v.to_bits()).collect()
+}
+
+/// Attempt by attempt, the two logs' depth frames are the same bits.
+fn assert_same_frames(a: &TrialLog, b: &TrialLog) {
+    assert_eq!(a.attempts.len(), b.attempts.len());
+    for k in 0..a.attempts.len() {
         assert_eq!(
-            bits(a.depth_image(x).unwrap()),
-            bits(b.depth_image(y).unwrap()),
+            frame_bits(a, k),
+            frame_bits(b, k),
             "attempt {}: the same frame",
-            x.attempt
+            a.attempts[k].attempt
         );
     }
 }
@@ -183,21 +192,9 @@ fn each_pile_rounds_first_attempt_pairs_across_planners() {
     }
     let (a, _fa) = read(&a);
     let (b, _fb) = read(&b);
-    let bits =
-        |d: graspcaps::log::DepthImage| d.depth_m.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-    for (x, y) in a.attempts.iter().zip(&b.attempts) {
-        assert_eq!(
-            bits(a.depth_image(x).unwrap()),
-            bits(b.depth_image(y).unwrap()),
-            "round {}: the same frame",
-            x.attempt
-        );
-    }
+    assert_same_frames(&a, &b);
     // Rounds differ from each other (the frames are not all alike by accident).
-    assert_ne!(
-        bits(a.depth_image(&a.attempts[0]).unwrap()),
-        bits(a.depth_image(&a.attempts[1]).unwrap())
-    );
+    assert_ne!(frame_bits(&a, 0), frame_bits(&a, 1));
 }
 
 #[test]

@@ -524,9 +524,15 @@ pub fn run<W: Write + Seek>(
     let mut rec = Recorder::new(w, spec, &cam)?;
     let pile = spec.scenario == Scenario::Pile;
     let mut round = u32::from(pile);
+    // A pile round: its pile, and the stream its attempts draw from.
+    let new_round = |round: u32| -> Result<(Scene, ChaCha8Rng), SimError> {
+        let scene = new_scene(spec, &mut round_rng(spec.seed, round))?;
+        Ok((scene, round_attempts_rng(spec.seed, round)))
+    };
     let mut scene = if pile {
-        rng = round_attempts_rng(spec.seed, round);
-        new_scene(spec, &mut round_rng(spec.seed, round))?
+        let (scene, stream) = new_round(round)?;
+        rng = stream;
+        scene
     } else {
         new_scene(spec, &mut attempt_rng(spec.seed, 1, 0))?
     };
@@ -538,8 +544,7 @@ pub fn run<W: Write + Seek>(
                 break;
             }
             round += 1;
-            rng = round_attempts_rng(spec.seed, round);
-            scene = new_scene(spec, &mut round_rng(spec.seed, round))?;
+            (scene, rng) = new_round(round)?;
             failures_in_a_row = 0;
         }
         let t0 = T0 + (n as u64 - 1) * ATTEMPT_NS;
