@@ -1,12 +1,13 @@
 //! Segmenting simulated piles (issue 13): `GRASPCAPS_BENCH_PILES` piles (default 24) of five
 //! objects of the built-in catalogue, rendered with sensor noise from the rig's camera, through
-//! the replay's perception (cloud every 2nd pixel, table fit, points 4 mm above it), segmented by
-//! voxel connectivity (`cloud::segment`, what replay uses) and by local convexity
-//! (`segment::convex`), each scored against the ray caster's object ids: objects matched with
-//! IoU >= 0.5, over- and under-segmented, mean IoU, the objects matched per class; the same for
-//! five times as many single objects (what each costs an object alone); and the time per frame
-//! of each, as a ratio. `GRASPCAPS_BENCH_FIRST_PILE` (default 1000) moves the seeds. In test
-//! mode (`cargo test --benches`) 2 piles.
+//! the replay's perception (cloud every 2nd pixel, table fit, the sensor's cut above it),
+//! segmented by voxel connectivity (`cloud::segment`, what replay uses) and by local convexity
+//! (`segment::convex`), each scored against the ray caster's object ids over the points a
+//! segment may hold (above the cut, and those a little above the table that `perception::thin`
+//! grows into): objects matched with IoU >= 0.5, over- and under-segmented, mean IoU, the
+//! objects matched per class; the same for five times as many single objects (what each costs
+//! an object alone); and the time per frame of each, as a ratio. `GRASPCAPS_BENCH_FIRST_PILE`
+//! (default 1000) moves the seeds. In test mode (`cargo test --benches`) 2 piles.
 
 use std::{
     collections::{BTreeMap, BTreeSet},
@@ -58,6 +59,14 @@ fn single(seed: u64) -> Option<Perceived> {
     perceive::perceive(&camera::render(&scene, &cam, Some(seed)), &cam, seed)
 }
 
+/// The points a segment may hold: those standing on the table and those a little above it that
+/// belong to an object they touch (`perception::thin`).
+fn standing(f: &Perceived) -> Vec<usize> {
+    let mut v: Vec<usize> = f.above.iter().chain(&f.low).copied().collect();
+    v.sort_unstable();
+    v
+}
+
 fn euclidean(f: &Perceived) -> Vec<Vec<usize>> {
     f.segments(Segmentation::Voxel)
 }
@@ -91,7 +100,7 @@ fn bench(c: &mut Criterion) {
         // object does not depend on which other objects it holds).
         let mut per_class: BTreeMap<&str, Score> = BTreeMap::new();
         for ((f, segs), names) in frames.iter().zip(&cut).zip(&classes) {
-            total.add(&segment::score(segs, &f.truth, &f.above, 40));
+            total.add(&segment::score(segs, &f.truth, &standing(f), 40));
             for class in names.iter().collect::<BTreeSet<_>>() {
                 let truth: Vec<i32> = f
                     .truth
@@ -104,10 +113,12 @@ fn bench(c: &mut Criterion) {
                         }
                     })
                     .collect();
-                per_class
-                    .entry(class)
-                    .or_default()
-                    .add(&segment::score(segs, &truth, &f.above, 40));
+                per_class.entry(class).or_default().add(&segment::score(
+                    segs,
+                    &truth,
+                    &standing(f),
+                    40,
+                ));
             }
         }
         eprintln!(
@@ -142,7 +153,7 @@ fn bench(c: &mut Criterion) {
     ] {
         let mut total = Score::default();
         for f in &singles {
-            total.add(&segment::score(&seg(f), &f.truth, &f.above, 40));
+            total.add(&segment::score(&seg(f), &f.truth, &standing(f), 40));
         }
         eprintln!(
             "single objects, {name}: {} of {} matched, {} over-segmented, mean IoU {:.3}",

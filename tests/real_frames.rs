@@ -2,7 +2,8 @@
 //! bowl alone at 640x480, whose near rim gives no depth; three painted bottles lying on a table
 //! at 1280x720, two of them touching; and a tote at 640x480 from an SR300, whose walls must not
 //! be the target, with and without its topic map; and, by perception alone, two objects that
-//! came apart in pieces (a geode's hollow, a flashlight's head). The whole benchmark is
+//! came apart in pieces (a geode's hollow, a flashlight's head) and one barely above the table's
+//! cut (scissors lying flat). The whole benchmark is
 //! `graspcaps evaluate --real tests/data/real-frames` (and `cargo bench --bench real_frames`);
 //! its figures are in `docs/perception.md`.
 
@@ -155,6 +156,15 @@ fn pieces_of_one_object_are_joined_across_a_hollow_and_a_step() {
     // pieces, one continuing the other (`SurfaceSettings::continue_deg`); before, 66% of it.
     let flashlight = segment_of("arc-parallel-jaw-1", 1);
     assert!(flashlight.whole, "{flashlight:?}");
+}
+
+#[test]
+fn a_thin_object_lying_flat_is_kept_whole_above_the_cut() {
+    // Scissors lying flat on the tote's floor, 5-10 mm high where the SR300's three-sigma cut is
+    // 8 mm: only the points between the low cut and the cut, grown from the few above it
+    // (`perception::thin`), make them whole; before, 21% of them.
+    let scissors = segment_of("arc-parallel-jaw-1", 2);
+    assert!(scissors.whole, "{scissors:?}");
 }
 
 #[test]

@@ -26,6 +26,9 @@ use crate::log::Intrinsics;
 pub const BAND: f32 = 0.025;
 /// A point stands on the table above this many standard deviations of the noise at its range.
 pub const CUT_SIGMAS: f32 = 3.0;
+/// A point this many standard deviations above the table still belongs to an object it touches
+/// ([`super::thin`]).
+pub const LOW_SIGMAS: f32 = 2.0;
 /// Ranges (metres from the camera) the noise is measured in bands of.
 const NOISE_BAND: f32 = 0.1;
 /// How far apart (metres, along an image row) the table points are whose difference measures
@@ -240,6 +243,25 @@ impl Ground {
     /// How far above the corrected table a point at `p` must be to stand on it.
     pub fn cut(&self, p: &[f32; 3]) -> f32 {
         (CUT_SIGMAS * self.noise_at(self.range(p))).max(super::TABLE_CUT)
+    }
+
+    /// How far above the corrected table a point at `p` must be to belong to an object it
+    /// touches: [`LOW_SIGMAS`] of the noise, never less than the fixed cut, never more than
+    /// [`Ground::cut`].
+    pub fn low_cut(&self, p: &[f32; 3]) -> f32 {
+        (LOW_SIGMAS * self.noise_at(self.range(p))).max(super::TABLE_CUT)
+    }
+
+    /// Indices of the points between the low cut and the cut, `skip`ped ones left out: not
+    /// standing on the table by themselves, but part of an object they touch.
+    pub fn low(&self, points: &[[f32; 3]], skip: &[bool]) -> Vec<usize> {
+        (0..points.len())
+            .filter(|i| !skip.get(*i).copied().unwrap_or(false))
+            .filter(|i| {
+                let (h, p) = (self.residual(&points[*i]), &points[*i]);
+                h > self.low_cut(p) && h <= self.cut(p)
+            })
+            .collect()
     }
 
     /// Indices of the points standing on the table, `skip`ped ones left out.

@@ -1,6 +1,7 @@
 //! Perception: from a depth frame to the network's input. Owns depth-to-cloud ([`cloud`]),
-//! table removal, object segmentation ([`segment`], chosen by [`Segmentation`]), the depth image
-//! kept beside a scene ([`DepthView`]), and the pre-processing the model contract fixes
+//! table removal ([`ground`], thin objects kept whole above it by [`thin`]), object
+//! segmentation ([`segment`], chosen by [`Segmentation`]), the depth image kept beside a scene
+//! ([`DepthView`]), and the pre-processing the model contract fixes
 //! ([`prepare`]): centring, scaling into [-1, 1]^3, sampling 1024 points and putting them in the
 //! canonical order.
 //!
@@ -14,6 +15,7 @@ pub mod ground;
 pub mod prepare;
 pub mod segment;
 pub mod segmentation;
+pub mod thin;
 pub mod view;
 
 use nalgebra::Isometry3;
@@ -103,6 +105,10 @@ pub struct Perceived {
     pub above: Vec<usize>,
     /// `above` without the flying pixels ([`ground::veils`]): what is segmented into objects.
     pub solid: Vec<usize>,
+    /// Indices of the points a little above the table, between its low cut and its cut
+    /// ([`ground::Ground::low`]), neither flying pixels nor the robot's: part of an object they
+    /// touch ([`thin::grow`]), never one by themselves.
+    pub low: Vec<usize>,
     /// Per point of the cloud: a flying pixel, left out of the objects (but kept as an obstacle:
     /// something may be there).
     pub veils: Vec<bool>,
@@ -125,10 +131,12 @@ pub struct Perceived {
 
 impl Perceived {
     /// The objects standing on the table as `segmentation` cuts them, largest first, each a list
-    /// of point indices; cut by voxels (an isolated object), pieces a hole in the depth image
+    /// of point indices, each grown into the points a little above the table that it touches
+    /// ([`thin::grow`]); cut by voxels (an isolated object), pieces a hole in the depth image
     /// separates are joined ([`bridge::bridge`]).
     pub fn segments(&self, segmentation: Segmentation) -> Vec<Vec<usize>> {
         let cut = segmentation.split(&self.cloud, &self.solid, self.eye);
+        let cut = thin::grow(&self.cloud, cut, &self.low);
         match segmentation {
             Segmentation::Voxel | Segmentation::Auto => {
                 bridge::bridge(&self.cloud, cut, &self.veils, self.eye)
@@ -233,8 +241,24 @@ pub fn perceive_in(
     };
     let veil = ground::veils(&c, k, &depth.depth_m);
     let mut above = ground.above(&c.points, &[]);
+    // Points a little above the table: part of an object they touch, where they stand out of
+    // the floor around them too.
+    let table: Vec<bool> = c
+        .points
+        .iter()
+        .map(|p| ground.residual(p) <= ground.cut(p))
+        .collect();
+    let mut low = thin::keep_above_local_floor(
+        &c,
+        ground.low(&c.points, &veil),
+        &|i| ground.residual(&c.points[i]),
+        &|i| ground.low_cut(&c.points[i]),
+        &|i| ground.range(&c.points[i]),
+        &table,
+    );
     let mut robot = Vec::new();
     if !cell.robot.is_empty() {
+        low.retain(|i| !cell::on_robot(&c.points[*i], &cell.robot));
         let (on, off): (Vec<usize>, Vec<usize>) = above
             .iter()
             .partition(|i| cell::on_robot(&c.points[**i], &cell.robot));
@@ -251,6 +275,7 @@ pub fn perceive_in(
         ground,
         solid: above.iter().copied().filter(|i| !veil[*i]).collect(),
         above,
+        low,
         veils: veil,
         robot,
         workspace,
