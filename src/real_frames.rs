@@ -631,10 +631,11 @@ fn answer(n: &Named, counts: bool) -> String {
     }
 }
 
-/// A rate as `k/n (p%)`.
+/// A rate as `k/n (p%)`, to a tenth of a percent: 28 of 33 is 84.8%, under a goal of 85%, and
+/// must not print as 85%.
 fn rate(r: &Rate) -> String {
     match r.rate {
-        Some(p) => format!("{}/{} ({:.0}%)", r.successes, r.attempts, 100.0 * p),
+        Some(p) => format!("{}/{} ({:.1}%)", r.successes, r.attempts, 100.0 * p),
         None => "-".into(),
     }
 }
@@ -642,6 +643,12 @@ fn rate(r: &Rate) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_rate_just_under_a_goal_does_not_print_as_the_goal() {
+        assert_eq!(rate(&Rate::of(28, 33)), "28/33 (84.8%)");
+        assert_eq!(rate(&Rate::of(0, 0)), "-");
+    }
 
     fn mask() -> Mask {
         // A 4x4 frame, object 1 in the left half, object 2 in the bottom right corner.
