@@ -100,7 +100,8 @@ fn bench(c: &mut Criterion) {
         // object does not depend on which other objects it holds).
         let mut per_class: BTreeMap<&str, Score> = BTreeMap::new();
         for ((f, segs), names) in frames.iter().zip(&cut).zip(&classes) {
-            total.add(&segment::score(segs, &f.truth, &standing(f), 40));
+            let considered = standing(f);
+            total.add(&segment::score(segs, &f.truth, &considered, 40));
             for class in names.iter().collect::<BTreeSet<_>>() {
                 let truth: Vec<i32> = f
                     .truth
@@ -116,7 +117,7 @@ fn bench(c: &mut Criterion) {
                 per_class.entry(class).or_default().add(&segment::score(
                     segs,
                     &truth,
-                    &standing(f),
+                    &considered,
                     40,
                 ));
             }

@@ -242,35 +242,62 @@ impl Ground {
 
     /// How far above the corrected table a point at `p` must be to stand on it.
     pub fn cut(&self, p: &[f32; 3]) -> f32 {
-        (CUT_SIGMAS * self.noise_at(self.range(p))).max(super::TABLE_CUT)
+        self.cuts(self.noise_at(self.range(p))).1
     }
 
-    /// How far above the corrected table a point at `p` must be to belong to an object it
-    /// touches: [`LOW_SIGMAS`] of the noise, never less than the fixed cut, never more than
-    /// [`Ground::cut`].
-    pub fn low_cut(&self, p: &[f32; 3]) -> f32 {
-        (LOW_SIGMAS * self.noise_at(self.range(p))).max(super::TABLE_CUT)
+    /// The low cut and the cut where the noise is `noise`: [`LOW_SIGMAS`] and [`CUT_SIGMAS`] of
+    /// it, neither less than the fixed cut.
+    fn cuts(&self, noise: f32) -> (f32, f32) {
+        (
+            (LOW_SIGMAS * noise).max(super::TABLE_CUT),
+            (CUT_SIGMAS * noise).max(super::TABLE_CUT),
+        )
     }
 
-    /// Indices of the points between the low cut and the cut, `skip`ped ones left out: not
-    /// standing on the table by themselves, but part of an object they touch.
-    pub fn low(&self, points: &[[f32; 3]], skip: &[bool]) -> Vec<usize> {
-        (0..points.len())
-            .filter(|i| !skip.get(*i).copied().unwrap_or(false))
-            .filter(|i| {
-                let (h, p) = (self.residual(&points[*i]), &points[*i]);
-                h > self.low_cut(p) && h <= self.cut(p)
-            })
-            .collect()
+    /// Where `p` stands against the table: its height and the two cuts at its range.
+    pub fn level(&self, p: &[f32; 3]) -> Level {
+        let (low_cut, cut) = self.cuts(self.noise_at(self.range(p)));
+        Level {
+            height: self.residual(p),
+            low_cut,
+            cut,
+        }
     }
 
-    /// Indices of the points standing on the table, `skip`ped ones left out.
-    pub fn above(&self, points: &[[f32; 3]], skip: &[bool]) -> Vec<usize> {
-        (0..points.len())
-            .filter(|i| !skip.get(*i).copied().unwrap_or(false))
-            .filter(|i| self.residual(&points[*i]) > self.cut(&points[*i]))
-            .collect()
+    /// [`Ground::level`] of each of `points`.
+    pub fn levels(&self, points: &[[f32; 3]]) -> Vec<Level> {
+        points.iter().map(|p| self.level(p)).collect()
     }
+}
+
+/// A point's height above the corrected table and the cuts it is measured against there.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Level {
+    pub height: f32,
+    /// Above this a point belongs to an object it touches ([`super::thin`]).
+    pub low_cut: f32,
+    /// Above this it stands on the table ([`Ground::cut`]).
+    pub cut: f32,
+}
+
+impl Level {
+    /// Whether the point stands on the table.
+    pub fn stands(&self) -> bool {
+        self.height > self.cut
+    }
+
+    /// Whether it is a little above the table: between the low cut and the cut, not standing on
+    /// the table by itself but part of an object it touches.
+    pub fn low(&self) -> bool {
+        self.height > self.low_cut && !self.stands()
+    }
+}
+
+/// Indices of the points whose level `keep` holds.
+pub fn indices(levels: &[Level], keep: impl Fn(usize, &Level) -> bool) -> Vec<usize> {
+    (0..levels.len())
+        .filter(|i| keep(*i, &levels[*i]))
+        .collect()
 }
 
 /// Per point of `cloud` (taken every `cloud.stride`-th pixel of a frame seen with `k`, `depth_m`
@@ -361,7 +388,7 @@ mod tests {
             .count();
         assert!(by_plane > 2000, "{by_plane}");
         // The corrected table keeps only the box.
-        let above = g.above(&pts, &[]);
+        let above = indices(&g.levels(&pts), |_, l| l.stands());
         let table_kept = above.iter().filter(|i| **i < 10_000).count();
         assert!(table_kept < 50, "table points kept: {table_kept}");
         assert!(above.len() - table_kept > 700, "{}", above.len());

@@ -240,21 +240,15 @@ pub fn perceive_in(
         }
     };
     let veil = ground::veils(&c, k, &depth.depth_m);
-    let mut above = ground.above(&c.points, &[]);
+    let levels = ground.levels(&c.points);
+    let mut above = ground::indices(&levels, |_, l| l.stands());
     // Points a little above the table: part of an object they touch, where they stand out of
     // the floor around them too.
-    let table: Vec<bool> = c
-        .points
-        .iter()
-        .map(|p| ground.residual(p) <= ground.cut(p))
-        .collect();
     let mut low = thin::keep_above_local_floor(
         &c,
-        ground.low(&c.points, &veil),
-        &|i| ground.residual(&c.points[i]),
-        &|i| ground.low_cut(&c.points[i]),
+        ground::indices(&levels, |i, l| !veil[i] && l.low()),
+        &levels,
         &|i| ground.range(&c.points[i]),
-        &table,
     );
     let mut robot = Vec::new();
     if !cell.robot.is_empty() {

@@ -13,7 +13,7 @@
 
 use std::collections::VecDeque;
 
-use super::cloud::Cloud;
+use super::{cloud::Cloud, ground::Level};
 
 /// Neighbouring points farther apart than this (metres) lie across a depth edge (as
 /// `segment::SurfaceSettings::jump`).
@@ -85,18 +85,17 @@ pub const FLOOR_BLOCK: f32 = 0.025;
 /// since a thin object's own points (below the cut, so among them) lift the median.
 pub const FLOOR_QUANTILE: f32 = 0.25;
 
-/// Those of `low` that stand `low_cut` above the local floor too: the lower quartile of the
-/// residuals of the cloud's points below the cut (`table[i]`) in the 3x3 grid blocks of
+/// Those of `low` that stand their low cut above the local floor too (`levels[i]`, point `i`'s
+/// height and cuts; `range(i)` its distance from the camera): the lower quartile of the heights
+/// of the cloud's points below the cut in the 3x3 grid blocks of
 /// [`FLOOR_BLOCK`] around theirs. A floor that bends or rises where the table's fit does not
 /// follow it (a tote's floor near its walls) lifts its own points into the band, and they are
 /// table; a flat object lies in blocks that are mostly table still.
 pub fn keep_above_local_floor(
     cloud: &Cloud,
     low: Vec<usize>,
-    residual: &dyn Fn(usize) -> f32,
-    low_cut: &dyn Fn(usize) -> f32,
+    levels: &[Level],
     range: &dyn Fn(usize) -> f32,
-    table: &[bool],
 ) -> Vec<usize> {
     if low.is_empty() || cloud.focal <= 0.0 {
         return low;
@@ -110,8 +109,8 @@ pub fn keep_above_local_floor(
     let bh = cloud.pixels.iter().map(|p| p.1 / b).max().unwrap_or(0) as i64 + 1;
     let mut heights: Vec<Vec<f32>> = vec![Vec::new(); (bw * bh) as usize];
     for (i, &(u, v)) in cloud.pixels.iter().enumerate() {
-        if table[i] {
-            heights[((v / b) as i64 * bw + (u / b) as i64) as usize].push(residual(i));
+        if !levels[i].stands() {
+            heights[((v / b) as i64 * bw + (u / b) as i64) as usize].push(levels[i].height);
         }
     }
     let mut floor: Vec<Option<f32>> = vec![None; heights.len()];
@@ -134,7 +133,7 @@ pub fn keep_above_local_floor(
                 let m = ((window.len() as f32 * FLOOR_QUANTILE) as usize).min(window.len() - 1);
                 *window.select_nth_unstable_by(m, f32::total_cmp).1
             });
-            residual(i) - f > low_cut(i)
+            levels[i].height - f > levels[i].low_cut
         })
         .collect()
 }
@@ -213,15 +212,16 @@ mod tests {
     fn a_thin_strip_on_the_floor_is_kept_and_a_floor_that_rises_is_not() {
         let keep = |lifted| {
             let (cloud, low, h) = floor(lifted);
-            let table = vec![true; h.len()];
-            let kept = keep_above_local_floor(
-                &cloud,
-                low.clone(),
-                &|i| h[i],
-                &|_| 0.004,
-                &|_| 0.6,
-                &table,
-            );
+            // Every point below the cut (1 cm), so all are the table's heights.
+            let levels: Vec<Level> = h
+                .iter()
+                .map(|&height| Level {
+                    height,
+                    low_cut: 0.004,
+                    cut: 0.01,
+                })
+                .collect();
+            let kept = keep_above_local_floor(&cloud, low.clone(), &levels, &|_| 0.6);
             (low, kept, cloud)
         };
         // The strip alone: every point of it stands on a floor of 0.
