@@ -11,7 +11,8 @@
 //! [`surface`] works on the depth image's pixel grid instead of voxels: a normal and a bend per
 //! pixel, seeds cut at concave folds and at depth edges between neighbouring pixels, grown into
 //! the folds, and neighbouring segments joined where their seam is convex, where one long piece
-//! continues another, or where a piece lies inside another. It separates more touching objects
+//! continues another, where a piece lies inside another, or where one is seen inside the other's
+//! round rim (an open container's inside). It separates more touching objects
 //! than [`convex`] and keeps more thin ones whole (`docs/perception.md`).
 //!
 //! [`score`] compares segments with per-point object ids (the simulator's ray caster knows which
@@ -288,6 +289,13 @@ pub struct SurfaceSettings {
     /// depth edge, lies inside that segment: joined to it (a geode's crystal hollow, a patch of a
     /// face cut off by a fold of noise). Above 1: never.
     pub enclosed: f32,
+    /// An open container's inside and outside: a segment whose top (its points within this
+    /// many metres of its highest) lies on a circle across the table (a rim), and a neighbour
+    /// whose top lies on that rim, at its height, and whose points lie within it, within
+    /// `rim_tolerance` (metres), are one object (a bowl, a pot or a cup, cut at its near rim
+    /// into the outer wall and what is seen over it). 0: never.
+    pub rim_band: f32,
+    pub rim_tolerance: f32,
     pub min_points: usize,
 }
 
@@ -313,6 +321,8 @@ impl Default for SurfaceSettings {
             continue_deg: 20.0,
             continue_elongation: 2.5,
             enclosed: 0.5,
+            rim_band: 0.01,
+            rim_tolerance: 0.015,
             min_points: 40,
         }
     }
@@ -336,6 +346,8 @@ impl Default for SurfaceSettings {
 ///    flashlight's head and body), are joined, longest seam first.
 /// 5. A segment most of whose surroundings on the grid are one larger segment, joined to it
 ///    across no depth edge, is joined to it (a hollow inside its rim).
+/// 6. A segment whose top lies on a neighbour's round rim, at its height, and which lies inside
+///    it, is joined to it (an open container's inside, seen over its near rim).
 ///
 /// Segments below `min_points` are dropped.
 pub fn surface(
@@ -362,8 +374,9 @@ pub fn surface(
     if s.merge {
         g.merge_seams(&mut label);
     }
-    // 5. Segments inside others.
+    // 5. Segments inside others; 6. open containers' insides.
     g.join_enclosed(&mut label);
+    g.join_openings(&mut label);
     let mut groups: HashMap<usize, Vec<usize>> = HashMap::new();
     for (k, l) in label.iter().enumerate() {
         if let Some(l) = l {
@@ -762,6 +775,179 @@ impl<'a> Grid<'a> {
             *l = root(&mut merged, *l);
         }
     }
+
+    /// Joins the insides of open containers to their outsides ([`SurfaceSettings::rim_band`]),
+    /// neighbours on the grid whether or not a depth edge lies between them (the near rim hides
+    /// the inside's edge), in rounds until none joins.
+    fn join_openings(&self, label: &mut Labels) {
+        let s = self.s;
+        if s.rim_band <= 0.0 {
+            return;
+        }
+        let mut pairs: Vec<Pair> = Vec::new();
+        for k in 0..self.len() {
+            let (u, v) = self.cells[k];
+            for (du, dv) in STEPS {
+                let Some(j) = self.at(u + du, v + dv) else {
+                    continue;
+                };
+                if let (Some(a), Some(b)) = (label[k], label[j])
+                    && a != b
+                {
+                    pairs.push((a.min(b), a.max(b)));
+                }
+            }
+        }
+        pairs.sort_unstable();
+        pairs.dedup();
+        let mut merged: Vec<usize> = (0..2 * self.len()).collect();
+        loop {
+            let mut members: HashMap<usize, Vec<Vector3<f32>>> = HashMap::new();
+            for (k, l) in label.iter().enumerate() {
+                if let Some(l) = l {
+                    members
+                        .entry(root(&mut merged, *l))
+                        .or_default()
+                        .push(self.pos[k]);
+                }
+            }
+            let rims: HashMap<usize, Rim> = members
+                .iter()
+                .filter_map(|(l, pts)| Rim::fit(pts, s.rim_band).map(|r| (*l, r)))
+                .collect();
+            let mut touched: Vec<usize> = Vec::new();
+            let mut current: Vec<Pair> = pairs
+                .iter()
+                .map(|&(a, b)| {
+                    let (ra, rb) = (root(&mut merged, a), root(&mut merged, b));
+                    (ra.min(rb), ra.max(rb))
+                })
+                .filter(|(a, b)| a != b)
+                .collect();
+            current.sort_unstable();
+            current.dedup();
+            for (a, b) in current {
+                if touched.contains(&a) || touched.contains(&b) {
+                    continue;
+                }
+                let inside = |outer: usize, inner: usize| {
+                    rims.get(&outer)
+                        .is_some_and(|r| r.holds(&members[&inner], s.rim_band, s.rim_tolerance))
+                };
+                if inside(a, b) || inside(b, a) {
+                    join(&mut merged, a, b);
+                    touched.extend([a, b]);
+                }
+            }
+            if touched.is_empty() {
+                break;
+            }
+        }
+        for l in label.iter_mut().flatten() {
+            *l = root(&mut merged, *l);
+        }
+    }
+}
+
+/// A round rim across the table: the circle (base frame x, y) through a segment's top.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Rim {
+    centre: [f64; 2],
+    radius: f64,
+    /// The height of the segment's highest point.
+    top: f32,
+}
+
+impl Rim {
+    /// The circle through the points of `pts` within `band` of the highest (a least-squares
+    /// circle, Kasa's), when it is one: at least 12 points, a radius of 2-30 cm, points within
+    /// 4 mm (or 5% of the radius) of it on average, and around at least 100 degrees of it.
+    fn fit(pts: &[Vector3<f32>], band: f32) -> Option<Rim> {
+        let top = pts.iter().map(|p| p.z).fold(f32::MIN, f32::max);
+        let ring: Vec<[f64; 2]> = pts
+            .iter()
+            .filter(|p| p.z >= top - band)
+            .map(|p| [p.x as f64, p.y as f64])
+            .collect();
+        if ring.len() < 12 {
+            return None;
+        }
+        let n = ring.len() as f64;
+        let m = ring
+            .iter()
+            .fold([0.0, 0.0], |a, p| [a[0] + p[0] / n, a[1] + p[1] / n]);
+        // x^2 + y^2 + D x + E y + F = 0 about the mean, in least squares.
+        let (mut a, mut b) = (
+            nalgebra::Matrix3::<f64>::zeros(),
+            nalgebra::Vector3::<f64>::zeros(),
+        );
+        for p in &ring {
+            let (x, y) = (p[0] - m[0], p[1] - m[1]);
+            let row = nalgebra::Vector3::new(x, y, 1.0);
+            a += row * row.transpose();
+            b -= row * (x * x + y * y);
+        }
+        let sol = a.lu().solve(&b)?;
+        let (cx, cy) = (-sol[0] / 2.0, -sol[1] / 2.0);
+        let r2 = cx * cx + cy * cy - sol[2];
+        if r2.is_nan() || r2 <= 0.0 {
+            return None;
+        }
+        let radius = r2.sqrt();
+        if !(0.02..=0.3).contains(&radius) {
+            return None;
+        }
+        let rms = (ring
+            .iter()
+            .map(|p| {
+                (((p[0] - m[0] - cx).powi(2) + (p[1] - m[1] - cy).powi(2)).sqrt() - radius).powi(2)
+            })
+            .sum::<f64>()
+            / n)
+            .sqrt();
+        if rms > 0.004f64.max(0.05 * radius) {
+            return None;
+        }
+        let mut angles: Vec<f64> = ring
+            .iter()
+            .map(|p| (p[1] - m[1] - cy).atan2(p[0] - m[0] - cx))
+            .collect();
+        angles.sort_by(f64::total_cmp);
+        let gap = angles.windows(2).map(|w| w[1] - w[0]).fold(
+            angles[0] + std::f64::consts::TAU - angles[angles.len() - 1],
+            f64::max,
+        );
+        if std::f64::consts::TAU - gap < 100f64.to_radians() {
+            return None;
+        }
+        Some(Rim {
+            centre: [m[0] + cx, m[1] + cy],
+            radius,
+            top,
+        })
+    }
+
+    /// Whether the segment of `pts` is seen inside this rim: its highest point at the rim's
+    /// height, its top (its points within `band` of the highest) on the rim, and at least 95%
+    /// of its points within it, each within `tolerance`.
+    fn holds(&self, pts: &[Vector3<f32>], band: f32, tolerance: f32) -> bool {
+        let top = pts.iter().map(|p| p.z).fold(f32::MIN, f32::max);
+        if (top - self.top).abs() > tolerance {
+            return false;
+        }
+        let r = |p: &Vector3<f32>| {
+            ((p.x as f64 - self.centre[0]).powi(2) + (p.y as f64 - self.centre[1]).powi(2)).sqrt()
+        };
+        let mut off: Vec<f64> = pts
+            .iter()
+            .filter(|p| p.z >= top - band)
+            .map(|p| (r(p) - self.radius).abs())
+            .collect();
+        off.sort_by(f64::total_cmp);
+        let tol = tolerance as f64;
+        let within = pts.iter().filter(|p| r(p) <= self.radius + tol).count();
+        off[off.len() / 2] <= tol && within as f64 >= 0.95 * pts.len() as f64
+    }
 }
 
 /// The smallest extent `[x0, y0, x1, y1]` holding both `a` and `b`.
@@ -1100,6 +1286,55 @@ mod tests {
             ..s
         };
         assert!(!stacked(upper, lower, &never));
+    }
+
+    #[test]
+    fn an_open_cup_is_one_object_with_what_is_seen_over_its_rim() {
+        let (band, tol) = (0.01, 0.015);
+        let v = |x: f32, y: f32, z: f32| Vector3::new(x, y, z);
+        // A cup 10 cm high and 10 cm across at (0.5, 0), seen from the front (-y) and above:
+        // its outer wall's near half, and over the near rim its far wall's inside and its floor.
+        let arc = |r: f32, from: f32, to: f32, z0: f32, z1: f32| -> Vec<Vector3<f32>> {
+            let mut out = Vec::new();
+            for i in 0..=36 {
+                let a = (from + (to - from) * i as f32 / 36.0).to_radians();
+                for j in 0..=10 {
+                    out.push(v(
+                        0.5 + r * a.cos(),
+                        r * a.sin(),
+                        z0 + (z1 - z0) * j as f32 / 10.0,
+                    ));
+                }
+            }
+            out
+        };
+        let outer = arc(0.05, 180.0, 360.0, 0.0, 0.10);
+        let rim = Rim::fit(&outer, band).expect("the near rim is round");
+        assert!((rim.radius - 0.05).abs() < 0.002, "{rim:?}");
+        assert!((rim.centre[0] - 0.5).abs() < 0.002 && rim.centre[1].abs() < 0.002);
+        let mut inside = arc(0.047, 0.0, 180.0, 0.005, 0.10);
+        for i in 0..20 {
+            for j in 0..20 {
+                let (x, y) = (-0.04 + 0.004 * i as f32, -0.01 + 0.0025 * j as f32);
+                if x * x + y * y < 0.045 * 0.045 {
+                    inside.push(v(0.5 + x, y, 0.005));
+                }
+            }
+        }
+        assert!(rim.holds(&inside, band, tol));
+        // A cup of the same height beside it is not inside; nor is a ball in it below the rim.
+        let beside: Vec<Vector3<f32>> = outer.iter().map(|p| p + v(0.11, 0.0, 0.0)).collect();
+        assert!(!rim.holds(&beside, band, tol));
+        let ball: Vec<Vector3<f32>> = inside.iter().map(|p| v(p.x, p.y, p.z.min(0.06))).collect();
+        assert!(!rim.holds(&ball, band, tol));
+        // A box's top edges are no rim, nor is a short arc.
+        let mut square = Vec::new();
+        for i in 0..=20 {
+            let t = -0.05 + 0.005 * i as f32;
+            square.extend([v(0.45, t, 0.1), v(0.55, t, 0.1), v(0.5 + t, -0.05, 0.1)]);
+        }
+        assert_eq!(Rim::fit(&square, band), None);
+        assert_eq!(Rim::fit(&arc(0.05, 250.0, 320.0, 0.09, 0.10), band), None);
     }
 
     #[test]
