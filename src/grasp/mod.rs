@@ -133,25 +133,118 @@ pub struct Inference {
     pub no_grasp: Option<String>,
 }
 
-/// Gaussian smoothing of per-point values over neighbours within 3 sigma.
+/// Gaussian smoothing of per-point values over neighbours within 3 sigma, on all cores. Each
+/// point looks only at the points of the grid cells (1.5 sigma on an edge) within 3 sigma of its
+/// own, and sums those within 3 sigma in the order of `points`: the same sums, bit for bit, as
+/// over every point ([`smooth_every`]), which a cloud too wide for the grid (or a NaN) gets.
 pub fn smooth(points: &[[f32; 3]], values: &[f32], sigma: f32) -> Vec<f32> {
+    use rayon::prelude::*;
+    const MAX_CELLS: usize = 1 << 22;
+    let r = 3.0 * sigma;
+    let edge = r / 2.0;
+    let (lo, hi) = points.iter().fold(
+        ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]),
+        |(lo, hi), p| {
+            (
+                [lo[0].min(p[0]), lo[1].min(p[1]), lo[2].min(p[2])],
+                [hi[0].max(p[0]), hi[1].max(p[1]), hi[2].max(p[2])],
+            )
+        },
+    );
+    let dims = [0, 1, 2].map(|a| ((hi[a] - lo[a]) / edge).floor() + 1.0);
+    let finite = points.iter().flatten().all(|x| x.is_finite());
+    if !(edge.is_finite() && edge > 0.0 && finite)
+        || points.len() < 64
+        || dims.iter().product::<f32>() > MAX_CELLS as f32
+    {
+        return smooth_every(points, values, sigma);
+    }
+    let dims = dims.map(|d| d as usize);
+    let cell =
+        |p: &[f32; 3]| [0, 1, 2].map(|a| (((p[a] - lo[a]) / edge) as usize).min(dims[a] - 1));
+    let index = |c: [usize; 3]| (c[2] * dims[1] + c[1]) * dims[0] + c[0];
+    // The points of each cell, in the order of `points` (a counting sort).
+    let mut start = vec![0u32; dims[0] * dims[1] * dims[2] + 1];
+    let cells: Vec<usize> = points.iter().map(|p| index(cell(p))).collect();
+    for &c in &cells {
+        start[c + 1] += 1;
+    }
+    for i in 1..start.len() {
+        start[i] += start[i - 1];
+    }
+    let mut fill = start.clone();
+    let mut members = vec![0u32; points.len()];
+    for (i, &c) in cells.iter().enumerate() {
+        members[fill[c] as usize] = i as u32;
+        fill[c] += 1;
+    }
+    points
+        .par_iter()
+        .map_init(
+            || vec![0u64; points.len().div_ceil(64)],
+            |near: &mut Vec<u64>, p| {
+                // The points within 3 sigma as bits, read back in the order of `points`.
+                let c = cell(p);
+                let span = |a: usize| c[a].saturating_sub(2)..=(c[a] + 2).min(dims[a] - 1);
+                let (from, to) = (*span(0).start(), *span(0).end());
+                for z in span(2) {
+                    for y in span(1) {
+                        let row = index([0, y, z]);
+                        let ids =
+                            &members[start[row + from] as usize..start[row + to + 1] as usize];
+                        for &j in ids {
+                            if distance2(p, &points[j as usize]) <= r * r {
+                                near[j as usize / 64] |= 1 << (j % 64);
+                            }
+                        }
+                    }
+                }
+                let within = near.iter_mut().enumerate().flat_map(|(w, bits)| {
+                    let mut b = std::mem::take(bits);
+                    std::iter::from_fn(move || {
+                        (b != 0).then(|| {
+                            let j = w * 64 + b.trailing_zeros() as usize;
+                            b &= b - 1;
+                            j
+                        })
+                    })
+                });
+                weighted(within.map(|j| (distance2(p, &points[j]), values[j])), sigma)
+            },
+        )
+        .collect()
+}
+
+/// [`smooth`] over every pair of points.
+pub fn smooth_every(points: &[[f32; 3]], values: &[f32], sigma: f32) -> Vec<f32> {
     let r2 = (3.0 * sigma).powi(2);
-    let inv = 1.0 / (2.0 * sigma * sigma);
     points
         .iter()
         .map(|p| {
-            let (mut num, mut den) = (0.0f32, 0.0f32);
-            for (q, v) in points.iter().zip(values) {
-                let d2 = (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2);
-                if d2 <= r2 {
-                    let w = (-d2 * inv).exp();
-                    num += w * v;
-                    den += w;
-                }
-            }
-            if den > 0.0 { num / den } else { 0.0 }
+            let near = points
+                .iter()
+                .zip(values)
+                .map(|(q, v)| (distance2(p, q), *v));
+            weighted(near.filter(|(d2, _)| *d2 <= r2), sigma)
         })
         .collect()
+}
+
+fn distance2(p: &[f32; 3], q: &[f32; 3]) -> f32 {
+    (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)
+}
+
+/// The Gaussian-weighted mean of the values of `near`, each `(squared distance, value)`, in
+/// their order (0: none).
+fn weighted(near: impl Iterator<Item = (f32, f32)>, sigma: f32) -> f32 {
+    let inv = 1.0 / (2.0 * sigma * sigma);
+    let (mut num, mut den) = (0.0f32, 0.0f32);
+    for (d2, v) in near {
+        let w = (-d2 * inv).exp();
+        num += w * v;
+        den += w;
+    }
+    if den > 0.0 { num / den } else { 0.0 }
 }
 
 /// Majority vote; `None` on a tie for the top.
@@ -530,6 +623,37 @@ pub fn fitness_colour(f: f32) -> [u8; 3] {
 mod tests {
     use super::*;
     use parry3d::math::{Rotation, Vector};
+
+    #[test]
+    fn smoothing_on_the_grid_is_smoothing_over_every_point_bit_for_bit() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        // An object's cloud, with a point far out, a NaN and duplicates.
+        let mut points: Vec<[f32; 3]> = (0..3000)
+            .map(|_| {
+                [
+                    rng.random_range(0.4..0.6),
+                    rng.random_range(-0.1..0.1),
+                    rng.random_range(0.0..0.15),
+                ]
+            })
+            .collect();
+        points.extend([[1e9, 0.0, 0.0], [f32::NAN, 0.5, 0.0], points[0], points[1]]);
+        let values: Vec<f32> = (0..points.len())
+            .map(|_| rng.random_range(0.0..1.0))
+            .collect();
+        for sigma in [0.003, 0.01, 0.05] {
+            let fast = smooth(&points, &values, sigma);
+            let every = smooth_every(&points, &values, sigma);
+            assert!(
+                fast.iter()
+                    .zip(&every)
+                    .all(|(a, b)| a.to_bits() == b.to_bits())
+            );
+        }
+        // Something was smoothed: a value moved towards its neighbours'.
+        let fast = smooth(&points, &values, 0.01);
+        assert!(fast.iter().zip(&values).filter(|(a, b)| a != b).count() > 2900);
+    }
 
     #[test]
     fn the_judge_takes_a_fitter_grasp_predicted_to_hold_over_the_first() {
