@@ -134,14 +134,16 @@ pub struct Inference {
 }
 
 /// Gaussian smoothing of per-point values over neighbours within 3 sigma, on all cores. Each
-/// point looks only at the points of the grid cells (1.5 sigma on an edge) within 3 sigma of its
-/// own, and sums those within 3 sigma in the order of `points`: the same sums, bit for bit, as
-/// over every point ([`smooth_every`]), which a cloud too wide for the grid (or a NaN) gets.
+/// point looks only at the points of the grid cells (a little over 1.5 sigma on an edge) within
+/// 3 sigma of its own, and sums those within 3 sigma in the order of `points`: the same sums, bit
+/// for bit, as over every point ([`smooth_every`]), which a cloud too wide for the grid (or one
+/// with a NaN) gets.
 pub fn smooth(points: &[[f32; 3]], values: &[f32], sigma: f32) -> Vec<f32> {
     use rayon::prelude::*;
     const MAX_CELLS: usize = 1 << 22;
     let r = 3.0 * sigma;
-    let edge = r / 2.0;
+    // Two cells either side reach 3 sigma, with room for the rounding of a point's cell.
+    let edge = r / 2.0 * (1.0 + 1e-4);
     let (lo, hi) = points.iter().fold(
         ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]),
         |(lo, hi), p| {
