@@ -144,42 +144,22 @@ pub fn smooth(points: &[[f32; 3]], values: &[f32], sigma: f32) -> Vec<f32> {
     let r = 3.0 * sigma;
     // Two cells either side reach 3 sigma, with room for the rounding of a point's cell.
     let edge = r / 2.0 * (1.0 + 1e-4);
-    let (lo, hi) = points.iter().fold(
-        ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]),
-        |(lo, hi), p| {
-            (
-                [lo[0].min(p[0]), lo[1].min(p[1]), lo[2].min(p[2])],
-                [hi[0].max(p[0]), hi[1].max(p[1]), hi[2].max(p[2])],
-            )
-        },
-    );
-    let dims = [0, 1, 2].map(|a| ((hi[a] - lo[a]) / edge).floor() + 1.0);
     let finite = points.iter().flatten().all(|x| x.is_finite());
-    if !(edge.is_finite() && edge > 0.0 && finite)
-        || points.len() < 64
-        || dims.iter().product::<f32>() > MAX_CELLS as f32
-    {
+    if !(edge.is_finite() && edge > 0.0 && finite) || points.len() < 64 {
+        return smooth_every(points, values, sigma);
+    }
+    let (lo, hi) = geom::bounds(points.iter().map(|p| geom::vector(*p)));
+    let dims = [0, 1, 2].map(|a| ((hi[a] - lo[a]) / edge).floor() + 1.0);
+    if dims.iter().product::<f32>() > MAX_CELLS as f32 {
         return smooth_every(points, values, sigma);
     }
     let dims = dims.map(|d| d as usize);
     let cell =
         |p: &[f32; 3]| [0, 1, 2].map(|a| (((p[a] - lo[a]) / edge) as usize).min(dims[a] - 1));
     let index = |c: [usize; 3]| (c[2] * dims[1] + c[1]) * dims[0] + c[0];
-    // The points of each cell, in the order of `points` (a counting sort).
-    let mut start = vec![0u32; dims[0] * dims[1] * dims[2] + 1];
-    let cells: Vec<usize> = points.iter().map(|p| index(cell(p))).collect();
-    for &c in &cells {
-        start[c + 1] += 1;
-    }
-    for i in 1..start.len() {
-        start[i] += start[i - 1];
-    }
-    let mut fill = start.clone();
-    let mut members = vec![0u32; points.len()];
-    for (i, &c) in cells.iter().enumerate() {
-        members[fill[c] as usize] = i as u32;
-        fill[c] += 1;
-    }
+    // The points of each cell, in the order of `points`.
+    let keys: Vec<Option<usize>> = points.iter().map(|p| Some(index(cell(p)))).collect();
+    let (start, members) = observed::bucket(&keys, dims[0] * dims[1] * dims[2]);
     points
         .par_iter()
         .map_init(
@@ -201,16 +181,7 @@ pub fn smooth(points: &[[f32; 3]], values: &[f32], sigma: f32) -> Vec<f32> {
                         }
                     }
                 }
-                let within = near.iter_mut().enumerate().flat_map(|(w, bits)| {
-                    let mut b = std::mem::take(bits);
-                    std::iter::from_fn(move || {
-                        (b != 0).then(|| {
-                            let j = w * 64 + b.trailing_zeros() as usize;
-                            b &= b - 1;
-                            j
-                        })
-                    })
-                });
+                let within = observed::drain_marked(near);
                 weighted(within.map(|j| (distance2(p, &points[j]), values[j])), sigma)
             },
         )

@@ -1128,7 +1128,7 @@ impl Columns {
 
 /// Point indices sorted by cell (a counting sort): `keys[i]` is point i's cell among `cells`
 /// (none: left out); cell c holds `order[start[c]..start[c + 1]]`, ascending.
-fn bucket(keys: &[Option<usize>], cells: usize) -> (Vec<u32>, Vec<u32>) {
+pub(super) fn bucket(keys: &[Option<usize>], cells: usize) -> (Vec<u32>, Vec<u32>) {
     let mut start = vec![0u32; cells + 1];
     for k in keys.iter().flatten() {
         start[k + 1] += 1;
@@ -1248,15 +1248,24 @@ impl Cubes {
             }
         }
         let mut out = Vec::with_capacity(count);
-        for (w, bits) in marked.iter().enumerate() {
-            let mut b = *bits;
-            while b != 0 {
-                out.push((w * 64) as u32 + b.trailing_zeros());
-                b &= b - 1;
-            }
-        }
+        out.extend(drain_marked(&mut marked).map(|i| i as u32));
         out
     }
+}
+
+/// The indices marked in `marked` (bit `i % 64` of word `i / 64`), ascending, each word cleared
+/// as it is read.
+pub(super) fn drain_marked(marked: &mut [u64]) -> impl Iterator<Item = usize> + '_ {
+    marked.iter_mut().enumerate().flat_map(|(w, bits)| {
+        let mut b = std::mem::take(bits);
+        std::iter::from_fn(move || {
+            (b != 0).then(|| {
+                let i = w * 64 + b.trailing_zeros() as usize;
+                b &= b - 1;
+                i
+            })
+        })
+    })
 }
 
 #[cfg(test)]
