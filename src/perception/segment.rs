@@ -876,13 +876,13 @@ impl Rim {
         let m = ring
             .iter()
             .fold([0.0, 0.0], |a, p| [a[0] + p[0] / n, a[1] + p[1] / n]);
-        // x^2 + y^2 + D x + E y + F = 0 about the mean, in least squares.
+        // About the mean: x^2 + y^2 + D x + E y + F = 0 in least squares.
+        let ring: Vec<[f64; 2]> = ring.iter().map(|p| [p[0] - m[0], p[1] - m[1]]).collect();
         let (mut a, mut b) = (
             nalgebra::Matrix3::<f64>::zeros(),
             nalgebra::Vector3::<f64>::zeros(),
         );
-        for p in &ring {
-            let (x, y) = (p[0] - m[0], p[1] - m[1]);
+        for &[x, y] in &ring {
             let row = nalgebra::Vector3::new(x, y, 1.0);
             a += row * row.transpose();
             b -= row * (x * x + y * y);
@@ -899,19 +899,14 @@ impl Rim {
         }
         let rms = (ring
             .iter()
-            .map(|p| {
-                (((p[0] - m[0] - cx).powi(2) + (p[1] - m[1] - cy).powi(2)).sqrt() - radius).powi(2)
-            })
+            .map(|&[x, y]| (((x - cx).powi(2) + (y - cy).powi(2)).sqrt() - radius).powi(2))
             .sum::<f64>()
             / n)
             .sqrt();
         if rms > 0.004f64.max(0.05 * radius) {
             return None;
         }
-        let mut angles: Vec<f64> = ring
-            .iter()
-            .map(|p| (p[1] - m[1] - cy).atan2(p[0] - m[0] - cx))
-            .collect();
+        let mut angles: Vec<f64> = ring.iter().map(|&[x, y]| (y - cy).atan2(x - cx)).collect();
         angles.sort_by(f64::total_cmp);
         let gap = angles.windows(2).map(|w| w[1] - w[0]).fold(
             angles[0] + std::f64::consts::TAU - angles[angles.len() - 1],
