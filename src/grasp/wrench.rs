@@ -107,21 +107,28 @@ pub fn grip_needed(
     load: Vector,
     mu: f32,
 ) -> Option<f32> {
+    grip_needed_proving(contacts, closing, centre, load, mu, true)
+}
+
+/// [`grip_needed`], trying [`cannot_balance`] before the linear program when `prove` (the same
+/// answer: the tests' check of the proof).
+fn grip_needed_proving(
+    contacts: &[PadContact],
+    closing: [Vector; 2],
+    centre: Vector,
+    load: Vector,
+    mu: f32,
+    prove: bool,
+) -> Option<f32> {
     let magnitude = load.length() as f64;
     if !(magnitude > 0.0 && magnitude.is_finite()) || contacts.is_empty() {
         return None;
     }
     let unit = load / magnitude as f32;
-    let mut lp = Problem::new(OptimizationDirection::Minimize);
-    // The grip, minimised: the mean of the two pads' pushes along their closing directions, each
-    // edge's weight times its share (the pads' pushes, each at least zero, are rows only where an
-    // edge could pull).
     let closing = closing.map(|d| d.normalize_or_zero());
-    let mut rows: [Vec<(microlp::Variable, f64)>; 6] = Default::default();
-    let mut pads: [Vec<(microlp::Variable, f64)>; 2] = Default::default();
-    let mut pulls = [false; 2];
-    // Per pad, the normal forces' weights (for its torsion bound).
-    let mut normal_sums: [Vec<(microlp::Variable, f64)>; 2] = Default::default();
+    // Each cone edge as a column of the balance rows (force, then torque over SCALE), with its
+    // pad and its push along the pad's closing direction.
+    let mut edges: Vec<(usize, f64, [f64; 6])> = Vec::with_capacity(contacts.len() * CONE_EDGES);
     for c in contacts {
         let n = c.normal.normalize_or_zero();
         if n == Vector::ZERO || c.pad > 1 {
@@ -135,44 +142,62 @@ pub fn grip_needed(
             // An edge of the inscribed pyramid; its normal component is 1, so the weights sum
             // to the normal force.
             let e = n + (t1 * a.cos() + t2 * a.sin()) * mu;
-            let push = e.dot(d) as f64;
-            let v = lp.add_var(0.5 * push, (0.0, f64::INFINITY));
             let torque = arm.cross(e) / SCALE;
-            for (row, x) in rows
-                .iter_mut()
-                .zip([e.x, e.y, e.z, torque.x, torque.y, torque.z])
-            {
-                row.push((v, x as f64));
-            }
-            pads[c.pad].push((v, push));
-            pulls[c.pad] |= push < 0.0;
-            normal_sums[c.pad].push((v, -(TORSION_ARM as f64)));
+            let column = [e.x, e.y, e.z, torque.x, torque.y, torque.z].map(|x| x as f64);
+            edges.push((c.pad, e.dot(d) as f64, column));
         }
+    }
+    let torsion = |pad: usize, sign: f64| {
+        let torque = closing[pad] * (sign as f32 / SCALE);
+        [0.0, 0.0, 0.0, torque.x, torque.y, torque.z].map(|x| x as f64)
+    };
+    if (0..2).any(|pad| !edges.iter().any(|e| e.0 == pad)) {
+        return None;
+    }
+    // Forces and torques balance the load: sum f = -load, sum r x f + torsion = 0 (the load
+    // acts at the centre).
+    let balance = [-unit.x, -unit.y, -unit.z, 0.0, 0.0, 0.0].map(|x| x as f64);
+    // Most contacts that cannot hold cannot balance the load at all, with any torsion and pads
+    // free to pull: proved without the linear program ([`cannot_balance`]), which would take
+    // about as long as judging the grasp's other tests to say so.
+    let mut relaxed: Vec<[f64; 6]> = edges.iter().map(|e| e.2).collect();
+    for pad in 0..2 {
+        relaxed.extend([torsion(pad, 1.0), torsion(pad, -1.0)]);
+    }
+    if prove && cannot_balance(&relaxed, &balance) {
+        return None;
+    }
+    let mut lp = Problem::new(OptimizationDirection::Minimize);
+    // The grip, minimised: the mean of the two pads' pushes along their closing directions, each
+    // edge's weight times its share (the pads' pushes, each at least zero, are rows only where an
+    // edge could pull).
+    let mut rows: [Vec<(microlp::Variable, f64)>; 6] = Default::default();
+    let mut pads: [Vec<(microlp::Variable, f64)>; 2] = Default::default();
+    let mut pulls = [false; 2];
+    // Per pad, the normal forces' weights (for its torsion bound).
+    let mut normal_sums: [Vec<(microlp::Variable, f64)>; 2] = Default::default();
+    for (pad, push, column) in &edges {
+        let v = lp.add_var(0.5 * push, (0.0, f64::INFINITY));
+        for (row, x) in rows.iter_mut().zip(column) {
+            row.push((v, *x));
+        }
+        pads[*pad].push((v, *push));
+        pulls[*pad] |= *push < 0.0;
+        normal_sums[*pad].push((v, -(TORSION_ARM as f64)));
     }
     // Each pad's torsion about its closing axis, either way, at most TORSION_ARM times its
     // normal force (a soft pad pressed on a patch).
     for (pad, sums) in normal_sums.iter_mut().enumerate() {
-        if sums.is_empty() {
-            continue;
-        }
-        let axis = closing[pad];
         for sign in [1.0, -1.0] {
             let t = lp.add_var(0.0, (0.0, f64::INFINITY));
-            let torque = axis * (sign / SCALE);
-            for (row, x) in rows[3..].iter_mut().zip([torque.x, torque.y, torque.z]) {
-                row.push((t, x as f64));
+            for (row, x) in rows[3..].iter_mut().zip(&torsion(pad, sign)[3..]) {
+                row.push((t, *x));
             }
             sums.push((t, 1.0));
         }
         lp.add_constraint(sums.as_slice(), ComparisonOp::Le, 0.0);
     }
-    if pads.iter().any(|p| p.is_empty()) {
-        return None;
-    }
-    // Forces and torques balance the load: sum f = -load, sum r x f + torsion = 0 (the load
-    // acts at the centre).
-    for (i, row) in rows.iter().enumerate() {
-        let rhs = if i < 3 { -unit[i] as f64 } else { 0.0 };
+    for (row, rhs) in rows.iter().zip(balance) {
         lp.add_constraint(row.as_slice(), ComparisonOp::Eq, rhs);
     }
     // Each pad pushes along its closing direction (at least zero): a row only where one of its
@@ -188,6 +213,91 @@ pub fn grip_needed(
     let solution = lp.solve_with(options).ok()?.into_solution().ok()?;
     let g = solution.objective() * magnitude;
     g.is_finite().then_some(g as f32)
+}
+
+/// How far (newtons per newton of load) the load must lie from every balance the contacts can
+/// make before [`cannot_balance`] calls it proved: far above the simplex's tolerances, so the
+/// linear program would find no balance either.
+const PROVED_GAP: f64 = 1e-3;
+
+/// Whether no non-negative weights of `columns` sum to `target` (a Farkas certificate): the
+/// residual `r` of the non-negative least-squares fit (Lawson and Hanson 1974) is at least
+/// [`PROVED_GAP`] and no column has a positive component along it, so every non-negative
+/// combination stays at least |r| from the target. `false` when a balance may exist or the fit
+/// does not settle (the linear program then decides).
+pub fn cannot_balance(columns: &[[f64; 6]], target: &[f64; 6]) -> bool {
+    let finite = |c: &[f64; 6]| c.iter().all(|x| x.is_finite());
+    if columns.is_empty() || !finite(target) || !columns.iter().all(finite) {
+        return false;
+    }
+    let dot = |a: &[f64; 6], b: &[f64; 6]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+    let norm = |a: &[f64; 6]| dot(a, a).sqrt();
+    let n = columns.len();
+    let mut x = vec![0.0f64; n];
+    let mut passive = vec![false; n];
+    let residual = |x: &[f64]| {
+        let mut r = *target;
+        for (c, w) in columns.iter().zip(x) {
+            for (ri, ci) in r.iter_mut().zip(c) {
+                *ri -= w * ci;
+            }
+        }
+        r
+    };
+    let b = nalgebra::DVector::from_column_slice(target);
+    for _ in 0..3 * n {
+        let r = residual(&x);
+        let gap = norm(&r);
+        if gap < PROVED_GAP {
+            return false;
+        }
+        // The column that most reduces the residual, among those not in use.
+        let gain = |j: usize| dot(&columns[j], &r) / norm(&columns[j]).max(f64::MIN_POSITIVE);
+        let Some(t) = (0..n)
+            .filter(|j| !passive[*j])
+            .max_by(|a, b| gain(*a).total_cmp(&gain(*b)))
+        else {
+            return false;
+        };
+        if gain(t) <= 1e-9 * gap {
+            // No column leads towards the target: the fit has settled, r is the certificate.
+            return (0..n).all(|j| gain(j) <= 1e-9 * gap);
+        }
+        passive[t] = true;
+        let mut settled = false;
+        for _ in 0..2 * n {
+            let used: Vec<usize> = (0..n).filter(|j| passive[*j]).collect();
+            let a = nalgebra::DMatrix::from_fn(6, used.len(), |i, k| columns[used[k]][i]);
+            let Ok(z) = a.svd(true, true).solve(&b, 1e-12) else {
+                return false;
+            };
+            if z.iter().all(|v| *v > 0.0) {
+                for (k, j) in used.iter().enumerate() {
+                    x[*j] = z[k];
+                }
+                settled = true;
+                break;
+            }
+            // Step towards the fit until a weight reaches zero, and drop those at zero.
+            let alpha = used
+                .iter()
+                .enumerate()
+                .filter(|(k, _)| z[*k] <= 0.0)
+                .map(|(k, j)| x[*j] / (x[*j] - z[k]))
+                .fold(f64::INFINITY, f64::min);
+            for (k, j) in used.iter().enumerate() {
+                x[*j] += alpha * (z[k] - x[*j]);
+                if x[*j] <= 1e-15 {
+                    x[*j] = 0.0;
+                    passive[*j] = false;
+                }
+            }
+        }
+        if !settled {
+            return false;
+        }
+    }
+    false
 }
 
 #[cfg(test)]
@@ -304,6 +414,87 @@ mod tests {
         assert!(keep.len() == 5 && keep.windows(2).all(|w| w[0] < w[1]));
         assert_eq!(patch_extremes(&[(1.0, 1.0)], 9), vec![0]);
         assert!(patch_extremes(&[], 9).is_empty());
+    }
+
+    #[test]
+    fn the_proof_that_nothing_balances_agrees_with_the_linear_program() {
+        use rand::{Rng, SeedableRng};
+        // A cone of columns below the horizontal cannot make an upward force; one with a column
+        // on each side of straight up can.
+        let up = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0];
+        let down = [
+            [1.0, 0.0, -0.1, 0.0, 0.0, 0.0],
+            [-1.0, 0.2, -0.3, 0.0, 0.0, 0.0],
+        ];
+        assert!(cannot_balance(&down, &up));
+        let around = [
+            [1.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+            [-1.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        ];
+        assert!(!cannot_balance(&around, &up));
+        assert!(!cannot_balance(&[], &up));
+        assert!(!cannot_balance(&[[f64::NAN; 6]], &up));
+        // Two pads closing on patches at random spacings (down to a thin wall pinched from both
+        // sides at different heights), normals tilted off the closing axis, the load anywhere
+        // near: the answer is the same with and without the proof, value for value, and the
+        // proof settles most of those that hold nothing.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let (mut none, mut proved) = (0, 0);
+        for case in 0..1500 {
+            let yaw = rng.random_range(0.0..std::f32::consts::TAU);
+            let d = Vector::new(yaw.cos(), yaw.sin(), rng.random_range(-0.3..0.3)).normalize();
+            let across = d.cross(Vector::Z).normalize();
+            let width = if case % 3 == 0 {
+                rng.random_range(0.0..0.002)
+            } else {
+                rng.random_range(0.0..0.08)
+            };
+            let mut contacts = Vec::new();
+            for (pad, side) in [(0usize, -1.0f32), (1, 1.0)] {
+                let height = rng.random_range(-0.02..0.02);
+                let tilt = Vector::new(
+                    rng.random_range(-0.8..0.8),
+                    rng.random_range(-0.8..0.8),
+                    rng.random_range(-0.8..0.8),
+                );
+                let normal = (-d * side + tilt).normalize();
+                for _ in 0..rng.random_range(1..=5) {
+                    let point = d * (side * width / 2.0)
+                        + across * rng.random_range(-0.01..0.01)
+                        + Vector::Z * (height + rng.random_range(-0.01..0.01));
+                    contacts.push(PadContact { pad, point, normal });
+                }
+            }
+            let centre = Vector::new(
+                rng.random_range(-0.06..0.06),
+                rng.random_range(-0.06..0.06),
+                rng.random_range(-0.06..0.06),
+            );
+            let args = (&contacts[..], [d, -d], centre, Vector::new(0.0, 0.0, -1.0));
+            let with = grip_needed_proving(args.0, args.1, args.2, args.3, 0.4, true);
+            let without = grip_needed_proving(args.0, args.1, args.2, args.3, 0.4, false);
+            assert_eq!(with, without, "case {case}");
+            if without.is_none() {
+                none += 1;
+                let mut relaxed = Vec::new();
+                for c in &contacts {
+                    let n = c.normal.normalize_or_zero();
+                    let (t1, t2) = n.any_orthonormal_pair();
+                    for k in 0..CONE_EDGES {
+                        let a = k as f32 / CONE_EDGES as f32 * std::f32::consts::TAU;
+                        let e = n + (t1 * a.cos() + t2 * a.sin()) * 0.4;
+                        let t = (c.point - centre).cross(e) / SCALE;
+                        relaxed.push([e.x, e.y, e.z, t.x, t.y, t.z].map(|x| x as f64));
+                    }
+                }
+                for axis in [d, -d] {
+                    let t = axis / SCALE;
+                    relaxed.push([0.0, 0.0, 0.0, t.x, t.y, t.z].map(|x| x as f64));
+                }
+                proved += cannot_balance(&relaxed, &up) as usize;
+            }
+        }
+        assert!(none > 100 && proved * 2 > none, "{proved} of {none} proved");
     }
 
     #[test]
