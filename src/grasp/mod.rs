@@ -361,23 +361,34 @@ pub fn select(
     let at = |k: usize| geom::vector(predicted.points[k]);
     // A candidate placed at its free depths and judged short of weighing: where it could land,
     // and the most its fitness can be.
+    let width = |rank: usize| {
+        predicted.grasps[order[rank]]
+            .1
+            .clamp(g.min_opening, g.max_opening)
+    };
     let unweigh = |(rank, rotation): (usize, Rotation)| {
-        let k = order[rank];
-        let width = predicted.grasps[k].1.clamp(g.min_opening, g.max_opening);
-        let depths = observed.unweighed_depths(at(k), rotation, width, observed::DEPTH_SEARCH);
+        let depths = observed.unweighed_depths(
+            at(order[rank]),
+            rotation,
+            width(rank),
+            observed::DEPTH_SEARCH,
+        );
         (!depths.is_empty()).then_some((rank, rotation, depths))
     };
     let network = |rank: usize| (rank, geom::rotation(predicted.grasps[order[rank]].0));
-    let finish = |(rank, rotation, depths): &(usize, Rotation, Vec<observed::Unweighed>)| {
+    let finish = |rank: usize, rotation: Rotation, depths: &[observed::Unweighed]| {
         observed.best_of(depths).map(|judged| Selected {
-            rank: *rank,
-            point: order[*rank],
-            rotation: *rotation,
+            rank,
+            point: order[rank],
+            rotation,
             judged,
         })
     };
+    let finish_tried = |(rank, rotation, depths): (usize, Rotation, Vec<observed::Unweighed>)| {
+        finish(rank, rotation, &depths)
+    };
     if !settings.judge {
-        return (0..order.len()).find_map(|rank| finish(&unweigh(network(rank))?));
+        return (0..order.len()).find_map(|rank| finish_tried(unweigh(network(rank))?));
     }
     // Every candidate as the network gave it, then the best smoothed pitched, each judged on
     // all cores, in that order (ties go to the earlier).
@@ -390,8 +401,20 @@ pub fn select(
             candidates::pitched_within_reach(r, pitches, max_upward).map(move |r| (rank, r))
         }))
         .collect();
-    let unweighed: Vec<(usize, Rotation, Vec<observed::Unweighed>)> =
-        tries.into_par_iter().filter_map(unweigh).collect();
+    // Judged short of the hidden-space test where no depth can be fit: those never rank
+    // (their bound below is the least), and the first is judged in full if it is the fallback.
+    let unweighed: Vec<(usize, Rotation, Vec<observed::Unweighed>, bool)> = tries
+        .into_par_iter()
+        .filter_map(|(rank, rotation)| {
+            let (depths, fit) = observed.unweighed_depths_if_fit(
+                at(order[rank]),
+                rotation,
+                width(rank),
+                observed::DEPTH_SEARCH,
+            );
+            (!depths.is_empty()).then_some((rank, rotation, depths, fit))
+        })
+        .collect();
     // A grasp's rank when it is predicted to hold with a positive fitness.
     let ranking = |s: &Selected| {
         (s.judged.pass && observed::fitness(&s.judged) > 0.0).then(|| {
@@ -409,7 +432,7 @@ pub fn select(
     // robustness is at most 1, weighing only lowers the fitness).
     let bounds: Vec<f32> = unweighed
         .iter()
-        .map(|(_, _, depths)| {
+        .map(|(_, _, depths, _)| {
             let most = depths
                 .iter()
                 .map(|u| observed::fitness(&u.judged))
@@ -426,7 +449,8 @@ pub fn select(
         if bounds[i] == f32::MIN {
             return None;
         }
-        let s = finish(&unweighed[i])?;
+        let (rank, rotation, depths, _) = &unweighed[i];
+        let s = finish(*rank, *rotation, depths)?;
         ranking(&s).map(|r| (r, s))
     })
     .into_iter()
@@ -464,9 +488,10 @@ pub fn select(
             fittest = Some((r, refined));
         }
     }
-    fittest
-        .map(|(_, s)| s)
-        .or_else(|| unweighed.first().and_then(finish))
+    fittest.map(|(_, s)| s).or_else(|| {
+        let (rank, rotation, _, _) = unweighed.first()?;
+        finish_tried(unweigh((*rank, *rotation))?)
+    })
 }
 
 /// Voxel size the scene's points are thinned to as obstacles (metres).

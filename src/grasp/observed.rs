@@ -187,6 +187,8 @@ pub fn cone_angle() -> f32 {
 
 /// How far above its deepest free depth a grasp is tried ([`Observed::best`], metres).
 pub const DEPTH_SEARCH: f32 = 0.02;
+/// A judged score at or below which no [`fitness`] is positive: centring adds at most 0.1.
+const UNFIT: f32 = -0.1;
 /// Fitness lost per share of the fingers in hidden space ([`fitness`]).
 pub const HIDDEN_WEIGHT: f32 = 5.0;
 
@@ -519,7 +521,8 @@ impl Observed {
         width: f32,
         at_once: usize,
     ) -> Option<Judged> {
-        let depths = self.unweighed_depths_on(point, rotation, width, DEPTH_SEARCH, at_once > 1);
+        let depths =
+            self.unweighed_depths_on(point, rotation, width, DEPTH_SEARCH, at_once > 1, true);
         self.best_of_on(&depths, at_once)
     }
 
@@ -564,10 +567,33 @@ impl Observed {
         width: f32,
         up: f32,
     ) -> Vec<Unweighed> {
-        self.unweighed_depths_on(point, rotation, width, up, false)
+        self.unweighed_depths_on(point, rotation, width, up, false, true)
     }
 
-    /// [`Observed::unweighed_depths`], the depths judged on all cores with `parallel`.
+    /// [`Observed::unweighed_depths`] where some depth could have a positive [`fitness`] (a score
+    /// above -0.1: centring adds at most 0.1, hidden space only takes away), and `true`; else the
+    /// depths short of the hidden-space test (their hidden shares left at 0, every fitness at or
+    /// below 0 whatever they are), and `false`. What a bound on the fitness needs: most grasps
+    /// tried on a cloud miss or meet a surface outside the friction cone at every depth.
+    pub fn unweighed_depths_if_fit(
+        &self,
+        point: Vector,
+        rotation: Rotation,
+        width: f32,
+        up: f32,
+    ) -> (Vec<Unweighed>, bool) {
+        let mut depths = self.unweighed_depths_on(point, rotation, width, up, false, false);
+        let fit = depths.iter().any(|u| u.judged.score > UNFIT);
+        if fit {
+            for u in &mut depths {
+                u.judged.hidden = self.hidden_of(&u.judged);
+            }
+        }
+        (depths, fit)
+    }
+
+    /// [`Observed::unweighed_depths`], the depths judged on all cores with `parallel`, and short of
+    /// the hidden-space test unless `seen` ([`Observed::unweighed_unseen`]).
     fn unweighed_depths_on(
         &self,
         point: Vector,
@@ -575,6 +601,7 @@ impl Observed {
         width: f32,
         up: f32,
         parallel: bool,
+        seen: bool,
     ) -> Vec<Unweighed> {
         use rayon::prelude::*;
         let Some(p) = self.placement(point, rotation, width) else {
@@ -627,7 +654,11 @@ impl Observed {
                 .map(|r| *r + inv.translation)
                 .filter(|l| within_fingers(*l, hx, hz, hw))
                 .collect();
-            self.unweighed_between(q, width, between)
+            if seen {
+                self.unweighed_between(q, width, between)
+            } else {
+                self.unweighed_unseen(q, width, between)
+            }
         };
         if parallel {
             placements.par_iter().map(judge).collect()
@@ -741,6 +772,24 @@ impl Observed {
         width: f32,
         between: Vec<Vector>,
     ) -> Unweighed {
+        let mut u = self.unweighed_unseen(placement, width, between);
+        u.judged.hidden = self.hidden_of(&u.judged);
+        u
+    }
+
+    /// The share of the fingers of a judged grasp in hidden space ([`Observed::hidden`], to where
+    /// its contacts stop them).
+    fn hidden_of(&self, j: &Judged) -> f32 {
+        self.hidden(&j.pose, j.width, j.contacts.map(|c| c.map(|c| c.offset)))
+    }
+
+    /// [`Observed::unweighed_between`] short of the hidden-space test (the hidden share left at 0).
+    fn unweighed_unseen(
+        &self,
+        placement: &Placement,
+        width: f32,
+        between: Vec<Vector>,
+    ) -> Unweighed {
         let pose = placement.pose;
         let prior_c = self.hidden_slope(&pose);
         let (_, hz, _) = self.finger_region(width);
@@ -807,7 +856,7 @@ impl Observed {
                 width,
                 contacts,
                 pass: score > 0.0,
-                hidden: self.hidden(&pose, width, contacts.map(|c| c.map(|c| c.offset))),
+                hidden: 0.0,
                 score,
                 reason,
             },
@@ -1615,6 +1664,73 @@ pub(super) mod tests {
         // Not vacuous: depths to choose from, and grasps the wrench test turns down.
         assert!(several > 50, "{several}");
         assert!(weighed_down > 10, "{weighed_down}");
+    }
+
+    #[test]
+    fn depths_left_short_of_the_hidden_space_test_are_those_that_cannot_be_fit() {
+        use rand::{Rng, SeedableRng};
+        // Noisy boxes seen from 0.6 m straight above, as if a surface at their top hid all
+        // below it: where some depth of a grasp could be fit, its depths are those judged in
+        // full; where none could, the same but for the hidden shares, and no fitness is positive.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let (mut fit, mut unfit, mut hidden) = (0, 0, 0);
+        for half in [
+            Vector::new(0.03, 0.02, 0.04),
+            Vector::new(0.02, 0.04, 0.015),
+        ] {
+            let target: Vec<Vector> = seen_box(half, rng.random_range(0.0..3.0))
+                .into_iter()
+                .map(|p| p + Vector::new(0.0, 0.0, rng.random_range(-0.002..0.002)))
+                .collect();
+            let view = DepthView {
+                depth: vec![0.6 - 2.0 * half.z; 640 * 480],
+                width: 640,
+                height: 480,
+                origin: (0, 0),
+                fx: 570.0,
+                fy: 570.0,
+                cx: 320.0,
+                cy: 240.0,
+                camera: Pose::from_parts(
+                    Vector::new(0.5, 0.0, 0.6),
+                    Rotation::from_rotation_x(std::f32::consts::PI),
+                ),
+            };
+            let o = Observed::new(Gripper::default(), target.clone(), target.clone(), table())
+                .with_view(view);
+            for _ in 0..200 {
+                let (point, rotation, width) = random_grasp(&mut rng, &target);
+                let full = o.unweighed_depths(point, rotation, width, DEPTH_SEARCH);
+                let (short, could) =
+                    o.unweighed_depths_if_fit(point, rotation, width, DEPTH_SEARCH);
+                assert_eq!(full.len(), short.len());
+                hidden += full.iter().any(|u| u.judged.hidden > 0.0) as usize;
+                for (a, b) in full.iter().zip(&short) {
+                    let seen = if could {
+                        b.judged
+                    } else {
+                        assert!(fitness(&a.judged) <= 0.0 && b.judged.hidden == 0.0);
+                        Judged {
+                            hidden: a.judged.hidden,
+                            ..b.judged
+                        }
+                    };
+                    assert_eq!(a.judged, seen);
+                    assert_eq!(a.bands, b.bands);
+                }
+                if !full.is_empty() {
+                    if could {
+                        fit += 1;
+                    } else {
+                        unfit += 1;
+                    }
+                }
+            }
+        }
+        assert!(
+            fit > 20 && unfit > 20 && hidden > 20,
+            "{fit} {unfit} {hidden}"
+        );
     }
 
     #[test]
