@@ -124,49 +124,19 @@ fn grip_needed_proving(
     if !(magnitude > 0.0 && magnitude.is_finite()) || contacts.is_empty() {
         return None;
     }
-    let unit = load / magnitude as f32;
     let closing = closing.map(|d| d.normalize_or_zero());
-    // Each cone edge as a column of the balance rows (force, then torque over SCALE), with its
-    // pad and its push along the pad's closing direction.
-    let mut edges: Vec<(usize, f64, [f64; 6])> = Vec::with_capacity(contacts.len() * CONE_EDGES);
-    for c in contacts {
-        let n = c.normal.normalize_or_zero();
-        if n == Vector::ZERO || c.pad > 1 {
-            continue;
-        }
-        let (t1, t2) = n.any_orthonormal_pair();
-        let arm = c.point - centre;
-        let d = closing[c.pad];
-        for k in 0..CONE_EDGES {
-            let a = k as f32 / CONE_EDGES as f32 * std::f32::consts::TAU;
-            // An edge of the inscribed pyramid; its normal component is 1, so the weights sum
-            // to the normal force.
-            let e = n + (t1 * a.cos() + t2 * a.sin()) * mu;
-            let torque = arm.cross(e) / SCALE;
-            let column = [e.x, e.y, e.z, torque.x, torque.y, torque.z].map(|x| x as f64);
-            edges.push((c.pad, e.dot(d) as f64, column));
-        }
-    }
-    let torsion = |pad: usize, sign: f64| {
-        let torque = closing[pad] * (sign as f32 / SCALE);
-        [0.0, 0.0, 0.0, torque.x, torque.y, torque.z].map(|x| x as f64)
-    };
-    if (0..2).any(|pad| !edges.iter().any(|e| e.0 == pad)) {
-        return None;
-    }
-    // Forces and torques balance the load: sum f = -load, sum r x f + torsion = 0 (the load
-    // acts at the centre).
-    let balance = [-unit.x, -unit.y, -unit.z, 0.0, 0.0, 0.0].map(|x| x as f64);
+    let balance = Balance::of(contacts, closing, centre, load / magnitude as f32, mu)?;
     // Most contacts that cannot hold cannot balance the load at all, with any torsion and pads
     // free to pull: proved without the linear program ([`cannot_balance`]), which would take
     // about as long as judging the grasp's other tests to say so.
-    let mut relaxed: Vec<[f64; 6]> = edges.iter().map(|e| e.2).collect();
-    for pad in 0..2 {
-        relaxed.extend([torsion(pad, 1.0), torsion(pad, -1.0)]);
-    }
-    if prove && cannot_balance(&relaxed, &balance) {
+    if prove && cannot_balance(&balance.relaxed(), &balance.target) {
         return None;
     }
+    let Balance {
+        edges,
+        torsion,
+        target,
+    } = balance;
     let mut lp = Problem::new(OptimizationDirection::Minimize);
     // The grip, minimised: the mean of the two pads' pushes along their closing directions, each
     // edge's weight times its share (the pads' pushes, each at least zero, are rows only where an
@@ -190,14 +160,19 @@ fn grip_needed_proving(
     for (pad, sums) in normal_sums.iter_mut().enumerate() {
         for sign in [1.0, -1.0] {
             let t = lp.add_var(0.0, (0.0, f64::INFINITY));
-            for (row, x) in rows[3..].iter_mut().zip(&torsion(pad, sign)[3..]) {
+            let column = if sign > 0.0 {
+                torsion[pad]
+            } else {
+                torsion[pad].map(|x| -x)
+            };
+            for (row, x) in rows[3..].iter_mut().zip(&column[3..]) {
                 row.push((t, *x));
             }
             sums.push((t, 1.0));
         }
         lp.add_constraint(sums.as_slice(), ComparisonOp::Le, 0.0);
     }
-    for (row, rhs) in rows.iter().zip(balance) {
+    for (row, rhs) in rows.iter().zip(target) {
         lp.add_constraint(row.as_slice(), ComparisonOp::Eq, rhs);
     }
     // Each pad pushes along its closing direction (at least zero): a row only where one of its
@@ -213,6 +188,72 @@ fn grip_needed_proving(
     let solution = lp.solve_with(options).ok()?.into_solution().ok()?;
     let g = solution.objective() * magnitude;
     g.is_finite().then_some(g as f32)
+}
+
+/// The balance rows of [`grip_needed`]'s linear program (force, then torque over [`SCALE`]): the
+/// columns of the contacts' cone edges and of each pad's torsion, and the load they must balance.
+struct Balance {
+    /// Each cone edge: its pad, its push along the pad's closing direction, its column.
+    edges: Vec<(usize, f64, [f64; 6])>,
+    /// Each pad's torsion about its closing axis, one way (the other is its negation).
+    torsion: [[f64; 6]; 2],
+    /// Minus the unit load: sum f = -load, sum r x f + torsion = 0 (the load acts at the centre).
+    target: [f64; 6],
+}
+
+impl Balance {
+    /// The rows for `contacts` closing along `closing` (unit), the `unit` load at `centre`, with
+    /// friction `mu`; `None` when a pad touches nothing.
+    fn of(
+        contacts: &[PadContact],
+        closing: [Vector; 2],
+        centre: Vector,
+        unit: Vector,
+        mu: f32,
+    ) -> Option<Balance> {
+        let mut edges = Vec::with_capacity(contacts.len() * CONE_EDGES);
+        for c in contacts {
+            let n = c.normal.normalize_or_zero();
+            if n == Vector::ZERO || c.pad > 1 {
+                continue;
+            }
+            let (t1, t2) = n.any_orthonormal_pair();
+            let arm = c.point - centre;
+            let d = closing[c.pad];
+            for k in 0..CONE_EDGES {
+                let a = k as f32 / CONE_EDGES as f32 * std::f32::consts::TAU;
+                // An edge of the inscribed pyramid; its normal component is 1, so the weights
+                // sum to the normal force.
+                let e = n + (t1 * a.cos() + t2 * a.sin()) * mu;
+                let torque = arm.cross(e) / SCALE;
+                let column = [e.x, e.y, e.z, torque.x, torque.y, torque.z].map(|x| x as f64);
+                edges.push((c.pad, e.dot(d) as f64, column));
+            }
+        }
+        if (0..2).any(|pad| !edges.iter().any(|e| e.0 == pad)) {
+            return None;
+        }
+        let torsion = closing.map(|axis| {
+            let torque = axis * (1.0 / SCALE);
+            [0.0, 0.0, 0.0, torque.x, torque.y, torque.z].map(|x| x as f64)
+        });
+        let target = [-unit.x, -unit.y, -unit.z, 0.0, 0.0, 0.0].map(|x| x as f64);
+        Some(Balance {
+            edges,
+            torsion,
+            target,
+        })
+    }
+
+    /// Every column with the torsions either way, and no bound on them: what [`cannot_balance`]
+    /// is given.
+    fn relaxed(&self) -> Vec<[f64; 6]> {
+        let mut columns: Vec<[f64; 6]> = self.edges.iter().map(|e| e.2).collect();
+        for t in self.torsion {
+            columns.extend([t, t.map(|x| -x)]);
+        }
+        columns
+    }
 }
 
 /// How far (newtons per newton of load) the load must lie from every balance the contacts can
@@ -233,6 +274,10 @@ pub fn cannot_balance(columns: &[[f64; 6]], target: &[f64; 6]) -> bool {
     let dot = |a: &[f64; 6], b: &[f64; 6]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
     let norm = |a: &[f64; 6]| dot(a, a).sqrt();
     let n = columns.len();
+    let norms: Vec<f64> = columns
+        .iter()
+        .map(|c| norm(c).max(f64::MIN_POSITIVE))
+        .collect();
     let mut x = vec![0.0f64; n];
     let mut passive = vec![false; n];
     let residual = |x: &[f64]| {
@@ -252,16 +297,16 @@ pub fn cannot_balance(columns: &[[f64; 6]], target: &[f64; 6]) -> bool {
             return false;
         }
         // The column that most reduces the residual, among those not in use.
-        let gain = |j: usize| dot(&columns[j], &r) / norm(&columns[j]).max(f64::MIN_POSITIVE);
+        let gain: Vec<f64> = (0..n).map(|j| dot(&columns[j], &r) / norms[j]).collect();
         let Some(t) = (0..n)
             .filter(|j| !passive[*j])
-            .max_by(|a, b| gain(*a).total_cmp(&gain(*b)))
+            .max_by(|a, b| gain[*a].total_cmp(&gain[*b]))
         else {
             return false;
         };
-        if gain(t) <= 1e-9 * gap {
+        if gain[t] <= 1e-9 * gap {
             // No column leads towards the target: the fit has settled, r is the certificate.
-            return (0..n).all(|j| gain(j) <= 1e-9 * gap);
+            return gain.iter().all(|g| *g <= 1e-9 * gap);
         }
         passive[t] = true;
         let mut settled = false;
@@ -476,22 +521,9 @@ mod tests {
             assert_eq!(with, without, "case {case}");
             if without.is_none() {
                 none += 1;
-                let mut relaxed = Vec::new();
-                for c in &contacts {
-                    let n = c.normal.normalize_or_zero();
-                    let (t1, t2) = n.any_orthonormal_pair();
-                    for k in 0..CONE_EDGES {
-                        let a = k as f32 / CONE_EDGES as f32 * std::f32::consts::TAU;
-                        let e = n + (t1 * a.cos() + t2 * a.sin()) * 0.4;
-                        let t = (c.point - centre).cross(e) / SCALE;
-                        relaxed.push([e.x, e.y, e.z, t.x, t.y, t.z].map(|x| x as f64));
-                    }
-                }
-                for axis in [d, -d] {
-                    let t = axis / SCALE;
-                    relaxed.push([0.0, 0.0, 0.0, t.x, t.y, t.z].map(|x| x as f64));
-                }
-                proved += cannot_balance(&relaxed, &up) as usize;
+                let b = Balance::of(&contacts, [d, -d], centre, Vector::new(0.0, 0.0, -1.0), 0.4)
+                    .expect("both pads touch");
+                proved += cannot_balance(&b.relaxed(), &b.target) as usize;
             }
         }
         assert!(none > 100 && proved * 2 > none, "{proved} of {none} proved");
