@@ -1357,6 +1357,20 @@ pub(super) mod tests {
             .collect()
     }
 
+    /// Half-extents of the boxes of [`noisy_box`]'s tests: one tall, one flat.
+    const NOISY_BOXES: [Vector; 2] = [
+        Vector::new(0.03, 0.02, 0.04),
+        Vector::new(0.02, 0.04, 0.015),
+    ];
+
+    /// [`seen_box`] at a random yaw, each point moved up or down by up to 2 mm.
+    fn noisy_box(half: Vector, rng: &mut impl rand::Rng) -> Vec<Vector> {
+        seen_box(half, rng.random_range(0.0..3.0))
+            .into_iter()
+            .map(|p| p + Vector::new(0.0, 0.0, rng.random_range(-0.002..0.002)))
+            .collect()
+    }
+
     pub(crate) fn table() -> Option<Plane> {
         Some(Plane {
             normal: [0.0, 0.0, 1.0],
@@ -1668,20 +1682,14 @@ pub(super) mod tests {
 
     #[test]
     fn depths_left_short_of_the_hidden_space_test_are_those_that_cannot_be_fit() {
-        use rand::{Rng, SeedableRng};
+        use rand::SeedableRng;
         // Noisy boxes seen from 0.6 m straight above, as if a surface at their top hid all
         // below it: where some depth of a grasp could be fit, its depths are those judged in
         // full; where none could, the same but for the hidden shares, and no fitness is positive.
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
         let (mut fit, mut unfit, mut hidden) = (0, 0, 0);
-        for half in [
-            Vector::new(0.03, 0.02, 0.04),
-            Vector::new(0.02, 0.04, 0.015),
-        ] {
-            let target: Vec<Vector> = seen_box(half, rng.random_range(0.0..3.0))
-                .into_iter()
-                .map(|p| p + Vector::new(0.0, 0.0, rng.random_range(-0.002..0.002)))
-                .collect();
+        for half in NOISY_BOXES {
+            let target = noisy_box(half, &mut rng);
             let view = DepthView {
                 depth: vec![0.6 - 2.0 * half.z; 640 * 480],
                 width: 640,
@@ -1735,20 +1743,14 @@ pub(super) mod tests {
 
     #[test]
     fn depths_judged_from_one_turn_are_each_depth_judged_on_every_point() {
-        use rand::{Rng, SeedableRng};
+        use rand::SeedableRng;
         // Noisy boxes grasped from above and tilted: the depths of a grasp, judged from the
         // target's points turned once (`unweighed_depths`), are exactly each depth judged on its
         // own from every point; and weighing them on all cores picks the same grasp.
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
         let mut depths = 0;
-        for half in [
-            Vector::new(0.03, 0.02, 0.04),
-            Vector::new(0.02, 0.04, 0.015),
-        ] {
-            let target: Vec<Vector> = seen_box(half, rng.random_range(0.0..3.0))
-                .into_iter()
-                .map(|p| p + Vector::new(0.0, 0.0, rng.random_range(-0.002..0.002)))
-                .collect();
+        for half in NOISY_BOXES {
+            let target = noisy_box(half, &mut rng);
             let o = Observed::new(Gripper::default(), target.clone(), target.clone(), table());
             for _ in 0..120 {
                 let (point, rotation, width) = random_grasp(&mut rng, &target);
