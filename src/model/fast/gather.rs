@@ -182,22 +182,29 @@ mod tests {
 
     #[test]
     fn gather_max_equals_gathering_then_reducing() {
-        // 5 rows of 3; runs of k = 2 indices, one negative (from the end).
-        let data: Vec<f32> = (0..15).map(|i| ((i * 7) % 11) as f32 - 5.0).collect();
-        let idx = [4i64, 0, 2, 2, -1, 1];
-        let mut out = vec![0f32; 9];
-        gather_max(&data, 3, &idx, 2, &mut out).unwrap();
-        let row = |i: i64| {
-            let r = if i < 0 { i + 5 } else { i } as usize;
-            &data[r * 3..r * 3 + 3]
-        };
-        let mut expected = Vec::new();
-        for pair in idx.chunks(2) {
-            expected.extend((0..3).map(|c| row(pair[0])[c].max(row(pair[1])[c])));
+        // 5 rows of c, narrower and wider than a vector register; runs of k = 2 indices, one
+        // negative (from the end); a NaN and signed zeros where `f32::max` decides.
+        for c in [3usize, 16, 37] {
+            let mut data: Vec<f32> = (0..5 * c).map(|i| ((i * 7) % 11) as f32 - 5.0).collect();
+            data[c + 1] = f32::NAN;
+            data[2] = -0.0;
+            data[2 * c + 2] = 0.0;
+            let idx = [4i64, 0, 2, 2, -1, 1, 0, 2];
+            let mut out = vec![0f32; 4 * c];
+            gather_max(&data, c, &idx, 2, &mut out).unwrap();
+            let row = |i: i64| {
+                let r = if i < 0 { i + 5 } else { i } as usize;
+                &data[r * c..r * c + c]
+            };
+            let mut expected = Vec::new();
+            for pair in idx.chunks(2) {
+                expected.extend((0..c).map(|j| row(pair[0])[j].max(row(pair[1])[j])));
+            }
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&out), bits(&expected), "c {c}");
+            let err = gather_max(&data, c, &[0, 5], 2, &mut out[..c]).unwrap_err();
+            assert!(err.to_string().contains("out of range"), "{err}");
         }
-        assert_eq!(out, expected);
-        let err = gather_max(&data, 3, &[0, 5], 2, &mut out[..3]).unwrap_err();
-        assert!(err.to_string().contains("out of range"), "{err}");
     }
 
     /// data [6, 2] gathered by six indices, reshaped to [3, 2, 2], optionally transposed (its

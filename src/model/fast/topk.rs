@@ -22,7 +22,8 @@ pub struct SelectTopk {
     pub k: usize,
     pub largest: bool,
     /// Whether each row's k come best first (ONNX's `sorted`). When only an order-blind max
-    /// reads the indices (see [`super::speed_up`]), they come in no particular order.
+    /// reads the indices and nothing reads the values ([`unsort_topk_before_max`]), they come
+    /// in no particular order, and the values output is left zero.
     pub sorted: bool,
 }
 
@@ -31,18 +32,25 @@ pub struct SelectTopk {
 /// (`entry as u32`), so that plain integer order is the wanted order. Values compare as
 /// `f32::total_cmp` does, so NaNs have a place in the order (as in a sort by it).
 ///
-/// `hint` is where in the row the best values probably are (for a k-NN row, the point itself:
-/// the canonical point order keeps neighbours close in index). The k-th best of the 2k values
-/// around it is a threshold that at least k values reach, so one pass that keeps only the values
-/// reaching it loses none of the best k; those few are then selected and, when `sorted`, sorted.
-/// Any hint gives the same answer; a good one keeps the kept set small. Unsorted, the set is the
-/// same and only its order is unspecified.
+/// One pass keeps the values that reach a threshold at least k values reach, so it loses none
+/// of the best k; those few are then selected and, when `sorted`, sorted. The threshold comes
+/// from a guess of where the best values are:
+/// - `guess`: indices that probably hold them (for a k-NN row, the previous row's neighbours:
+///   neighbouring points in the canonical order share most of theirs). The worst of the first
+///   k is the threshold, when they are k distinct indices of the row.
+/// - otherwise `hint`, where in the row the best values probably are (for a k-NN row, the point
+///   itself: the canonical order keeps neighbours close in index). The k-th best of the 2k
+///   values around it is the threshold.
+///
+/// Any guess and hint give the same answer; a good one keeps the kept set small. Unsorted, the
+/// set is the same and only its order is unspecified.
 pub fn select(
     row: &[f32],
     k: usize,
     largest: bool,
     sorted: bool,
     hint: usize,
+    guess: &[u32],
     best: &mut Vec<u64>,
 ) {
     best.clear();
@@ -51,30 +59,25 @@ pub fn select(
     if k == 0 {
         return;
     }
-    // The rank: 0 for the best value; `order_key` made unsigned, reversed for the largest.
-    let flip = if largest { u32::MAX } else { 0 };
-    let rank = |v: f32| ((order_key(v) as u32) ^ 0x8000_0000) ^ flip;
-    let pack = |j: usize| (u64::from(rank(row[j])) << 32) | j as u64;
-    let window = (2 * k).min(n);
-    let start = hint.saturating_sub(k).min(n - window);
-    best.extend((start..start + window).map(pack));
-    best.select_nth_unstable(k - 1);
-    let threshold = (best[k - 1] >> 32) as u32;
-    best.clear();
-    // Few values reach the threshold, so most blocks of 16 can be passed over on their best
-    // rank (an integer min, which vectorises).
-    const BLOCK: usize = 16;
-    for (b, block) in row.chunks(BLOCK).enumerate() {
-        let top = block.iter().map(|&v| rank(v)).fold(u32::MAX, u32::min);
-        if top > threshold {
-            continue;
-        }
-        for (j, &v) in (b * BLOCK..).zip(block) {
-            let r = rank(v);
-            if r <= threshold {
-                best.push((u64::from(r) << 32) | j as u64);
-            }
-        }
+    // Signed keys that order as wanted: `order_key`, reversed (bitwise not) for the largest.
+    let flip = if largest { -1 } else { 0 };
+    let guessed = guess
+        .get(..k)
+        .filter(|g| g.iter().all(|&j| (j as usize) < n))
+        .map(|g| g.iter().map(|&j| key(row[j as usize], flip)).max());
+    if let Some(Some(threshold)) = guessed {
+        keep_reaching(row, flip, threshold, best);
+    }
+    // Fewer than k kept: the guess repeated an index. Fall back on the window.
+    if best.len() < k {
+        let window = (2 * k).min(n);
+        let start = hint.saturating_sub(k).min(n - window);
+        best.clear();
+        best.extend((start..start + window).map(|j| pack(key(row[j], flip), j)));
+        best.select_nth_unstable(k - 1);
+        let threshold = unpack_key(best[k - 1]);
+        best.clear();
+        keep_reaching(row, flip, threshold, best);
     }
     if best.len() > k {
         best.select_nth_unstable(k - 1);
@@ -83,6 +86,67 @@ pub fn select(
     if sorted {
         best.sort_unstable();
     }
+}
+
+/// `v`'s key: `order_key`, bitwise negated when `flip` is -1 (which reverses the order).
+fn key(v: f32, flip: i32) -> i32 {
+    order_key(v) ^ flip
+}
+
+/// A key and an index in one integer that orders by key, then index.
+fn pack(key: i32, j: usize) -> u64 {
+    (u64::from((key as u32) ^ 0x8000_0000) << 32) | j as u64
+}
+
+fn unpack_key(entry: u64) -> i32 {
+    (((entry >> 32) as u32) ^ 0x8000_0000) as i32
+}
+
+/// Pushes onto `best` every value of `row` whose key is at most `threshold`, packed, in index
+/// order: a bit mask per 64 values, then its set bits.
+fn keep_reaching(row: &[f32], flip: i32, threshold: i32, best: &mut Vec<u64>) {
+    for (b, block) in row.chunks(64).enumerate() {
+        let mut bits = reaching_bits(block, flip, threshold);
+        while bits != 0 {
+            let j = b * 64 + bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            best.push(pack(key(row[j], flip), j));
+        }
+    }
+}
+
+/// Bit `i` set where the key of `block[i]` is at most `threshold`; `block` holds at most 64.
+/// Four values at a time with SSE2 (every x86_64 has it), the rest one by one.
+fn reaching_bits(block: &[f32], flip: i32, threshold: i32) -> u64 {
+    debug_assert!(block.len() <= 64);
+    let mut bits = 0u64;
+    let mut done = 0;
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::*;
+        let quads = block.chunks_exact(4);
+        // SAFETY: SSE2 is part of the x86_64 baseline, and each load reads the 4 f32 of `q`.
+        unsafe {
+            let t = _mm_set1_epi32(threshold);
+            let f = _mm_set1_epi32(flip);
+            let low = _mm_set1_epi32(0x7fff_ffff);
+            for q in quads {
+                let v = _mm_loadu_si128(q.as_ptr().cast());
+                // order_key: flip the magnitude bits of negative values; then `flip`.
+                let keys = _mm_xor_si128(
+                    _mm_xor_si128(v, _mm_and_si128(_mm_srai_epi32(v, 31), low)),
+                    f,
+                );
+                let over = _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpgt_epi32(keys, t))) as u64;
+                bits |= (!over & 0xf) << done;
+                done += 4;
+            }
+        }
+    }
+    for (i, &v) in block.iter().enumerate().skip(done) {
+        bits |= u64::from(key(v, flip) <= threshold) << i;
+    }
+    bits
 }
 
 /// An integer that orders as `f32::total_cmp` orders the floats (the transform `total_cmp`
@@ -118,29 +182,47 @@ impl EvalOp for SelectTopk {
             // of indices; short work runs inline.
             par_chunks_mut(&mut indices, k, data.len(), |first, idxs| {
                 let mut best = Vec::with_capacity(4 * k);
+                let mut guess: Vec<u32> = Vec::with_capacity(k);
                 for (r, out) in idxs.chunks_exact_mut(k).enumerate() {
                     let row = first + r;
-                    // Square distance matrices: row r's best are near column r.
+                    // Square distance matrices: row r's best are near column r, and mostly
+                    // those of row r - 1 (unless that row is another matrix's).
+                    if row % n == 0 {
+                        guess.clear();
+                    }
                     let row_data = &data[row * n..(row + 1) * n];
-                    select(row_data, k, self.largest, self.sorted, row % n, &mut best);
-                    for (o, entry) in out.iter_mut().zip(&best) {
-                        *o = i64::from(*entry as u32);
+                    select(
+                        row_data,
+                        k,
+                        self.largest,
+                        self.sorted,
+                        row % n,
+                        &guess,
+                        &mut best,
+                    );
+                    guess.clear();
+                    guess.extend(best.iter().map(|e| *e as u32));
+                    for (o, &j) in out.iter_mut().zip(&guess) {
+                        *o = i64::from(j);
                     }
                 }
                 Ok(())
             })?;
         }
-        let values: Vec<f32> = indices
-            .chunks_exact(k.max(1))
-            .enumerate()
-            .flat_map(|(row, idxs)| idxs.iter().map(move |&i| data[row * n + i as usize]))
-            .collect();
         let mut out_shape = shape.clone();
         *out_shape.last_mut().expect("rank checked") = k;
-        Ok(tvec!(
-            Tensor::from_shape(&out_shape, &values)?.into_tvalue(),
-            Tensor::from_shape(&out_shape, &indices)?.into_tvalue()
-        ))
+        let values = if self.sorted {
+            let values: Vec<f32> = indices
+                .chunks_exact(k.max(1))
+                .enumerate()
+                .flat_map(|(row, idxs)| idxs.iter().map(move |&i| data[row * n + i as usize]))
+                .collect();
+            tract_ndarray::ArrayD::from_shape_vec(&*out_shape, values)?.into_tensor()
+        } else {
+            Tensor::zero::<f32>(&out_shape)?
+        };
+        let indices = tract_ndarray::ArrayD::from_shape_vec(&*out_shape, indices)?.into_tensor();
+        Ok(tvec!(values.into_tvalue(), indices.into_tvalue()))
     }
 }
 
@@ -253,7 +335,7 @@ mod tests {
             ((state >> 33) % 50) as f32 - 25.0
         };
         let mut best = Vec::new();
-        for n in [1usize, 5, 20, 21, 256, 1024] {
+        for n in [1usize, 5, 20, 21, 100, 256, 1024] {
             let mut row: Vec<f32> = (0..n).map(|_| next()).collect();
             if n > 20 {
                 // NaNs and signed zeros take their places in the total order.
@@ -264,21 +346,36 @@ mod tests {
             }
             for k in [0usize, 1, 3, 20, n, n + 5] {
                 for largest in [true, false] {
+                    let want = by_sorting(&row, k.min(n), largest);
+                    let kk = k.min(n) as u32;
+                    let n32 = n as u32;
+                    // No guess; the answer itself; the worst indices; one index repeated;
+                    // one out of the row; too few.
+                    let mut worst = by_sorting(&row, n, largest);
+                    worst.reverse();
+                    let guesses: [Vec<u32>; 6] = [
+                        vec![],
+                        want.clone(),
+                        worst,
+                        vec![0; k],
+                        (0..kk).map(|j| if j == 0 { n32 } else { j }).collect(),
+                        want.iter().copied().take(k.saturating_sub(1)).collect(),
+                    ];
                     for hint in [0, n / 2, n - 1, n + 3] {
-                        let want = by_sorting(&row, k.min(n), largest);
-                        select(&row, k, largest, true, hint, &mut best);
-                        let idx: Vec<u32> = best.iter().map(|e| *e as u32).collect();
-                        assert_eq!(idx, want, "n {n} k {k} largest {largest} hint {hint}");
-                        // Unsorted: the same set, in some order.
-                        select(&row, k, largest, false, hint, &mut best);
-                        let mut idx: Vec<u32> = best.iter().map(|e| *e as u32).collect();
-                        let mut want = want;
-                        idx.sort_unstable();
-                        want.sort_unstable();
-                        assert_eq!(
-                            idx, want,
-                            "unsorted: n {n} k {k} largest {largest} hint {hint}"
-                        );
+                        for (g, guess) in guesses.iter().enumerate() {
+                            let case =
+                                format!("n {n} k {k} largest {largest} hint {hint} guess {g}");
+                            select(&row, k, largest, true, hint, guess, &mut best);
+                            let idx: Vec<u32> = best.iter().map(|e| *e as u32).collect();
+                            assert_eq!(idx, want, "{case}");
+                            // Unsorted: the same set, in some order.
+                            select(&row, k, largest, false, hint, guess, &mut best);
+                            let mut idx: Vec<u32> = best.iter().map(|e| *e as u32).collect();
+                            let mut want = want.clone();
+                            idx.sort_unstable();
+                            want.sort_unstable();
+                            assert_eq!(idx, want, "unsorted: {case}");
+                        }
                     }
                 }
             }
