@@ -9,9 +9,10 @@
 //! With `GRASPCAPS_PYTHON` pointing at a Python that has onnxruntime
 //! (`models/training/requirements.txt`), the same models and inputs are timed with onnxruntime
 //! (`models/training/time_onnxruntime.py`) and tract/onnxruntime is printed. With
-//! `GRASPCAPS_BENCH_JSON=FILE` the first pass's figures are also written there as JSON (the model
-//! card reads `models/training/logs/bench-inference.json`). `GRASPCAPS_BENCH_MODEL=FILE.onnx`
-//! times another export instead of `models/graspcaps.onnx`. In test mode (`cargo test --benches`)
+//! `GRASPCAPS_BENCH_JSON=FILE` the bench's own figures (each the median of 20 passes, after
+//! criterion's) are also written there as JSON (the model card reads
+//! `models/training/logs/bench-inference.json`). `GRASPCAPS_BENCH_MODEL=FILE.onnx` times another
+//! export instead of `models/graspcaps.onnx`. In test mode (`cargo test --benches`)
 //! each figure is one pass.
 
 use std::{hint::black_box, path::PathBuf, process::Command, time::Instant};
@@ -65,14 +66,25 @@ impl Timed {
         black_box(self.model.run_with(c, g.as_deref()).unwrap());
     }
 
-    /// Mean milliseconds of `n` passes at batch index `k` (after one untimed pass).
-    fn mean_ms(&self, k: usize, n: usize) -> f64 {
+    /// Median milliseconds of `n` passes at batch index `k` (after one untimed pass), as
+    /// `time_onnxruntime.py` times onnxruntime: one slow pass (the machine's other work) moves
+    /// a mean, not a median.
+    fn median_ms(&self, k: usize, n: usize) -> f64 {
         self.run(k);
-        let t = Instant::now();
-        for _ in 0..n {
-            self.run(k);
+        let mut ms: Vec<f64> = (0..n.max(1))
+            .map(|_| {
+                let t = Instant::now();
+                self.run(k);
+                t.elapsed().as_secs_f64() * 1e3
+            })
+            .collect();
+        ms.sort_by(f64::total_cmp);
+        let m = ms.len() / 2;
+        if ms.len() % 2 == 0 {
+            (ms[m - 1] + ms[m]) / 2.0
+        } else {
+            ms[m]
         }
-        t.elapsed().as_secs_f64() * 1e3 / n as f64
     }
 }
 
@@ -159,13 +171,13 @@ fn bench(c: &mut Criterion) {
     }
     g.finish();
 
-    // The first pass's figures, each model in turn per batch, so that the ratios come from one
+    // The bench's own figures, each model in turn per batch, so that the ratios come from one
     // run.
-    let runs = common::size(10, 1);
+    let runs = common::size(20, 1);
     let mut figures = serde_json::Map::new();
     let python = std::env::var("GRASPCAPS_PYTHON").ok();
     for (k, batch) in [1usize, 8].into_iter().enumerate() {
-        let [ours, theirs, base] = timed.map(|t| t.mean_ms(k, runs));
+        let [ours, theirs, base] = timed.map(|t| t.median_ms(k, runs));
         eprintln!(
             "batch {batch}: graspcaps as shipped {ours:.2} ms, stock tract (its TopK and Reduce, one thread) {theirs:.2} ms, baseline {base:.2} ms; stock/ours = {:.2}, graspcaps/baseline = {:.2}",
             theirs / ours,

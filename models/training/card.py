@@ -468,8 +468,8 @@ def main(argv):
         fl = speed["floor"]
         w(f"`cargo bench --bench inference` (release build, {fl['threads']} threads, the parity fixture's views with every input")
         w("each model takes), with `GRASPCAPS_PYTHON` set to a Python with onnxruntime (`models/training/requirements.txt`,")
-        w("`time_onnxruntime.py`: two intra-op threads, median of 20 passes); tract's figures are the bench's own first pass")
-        w("(mean of 10), in the same run. Goals: tract at most half of onnxruntime's time, and the batch-8 pass at most")
+        w("`time_onnxruntime.py`: two intra-op threads, median of 20 passes); tract's figures are the bench's own timing")
+        w("(median of 20 passes), in the same run. Goals: tract at most half of onnxruntime's time, and the batch-8 pass at most")
         w("twice its floor.\n")
         w("| model | batch | tract (ms) | onnxruntime (ms) | tract / onnxruntime | stock tract ops, one thread (ms) |")
         w("|---|---|---|---|---|---|")
