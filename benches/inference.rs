@@ -9,9 +9,10 @@
 //! With `GRASPCAPS_PYTHON` pointing at a Python that has onnxruntime
 //! (`models/training/requirements.txt`), the same models and inputs are timed with onnxruntime
 //! (`models/training/time_onnxruntime.py`) and tract/onnxruntime is printed. With
-//! `GRASPCAPS_BENCH_JSON=FILE` the bench's own figures (each the median of 20 passes, after
-//! criterion's) are also written there as JSON (the model card reads
-//! `models/training/logs/bench-inference.json`). `GRASPCAPS_BENCH_MODEL=FILE.onnx` times another
+//! `GRASPCAPS_BENCH_JSON=FILE` the bench's own figures are also written there as JSON (the model
+//! card reads `models/training/logs/bench-inference.json`): after criterion's, three rounds that
+//! each time both models with tract (the median of 20 passes) and with onnxruntime, each figure
+//! the median over the rounds. `GRASPCAPS_BENCH_MODEL=FILE.onnx` times another
 //! export instead of `models/graspcaps.onnx`. In test mode (`cargo test --benches`)
 //! each figure is one pass.
 
@@ -171,36 +172,71 @@ fn bench(c: &mut Criterion) {
     }
     g.finish();
 
-    // The bench's own figures, each model in turn per batch, so that the ratios come from one
-    // run.
+    // The bench's own figures, per batch in rounds: each round times both models with tract,
+    // then (with a Python) with onnxruntime, so that each ratio's two sides are minutes, not
+    // moments, apart only as much as one round takes; each figure is the median over the
+    // rounds (this machine's speed drifts by 10-20% between minutes). Stock tract, ten times
+    // slower, is timed once.
     let runs = common::size(20, 1);
+    let rounds = common::size(3, 1);
     let mut figures = serde_json::Map::new();
     let python = std::env::var("GRASPCAPS_PYTHON").ok();
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        let m = v.len() / 2;
+        if v.len() % 2 == 0 {
+            (v[m - 1] + v[m]) / 2.0
+        } else {
+            v[m]
+        }
+    };
     for (k, batch) in [1usize, 8].into_iter().enumerate() {
-        let [ours, theirs, base] = timed.map(|t| t.median_ms(k, runs));
+        let theirs = stock.median_ms(k, runs);
+        let models = [(&shipped, &path), (&baseline, &baseline_path)];
+        let mut tract: [Vec<f64>; 2] = Default::default();
+        let mut onnxruntime: [Vec<f64>; 2] = Default::default();
+        let mut said = Vec::new();
+        for _ in 0..rounds {
+            for (m, (t, p)) in models.iter().enumerate() {
+                tract[m].push(t.median_ms(k, runs));
+                if let Some(py) = &python {
+                    match onnxruntime_ms(py, p, batch) {
+                        Ok(o) => onnxruntime[m].push(o),
+                        Err(e) => {
+                            said.push(format!("batch {batch}: {}: onnxruntime said: {e}", t.name))
+                        }
+                    }
+                }
+            }
+        }
+        for line in said {
+            eprintln!("{line}");
+        }
+        let [ours, base] = tract.clone().map(median);
         eprintln!(
-            "batch {batch}: graspcaps as shipped {ours:.2} ms, stock tract (its TopK and Reduce, one thread) {theirs:.2} ms, baseline {base:.2} ms; stock/ours = {:.2}, graspcaps/baseline = {:.2}",
+            "batch {batch}: graspcaps as shipped {ours:.2} ms, stock tract (its TopK and Reduce, one thread) {theirs:.2} ms, baseline {base:.2} ms; stock/ours = {:.2}, graspcaps/baseline = {:.2} (medians of {rounds} rounds)",
             theirs / ours,
             ours / base
         );
         let mut f = serde_json::json!({
-            "graspcaps_ms": ours, "stock_ms": theirs, "baseline_ms": base,
+            "graspcaps_ms": ours, "stock_ms": theirs, "baseline_ms": base, "rounds": rounds,
         });
-        if let Some(py) = &python {
-            for (name, p, ms) in [
-                ("graspcaps", &path, ours),
-                ("baseline", &baseline_path, base),
-            ] {
-                match onnxruntime_ms(py, p, batch) {
-                    Ok(o) => {
-                        eprintln!(
-                            "batch {batch}: {name} tract {ms:.2} ms, onnxruntime {o:.2} ms; tract/onnxruntime = {:.2}",
-                            ms / o
-                        );
-                        f[format!("{name}_onnxruntime_ms")] = o.into();
-                    }
-                    Err(e) => eprintln!("batch {batch}: {name}: onnxruntime said: {e}"),
-                }
+        for (m, (t, _)) in models.iter().enumerate() {
+            if onnxruntime[m].len() == rounds {
+                let o = median(onnxruntime[m].clone());
+                let ms = [ours, base][m];
+                eprintln!(
+                    "batch {batch}: {} tract {ms:.2} ms, onnxruntime {o:.2} ms; tract/onnxruntime = {:.2} (rounds: {})",
+                    t.name,
+                    ms / o,
+                    tract[m]
+                        .iter()
+                        .zip(&onnxruntime[m])
+                        .map(|(a, b)| format!("{:.2}", a / b))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                );
+                f[format!("{}_onnxruntime_ms", t.name)] = o.into();
             }
         }
         figures.insert(format!("batch_{batch}"), f);

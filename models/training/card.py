@@ -469,8 +469,14 @@ def main(argv):
         w(f"`cargo bench --bench inference` (release build, {fl['threads']} threads, the parity fixture's views with every input")
         w("each model takes), with `GRASPCAPS_PYTHON` set to a Python with onnxruntime (`models/training/requirements.txt`,")
         w("`time_onnxruntime.py`: two intra-op threads, median of 20 passes); tract's figures are the bench's own timing")
-        w("(median of 20 passes), in the same run. Goals: tract at most half of onnxruntime's time, and the batch-8 pass at most")
-        w("twice its floor.\n")
+        rounds = speed["batch_8"].get("rounds")
+        if rounds:
+            w(f"(median of 20 passes), in the same run: {rounds} rounds that each time both models with tract and then with")
+            w("onnxruntime, each figure the median over the rounds. Goals: tract at most half of onnxruntime's time, and the")
+            w("batch-8 pass at most twice its floor.\n")
+        else:
+            w("(mean of 10), in the same run. Goals: tract at most half of onnxruntime's time, and the batch-8 pass at most")
+            w("twice its floor.\n")
         w("| model | batch | tract (ms) | onnxruntime (ms) | tract / onnxruntime | stock tract ops, one thread (ms) |")
         w("|---|---|---|---|---|---|")
         for b in ("1", "8"):
