@@ -42,6 +42,23 @@ pub fn gather_max(
         );
         Ok(&data[r as usize * c..(r as usize + 1) * c])
     };
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX (checked just above).
+        return unsafe { runs_max_avx(idx, k, c, out, &row) };
+    }
+    runs_max(idx, k, c, out, &row)
+}
+
+/// The max of each run's rows, a row at a time into the run's output row.
+#[inline(always)]
+fn runs_max<'a>(
+    idx: &[i64],
+    k: usize,
+    c: usize,
+    out: &mut [f32],
+    row: &impl Fn(i64) -> TractResult<&'a [f32]>,
+) -> TractResult<()> {
     for (group, acc) in idx.chunks_exact(k).zip(out.chunks_exact_mut(c)) {
         acc.copy_from_slice(row(group[0])?);
         for &i in &group[1..] {
@@ -51,6 +68,20 @@ pub fn gather_max(
         }
     }
     Ok(())
+}
+
+/// [`runs_max`] compiled for AVX: eight lanes at a time instead of SSE2's four, the same
+/// operations in the same order.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+fn runs_max_avx<'a>(
+    idx: &[i64],
+    k: usize,
+    c: usize,
+    out: &mut [f32],
+    row: &impl Fn(i64) -> TractResult<&'a [f32]>,
+) -> TractResult<()> {
+    runs_max(idx, k, c, out, row)
 }
 
 impl Op for GatherMax {
@@ -202,6 +233,10 @@ mod tests {
             }
             let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&out), bits(&expected), "c {c}");
+            // The portable loop too, where the dispatch above took the AVX one.
+            let mut portable = vec![0f32; 4 * c];
+            runs_max(&idx, 2, c, &mut portable, &|i| Ok(row(i))).unwrap();
+            assert_eq!(bits(&portable), bits(&expected), "portable, c {c}");
             let err = gather_max(&data, c, &[0, 5], 2, &mut out[..c]).unwrap_err();
             assert!(err.to_string().contains("out of range"), "{err}");
         }
