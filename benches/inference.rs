@@ -4,7 +4,7 @@
 //! passes), stock (tract's own ops, one thread, the whole batch in one pass) and the shipped
 //! baseline, all in one run, printed as ratios. Then the batch-8 pass against its floor: the
 //! multiply-adds tract's cost model counts in the plan ([`Model::fmas`]), at the rate tract
-//! multiplies large matrices on this machine, measured in the same run.
+//! multiplies large matrices on this machine, measured in the same rounds (below).
 //!
 //! With `GRASPCAPS_PYTHON` pointing at a Python that has onnxruntime
 //! (`models/training/requirements.txt`), the same models and inputs are timed with onnxruntime
@@ -72,20 +72,26 @@ impl Timed {
     /// a mean, not a median.
     fn median_ms(&self, k: usize, n: usize) -> f64 {
         self.run(k);
-        let mut ms: Vec<f64> = (0..n.max(1))
-            .map(|_| {
-                let t = Instant::now();
-                self.run(k);
-                t.elapsed().as_secs_f64() * 1e3
-            })
-            .collect();
-        ms.sort_by(f64::total_cmp);
-        let m = ms.len() / 2;
-        if ms.len() % 2 == 0 {
-            (ms[m - 1] + ms[m]) / 2.0
-        } else {
-            ms[m]
-        }
+        median(
+            (0..n.max(1))
+                .map(|_| {
+                    let t = Instant::now();
+                    self.run(k);
+                    t.elapsed().as_secs_f64() * 1e3
+                })
+                .collect(),
+        )
+    }
+}
+
+/// The median of `v` (not empty).
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let m = v.len() / 2;
+    if v.len().is_multiple_of(2) {
+        (v[m - 1] + v[m]) / 2.0
+    } else {
+        v[m]
     }
 }
 
@@ -181,15 +187,7 @@ fn bench(c: &mut Criterion) {
     let rounds = common::size(3, 1);
     let mut figures = serde_json::Map::new();
     let python = std::env::var("GRASPCAPS_PYTHON").ok();
-    let median = |mut v: Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        let m = v.len() / 2;
-        if v.len() % 2 == 0 {
-            (v[m - 1] + v[m]) / 2.0
-        } else {
-            v[m]
-        }
-    };
+    let mut rates = Vec::new();
     for (k, batch) in [1usize, 8].into_iter().enumerate() {
         let theirs = stock.median_ms(k, runs);
         let models = [(&shipped, &path), (&baseline, &baseline_path)];
@@ -197,6 +195,10 @@ fn bench(c: &mut Criterion) {
         let mut onnxruntime: [Vec<f64>; 2] = Default::default();
         let mut said = Vec::new();
         for _ in 0..rounds {
+            if batch == 8 {
+                // The floor's rate, in the same rounds as the pass it is held against.
+                rates.push(matmul_rate(common::size(20, 1)));
+            }
             for (m, (t, p)) in models.iter().enumerate() {
                 tract[m].push(t.median_ms(k, runs));
                 if let Some(py) = &python {
@@ -246,9 +248,10 @@ fn bench(c: &mut Criterion) {
             "set GRASPCAPS_PYTHON to a Python with onnxruntime to print tract/onnxruntime ratios"
         );
     }
-    // The batch-8 pass against the arithmetic it cannot do without.
+    // The batch-8 pass against the arithmetic it cannot do without, at the median rate of the
+    // rounds.
     let fmas = shipped.model.fmas(8).unwrap();
-    let rate = matmul_rate(common::size(20, 1));
+    let rate = median(rates);
     let floor_ms = fmas as f64 / rate * 1e3;
     let pass_ms = figures["batch_8"]["graspcaps_ms"].as_f64().unwrap();
     eprintln!(

@@ -489,7 +489,7 @@ def main(argv):
         w("")
         w(f"The floor of a batch-{fl['batch']} GraspCaps pass: the {fl['fmas'] / 1e6:.1f} M multiply-adds tract's cost model counts in")
         w(f"its plan (`Model::fmas`, mostly the matrix products) at the {fl['matmul_fmas_per_s'] / 1e9:.1f} G multiply-adds/s tract reaches")
-        w(f"on a 512 x 512 product on this machine, measured in the same run: {fl['floor_ms']:.2f} ms, against the pass's")
+        w(f"on a 512 x 512 product on this machine, measured in the same {'rounds' if rounds else 'run'}: {fl['floor_ms']:.2f} ms, against the pass's")
         w(f"{fl['pass_ms']:.2f} ms, {fl['pass_ms'] / fl['floor_ms']:.1f}x the floor.")
         ratios = [speed[f"batch_{b}"]["graspcaps_ms"] / speed[f"batch_{b}"]["graspcaps_onnxruntime_ms"]
                   for b in ("1", "8") if speed[f"batch_{b}"].get("graspcaps_onnxruntime_ms")]
