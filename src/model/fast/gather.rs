@@ -10,6 +10,7 @@ use tract_onnx::tract_core::{
     op_as_typed_op, op_out_of_plan,
     ops::{
         array::Gather,
+        binary::TypedBinOp,
         change_axes::{AxisOp, IntoShape},
     },
 };
@@ -22,15 +23,20 @@ pub struct GatherMax {
     pub k: usize,
     /// The shape of the reduction it replaces (with the `k` axis kept at length 1).
     pub shape: TVec<usize>,
+    /// A constant added to each run's indices before they are looked up, one per run: the
+    /// DGCNN's per-cloud row offsets, folded in by [`fold_index_offsets`].
+    pub offsets: Option<Vec<i64>>,
 }
 
 /// Writes into `out` (`idx.len() / k` rows of `c`) the element-wise max of each run of `k` rows
-/// of `data` (rows of `c`) that `idx` names; negative indices count from the end, as in ONNX.
+/// of `data` (rows of `c`) that `idx` names, each run's indices plus its entry of `offsets`
+/// where given; negative indices count from the end, as in ONNX.
 pub fn gather_max(
     data: &[f32],
     c: usize,
     idx: &[i64],
     k: usize,
+    offsets: Option<&[i64]>,
     out: &mut [f32],
 ) -> TractResult<()> {
     let rows = data.len().checked_div(c).unwrap_or(0);
@@ -45,9 +51,9 @@ pub fn gather_max(
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx") {
         // SAFETY: the CPU has AVX (checked just above).
-        return unsafe { runs_max_avx(idx, k, c, out, &row) };
+        return unsafe { runs_max_avx(idx, k, c, offsets, out, &row) };
     }
-    runs_max(idx, k, c, out, &row)
+    runs_max(idx, k, c, offsets, out, &row)
 }
 
 /// The max of each run's rows, a row at a time into the run's output row.
@@ -56,14 +62,20 @@ fn runs_max<'a>(
     idx: &[i64],
     k: usize,
     c: usize,
+    offsets: Option<&[i64]>,
     out: &mut [f32],
     row: &impl Fn(i64) -> TractResult<&'a [f32]>,
 ) -> TractResult<()> {
-    for (group, acc) in idx.chunks_exact(k).zip(out.chunks_exact_mut(c)) {
-        acc.copy_from_slice(row(group[0])?);
+    for (g, (group, acc)) in idx.chunks_exact(k).zip(out.chunks_exact_mut(c)).enumerate() {
+        let offset = offsets.map_or(0, |o| o[g]);
+        let at = |i: i64| {
+            i.checked_add(offset)
+                .ok_or_else(|| anyhow::anyhow!("gather index {i} plus offset {offset} overflows"))
+        };
+        acc.copy_from_slice(row(at(group[0])?)?);
         for &i in &group[1..] {
             acc.iter_mut()
-                .zip(row(i)?)
+                .zip(row(at(i)?)?)
                 .for_each(|(a, b)| *a = a.max(*b));
         }
     }
@@ -78,10 +90,11 @@ fn runs_max_avx<'a>(
     idx: &[i64],
     k: usize,
     c: usize,
+    offsets: Option<&[i64]>,
     out: &mut [f32],
     row: &impl Fn(i64) -> TractResult<&'a [f32]>,
 ) -> TractResult<()> {
-    runs_max(idx, k, c, out, row)
+    runs_max(idx, k, c, offsets, out, row)
 }
 
 impl Op for GatherMax {
@@ -103,18 +116,22 @@ impl EvalOp for GatherMax {
         let idx: &[i64] = idx.as_slice()?;
         let groups = idx.len() / self.k;
         anyhow::ensure!(
-            groups * self.k == idx.len() && groups * c == self.shape.iter().product::<usize>(),
-            "GatherMax: {} indices do not make runs of {} for output {:?}",
+            groups * self.k == idx.len()
+                && groups * c == self.shape.iter().product::<usize>()
+                && self.offsets.as_ref().is_none_or(|o| o.len() == groups),
+            "GatherMax: {} indices do not make runs of {} for output {:?} with {:?} offsets",
             idx.len(),
             self.k,
-            self.shape
+            self.shape,
+            self.offsets.as_ref().map(Vec::len)
         );
         let mut out = vec![0f32; groups * c];
         if c > 0 && groups > 0 {
             let k = self.k;
             par_chunks_mut(&mut out, c, idx.len() * c, |first, o| {
                 let rows = o.len() / c;
-                gather_max(data, c, &idx[first * k..(first + rows) * k], k, o)
+                let offsets = self.offsets.as_ref().map(|v| &v[first..first + rows]);
+                gather_max(data, c, &idx[first * k..(first + rows) * k], k, offsets, o)
             })?;
         }
         Ok(tvec!(Tensor::from_shape(&self.shape, &out)?.into_tvalue()))
@@ -196,6 +213,7 @@ pub(super) fn fuse_gather_max(model: &mut TypedModel) -> TractResult<usize> {
         let op = GatherMax {
             k,
             shape: out_shape,
+            offsets: None,
         };
         let wire = patch.wire_node(name, op, &inputs)?;
         patch.shunt_outside(model, OutletId::new(id, 0), wire[0])?;
@@ -203,6 +221,86 @@ pub(super) fn fuse_gather_max(model: &mut TypedModel) -> TractResult<usize> {
         fused += 1;
     }
     Ok(fused)
+}
+
+/// Where a [`GatherMax`]'s indices are, through shape-only ops, the sum of a tensor and an `i64`
+/// constant that is the same along the runs of k (the DGCNN adds each cloud's first row to its
+/// k-NN indices), adds the constant in the [`GatherMax`] instead ([`GatherMax::offsets`]): one
+/// op less per layer, and the same indices looked up. Runs after declutter, which makes the
+/// offsets constant; returns how many it folded.
+pub(super) fn fold_index_offsets(model: &mut TypedModel) -> TractResult<usize> {
+    let mut folded = 0;
+    for id in 0..model.nodes().len() {
+        let Some(g) = model.nodes()[id].op_as::<GatherMax>() else {
+            continue;
+        };
+        if g.offsets.is_some() {
+            continue;
+        }
+        let k = g.k;
+        // Up from the indices through reshapes that nothing else reads.
+        let mut up = model.node(id).inputs[1];
+        loop {
+            let n = model.node(up.node);
+            let shape_only = n
+                .op_as::<AxisOp>()
+                .is_some_and(|op| !matches!(op, AxisOp::Move(..)))
+                || n.op_as::<IntoShape>().is_some();
+            if !shape_only || model.outlet_successors(up).len() != 1 {
+                break;
+            }
+            up = n.inputs[0];
+        }
+        let add = model.node(up.node);
+        let is_add = add
+            .op_as::<TypedBinOp>()
+            .is_some_and(|b| b.0.name() == "Add");
+        if !is_add || add.inputs.len() != 2 || model.outlet_successors(up).len() != 1 {
+            continue;
+        }
+        let sum = model.outlet_fact(up)?;
+        let Some(shape) = sum.shape.as_concrete().map(|s| s.to_vec()) else {
+            continue;
+        };
+        // The other operand: of the sum's shape, runs of k along its last axis.
+        let Some(slot) = (0..2).find(|&s| {
+            model
+                .outlet_fact(add.inputs[s])
+                .is_ok_and(|f| f.konst.is_some())
+        }) else {
+            continue;
+        };
+        let (konst, other) = (add.inputs[slot], add.inputs[1 - slot]);
+        let of = model.outlet_fact(other)?;
+        let constant = model.outlet_fact(konst)?.konst.clone().expect("checked");
+        if sum.datum_type != i64::datum_type()
+            || constant.datum_type() != i64::datum_type()
+            || of.shape.as_concrete() != Some(&shape[..])
+            || shape.last() != Some(&k)
+            || (constant.rank() > 0 && constant.shape().last() != Some(&1))
+        {
+            continue;
+        }
+        let mut runs = shape.clone();
+        *runs.last_mut().expect("rank at least 1") = 1;
+        let Some(view) = constant
+            .to_plain_array_view::<i64>()?
+            .broadcast(runs.clone())
+            .map(|v| v.to_owned())
+        else {
+            continue;
+        };
+        let offsets: Vec<i64> = view.iter().copied().collect();
+        let mut op = g.clone();
+        op.offsets = Some(offsets);
+        model.node_mut(id).op = Box::new(op);
+        let mut patch = TypedModelPatch::default();
+        let by = patch.tap_model(model, other)?;
+        patch.shunt_outside(model, up, by)?;
+        patch.apply(model)?;
+        folded += 1;
+    }
+    Ok(folded)
 }
 
 #[cfg(test)]
@@ -222,7 +320,7 @@ mod tests {
             data[2 * c + 2] = 0.0;
             let idx = [4i64, 0, 2, 2, -1, 1, 0, 2];
             let mut out = vec![0f32; 4 * c];
-            gather_max(&data, c, &idx, 2, &mut out).unwrap();
+            gather_max(&data, c, &idx, 2, None, &mut out).unwrap();
             let row = |i: i64| {
                 let r = if i < 0 { i + 5 } else { i } as usize;
                 &data[r * c..r * c + c]
@@ -235,9 +333,9 @@ mod tests {
             assert_eq!(bits(&out), bits(&expected), "c {c}");
             // The portable loop too, where the dispatch above took the AVX one.
             let mut portable = vec![0f32; 4 * c];
-            runs_max(&idx, 2, c, &mut portable, &|i| Ok(row(i))).unwrap();
+            runs_max(&idx, 2, c, None, &mut portable, &|i| Ok(row(i))).unwrap();
             assert_eq!(bits(&portable), bits(&expected), "portable, c {c}");
-            let err = gather_max(&data, c, &[0, 5], 2, &mut out[..c]).unwrap_err();
+            let err = gather_max(&data, c, &[0, 5], 2, None, &mut out[..c]).unwrap_err();
             assert!(err.to_string().contains("out of range"), "{err}");
         }
     }

@@ -26,7 +26,7 @@ mod topk;
 pub use concat::WholeConcat;
 use concat::keep_concats_whole;
 pub use gather::GatherMax;
-use gather::fuse_gather_max;
+use gather::{fold_index_offsets, fuse_gather_max};
 pub use reduce::{AxisReduce, Reduction, reduce_axis};
 pub use topk::{SelectTopk, select, unsort_topk_before_max};
 
@@ -37,12 +37,13 @@ use tract_onnx::tract_core::ops::{
 };
 
 /// tract's `into_optimized` with our ops: [`speed_up`], tract's declutter, then (once the shape
-/// arithmetic that also read the k-NN indices is folded away) [`unsort_topk_before_max`], then
-/// tract's codegen. Plans of [`crate::model::Model`] are built by this.
+/// arithmetic that also read the k-NN indices is folded away) [`unsort_topk_before_max`] and
+/// the k-NN row offsets folded into the [`GatherMax`] that reads them, then tract's codegen. Plans of [`crate::model::Model`] are built by this.
 pub fn into_optimized(mut model: TypedModel) -> TractResult<TypedModel> {
     speed_up(&mut model)?;
     model.declutter()?;
     unsort_topk_before_max(&mut model)?;
+    fold_index_offsets(&mut model)?;
     model.optimize()?;
     Ok(model)
 }

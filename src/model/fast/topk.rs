@@ -468,6 +468,18 @@ mod tests {
                 .collect();
             assert_eq!(topks.len(), 1);
             assert_eq!(topks[0].sorted, values_read, "values read: {values_read}");
+            // The row offsets are folded into the gather (one per run of k), and the sum is gone.
+            let gathers: Vec<&GatherMax> = ours
+                .nodes()
+                .iter()
+                .filter_map(|n| n.op_as::<GatherMax>())
+                .collect();
+            assert_eq!(gathers.len(), 1);
+            assert_eq!(gathers[0].offsets.as_deref(), Some(&[0i64, 6, 12][..]));
+            assert!(
+                !ours.nodes().iter().any(|n| n.name == "offset"),
+                "the offsets' sum is still in the plan"
+            );
             let inputs = || tvec![x.clone().into(), data.clone().into()];
             let want = stock.into_runnable().unwrap().run(inputs()).unwrap();
             let got = ours.into_runnable().unwrap().run(inputs()).unwrap();
