@@ -145,6 +145,24 @@ impl TypedOp for GatherMax {
     tract_onnx::tract_core::as_op!();
 }
 
+/// Where `outlet` comes from through reshapes that nothing else reads: the first outlet up from
+/// it that is not such a reshape's output. Only ops that keep the row-major order of the
+/// elements qualify (an `AxisOp::Move` is a transpose), so the elements there are the same, in
+/// the same order.
+fn above_reshapes(model: &TypedModel, mut outlet: OutletId) -> OutletId {
+    loop {
+        let n = model.node(outlet.node);
+        let shape_only = n
+            .op_as::<AxisOp>()
+            .is_some_and(|op| !matches!(op, AxisOp::Move(..)))
+            || n.op_as::<IntoShape>().is_some();
+        if !shape_only || model.outlet_successors(outlet).len() != 1 {
+            return outlet;
+        }
+        outlet = n.inputs[0];
+    }
+}
+
 /// Where a max reduction reads, through shape-only ops, the rows of a `Gather` on axis 0 of an
 /// `f32 [R, C]` tensor by `i64` indices, replaces the three by one [`GatherMax`]; returns how
 /// many it fused.
@@ -163,20 +181,7 @@ pub(super) fn fuse_gather_max(model: &mut TypedModel) -> TractResult<usize> {
             continue;
         };
         let axis = reduce.axis;
-        // Walk up through reshapes that nothing else reads. Only ops that keep the row-major
-        // order of the elements qualify: an `AxisOp::Move` is a transpose.
-        let mut up = node.inputs[0];
-        loop {
-            let n = model.node(up.node);
-            let shape_only = n
-                .op_as::<AxisOp>()
-                .is_some_and(|op| !matches!(op, AxisOp::Move(..)))
-                || n.op_as::<IntoShape>().is_some();
-            if !shape_only || model.outlet_successors(up).len() != 1 {
-                break;
-            }
-            up = n.inputs[0];
-        }
+        let up = above_reshapes(model, node.inputs[0]);
         let gather_node = model.node(up.node);
         let Some(gather) = gather_node.op_as::<Gather>() else {
             continue;
@@ -238,19 +243,7 @@ pub(super) fn fold_index_offsets(model: &mut TypedModel) -> TractResult<usize> {
             continue;
         }
         let k = g.k;
-        // Up from the indices through reshapes that nothing else reads.
-        let mut up = model.node(id).inputs[1];
-        loop {
-            let n = model.node(up.node);
-            let shape_only = n
-                .op_as::<AxisOp>()
-                .is_some_and(|op| !matches!(op, AxisOp::Move(..)))
-                || n.op_as::<IntoShape>().is_some();
-            if !shape_only || model.outlet_successors(up).len() != 1 {
-                break;
-            }
-            up = n.inputs[0];
-        }
+        let up = above_reshapes(model, model.node(id).inputs[1]);
         let add = model.node(up.node);
         let is_add = add
             .op_as::<TypedBinOp>()
