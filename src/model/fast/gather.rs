@@ -8,11 +8,7 @@ use tract_onnx::tract_core::model::TypedModelPatch;
 use tract_onnx::tract_core::{
     internal::{EvalContext, EvalOp, Op, StaticName, TypedOp},
     op_as_typed_op, op_out_of_plan,
-    ops::{
-        array::Gather,
-        binary::TypedBinOp,
-        change_axes::{AxisOp, IntoShape},
-    },
+    ops::array::Gather,
 };
 
 /// The max over each run of `k` consecutive gathered rows: `Gather(data [R, C], idx [M])`
@@ -152,11 +148,7 @@ impl TypedOp for GatherMax {
 fn above_reshapes(model: &TypedModel, mut outlet: OutletId) -> OutletId {
     loop {
         let n = model.node(outlet.node);
-        let shape_only = n
-            .op_as::<AxisOp>()
-            .is_some_and(|op| !matches!(op, AxisOp::Move(..)))
-            || n.op_as::<IntoShape>().is_some();
-        if !shape_only || model.outlet_successors(outlet).len() != 1 {
+        if !super::keeps_element_order(n) || model.outlet_successors(outlet).len() != 1 {
             return outlet;
         }
         outlet = n.inputs[0];
@@ -245,17 +237,10 @@ pub(super) fn fold_index_offsets(model: &mut TypedModel) -> TractResult<usize> {
         let k = g.k;
         let up = above_reshapes(model, model.node(id).inputs[1]);
         let add = model.node(up.node);
-        let is_add = add
-            .op_as::<TypedBinOp>()
-            .is_some_and(|b| b.0.name() == "Add");
-        if !is_add || add.inputs.len() != 2 || model.outlet_successors(up).len() != 1 {
+        if add.inputs.len() != 2 {
             continue;
         }
-        let sum = model.outlet_fact(up)?;
-        let Some(shape) = sum.shape.as_concrete().map(|s| s.to_vec()) else {
-            continue;
-        };
-        // The other operand: of the sum's shape, runs of k along its last axis.
+        // The constant operand, the same along the runs of k; the other of the sum's shape.
         let Some(slot) = (0..2).find(|&s| {
             model
                 .outlet_fact(add.inputs[s])
@@ -263,14 +248,20 @@ pub(super) fn fold_index_offsets(model: &mut TypedModel) -> TractResult<usize> {
         }) else {
             continue;
         };
+        if !super::adds_along_runs(model, add, 1 - slot, k)?
+            || model.outlet_successors(up).len() != 1
+        {
+            continue;
+        }
+        let sum = model.outlet_fact(up)?;
+        let Some(shape) = sum.shape.as_concrete().map(|s| s.to_vec()) else {
+            continue;
+        };
         let (konst, other) = (add.inputs[slot], add.inputs[1 - slot]);
-        let of = model.outlet_fact(other)?;
         let constant = model.outlet_fact(konst)?.konst.clone().expect("checked");
         if sum.datum_type != i64::datum_type()
             || constant.datum_type() != i64::datum_type()
-            || of.shape.as_concrete() != Some(&shape[..])
-            || shape.last() != Some(&k)
-            || (constant.rank() > 0 && constant.shape().last() != Some(&1))
+            || model.outlet_fact(other)?.shape.as_concrete() != Some(&shape[..])
         {
             continue;
         }
@@ -278,7 +269,7 @@ pub(super) fn fold_index_offsets(model: &mut TypedModel) -> TractResult<usize> {
         *runs.last_mut().expect("rank at least 1") = 1;
         let Some(view) = constant
             .to_plain_array_view::<i64>()?
-            .broadcast(runs.clone())
+            .broadcast(runs)
             .map(|v| v.to_owned())
         else {
             continue;
@@ -300,7 +291,10 @@ pub(super) fn fold_index_offsets(model: &mut TypedModel) -> TractResult<usize> {
 mod tests {
     use super::*;
     use crate::model::fast::speed_up;
-    use tract_onnx::tract_core::ops::nn::{Reduce, Reducer};
+    use tract_onnx::tract_core::ops::{
+        change_axes::AxisOp,
+        nn::{Reduce, Reducer},
+    };
 
     #[test]
     fn gather_max_equals_gathering_then_reducing() {

@@ -33,12 +33,44 @@ pub use topk::{SelectTopk, select, unsort_topk_before_max};
 use tract_onnx::prelude::*;
 use tract_onnx::tract_core::ops::{
     array::Topk,
+    binary::TypedBinOp,
+    change_axes::{AxisOp, IntoShape},
     nn::{Reduce, Reducer},
 };
 
+/// Whether `node` only reshapes: its output holds its input's elements in the same row-major
+/// order (an `AxisOp::Move` is a transpose, so it does not qualify).
+fn keeps_element_order(node: &TypedNode) -> bool {
+    node.op_as::<AxisOp>()
+        .is_some_and(|op| !matches!(op, AxisOp::Move(..)))
+        || node.op_as::<IntoShape>().is_some()
+}
+
+/// Whether `node` adds to its input `ours` a tensor that is the same along runs of `k`: a sum
+/// of two, where `ours`'s last axis is the run of `k` (no reshape before has cut the runs) and
+/// the other operand is a scalar or has a last axis of 1 (the DGCNN's per-cloud row offsets).
+fn adds_along_runs(
+    model: &TypedModel,
+    node: &TypedNode,
+    ours: usize,
+    k: usize,
+) -> TractResult<bool> {
+    let is_add = node
+        .op_as::<TypedBinOp>()
+        .is_some_and(|b| b.0.name() == "Add");
+    if !is_add || node.inputs.len() != 2 {
+        return Ok(false);
+    }
+    let mine = model.outlet_fact(node.inputs[ours])?;
+    let other = model.outlet_fact(node.inputs[1 - ours])?;
+    Ok(mine.shape.last() == Some(&k.to_dim())
+        && (other.rank() == 0 || other.shape.last() == Some(&1.to_dim())))
+}
+
 /// tract's `into_optimized` with our ops: [`speed_up`], tract's declutter, then (once the shape
 /// arithmetic that also read the k-NN indices is folded away) [`unsort_topk_before_max`] and
-/// the k-NN row offsets folded into the [`GatherMax`] that reads them, then tract's codegen. Plans of [`crate::model::Model`] are built by this.
+/// the k-NN row offsets folded into the [`GatherMax`] that reads them, then tract's codegen.
+/// Plans of [`crate::model::Model`] are built by this.
 pub fn into_optimized(mut model: TypedModel) -> TractResult<TypedModel> {
     speed_up(&mut model)?;
     model.declutter()?;

@@ -10,10 +10,6 @@ use tract_onnx::prelude::*;
 use tract_onnx::tract_core::{
     internal::{EvalContext, EvalOp, Op, StaticName, TypedOp},
     op_as_typed_op, op_out_of_plan,
-    ops::{
-        binary::TypedBinOp,
-        change_axes::{AxisOp, IntoShape},
-    },
 };
 
 /// `TopK` along the last axis of an `f32` tensor, with a constant `k`.
@@ -255,22 +251,8 @@ fn only_a_max_reads(model: &TypedModel, outlet: OutletId, k: usize) -> TractResu
     if let Some(g) = node.op_as::<GatherMax>() {
         return Ok(inlet.slot == 1 && g.k == k);
     }
-    let keeps_order = node
-        .op_as::<AxisOp>()
-        .is_some_and(|op| !matches!(op, AxisOp::Move(..)))
-        || node.op_as::<IntoShape>().is_some();
-    let flat_along_k = node
-        .op_as::<TypedBinOp>()
-        .is_some_and(|b| b.0.name() == "Add")
-        && node.inputs.len() == 2
-        && {
-            // The runs of k must be the rows of the last axis here (no reshape before has cut
-            // them), and the other operand constant along it.
-            let ours = model.outlet_fact(outlet)?;
-            let other = model.outlet_fact(node.inputs[1 - inlet.slot])?;
-            ours.shape.last() == Some(&k.to_dim())
-                && (other.rank() == 0 || other.shape.last() == Some(&1.to_dim()))
-        };
+    let keeps_order = super::keeps_element_order(node);
+    let flat_along_k = super::adds_along_runs(model, node, inlet.slot, k)?;
     if !(keeps_order || flat_along_k) || node.outputs.len() != 1 {
         return Ok(false);
     }
@@ -306,6 +288,7 @@ mod tests {
     use crate::model::fast::into_optimized;
     use tract_onnx::tract_core::ops::{
         array::{Gather, Topk},
+        change_axes::AxisOp,
         nn::{Reduce, Reducer},
     };
 
