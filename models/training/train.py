@@ -24,6 +24,9 @@ share, so held-out objects stay unseen): the classification epochs on a file of 
 (`graspcaps dataset --no-labels`: no grasps executed, so many more views for the time, most of them
 inside piles) with `--epochs C 0`, then the grasping epochs on a labelled file, resuming the same
 --out with `--epochs C G`. Each epoch's record names the file it trained on and was evaluated on.
+A run started from another run's network (--classify-from, --grasp-from) must use that run's split
+seed and train share too, or it stops before training: another seed holds out other objects, so the
+objects the network was measured on would be trained on.
 
 --geometry trains a GraspCaps that also takes the segment's metric geometry (net.segment_geometry,
 computed from each view's points, centre and scale; the simulator's table is z = 0). With
@@ -304,6 +307,15 @@ def main():
     model = model.to(device)
     state = {"epoch": 0, "history": [], "geometry": geometry}
     opt = torch.optim.Adam(model.parameters(), lr=lr)
+    if source and not resuming:
+        # A run that starts from another run's network must train on the objects that run held
+        # out as held out too: the same split seed and share (the objects may widen from the
+        # built-in ones to the families, which are split apart and move no built-in object).
+        theirs = ck["state"].get("split")
+        if theirs and any(theirs.get(k) != split[k] for k in ("seed", "train_share")):
+            raise SystemExit(f"{args.data}: its object split (seed {split['seed']}, train share {split['train_share']}) "
+                             f"is not the one {source} trained on (seed {theirs.get('seed')}, train share "
+                             f"{theirs.get('train_share')}), so objects it held out would be trained on")
     if resuming:
         model.load_state_dict(ck["model"])
         state = ck["state"]

@@ -8,7 +8,8 @@ WORK is measure.sh's scratch folder: lab.safetensors (the exported attempts), re
 (the original dataset's format) and tuned/graspcaps.onnx. Each case runs finetune.py on a file made
 wrong in one way and checks that it stops with a non-zero status and one line naming the file and
 the problem (no Python traceback), and that nothing was written over the model it started from.
-Exits non-zero naming the first case that did not.
+Exits non-zero naming the first case that did not. One case is train.py's: continuing the shipped
+network (rebuilt by from_onnx.py) on a file of another object split.
 """
 import hashlib
 import os
@@ -21,7 +22,10 @@ from safetensors import safe_open
 from safetensors.numpy import load_file, save_file
 
 here = os.path.dirname(os.path.abspath(__file__))
-finetune = os.path.join(here, "..", "finetune.py")
+training = os.path.join(here, "..")
+finetune = os.path.join(training, "finetune.py")
+train_py = os.path.join(training, "train.py")
+root = os.path.join(training, "..", "..")
 
 
 def fail(message):
@@ -33,19 +37,20 @@ def digest(path):
         return hashlib.sha256(f.read()).hexdigest()
 
 
-def refused(case, args, names, says):
-    """finetune.py with `args` exits non-zero, without a traceback, its message naming `names` and
-    saying `says`."""
-    run = subprocess.run([sys.executable, finetune, *args, "--epochs", "1"], capture_output=True, text=True,
-                         cwd=os.path.dirname(finetune))
+def refused(case, args, names, says, script=finetune, epochs=("--epochs", "1")):
+    """`script` (finetune.py) with `args` exits non-zero, without a traceback, its message naming
+    `names` and saying `says`."""
+    run = subprocess.run([sys.executable, script, *args, *epochs], capture_output=True, text=True,
+                         cwd=training)
     err = run.stderr.strip()
+    name = os.path.basename(script)
     if run.returncode == 0:
-        fail(f"{case}: finetune.py succeeded (stdout: {run.stdout[-400:]!r})")
+        fail(f"{case}: {name} succeeded (stdout: {run.stdout[-400:]!r})")
     if "Traceback" in err:
-        fail(f"{case}: finetune.py crashed instead of naming the problem:\n{err[-1500:]}")
+        fail(f"{case}: {name} crashed instead of naming the problem:\n{err[-1500:]}")
     last = err.splitlines()[-1] if err else ""
     if names not in last or says not in last:
-        fail(f"{case}: finetune.py's message {last!r} does not name {names!r} and say {says!r}")
+        fail(f"{case}: {name}'s message {last!r} does not name {names!r} and say {says!r}")
     print(f"  {case}: {last}")
 
 
@@ -122,6 +127,23 @@ def main():
         fail("finetune.py refused but the model it starts from changed")
     if os.path.exists(out):
         fail(f"{out}: a refused fine-tune wrote its output folder")
+
+    # train.py continuing the shipped network on a file whose object split is another seed's: the
+    # objects the network held out would be trained on (the replay set, its split seed changed).
+    ckpt = os.path.join(bad, "shipped-ckpt")
+    subprocess.run([sys.executable, os.path.join(training, "from_onnx.py"),
+                    "--onnx", os.path.join(root, "models", "graspcaps.onnx"),
+                    "--metrics", os.path.join(training, "logs", "graspcaps-metrics.json"),
+                    "--fixture", os.path.join(root, "tests", "data", "model", "graspcaps-parity.safetensors"),
+                    "--out", ckpt], check=True, capture_output=True, cwd=training)
+    with safe_open(replay, "np") as f:
+        seed = f.metadata()["seed"]
+    reseeded = os.path.join(bad, "replay-another-split.safetensors")
+    with_metadata(replay, reseeded, seed=str(int(seed) + 1))
+    refused("train.py continuing a network on another object split",
+            ["--data", reseeded, "--arch", "graspcaps", "--out", os.path.join(bad, "train-out"),
+             "--classify-from", os.path.join(ckpt, "graspcaps.pt")], reseeded, "object split",
+            script=train_py, epochs=("--epochs", "999", "0"))
     print("check_errors.py: every bad input refused with its file named")
 
 
