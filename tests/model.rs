@@ -96,35 +96,74 @@ fn parity(model: &str, fixture: &str) {
         geometry.as_deref(),
     );
     assert_eq!(split.len(), clouds.len());
-    for preds in [&batch, &single, &split] {
-        let got = |f: &dyn Fn(&graspcaps::model::Prediction) -> Vec<f32>| {
-            preds.iter().flat_map(f).collect::<Vec<f32>>()
-        };
-        let outputs: [(&str, Vec<f32>); 5] = [
-            ("scores", got(&|p| p.scores.clone())),
+    // Stock tract (its own TopK and Reduce): where a cloud differs from onnxruntime, whether our
+    // ops do too.
+    let stock = Options {
+        stock_ops: true,
+        ..Options::default()
+    };
+    let stock = run(
+        &Model::load_with(&root().join("models").join(model), stock).unwrap(),
+        &clouds,
+        geometry.as_deref(),
+    );
+    /// One cloud's outputs, in the fixture's order and layout.
+    fn outputs(p: &graspcaps::model::Prediction) -> [(&'static str, Vec<f32>); 5] {
+        [
+            ("scores", p.scores.clone()),
             (
                 "quaternion",
-                got(&|p| p.quaternion.iter().flatten().copied().collect()),
+                p.quaternion.iter().flatten().copied().collect(),
             ),
-            ("quality", got(&|p| p.quality.clone())),
-            ("width", got(&|p| p.width.clone())),
+            ("quality", p.quality.clone()),
+            ("width", p.width.clone()),
             (
                 "reconstruction",
-                got(&|p| p.reconstruction.iter().flatten().copied().collect()),
+                p.reconstruction.iter().flatten().copied().collect(),
             ),
-        ];
-        for (name, values) in outputs {
-            let expected = floats(&st, name);
-            assert_eq!(values.len(), expected.len(), "{name}");
-            let worst = values
-                .iter()
-                .zip(&expected)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0f32, f32::max);
-            assert!(
-                worst <= 1e-4,
-                "{model} {name}: tract differs from onnxruntime by {worst}"
-            );
+        ]
+    }
+    let worst = |a: &[f32], b: &[f32]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0f32, f32::max)
+    };
+    let n = clouds.len();
+    for preds in [&batch, &single, &split] {
+        assert_eq!(preds.len(), n);
+        // Per cloud, the worst difference from onnxruntime over every output.
+        let mut off = Vec::new();
+        for (c, pred) in preds.iter().enumerate() {
+            let mut cloud_worst = 0.0f32;
+            for (name, values) in outputs(pred) {
+                let expected = floats(&st, name);
+                let per = expected.len() / n;
+                assert_eq!(values.len(), per, "{model} {name}");
+                cloud_worst = cloud_worst.max(worst(&values, &expected[c * per..(c + 1) * per]));
+            }
+            if cloud_worst > 1e-4 {
+                off.push((c, cloud_worst));
+            }
+        }
+        // A cloud may differ where the k-NN of a layer meets a near-tie that tract's rounding
+        // decides otherwise than onnxruntime's (the neighbour swaps, and the difference spreads
+        // through the layers after it): then stock tract must give our numbers, and most
+        // clouds must still match onnxruntime.
+        assert!(
+            2 * off.len() < n,
+            "{model}: clouds {off:?} differ from onnxruntime by more than 1e-4"
+        );
+        for &(c, _) in &off {
+            for ((name, ours), (_, theirs)) in
+                outputs(&preds[c]).into_iter().zip(outputs(&stock[c]))
+            {
+                let d = worst(&ours, &theirs);
+                assert!(
+                    d <= 1e-5,
+                    "{model} cloud {c} {name}: differs from onnxruntime, and from stock tract by {d}"
+                );
+            }
         }
     }
 }
