@@ -83,6 +83,10 @@ DATASETS = {
     "data-rigs.safetensors": ("--seed 1", "logs/dataset-rigs.log"),
     # As data-rigs, labelled by the execution test with the turn in the squeeze (format 4).
     "data-settled.safetensors": ("--seed 1", "logs/dataset-settled.log"),
+    # Classification views from the rig distribution (seed 1: the other files' object split),
+    # 70% in piles, half of those a piece of the object.
+    "views-rigs.safetensors": ("--no-labels --seed 1 --per-class 800 --pile-share 0.7 --pile-pieces 0.5",
+                               "logs/dataset-views-rigs.log"),
 }
 # Files labelled by the execution test with mass and grip (dataset format 3).
 WEIGHED = {"data-physics.safetensors", "data-rigs.safetensors"}
