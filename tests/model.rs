@@ -96,17 +96,22 @@ fn parity(model: &str, fixture: &str) {
         geometry.as_deref(),
     );
     assert_eq!(split.len(), clouds.len());
-    // Stock tract (its own TopK and Reduce): where a cloud differs from onnxruntime, whether our
-    // ops do too.
-    let stock = Options {
-        stock_ops: true,
-        ..Options::default()
+    // Stock tract (its own TopK and Reduce), run only where a cloud differs from onnxruntime:
+    // whether our ops do too.
+    let stock = std::cell::OnceCell::new();
+    let stock = || {
+        stock.get_or_init(|| {
+            let options = Options {
+                stock_ops: true,
+                ..Options::default()
+            };
+            run(
+                &Model::load_with(&root().join("models").join(model), options).unwrap(),
+                &clouds,
+                geometry.as_deref(),
+            )
+        })
     };
-    let stock = run(
-        &Model::load_with(&root().join("models").join(model), stock).unwrap(),
-        &clouds,
-        geometry.as_deref(),
-    );
     /// One cloud's outputs, in the fixture's order and layout.
     fn outputs(p: &graspcaps::model::Prediction) -> [(&'static str, Vec<f32>); 5] {
         [
@@ -130,14 +135,18 @@ fn parity(model: &str, fixture: &str) {
             .fold(0.0f32, f32::max)
     };
     let n = clouds.len();
+    // The fixture's outputs, one slice of each per cloud.
+    let expected: Vec<Vec<f32>> = outputs(&batch[0])
+        .iter()
+        .map(|(name, _)| floats(&st, name))
+        .collect();
     for preds in [&batch, &single, &split] {
         assert_eq!(preds.len(), n);
         // Per cloud, the worst difference from onnxruntime over every output.
         let mut off = Vec::new();
         for (c, pred) in preds.iter().enumerate() {
             let mut cloud_worst = 0.0f32;
-            for (name, values) in outputs(pred) {
-                let expected = floats(&st, name);
+            for ((name, values), expected) in outputs(pred).into_iter().zip(&expected) {
                 let per = expected.len() / n;
                 assert_eq!(values.len(), per, "{model} {name}");
                 cloud_worst = cloud_worst.max(worst(&values, &expected[c * per..(c + 1) * per]));
@@ -156,7 +165,7 @@ fn parity(model: &str, fixture: &str) {
         );
         for &(c, _) in &off {
             for ((name, ours), (_, theirs)) in
-                outputs(&preds[c]).into_iter().zip(outputs(&stock[c]))
+                outputs(&preds[c]).into_iter().zip(outputs(&stock()[c]))
             {
                 let d = worst(&ours, &theirs);
                 assert!(

@@ -288,6 +288,15 @@ def main():
         data = with_geometry(data)
     radius = float(meta["assoc_radius_m"])
     split = {k: meta.get(k) for k in ("objects", "seed", "train_share")}
+    if source and not resuming:
+        # A run that starts from another run's network must train on the objects that run held
+        # out as held out too: the same split seed and share (the objects may widen from the
+        # built-in ones to the families, which are split apart and move no built-in object).
+        theirs = ck["state"].get("split")
+        if theirs and any(theirs.get(k) != split[k] for k in ("seed", "train_share")):
+            raise SystemExit(f"{args.data}: its object split (seed {split['seed']}, train share {split['train_share']}) "
+                             f"is not the one {source} trained on (seed {theirs.get('seed')}, train share "
+                             f"{theirs.get('train_share')}), so objects it held out would be trained on")
     train = subset(data, data["split"] == 0)
     test = subset(data, data["split"] == 1)
     if args.train_limit and train["label"].shape[0] > args.train_limit:
@@ -307,15 +316,6 @@ def main():
     model = model.to(device)
     state = {"epoch": 0, "history": [], "geometry": geometry}
     opt = torch.optim.Adam(model.parameters(), lr=lr)
-    if source and not resuming:
-        # A run that starts from another run's network must train on the objects that run held
-        # out as held out too: the same split seed and share (the objects may widen from the
-        # built-in ones to the families, which are split apart and move no built-in object).
-        theirs = ck["state"].get("split")
-        if theirs and any(theirs.get(k) != split[k] for k in ("seed", "train_share")):
-            raise SystemExit(f"{args.data}: its object split (seed {split['seed']}, train share {split['train_share']}) "
-                             f"is not the one {source} trained on (seed {theirs.get('seed')}, train share "
-                             f"{theirs.get('train_share')}), so objects it held out would be trained on")
     if resuming:
         model.load_state_dict(ck["model"])
         state = ck["state"]
