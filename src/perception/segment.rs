@@ -296,6 +296,15 @@ pub struct SurfaceSettings {
     /// into the outer wall and what is seen over it). 0: never.
     pub rim_band: f32,
     pub rim_tolerance: f32,
+    /// One object seen in two pieces either side of what stands in front of it (a box behind
+    /// a can): two segments whose nearest points lie at most this far apart (metres), whose
+    /// cross-sections square to the line between those points agree (the highest point per
+    /// centimetre across the table within `occluded_offset`, metres, on average), and the grid
+    /// cells between which hold, besides cells with no point, only points nearer the camera
+    /// than that line, at least `occluded_front` of the cells, are one object. 0: never.
+    pub occluded_gap: f32,
+    pub occluded_offset: f32,
+    pub occluded_front: f32,
     pub min_points: usize,
 }
 
@@ -323,6 +332,9 @@ impl Default for SurfaceSettings {
             enclosed: 0.5,
             rim_band: 0.01,
             rim_tolerance: 0.015,
+            occluded_gap: 0.15,
+            occluded_offset: 0.005,
+            occluded_front: 0.6,
             min_points: 40,
         }
     }
@@ -348,6 +360,9 @@ impl Default for SurfaceSettings {
 ///    across no depth edge, is joined to it (a hollow inside its rim).
 /// 6. A segment whose top lies on a neighbour's round rim, at its height, and which lies inside
 ///    it, is joined to it (an open container's inside, seen over its near rim).
+/// 7. Two segments of one cross-section, between which the grid holds only what stands in
+///    front of them (and pixels without a reading), are joined (one object seen either side
+///    of an occluder, `occluded_gap`).
 ///
 /// Segments below `min_points` are dropped.
 pub fn surface(
@@ -377,6 +392,8 @@ pub fn surface(
     // 5. Segments inside others; 6. open containers' insides.
     g.join_enclosed(&mut label);
     g.join_openings(&mut label);
+    // 7. Pieces of one face either side of an occluder.
+    g.join_occluded(&mut label);
     let mut groups: HashMap<usize, Vec<usize>> = HashMap::new();
     for (k, l) in label.iter().enumerate() {
         if let Some(l) = l {
@@ -847,7 +864,147 @@ impl<'a> Grid<'a> {
             *l = root(&mut merged, *l);
         }
     }
+
+    /// Joins the pieces of one object seen either side of what stands in front of it
+    /// ([`SurfaceSettings::occluded_gap`]): segments of at least `min_points`, each pair whose
+    /// nearest points (of at most [`OCCLUDED_SAMPLE`] of each) lie within the gap, when their
+    /// cross-sections agree ([`Grid::same_profile`]) and the grid cells on the line between
+    /// those points hold, besides the two segments' own and cells without a point, only points
+    /// nearer the camera than that line (by more than `jump`), at least `occluded_front` of the
+    /// cells ([`Grid::occluder_between`]).
+    fn join_occluded(&self, label: &mut Labels) {
+        let s = self.s;
+        if s.occluded_gap <= 0.0 {
+            return;
+        }
+        let mut members: HashMap<usize, Vec<usize>> = HashMap::new();
+        for (k, l) in label.iter().enumerate() {
+            if let Some(l) = l {
+                members.entry(*l).or_default().push(k);
+            }
+        }
+        let mut segs: Vec<(usize, Vec<usize>)> = members
+            .into_iter()
+            .filter(|(_, m)| m.len() >= s.min_points)
+            .collect();
+        segs.sort_unstable_by_key(|(l, _)| *l);
+        let sample = |m: &[usize]| -> Vec<usize> {
+            let step = m.len().div_ceil(OCCLUDED_SAMPLE).max(1);
+            m.iter().step_by(step).copied().collect()
+        };
+        let samples: Vec<Vec<usize>> = segs.iter().map(|(_, m)| sample(m)).collect();
+        // Each segment's box, so that pairs farther apart than the gap are passed over.
+        let boxes: Vec<(Vector3<f32>, Vector3<f32>)> = segs
+            .iter()
+            .map(|(_, m)| {
+                m.iter().fold(
+                    (Vector3::repeat(f32::MAX), Vector3::repeat(f32::MIN)),
+                    |(lo, hi), k| (lo.inf(&self.pos[*k]), hi.sup(&self.pos[*k])),
+                )
+            })
+            .collect();
+        let apart = |i: usize, j: usize| {
+            let ((lo_a, hi_a), (lo_b, hi_b)) = (boxes[i], boxes[j]);
+            let d = (lo_b - hi_a).sup(&(lo_a - hi_b)).sup(&Vector3::zeros());
+            d.norm() > s.occluded_gap
+        };
+        let mut merged: Vec<usize> = (0..2 * self.len()).collect();
+        for i in 0..segs.len() {
+            for j in i + 1..segs.len() {
+                if apart(i, j) {
+                    continue;
+                }
+                let nearest = samples[i]
+                    .iter()
+                    .flat_map(|a| samples[j].iter().map(move |b| (*a, *b)))
+                    .min_by(|x, y| {
+                        let d = |(a, b): &(usize, usize)| (self.pos[*a] - self.pos[*b]).norm();
+                        d(x).total_cmp(&d(y))
+                    });
+                let Some((a, b)) = nearest else { continue };
+                let gap = self.pos[b] - self.pos[a];
+                if gap.norm() > s.occluded_gap {
+                    continue;
+                }
+                let (la, lb) = (segs[i].0, segs[j].0);
+                if self.same_profile(&segs[i].1, &segs[j].1, gap)
+                    && self.occluder_between(label, a, b, la, lb)
+                {
+                    join(&mut merged, la, lb);
+                }
+            }
+        }
+        for l in label.iter_mut().flatten() {
+            *l = root(&mut merged, *l);
+        }
+    }
+
+    /// Whether two segments are pieces of one object that runs across the table along `gap`
+    /// (from the one to the other): their cross-sections across it (the highest point per
+    /// [`PROFILE_BIN`] across the table, square to `gap`) overlap on at least half of the
+    /// smaller's and lie within `occluded_offset` of each other there on average (a box's face
+    /// and top, a lying can's side, an upright face's edge).
+    fn same_profile(&self, a: &[usize], b: &[usize], gap: Vector3<f32>) -> bool {
+        let along = Vector3::new(gap.x, gap.y, 0.0);
+        if along.norm() < 0.5 * gap.norm() || along.norm() < 1e-6 {
+            return false;
+        }
+        let across = Vector3::new(-along.y, along.x, 0.0) / along.norm();
+        let profile = |m: &[usize]| -> HashMap<i32, f32> {
+            let mut top: HashMap<i32, f32> = HashMap::new();
+            for k in m {
+                let p = self.pos[*k];
+                let bin = (p.dot(&across) / PROFILE_BIN).floor() as i32;
+                let t = top.entry(bin).or_insert(f32::MIN);
+                *t = t.max(p.z);
+            }
+            top
+        };
+        let (pa, pb) = (profile(a), profile(b));
+        let shared: Vec<f32> = pa
+            .iter()
+            .filter_map(|(bin, za)| pb.get(bin).map(|zb| (za - zb).abs()))
+            .collect();
+        let smaller = pa.len().min(pb.len());
+        shared.len() >= 3
+            && 2 * shared.len() >= smaller
+            && shared.iter().sum::<f32>() / (shared.len() as f32) <= self.s.occluded_offset
+    }
+
+    /// Whether the cells on the grid line from slot `a` to slot `b` hold, besides points of
+    /// segments `la` and `lb` and cells without a point, only points nearer the camera than the
+    /// line from `a`'s point to `b`'s (by more than `jump`), at least `occluded_front` of them.
+    fn occluder_between(&self, label: &Labels, a: usize, b: usize, la: usize, lb: usize) -> bool {
+        let ((u0, v0), (u1, v1)) = (self.cells[a], self.cells[b]);
+        let n = (u1 - u0).abs().max((v1 - v0).abs());
+        if n < 2 {
+            return false;
+        }
+        let (mut front, mut cells) = (0, 0);
+        for t in 1..n {
+            let f = t as f32 / n as f32;
+            let u = u0 + ((u1 - u0) as f32 * f).round() as i32;
+            let v = v0 + ((v1 - v0) as f32 * f).round() as i32;
+            cells += 1;
+            let Some(k) = self.at(u, v) else { continue };
+            if label[k] == Some(la) || label[k] == Some(lb) {
+                continue;
+            }
+            let behind = self.pos[a] + (self.pos[b] - self.pos[a]) * f;
+            if (self.pos[k] - self.eye).norm() < (behind - self.eye).norm() - self.s.jump {
+                front += 1;
+            } else {
+                return false;
+            }
+        }
+        front as f32 >= self.s.occluded_front * cells as f32
+    }
 }
+
+/// Points of each segment [`Grid::join_occluded`] looks for the nearest pair among.
+const OCCLUDED_SAMPLE: usize = 200;
+/// Bins of a segment's cross-section ([`Grid::same_profile`], metres).
+const PROFILE_BIN: f32 = 0.01;
 
 /// A round rim across the table: the circle (base frame x, y) through a segment's top.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -1330,6 +1487,47 @@ mod tests {
         }
         assert_eq!(Rim::fit(&square, band), None);
         assert_eq!(Rim::fit(&arc(0.05, 250.0, 320.0, 0.09, 0.10), band), None);
+    }
+
+    /// A box 10 cm long, 4 cm deep and `height` high along x, seen from above and in front (-y):
+    /// grid rows `t` over its top (far to near) and down its front face; with `pole`, an upright
+    /// can of 1.2 cm radius at x = 5 cm in front of it hides the middle, with the 4 mm shadows
+    /// of a structured-light sensor either side; `right_height`: the half beyond the can (x >
+    /// 5 cm) is another box of that height.
+    fn box_behind_a_can(pole: bool, right_height: f32) -> (Vec<[f32; 3]>, Vec<(u32, u32)>) {
+        grid_surface(50, 50, 0.002, |x, t| {
+            let r = 0.012;
+            if (x - 0.05).abs() < r {
+                return pole.then(|| [x, -(r * r - (x - 0.05).powi(2)).sqrt(), 0.12 - t]);
+            }
+            if (x - 0.05).abs() < r + 0.004 {
+                return None;
+            }
+            let h = if x > 0.05 { right_height } else { 0.06 };
+            Some(if t < 0.04 {
+                [x, 0.09 - t, h]
+            } else {
+                [x, 0.05, (h - (t - 0.04)).max(0.0)]
+            })
+        })
+    }
+
+    #[test]
+    fn a_box_seen_either_side_of_a_can_in_front_is_one_object() {
+        let eye = [0.05, -0.5, 0.4];
+        let s = SurfaceSettings::default();
+        // The box and the can.
+        assert_eq!(surfaces(&box_behind_a_can(true, 0.06), eye, &s), 2);
+        let never = SurfaceSettings {
+            occluded_gap: 0.0,
+            ..s
+        };
+        assert_eq!(surfaces(&box_behind_a_can(true, 0.06), eye, &never), 3);
+        // Nothing in front: two boxes with a gap between them, not one behind something.
+        assert_eq!(surfaces(&box_behind_a_can(false, 0.06), eye, &s), 2);
+        assert_eq!(surfaces(&box_behind_a_can(false, 0.06), eye, &never), 2);
+        // Beyond the can a box 2 cm lower: another object.
+        assert_eq!(surfaces(&box_behind_a_can(true, 0.04), eye, &s), 3);
     }
 
     #[test]
