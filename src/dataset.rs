@@ -128,7 +128,7 @@ pub struct Spec {
     /// Share of the pile views cut as a grasp may meet the object rather than as most of it is
     /// seen: one of the segments that are mostly the object's (a small piece of a mug cut off
     /// where its surface folds inwards), drawn uniformly, instead of the segment holding most of
-    /// it. Replay classifies the segment nearest the executed grasp, which is such a piece when
+    /// it. Replay classifies the segment the executed grasp took, which is such a piece when
     /// segmentation split the object. 0 keeps the largest, as files written before 2026-12-15 did.
     pub pile_pieces: f64,
     /// Whether grasps are executed for each view's labels. Without (`--no-labels`) the file holds

@@ -1,9 +1,9 @@
 //! Replaying a log's attempts through perception and the network: per attempt the depth frame
 //! goes through [`perception::perceive`] (cloud, table, what stands on it), the objects are
 //! segmented, and [`grasp::infer_on`] predicts the class and chooses the grasp, on the segment
-//! nearest the executed grasp; when the log does not say what the robot went for, on each of the
-//! [`CANDIDATE_SEGMENTS`] largest segments, taking the one whose grasp is predicted to hold with
-//! the highest judged score ([`target`]). Results are cached next to the log, keyed by the log's
+//! the executed grasp took ([`grasped_segment`]); when the log does not say what the robot went
+//! for, on each of the [`CANDIDATE_SEGMENTS`] largest segments, taking the one whose grasp is
+//! predicted to hold with the highest judged score ([`target`]). Results are cached next to the log, keyed by the log's
 //! fingerprint, the model's hash and the settings, so a second replay (and the review UI) is
 //! instant; the cache holds the replays of the last few models, so comparing two models does not
 //! recompute either.
@@ -166,10 +166,84 @@ pub struct Target {
     pub segments: usize,
 }
 
+/// How much farther (metres) than the nearest a segment may lie from an executed grasp and still
+/// be the one it took, when the camera sees it at the grasp's pixel.
+pub const GRASP_TIE: f64 = 0.01;
+
+/// Half-width (pixels) of the window around an executed grasp's pixel whose points say which
+/// segment the camera sees there.
+pub const GRASP_WINDOW: u32 = 6;
+
+/// Which of `segments` (point indices into `points`, seen at `pixels`) a grasp at `position`
+/// (base frame; seen at `pixel`) went for: the nearest (by its nearest point) of those `reached`
+/// (all when none is), and of those within [`GRASP_TIE`] of it, the one the camera sees at the
+/// grasp's pixel: with the most points within [`GRASP_WINDOW`] of it, else the nearest to it on
+/// the image. A grasp's centre lies inside its object, behind the surface the camera sees, and
+/// may lie as near a neighbour that touches it (a wire whisk's centre, nearer a stray piece of
+/// its own wires than the rest of it). `segments` is not empty.
+pub fn grasped_segment(
+    segments: &[Vec<usize>],
+    points: &[[f32; 3]],
+    pixels: &[(u32, u32)],
+    position: [f64; 3],
+    pixel: Option<(u32, u32)>,
+    reached: impl Fn(&[usize]) -> bool,
+) -> usize {
+    let d = |c: &[usize]| {
+        c.iter()
+            .map(|i| {
+                let p = points[*i];
+                (0..3)
+                    .map(|a| (p[a] as f64 - position[a]).powi(2))
+                    .sum::<f64>()
+            })
+            .fold(f64::MAX, f64::min)
+            .sqrt()
+    };
+    let mut pool: Vec<(usize, f64)> = segments
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| reached(c))
+        .map(|(i, c)| (i, d(c)))
+        .collect();
+    if pool.is_empty() {
+        pool = segments
+            .iter()
+            .enumerate()
+            .map(|(i, c)| (i, d(c)))
+            .collect();
+    }
+    let nearest = pool.iter().map(|(_, d)| *d).fold(f64::MAX, f64::min);
+    pool.retain(|(_, d)| *d <= nearest + GRASP_TIE);
+    // Per segment: its points in the window around the grasp's pixel (more is better), then its
+    // nearest point's squared distance on the image.
+    let on_image = |i: usize| -> (std::cmp::Reverse<usize>, u64) {
+        pixel.map_or((std::cmp::Reverse(0), 0), |(u, v)| {
+            let offsets = segments[i].iter().map(|j| {
+                let (pu, pv) = pixels[*j];
+                (pu.abs_diff(u), pv.abs_diff(v))
+            });
+            let near = offsets
+                .clone()
+                .filter(|(du, dv)| *du <= GRASP_WINDOW && *dv <= GRASP_WINDOW)
+                .count();
+            let d2 = offsets
+                .map(|(du, dv)| (du as u64).pow(2) + (dv as u64).pow(2))
+                .min()
+                .unwrap_or(u64::MAX);
+            (std::cmp::Reverse(near), d2)
+        })
+    };
+    pool.iter()
+        .min_by(|a, b| on_image(a.0).cmp(&on_image(b.0)).then(a.1.total_cmp(&b.1)))
+        .map_or(0, |(i, _)| *i)
+}
+
 /// Perception of one depth frame in its work cell ([`perception::perceive_in`]: the robot's
 /// points out, the workspace), the objects on the table (`settings.segmentation`), and the
-/// candidate targets: the one nearest `executed` (the grasp the robot went for), among the
-/// segments in the workspace of any shape (all segments when none is in it); else the largest
+/// candidate targets: the one `executed` (the grasp the robot went for) took
+/// ([`grasped_segment`]), among the segments in the workspace of any shape (all segments when
+/// none is in it, or when the grasp itself lies outside it); else the largest
 /// few that may be targets ([`perception::Perceived::may_be_target`]), leaving out those the
 /// border of the frame's readings cuts unless every one is cut. An
 /// error says what was missing: readings, the table, or an object big enough (in the workspace).
@@ -186,31 +260,21 @@ pub fn target(
     let clusters = seen.objects(settings.segmentation)?;
     let chosen: Vec<&Vec<usize>> = match executed {
         Some(g) => {
-            let d = |cl: &Vec<usize>| {
-                cl.iter()
-                    .map(|i| {
-                        let p = seen.cloud.points[*i];
-                        (p[0] as f64 - g.position[0]).powi(2)
-                            + (p[1] as f64 - g.position[1]).powi(2)
-                            + (p[2] as f64 - g.position[2]).powi(2)
-                    })
-                    .fold(f64::MAX, f64::min)
-            };
-            // The robot went for it: a segment of any shape in the workspace (a board or a
-            // closed laptop standing on edge is flat and upright as a bin's wall is).
-            let reached: Vec<&Vec<usize>> =
-                clusters.iter().filter(|c| seen.in_workspace(c)).collect();
-            let pool: Vec<&Vec<usize>> = if reached.is_empty() {
-                clusters.iter().collect()
-            } else {
-                reached
-            };
-            vec![
-                *pool
-                    .iter()
-                    .min_by(|x, y| d(x).total_cmp(&d(y)))
-                    .expect("non-empty"),
-            ]
+            // The robot went for it: a segment of any shape (a board or a closed laptop
+            // standing on edge is flat and upright as a bin's wall is).
+            let inside = seen
+                .workspace
+                .as_ref()
+                .is_none_or(|w| w.contains(g.position));
+            let i = grasped_segment(
+                &clusters,
+                &seen.cloud.points,
+                &seen.cloud.pixels,
+                g.position,
+                k.project(pose, g.position),
+                |c| inside && seen.in_workspace(c),
+            );
+            vec![&clusters[i]]
         }
         None => {
             // Replay must guess: targets in the workspace and of a graspable shape, those the
@@ -690,6 +754,82 @@ mod tests {
             e.starts_with("no object in the workspace: 2 segments"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn a_grasp_outside_the_workspace_takes_its_object_one_inside_keeps_to_it() {
+        use crate::log::rig::topics::Workspace;
+        // The two boxes above, a workspace around the right one only.
+        let d = frame(|u, v| {
+            if ((36..52).contains(&u) || (6..22).contains(&u)) && (16..32).contains(&v) {
+                0.7
+            } else {
+                0.8
+            }
+        });
+        let cell = Cell {
+            workspace: Some(Workspace {
+                min: [-0.005, -0.2, -0.01],
+                max: [0.2, 0.2, 0.3],
+            }),
+            ..Default::default()
+        };
+        let grasp_at = |x: f64| ExecutedGrasp {
+            frame: "base_link".into(),
+            position: [x, 0.0, 0.08],
+            orientation_xyzw: [0.0, 0.0, 0.0, 1.0],
+            width: 0.05,
+        };
+        let at = |g: &ExecutedGrasp| {
+            target(&d, &k(), &pose(), Some(g), &cell, &Settings::default(), 1).unwrap()
+        };
+        // The boxes' tops span x = -0.030..-0.011 and 0.005..0.024 (u = 6..22 and 36..52 at
+        // 0.7 m); each grasp 2 cm below the top.
+        let left = at(&grasp_at(-0.02));
+        assert_eq!(left.candidates.len(), 1);
+        assert!(left.candidates[0].iter().all(|p| p[0] < 0.0));
+        let right = at(&grasp_at(0.014));
+        assert!(right.candidates[0].iter().all(|p| p[0] > 0.0));
+        // Inside the workspace, nearer the left box than the right: the right box, the only
+        // one in the workspace.
+        let inside = at(&grasp_at(-0.004));
+        assert!(inside.candidates[0].iter().all(|p| p[0] > 0.0));
+    }
+
+    #[test]
+    fn a_grasp_between_two_objects_takes_the_one_seen_at_its_pixel() {
+        // Two segments side by side on a grid of pixels: A at u < 10 (x up to 18 mm), B at
+        // u >= 10 (from 20 mm).
+        let mut points = Vec::new();
+        let mut pixels = Vec::new();
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        for u in 0..20u32 {
+            for v in 0..10u32 {
+                let x = u as f32 * 0.002;
+                (if u < 10 { &mut a } else { &mut b }).push(points.len());
+                points.push([x, v as f32 * 0.002, 0.05]);
+                pixels.push((u, v));
+            }
+        }
+        let segments = vec![a, b];
+        // The grasp 3 cm below the seam, a little nearer B; the camera sees A at its pixel.
+        let position = [0.0205, 0.009, 0.02];
+        let pick = |pixel, reached: &dyn Fn(&[usize]) -> bool| {
+            grasped_segment(&segments, &points, &pixels, position, pixel, reached)
+        };
+        let all = |_: &[usize]| true;
+        assert_eq!(pick(None, &all), 1, "without a pixel: the nearest");
+        assert_eq!(pick(Some((5, 5)), &all), 0, "A at the grasp's pixel");
+        assert_eq!(pick(Some((15, 5)), &all), 1);
+        // Off the image's segments: the nearer on the image.
+        assert_eq!(pick(Some((2, 40)), &all), 0);
+        // A out of reach: B, whatever the pixel; nothing reached: both in the running.
+        assert_eq!(pick(Some((5, 5)), &|c: &[usize]| c[0] != 0), 1);
+        assert_eq!(pick(Some((5, 5)), &|_: &[usize]| false), 0);
+        // Farther than GRASP_TIE beyond the nearest: not in the running.
+        let far = [0.019 + 0.013, 0.009, 0.05];
+        let d = grasped_segment(&segments, &points, &pixels, far, Some((5, 5)), all);
+        assert_eq!(d, 1);
     }
 
     #[test]

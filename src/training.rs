@@ -1,8 +1,8 @@
 //! A lab's own labelled trials as a fine-tuning set (`graspcaps export-training`).
 //!
 //! Every attempt with an outcome, a true class and an executed grasp becomes one view: the segment
-//! perception cuts for it exactly as replay cuts it ([`replay::target`], the segment nearest the
-//! executed grasp), prepared as inference prepares it (1024 points in the canonical order, the
+//! perception cuts for it exactly as replay cuts it ([`replay::target`], the segment the executed
+//! grasp took), prepared as inference prepares it (1024 points in the canonical order, the
 //! segment geometry against the table perception found), labelled with its class and with the
 //! executed grasp at the point its approach meets. The outcome and the class are the operator's
 //! label where there is one, else what the log recorded ([`summary::outcome`],

@@ -165,6 +165,19 @@ fn pieces_of_one_object_are_joined_across_a_hollow_and_a_step() {
 }
 
 #[test]
+fn a_grasp_event_takes_the_piece_seen_at_its_pixel_and_reaches_beyond_the_workspace() {
+    // A wire whisk in the tote, its grasp event 12 mm from a stray piece of its wires and 15 mm
+    // from the piece the camera sees around its pixel (`replay::grasped_segment`); before, the
+    // stray piece: 9% of the whisk.
+    let whisk = segment_of("arc-parallel-jaw-1", 3);
+    assert!(whisk.precision > 0.8 && whisk.recall > 0.4, "{whisk:?}");
+    // A wine glass whose grasp event lies beyond the workspace's far edge: the segment nearest
+    // it, though that is outside the workspace too; before, a segment with none of it.
+    let glass = segment_of("arc-parallel-jaw-1", 4);
+    assert!(glass.precision > 0.5, "{glass:?}");
+}
+
+#[test]
 fn a_thin_object_lying_flat_is_kept_whole_above_the_cut() {
     // Scissors lying flat on the tote's floor, 5-10 mm high where the SR300's three-sigma cut is
     // 8 mm: only the points between the low cut and the cut, grown from the few above it

@@ -83,6 +83,20 @@ pub struct Intrinsics {
 }
 
 impl Intrinsics {
+    /// The pixel `p` (base frame) falls on, seen from `pose` (base <- optical), pinhole (the
+    /// distortion left out); none behind the camera or outside the frame.
+    pub fn project(&self, pose: &nalgebra::Isometry3<f64>, p: [f64; 3]) -> Option<(u32, u32)> {
+        let c = pose.inverse() * nalgebra::Point3::new(p[0], p[1], p[2]);
+        if c.z <= 1e-6 {
+            return None;
+        }
+        // The nearest pixel (pixel u's centre is at u).
+        let u = (self.fx * c.x / c.z + self.cx).round();
+        let v = (self.fy * c.y / c.z + self.cy).round();
+        (u >= 0.0 && v >= 0.0 && u < self.width as f64 && v < self.height as f64)
+            .then_some((u as u32, v as u32))
+    }
+
     /// ASUS Xtion PRO Live depth at VGA (the values OpenNI reports), the simulator's camera. The
     /// focal length is the `f32` nearest 570.3422, the value simulated logs have always recorded.
     pub fn xtion() -> Self {

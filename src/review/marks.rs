@@ -2,7 +2,7 @@
 //! classified, the points taken out as the robot's body, and the workspace box's edges, each
 //! projected through the attempt's camera (pinhole). Data only: [`super::ui`] draws it.
 
-use nalgebra::{Isometry3, Point3};
+use nalgebra::Isometry3;
 
 use crate::{
     log::{Intrinsics, rig::topics::Workspace},
@@ -19,20 +19,6 @@ pub struct DepthMarks {
 
 /// Samples along each workspace edge.
 const EDGE_SAMPLES: usize = 64;
-
-/// The pixel `p` (base frame) falls on, seen with `k` from `pose` (base <- optical); none behind
-/// the camera or outside the frame.
-pub fn project(k: &Intrinsics, pose: &Isometry3<f64>, p: [f64; 3]) -> Option<(u32, u32)> {
-    let c = pose.inverse() * Point3::new(p[0], p[1], p[2]);
-    if c.z <= 1e-6 {
-        return None;
-    }
-    // The nearest pixel (pixel u's centre is at u).
-    let u = (k.fx * c.x / c.z + k.cx).round();
-    let v = (k.fy * c.y / c.z + k.cy).round();
-    (u >= 0.0 && v >= 0.0 && u < k.width as f64 && v < k.height as f64)
-        .then_some((u as u32, v as u32))
-}
 
 /// The 12 edges of the workspace box (base frame).
 pub fn workspace_edges(w: &Workspace) -> Vec<([f32; 3], [f32; 3])> {
@@ -53,7 +39,7 @@ pub fn workspace_edges(w: &Workspace) -> Vec<([f32; 3], [f32; 3])> {
 pub fn depth_marks(k: &Intrinsics, pose: &Isometry3<f64>, pred: &AttemptReplay) -> DepthMarks {
     let of = |pts: &[[f32; 3]]| -> Vec<(u32, u32)> {
         pts.iter()
-            .filter_map(|p| project(k, pose, [p[0] as f64, p[1] as f64, p[2] as f64]))
+            .filter_map(|p| k.project(pose, [p[0] as f64, p[1] as f64, p[2] as f64]))
             .collect()
     };
     let mut workspace = Vec::new();
@@ -66,7 +52,7 @@ pub fn depth_marks(k: &Intrinsics, pose: &Isometry3<f64>, pred: &AttemptReplay) 
         for s in 0..=EDGE_SAMPLES {
             let t = s as f32 / EDGE_SAMPLES as f32;
             let p = [0, 1, 2].map(|x| (a[x] + (b[x] - a[x]) * t) as f64);
-            workspace.extend(project(k, pose, p));
+            workspace.extend(k.project(pose, p));
         }
     }
     DepthMarks {
@@ -108,12 +94,12 @@ mod tests {
 
     #[test]
     fn points_and_the_workspace_land_where_the_camera_sees_them() {
-        assert_eq!(project(&k(), &pose(), [0.0, 0.0, 0.0]), Some((320, 240)));
+        assert_eq!(k().project(&pose(), [0.0, 0.0, 0.0]), Some((320, 240)));
         // 0.1 m along +x, 1 m away: 50 pixels right; +y is down the image's -v (the camera is
         // turned about x).
-        assert_eq!(project(&k(), &pose(), [0.1, 0.1, 0.0]), Some((370, 190)));
-        assert_eq!(project(&k(), &pose(), [0.0, 0.0, 2.0]), None);
-        assert_eq!(project(&k(), &pose(), [5.0, 0.0, 0.0]), None);
+        assert_eq!(k().project(&pose(), [0.1, 0.1, 0.0]), Some((370, 190)));
+        assert_eq!(k().project(&pose(), [0.0, 0.0, 2.0]), None);
+        assert_eq!(k().project(&pose(), [5.0, 0.0, 0.0]), None);
         let pred = AttemptReplay {
             points: vec![[0.0, 0.0, 0.0]],
             robot: vec![[0.1, 0.1, 0.0], [0.0, 0.0, 2.0]],
