@@ -783,7 +783,7 @@ mod tests {
         let at = |g: &ExecutedGrasp| {
             target(&d, &k(), &pose(), Some(g), &cell, &Settings::default(), 1).unwrap()
         };
-        // The boxes' tops span x = -0.030..-0.011 and 0.005..0.024 (u = 6..22 and 36..52 at
+        // The boxes' tops span x = -0.030..-0.012 and 0.005..0.023 (u = 6..21 and 36..51 at
         // 0.7 m); each grasp 2 cm below the top.
         let left = at(&grasp_at(-0.02));
         assert_eq!(left.candidates.len(), 1);

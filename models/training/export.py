@@ -21,6 +21,8 @@ import net
 import train
 
 OUTPUTS = ["scores", "quaternion", "quality", "width", "reconstruction"]
+# Held-out views compared between torch and onnxruntime after the export.
+PARITY_VIEWS = 16
 
 
 def fold_batch_norm(bn):
@@ -224,19 +226,48 @@ def main():
     sess = ort.InferenceSession(args.out, providers=["CPUExecutionProvider"])
 
     # Parity: torch against onnxruntime here; tract against these same numbers in the Rust tests.
-    inputs = torch.from_numpy(data["points"][test[:3]].copy())
-    feeds = {"points": inputs.numpy()}
-    if model.geometry:
-        feeds["geometry"] = geo(slice(0, 3)).numpy()
-    with torch.no_grad():
-        expected = [t.numpy() for t in wrapped(inputs, geo(slice(0, 3)))]
-    got = sess.run(OUTPUTS, feeds)
-    worst = max(float(np.abs(a - b).max()) for a, b in zip(expected, got))
-    print(f"onnxruntime vs torch: max abs difference {worst:.2e}")
-    assert worst < 1e-4, worst
+    # In float32 a k-NN near-tie may pick another neighbour in either (checked on the fine-tuning
+    # loop's tuned network: two of 16 views, one decided otherwise by torch, one by onnxruntime,
+    # by 3e-3 and 3e-2, where the other matched float64 to 1e-6). So each view is compared: one
+    # that differs by 1e-4 or more must match the float64 network in torch or in onnxruntime (to
+    # 1e-4: rounding decided it), and at most a quarter of the views may differ. The fixture
+    # takes the first three views that agree.
+    reference = copy.deepcopy(wrapped).double().eval()
+
+    def outputs(rows):
+        x = torch.from_numpy(data["points"][test[rows]].copy())
+        feeds = {"points": x.numpy()}
+        g = geo(rows if isinstance(rows, slice) else torch.from_numpy(rows))
+        if model.geometry:
+            feeds["geometry"] = g.numpy()
+        with torch.no_grad():
+            f32 = [t.numpy() for t in wrapped(x, g)]
+            f64 = [t.numpy() for t in reference(x.double(), None if g is None else g.double())]
+        return feeds, f32, f64, sess.run(OUTPUTS, feeds)
+
+    def apart(a, b):
+        return max(float(np.abs(x - y).max()) for x, y in zip(a, b))
+
+    compared = min(len(test), PARITY_VIEWS)
+    agree, differ = [], []
+    for v in range(compared):
+        _, f32, f64, got = outputs(slice(v, v + 1))
+        d = apart(f32, got)
+        if d < 1e-4:
+            agree.append(v)
+            continue
+        rounding = min(apart(f32, f64), apart(got, f64)) < 1e-4
+        differ.append((v, d, rounding))
+        print(f"view {v}: onnxruntime vs torch {d:.2e}, {'a near-tie float32 rounding decided' if rounding else 'not rounding'}")
+    print(f"onnxruntime vs torch: {len(agree)} of {compared} held-out views within 1e-4")
+    assert all(r for _, _, r in differ), differ
+    assert 4 * len(differ) <= compared, differ
+    assert len(agree) >= min(3, compared), agree
+    rows = np.array(agree[:3])
+    feeds, _, _, got = outputs(rows)
     # A geometry model's fixture also keeps the views' centre and scale: the Rust tests compute the
     # geometry from them and the points, as replay does, against the geometry fed here.
-    extra = {k: data[k][test[:3]].copy() for k in ("centre", "scale")} if model.geometry else {}
+    extra = {k: data[k][test[rows]].copy() for k in ("centre", "scale")} if model.geometry else {}
     save_file({**feeds, **extra, **{o: g for o, g in zip(OUTPUTS, got)}}, args.fixture, metadata={"model_sha256": sha256(args.out)})
     print(f"wrote {args.out} and {args.fixture}")
 
