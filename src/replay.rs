@@ -170,12 +170,13 @@ pub struct Target {
 /// be the one it took, when the camera sees it at the grasp's pixel.
 pub const GRASP_TIE: f64 = 0.01;
 
-/// Half-width (pixels) of the window around an executed grasp's pixel whose points say which
-/// segment the camera sees there.
-pub const GRASP_WINDOW: u32 = 6;
+/// Half-width (in the cloud's sampled pixels, every `stride`-th) of the window around an executed
+/// grasp's pixel whose points say which segment the camera sees there: 3, 6 pixels of a 640x480
+/// frame sampled every 2nd.
+pub const GRASP_WINDOW: u32 = 3;
 
-/// Which of `segments` (point indices into `points`, seen at `pixels`) a grasp at `position`
-/// (base frame; seen at `pixel`) went for: the nearest (by its nearest point) of those `reached`
+/// Which of `segments` (point indices into `points`, seen at `pixels`, every `stride`-th pixel) a
+/// grasp at `position` (base frame; seen at `pixel`) went for: the nearest (by its nearest point) of those `reached`
 /// (all when none is), and of those within [`GRASP_TIE`] of it, the one the camera sees at the
 /// grasp's pixel: with the most points within [`GRASP_WINDOW`] of it, else the nearest to it on
 /// the image. A grasp's centre lies inside its object, behind the surface the camera sees, and
@@ -185,10 +186,12 @@ pub fn grasped_segment(
     segments: &[Vec<usize>],
     points: &[[f32; 3]],
     pixels: &[(u32, u32)],
+    stride: u32,
     position: [f64; 3],
     pixel: Option<(u32, u32)>,
     reached: impl Fn(&[usize]) -> bool,
 ) -> usize {
+    let window = GRASP_WINDOW * stride.max(1);
     let d = |c: &[usize]| {
         c.iter()
             .map(|i| {
@@ -225,7 +228,7 @@ pub fn grasped_segment(
             });
             let near = offsets
                 .clone()
-                .filter(|(du, dv)| *du <= GRASP_WINDOW && *dv <= GRASP_WINDOW)
+                .filter(|(du, dv)| *du <= window && *dv <= window)
                 .count();
             let d2 = offsets
                 .map(|(du, dv)| (du as u64).pow(2) + (dv as u64).pow(2))
@@ -270,6 +273,7 @@ pub fn target(
                 &clusters,
                 &seen.cloud.points,
                 &seen.cloud.pixels,
+                seen.cloud.stride,
                 g.position,
                 k.project(pose, g.position),
                 |c| inside && seen.in_workspace(c),
@@ -815,7 +819,7 @@ mod tests {
         // The grasp 3 cm below the seam, a little nearer B; the camera sees A at its pixel.
         let position = [0.0205, 0.009, 0.02];
         let pick = |pixel, reached: &dyn Fn(&[usize]) -> bool| {
-            grasped_segment(&segments, &points, &pixels, position, pixel, reached)
+            grasped_segment(&segments, &points, &pixels, 1, position, pixel, reached)
         };
         let all = |_: &[usize]| true;
         assert_eq!(pick(None, &all), 1, "without a pixel: the nearest");
@@ -828,7 +832,7 @@ mod tests {
         assert_eq!(pick(Some((5, 5)), &|_: &[usize]| false), 0);
         // Farther than GRASP_TIE beyond the nearest: not in the running.
         let far = [0.019 + 0.013, 0.009, 0.05];
-        let d = grasped_segment(&segments, &points, &pixels, far, Some((5, 5)), all);
+        let d = grasped_segment(&segments, &points, &pixels, 1, far, Some((5, 5)), all);
         assert_eq!(d, 1);
     }
 
