@@ -203,19 +203,14 @@ pub fn grasped_segment(
             .fold(f64::MAX, f64::min)
             .sqrt()
     };
+    let reach: Vec<bool> = segments.iter().map(|c| reached(c)).collect();
+    let any = reach.contains(&true);
     let mut pool: Vec<(usize, f64)> = segments
         .iter()
         .enumerate()
-        .filter(|(_, c)| reached(c))
+        .filter(|(i, _)| !any || reach[*i])
         .map(|(i, c)| (i, d(c)))
         .collect();
-    if pool.is_empty() {
-        pool = segments
-            .iter()
-            .enumerate()
-            .map(|(i, c)| (i, d(c)))
-            .collect();
-    }
     let nearest = pool.iter().map(|(_, d)| *d).fold(f64::MAX, f64::min);
     pool.retain(|(_, d)| *d <= nearest + GRASP_TIE);
     // Per segment: its points in the window around the grasp's pixel (more is better), then its
@@ -237,9 +232,10 @@ pub fn grasped_segment(
             (std::cmp::Reverse(near), d2)
         })
     };
-    pool.iter()
-        .min_by(|a, b| on_image(a.0).cmp(&on_image(b.0)).then(a.1.total_cmp(&b.1)))
-        .map_or(0, |(i, _)| *i)
+    pool.into_iter()
+        .map(|(i, d)| (on_image(i), d, i))
+        .min_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)))
+        .map_or(0, |(_, _, i)| i)
 }
 
 /// Perception of one depth frame in its work cell ([`perception::perceive_in`]: the robot's
@@ -577,6 +573,18 @@ mod tests {
         }
     }
 
+    /// Two boxes on the table: one right of the image's centre, one to the left (-x in the base
+    /// frame: the camera looks straight down, so u grows with x), their tops at 0.7 m.
+    fn two_boxes() -> DepthImage {
+        frame(|u, v| {
+            if ((36..52).contains(&u) || (6..22).contains(&u)) && (16..32).contains(&v) {
+                0.7
+            } else {
+                0.8
+            }
+        })
+    }
+
     fn problem(d: &DepthImage) -> String {
         match target(
             d,
@@ -697,15 +705,7 @@ mod tests {
     #[test]
     fn the_robot_is_taken_out_and_the_workspace_bounds_the_target() {
         use crate::log::{RobotLink, rig::topics::Workspace};
-        // Two boxes on the table: one at the image's centre, one to the left (-x in the base
-        // frame: the camera looks straight down, so u grows with x).
-        let d = frame(|u, v| {
-            if ((36..52).contains(&u) || (6..22).contains(&u)) && (16..32).contains(&v) {
-                0.7
-            } else {
-                0.8
-            }
-        });
+        let d = two_boxes();
         let at = |cell: &Cell| target(&d, &k(), &pose(), None, cell, &Settings::default(), 1);
         let both = at(&Cell::default()).unwrap();
         assert_eq!(both.candidates.len(), 2);
@@ -763,14 +763,8 @@ mod tests {
     #[test]
     fn a_grasp_outside_the_workspace_takes_its_object_one_inside_keeps_to_it() {
         use crate::log::rig::topics::Workspace;
-        // The two boxes above, a workspace around the right one only.
-        let d = frame(|u, v| {
-            if ((36..52).contains(&u) || (6..22).contains(&u)) && (16..32).contains(&v) {
-                0.7
-            } else {
-                0.8
-            }
-        });
+        // A workspace around the right box only.
+        let d = two_boxes();
         let cell = Cell {
             workspace: Some(Workspace {
                 min: [-0.005, -0.2, -0.01],

@@ -235,15 +235,13 @@ def main():
     reference = copy.deepcopy(wrapped).double().eval()
 
     def outputs(rows):
+        """Feeds, torch's float32 outputs and onnxruntime's for the held-out views `rows`."""
         x = torch.from_numpy(data["points"][test[rows]].copy())
-        feeds = {"points": x.numpy()}
-        g = geo(rows if isinstance(rows, slice) else torch.from_numpy(rows))
-        if model.geometry:
-            feeds["geometry"] = g.numpy()
+        g = geo(torch.from_numpy(rows))
+        feeds = {"points": x.numpy(), **({"geometry": g.numpy()} if model.geometry else {})}
         with torch.no_grad():
             f32 = [t.numpy() for t in wrapped(x, g)]
-            f64 = [t.numpy() for t in reference(x.double(), None if g is None else g.double())]
-        return feeds, f32, f64, sess.run(OUTPUTS, feeds)
+        return feeds, f32, sess.run(OUTPUTS, feeds)
 
     def apart(a, b):
         return max(float(np.abs(x - y).max()) for x, y in zip(a, b))
@@ -251,11 +249,14 @@ def main():
     compared = min(len(test), PARITY_VIEWS)
     agree, differ = [], []
     for v in range(compared):
-        _, f32, f64, got = outputs(slice(v, v + 1))
+        feeds, f32, got = outputs(np.array([v]))
         d = apart(f32, got)
         if d < 1e-4:
             agree.append(v)
             continue
+        g = None if geometry is None else torch.from_numpy(feeds["geometry"]).double()
+        with torch.no_grad():
+            f64 = [t.numpy() for t in reference(torch.from_numpy(feeds["points"]).double(), g)]
         rounding = min(apart(f32, f64), apart(got, f64)) < 1e-4
         differ.append((v, d, rounding))
         print(f"view {v}: onnxruntime vs torch {d:.2e}, {'a near-tie float32 rounding decided' if rounding else 'not rounding'}")
@@ -264,7 +265,7 @@ def main():
     assert 4 * len(differ) <= compared, differ
     assert len(agree) >= min(3, compared), agree
     rows = np.array(agree[:3])
-    feeds, _, _, got = outputs(rows)
+    feeds, _, got = outputs(rows)
     # A geometry model's fixture also keeps the views' centre and scale: the Rust tests compute the
     # geometry from them and the points, as replay does, against the geometry fed here.
     extra = {k: data[k][test[rows]].copy() for k in ("centre", "scale")} if model.geometry else {}
