@@ -99,14 +99,31 @@ def main():
     model.eval()
 
     fixture = load_file(args.fixture)
-    with torch.no_grad():
-        geo = torch.from_numpy(fixture["geometry"]) if geometry else None
-        scores, recon, quat, quality, width = model(torch.from_numpy(fixture["points"]), None, geo)
-    got = {"scores": scores, "reconstruction": recon, "quaternion": quat, "quality": quality, "width": width}
-    worst = max(float(np.abs(got[k].numpy() - fixture[k]).max()) for k in got)
-    print(f"checkpoint vs the fixture's onnxruntime outputs ({len(fixture['points'])} views): max abs difference {worst:.2e}")
-    if worst > 1e-4:
-        raise SystemExit(f"{args.onnx}: the rebuilt network differs from the fixture by {worst:.2e}")
+
+    def differences(dtype):
+        """Each fixture view's largest difference from the fixture, the network run in `dtype`."""
+        net_ = model.to(dtype)
+        with torch.no_grad():
+            geo = torch.from_numpy(fixture["geometry"]).to(dtype) if geometry else None
+            out = net_(torch.from_numpy(fixture["points"]).to(dtype), None, geo)
+        names = ("scores", "reconstruction", "quaternion", "quality", "width")
+        per = [np.abs(o.double().numpy() - fixture[k]).reshape(len(o), -1).max(axis=1) for k, o in zip(names, out)]
+        return np.max(per, axis=0)
+
+    f32 = differences(torch.float32)
+    print(f"checkpoint vs the fixture's onnxruntime outputs ({len(f32)} views): max abs difference {f32.max():.2e}")
+    if f32.max() > 1e-4:
+        # Unfolding the batch norms changes float32 rounding, which can decide a k-NN near-tie on
+        # another side than onnxruntime did (export.py's parity check): such a view must match in
+        # float64, where no tie is that near.
+        f64 = differences(torch.float64)
+        model.to(torch.float32)
+        bad = [i for i in range(len(f32)) if f32[i] > 1e-4 and f64[i] > 1e-4]
+        print(f"  views differing in float32: {[i for i in range(len(f32)) if f32[i] > 1e-4]}; "
+              f"in float64 the largest difference {f64.max():.2e}")
+        if bad:
+            raise SystemExit(f"{args.onnx}: the rebuilt network differs from the fixture by {f32.max():.2e} "
+                             f"(views {bad}, in float64 too)")
 
     state["frozen_batch_norm"] = True
     state["geometry"] = geometry
