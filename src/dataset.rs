@@ -41,7 +41,7 @@ use crate::{
     sim::{
         SimError,
         camera::{self, Camera},
-        execution, families,
+        execution,
         objects::ObjectModel,
         scene,
         sensor::CameraChoice,
@@ -215,24 +215,10 @@ pub fn object_split(objects: &[Arc<ObjectModel>], train_share: f64, seed: u64) -
     // The families' objects are split apart from the rest (the built-in and a catalogue's), so
     // adding them moves no built-in object between the splits: a model trained on the built-in
     // split and fine-tuned with the families has still never seen a held-out built-in object.
-    // The families added later are split each on its own (`families::LATER`), so adding one
-    // moves no object of the families before it either.
-    let group = |i: usize| match families::family_of(&objects[i].source) {
-        None => 0,
-        Some(f) => {
-            1 + families::LATER
-                .iter()
-                .position(|l| *l == f)
-                .map_or(0, |k| k + 1)
-        }
-    };
-    let groups = 2 + families::LATER.len();
-    for (class, g) in CLASSES
-        .iter()
-        .flat_map(|c| (0..groups).map(move |g| (*c, g)))
-    {
+    let family = |i: usize| objects[i].source.starts_with("family ");
+    for (class, families) in CLASSES.iter().flat_map(|c| [(*c, false), (*c, true)]) {
         let mut idx: Vec<usize> = (0..objects.len())
-            .filter(|i| objects[*i].class == class && group(*i) == g)
+            .filter(|i| objects[*i].class == class && family(*i) == families)
             .collect();
         idx.sort_by(|a, b| objects[*a].id.cmp(&objects[*b].id));
         idx.shuffle(&mut ChaCha8Rng::seed_from_u64(seed ^ 0x5111));
@@ -1172,38 +1158,6 @@ mod tests {
             (families * 25 / 100..=families * 35 / 100).contains(&family_test),
             "{family_test} of {families}"
         );
-    }
-
-    #[test]
-    fn a_family_added_later_moves_no_other_object_between_the_splits() {
-        let all = families::ObjectSet::Extended.objects();
-        let before: Vec<_> = all
-            .iter()
-            .filter(|o| {
-                !families::family_of(&o.source).is_some_and(|f| families::LATER.contains(&f))
-            })
-            .cloned()
-            .collect();
-        assert!(
-            before.len() < all.len(),
-            "a later family is in the extended set"
-        );
-        let (a, b) = (object_split(&all, 0.7, 1), object_split(&before, 0.7, 1));
-        let of = |objects: &[Arc<ObjectModel>], split: &[bool], id: &str| {
-            split[objects.iter().position(|o| o.id == id).unwrap()]
-        };
-        for o in &before {
-            assert_eq!(of(&all, &a, &o.id), of(&before, &b, &o.id), "{}", o.id);
-        }
-        // The later family is split too: some of its objects are held out.
-        for f in families::LATER {
-            let held = (0..all.len())
-                .filter(|i| families::family_of(&all[*i].source) == Some(f))
-                .map(|i| a[i])
-                .collect::<Vec<_>>();
-            assert_eq!(held.len(), families::PER_FAMILY, "{f}");
-            assert_eq!(held.iter().filter(|t| **t).count(), 2, "{f}: {held:?}");
-        }
     }
 
     #[test]

@@ -87,16 +87,11 @@ DATASETS = {
     # 70% in piles, half of those a piece of the object.
     "views-rigs.safetensors": ("--no-labels --seed 1 --per-class 800 --pile-share 0.7 --pile-pieces 0.5",
                                "logs/dataset-views-rigs.log"),
-    # As data-settled and views-rigs, with the tall packets family among the training families
-    # (split on its own, so the other objects' split is the one before).
-    "data-packets.safetensors": ("--seed 1", "logs/dataset-packets.log"),
-    "views-packets.safetensors": ("--no-labels --seed 1 --per-class 800 --pile-share 0.7 --pile-pieces 0.5",
-                                  "logs/dataset-views-packets.log"),
 }
 # Files labelled by the execution test with mass and grip (dataset format 3).
 WEIGHED = {"data-physics.safetensors", "data-rigs.safetensors"}
 # Files labelled by the execution test with the turn in the squeeze (dataset format 4).
-SETTLED = {"data-settled.safetensors", "data-packets.safetensors"}
+SETTLED = {"data-settled.safetensors"}
 
 
 def added(chain):
@@ -372,7 +367,7 @@ def main(argv):
         if "xtion-rig" not in flags:
             w("Each view is seen by its own camera: a sensor drawn from the named ones (RealSense D435 and D415, Azure")
             w("Kinect, PrimeSense) at a pose from the rig distribution, with that sensor's artefacts (`--camera any`;")
-            w("`docs/simulation.md`), of the 90 built-in objects and the training families (`--objects extended`).")
+            w("`docs/simulation.md`), of the 90 built-in objects and the nine training families (`--objects extended`).")
         if dataset_seconds:
             w(f"It took {dataset_seconds[0] / 60:.1f} min on {dataset_seconds[1]} threads here.")
         w(f"Split by object, 70/30: {stats['train_views']} training views of {stats['train_objects']} objects,")

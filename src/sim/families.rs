@@ -1,8 +1,8 @@
 //! Object families beyond the 90 built-in objects: for each class, procedural families of other
 //! proportions and parts (squat cans, bottles with shoulders and caps, handle-less tumblers,
-//! cubes, cartons and tall packets, knives and forks, coasters and trays, mugs with round handles
-//! or flared bodies, deep and shallow bowls), each object drawn from its family's ranges with a
-//! fixed seed so ids name the same shapes everywhere.
+//! cubes and cartons, knives and forks, coasters and trays, mugs with round handles or flared
+//! bodies, deep and shallow bowls), each object drawn from its family's ranges with a fixed
+//! seed so ids name the same shapes everywhere.
 //!
 //! One family per class is **held out** ([`HELD_OUT`]): never in a training set, drawn only by
 //! `--objects held-out`, so its class accuracy predicts how the model meets a user's own objects.
@@ -20,7 +20,7 @@ use super::objects::{ObjectModel, builtin_catalog, cuboid, cylinder, lathe, sphe
 pub const PER_FAMILY: usize = 8;
 
 /// The families: (name, class, whether held out).
-pub const FAMILIES: [(&str, &str, bool); 18] = [
+pub const FAMILIES: [(&str, &str, bool); 17] = [
     ("cube", "box", false),
     ("carton", "box", true),
     ("can", "vertical_cylinder", false),
@@ -38,20 +38,7 @@ pub const FAMILIES: [(&str, &str, bool); 18] = [
     ("tapered_mug", "mug", true),
     ("shallow_bowl", "bowl", false),
     ("deep_bowl", "bowl", true),
-    // Added after the others (2026-12-25): at the end, so no other family's stream moves.
-    ("packet", "box", false),
 ];
-
-/// The families added after the first seventeen, in the order they came. Each is split between
-/// training and held-out objects on its own ([`crate::dataset::object_split`]), so adding one moves
-/// no object of the families before it: a network trained before it came has still never seen the
-/// objects those families hold out.
-pub const LATER: [&str; 1] = ["packet"];
-
-/// The family a family object comes from (its `source` is `family NAME`), `None` for any other.
-pub fn family_of(source: &str) -> Option<&str> {
-    source.strip_prefix("family ")
-}
 
 /// The held-out families' names.
 pub const HELD_OUT: [&str; 8] = [
@@ -167,14 +154,6 @@ fn family_mesh(family: &str, rng: &mut impl Rng) -> super::objects::Mesh {
         "carton" => {
             let mut u = |lo: f32, hi: f32| rng.random_range(lo..hi);
             cuboid(u(0.035, 0.065), u(0.06, 0.1), u(0.15, 0.22))
-        }
-        // Standing packets (sugar, tea, pasta, cereal): thin, broad and taller than broad, the
-        // proportions no cube has and a standing cylinder's height. Thicker than 3 cm, so one
-        // lying in a pile is still a box and not a tray.
-        "packet" => {
-            let mut u = |lo: f32, hi: f32| rng.random_range(lo..hi);
-            let (t, w) = (u(0.03, 0.05), u(0.08, 0.15));
-            cuboid(t, w, w * u(1.25, 1.8))
         }
         "can" => {
             let mut u = |lo: f32, hi: f32| rng.random_range(lo..hi);
@@ -327,7 +306,7 @@ pub fn family_catalog(held_out: bool) -> Vec<Arc<ObjectModel>> {
 pub enum ObjectSet {
     /// The 90 built-in objects, the only ones before 2026-12-17.
     Builtin,
-    /// The built-in objects and the training families (170 in all): what models train on.
+    /// The built-in objects and the training families (162 in all): what models train on.
     Extended,
     /// The held-out families only (64 objects): never trained on.
     HeldOut,
