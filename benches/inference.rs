@@ -1,7 +1,8 @@
 //! GraspCaps inference with tract at batch 1 and batch 8 (the permutations of one attempt), on
 //! the parity fixture's views with every input the model takes (the segment geometry of a
 //! geometry model): as shipped (`model::fast` ops, automatic threads: one per core, one for small
-//! passes), stock (tract's own ops, one thread, the whole batch in one pass) and the shipped
+//! passes), stock (tract's own ops, one thread, the whole batch in one pass), as shipped but with
+//! each k-NN unfused (`Options::unfused_knn`: a score product, then a selection) and the shipped
 //! baseline, all in one run, printed as ratios. Then the batch-8 pass against its floor: the
 //! multiply-adds tract's cost model counts in the plan ([`Model::fmas`]), at the rate tract
 //! multiplies large matrices on this machine, measured in the same rounds (below).
@@ -163,12 +164,25 @@ fn bench(c: &mut Criterion) {
                 stock_ops: true,
                 threads: 1,
                 max_batch: usize::MAX,
+                ..Options::default()
+            },
+        )
+        .unwrap(),
+    );
+    // The shipped plan with each k-NN as a score product and a selection (before KnnTopk).
+    let unfused = Timed::new(
+        "graspcaps_unfused_knn",
+        Model::load_with(
+            &path,
+            Options {
+                unfused_knn: true,
+                ..Options::default()
             },
         )
         .unwrap(),
     );
     let baseline = Timed::new("baseline", Model::load(&baseline_path).unwrap());
-    let timed = [&shipped, &stock, &baseline];
+    let timed = [&shipped, &stock, &unfused, &baseline];
     let mut g = c.benchmark_group("inference");
     g.sample_size(10);
     for (k, batch) in [1usize, 8].into_iter().enumerate() {
@@ -193,8 +207,10 @@ fn bench(c: &mut Criterion) {
         let models = [(&shipped, &path), (&baseline, &baseline_path)];
         let mut tract: [Vec<f64>; 2] = Default::default();
         let mut onnxruntime: [Vec<f64>; 2] = Default::default();
+        let mut apart = Vec::new();
         let mut said = Vec::new();
         for _ in 0..rounds {
+            apart.push(unfused.median_ms(k, runs));
             if batch == 8 {
                 // The floor's rate, in the same rounds as the pass it is held against.
                 rates.push(matmul_rate(common::size(20, 1)));
@@ -220,8 +236,14 @@ fn bench(c: &mut Criterion) {
             theirs / ours,
             ours / base
         );
+        let apart = median(apart);
+        eprintln!(
+            "batch {batch}: graspcaps as shipped {ours:.2} ms, with each k-NN unfused (a score product, then a selection) {apart:.2} ms; shipped/unfused = {:.2}",
+            ours / apart
+        );
         let mut f = serde_json::json!({
             "graspcaps_ms": ours, "stock_ms": theirs, "baseline_ms": base, "rounds": rounds,
+            "unfused_knn_ms": apart,
         });
         for (m, (t, _)) in models.iter().enumerate() {
             if onnxruntime[m].len() == rounds {

@@ -292,3 +292,68 @@ fn the_geometry_input_needs_its_contract_and_its_values() {
         "{e}"
     );
 }
+
+/// Each k-NN fused into one `KnnTopk` gives every output bit for bit as the plan that scores
+/// every pair into a matrix and selects from it (the parity fixture's clouds and jittered copies
+/// of them, so many rows have near ties), and the plan's multiply-add count is the same.
+#[test]
+fn fused_knn_gives_the_unfused_outputs_bit_for_bit() {
+    use rand::{Rng, SeedableRng};
+    for (model, fixture) in [
+        ("graspcaps.onnx", "graspcaps-parity.safetensors"),
+        ("baseline.onnx", "baseline-parity.safetensors"),
+    ] {
+        let path = root().join("models").join(model);
+        let fused = Model::load(&path).unwrap();
+        let unfused = Model::load_with(
+            &path,
+            Options {
+                unfused_knn: true,
+                ..Options::default()
+            },
+        )
+        .unwrap();
+        let mut clouds = read_clouds(&root().join("tests/data/model").join(fixture));
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for i in 0..5 {
+            let s: f32 = [1e-4, 1e-3, 1e-2, 3e-2, 5e-2][i];
+            let base = clouds[i % 3].clone();
+            clouds.push(
+                base.iter()
+                    .map(|p| p.map(|v| v + s * (rng.random::<f32>() - 0.5)))
+                    .collect(),
+            );
+        }
+        let geometry: Option<Vec<Geometry>> = fused.geometry.then(|| {
+            (0..clouds.len())
+                .map(|i| [0.1, 0.0, 0.1, 0.03, 0.02, -2.5 - 0.1 * i as f32])
+                .collect()
+        });
+        let a = fused.run_with(&clouds, geometry.as_deref()).unwrap();
+        let b = unfused.run_with(&clouds, geometry.as_deref()).unwrap();
+        assert_eq!(format!("{a:?}"), format!("{b:?}"), "{model}");
+        assert_eq!(fused.fmas(8).unwrap(), unfused.fmas(8).unwrap(), "{model}");
+        let ops = |m: &Model| -> Vec<String> {
+            m.profile(&clouds[..1], geometry.as_ref().map(|g| &g[..1]), 0)
+                .unwrap()
+                .into_iter()
+                .map(|n| n.op)
+                .collect()
+        };
+        let (with, without) = (ops(&fused), ops(&unfused));
+        assert_eq!(without.iter().filter(|o| *o == "KnnTopk").count(), 0);
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("fma") && std::is_x86_feature_detected!("avx2") {
+            assert_eq!(
+                with.iter().filter(|o| *o == "KnnTopk").count(),
+                4,
+                "{model}: {with:?}"
+            );
+            assert_eq!(
+                with.iter().filter(|o| *o == "SelectTopk").count(),
+                0,
+                "{model}"
+            );
+        }
+    }
+}

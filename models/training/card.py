@@ -481,16 +481,24 @@ def main(argv):
         else:
             w("(mean of 10), in the same run. Goals: tract at most half of onnxruntime's time, and the batch-8 pass at most")
             w("twice its floor.\n")
-        w("| model | batch | tract (ms) | onnxruntime (ms) | tract / onnxruntime | stock tract ops, one thread (ms) |")
-        w("|---|---|---|---|---|---|")
+        unfused = all("unfused_knn_ms" in speed[f"batch_{b}"] for b in ("1", "8"))
+        w("| model | batch | tract (ms) | onnxruntime (ms) | tract / onnxruntime | stock tract ops, one thread (ms) |"
+          + (" k-NN unfused (ms) |" if unfused else ""))
+        w("|---|---|---|---|---|---|" + ("---|" if unfused else ""))
         for b in ("1", "8"):
             f = speed[f"batch_{b}"]
             for name in ("graspcaps", "baseline"):
                 ort = f.get(f"{name}_onnxruntime_ms")
                 ratio = f"{f[name + '_ms'] / ort:.2f}" if ort else "-"
                 stock = f"{f['stock_ms']:.1f}" if name == "graspcaps" else "-"
-                w(f"| {name} | {b} | {f[name + '_ms']:.2f} | {f'{ort:.2f}' if ort else '-'} | {ratio} | {stock} |")
+                apart = (f" {f['unfused_knn_ms']:.2f} |" if name == "graspcaps" else " - |") if unfused else ""
+                w(f"| {name} | {b} | {f[name + '_ms']:.2f} | {f'{ort:.2f}' if ort else '-'} | {ratio} | {stock} |{apart}")
         w("")
+        if unfused:
+            w("k-NN unfused: the shipped plan with each k-NN as a score matrix and a selection from it, as before `KnnTopk`")
+            w("(`model::fast`: each row scored and selected in the cache, the same neighbours bit for bit); shipped / unfused: "
+              + ", ".join(f"batch {b} {speed[f'batch_{b}']['graspcaps_ms'] / speed[f'batch_{b}']['unfused_knn_ms']:.2f}"
+                          for b in ("1", "8")) + ".\n")
         w(f"The floor of a batch-{fl['batch']} GraspCaps pass: the {fl['fmas'] / 1e6:.1f} M multiply-adds tract's cost model counts in")
         w(f"its plan (`Model::fmas`, mostly the matrix products) at the {fl['matmul_fmas_per_s'] / 1e9:.1f} G multiply-adds/s tract reaches")
         w(f"on a 512 x 512 product on this machine, measured in the same {'rounds' if rounds else 'run'}: {fl['floor_ms']:.2f} ms, against the pass's")

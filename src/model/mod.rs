@@ -158,6 +158,9 @@ type Plan = Arc<TypedRunnableModel>;
 pub struct Options {
     /// Keep tract's own `TopK` and `Reduce` (the baseline for [`fast`]).
     pub stock_ops: bool,
+    /// Keep each k-NN as a score product and a [`fast::SelectTopk`] instead of one
+    /// [`fast::KnnTopk`] (the same neighbours; the peer the fusion is measured against).
+    pub unfused_knn: bool,
     /// Threads a pass runs on (tract's matrix products and our ops); 0 = automatic: one per
     /// core, except one for a pass whose largest intermediate tensor stays under
     /// [`SMALL_PASS`] bytes; 1 = tract's single thread.
@@ -418,7 +421,7 @@ impl Model {
                 if self.options.stock_ops {
                     m.into_optimized()
                 } else {
-                    fast::into_optimized(m)
+                    fast::into_optimized_with(m, !self.options.unfused_knn)
                 }
             })
             .map_err(|e| {

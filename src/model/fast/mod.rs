@@ -6,6 +6,9 @@
 //!   k-NN scores; tract's own `TopK` sorts every whole row through indexed array access. This one
 //!   thresholds each contiguous `f32` row (see [`topk::select`]) and sorts only the few it keeps.
 //!   Ties keep ONNX's order (the lower index first).
+//! - [`KnnTopk`]: a whole k-NN, its score product and its unsorted `SelectTopk`, as one op that
+//!   scores a few rows at a time in the cache and selects there, never writing the `N x N`
+//!   scores; the same neighbours as the unfused plan, bit for bit ([`fuse_knn`]).
 //! - [`GatherMax`]: `Gather` of rows, reshaped to `[.., k, C]`, then max over the k axis, as one
 //!   pass that never writes the gathered rows.
 //! - [`WholeConcat`]: a concatenation that a matrix product reads, kept whole so that tract does
@@ -14,12 +17,14 @@
 //!   terms), as running element-wise updates over contiguous slices; tract's generic reducer
 //!   visits every output element through an ndarray view.
 //!
-//! [`speed_up`] swaps them into a typed model where they apply; anything else keeps tract's op.
-//! `SelectTopk` and `GatherMax` split their rows over the executor the plan runs under (tract's
-//! thread pool, through `tract_linalg::multithread::par_chunks_mut`), as tract's own ops do.
+//! [`speed_up`] swaps them into a typed model where they apply ([`fuse_knn`] after declutter);
+//! anything else keeps tract's op. `SelectTopk`, `KnnTopk` and `GatherMax` split their rows over
+//! the executor the plan runs under (tract's thread pool, through
+//! `tract_linalg::multithread::par_chunks_mut`), as tract's own ops do.
 
 mod concat;
 mod gather;
+mod knn;
 mod reduce;
 mod topk;
 
@@ -27,6 +32,7 @@ pub use concat::WholeConcat;
 use concat::keep_concats_whole;
 pub use gather::GatherMax;
 use gather::{fold_index_offsets, fuse_gather_max};
+pub use knn::{KnnTopk, fuse_knn};
 pub use reduce::{AxisReduce, Reduction, reduce_axis};
 pub use topk::{SelectTopk, select, unsort_topk_before_max};
 
@@ -69,13 +75,22 @@ fn adds_along_runs(
 
 /// tract's `into_optimized` with our ops: [`speed_up`], tract's declutter, then (once the shape
 /// arithmetic that also read the k-NN indices is folded away) [`unsort_topk_before_max`] and
-/// the k-NN row offsets folded into the [`GatherMax`] that reads them, then tract's codegen.
+/// the k-NN row offsets folded into the [`GatherMax`] that reads them, each k-NN fused into one
+/// [`KnnTopk`] ([`fuse_knn`]), then tract's codegen.
 /// Plans of [`crate::model::Model`] are built by this.
-pub fn into_optimized(mut model: TypedModel) -> TractResult<TypedModel> {
+pub fn into_optimized(model: TypedModel) -> TractResult<TypedModel> {
+    into_optimized_with(model, true)
+}
+
+/// [`into_optimized`], with each k-NN fused into one [`KnnTopk`] ([`fuse_knn`]) or not.
+pub fn into_optimized_with(mut model: TypedModel, knn: bool) -> TractResult<TypedModel> {
     speed_up(&mut model)?;
     model.declutter()?;
     unsort_topk_before_max(&mut model)?;
     fold_index_offsets(&mut model)?;
+    if knn {
+        fuse_knn(&mut model)?;
+    }
     model.optimize()?;
     Ok(model)
 }
