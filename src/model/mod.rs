@@ -678,26 +678,40 @@ mod tests {
             let path = Path::new(env!("CARGO_MANIFEST_DIR"))
                 .join("models")
                 .join(name);
-            let model = Model::load(&path).unwrap();
-            let plan = model.plan(2).unwrap();
-            let typed = plan.model();
-            let count = |op: &str| typed.nodes().iter().filter(|n| n.op.name() == op).count();
-            assert_eq!(count("SelectTopk"), 4, "{name}");
-            assert_eq!(count("GatherMax"), 4, "{name}");
-            assert_eq!(count("TopK") + count("Gather"), 0, "{name}");
-            assert_eq!(
-                count("WholeConcat"),
-                9 + usize::from(model.geometry),
-                "{name}: 4 x 2 k-NN operands, the MLP input and the geometry beside the embedding"
-            );
-            // Only the max over the neighbours reads the k-NN indices, so none are sorted.
-            let sorted = typed
-                .nodes()
-                .iter()
-                .filter_map(|n| n.op_as::<fast::SelectTopk>())
-                .filter(|t| t.sorted)
-                .count();
-            assert_eq!(sorted, 0, "{name}");
+            let unfused = Options {
+                unfused_knn: true,
+                ..Options::default()
+            };
+            // Fused where the k-NN's scores can be the plan's to the bit (x86_64 with FMA).
+            #[cfg(target_arch = "x86_64")]
+            let fused =
+                std::is_x86_feature_detected!("fma") && std::is_x86_feature_detected!("avx2");
+            #[cfg(not(target_arch = "x86_64"))]
+            let fused = false;
+            for (options, knn) in [(Options::default(), fused), (unfused, false)] {
+                let model = Model::load_with(&path, options).unwrap();
+                let plan = model.plan(2).unwrap();
+                let typed = plan.model();
+                let count = |op: &str| typed.nodes().iter().filter(|n| n.op.name() == op).count();
+                let case = format!("{name}, k-NN fused: {knn}");
+                assert_eq!(count("KnnTopk"), if knn { 4 } else { 0 }, "{case}");
+                assert_eq!(count("SelectTopk"), if knn { 0 } else { 4 }, "{case}");
+                assert_eq!(count("GatherMax"), 4, "{case}");
+                assert_eq!(count("TopK") + count("Gather"), 0, "{case}");
+                assert_eq!(
+                    count("WholeConcat"),
+                    if knn { 0 } else { 8 } + 1 + usize::from(model.geometry),
+                    "{case}: 4 x 2 k-NN operands (unless fused), the MLP input and the geometry beside the embedding"
+                );
+                // Only the max over the neighbours reads the k-NN indices, so none are sorted.
+                let sorted = typed
+                    .nodes()
+                    .iter()
+                    .filter_map(|n| n.op_as::<fast::SelectTopk>())
+                    .filter(|t| t.sorted)
+                    .count();
+                assert_eq!(sorted, 0, "{case}");
+            }
         }
     }
 
@@ -706,7 +720,8 @@ mod tests {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/graspcaps.onnx");
         let single = |m: &Model, batch| matches!(m.executor(batch), Executor::SingleThread);
         let auto = Model::load(&path).unwrap();
-        // The shipped model's largest tensor per cloud: the 256 x 256 k-NN scores.
+        // The shipped model's largest tensor per cloud: 256 x 256 floats (the k-NN scores
+        // unfused, the shared MLP's output either way).
         assert_eq!(auto.largest_per_cloud, 256 * 256 * 4);
         assert!(single(&auto, 1));
         assert_eq!(single(&auto, 8), threads(auto.options) == 1);
