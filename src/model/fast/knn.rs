@@ -50,24 +50,33 @@ fn fma_here() -> bool {
 }
 
 /// One cloud's prepared features: `y` = `scale x` transposed to `[C, N]`, and `-|x_j|^2`.
-struct Cloud {
-    yt: Vec<f32>,
-    neg_sq: Vec<f32>,
+struct Cloud<'a> {
+    yt: &'a [f32],
+    neg_sq: &'a [f32],
 }
 
-fn prepare(x: &[f32], n: usize, c: usize, scale: f32) -> Cloud {
-    let mut yt = vec![0.0; c * n];
-    let mut neg_sq = Vec::with_capacity(n);
-    for j in 0..n {
-        let row = &x[j * c..(j + 1) * c];
-        for (f, v) in row.iter().enumerate() {
-            yt[f * n + j] = v * scale;
+impl<'a> Cloud<'a> {
+    /// The cloud [`prepare`] wrote into `buf` (`(C + 1) N` values).
+    fn of(buf: &'a [f32], n: usize) -> Self {
+        let (yt, neg_sq) = buf.split_at(buf.len() - n);
+        Cloud { yt, neg_sq }
+    }
+}
+
+/// Writes one cloud's `[N, C]` features `x` into `buf` as [`Cloud::of`] reads them.
+fn prepare(x: &[f32], n: usize, c: usize, scale: f32, buf: &mut [f32]) {
+    let (yt, neg_sq) = buf.split_at_mut(c * n);
+    // Feature by feature, so that the writes are contiguous.
+    for (f, out) in yt.chunks_exact_mut(n).enumerate() {
+        for (j, o) in out.iter_mut().enumerate() {
+            *o = x[j * c + f] * scale;
         }
+    }
+    for (j, o) in neg_sq.iter_mut().enumerate() {
         // Square, then the sum over the feature axis in order (as `AxisReduce` sums a last
         // axis: `reduce_axis`), then negated.
-        neg_sq.push(-row.iter().map(|v| v * v).sum::<f32>());
+        *o = -x[j * c..(j + 1) * c].iter().map(|v| v * v).sum::<f32>();
     }
-    Cloud { yt, neg_sq }
 }
 
 /// Rows scored together by [`scores_rows`]: each feature's loads of the other points serve
@@ -81,7 +90,7 @@ fn scores_rows(xs: &[f32], c: usize, cloud: &Cloud, out: &mut [f32]) {
     #[cfg(target_arch = "x86_64")]
     if m == ROWS && std::is_x86_feature_detected!("avx512f") {
         // SAFETY: the CPU has AVX-512F; the sizes are checked inside.
-        unsafe { scores4_avx512(xs, c, &cloud.yt, &cloud.neg_sq, out) };
+        unsafe { scores4_avx512(xs, c, cloud.yt, cloud.neg_sq, out) };
         return;
     }
     for t in 0..m {
@@ -141,14 +150,14 @@ fn scores(xi: &[f32], cloud: &Cloud, out: &mut [f32]) {
         // SAFETY: KnnTopk is wired only where fma_here() holds (fuse_knn), and eval checks it;
         // the AVX-512 version runs only where the CPU says it has AVX-512.
         if std::is_x86_feature_detected!("avx512f") {
-            unsafe { scores_avx512(xi, &cloud.yt, &cloud.neg_sq, out) }
+            unsafe { scores_avx512(xi, cloud.yt, cloud.neg_sq, out) }
         } else {
-            unsafe { scores_fma(xi, &cloud.yt, &cloud.neg_sq, out, 0) }
+            unsafe { scores_fma(xi, cloud.yt, cloud.neg_sq, out, 0) }
         }
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
-        scores_plain(xi, &cloud.yt, &cloud.neg_sq, out, 0)
+        scores_plain(xi, cloud.yt, cloud.neg_sq, out, 0)
     }
 }
 
@@ -246,8 +255,22 @@ impl EvalOp for KnnTopk {
         let plain = x.try_as_plain_ram()?;
         let data: &[f32] = plain.as_slice()?;
         let k = self.k.min(n);
-        let clouds: Vec<Cloud> = (0..b)
-            .map(|i| prepare(&data[i * n * c..(i + 1) * n * c], n, c, self.scale()))
+        // Each cloud prepared once, the clouds split over the executor too.
+        let per = (c + 1) * n;
+        let mut prepared = vec![0f32; b * per];
+        let scale = self.scale();
+        if per > 0 {
+            par_chunks_mut(&mut prepared, per, b * n * c, |first, bufs| {
+                for (t, buf) in bufs.chunks_exact_mut(per).enumerate() {
+                    let i = first + t;
+                    prepare(&data[i * n * c..(i + 1) * n * c], n, c, scale, buf);
+                }
+                Ok(())
+            })?;
+        }
+        let clouds: Vec<Cloud> = prepared
+            .chunks_exact(per.max(1))
+            .map(|buf| Cloud::of(buf, n))
             .collect();
         let mut indices = vec![0i64; b * n * k];
         if k > 0 {
@@ -470,12 +493,14 @@ mod tests {
         };
         for (n, c) in [(256usize, 3usize), (256, 64), (200, 33), (7, 5), (129, 1)] {
             let x: Vec<f32> = (0..n * c).map(|_| next()).collect();
-            let cloud = prepare(&x, n, c, 2.0);
+            let mut buf = vec![0f32; (c + 1) * n];
+            prepare(&x, n, c, 2.0, &mut buf);
+            let cloud = Cloud::of(&buf, n);
             let mut want = vec![0f32; n];
             let mut got = vec![0f32; n];
             for i in 0..n {
                 let xi = &x[i * c..(i + 1) * c];
-                scores_plain(xi, &cloud.yt, &cloud.neg_sq, &mut want, 0);
+                scores_plain(xi, cloud.yt, cloud.neg_sq, &mut want, 0);
                 scores(xi, &cloud, &mut got);
                 let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
                 assert_eq!(bits(&got), bits(&want), "n {n} c {c} row {i}");
