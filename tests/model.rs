@@ -342,8 +342,7 @@ fn fused_knn_gives_the_unfused_outputs_bit_for_bit() {
         };
         let (with, without) = (ops(&fused), ops(&unfused));
         assert_eq!(without.iter().filter(|o| *o == "KnnTopk").count(), 0);
-        #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("fma") && std::is_x86_feature_detected!("avx2") {
+        if graspcaps::model::fast::fuses_here() {
             assert_eq!(
                 with.iter().filter(|o| *o == "KnnTopk").count(),
                 4,

@@ -683,11 +683,7 @@ mod tests {
                 ..Options::default()
             };
             // Fused where the k-NN's scores can be the plan's to the bit (x86_64 with FMA).
-            #[cfg(target_arch = "x86_64")]
-            let fused =
-                std::is_x86_feature_detected!("fma") && std::is_x86_feature_detected!("avx2");
-            #[cfg(not(target_arch = "x86_64"))]
-            let fused = false;
+            let fused = fast::fuses_here();
             for (options, knn) in [(Options::default(), fused), (unfused, false)] {
                 let model = Model::load_with(&path, options).unwrap();
                 let plan = model.plan(2).unwrap();

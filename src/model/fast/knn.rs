@@ -1,14 +1,14 @@
 //! [`KnnTopk`]: a DGCNN layer's k-NN in one pass. The export scores every pair of a cloud's
 //! points as `s x_i . x_j - |x_j|^2` (`s` = 2; the row's own `|x_i|^2` dropped, as it changes no
 //! row's order) through two matrix products and a sum into a `[B, N, N]` tensor that only a
-//! `TopK` reads. This op scores one row at a time into a buffer that stays in the first-level
-//! cache and selects its k there ([`super::topk::select`]), so the score matrix is never written.
+//! `TopK` reads. This op scores a few rows at a time into a buffer that stays in the first-level
+//! cache and selects their k there ([`super::topk::select`]), so the score matrix is never written.
 //!
 //! The scores are the plan's to the bit: the product as tract's matrix kernels compute it (one
 //! fused multiply-add per feature, in feature order, from zero), then `-|x_j|^2` (squares summed
 //! as [`super::AxisReduce`] sums them) added once. So the neighbours, ties included, are the ones
 //! the unfused plan picks, and every output is the same. That holds where tract's kernels use
-//! fused multiply-adds, so [`fuse_knn`] fuses only on an x86_64 with FMA.
+//! fused multiply-adds, so [`fuse_knn`] fuses only where [`fuses_here`] (an x86_64 with FMA).
 
 use super::{AxisReduce, Reduction, SelectTopk, WholeConcat, select};
 use tract_linalg::multithread::par_chunks_mut;
@@ -16,7 +16,7 @@ use tract_onnx::prelude::*;
 use tract_onnx::tract_core::{
     internal::{Cost, EvalContext, EvalOp, Op, StaticName, TypedOp},
     op_as_typed_op, op_out_of_plan,
-    ops::{einsum::EinSum, konst::Const},
+    ops::einsum::EinSum,
 };
 
 /// The k-NN of every point of `[B, N, .., C]` features (the middle axes of size 1): for each row
@@ -36,9 +36,9 @@ impl KnnTopk {
     }
 }
 
-/// Whether this machine's matrix products are fused multiply-adds, which [`KnnTopk`]'s scores
-/// reproduce.
-fn fma_here() -> bool {
+/// Whether [`fuse_knn`] fuses on this machine: its matrix products are fused multiply-adds (with
+/// AVX2), which [`KnnTopk`]'s scores reproduce.
+pub fn fuses_here() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
         std::is_x86_feature_detected!("fma") && std::is_x86_feature_detected!("avx2")
@@ -143,17 +143,13 @@ unsafe fn scores4_avx512(xs: &[f32], c: usize, yt: &[f32], neg_sq: &[f32], out: 
     }
 }
 
-/// Row `xi`'s scores against every point of `cloud` into `out` (length N).
+/// Row `xi`'s scores against every point of `cloud` into `out` (length N): the rows
+/// [`scores_rows`] does not take four at a time.
 fn scores(xi: &[f32], cloud: &Cloud, out: &mut [f32]) {
     #[cfg(target_arch = "x86_64")]
     {
-        // SAFETY: KnnTopk is wired only where fma_here() holds (fuse_knn), and eval checks it;
-        // the AVX-512 version runs only where the CPU says it has AVX-512.
-        if std::is_x86_feature_detected!("avx512f") {
-            unsafe { scores_avx512(xi, cloud.yt, cloud.neg_sq, out) }
-        } else {
-            unsafe { scores_fma(xi, cloud.yt, cloud.neg_sq, out, 0) }
-        }
+        // SAFETY: KnnTopk is wired only where fuses_here() holds (fuse_knn), and eval checks it.
+        unsafe { scores_fma(xi, cloud.yt, cloud.neg_sq, out, 0) }
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
@@ -192,37 +188,6 @@ unsafe fn scores_fma(xi: &[f32], yt: &[f32], neg_sq: &[f32], out: &mut [f32], fr
     scores_plain(xi, yt, neg_sq, out, j0);
 }
 
-/// [`scores_fma`] 16 lanes wide: 128 outputs at a time in eight registers.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn scores_avx512(xi: &[f32], yt: &[f32], neg_sq: &[f32], out: &mut [f32]) {
-    use std::arch::x86_64::*;
-    const BLOCK: usize = 128;
-    let n = out.len();
-    assert!(yt.len() == xi.len() * n && neg_sq.len() == n);
-    let mut j0 = 0;
-    while j0 + BLOCK <= n {
-        // SAFETY: every load and store is of 16 f32 inside yt, neg_sq or out (bounds above).
-        unsafe {
-            let mut acc = [_mm512_setzero_ps(); BLOCK / 16];
-            for (f, &a) in xi.iter().enumerate() {
-                let a = _mm512_set1_ps(a);
-                let y = yt.as_ptr().add(f * n + j0);
-                for (t, v) in acc.iter_mut().enumerate() {
-                    *v = _mm512_fmadd_ps(a, _mm512_loadu_ps(y.add(16 * t)), *v);
-                }
-            }
-            for (t, v) in acc.iter().enumerate() {
-                let s = _mm512_add_ps(*v, _mm512_loadu_ps(neg_sq.as_ptr().add(j0 + 16 * t)));
-                _mm512_storeu_ps(out.as_mut_ptr().add(j0 + 16 * t), s);
-            }
-        }
-        j0 += BLOCK;
-    }
-    // SAFETY: scores are wired only where AVX2 and FMA are (fma_here).
-    unsafe { scores_fma(xi, yt, neg_sq, out, j0) }
-}
-
 /// The scores of outputs `from..` one `f32::mul_add` after another.
 fn scores_plain(xi: &[f32], yt: &[f32], neg_sq: &[f32], out: &mut [f32], from: usize) {
     let n = out.len();
@@ -246,7 +211,7 @@ impl EvalOp for KnnTopk {
     op_out_of_plan!();
 
     fn eval(&self, _ctx: &EvalContext, inputs: TVec<TValue>) -> TractResult<TVec<TValue>> {
-        if !fma_here() {
+        if !fuses_here() {
             anyhow::bail!("KnnTopk needs fused multiply-adds, which this machine lacks");
         }
         let x = &inputs[0];
@@ -321,6 +286,15 @@ impl EvalOp for KnnTopk {
     }
 }
 
+/// Clouds, points and features of a `[B, N, 1.., C]` fact.
+fn fact_dims(fact: &TypedFact) -> TractResult<(usize, usize, usize)> {
+    let shape = fact
+        .shape
+        .as_concrete()
+        .ok_or_else(|| anyhow::anyhow!("KnnTopk needs a concrete shape"))?;
+    dims(shape)
+}
+
 /// Clouds, points and features of a `[B, N, 1.., C]` shape.
 fn dims(shape: &[usize]) -> TractResult<(usize, usize, usize)> {
     if shape.len() < 3 || shape[2..shape.len() - 1].iter().any(|d| *d != 1) {
@@ -331,12 +305,7 @@ fn dims(shape: &[usize]) -> TractResult<(usize, usize, usize)> {
 
 impl TypedOp for KnnTopk {
     fn output_facts(&self, inputs: &[&TypedFact]) -> TractResult<TVec<TypedFact>> {
-        let x = inputs[0];
-        let shape = x
-            .shape
-            .as_concrete()
-            .ok_or_else(|| anyhow::anyhow!("KnnTopk needs a concrete shape"))?;
-        let (b, n, _) = dims(shape)?;
+        let (b, n, _) = fact_dims(inputs[0])?;
         let k = self.k.min(n);
         Ok(tvec!(f32::fact([b, n, k]), i64::fact([b, n, k])))
     }
@@ -345,11 +314,7 @@ impl TypedOp for KnnTopk {
     /// the scaling of the features (one per feature, which tract's cost model counts so too),
     /// so a plan's count ([`crate::model::Model::fmas`]) is the same fused or not.
     fn cost(&self, inputs: &[&TypedFact]) -> TractResult<TVec<(Cost, TDim)>> {
-        let shape = inputs[0]
-            .shape
-            .as_concrete()
-            .ok_or_else(|| anyhow::anyhow!("KnnTopk needs a concrete shape"))?;
-        let (b, n, c) = dims(shape)?;
+        let (b, n, c) = fact_dims(inputs[0])?;
         Ok(tvec!((
             Cost::FMA(f32::datum_type()),
             (b * n * (n * (c + 1) + c)).to_dim()
@@ -379,12 +344,7 @@ fn einsum(model: &TypedModel, outlet: OutletId) -> Option<(&TypedNode, String)> 
 
 /// A constant's tensor at `outlet`.
 fn constant(model: &TypedModel, outlet: OutletId) -> Option<Arc<Tensor>> {
-    model.outlet_fact(outlet).ok()?.konst.clone().or_else(|| {
-        model
-            .node(outlet.node)
-            .op_as::<Const>()
-            .map(|c| c.val().clone())
-    })
+    model.outlet_fact(outlet).ok()?.konst.clone()
 }
 
 /// The two pieces of a [`WholeConcat`] along the last axis at `outlet`.
@@ -442,7 +402,7 @@ fn knn_source(model: &TypedModel, topk: &TypedNode) -> Option<(OutletId, f32)> {
 /// Runs after declutter; fuses nothing where the matrix kernels are not fused multiply-adds.
 /// Returns how many it fused.
 pub fn fuse_knn(model: &mut TypedModel) -> TractResult<usize> {
-    if !fma_here() {
+    if !fuses_here() {
         return Ok(0);
     }
     let mut fused = 0;
@@ -477,11 +437,11 @@ pub fn fuse_knn(model: &mut TypedModel) -> TractResult<usize> {
 mod tests {
     use super::*;
 
-    /// Scores of every vector width against one `f32::mul_add` after another, on sizes with and
-    /// without a tail past the blocks, and the selection against a full sort of those scores.
+    /// Scores of every vector width (one row, four rows) against one `f32::mul_add` after
+    /// another, on sizes with and without a tail past the blocks.
     #[test]
     fn scores_are_the_plain_chain_of_fused_multiply_adds() {
-        if !fma_here() {
+        if !fuses_here() {
             return;
         }
         let mut state = 99u64;

@@ -32,7 +32,7 @@ pub use concat::WholeConcat;
 use concat::keep_concats_whole;
 pub use gather::GatherMax;
 use gather::{fold_index_offsets, fuse_gather_max};
-pub use knn::{KnnTopk, fuse_knn};
+pub use knn::{KnnTopk, fuse_knn, fuses_here};
 pub use reduce::{AxisReduce, Reduction, reduce_axis};
 pub use topk::{SelectTopk, select, unsort_topk_before_max};
 
